@@ -1,0 +1,15 @@
+"""`adfa`: the depth side of the toolkit (night town, training, prediction, evaluation)."""
+
+from __future__ import annotations
+
+import adfa.commands
+from adfa.cli_tools import build_parser, run_cli
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser("adfa", __doc__.split(":", 1)[1].strip(), adfa.commands)
+    return run_cli(parser, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,87 @@
+"""Atomic file writes and safe checkpoints.
+
+Every file is written to a temporary name in the same folder and renamed into place, so a killed
+process never leaves a half-written file under the real name. Checkpoints are plain state_dicts
+plus JSON metadata and load with `torch.load(weights_only=True)`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from adfa.cli_tools import UserError
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary path beside `path`; on success it is renamed to `path`, on error removed.
+
+    `suffix` defaults to the target's own suffix, so writers that infer a format from it still work.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix if suffix is None else suffix,
+                               dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def write_text(path: str | os.PathLike, text: str) -> None:
+    write_bytes(path, text.encode())
+
+
+def write_json(path: str | os.PathLike, obj: Any) -> None:
+    write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserError(f"{path}: file not found") from None
+    except json.JSONDecodeError as err:
+        raise UserError(f"{path}: not valid JSON ({err})") from None
+
+
+def save_checkpoint(path: str | os.PathLike, kind: str, state: dict[str, Any], meta: dict[str, Any]) -> None:
+    """Save `state` (name -> state_dict or tensor) with `meta` (JSON-able) under a model `kind` tag."""
+    import torch
+
+    payload = {"kind": kind, "meta_json": json.dumps(meta, sort_keys=True), "state": state}
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+
+
+def load_checkpoint(path: str | os.PathLike, kind: str, map_location: str = "cpu") -> tuple[dict, dict]:
+    """Load a checkpoint written by `save_checkpoint`; refuse files of another `kind` by name."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: checkpoint not found")
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as err:  # torch raises several types for corrupt or foreign files
+        raise UserError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from None
+    if not isinstance(payload, dict) or "kind" not in payload:
+        raise UserError(f"{path}: not a vpr-night checkpoint (no 'kind' tag)")
+    if payload["kind"] != kind:
+        raise UserError(f"{path}: checkpoint holds a {payload['kind']!r} model, expected {kind!r}")
+    return payload["state"], json.loads(payload["meta_json"])

@@ -1,0 +1,106 @@
+"""Run folders: the resolved config, code version and seed, a JSONL log and atomic checkpoints.
+
+Layout of a run folder:
+    run.json            {"kind", "config", "profile", "seed", "code_version", "created"}
+    log.jsonl           one JSON object per logged step (appended, flushed)
+    checkpoints/step-<n>.pt   written atomically; the newest one is what `--resume` continues from
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+from adfa import __version__
+from adfa.cli_tools import UserError
+from adfa.fileio import read_json, write_json
+
+
+def code_version() -> str:
+    """The package version plus the git commit (and '-dirty') where the code is a git checkout."""
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=here, capture_output=True,
+                                text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        commit = ""
+    return f"{__version__}+{commit}" if commit else __version__
+
+
+def seed_everything(seed: int) -> None:
+    import numpy as np
+    import torch
+
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+
+
+class RunDir:
+    """A run folder of one `kind` ("day-depth", "night-encoder", "cyclegan", ...)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+
+    @property
+    def info_path(self) -> Path:
+        return self.path / "run.json"
+
+    @property
+    def log_path(self) -> Path:
+        return self.path / "log.jsonl"
+
+    @property
+    def checkpoint_dir(self) -> Path:
+        return self.path / "checkpoints"
+
+    def create(self, kind: str, config: dict[str, Any], profile: str, seed: int, resume: bool) -> None:
+        """Start a run, or with `resume` check that the folder holds the same kind and config."""
+        if self.info_path.exists():
+            info = read_json(self.info_path)
+            if not resume:
+                raise UserError(f"{self.path}: already holds a run; pass --resume to continue it or choose "
+                                "another --out")
+            if info["kind"] != kind:
+                raise UserError(f"{self.path}: holds a {info['kind']!r} run, not {kind!r}")
+            if info["config"] != config:
+                changed = sorted(k for k in set(info["config"]) | set(config)
+                                 if info["config"].get(k) != config.get(k))
+                raise UserError(f"{self.path}: --resume with another config (changed: {', '.join(changed)})")
+            return
+        write_json(self.info_path, {"kind": kind, "config": config, "profile": profile, "seed": seed,
+                                    "code_version": code_version(),
+                                    "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+
+    def info(self) -> dict[str, Any]:
+        if not self.info_path.exists():
+            raise UserError(f"{self.path}: not a run folder (no run.json)")
+        return read_json(self.info_path)
+
+    def log(self, record: dict[str, Any]) -> None:
+        with open(self.log_path, "a") as f:
+            f.write(json.dumps(record) + "\n")
+            f.flush()
+
+    def read_log(self) -> list[dict[str, Any]]:
+        """Logged records; a last line cut short by a kill is ignored."""
+        if not self.log_path.exists():
+            return []
+        records = []
+        for line in self.log_path.read_text().splitlines():
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                break
+        return records
+
+    def checkpoint_path(self, step: int) -> Path:
+        return self.checkpoint_dir / f"step-{step:08d}.pt"
+
+    def latest_checkpoint(self) -> Path | None:
+        found = sorted(self.checkpoint_dir.glob("step-*.pt"))
+        return found[-1] if found else None

@@ -1,0 +1,89 @@
+"""The shared plumbing: CLI discovery, profiles, atomic writes, checkpoints, SE3."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from adfa.cli_tools import UserError
+from adfa.config import config_from_dict, config_to_dict, override, select_profile
+from adfa.fileio import atomic_path, load_checkpoint, save_checkpoint, write_json
+from adfa.se3 import build_se3_transform, se3_to_xyzrpy
+
+
+@dataclasses.dataclass(frozen=True)
+class _Conf:
+    size: tuple[int, int] = (64, 128)
+    steps: int = 10
+
+
+def test_profiles_select_override_and_roundtrip():
+    profiles = {"tiny": _Conf(), "demo": _Conf(steps=100)}
+    assert select_profile(profiles, "demo").steps == 100
+    with pytest.raises(UserError, match="unknown profile 'huge'.*demo, tiny"):
+        select_profile(profiles, "huge")
+    conf = override(profiles["tiny"], steps=5, size=None)
+    assert conf == _Conf(steps=5)
+    with pytest.raises(UserError, match="no setting colour"):
+        override(conf, colour=1)
+    assert config_from_dict(_Conf, json.loads(json.dumps(config_to_dict(conf)))) == conf
+
+
+def test_atomic_path_leaves_nothing_on_failure(tmp_path):
+    target = tmp_path / "out.json"
+    write_json(target, {"a": 1})
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("killed")
+    assert json.loads(target.read_text()) == {"a": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["out.json"]
+
+
+def test_checkpoint_kind_is_checked(tmp_path):
+    torch = pytest.importorskip("torch")
+    path = tmp_path / "model.pt"
+    save_checkpoint(path, "day-depth", {"w": torch.ones(2)}, {"arch": "resnet18"})
+    state, meta = load_checkpoint(path, "day-depth")
+    assert torch.equal(state["w"], torch.ones(2)) and meta == {"arch": "resnet18"}
+    with pytest.raises(UserError, match="holds a 'day-depth' model, expected 'night-encoder'"):
+        load_checkpoint(path, "night-encoder")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(UserError, match="junk.pt: not a readable checkpoint"):
+        load_checkpoint(tmp_path / "junk.pt", "day-depth")
+
+
+def test_se3_roundtrip_and_convention():
+    pose = np.array([1.0, -2.0, 0.5, 0.1, -0.2, 2.5])
+    assert np.allclose(se3_to_xyzrpy(build_se3_transform(pose)), pose)
+    # yaw of +90 degrees turns the x axis (forward) onto y (right / east).
+    t = build_se3_transform([0, 0, 0, 0, 0, np.pi / 2])
+    assert np.allclose(t[:3, :3] @ [1, 0, 0], [0, 1, 0])
+
+
+@pytest.mark.parametrize("script", ["adfa", "vpr-night"])
+def test_console_scripts_list_their_commands(script):
+    module = {"adfa": "adfa.cli", "vpr-night": "vpr_night.cli"}[script]
+    out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert f"usage: {script}" in out.stdout
+
+
+def test_run_dir_resume_rules(tmp_path):
+    from adfa.runs import RunDir
+
+    run = RunDir(tmp_path / "run")
+    run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=False)
+    with pytest.raises(UserError, match="pass --resume"):
+        run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=False)
+    with pytest.raises(UserError, match="changed: lr"):
+        run.create("day-depth", {"lr": 1e-3}, "tiny", 0, resume=True)
+    run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=True)
+    run.log({"step": 1, "loss": 0.5})
+    with open(run.log_path, "a") as f:
+        f.write('{"step": 2, "lo')  # a kill mid-line
+    assert run.read_log() == [{"step": 1, "loss": 0.5}]
+    assert run.latest_checkpoint() is None

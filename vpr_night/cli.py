@@ -1,0 +1,15 @@
+"""`vpr-night`: day-night visual place recognition (index, query, recall curve, demo)."""
+
+from __future__ import annotations
+
+import vpr_night.commands
+from adfa.cli_tools import build_parser, run_cli
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser("vpr-night", __doc__.split(":", 1)[1].strip(), vpr_night.commands)
+    return run_cli(parser, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,29 @@
+"""The pose decoder G_p (Monodepth2's "separate" pose network head): axis-angle and translation.
+
+The pose encoder F_p is a `ResNetEncoder(num_input_images=2)` on the frame pair stacked on channels
+(earlier frame first); this head turns its last map into one 6-DoF motion per pair.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class PoseDecoder(nn.Module):
+    """cnv-5 of a frame pair -> (axisangle (B, 3), translation (B, 3)), scaled by 0.01 as in Monodepth2."""
+
+    def __init__(self, num_ch_enc: list[int]):
+        super().__init__()
+        self.squeeze = nn.Conv2d(num_ch_enc[-1], 256, 1)
+        self.pose0 = nn.Conv2d(256, 256, 3, padding=1)
+        self.pose1 = nn.Conv2d(256, 256, 3, padding=1)
+        self.pose2 = nn.Conv2d(256, 6, 1)
+        self.relu = nn.ReLU()
+
+    def forward(self, features: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        x = self.relu(self.squeeze(features[-1]))
+        x = self.relu(self.pose0(x))
+        x = self.relu(self.pose1(x))
+        out = 0.01 * self.pose2(x).mean(dim=(2, 3))
+        return out[:, :3], out[:, 3:]

@@ -1,0 +1,189 @@
+"""Evaluate predicted depth maps against ground truth under one protocol and several caps.
+
+Per frame: the protocol's crop of raw RobotCar GT, the prediction resized to the GT's size, invalid pixels
+masked (non-finite GT; non-finite or non-positive predictions; both counted), then per cap the protocol's
+pixel mask, clamping and median scaling (protocols.py) and the metrics (metrics.py). The table values are
+means over the frames that had ground truth; frames without enough valid GT pixels are skipped and counted,
+never averaged in as zeros (the ADFA GT repository's bug: its skipped frames kept 0 and the mean was over
+all 500).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+from adfa.evaluation.metrics import METRIC_NAMES, compute_errors
+from adfa.evaluation.protocols import RAW_ROBOTCAR_SIZE, Protocol
+from adfa.evaluation.resize import resize_depth
+from adfa.evaluation.scaling import median_ratio, ratio_stats
+
+ASPECT_TOLERANCE = 0.05
+
+
+def cap_key(cap: float) -> str:
+    """The JSON key of a cap in metres: 40.0 -> "40", 12.5 -> "12.5"."""
+    return f"{cap:g}"
+
+
+@dataclasses.dataclass
+class CapResult:
+    """The results at one cap; per-frame arrays hold NaN where a frame was not evaluated."""
+
+    cap: float
+    per_frame: dict[str, np.ndarray]
+    ratios: np.ndarray
+    pixels: np.ndarray
+
+    @property
+    def evaluated(self) -> np.ndarray:
+        return np.isfinite(self.ratios)
+
+    @property
+    def metrics(self) -> dict[str, float]:
+        """Means over the evaluated frames: the numbers of the paper's Table 1."""
+        ok = self.evaluated
+        return {name: float(values[ok].mean()) for name, values in self.per_frame.items()}
+
+
+@dataclasses.dataclass
+class Evaluation:
+    protocol: Protocol
+    caps: dict[str, CapResult]
+    timestamps: np.ndarray | None
+    excluded: np.ndarray
+    gt_nonfinite_pixels: int
+    pred_invalid_pixels: int
+    gt_cropped: bool
+
+    @property
+    def frames(self) -> int:
+        return len(self.excluded)
+
+    def frame_ids(self, mask: np.ndarray) -> list[int]:
+        """Timestamps (or indices where there are none) of the frames selected by `mask`."""
+        ids = self.timestamps if self.timestamps is not None else np.arange(self.frames)
+        return [int(i) for i in ids[mask]]
+
+    def to_dict(self) -> dict:
+        """JSON form: protocol, results keyed by cap then metric, counts and scaling-ratio statistics."""
+        per_cap = {}
+        for key, res in self.caps.items():
+            skipped = ~res.evaluated & ~self.excluded
+            per_cap[key] = {"evaluated": int(res.evaluated.sum()), "skipped_no_gt": int(skipped.sum()),
+                            "skipped_frames": self.frame_ids(skipped), "pixels": int(res.pixels.sum())}
+        return {
+            "protocol": self.protocol.name,
+            "protocol_source": self.protocol.source,
+            "protocol_details": {key: self.protocol.describe(res.cap) for key, res in self.caps.items()},
+            "results": {key: res.metrics for key, res in self.caps.items()},
+            "scale_ratios": {key: ratio_stats(res.ratios) for key, res in self.caps.items()},
+            "counts": {"frames": self.frames, "excluded": int(self.excluded.sum()),
+                       "excluded_frames": self.frame_ids(self.excluded),
+                       "gt_nonfinite_pixels": self.gt_nonfinite_pixels,
+                       "pred_invalid_pixels": self.pred_invalid_pixels, "gt_cropped": self.gt_cropped,
+                       "per_cap": per_cap},
+        }
+
+
+def score_frame(gt: np.ndarray, pred: np.ndarray, protocol: Protocol, cap: float
+                ) -> tuple[dict[str, float], float, int] | None:
+    """Metrics, scale ratio and pixel count of one frame at cap `cap`; None if it has too little GT.
+
+    `gt` and `pred` have the same shape; NaN marks invalid pixels of either.
+    """
+    valid = np.isfinite(gt) & np.isfinite(pred)
+    scale_px = valid & (gt > protocol.gt_min) & (gt < protocol.scale_upper(cap))
+    if scale_px.sum() < max(protocol.min_points, 1):
+        return None
+    g = gt[scale_px].astype(np.float64)
+    p = pred[scale_px].astype(np.float64)
+    lo, hi = protocol.pred_min, protocol.clamp_upper(cap)
+    if protocol.clamp_before_scaling:
+        p = np.clip(p, lo, hi)
+    ratio = median_ratio(g, p)
+    p = p * ratio
+    if not protocol.clamp_before_scaling:
+        p = np.clip(p, lo, hi)
+    if protocol.cap_after_scaling:
+        keep = g <= cap
+        if not keep.any():
+            return None
+        g, p = g[keep], p[keep]
+    return compute_errors(g, p), ratio, int(g.size)
+
+
+def crop_window(size: tuple[int, int], protocol: Protocol) -> tuple[slice, slice] | None:
+    """The protocol's crop of raw-resolution RobotCar GT of `size` (H, W); None for other sizes."""
+    if protocol.raw_crop is None or tuple(size) != RAW_ROBOTCAR_SIZE:
+        return None
+    r0, r1, c0, c1 = protocol.raw_crop
+    return slice(r0, r1), slice(c0, c1)
+
+
+def check_aspect(gt_size: tuple[int, int], pred_size: tuple[int, int], what: str) -> None:
+    """Refuse predictions whose aspect ratio is not the (cropped) GT's: they show another field of view."""
+    gt_aspect = gt_size[1] / gt_size[0]
+    pred_aspect = pred_size[1] / pred_size[0]
+    if abs(pred_aspect / gt_aspect - 1) > ASPECT_TOLERANCE:
+        raise UserError(f"{what}: predictions of {pred_size[0]}x{pred_size[1]} cannot be resized to ground "
+                        f"truth of {gt_size[0]}x{gt_size[1]} (aspect {pred_aspect:.3f} vs {gt_aspect:.3f}); "
+                        "export the GT at the network's field of view or pick a protocol that crops it")
+
+
+def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Protocol, caps: Sequence[float],
+                    timestamps: np.ndarray | None = None, what: str = "evaluation",
+                    progress: bool = False) -> Evaluation:
+    """Evaluate (N, h, w) predicted depths against (N, H, W) GT depths (0 = no GT) in the same order.
+
+    `timestamps` (N,) lets the protocol exclude its listed frames and names skipped frames in the JSON;
+    `what` names the inputs in error messages.
+    """
+    from tqdm import tqdm
+
+    n = len(gt_depths)
+    if n == 0:
+        raise UserError(f"{what}: the split is empty (no ground-truth frames)")
+    if len(pred_depths) != n:
+        raise UserError(f"{what}: {len(pred_depths)} predictions for {n} ground-truth frames")
+    if gt_depths.ndim != 3 or pred_depths.ndim != 3:
+        raise UserError(f"{what}: need N x H x W arrays, got GT {gt_depths.shape} and predictions "
+                        f"{pred_depths.shape}")
+    if not caps:
+        raise UserError(f"{what}: no cap (--max-depth) given")
+    if timestamps is not None and len(timestamps) != n:
+        raise UserError(f"{what}: {len(timestamps)} timestamps for {n} ground-truth frames")
+    excluded = (np.isin(timestamps, protocol.exclude_timestamps) if timestamps is not None
+                else np.zeros(n, dtype=bool))
+    results = {cap_key(c): CapResult(float(c), {m: np.full(n, np.nan) for m in METRIC_NAMES},
+                                     np.full(n, np.nan), np.zeros(n, dtype=np.int64)) for c in caps}
+    window = crop_window(gt_depths.shape[1:], protocol)
+    gt_size = gt_depths[0][window].shape if window else gt_depths.shape[1:]
+    check_aspect(gt_size, pred_depths.shape[1:], what)
+    gt_bad = pred_bad = 0
+    for i in tqdm(range(n), desc="evaluate", unit="frame", disable=not progress):
+        if excluded[i]:
+            continue
+        gt = np.asarray(gt_depths[i][window] if window else gt_depths[i], dtype=np.float32)
+        pred = resize_depth(np.asarray(pred_depths[i]), gt.shape, protocol.resize)
+        gt_finite = np.isfinite(gt)
+        pred_ok = np.isfinite(pred) & (pred > 0)
+        gt_bad += int((~gt_finite).sum())
+        pred_bad += int((~pred_ok).sum())
+        pred = np.where(pred_ok, pred, np.float32(np.nan))
+        for res in results.values():
+            scored = score_frame(gt, pred, protocol, res.cap)
+            if scored is None:
+                continue
+            errors, res.ratios[i], res.pixels[i] = scored
+            for name, value in errors.items():
+                res.per_frame[name][i] = value
+    for key, res in results.items():
+        if not res.evaluated.any():
+            raise UserError(f"{what}: no frame has valid ground truth under the {key} m cap "
+                            f"({protocol.describe(res.cap)})")
+    return Evaluation(protocol, results, None if timestamps is None else np.asarray(timestamps), excluded,
+                      gt_bad, pred_bad, window is not None)

@@ -1,0 +1,33 @@
+"""Settings of the night-encoder adaptation and their named profiles."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class NightConfig:
+    adapt_stages: tuple[int, ...] = (3, 4, 5)  # the paper's best: without cnv-1,2 (Table 2)
+    steps: int = 400
+    batch_size: int = 8
+    lr: float = 1e-4  # paper Sec. 4.2, halved at 3/5 and 4/5 of the steps
+    betas: tuple[float, float] = (0.9, 0.999)  # the paper names Adam only: Monodepth2's (torch's default) betas
+    patch_reduction: str = "mean"  # see adfa.adversarial for why not the paper's sum
+    disc_max_width: int = 256
+    adapt_bn: bool = True  # F_n's BatchNorm layers track night statistics (train mode); False keeps F_d's
+    log_every: int = 10
+    checkpoint_every: int = 100
+    collapse_accuracy: float = 0.99  # a D_i this accurate ...
+    collapse_patience: int = 3  # ... for this many log intervals in a row has collapsed F_n's gradient
+    num_workers: int = 0
+    seed: int = 0
+
+
+PROFILES = {
+    "tiny": NightConfig(steps=4, batch_size=2, log_every=2, checkpoint_every=2, disc_max_width=32,
+                        collapse_patience=1),
+    # a few minutes of the 2-core CPU at 64x128
+    "demo": NightConfig(steps=400, batch_size=8, log_every=10, checkpoint_every=100),
+    # 40 epochs of ~20k night images (Sec. 4.1-4.2) at Monodepth2's batch size 12
+    "paper": NightConfig(steps=66_000, batch_size=12, log_every=50, checkpoint_every=2000, num_workers=4),
+}

@@ -1,0 +1,102 @@
+"""The resumable adaptation loop: a "night-encoder" run folder with log, checkpoints and a training curve."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from torch import nn
+from torch.utils.data import Dataset
+from tqdm import tqdm
+
+from adfa.fileio import load_checkpoint, save_checkpoint
+from adfa.runs import RunDir, seed_everything
+from adfa.train_night.batches import endless_batches
+from adfa.train_night.config import NightConfig
+from adfa.train_night.curves import plot_curves
+from adfa.train_night.monitor import CollapseMonitor, RunningMeans
+from adfa.train_night.networks import NightNetworks, build_night_networks
+from adfa.train_night.schedule import halving_factor, set_lr
+from adfa.train_night.step import AdversarialStep
+
+KIND = "night-encoder"
+CURVE_FILE = "curves.png"
+
+
+def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_images: Dataset,
+                config: NightConfig, run_config: dict[str, Any], profile: str, resume: bool = False,
+                device: str = "cpu", progress: bool = True) -> NightNetworks:
+    """Adapt F_n (a copy of `day_encoder`) to `night_images` against D_i fed F_d(`day_images`).
+
+    `run_config` is what run.json records (it must name the day run); with `resume` the newest checkpoint
+    is continued. Returns the networks after the last step.
+    """
+    run.create(KIND, run_config, profile, config.seed, resume)
+    seed_everything(config.seed)
+    nets = build_night_networks(day_encoder, config.adapt_stages, config.disc_max_width,
+                                source=str(run_config.get("day_model", "day model"))).to(device)
+    update = AdversarialStep(nets, config)
+    start = 0
+    latest = run.latest_checkpoint() if resume else None
+    if latest is not None:
+        state, meta = load_checkpoint(latest, KIND, map_location=str(device))
+        update.load_state(state)
+        start = meta["step"]
+    if start >= config.steps:
+        tqdm.write(f"{run.path}: already trained for {start} steps")
+        return nets
+
+    keys = list(nets.discriminators)
+    day_batches = endless_batches(day_images, config.batch_size, config.seed, "day images", start,
+                                  config.num_workers, device)
+    night_batches = endless_batches(night_images, config.batch_size, config.seed + 1_000_003, "night images", start,
+                                    config.num_workers, device)
+    means = RunningMeans()
+    monitor = CollapseMonitor(keys, config.collapse_accuracy, config.collapse_patience)
+    update.train_mode()
+    bar = tqdm(range(start, config.steps), initial=start, total=config.steps, desc="train-night",
+               unit="step", dynamic_ncols=True, disable=not progress)
+    for step in bar:
+        lr = config.lr * halving_factor(step, config.steps)
+        set_lr(update.opt_night, lr)
+        set_lr(update.opt_disc, lr)
+        means.add(update(next(day_batches), next(night_batches)))
+        done = step + 1
+        if done % config.log_every == 0 or done == config.steps:
+            record = {"step": done, "lr": lr, **means.pop()}
+            run.log(record)
+            for event in monitor.check(record):
+                run.log({"step": done, **event})
+                tqdm.write(f"warning: step {done}: {event['message']}", file=sys.stderr)
+            bar.set_postfix_str(_postfix(record, keys))
+        if done % config.checkpoint_every == 0 or done == config.steps:
+            _checkpoint(run, update, done, config)
+    return nets
+
+
+def _postfix(record: dict[str, float], keys: list[str]) -> str:
+    accs = " ".join(f"{k}={record[f'acc_{k}']:.2f}" for k in keys)
+    return f"L_D={record['loss_d']:.3f} L_Fn={record['loss_fn']:.3f} acc {accs}"
+
+
+def _checkpoint(run: RunDir, update: AdversarialStep, step: int, config: NightConfig) -> None:
+    """Write step-N.pt atomically, then drop older checkpoints and redraw the training curve."""
+    path = run.checkpoint_path(step)
+    save_checkpoint(path, KIND, update.state(), {"step": step, "total_steps": config.steps,
+                                                 "adapt_stages": list(config.adapt_stages)})
+    for old in run.checkpoint_dir.glob("step-*.pt"):
+        if old != path:
+            old.unlink()
+    write_curves(run)
+
+
+def write_curves(run: RunDir) -> None:
+    """curves.png: both losses and each D_i's accuracy (chance = 0.5) against the step."""
+    by_step = {r["step"]: r for r in run.read_log() if "loss_d" in r}  # a resumed run re-logs some steps
+    records = [by_step[s] for s in sorted(by_step)]
+    if not records:
+        return
+    acc_keys = sorted(k for k in records[-1] if k.startswith("acc_"))
+    plot_curves(records, {"losses (eq. 3)": ["loss_d", "loss_fn"], "discriminator accuracy": acc_keys},
+                run.path / CURVE_FILE, f"train-night: {run.path.name}", hlines={"discriminator accuracy": 0.5})
+

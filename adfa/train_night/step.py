@@ -1,0 +1,69 @@
+"""One adversarial update (paper Sec. 3.2-3.3): the D_i learn to tell F_d(I_d) from F_n(I_n) by L_D, then F_n
+learns to fool the updated D_i by L_Fn (equation (3)). F_d only runs forward, without gradients."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from adfa.adversarial import discriminator_accuracy, discriminator_loss, night_encoder_loss
+from adfa.train_night.config import NightConfig
+from adfa.train_night.networks import NightNetworks
+
+
+class AdversarialStep:
+    """Holds the two Adam optimisers (F_n and all D_i) and performs one update per call."""
+
+    def __init__(self, nets: NightNetworks, config: NightConfig):
+        self.nets = nets
+        self.config = config
+        self.opt_night = torch.optim.Adam(nets.night_encoder.parameters(), lr=config.lr, betas=config.betas)
+        self.opt_disc = torch.optim.Adam(nets.discriminators.parameters(), lr=config.lr, betas=config.betas)
+
+    def train_mode(self) -> None:
+        self.nets.day_encoder.eval()
+        self.nets.discriminators.train()
+        self.nets.night_encoder.train(self.config.adapt_bn)
+
+    def _judge(self, features: dict[str, Tensor]) -> dict[str, Tensor]:
+        return {k: self.nets.discriminators[k](f) for k, f in features.items()}
+
+    def __call__(self, day_images: Tensor, night_images: Tensor) -> dict[str, float]:
+        """Update the D_i, then F_n; returns both losses, each D_i's accuracy and the spread of its logits."""
+        nets, red = self.nets, self.config.patch_reduction
+        with torch.no_grad():
+            day_feats = nets.select(nets.day_encoder(day_images))
+        night_feats = nets.select(nets.night_encoder(night_images))
+
+        day_logits = self._judge(day_feats)
+        night_logits = self._judge({k: f.detach() for k, f in night_feats.items()})
+        loss_d = discriminator_loss(day_logits, night_logits, red)
+        self.opt_disc.zero_grad(set_to_none=True)
+        loss_d.backward()
+        self.opt_disc.step()
+
+        nets.discriminators.requires_grad_(False)
+        try:
+            loss_fn = night_encoder_loss(self._judge(night_feats), red)
+            self.opt_night.zero_grad(set_to_none=True)
+            loss_fn.backward()
+            self.opt_night.step()
+        finally:
+            nets.discriminators.requires_grad_(True)
+
+        metrics = {"loss_d": loss_d.item(), "loss_fn": loss_fn.item()}
+        for k, acc in discriminator_accuracy(day_logits, night_logits).items():
+            metrics[f"acc_{k}"] = acc
+            metrics[f"logit_std_{k}"] = torch.cat([day_logits[k].flatten(), night_logits[k].flatten()]).std().item()
+        return metrics
+
+    def state(self) -> dict:
+        return {"night_encoder": self.nets.night_encoder.state_dict(),
+                "discriminators": self.nets.discriminators.state_dict(),
+                "opt_night": self.opt_night.state_dict(), "opt_disc": self.opt_disc.state_dict()}
+
+    def load_state(self, state: dict) -> None:
+        self.nets.night_encoder.load_state_dict(state["night_encoder"])
+        self.nets.discriminators.load_state_dict(state["discriminators"])
+        self.opt_night.load_state_dict(state["opt_night"])
+        self.opt_disc.load_state_dict(state["opt_disc"])

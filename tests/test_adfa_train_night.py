@@ -1,0 +1,207 @@
+"""The night-encoder adaptation: frozen F_d, F_n from F_d, D_i updates, schedule, collapse log, resume."""
+
+import dataclasses
+
+import pytest
+import torch
+
+from adfa.adversarial import night_encoder_loss
+from adfa.cli_tools import UserError
+from adfa.fileio import load_checkpoint
+from adfa.nets.resnet import ResNetEncoder
+from adfa.runs import RunDir
+from adfa.train_night.batches import endless_batches
+from adfa.train_night.config import PROFILES
+from adfa.train_night.loop import CURVE_FILE, KIND, train_night
+from adfa.train_night.monitor import CollapseMonitor
+from adfa.train_night.networks import build_night_networks, parse_stages
+from adfa.train_night.schedule import halving_factor
+from adfa.train_night.step import AdversarialStep
+
+H, W = 32, 64
+
+
+class Images(torch.utils.data.Dataset):
+    """Generated unpaired images: day bright, night dark with a few saturated spots."""
+
+    def __init__(self, n, night, seed):
+        g = torch.Generator().manual_seed(seed)
+        self.images = torch.rand(n, 3, H, W, generator=g)
+        if night:
+            self.images = self.images * 0.15
+            self.images[:, :, ::9, ::13] = 1.0
+
+    def __len__(self):
+        return len(self.images)
+
+    def __getitem__(self, i):
+        return {"color": self.images[i]}
+
+
+class TinyEncoder(torch.nn.Module):
+    """Five stride-2 conv+BN stages shaped like a ResNet's cnv-1..cnv-5, small enough for fast checkpoints."""
+
+    num_ch_enc = [4, 4, 8, 8, 16]
+
+    def __init__(self):
+        super().__init__()
+        chans = [3, *self.num_ch_enc]
+        self.stages = torch.nn.ModuleList(
+            torch.nn.Sequential(torch.nn.Conv2d(a, b, 3, 2, 1), torch.nn.BatchNorm2d(b), torch.nn.ReLU())
+            for a, b in zip(chans[:-1], chans[1:], strict=True))
+
+    def forward(self, x):
+        feats = []
+        for stage in self.stages:
+            x = stage(x)
+            feats.append(x)
+        return feats
+
+
+def _encoder():
+    torch.manual_seed(0)
+    return TinyEncoder()
+
+
+def _state(module):
+    return {k: v.clone() for k, v in module.state_dict().items()}
+
+
+def _run(tmp_path, name, config, resume=False, encoder=None):
+    run = RunDir(tmp_path / name)
+    nets = train_night(run, encoder or _encoder(), Images(6, False, 1), Images(6, True, 2), config,
+                       {"day_model": "runs/day", "night": "night-train"}, "tiny", resume=resume, progress=False)
+    return run, nets
+
+
+def test_parse_stages():
+    assert parse_stages("5,3,4") == (3, 4, 5)
+    assert parse_stages("1, 2,2") == (1, 2)
+    for bad in ("", "0,3", "3,6", "a"):
+        with pytest.raises(UserError, match="--adapt-stages"):
+            parse_stages(bad)
+
+
+def test_encoder_without_the_adapted_stages_is_refused():
+    class ThreeStage(torch.nn.Module):
+        num_ch_enc = [8, 16, 32]
+
+    with pytest.raises(UserError, match="runs/day: the day encoder has 3 stages.*cnv-4,5"):
+        build_night_networks(ThreeStage(), (3, 4, 5), 32, source="runs/day")
+
+
+def test_halving_schedule():
+    assert [halving_factor(s, 10) for s in range(10)] == [1.0] * 6 + [0.5] * 2 + [0.25] * 2
+
+
+def test_endless_batches_cover_each_epoch_and_resume_exactly():
+    data = Images(5, False, 0)
+    full = endless_batches(data, 2, seed=3, name="day")
+    first = [next(full) for _ in range(6)]  # 2 full batches per epoch -> 3 epochs
+    seen = torch.cat(first[:2])
+    assert len({tuple(x.flatten()[:4].tolist()) for x in seen}) == 4  # 4 distinct images in an epoch
+    resumed = endless_batches(data, 2, seed=3, name="day", start=3)
+    assert all(torch.equal(next(resumed), b) for b in first[3:])
+    with pytest.raises(UserError, match="night: 5 images, fewer than one batch of 8"):
+        next(endless_batches(data, 8, seed=0, name="night"))
+
+
+def test_discriminators_fit_every_resnet18_stage():
+    nets = build_night_networks(ResNetEncoder(18), (1, 2, 3, 4, 5), 256)
+    with torch.no_grad():
+        feats = nets.select(nets.night_encoder.eval()(torch.rand(1, 3, 64, 128)))
+        grids = {k: tuple(nets.discriminators[k](f).shape[2:]) for k, f in feats.items()}
+    assert grids == {"cnv1": (4, 8), "cnv2": (4, 8), "cnv3": (4, 8), "cnv4": (4, 8), "cnv5": (2, 4)}
+    assert nets.night_encoder is not nets.day_encoder
+    assert not any(p.requires_grad for p in nets.day_encoder.parameters())
+    assert all(p.requires_grad for p in nets.night_encoder.parameters())
+
+
+def test_step_updates_discriminators_and_lowers_night_loss():
+    config = dataclasses.replace(PROFILES["tiny"], lr=1e-3)
+    nets = build_night_networks(_encoder(), (3, 4, 5), 32)
+    update = AdversarialStep(nets, config)
+    update.train_mode()
+    day, night = Images(2, False, 1).images, Images(2, True, 2).images
+    disc_before = _state(nets.discriminators)
+    fn_before = build_night_networks(_encoder(), (3, 4, 5), 32).night_encoder.train()
+    metrics = update(day, night)
+    assert set(metrics) >= {"loss_d", "loss_fn", "acc_cnv3", "acc_cnv4", "acc_cnv5", "logit_std_cnv5"}
+    assert any(not torch.equal(v, nets.discriminators.state_dict()[k]) for k, v in disc_before.items())
+    with torch.no_grad():
+        judge = {k: nets.discriminators[k] for k in nets.discriminators}
+        before = night_encoder_loss({k: judge[k](f) for k, f in nets.select(fn_before(night)).items()})
+        after = night_encoder_loss({k: judge[k](f) for k, f in nets.select(nets.night_encoder(night)).items()})
+    assert after < before  # F_n moved its night features towards what the D_i call "day"
+    assert all(p.grad is None for p in nets.day_encoder.parameters())
+
+
+def test_train_night_freezes_day_encoder_and_writes_the_run(tmp_path):
+    encoder = _encoder()
+    day_before = _state(encoder)
+    run, nets = _run(tmp_path, "night", PROFILES["tiny"], encoder=encoder)
+    assert nets.day_encoder is encoder
+    assert all(torch.equal(v, encoder.state_dict()[k]) for k, v in day_before.items())  # weights and BN stats
+    night_state = nets.night_encoder.state_dict()
+    assert any(not torch.equal(v, night_state[k]) for k, v in day_before.items())
+    info = run.info()
+    assert info["kind"] == KIND and info["config"]["day_model"] == "runs/day"
+    log = run.read_log()
+    steps = [r for r in log if "loss_d" in r]
+    assert [r["step"] for r in steps] == [2, 4]
+    assert {"acc_cnv3", "acc_cnv4", "acc_cnv5", "lr"} <= set(steps[0])
+    assert steps[-1]["lr"] == pytest.approx(PROFILES["tiny"].lr * 0.5)  # the 4th step (index 3) is past 3/5 * 4
+    assert [p.name for p in run.checkpoint_dir.iterdir()] == ["step-00000004.pt"]
+    state, meta = load_checkpoint(run.latest_checkpoint(), KIND)
+    assert meta["step"] == 4 and sorted(state) == ["discriminators", "night_encoder", "opt_disc", "opt_night"]
+    assert (run.path / CURVE_FILE).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_resume_continues_to_the_same_weights(tmp_path, monkeypatch):
+    config = dataclasses.replace(PROFILES["tiny"], steps=4, checkpoint_every=2)
+    _, whole = _run(tmp_path, "whole", config)
+
+    calls = {"n": 0}
+    original = AdversarialStep.__call__
+
+    def dies_on_third(self, day, night):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return original(self, day, night)
+
+    monkeypatch.setattr(AdversarialStep, "__call__", dies_on_third)
+    with pytest.raises(KeyboardInterrupt):
+        _run(tmp_path, "broken", config)
+    monkeypatch.setattr(AdversarialStep, "__call__", original)
+    with pytest.raises(UserError, match="already holds a run"):
+        _run(tmp_path, "broken", config)
+    run, resumed = _run(tmp_path, "broken", config, resume=True)
+    for k, v in whole.night_encoder.state_dict().items():
+        assert torch.allclose(v.float(), resumed.night_encoder.state_dict()[k].float(), atol=1e-6), k
+    with pytest.raises(UserError, match="changed: adapt_stages"):
+        RunDir(run.path).create(KIND, {"day_model": "runs/day", "night": "night-train", "adapt_stages": [4]},
+                                "tiny", 0, resume=True)
+
+
+def test_collapse_monitor():
+    mon = CollapseMonitor(["cnv4", "cnv5"], accuracy=0.99, patience=2)
+    ok = {"acc_cnv4": 0.6, "logit_std_cnv4": 0.5, "acc_cnv5": 0.6, "logit_std_cnv5": 0.5}
+    assert mon.check(ok) == []
+    wins = dict(ok, acc_cnv4=1.0)
+    assert mon.check(wins) == []  # one interval is not yet a collapse
+    events = mon.check(wins)
+    assert [(e["stage"], e["kind"]) for e in events] == [("cnv4", "separates")]
+    assert mon.check(wins) == []  # reported once
+    flat = dict(ok, logit_std_cnv5=0.0)
+    assert [(e["stage"], e["kind"]) for e in mon.check(flat)] == [("cnv5", "constant")]
+    assert mon.check(ok) == []
+    assert [e["kind"] for e in mon.check(flat)] == ["constant"]  # a new onset after recovery
+
+
+def test_collapse_is_logged_by_the_loop(tmp_path, capsys):
+    config = dataclasses.replace(PROFILES["tiny"], collapse_accuracy=0.0, adapt_stages=(5,))
+    run, _ = _run(tmp_path, "collapse", config)
+    events = [r for r in run.read_log() if r.get("event") == "discriminator-collapse"]
+    assert [(e["step"], e["stage"], e["kind"]) for e in events] == [(2, "cnv5", "separates")]
+    assert "discriminator cnv5 collapsed" in capsys.readouterr().err

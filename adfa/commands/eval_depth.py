@@ -1,0 +1,74 @@
+"""`adfa eval-depth`: the paper's Table 1 metrics of a depth run (or of saved predictions) against GT depth."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "evaluate depth against ground truth (abs_rel ... a3, median scaling, per protocol and cap)"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.evaluation.protocols import PROTOCOLS
+
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--model", metavar="RUN", help="a depth run folder: predicts the GT frames of --traverse")
+    source.add_argument("--pred-depths", metavar="NPY",
+                        help="N x h x w float32 depths in the GT file's order (resized to the GT's size)")
+    parser.add_argument("--traverse", metavar="NAME", help="traverse of the GT frames (with --model), e.g. night-test")
+    parser.add_argument("--gt-depths", required=True, metavar="NPZ", help="GT from `adfa export-gt`")
+    parser.add_argument("--max-depth", type=float, nargs="+", default=[40.0, 60.0], metavar="M",
+                        help="caps in metres, one table block each")
+    parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="monodepth2",
+                        help="masks, clipping order, crop and cap of a published evaluation")
+    parser.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    parser.add_argument("--name", help="method name in the table (default: the run or predictions file name)")
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
+
+
+def summary_lines(result: dict) -> list[str]:
+    """Counts and scale-ratio statistics per cap, under the table."""
+    counts = result["counts"]
+    lines = [f"frames {counts['frames']}, excluded by the protocol {counts['excluded']}; invalid pixels: "
+             f"GT {counts['gt_nonfinite_pixels']}, predictions {counts['pred_invalid_pixels']}"
+             + ("; raw RobotCar GT cropped" if counts["gt_cropped"] else "")]
+    for key, per_cap in counts["per_cap"].items():
+        ratios = result["scale_ratios"][key]
+        lines.append(f"{key} m: {per_cap['evaluated']} frames evaluated, {per_cap['skipped_no_gt']} without GT "
+                     f"skipped, {per_cap['pixels']} pixels; scale ratio median {ratios['median']:.3f}, "
+                     f"std/median {ratios['std_rel']:.3f}")
+    return lines
+
+
+def run(args: argparse.Namespace) -> None:
+    from adfa.cli_tools import UserError
+    from adfa.evaluation.depth_files import load_gt_depths, load_pred_depths
+    from adfa.evaluation.evaluate import evaluate_depths
+    from adfa.evaluation.protocols import get_protocol
+    from adfa.evaluation.report import to_markdown
+    from adfa.fileio import write_json
+
+    gt = load_gt_depths(args.gt_depths)
+    if args.model:
+        import adfa.predict as p
+
+        if not args.traverse:
+            raise UserError("--model needs --traverse (the traverse the GT frames come from)")
+        traverse = p.open_traverse(args.traverse, args.profile or p.run_profile(args.model))
+        pred = p.predict_traverse(p.load_model(args.model, args.device), traverse, gt.timestamps, args.batch_size)
+        what = f"{args.model} on {args.traverse} vs {gt.path}"
+    else:
+        pred = load_pred_depths(args.pred_depths)
+        what = f"{args.pred_depths} vs {gt.path}"
+    protocol = get_protocol(args.protocol)
+    evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True)
+    name = args.name or Path(args.model or args.pred_depths).stem
+    result = {"name": name, **evaluation.to_dict(), "model": args.model, "pred_depths": args.pred_depths,
+              "traverse": args.traverse, "gt_depths": str(gt.path)}
+    print(f"protocol {protocol.name} ({protocol.source})")
+    print(to_markdown([result]))
+    print("\n".join(summary_lines(result)))
+    if args.json:
+        write_json(args.json, result)

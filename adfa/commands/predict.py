@@ -1,0 +1,47 @@
+"""`adfa predict`: depth maps (.npy, metres) and magma PNGs for a folder of images or a traverse."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "predict depth (.npy metres + magma PNG per image) with a depth run"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", required=True, metavar="RUN", help="a depth run folder (day, ADFA or CycleGAN)")
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--images", metavar="DIR", help="a folder of .png/.jpg images; outputs at each image's size")
+    source.add_argument("--traverse", metavar="NAME",
+                        help="a night-town traverse name or a traverse folder; outputs at the network's size, "
+                             "named by timestamp")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (rerun to resume)")
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
+    parser.add_argument("--overwrite", action="store_true", help="predict again images already in --out")
+
+
+def run(args: argparse.Namespace) -> None:
+    import adfa.predict as p
+
+    predictor = p.load_model(args.model, args.device)
+    size = tuple(predictor.input_size)
+    if args.images:
+        paths = p.list_images(args.images)
+        stems = [path.stem for path in paths]
+        source = str(Path(args.images).resolve())
+
+        def load(i):
+            return p.read_image(paths[i], size)
+    else:
+        traverse = p.open_traverse(args.traverse, args.profile or p.run_profile(args.model))
+        stems = [str(int(t)) for t in traverse.timestamps]
+        source = str(getattr(traverse, "path", args.traverse))
+
+        def load(i):
+            return traverse.load_image(i, size=size), size
+    p.open_output(Path(args.out), {"model": str(Path(args.model).resolve()), "source": source,
+                                   "input_size": list(size)}, args.overwrite)
+    done = p.predict_to_folder(predictor, stems, load, args.out, args.batch_size, args.overwrite)
+    print(f"adfa predict: {done} images predicted, {len(stems) - done} already in {args.out}")

@@ -1,0 +1,189 @@
+"""Depth prediction with any depth run (day model, ADFA night encoder, CycleGAN cascade).
+
+`predict_traverse` returns the depths of a traverse's frames as one (N, H, W) array at the network's input
+size (eval-depth and the comparison tables use it); `predict_to_folder` writes one float32 `.npy` of metres
+and one magma-coloured PNG per image, skipping images already done so that a stopped run resumes.
+The predictor is `adfa.model.load_predictor(run, device)`: `predict_depth((B, 3, H, W) in [0, 1])` ->
+(B, 1, H, W) metres, and `input_size` (H, W).
+"""
+
+from __future__ import annotations
+
+import os
+from collections import Counter
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+from adfa.evaluation.resize import resize_depth
+from adfa.fileio import atomic_path, read_json, write_json
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+MANIFEST = "predict.json"
+
+
+def images_to_batch(images: Sequence[np.ndarray]):
+    """A (B, 3, H, W) float32 tensor in [0, 1] from H x W x 3 RGB images (uint8, or float in [0, 1])."""
+    import torch
+
+    arrays = []
+    for image in images:
+        image = np.asarray(image)
+        if image.ndim != 3 or image.shape[2] != 3:
+            raise UserError(f"expected H x W x 3 RGB images, got shape {image.shape}")
+        arrays.append(image.astype(np.float32) / 255.0 if image.dtype == np.uint8 else image.astype(np.float32))
+    return torch.from_numpy(np.stack(arrays)).permute(0, 3, 1, 2).contiguous()
+
+
+def predict_batch(predictor: Any, images: Sequence[np.ndarray]) -> np.ndarray:
+    """Depths (B, H, W) float32 in metres for images at the predictor's input size."""
+    import torch
+
+    batch = images_to_batch(images).to(getattr(predictor, "device", "cpu"))
+    with torch.inference_mode():
+        depth = predictor.predict_depth(batch)
+    return depth[:, 0].float().cpu().numpy()
+
+
+def _batches(predictor: Any, count: int, load: Callable[[int], np.ndarray], batch_size: int,
+             progress: bool, desc: str) -> Iterator[tuple[int, np.ndarray]]:
+    """(i, depth) for i in range(count), predicted `batch_size` images at a time under a tqdm bar."""
+    from tqdm import tqdm
+
+    if batch_size < 1:
+        raise UserError(f"--batch-size must be at least 1, got {batch_size}")
+    with tqdm(total=count, desc=desc, unit="img", disable=not progress) as bar:
+        for start in range(0, count, batch_size):
+            indices = range(start, min(start + batch_size, count))
+            yield from zip(indices, predict_batch(predictor, [load(i) for i in indices]), strict=True)
+            bar.update(len(indices))
+
+
+def traverse_indices(traverse: Any, timestamps: Sequence[int] | None) -> list[int]:
+    """Frame indices of `timestamps` (all frames if None) in the traverse; unknown ones are an error."""
+    known = [int(t) for t in traverse.timestamps]
+    if timestamps is None:
+        return list(range(len(known)))
+    where = {t: i for i, t in enumerate(known)}
+    missing = [int(t) for t in timestamps if int(t) not in where]
+    if missing:
+        raise UserError(f"{getattr(traverse, 'path', 'traverse')}: {len(missing)} requested timestamps are not "
+                        f"frames of this traverse (first: {missing[:3]})")
+    return [where[int(t)] for t in timestamps]
+
+
+def predict_traverse(predictor: Any, traverse: Any, timestamps: Sequence[int] | None = None,
+                     batch_size: int = 8, progress: bool = True) -> np.ndarray:
+    """(N, H, W) float32 depths in metres of the traverse's frames (those of `timestamps`, in that order)."""
+    indices = traverse_indices(traverse, timestamps)
+    size = tuple(predictor.input_size)
+    out = np.empty((len(indices), *size), dtype=np.float32)
+    for i, depth in _batches(predictor, len(indices), lambda i: traverse.load_image(indices[i], size=size),
+                             batch_size, progress, "predict"):
+        out[i] = depth
+    return out
+
+
+def colorize_depth(depth: np.ndarray) -> np.ndarray:
+    """H x W x 3 uint8 RGB of the disparity 1 / depth in magma, normalised from its minimum to its 95th
+    percentile (Monodepth2's test_simple.py), so near is bright and far is dark."""
+    from matplotlib import colormaps
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disp = np.where(np.isfinite(depth) & (depth > 0), 1.0 / depth, np.nan)
+    finite = disp[np.isfinite(disp)]
+    lo, hi = (float(finite.min()), float(np.percentile(finite, 95))) if finite.size else (0.0, 1.0)
+    scaled = np.clip((np.nan_to_num(disp, nan=lo) - lo) / max(hi - lo, 1e-12), 0.0, 1.0)
+    return (colormaps["magma"](scaled)[..., :3] * 255).astype(np.uint8)
+
+
+def write_prediction(out_dir: Path, stem: str, depth: np.ndarray) -> None:
+    """`<stem>.npy` (float32 metres) and `<stem>.png` (magma), each written atomically; the PNG last, so its
+    presence marks the image as done."""
+    import cv2
+
+    with atomic_path(out_dir / f"{stem}.npy") as tmp:
+        np.save(tmp, depth.astype(np.float32), allow_pickle=False)
+    with atomic_path(out_dir / f"{stem}.png") as tmp:
+        if not cv2.imwrite(str(tmp), cv2.cvtColor(colorize_depth(depth), cv2.COLOR_RGB2BGR)):
+            raise UserError(f"{out_dir / stem}.png: could not be written")
+
+
+def open_output(out_dir: Path, manifest: dict[str, Any], overwrite: bool) -> None:
+    """Create `out_dir`, or check that it holds predictions of the same model and source (resume)."""
+    path = out_dir / MANIFEST
+    if path.exists() and not overwrite and read_json(path) != manifest:
+        raise UserError(f"{out_dir}: holds predictions of another model or input ({read_json(path)}); pass "
+                        "--overwrite or choose another --out")
+    write_json(path, manifest)
+
+
+def predict_to_folder(predictor: Any, stems: Sequence[str], load: Callable[[int], tuple[np.ndarray, tuple]],
+                      out_dir: str | os.PathLike, batch_size: int = 8, overwrite: bool = False,
+                      progress: bool = True) -> int:
+    """Predict and write every item not yet done; `load(i)` gives (image at input size, output size (H, W)).
+
+    Returns how many images were predicted (the rest were already there).
+    """
+    out_dir = Path(out_dir)
+    repeated = sorted(stem for stem, n in Counter(stems).items() if n > 1)
+    if repeated:
+        raise UserError(f"several images would write the same output name: {', '.join(repeated[:5])}")
+    todo = [i for i, stem in enumerate(stems) if overwrite or not (out_dir / f"{stem}.png").exists()]
+    sizes: dict[int, tuple] = {}
+
+    def load_todo(k: int) -> np.ndarray:
+        image, sizes[k] = load(todo[k])
+        return image
+
+    for k, depth in _batches(predictor, len(todo), load_todo, batch_size, progress, "predict"):
+        write_prediction(out_dir, stems[todo[k]], resize_depth(depth, sizes.pop(k)))
+    return len(todo)
+
+
+def load_model(run: str | os.PathLike, device: str) -> Any:
+    """The predictor of a depth run folder (adfa.model.load_predictor)."""
+    from adfa.model import load_predictor
+
+    return load_predictor(Path(run), device)
+
+
+def open_traverse(name: str, profile: str) -> Any:
+    """The traverse called `name` (a night-town traverse name or a folder) for `profile`."""
+    from adfa.data import Traverse, resolve_traverse
+
+    return Traverse(resolve_traverse(name, profile))
+
+
+def run_profile(run: str | os.PathLike) -> str:
+    """The profile a run was trained with, to find the night town it belongs to."""
+    from adfa.runs import RunDir
+
+    return RunDir(run).info().get("profile", "demo")
+
+
+def list_images(images_dir: str | os.PathLike) -> list[Path]:
+    """The image files of a folder, sorted by name."""
+    images_dir = Path(images_dir)
+    if not images_dir.is_dir():
+        raise UserError(f"{images_dir}: not a folder")
+    found = sorted(p for p in images_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
+    if not found:
+        raise UserError(f"{images_dir}: no images ({', '.join(IMAGE_SUFFIXES)})")
+    return found
+
+
+def read_image(path: Path, size: tuple[int, int]) -> tuple[np.ndarray, tuple[int, int]]:
+    """An image file as RGB uint8 resized to `size` (area averaging when shrinking), and its own size."""
+    import cv2
+
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise UserError(f"{path}: not a readable image")
+    height, width = size
+    shrink = bgr.shape[0] > height or bgr.shape[1] > width
+    resized = cv2.resize(bgr, (width, height), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    return cv2.cvtColor(resized, cv2.COLOR_BGR2RGB), bgr.shape[:2]

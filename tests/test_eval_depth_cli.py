@@ -1,0 +1,120 @@
+"""`adfa eval-depth` on saved predictions and on a (stand-in) model: numbers, JSON, printing, bad input."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+import adfa.predict as p
+from adfa.cli_tools import UserError
+from adfa.commands import eval_depth
+
+# The hand-made frame of test_eval_protocols: monodepth2 gives abs_rel 0.53125 and ratio 1.5 at 40 m.
+GT = np.array([[[5e-4, 2, 4, 8, 16, 50, 0]]], dtype=np.float32)
+PRED = np.array([[[1e-4, 1, 2, 6, 100, 25, 3]]], dtype=np.float32)
+
+
+def parse(*argv):
+    parser = argparse.ArgumentParser()
+    eval_depth.configure(parser)
+    return parser.parse_args(list(argv))
+
+
+def write_inputs(tmp_path, gt=GT, pred=PRED, timestamps=None):
+    stamps = np.arange(len(gt), dtype=np.int64) if timestamps is None else timestamps
+    np.savez(tmp_path / "gt.npz", depth=gt, timestamps=stamps)
+    np.save(tmp_path / "preds.npy", pred)
+    return str(tmp_path / "gt.npz"), str(tmp_path / "preds.npy")
+
+
+def test_saved_predictions_give_the_table_and_json(tmp_path, capsys):
+    gt, pred = write_inputs(tmp_path)
+    out = tmp_path / "res.json"
+    eval_depth.run(parse("--pred-depths", pred, "--gt-depths", gt, "--max-depth", "40", "60", "--json", str(out)))
+    result = json.loads(out.read_text())
+    assert result["protocol"] == "monodepth2" and list(result["results"]) == ["40", "60"]
+    assert result["results"]["40"]["abs_rel"] == pytest.approx(0.53125)
+    assert result["scale_ratios"]["40"]["median"] == pytest.approx(1.5)
+    assert result["gt_depths"].endswith("gt.npz") and result["pred_depths"] == pred and result["model"] is None
+    printed = capsys.readouterr().out
+    assert "**Max depth 40 m**" in printed and "| preds | 0.5312 |" in printed
+    assert "40 m: 1 frames evaluated, 0 without GT skipped, 4 pixels; scale ratio median 1.500" in printed
+
+
+def test_protocol_switch_changes_the_numbers(tmp_path):
+    gt, pred = write_inputs(tmp_path)
+    out = tmp_path / "res.json"
+    eval_depth.run(parse("--pred-depths", pred, "--gt-depths", gt, "--max-depth", "40", "--protocol", "adfa",
+                         "--json", str(out)))
+    assert json.loads(out.read_text())["results"]["40"]["abs_rel"] == pytest.approx(0.84375)
+
+
+def test_predictions_at_another_resolution_are_resized(tmp_path):
+    gt = np.full((2, 4, 8), 10.0, dtype=np.float32)
+    gt[:, :, 4:] = 20.0
+    pred = np.full((2, 2, 4), 1.0, dtype=np.float32)
+    pred[:, :, 2:] = 2.0
+    gt_path, pred_path = write_inputs(tmp_path, gt, pred)
+    out = tmp_path / "res.json"
+    eval_depth.run(parse("--pred-depths", pred_path, "--gt-depths", gt_path, "--protocol", "rnw",
+                         "--max-depth", "40", "--json", str(out)))
+    result = json.loads(out.read_text())
+    assert result["results"]["40"]["abs_rel"] == pytest.approx(0.0, abs=1e-6)  # nearest keeps the step
+    assert result["counts"]["per_cap"]["40"]["pixels"] == 64
+
+
+def test_bad_inputs_name_the_files(tmp_path):
+    gt, pred = write_inputs(tmp_path, GT, np.concatenate([PRED, PRED]))
+    with pytest.raises(UserError, match="preds.npy vs .*gt.npz: 2 predictions for 1 ground-truth frames"):
+        eval_depth.run(parse("--pred-depths", pred, "--gt-depths", gt))
+    with pytest.raises(UserError, match="nothing.npy: predictions file not found"):
+        eval_depth.run(parse("--pred-depths", str(tmp_path / "nothing.npy"), "--gt-depths", gt))
+    gt, pred = write_inputs(tmp_path, np.zeros_like(GT), PRED)
+    with pytest.raises(UserError, match="no frame has valid ground truth under the 40 m cap"):
+        eval_depth.run(parse("--pred-depths", pred, "--gt-depths", gt))
+    with pytest.raises(UserError, match="--model needs --traverse"):
+        eval_depth.run(parse("--model", "run", "--gt-depths", gt))
+
+
+class HalfDepthPredictor:
+    """Predicts half the true depth of FakeTown's frames."""
+
+    input_size = (2, 4)
+
+    def predict_depth(self, images):
+        return images[:, :1] * 255 / 2
+
+
+class FakeTown:
+    """Frame i: the left half at 4 + i metres, the right half i + 2 times as far."""
+
+    path = "town/night-test"
+    timestamps = np.array([10, 20, 30], dtype=np.int64)
+
+    def load_image(self, i, size):
+        image = np.full((*size, 3), 4 + i, dtype=np.uint8)
+        image[:, size[1] // 2:] *= i + 2
+        return image
+
+
+def test_a_model_is_evaluated_on_the_gt_frames_in_gt_order(tmp_path, monkeypatch):
+    monkeypatch.setattr(p, "load_model", lambda run, device: HalfDepthPredictor())
+    monkeypatch.setattr(p, "open_traverse", lambda name, profile: FakeTown())
+    monkeypatch.setattr(p, "run_profile", lambda run: "tiny")
+    gt = np.stack([np.full((4, 8), 4.0 + i, dtype=np.float32) for i in (2, 0)])  # frames 30 and 10
+    gt[0, :, 4:] *= 4
+    gt[1, :, 4:] *= 2
+    gt_path, _ = write_inputs(tmp_path, gt, PRED, timestamps=np.array([30, 10]))
+    out = tmp_path / "res.json"
+    eval_depth.run(parse("--model", str(tmp_path / "day"), "--traverse", "night-test", "--gt-depths", gt_path,
+                         "--max-depth", "40", "--protocol", "rnw", "--json", str(out)))
+    result = json.loads(out.read_text())
+    assert result["results"]["40"]["abs_rel"] == pytest.approx(0.0, abs=1e-6)  # nearest resize keeps the step
+    assert result["scale_ratios"]["40"]["median"] == pytest.approx(2.0)
+    assert result["name"] == "day" and result["traverse"] == "night-test"
+    gt_wrong = gt[::-1].copy()  # the same frames in the other order no longer match
+    np.savez(tmp_path / "gt.npz", depth=gt_wrong, timestamps=np.array([30, 10]))
+    eval_depth.run(parse("--model", "day", "--traverse", "night-test", "--gt-depths", gt_path,
+                         "--max-depth", "40", "--protocol", "rnw", "--json", str(out)))
+    assert json.loads(out.read_text())["results"]["40"]["abs_rel"] > 0.1

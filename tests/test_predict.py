@@ -1,0 +1,129 @@
+"""Prediction: batching and order, traverse timestamps, the per-image outputs, resume, colour map."""
+
+import argparse
+import json
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+import adfa.predict as p
+from adfa.cli_tools import UserError
+from adfa.commands import predict as predict_cmd
+
+
+class FakePredictor:
+    """Stands in for adfa.model's predictor: depth = 1 + 9 * mean brightness, at input_size."""
+
+    input_size = (4, 8)
+
+    def __init__(self):
+        self.batches = []
+
+    def predict_depth(self, images):
+        assert images.dtype == torch.float32 and images.shape[1:] == (3, *self.input_size)
+        assert 0.0 <= float(images.min()) and float(images.max()) <= 1.0
+        self.batches.append(len(images))
+        return 1 + 9 * images.mean(dim=1, keepdim=True)
+
+
+class FakeTraverse:
+    """Stands in for adfa.data.Traverse: frame i is a flat grey image of value 50 * i."""
+
+    path = "town/night-test"
+    timestamps = np.array([100, 200, 300], dtype=np.int64)
+
+    def load_image(self, i, size):
+        return np.full((*size, 3), 50 * i, dtype=np.uint8)
+
+
+def expected_depth(i):
+    return 1 + 9 * (50 * i / 255)
+
+
+def test_predict_traverse_follows_the_timestamps_order_in_batches():
+    predictor = FakePredictor()
+    depths = p.predict_traverse(predictor, FakeTraverse(), timestamps=[300, 100], batch_size=1, progress=False)
+    assert depths.shape == (2, 4, 8) and depths.dtype == np.float32
+    np.testing.assert_allclose(depths[:, 0, 0], [expected_depth(2), expected_depth(0)], rtol=1e-6)
+    everything = p.predict_traverse(predictor, FakeTraverse(), batch_size=2, progress=False)
+    np.testing.assert_allclose(everything[:, 0, 0], [expected_depth(i) for i in range(3)], rtol=1e-6)
+    assert predictor.batches == [1, 1, 2, 1]
+    with pytest.raises(UserError, match="night-test: 1 requested timestamps are not frames.*\\[150\\]"):
+        p.predict_traverse(predictor, FakeTraverse(), timestamps=[100, 150], progress=False)
+    with pytest.raises(UserError, match="batch-size"):
+        p.predict_traverse(predictor, FakeTraverse(), batch_size=0, progress=False)
+
+
+def test_images_to_batch_accepts_uint8_and_float_rgb():
+    batch = p.images_to_batch([np.full((2, 3, 3), 255, np.uint8), np.full((2, 3, 3), 0.5, np.float64)])
+    assert batch.shape == (2, 3, 2, 3) and batch.dtype == torch.float32
+    assert batch[0].min() == 1.0 and batch[1].max() == 0.5
+    with pytest.raises(UserError, match="H x W x 3"):
+        p.images_to_batch([np.zeros((2, 3), np.uint8)])
+
+
+def test_colour_map_shows_near_as_bright():
+    depth = np.array([[1.0, 2.0, 10.0, np.nan]], dtype=np.float32)
+    rgb = p.colorize_depth(depth)
+    assert rgb.shape == (1, 4, 3) and rgb.dtype == np.uint8
+    brightness = rgb.astype(int).sum(axis=2)[0]
+    assert brightness[0] > brightness[1] > brightness[2]
+    assert brightness[3] == brightness[2]  # invalid pixels drawn as the farthest
+
+
+def _args(**values):
+    defaults = dict(batch_size=2, device="cpu", profile=None, overwrite=False, images=None, traverse=None)
+    return argparse.Namespace(**{**defaults, **values})
+
+
+def test_predict_command_writes_depth_and_png_per_image_and_resumes(tmp_path, monkeypatch, capsys):
+    predictor = FakePredictor()
+    monkeypatch.setattr(p, "load_model", lambda run, device: predictor)
+    images = tmp_path / "images"
+    images.mkdir()
+    cv2.imwrite(str(images / "a.png"), np.full((8, 16, 3), 255, np.uint8))  # white: depth 10
+    cv2.imwrite(str(images / "b.jpg"), np.zeros((6, 10, 3), np.uint8))  # black: depth 1
+    (images / "notes.txt").write_text("not an image")
+    out = tmp_path / "out"
+    predict_cmd.run(_args(model=str(tmp_path / "run"), images=str(images), out=str(out)))
+    a, b = np.load(out / "a.npy"), np.load(out / "b.npy")
+    assert a.shape == (8, 16) and b.shape == (6, 10) and a.dtype == np.float32  # each image's own size
+    np.testing.assert_allclose(a, 10.0, rtol=1e-5)
+    np.testing.assert_allclose(b, 1.0, rtol=1e-5)
+    assert cv2.imread(str(out / "a.png")).shape == (8, 16, 3)
+    manifest = json.loads((out / "predict.json").read_text())
+    assert manifest["source"] == str(images.resolve()) and manifest["input_size"] == [4, 8]
+    assert "2 images predicted, 0 already" in capsys.readouterr().out
+
+    (out / "b.png").unlink()  # as if stopped before b was finished
+    predict_cmd.run(_args(model=str(tmp_path / "run"), images=str(images), out=str(out)))
+    assert "1 images predicted, 1 already" in capsys.readouterr().out
+    with pytest.raises(UserError, match="holds predictions of another model"):
+        predict_cmd.run(_args(model=str(tmp_path / "other"), images=str(images), out=str(out)))
+    predict_cmd.run(_args(model=str(tmp_path / "other"), images=str(images), out=str(out), overwrite=True))
+    assert "2 images predicted" in capsys.readouterr().out
+
+
+def test_predict_command_on_a_traverse_names_files_by_timestamp(tmp_path, monkeypatch):
+    monkeypatch.setattr(p, "load_model", lambda run, device: FakePredictor())
+    monkeypatch.setattr(p, "open_traverse", lambda name, profile: FakeTraverse())
+    monkeypatch.setattr(p, "run_profile", lambda run: "tiny")
+    predict_cmd.run(_args(model="run", traverse="night-test", out=str(tmp_path)))
+    assert sorted(f.name for f in tmp_path.glob("*.npy")) == ["100.npy", "200.npy", "300.npy"]
+    np.testing.assert_allclose(np.load(tmp_path / "300.npy"), expected_depth(2), rtol=1e-5)
+
+
+def test_predict_refuses_bad_folders(tmp_path, monkeypatch):
+    monkeypatch.setattr(p, "load_model", lambda run, device: FakePredictor())
+    with pytest.raises(UserError, match="no images"):
+        predict_cmd.run(_args(model="run", images=str(tmp_path), out=str(tmp_path / "o")))
+    (tmp_path / "x.png").write_bytes(b"garbage")
+    with pytest.raises(UserError, match="x.png: not a readable image"):
+        predict_cmd.run(_args(model="run", images=str(tmp_path), out=str(tmp_path / "o")))
+    (tmp_path / "x.png").unlink()
+    cv2.imwrite(str(tmp_path / "x.png"), np.zeros((4, 4, 3), np.uint8))
+    cv2.imwrite(str(tmp_path / "x.jpg"), np.zeros((4, 4, 3), np.uint8))
+    with pytest.raises(UserError, match="same output name: x"):
+        predict_cmd.run(_args(model="run", images=str(tmp_path), out=str(tmp_path / "o")))

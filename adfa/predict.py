@@ -62,23 +62,11 @@ def _batches(predictor: Any, count: int, load: Callable[[int], np.ndarray], batc
             bar.update(len(indices))
 
 
-def traverse_indices(traverse: Any, timestamps: Sequence[int] | None) -> list[int]:
-    """Frame indices of `timestamps` (all frames if None) in the traverse; unknown ones are an error."""
-    known = [int(t) for t in traverse.timestamps]
-    if timestamps is None:
-        return list(range(len(known)))
-    where = {t: i for i, t in enumerate(known)}
-    missing = [int(t) for t in timestamps if int(t) not in where]
-    if missing:
-        raise UserError(f"{getattr(traverse, 'path', 'traverse')}: {len(missing)} requested timestamps are not "
-                        f"frames of this traverse (first: {missing[:3]})")
-    return [where[int(t)] for t in timestamps]
-
-
 def predict_traverse(predictor: Any, traverse: Any, timestamps: Sequence[int] | None = None,
                      batch_size: int = 8, progress: bool = True) -> np.ndarray:
-    """(N, H, W) float32 depths in metres of the traverse's frames (those of `timestamps`, in that order)."""
-    indices = traverse_indices(traverse, timestamps)
+    """(N, H, W) float32 depths in metres of an `adfa.data.Traverse`'s frames (those of `timestamps`, in that
+    order; an unknown timestamp is an error)."""
+    indices = range(len(traverse)) if timestamps is None else traverse.index(timestamps)
     size = tuple(predictor.input_size)
     out = np.empty((len(indices), *size), dtype=np.float32)
     for i, depth in _batches(predictor, len(indices), lambda i: traverse.load_image(indices[i], size=size),

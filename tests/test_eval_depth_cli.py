@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from test_predict import write_traverse
 
 import adfa.predict as p
 from adfa.cli_tools import UserError
@@ -78,7 +79,7 @@ def test_bad_inputs_name_the_files(tmp_path):
 
 
 class HalfDepthPredictor:
-    """Predicts half the true depth of FakeTown's frames."""
+    """Depth = half the red value at 2 x 4: half the true depth of step_traverse's frames."""
 
     input_size = (2, 4)
 
@@ -86,35 +87,32 @@ class HalfDepthPredictor:
         return images[:, :1] * 255 / 2
 
 
-class FakeTown:
-    """Frame i: the left half at 4 + i metres, the right half i + 2 times as far."""
-
-    path = "town/night-test"
-    timestamps = np.array([10, 20, 30], dtype=np.int64)
-
-    def load_image(self, i, size):
-        image = np.full((*size, 3), 4 + i, dtype=np.uint8)
-        image[:, size[1] // 2:] *= i + 2
-        return image
+def step_traverse(root):
+    """Frames 10, 20, 30 of 4 x 8 pixels: frame i's left half has value 4 + i, its right half i + 2 times that."""
+    images = {}
+    for i in range(3):
+        image = np.full((4, 8, 3), 4 + i, dtype=np.uint8)
+        image[:, 4:] *= i + 2
+        images[10 * (i + 1)] = image
+    return write_traverse(root, images)
 
 
 def test_a_model_is_evaluated_on_the_gt_frames_in_gt_order(tmp_path, monkeypatch):
     monkeypatch.setattr(p, "load_model", lambda run, device: HalfDepthPredictor())
-    monkeypatch.setattr(p, "open_traverse", lambda name, profile: FakeTown())
-    monkeypatch.setattr(p, "run_profile", lambda run: "tiny")
+    traverse = str(step_traverse(tmp_path / "night-test").path)
     gt = np.stack([np.full((4, 8), 4.0 + i, dtype=np.float32) for i in (2, 0)])  # frames 30 and 10
     gt[0, :, 4:] *= 4
     gt[1, :, 4:] *= 2
     gt_path, _ = write_inputs(tmp_path, gt, PRED, timestamps=np.array([30, 10]))
     out = tmp_path / "res.json"
-    eval_depth.run(parse("--model", str(tmp_path / "day"), "--traverse", "night-test", "--gt-depths", gt_path,
-                         "--max-depth", "40", "--protocol", "rnw", "--json", str(out)))
+    eval_depth.run(parse("--model", str(tmp_path / "day"), "--traverse", traverse, "--gt-depths", gt_path,
+                         "--profile", "tiny", "--max-depth", "40", "--protocol", "rnw", "--json", str(out)))
     result = json.loads(out.read_text())
     assert result["results"]["40"]["abs_rel"] == pytest.approx(0.0, abs=1e-6)  # nearest resize keeps the step
     assert result["scale_ratios"]["40"]["median"] == pytest.approx(2.0)
-    assert result["name"] == "day" and result["traverse"] == "night-test"
+    assert result["name"] == "day" and result["traverse"] == traverse
     gt_wrong = gt[::-1].copy()  # the same frames in the other order no longer match
     np.savez(tmp_path / "gt.npz", depth=gt_wrong, timestamps=np.array([30, 10]))
-    eval_depth.run(parse("--model", "day", "--traverse", "night-test", "--gt-depths", gt_path,
+    eval_depth.run(parse("--model", "day", "--traverse", traverse, "--gt-depths", gt_path, "--profile", "tiny",
                          "--max-depth", "40", "--protocol", "rnw", "--json", str(out)))
     assert json.loads(out.read_text())["results"]["40"]["abs_rel"] > 0.1

@@ -11,6 +11,7 @@ import torch
 import adfa.predict as p
 from adfa.cli_tools import UserError
 from adfa.commands import predict as predict_cmd
+from adfa.data import Traverse
 
 
 class FakePredictor:
@@ -28,32 +29,38 @@ class FakePredictor:
         return 1 + 9 * images.mean(dim=1, keepdim=True)
 
 
-class FakeTraverse:
-    """Stands in for adfa.data.Traverse: frame i is a flat grey image of value 50 * i."""
+def write_traverse(root, images):
+    """A traverse folder in the RobotCar layout (stereo.timestamps, stereo/left/<ts>.png): {timestamp: RGB}."""
+    (root / "stereo" / "left").mkdir(parents=True)
+    (root / "stereo.timestamps").write_text("".join(f"{t} 0\n" for t in sorted(images)))
+    for stamp, rgb in images.items():
+        cv2.imwrite(str(root / "stereo" / "left" / f"{stamp}.png"), np.ascontiguousarray(rgb[:, :, ::-1]))
+    return Traverse(root)
 
-    path = "town/night-test"
-    timestamps = np.array([100, 200, 300], dtype=np.int64)
 
-    def load_image(self, i, size):
-        return np.full((*size, 3), 50 * i, dtype=np.uint8)
+@pytest.fixture
+def grey_traverse(tmp_path):
+    """Frames 100, 200, 300 of 8 x 16 pixels, flat grey of value 50 * i for frame i."""
+    return write_traverse(tmp_path / "night-test", {
+        100 * (i + 1): np.full((8, 16, 3), 50 * i, dtype=np.uint8) for i in range(3)})
 
 
 def expected_depth(i):
     return 1 + 9 * (50 * i / 255)
 
 
-def test_predict_traverse_follows_the_timestamps_order_in_batches():
+def test_predict_traverse_follows_the_timestamps_order_in_batches(grey_traverse):
     predictor = FakePredictor()
-    depths = p.predict_traverse(predictor, FakeTraverse(), timestamps=[300, 100], batch_size=1, progress=False)
+    depths = p.predict_traverse(predictor, grey_traverse, timestamps=[300, 100], batch_size=1, progress=False)
     assert depths.shape == (2, 4, 8) and depths.dtype == np.float32
     np.testing.assert_allclose(depths[:, 0, 0], [expected_depth(2), expected_depth(0)], rtol=1e-6)
-    everything = p.predict_traverse(predictor, FakeTraverse(), batch_size=2, progress=False)
+    everything = p.predict_traverse(predictor, grey_traverse, batch_size=2, progress=False)
     np.testing.assert_allclose(everything[:, 0, 0], [expected_depth(i) for i in range(3)], rtol=1e-6)
     assert predictor.batches == [1, 1, 2, 1]
-    with pytest.raises(UserError, match="night-test: 1 requested timestamps are not frames.*\\[150\\]"):
-        p.predict_traverse(predictor, FakeTraverse(), timestamps=[100, 150], progress=False)
+    with pytest.raises(UserError, match="night-test: timestamp 150 is not a frame"):
+        p.predict_traverse(predictor, grey_traverse, timestamps=[100, 150], progress=False)
     with pytest.raises(UserError, match="batch-size"):
-        p.predict_traverse(predictor, FakeTraverse(), batch_size=0, progress=False)
+        p.predict_traverse(predictor, grey_traverse, batch_size=0, progress=False)
 
 
 def test_images_to_batch_accepts_uint8_and_float_rgb():
@@ -106,13 +113,14 @@ def test_predict_command_writes_depth_and_png_per_image_and_resumes(tmp_path, mo
     assert "2 images predicted" in capsys.readouterr().out
 
 
-def test_predict_command_on_a_traverse_names_files_by_timestamp(tmp_path, monkeypatch):
+def test_predict_command_on_a_traverse_names_files_by_timestamp(tmp_path, monkeypatch, grey_traverse):
     monkeypatch.setattr(p, "load_model", lambda run, device: FakePredictor())
-    monkeypatch.setattr(p, "open_traverse", lambda name, profile: FakeTraverse())
-    monkeypatch.setattr(p, "run_profile", lambda run: "tiny")
-    predict_cmd.run(_args(model="run", traverse="night-test", out=str(tmp_path)))
-    assert sorted(f.name for f in tmp_path.glob("*.npy")) == ["100.npy", "200.npy", "300.npy"]
-    np.testing.assert_allclose(np.load(tmp_path / "300.npy"), expected_depth(2), rtol=1e-5)
+    out = tmp_path / "out"
+    predict_cmd.run(_args(model="run", traverse=str(grey_traverse.path), out=str(out), profile="tiny"))
+    assert sorted(f.name for f in out.glob("*.npy")) == ["100.npy", "200.npy", "300.npy"]
+    depth = np.load(out / "300.npy")
+    assert depth.shape == FakePredictor.input_size  # the network's size
+    np.testing.assert_allclose(depth, expected_depth(2), rtol=1e-5)
 
 
 def test_predict_refuses_bad_folders(tmp_path, monkeypatch):

@@ -1,0 +1,207 @@
+"""Train NetVLAD the NetVLAD way on a day traverse, when no Patch-NetVLAD checkpoint is at hand.
+
+Weak supervision from GPS (Arandjelovic et al. 2016, Sec. 4): for a query q, potential positives are the
+frames within `pos_radius_m` (10 m) and negatives those beyond `neg_radius_m` (25 m). The best positive is
+the positive nearest in descriptor space, the negatives the `n_neg` hardest of `neg_pool` sampled ones, and
+the loss is the triplet ranking loss of their eq. (7) on squared distances,
+    L = sum_j max(0, d^2(q, p*) + m - d^2(q, n_j)),  m = 0.1.
+Centroids come from faiss k-means on L2-normalised conv5 descriptors (vladv1 initialisation). As
+Patch-NetVLAD, only conv5_1..conv5_3 and the NetVLAD layer are trained; conv1..conv4 stay as loaded
+(ImageNet VGG16 from a local file, or random init), so their outputs are computed once and cached.
+SGD as pytorch-NetVlad (lr 1e-4 at the paper profile, momentum 0.9, weight decay 1e-3). The whitening PCA
+is fitted last and the result saved as a Patch-NetVLAD `.pth.tar`, so it loads like a downloaded one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from adfa.config import config_to_dict
+from adfa.fileio import atomic_path, load_checkpoint, save_checkpoint, write_json
+from adfa.runs import RunDir, seed_everything
+from baselines.netvlad import NetVLADModel, load_patchnetvlad
+from baselines.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
+
+KIND = "netvlad"
+FINAL = "netvlad_wpca.pth.tar"
+
+
+@dataclasses.dataclass(frozen=True)
+class NetVLADTrainConfig:
+    num_clusters: int = 64
+    num_pcs: int = 4096
+    pos_radius_m: float = 10.0
+    neg_radius_m: float = 25.0
+    margin: float = 0.1
+    n_neg: int = 10
+    neg_pool: int = 1000
+    kmeans_descriptors: int = 50_000  # Patch-NetVLAD's get_clusters: 50k descriptors, 100 per image
+    kmeans_per_image: int = 100
+    kmeans_iters: int = 100
+    epochs: int = 30
+    batch_size: int = 4               # triplet tuples per step
+    lr: float = 1e-4
+    momentum: float = 0.9
+    weight_decay: float = 1e-3
+    max_pca_frames: int = 10_000      # add_pca.py's nFeatures
+    seed: int = 0
+
+
+PROFILES = {
+    "tiny": NetVLADTrainConfig(num_clusters=8, kmeans_descriptors=2000, kmeans_iters=10, epochs=1, n_neg=2,
+                               neg_pool=20, batch_size=2, lr=1e-3),
+    # minutes of the 2-core CPU: conv1-4 are cached, only conv5 + NetVLAD train
+    "demo": NetVLADTrainConfig(kmeans_descriptors=20_000, kmeans_iters=30, epochs=3, n_neg=5, neg_pool=200,
+                               lr=1e-3),
+    "paper": NetVLADTrainConfig(),
+}
+
+
+class _Trainable(torch.nn.Module):
+    """conv5_1..conv5_3 + NetVLAD on cached conv4 maps."""
+
+    def __init__(self, model: NetVLADModel):
+        super().__init__()
+        self.conv5 = model.encoder[FIRST_CONV5:]
+        self.pool = model.pool
+
+    def forward(self, conv4: torch.Tensor) -> torch.Tensor:
+        return self.pool(self.conv5(conv4.float()))
+
+
+def _conv4_cache(model: NetVLADModel, batches, device) -> torch.Tensor:
+    head = model.encoder[:FIRST_CONV5]
+    out = []
+    with torch.inference_mode():
+        for batch in batches:
+            x = (torch.from_numpy(batch).to(device) - model.mean) / model.std
+            out.append(head(x).half().cpu())
+    return torch.cat(out)
+
+
+def _vlads(net: _Trainable, conv4: torch.Tensor, device, batch: int = 32) -> torch.Tensor:
+    with torch.inference_mode():
+        return torch.cat([net(conv4[i:i + batch].to(device)).cpu() for i in range(0, len(conv4), batch)])
+
+
+def _init_clusters(net: _Trainable, conv4: torch.Tensor, cfg: NetVLADTrainConfig, device) -> None:
+    import faiss
+
+    rng = np.random.default_rng(cfg.seed)
+    per_image = max(1, min(cfg.kmeans_per_image, cfg.kmeans_descriptors // len(conv4)))
+    samples = []
+    with torch.inference_mode():
+        for i in range(len(conv4)):
+            local = torch.nn.functional.normalize(net.conv5(conv4[i:i + 1].to(device).float()), dim=1)
+            local = local.flatten(2)[0].T.cpu().numpy()
+            samples.append(local[rng.choice(len(local), min(per_image, len(local)), replace=False)])
+    descs = np.ascontiguousarray(np.concatenate(samples), dtype=np.float32)
+    k = min(cfg.num_clusters, len(descs))
+    kmeans = faiss.Kmeans(descs.shape[1], k, niter=cfg.kmeans_iters, seed=cfg.seed, verbose=False)
+    kmeans.train(descs)
+    net.pool.init_from_clusters(kmeans.centroids, descs)
+
+
+def mine_triplets(positions: np.ndarray, vlads: np.ndarray, cfg: NetVLADTrainConfig,
+                  rng: np.random.Generator) -> list[tuple[int, int, np.ndarray]]:
+    """(query, best positive, hardest negatives) for every frame that has positives and enough negatives
+    and whose negatives violate the margin (the others give no gradient)."""
+    triplets = []
+    for q in rng.permutation(len(positions)):
+        gps = np.linalg.norm(positions - positions[q], axis=1)
+        pos = np.flatnonzero((gps <= cfg.pos_radius_m) & (np.arange(len(positions)) != q))
+        neg = np.flatnonzero(gps > cfg.neg_radius_m)
+        if not len(pos) or len(neg) < cfg.n_neg:
+            continue
+        feat = ((vlads - vlads[q]) ** 2).sum(axis=1)
+        best_pos = pos[np.argmin(feat[pos])]
+        pool = rng.choice(neg, max(cfg.n_neg, min(cfg.neg_pool, len(neg))), replace=False)
+        hard = pool[np.argsort(feat[pool])[:cfg.n_neg]]
+        if (feat[hard] < feat[best_pos] + cfg.margin).any():
+            triplets.append((int(q), int(best_pos), hard))
+    return triplets
+
+
+def triplet_loss(q: torch.Tensor, p: torch.Tensor, n: torch.Tensor, margin: float) -> torch.Tensor:
+    """NetVLAD eq. (7) on squared distances, averaged over negatives (B, n_neg) and the batch."""
+    d_pos = ((q - p) ** 2).sum(-1, keepdim=True)
+    d_neg = ((q[:, None] - n) ** 2).sum(-1)
+    return torch.relu(d_pos + margin - d_neg).mean()
+
+
+def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTrainConfig, profile: str,
+                  vgg_weights: str | Path | None = None, device: str = "cpu",
+                  log: Callable[[str], None] = print) -> Path:
+    """Train (or resume, or reuse) NetVLAD on `frames` (a vpr_night Frames set) in run folder `out`;
+    returns the Patch-NetVLAD-format checkpoint."""
+    from tqdm import tqdm
+
+    run = RunDir(out)
+    final = run.path / FINAL
+    config = {**config_to_dict(cfg), "size": list(size), "frames": frames.source,
+              "vgg_weights": str(vgg_weights) if vgg_weights else None}
+    run.create(KIND, config, profile, cfg.seed, resume=True)
+    if final.exists():
+        return final
+    seed_everything(cfg.seed)
+    vgg = VGG16Conv5()
+    if vgg_weights:
+        load_vgg16_weights(vgg, vgg_weights)
+    model = NetVLADModel(cfg.num_clusters, num_pcs=None)
+    model.encoder.load_state_dict(vgg.features.state_dict())
+    model.to(device)
+    net = _Trainable(model)
+    optimiser = torch.optim.SGD(net.parameters(), lr=cfg.lr, momentum=cfg.momentum,
+                                weight_decay=cfg.weight_decay)
+    log(f"netvlad: caching conv1-conv4 of {len(frames)} frames of {frames.name} at {size[0]}x{size[1]}")
+    conv4 = _conv4_cache(model, frames.batches(size, 16), device)
+    latest = run.latest_checkpoint()
+    if latest is None:
+        log("netvlad: centroids by faiss k-means")
+        _init_clusters(net, conv4, cfg, device)
+        done = 0
+        save_checkpoint(run.checkpoint_path(0), KIND, {"model": model.state_dict()}, {"epoch": 0})
+    else:
+        state, meta = load_checkpoint(latest, KIND, map_location=device)
+        model.load_state_dict(state["model"])
+        if "optimiser" in state:
+            optimiser.load_state_dict(state["optimiser"])
+        done = meta["epoch"]
+        log(f"netvlad: resuming after epoch {done} ({latest.name})")
+    rng = np.random.default_rng(cfg.seed + done)
+    for epoch in range(done + 1, cfg.epochs + 1):
+        net.train()
+        triplets = mine_triplets(frames.positions, _vlads(net, conv4, device).numpy(), cfg, rng)
+        losses = []
+        bar = tqdm(range(0, len(triplets), cfg.batch_size), desc=f"netvlad epoch {epoch}/{cfg.epochs}",
+                   unit="step")
+        for start in bar:
+            chunk = triplets[start:start + cfg.batch_size]
+            index = torch.tensor([i for q, p, negs in chunk for i in (q, p, *negs)])
+            vlad = net(conv4[index].to(device)).view(len(chunk), 2 + cfg.n_neg, -1)
+            loss = triplet_loss(vlad[:, 0], vlad[:, 1], vlad[:, 2:], cfg.margin)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            losses.append(loss.item())
+            bar.set_postfix(loss=f"{loss.item():.4f}")
+        record = {"epoch": epoch, "triplets": len(triplets), "loss": float(np.mean(losses)) if losses else None}
+        run.log(record)
+        save_checkpoint(run.checkpoint_path(epoch), KIND, {"model": model.state_dict(),
+                                                           "optimiser": optimiser.state_dict()}, {"epoch": epoch})
+    net.eval()
+    keep = np.linspace(0, len(frames) - 1, min(len(frames), cfg.max_pca_frames)).round().astype(np.int64)
+    num_pcs = model.set_wpca(_vlads(net, conv4[keep], device).numpy(), cfg.num_pcs)
+    log(f"netvlad: whitening PCA to {num_pcs} dimensions on {len(keep)} frames")
+    with atomic_path(final) as tmp:
+        torch.save({"num_pcs": num_pcs, "state_dict": model.cpu().state_dict()}, tmp)
+    write_json(run.path / "trained.json", {"frames": len(frames), "traverse": frames.source,
+                                           "epochs": cfg.epochs, "num_pcs": num_pcs,
+                                           "vgg_init": str(vgg_weights) if vgg_weights else "random init"})
+    load_patchnetvlad(final)   # the file must load as any Patch-NetVLAD checkpoint does
+    return final

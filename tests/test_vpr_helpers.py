@@ -1,0 +1,34 @@
+"""Generated place-recognition fixtures (imported by the tests/test_vpr_*.py files; holds no tests).
+
+A straight street with a landmark pattern that changes every few metres: day and night passes see the
+same pattern, night darker and noisier, so a descriptor that matches by content finds the right place."""
+
+import numpy as np
+
+from vpr_night.frames import Frames
+
+STREET_SEED = 7
+
+
+def street_image(position_m: float, size, night: bool = False, seed: int = STREET_SEED) -> np.ndarray:
+    h, w = size
+    rng = np.random.default_rng(seed)
+    palette = rng.integers(0, 256, size=(200, 3))
+    cols = np.arange(w) / w * 8.0 + position_m / 2.0          # the view slides with the position
+    stripe = palette[np.floor(cols).astype(int) % len(palette)]
+    image = np.repeat(stripe[None], h, axis=0).astype(np.float64)
+    image[: h // 3] = 200                                      # sky
+    if night:
+        noise = np.random.default_rng(int(position_m * 100)).normal(0, 8, image.shape)
+        image = image * 0.35 + noise
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def synthetic_frames(n: int, spacing_m: float = 2.0, night: bool = False, offset_m: float = 0.0,
+                     name: str = "street") -> Frames:
+    along = offset_m + spacing_m * np.arange(n)
+    positions = np.stack([5_735_000 + along, np.full(n, 620_000.0)], axis=1)
+    stamps = 1_418_000_000_000_000 + np.arange(n, dtype=np.int64) * 100_000
+    return Frames(name, f"memory:{name}", stamps, positions,
+                  load=lambda i, size: street_image(along[i], size, night),
+                  digest=lambda: f"{name}-{n}-{spacing_m}-{night}-{offset_m}")

@@ -1,0 +1,45 @@
+"""The descriptor methods: named configurations (hloc's `confs`), each naming its extractor module.
+
+| method      | network, weights                                   | descriptor                             |
+|-------------|----------------------------------------------------|----------------------------------------|
+| ours-c5     | F_d for day images, F_n for night (ADFA)           | layer4 flattened, 512 (H/32)(W/32), L2 |
+| ours-c5-fn  | F_n for both                                       | same                                   |
+| md2-c5      | F_d for both (Monodepth2, no adaptation)           | same                                   |
+| nv          | VGG16 + NetVLAD (64) + WPCA, Patch-NetVLAD weights | 4096, L2                               |
+| nv-c5       | the same VGG16, conv5_3 before ReLU                | 512 (H/16)(W/16), L2                   |
+| obj-c5      | ResNet50, torchvision (ImageNet) weights           | layer4 flattened, 2048 (H/32)(W/32), L2|
+| sem-c5      | RefineNet's ResNet101 encoder                      | layer4 flattened, 2048 (H/32)(W/32), L2|
+
+Images are resized to the profile's size (the same for every method) and given in [0, 1]; each network
+applies its own input normalisation (Monodepth2's for the depth encoders, ImageNet's for the others).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from adfa.cli_tools import UserError
+
+confs: dict[str, dict[str, Any]] = {
+    "ours-c5": {"extractor": "encoder_c5", "label": "Ours-C5", "day": "day", "night": "night"},
+    "ours-c5-fn": {"extractor": "encoder_c5", "label": "Ours-C5 (F_n both)", "day": "night", "night": "night"},
+    "md2-c5": {"extractor": "encoder_c5", "label": "MD2-C5", "day": "day", "night": "day"},
+    "nv": {"extractor": "netvlad", "label": "NV", "output": "wpca"},
+    "nv-c5": {"extractor": "netvlad", "label": "NV-C5", "output": "conv5"},
+    "obj-c5": {"extractor": "resnet_c5", "label": "Obj-C5", "depth": 50},
+    "sem-c5": {"extractor": "resnet_c5", "label": "Sem-C5", "depth": 101},
+}
+DEFAULT_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
+
+
+def method_conf(method: str) -> dict[str, Any]:
+    if method not in confs:
+        raise UserError(f"unknown method {method!r}; choose from {', '.join(confs)}")
+    return {"method": method, "normalize": "l2", **confs[method]}
+
+
+def make_extractor(method: str, ctx):
+    from vpr_night.extractors import get_extractor
+
+    conf = method_conf(method)
+    return get_extractor(conf["extractor"])(conf, ctx)

@@ -1,0 +1,48 @@
+"""Describe a set of frames with one method, cached: `<folder>/descriptors.npy`, `.json`, `frames.csv`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from adfa.fileio import atomic_path
+from vpr_night.store import compute_cached
+
+
+def write_frames_csv(path: Path, frames) -> None:
+    import pandas as pd
+
+    table = pd.DataFrame({"timestamp": frames.timestamps, "northing": frames.positions[:, 0],
+                          "easting": frames.positions[:, 1]})
+    with atomic_path(path) as tmp:
+        table.to_csv(tmp, index=False)
+
+
+def describe(frames, extractor, domain: str, folder: str | Path, size: tuple[int, int], batch_size: int,
+             dtype: str = "float32", log: Callable[[str], None] = print) -> tuple[np.ndarray, dict]:
+    """(descriptors N x D, meta) of `frames` through `extractor` for images of `domain`, reusing the cache
+    in `folder` unless the model, the images or the preprocessing changed."""
+    import torch
+    from tqdm import tqdm
+
+    conf = extractor.conf
+    parts = {"model": extractor.fingerprint(),
+             "images": {"source": frames.source, "count": len(frames), "digest": frames.digest()},
+             "preprocessing": {"size": list(size), "normalize": conf["normalize"], "domain": domain,
+                               "conf": conf}}
+    meta = {"method": conf["method"], "label": conf["label"], "weights": extractor.weights,
+            "traverse": frames.source, "domain": domain, "size": list(size)}
+
+    def batches(start: int):
+        bar = tqdm(total=len(frames), initial=start, desc=f"{conf['method']} {frames.name}", unit="img")
+        for images in frames.batches(size, batch_size, start):
+            yield extractor(torch.from_numpy(images), domain).numpy()
+            bar.update(len(images))
+        bar.close()
+
+    folder = Path(folder)
+    descriptors, meta = compute_cached(folder, parts, len(frames), batches, meta, dtype, log)
+    write_frames_csv(folder / "frames.csv", frames)
+    return descriptors, meta

@@ -1,0 +1,69 @@
+"""Descriptor extractors, found by name (hloc's way): `vpr_night.extractors.<name>.Extractor`.
+
+An extractor maps images (B, 3, H, W) in [0, 1] of one domain ("day" references or "night" queries) to
+descriptors (B, D); `weights` says where its weights came from (every table and legend shows it) and
+`fingerprint()` identifies them for the descriptor cache.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+DOMAINS = ("day", "night")
+
+
+@dataclasses.dataclass
+class Context:
+    """What extractors may need beyond their configuration."""
+
+    device: str = "cpu"
+    weights: dict[str, Path] = dataclasses.field(default_factory=dict)  # "nv", "obj-c5", "sem-c5", "vgg16"
+    day_model: Path | None = None      # a day-depth run (F_d)
+    night_model: Path | None = None    # a night-encoder run (F_n)
+    workdir: Path = Path("runs/vpr")   # where baselines trained here are kept
+    profile: str = "demo"
+    size: tuple[int, int] = (64, 128)  # (H, W) every method describes
+    train_frames: Callable[[], Any] | None = None  # day-train Frames, for NetVLAD without a weights file
+
+
+class BaseExtractor:
+    """Subclasses set `self.weights` and implement `features(images, domain)`."""
+
+    weights: str = ""
+
+    def __init__(self, conf: dict[str, Any], ctx: Context):
+        self.conf = conf
+        self.ctx = ctx
+
+    def fingerprint(self) -> dict[str, Any]:
+        return {"weights": self.weights}
+
+    def features(self, images, domain: str):
+        raise NotImplementedError
+
+    def __call__(self, images, domain: str):
+        import torch
+        import torch.nn.functional as F
+
+        if domain not in DOMAINS:
+            raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
+        with torch.inference_mode():
+            out = self.features(images.to(self.ctx.device), domain).flatten(1).float()
+            if self.conf.get("normalize", "l2") == "l2":
+                out = F.normalize(out, dim=1)
+        return out.cpu()
+
+
+def file_fingerprint(path: Path) -> str:
+    from vpr_night.store import file_digest
+
+    return f"{path.name}:{file_digest(path)}"
+
+
+def get_extractor(name: str) -> type[BaseExtractor]:
+    module = importlib.import_module(f"{__name__}.{name}")
+    return module.Extractor

@@ -1,0 +1,56 @@
+"""`ours-c5`, `ours-c5-fn`, `md2-c5`: the depth encoders' last stage (cnv-5 = layer4), flattened.
+
+ours-c5 describes day images with F_d and night images with F_n (paper Sec. 4.4, Fig. 5); ours-c5-fn uses
+F_n for both and md2-c5 F_d for both (no adaptation). Monodepth2's input normalisation lives in the encoder.
+Descriptor size 512 (H/32) (W/32) for ResNet18: 65,536 at 256x512 (the paper's 512x8x16), 4,096 at 64x128;
+L2-normalised.
+
+F_n comes from a night-encoder run (`--night-model`), F_d from a day-depth run (`--day-model`, defaulting to
+the day model the night run was trained from).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from adfa.cli_tools import UserError
+from adfa.runs import RunDir
+from vpr_night.extractors import BaseExtractor, file_fingerprint
+
+
+def _run_id(run_dir: Path) -> str:
+    run = RunDir(run_dir)
+    info = run.info()
+    latest = run.latest_checkpoint()
+    if latest is None:
+        raise UserError(f"{run.path}: the {info['kind']} run has no checkpoint yet")
+    return f"{info['kind']} {file_fingerprint(latest)}"
+
+
+class Extractor(BaseExtractor):
+    def __init__(self, conf, ctx):
+        super().__init__(conf, ctx)
+        from adfa.model import load_predictor
+
+        needs = {conf["day"], conf["night"]}
+        runs: dict[str, Path] = {}
+        if "night" in needs:
+            if ctx.night_model is None:
+                raise UserError(f"{conf['method']} needs F_n: pass --night-model RUN (an `adfa train-night` run)")
+            runs["night"] = Path(ctx.night_model)
+        if "day" in needs:
+            day = ctx.day_model
+            if day is None and ctx.night_model is not None:
+                day = RunDir(ctx.night_model).info()["config"].get("day_model")
+            if day is None:
+                raise UserError(f"{conf['method']} needs F_d: pass --day-model RUN (an `adfa train-day` run)")
+            runs["day"] = Path(day)
+        self.encoders = {which: load_predictor(run, ctx.device).encoder.eval() for which, run in runs.items()}
+        self.ids = {which: _run_id(run) for which, run in runs.items()}
+        self.weights = ", ".join(f"{'F_n' if w == 'night' else 'F_d'} from {runs[w]}" for w in sorted(runs))
+
+    def fingerprint(self):
+        return {"weights": self.weights, "ids": self.ids, "day": self.conf["day"], "night": self.conf["night"]}
+
+    def features(self, images, domain):
+        return self.encoders[self.conf[domain]](images)[-1]

@@ -1,0 +1,40 @@
+"""`obj-c5` (ResNet50, torchvision weights) and `sem-c5` (RefineNet's ResNet101 encoder): layer4 flattened.
+
+Descriptor size 2048 (H/32) (W/32): 262,144 at 256x512, 16,384 at 64x128. ImageNet normalisation inside the
+encoder; L2 normalisation of the flattened map. The same encoder describes day and night images. Without a
+weights file the network is torchvision's random initialisation under a fixed seed, so that cached
+descriptors and indices stay valid between runs.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from vpr_night.extractors import BaseExtractor, file_fingerprint
+
+
+class Extractor(BaseExtractor):
+    def __init__(self, conf, ctx):
+        super().__init__(conf, ctx)
+        path = ctx.weights.get(conf["method"])
+        seed = conf.get("seed", 0)
+        with torch.random.fork_rng():
+            torch.manual_seed(seed)
+            if conf["depth"] == 50:
+                from baselines.obj_c5 import resnet50_encoder
+
+                self.encoder, self.weights = resnet50_encoder(path)
+            else:
+                from baselines.refinenet import resnet101_encoder
+
+                self.encoder, self.weights = resnet101_encoder(path)
+        if not path:
+            self.weights = f"random init (seed {seed}), no weights file"
+        self._id = file_fingerprint(path) if path else f"seed {seed}"
+        self.encoder.to(ctx.device)
+
+    def fingerprint(self):
+        return {"weights": self.weights, "id": self._id, "depth": self.conf["depth"]}
+
+    def features(self, images, domain):
+        return self.encoder(images)[-1]

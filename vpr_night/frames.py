@@ -1,0 +1,97 @@
+"""The frames a place-recognition command works on: a traverse, GPS-sampled, with positions and images.
+
+`--traverse day` / `night` name the town's VPR traverses (`day-ref` as references, `night-query` as
+queries) or, with `--dataset robotcar`, the paper's RobotCar runs (day 2014-12-09-13-21-02, night
+2014-12-10-18-10-50); any other value is a traverse name under the data root or a folder path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+
+ALIASES = {
+    "nighttown": {"day": "day-ref", "night": "night-query"},
+    "robotcar": {"day": "2014-12-09-13-21-02", "night": "2014-12-10-18-10-50"},
+}
+
+
+@dataclasses.dataclass
+class Frames:
+    """N frames: timestamps (us), positions (N, 2: northing, easting, metres), and an image loader
+    `load(i, (H, W)) -> uint8 HxWx3` for frame i of this set. `source` says where they come from."""
+
+    name: str
+    source: str
+    timestamps: np.ndarray
+    positions: np.ndarray
+    load: Callable[[int, tuple[int, int]], np.ndarray]
+    digest: Callable[[], str]
+
+    def __post_init__(self):
+        if len(self.timestamps) == 0:
+            raise UserError(f"{self.source}: no frames to describe (empty traverse or nothing left after sampling)")
+        if self.positions.shape != (len(self.timestamps), 2):
+            raise UserError(f"{self.source}: {len(self.timestamps)} frames but positions of shape "
+                            f"{self.positions.shape}")
+        bad = ~np.isfinite(self.positions).all(axis=1)
+        if bad.any():
+            raise UserError(f"{self.source}: {bad.sum()} frame(s) without a GPS position, first at timestamp "
+                            f"{self.timestamps[bad.argmax()]}")
+
+    def __len__(self) -> int:
+        return len(self.timestamps)
+
+    def batches(self, size: tuple[int, int], batch_size: int, start: int = 0) -> Iterator[np.ndarray]:
+        """float32 (B, 3, H, W) in [0, 1] from frame `start` on."""
+        for first in range(start, len(self), batch_size):
+            stack = np.stack([self.load(i, size) for i in range(first, min(first + batch_size, len(self)))])
+            yield stack.transpose(0, 3, 1, 2).astype(np.float32) / 255.0
+
+
+def traverse_folder(traverse: str, dataset: str = "nighttown", data_root: str | Path | None = None,
+                    profile: str = "demo") -> Path:
+    """The folder of `traverse` (alias, name under the data root, or path)."""
+    from adfa.paths import default_town_dir
+
+    if dataset not in ALIASES:
+        raise UserError(f"unknown dataset {dataset!r}; choose one of {', '.join(ALIASES)}")
+    if dataset == "robotcar" and data_root is None:
+        raise UserError("--dataset robotcar needs --data-root DIR (the folder holding the RobotCar traverses)")
+    root = Path(data_root) if data_root is not None else default_town_dir(profile)
+    name = ALIASES[dataset].get(traverse, traverse)
+    for candidate in (Path(traverse), root / name):
+        if candidate.is_dir() and (candidate / "stereo.timestamps").exists():
+            return candidate
+    hint = " (make the town with `adfa make-town` first)" if dataset == "nighttown" else ""
+    raise UserError(f"traverse {traverse!r}: neither a traverse folder nor {root / name}{hint}")
+
+
+def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | None = None,
+                    skip_bad: bool = False, camera_models: str | Path | None = None) -> Frames:
+    """Frames of a RobotCar-layout traverse, sampled about every `spacing_m` metres (of the first N)."""
+    from adfa.data import Traverse, sample_by_distance
+
+    traverse = Traverse(folder, camera_models=camera_models, skip_bad=skip_bad)
+    positions = traverse.gps_positions()
+    keep = sample_by_distance(positions, spacing_m=spacing_m, first_n=first_n)
+    stamps = traverse.timestamps[keep]
+
+    def load(i: int, size: tuple[int, int]) -> np.ndarray:
+        return traverse.load_image(int(keep[i]), size=size)
+
+    def digest() -> str:
+        """Content hash of the kept images (and the camera models used to undistort them)."""
+        h = hashlib.blake2b(digest_size=16)
+        h.update(str(camera_models).encode())
+        for stamp in stamps:
+            h.update(traverse.image_path(stamp).read_bytes())
+        return h.hexdigest()
+
+    return Frames(traverse.name, str(traverse.path), stamps, positions[keep], load, digest)

@@ -1,0 +1,55 @@
+"""`adfa export-gt`: ground-truth depth of a traverse as gt_depths.npz (depth N x H x W, timestamps)."""
+
+from __future__ import annotations
+
+HELP = "export ground-truth depth (depth/ or accumulated lms_front scans) to an .npz file"
+
+
+def configure(parser) -> None:
+    parser.add_argument("--traverse", default="night-test",
+                        help="traverse folder, or a night-town traverse name (made on first use)")
+    parser.add_argument("--profile", default="demo", help="night-town profile for a traverse name")
+    parser.add_argument("--split", help="file of timestamps to export (one per line); default all frames")
+    parser.add_argument("--source", choices=("depth", "lidar"),
+                        help="depth/<ts>.npy, or lms_front scans; default depth where the folder exists")
+    parser.add_argument("--poses", choices=("ins", "vo"), default="vo", help="poses for the lidar source")
+    parser.add_argument("--window-us", type=float, default=1e7, help="scans within +- this of each image")
+    parser.add_argument("--size", type=int, nargs=2, metavar=("H", "W"), help="output size; default the image's")
+    parser.add_argument("--crop", choices=("centre", "hood"), help="crop preset applied before resizing")
+    parser.add_argument("--camera-models", help="RobotCar SDK models folder (intrinsics, undistortion)")
+    parser.add_argument("--extrinsics", help="RobotCar SDK extrinsics folder; default the RobotCar values")
+    parser.add_argument("--skip-bad", action="store_true", help="skip bad frames and report them")
+    parser.add_argument("--out", default="gt_depths.npz", help="output .npz")
+
+
+def run(args) -> None:
+    from adfa.cli_tools import UserError
+    from adfa.data import Traverse, read_split, resolve_traverse
+    from adfa.data.ground_truth import export_gt
+
+    if args.window_us <= 0:
+        raise UserError("--window-us must be positive")
+    traverse = Traverse(resolve_traverse(args.traverse, args.profile), camera_models=args.camera_models,
+                        skip_bad=args.skip_bad)
+    for stamp, reason in traverse.skipped:
+        print(f"skipped {stamp}: {reason}")
+    if traverse.skipped:
+        print(f"skipped {len(traverse.skipped)} bad frames or rows")
+    stamps = None
+    if args.split:
+        stamps = read_split(args.split)
+        known = set(traverse.timestamps.tolist())
+        missing = [int(s) for s in stamps if int(s) not in known]
+        if missing and not args.skip_bad:
+            raise UserError(f"{args.split}: {len(missing)} timestamps are not frames of {traverse.path} "
+                            f"(first {missing[0]}); pass --skip-bad to leave them out")
+        if missing:
+            print(f"left out {len(missing)} split timestamps that are not usable frames")
+            stamps = [int(s) for s in stamps if int(s) in known]
+    source = args.source or ("depth" if (traverse.path / "depth").is_dir() else "lidar")
+    summary = export_gt(traverse, args.out, stamps=stamps, source=source, poses=args.poses,
+                        window_us=args.window_us, size=args.size, crop=args.crop, extrinsics_dir=args.extrinsics)
+    print(f"wrote {args.out}: {summary['frames']} frames at {summary['size'][0]}x{summary['size'][1]} from {source}"
+          f"{f' ({args.poses} poses)' if source == 'lidar' else ''}; ground truth covers "
+          f"{100 * summary['coverage_mean']:.1f}% of pixels on average (min {100 * summary['coverage_min']:.1f}%), "
+          f"{summary['frames_without_gt']} frames have none")

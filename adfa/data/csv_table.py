@@ -1,0 +1,77 @@
+"""Strict reading of the SDK's CSV tables (ins.csv, vo.csv): exact header, typed fields, sorted keys."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from adfa.cli_tools import UserError
+from adfa.data.bad_input import Problems
+
+
+def read_table(path: Path, columns: tuple[str, ...], problems: Problems, *, int_columns: tuple[str, ...],
+               text_columns: tuple[str, ...] = (), what: str) -> tuple[pd.DataFrame, np.ndarray]:
+    """(rows, their 1-based line numbers) of a CSV file whose header must be exactly `columns`; the first
+    column is the sort key.
+
+    A wrong header is always an error; a bad row (field count, numbers, a key not after the previous one)
+    goes to `problems` and is left out. `what` names the table in messages ("the 15 RobotCar INS columns").
+    """
+    try:
+        handle = open(path, newline="")
+    except FileNotFoundError:
+        raise UserError(f"{path}: file not found") from None
+    with handle:
+        reader = csv.reader(handle)
+        header = next(reader, None)
+        if header is None or tuple(h.strip() for h in header) != columns:
+            raise UserError(f"{path}: line 1: wrong header; expected {what} {','.join(columns)}, "
+                            f"got {','.join(header or [])!r}")
+        rows: list[list] = []
+        lines: list[int] = []
+        last = None
+        for number, fields in enumerate(reader, start=2):
+            if not fields:
+                continue
+            row = _parse_row(fields, columns, int_columns, text_columns)
+            if isinstance(row, str):
+                key = int(fields[0]) if fields[0].strip().isdigit() else -1
+                problems.report(key, f"{path}: line {number}: {row}")
+                continue
+            if last is not None and row[0] <= last:
+                kind = "duplicated" if row[0] == last else "unsorted"
+                problems.report(row[0], f"{path}: line {number}: {kind} timestamp {row[0]} (previous {last})")
+                continue
+            last = row[0]
+            rows.append(row)
+            lines.append(number)
+    if not rows:
+        raise UserError(f"{path}: no data rows")
+    frame = pd.DataFrame(rows, columns=list(columns))
+    for name in int_columns:
+        frame[name] = frame[name].astype(np.int64)
+    return frame, np.array(lines, dtype=np.int64)
+
+
+def _parse_row(fields: list[str], columns, int_columns, text_columns) -> list | str:
+    """The typed row, or a message saying what is wrong with it."""
+    if len(fields) != len(columns):
+        return f"expected {len(columns)} fields, got {len(fields)}"
+    row: list = []
+    for name, value in zip(columns, fields, strict=True):
+        value = value.strip()
+        if name in text_columns:
+            row.append(value)
+            continue
+        try:
+            number = int(value) if name in int_columns else float(value)
+        except ValueError:
+            return f"{name} is not a number: {value!r}"
+        if not math.isfinite(number):
+            return f"{name} is not finite: {value!r}"
+        row.append(number)
+    return row

@@ -1,0 +1,80 @@
+"""Ground-truth depth export: `gt_depths.npz` with `depth` (N, H, W float32 metres, 0 = none) and `timestamps`.
+
+Sources: "depth" reads depth/<ts>.npy (the night town's exact depth); "lidar" accumulates lms_front scans
+with INS or VO poses, the SDK's method (`laser.py`). Frames are written one by one to `<out>.partial/`, so an
+interrupted export resumes where it stopped; the finished file is written atomically and the folder removed.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+from adfa.data.extrinsics import load_extrinsics
+from adfa.data.images import crop_box
+from adfa.data.traverse import Traverse
+from adfa.fileio import atomic_path, read_json, write_json
+from adfa.se3 import G_CAMERA_IMAGE
+
+
+def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str = "depth", poses: str = "vo",
+              window_us: float = 1e7, size: tuple[int, int] | None = None, crop: str | None = None,
+              extrinsics_dir: str | Path | None = None, progress: bool = True) -> dict:
+    """Write the ground truth of the frames `stamps` (default all) of `traverse` to `out`; return a summary
+    (frames, size, mean and minimum share of pixels with ground truth, frames without any)."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    indices = np.arange(len(traverse)) if stamps is None else traverse.index(stamps)
+    top, bottom, left, right = crop_box(crop, *traverse.image_size)
+    size = tuple(size) if size is not None else (bottom - top, right - left)
+    settings = {"traverse": str(traverse.path.resolve()), "source": source, "poses": poses, "window_us": window_us,
+                "size": list(size), "crop": crop, "extrinsics": str(extrinsics_dir),
+                "timestamps": [int(traverse.timestamps[i]) for i in indices]}
+    parts = _parts_folder(out, settings)
+    frame_depth = _depth_source(traverse, source, poses, window_us, size, crop, extrinsics_dir)
+    order = sorted(range(len(indices)), key=lambda j: traverse.timestamps[indices[j]])  # the laser window slides
+    for j in tqdm(order, desc=f"export-gt {traverse.name}", unit="frame", disable=not progress):
+        part = parts / f"{traverse.timestamps[indices[j]]}.npy"
+        if not part.exists():
+            with atomic_path(part) as tmp:
+                np.save(tmp, frame_depth(int(indices[j])))
+    depth = np.stack([np.load(parts / f"{traverse.timestamps[i]}.npy") for i in indices])
+    with atomic_path(out) as tmp:
+        np.savez_compressed(tmp, depth=depth, timestamps=traverse.timestamps[indices].astype(np.int64))
+    shutil.rmtree(parts)
+    coverage = (depth > 0).mean(axis=(1, 2))
+    return {"frames": len(indices), "size": list(size), "coverage_mean": float(coverage.mean()),
+            "coverage_min": float(coverage.min()), "frames_without_gt": int((coverage == 0).sum())}
+
+
+def _parts_folder(out: Path, settings: dict) -> Path:
+    """The resume folder of `out`; emptied when it belongs to other settings."""
+    parts = out.with_name(out.name + ".partial")
+    settings_path = parts / "settings.json"
+    if parts.exists() and (not settings_path.exists() or read_json(settings_path) != settings):
+        print(f"{parts}: left by an export with other settings; starting over")
+        shutil.rmtree(parts)
+    if not parts.exists():
+        write_json(settings_path, settings)
+    return parts
+
+
+def _depth_source(traverse: Traverse, source: str, poses: str, window_us: float, size, crop, extrinsics_dir):
+    """A function frame index -> float32 (H, W) ground truth."""
+    if source == "depth":
+        if not (traverse.path / "depth").is_dir():
+            raise UserError(f"{traverse.path / 'depth'}: no depth folder; use --source lidar")
+        return lambda i: traverse.depth(i, size, crop)
+    if source != "lidar":
+        raise UserError(f"unknown ground-truth source {source!r}; choose depth or lidar")
+    from adfa.data.laser import LaserCloud, lidar_depth
+
+    extrinsics = load_extrinsics(extrinsics_dir)
+    cloud = LaserCloud(traverse, poses, extrinsics)
+    k = traverse.intrinsics(size, crop)
+    g_camera_image = traverse.camera_model.G_camera_image if traverse.camera_model is not None else G_CAMERA_IMAGE
+    return lambda i: lidar_depth(cloud, traverse, i, poses, extrinsics, k, size, window_us, g_camera_image)

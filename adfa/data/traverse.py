@@ -1,0 +1,221 @@
+"""One traverse in the Oxford RobotCar layout: a real RobotCar folder or a night-town traverse.
+
+    stereo.timestamps, stereo/left/<ts>.png, gps/ins.csv, [vo/vo.csv, traverse.json, depth/<ts>.npy]
+
+Frames whose image is missing or truncated, or which lie outside the INS coverage or in a gap between INS
+rows longer than `ins_tolerance_us`, are errors naming the file and line, or, with `skip_bad`, left out and
+listed in `.skipped`.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from adfa.cli_tools import UserError
+from adfa.data.bad_input import Problems
+from adfa.data.camera_model import DEFAULT_INTRINSICS, MODEL_NAMES, camera_model_for, pinhole
+from adfa.data.extrinsics import load_extrinsics
+from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_problem, read_png
+from adfa.data.ins import read_ins, read_vo
+from adfa.data.poses import chain_vo, ins_poses, interpolate_poses
+from adfa.data.timestamps import read_timestamps
+from adfa.fileio import read_json
+from adfa.se3 import G_CAMERA_IMAGE
+
+DEFAULT_INS_TOLERANCE_US = 1_000_000  # RobotCar's INS runs at 50 Hz; a longer gap means lost coverage
+ROBOTCAR_SIZE = (960, 1280)
+# World frame of `poses()`: x east, y north, z up, from the INS north-east-down frame.
+ENU_FROM_NED = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]], dtype=np.float64)
+
+
+class Traverse:
+    """A traverse folder; frames are indexed 0..N-1 in timestamp order."""
+
+    def __init__(self, path: str | Path, camera_models: str | Path | None = None, skip_bad: bool = False, *,
+                 camera: str = "stereo/left", ins_tolerance_us: int = DEFAULT_INS_TOLERANCE_US):
+        self.path = Path(path)
+        if not self.path.is_dir():
+            raise UserError(f"{self.path}: traverse folder not found")
+        self.name = self.path.name
+        self.camera = camera
+        self.skip_bad = skip_bad
+        self.bayer_pattern = "gbrg" if camera.startswith("stereo") else "rggb"
+        self.camera_model = camera_model_for(camera_models, camera)
+        info_path = self.path / "traverse.json"
+        self.info = read_json(info_path) if info_path.exists() else None
+        problems = Problems(skip_bad)
+        sensor = camera.split("/")[0]
+        stamps, chunks = read_timestamps(self.path / f"{sensor}.timestamps", problems)
+        whole = np.ones(len(stamps), dtype=bool)
+        for i, stamp in enumerate(stamps):
+            image = self.image_path(stamp)
+            problem = png_problem(image)
+            if problem:
+                problems.report(stamp, f"{image}: {problem}")
+                whole[i] = False
+        stamps, chunks = stamps[whole], chunks[whole]
+        ins_path = self.path / "gps" / "ins.csv"
+        self._ins, self._ins_lines = read_ins(ins_path, problems) if ins_path.exists() else (None, None)
+        if self._ins is not None:
+            covered = self._ins_covered(stamps, ins_path, ins_tolerance_us, problems)
+            stamps, chunks = stamps[covered], chunks[covered]
+        if not len(stamps):
+            raise UserError(f"{self.path}: no usable frames")
+        self.timestamps = stamps
+        self.chunks = chunks
+        self.skipped = problems.items
+
+    def __len__(self) -> int:
+        return len(self.timestamps)
+
+    def __repr__(self) -> str:
+        return f"Traverse({str(self.path)!r}, {len(self)} frames)"
+
+    # ---- frames and images ---------------------------------------------------------------------------
+
+    def image_path(self, stamp: int) -> Path:
+        return self.path / self.camera / f"{int(stamp)}.png"
+
+    def index(self, stamps) -> np.ndarray:
+        """Frame indices of the given timestamps; an unknown one is an error."""
+        stamps = np.asarray(stamps, dtype=np.int64)
+        found = np.searchsorted(self.timestamps, stamps)
+        found = np.minimum(found, len(self.timestamps) - 1)
+        missing = stamps[self.timestamps[found] != stamps]
+        if len(missing):
+            raise UserError(f"{self.path}: timestamp {missing[0]} is not a frame of this traverse "
+                            f"({len(missing)} such)")
+        return found
+
+    @cached_property
+    def image_size(self) -> tuple[int, int]:
+        """(H, W) of the stored images, read from the first PNG's header."""
+        with open(self.image_path(self.timestamps[0]), "rb") as f:
+            header = f.read(24)
+        return int.from_bytes(header[20:24], "big"), int.from_bytes(header[16:20], "big")
+
+    def load_image(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None) -> np.ndarray:
+        """Frame i as uint8 HxWx3 RGB: demosaiced if Bayer, undistorted if a camera model was given, then
+        cropped (`crop` preset of `images.CROPS`) and resized to `size` (H, W)."""
+        path = self.image_path(self.timestamps[i])
+        image = read_png(path)
+        if image.dtype != np.uint8:
+            raise UserError(f"{path}: {image.dtype} PNG; expected 8-bit")
+        if image.ndim == 2:
+            image = demosaic(image, self.bayer_pattern)
+        if self.camera_model is not None:
+            image = self.camera_model.undistort(image)
+        image = np.clip(image, 0, 255).astype(np.uint8)  # the SDK's astype(uint8) truncates the same way
+        return crop_and_resize(image, crop_box(crop, *image.shape[:2]), size)
+
+    def depth(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None) -> np.ndarray:
+        """float32 HxW depth in metres (camera z, 0 where unknown) from depth/<ts>.npy, nearest-resized."""
+        import cv2
+
+        path = self.path / "depth" / f"{int(self.timestamps[i])}.npy"
+        try:
+            depth = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise UserError(f"{path}: depth file not found") from None
+        except ValueError as err:
+            raise UserError(f"{path}: not a depth array ({err})") from None
+        if depth.ndim != 2:
+            raise UserError(f"{path}: depth must be HxW, got shape {depth.shape}")
+        top, bottom, left, right = crop_box(crop, *depth.shape)
+        depth = depth[top:bottom, left:right].astype(np.float32)
+        if size is not None and tuple(size) != depth.shape:
+            depth = cv2.resize(depth, (size[1], size[0]), interpolation=cv2.INTER_NEAREST_EXACT)
+        return depth
+
+    def intrinsics(self, size: tuple[int, int] | None = None, crop: str | None = None) -> np.ndarray:
+        """3x3 float64 pixel intrinsics of `load_image(i, size, crop)`.
+
+        From traverse.json where present, else the camera model's, else the SDK's values for this camera
+        (scaled if the stored images are not 1280x960).
+        """
+        if self.info is not None and "K" in self.info:
+            k = np.array(self.info["K"], dtype=np.float64)
+            if k.shape != (3, 3):
+                raise UserError(f"{self.path / 'traverse.json'}: K must be 3x3, got shape {k.shape}")
+        elif self.camera_model is not None:
+            k = self.camera_model.K
+        else:
+            model = MODEL_NAMES.get(self.camera)
+            if model not in DEFAULT_INTRINSICS:
+                raise UserError(f"{self.path}: no intrinsics known for {self.camera}; pass --camera-models")
+            k = pinhole(*DEFAULT_INTRINSICS[model])
+            if self.image_size != ROBOTCAR_SIZE:
+                k = adjust_intrinsics(k, (0, ROBOTCAR_SIZE[0], 0, ROBOTCAR_SIZE[1]), self.image_size)
+        return adjust_intrinsics(k, crop_box(crop, *self.image_size), size)
+
+    # ---- GPS and poses -------------------------------------------------------------------------------
+
+    @property
+    def ins(self) -> pd.DataFrame:
+        """The rows of gps/ins.csv (the 15 RobotCar columns)."""
+        if self._ins is None:
+            raise UserError(f"{self.path / 'gps' / 'ins.csv'}: file not found")
+        return self._ins
+
+    def _ins_covered(self, stamps, ins_path, tolerance_us, problems: Problems) -> np.ndarray:
+        ins_stamps = self._ins["timestamp"].to_numpy()
+        upper = np.searchsorted(ins_stamps, stamps, side="left")
+        covered = np.ones(len(stamps), dtype=bool)
+        for i, stamp in enumerate(stamps):
+            if stamp < ins_stamps[0] or stamp > ins_stamps[-1]:
+                problems.report(stamp, f"{ins_path}: frame {stamp} lies outside the INS coverage "
+                                       f"{ins_stamps[0]}..{ins_stamps[-1]}")
+                covered[i] = False
+            elif ins_stamps[upper[i]] != stamp and ins_stamps[upper[i]] - ins_stamps[upper[i] - 1] > tolerance_us:
+                gap = (ins_stamps[upper[i]] - ins_stamps[upper[i] - 1]) / 1e6
+                problems.report(stamp, f"{ins_path}: line {self._ins_lines[upper[i]]}: frame {stamp} falls in a "
+                                       f"{gap:.3f} s gap between INS rows (tolerance {tolerance_us / 1e6:g} s)")
+                covered[i] = False
+        return covered
+
+    def gps_positions(self) -> np.ndarray:
+        """(N, 2) northing, easting in metres of every frame, interpolated linearly between INS rows."""
+        ins_stamps = self.ins["timestamp"].to_numpy()
+        return np.stack([np.interp(self.timestamps, ins_stamps, self.ins[c].to_numpy()) for c in
+                         ("northing", "easting")], axis=1)
+
+    def pose_table(self, source: str) -> tuple[np.ndarray, np.ndarray, Path]:
+        """(timestamps, (M, 4, 4) poses, file) of a pose source as the SDK uses it: "ins" = INS poses in
+        north-east-down (pose source frame: the INS), "vo" = vo.csv chained from its first row (pose source
+        frame: the vehicle, i.e. the stereo camera)."""
+        if source == "ins":
+            return self.ins["timestamp"].to_numpy(), ins_poses(self.ins), self.path / "gps" / "ins.csv"
+        if source == "vo":
+            return (*self._vo_table, self.path / "vo" / "vo.csv")
+        raise UserError(f"unknown pose source {source!r}; choose ins or vo")
+
+    @cached_property
+    def _vo_table(self) -> tuple[np.ndarray, np.ndarray]:
+        frame, _ = read_vo(self.path / "vo" / "vo.csv", Problems(self.skip_bad))
+        return chain_vo(frame)
+
+    def vehicle_poses(self, source: str = "ins", stamps=None) -> np.ndarray:
+        """(N, 4, 4) poses of the pose source (see `pose_table`) at `stamps` (default: the frames)."""
+        stamps = self.timestamps if stamps is None else np.asarray(stamps, dtype=np.int64)
+        table_stamps, table, path = self.pose_table(source)
+        outside = (stamps < table_stamps[0]) | (stamps > table_stamps[-1])
+        if outside.any():
+            raise UserError(f"{path}: {outside.sum()} requested times (first {stamps[outside][0]}) lie outside "
+                            f"its coverage {table_stamps[0]}..{table_stamps[-1]}")
+        return interpolate_poses(table_stamps, table, stamps)
+
+    def poses(self, source: str = "ins", extrinsics: dict | None = None) -> np.ndarray:
+        """(N, 4, 4) camera poses T_world_camera of the frames, camera axes x right, y down, z forward.
+
+        "ins": world x east, y north, z up in UTM metres (the INS pose times inv(SE3(ins extrinsics)));
+        "vo": world = the vehicle frame of the first VO row, from the chained vo.csv.
+        """
+        extrinsics = extrinsics or load_extrinsics()
+        poses = self.vehicle_poses(source)
+        if source == "ins":
+            return ENU_FROM_NED @ poses @ np.linalg.inv(extrinsics["ins"]) @ G_CAMERA_IMAGE
+        return poses @ G_CAMERA_IMAGE

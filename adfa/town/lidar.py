@@ -1,0 +1,119 @@
+"""A simulated SICK LMS-151 front laser for night-town traverses, written as RobotCar's lms_front.
+
+The LMS-151 sweeps 270 degrees in 0.5 degree steps (541 beams) at 50 Hz, in the x-y plane of its own frame;
+beam angle a points along (cos a, sin a, 0) and a return at range r is stored as (r cos a, r sin a,
+reflectance), float64, in `lms_front/<ts>.bin`, with `lms_front.timestamps` ("<us> <chunk>") beside it. The
+sensor sits at the RobotCar lms_front extrinsics (`adfa.se3`) on the vehicle. Each scan is instantaneous at
+its timestamp (the SDK treats scans so); the vehicle pose at a scan time is interpolated (linear position,
+SLERP rotation) between the scene's camera poses of the frames, as the SDK interpolates VO poses.
+
+The scene has no material reflectivity, so reflectance is the cosine of the incidence angle within the scan
+plane, from the neighbouring returns (1 = head-on); the ground-truth export ignores it, as the SDK does.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from adfa.data.poses import interpolate_poses
+from adfa.data.timestamps import write_timestamps
+from adfa.se3 import G_CAMERA_IMAGE, LMS_FRONT_EXTRINSICS, build_se3_transform
+
+SCAN_PERIOD_US = 20_000                                # 50 Hz
+BEAM_ANGLES = np.deg2rad(np.arange(-270, 271) * 0.5)   # -135 .. +135 degrees, 541 beams
+MIN_RANGE_M, MAX_RANGE_M = 0.5, 50.0                   # LMS-151 working range (10% reflectivity)
+SCANS_PER_BATCH = 200
+
+
+def scan_stamps(frame_stamps: np.ndarray) -> np.ndarray:
+    """Scan times every 20 ms from the first to the last frame."""
+    return np.arange(int(frame_stamps[0]), int(frame_stamps[-1]) + 1, SCAN_PERIOD_US, dtype=np.int64)
+
+
+def laser_poses(scene, frame_stamps: np.ndarray, stamps: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) T_world_laser at `stamps`: vehicle poses of the frames interpolated, times SE3(lms_front)."""
+    vehicle = np.stack([scene.camera_pose(int(t)) for t in frame_stamps]) @ np.linalg.inv(G_CAMERA_IMAGE)
+    return interpolate_poses(frame_stamps, vehicle, stamps) @ build_se3_transform(LMS_FRONT_EXTRINSICS)
+
+
+def cast_scans(scene, poses: np.ndarray) -> np.ndarray:
+    """(S, 541) ranges of the scans at the laser poses; NaN where nothing is hit within range."""
+    beams = np.stack([np.cos(BEAM_ANGLES), np.sin(BEAM_ANGLES), np.zeros_like(BEAM_ANGLES)], axis=1)
+    dirs = np.einsum("sij,bj->sbi", poses[:, :3, :3], beams).reshape(-1, 3)
+    origins = np.repeat(poses[:, :3, 3], len(BEAM_ANGLES), axis=0)
+    ranges = np.asarray(scene.raycast(origins, dirs), dtype=np.float64).reshape(len(poses), len(BEAM_ANGLES))
+    ranges[~((ranges >= MIN_RANGE_M) & (ranges <= MAX_RANGE_M))] = np.nan
+    return ranges
+
+
+def scan_points(ranges: np.ndarray) -> np.ndarray:
+    """(N, 3) x, y, reflectance of one scan's valid returns."""
+    x, y = ranges * np.cos(BEAM_ANGLES), ranges * np.sin(BEAM_ANGLES)
+    points = np.stack([x, y], axis=1)
+    tangent = np.gradient(points, axis=0)  # along the scan; NaN next to a gap, where it falls back to 1
+    norm = np.linalg.norm(tangent, axis=1)
+    beam = np.stack([np.cos(BEAM_ANGLES), np.sin(BEAM_ANGLES)], axis=1)
+    sine = np.abs(np.sum(tangent * beam, axis=1)) / np.where(norm > 0, norm, 1.0)
+    reflectance = np.sqrt(np.clip(1 - sine**2, 0, 1))
+    reflectance[~np.isfinite(reflectance) | (norm == 0)] = 1.0
+    valid = np.isfinite(ranges)
+    return np.stack([x[valid], y[valid], reflectance[valid]], axis=1)
+
+
+def simulate_traverse(scene, folder: str | Path, frame_stamps: np.ndarray, frame_chunks: np.ndarray | None = None,
+                      progress: bool = True) -> int:
+    """Write lms_front scans for one traverse folder; return the number of scans.
+
+    Resumable: scans already on disk are kept, and lms_front.timestamps, written last, marks completion.
+    """
+    from tqdm import tqdm
+
+    folder = Path(folder)
+    frame_stamps = np.asarray(frame_stamps, dtype=np.int64)
+    stamps = scan_stamps(frame_stamps)
+    scans = folder / "lms_front"
+    scans.mkdir(parents=True, exist_ok=True)
+    todo = np.array([not (scans / f"{t}.bin").exists() for t in stamps], dtype=bool)
+    poses = laser_poses(scene, frame_stamps, stamps[todo]) if todo.any() else np.zeros((0, 4, 4))
+    with tqdm(total=int(todo.sum()), desc=f"lidar {folder.name}", unit="scan", disable=not progress) as bar:
+        for start in range(0, len(poses), SCANS_PER_BATCH):
+            batch = stamps[todo][start:start + SCANS_PER_BATCH]
+            for stamp, ranges in zip(batch, cast_scans(scene, poses[start:start + SCANS_PER_BATCH]), strict=True):
+                _write_scan(scans / f"{stamp}.bin", scan_points(ranges))
+            bar.update(len(batch))
+    chunks = np.ones(len(frame_stamps), dtype=np.int64) if frame_chunks is None else np.asarray(frame_chunks)
+    previous_frame = np.searchsorted(frame_stamps, stamps, side="right") - 1
+    write_timestamps(folder / "lms_front.timestamps", stamps, chunks[previous_frame])
+    return len(stamps)
+
+
+def _write_scan(path: Path, points: np.ndarray) -> None:
+    from adfa.fileio import write_bytes
+
+    write_bytes(path, np.ascontiguousarray(points, dtype=np.float64).tobytes())
+
+
+def add_lidar(town_dir: str | Path, progress: bool = True) -> dict[str, int]:
+    """Add lms_front scans to every traverse of an existing town; return scans per traverse.
+
+    Traverses that already have a complete lms_front.timestamps are left as they are.
+    """
+    from adfa.cli_tools import UserError
+    from adfa.data.bad_input import Problems
+    from adfa.data.timestamps import read_timestamps
+    from adfa.town import load_scene
+
+    town_dir = Path(town_dir)
+    folders = sorted(p for p in town_dir.iterdir() if (p / "stereo.timestamps").exists()) if town_dir.is_dir() else []
+    if not folders:
+        raise UserError(f"{town_dir}: no night-town traverses here (run adfa make-town first)")
+    counts = {}
+    for folder in folders:
+        stamps, chunks = read_timestamps(folder / "stereo.timestamps", Problems(skip_bad=False))
+        if (folder / "lms_front.timestamps").exists():
+            counts[folder.name] = len(read_timestamps(folder / "lms_front.timestamps", Problems(skip_bad=False))[0])
+            continue
+        counts[folder.name] = simulate_traverse(load_scene(town_dir, folder.name), folder, stamps, chunks, progress)
+    return counts

@@ -1,0 +1,161 @@
+"""Format-faithful RobotCar traverses written by the tests themselves (no tests in this module).
+
+`write_traverse` drives a vehicle along an analytic path (a slow left curve, optional stop) and writes
+stereo.timestamps, stereo/left PNGs (RGB or GBRG Bayer), gps/ins.csv with the 15 columns at 50 Hz,
+vo/vo.csv, traverse.json and, with a `BoxScene`, exact depth/<ts>.npy rendered by ray casting.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from adfa.data.ins import INS_COLUMNS, VO_COLUMNS
+from adfa.se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, build_se3_transform, euler_to_so3, se3_to_xyzrpy
+
+T0 = 1418757354000000
+NED_FROM_ENU = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]], dtype=np.float64)
+UTM = (5734500.0, 619400.0)
+HEIGHT = 1.45
+
+
+class Path2D:
+    """Vehicle motion: speed (m/s) with an optional stop, heading turning at `turn` rad/s from north."""
+
+    def __init__(self, speed=8.0, turn=0.04, stop=None):
+        self.speed, self.turn, self.stop = speed, turn, stop
+
+    def _distance(self, t):
+        t = np.asarray(t, dtype=np.float64)
+        if self.stop is None:
+            return self.speed * t
+        start, end = self.stop
+        return self.speed * (np.minimum(t, start) + np.maximum(t - end, 0))
+
+    def vehicle_pose(self, stamp_us):
+        """T_world_vehicle in ENU (vehicle x forward, y right, z down)."""
+        s = float(self._distance((stamp_us - T0) / 1e6))
+        # Heading is a function of distance so a stop keeps the heading: yaw = turn / speed * s.
+        k = self.turn / self.speed
+        yaw = -k * s  # negative yaw = turning towards the west (left)
+        if abs(k) < 1e-12:
+            north, east = s, 0.0
+        else:
+            north, east = np.sin(k * s) / k, (np.cos(k * s) - 1) / k
+        pose = np.eye(4)
+        pose[:3, :3] = NED_FROM_ENU[:3, :3].T @ euler_to_so3(0.0, 0.0, yaw)
+        pose[:3, 3] = (east, north, HEIGHT)
+        return pose
+
+    def camera_pose(self, stamp_us):
+        return self.vehicle_pose(stamp_us) @ G_CAMERA_IMAGE
+
+
+class BoxScene:
+    """Axis-aligned boxes in the ENU world: the road, two facades and a pillar; exact ray casting."""
+
+    def __init__(self, path: Path2D, stamps, boxes=None):
+        self.path = path
+        self.timestamps = np.asarray(stamps, dtype=np.int64)
+        self.boxes = np.array(boxes if boxes is not None else [
+            [-60, -20, -1, 60, 120, 0],      # road
+            [-60, -20, 0, -7, 120, 12],      # west facade
+            [7, -20, 0, 60, 120, 9],         # east facade
+            [2.5, 30, 0, 3.1, 30.6, 5],      # pillar
+        ], dtype=np.float64)
+
+    def camera_pose(self, stamp_us):
+        return self.path.camera_pose(stamp_us)
+
+    def raycast(self, origins, dirs):
+        origins, dirs = np.asarray(origins, float), np.asarray(dirs, float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / dirs
+            t1 = (self.boxes[None, :, :3] - origins[:, None]) * inv[:, None]
+            t2 = (self.boxes[None, :, 3:] - origins[:, None]) * inv[:, None]
+        near = np.nanmax(np.minimum(t1, t2), axis=2)
+        far = np.nanmin(np.maximum(t1, t2), axis=2)
+        hit = (far >= near) & (far > 1e-9)
+        t = np.where(hit, np.where(near > 1e-9, near, far), np.inf)
+        return t.min(axis=1) * np.linalg.norm(dirs, axis=1)
+
+    def depth(self, stamp_us, k, size):
+        h, w = size
+        v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+        rays = np.linalg.solve(k, np.stack([u.ravel(), v.ravel(), np.ones(h * w)]))  # camera axes, z = 1
+        pose = self.camera_pose(stamp_us)
+        dirs = (pose[:3, :3] @ rays).T
+        dist = self.raycast(np.repeat(pose[None, :3, 3], h * w, axis=0), dirs / np.linalg.norm(dirs, axis=1)[:, None])
+        z = dist / np.linalg.norm(rays, axis=0)
+        return np.where(np.isfinite(z), z, 0).reshape(h, w).astype(np.float32)
+
+
+def k_matrix(size):
+    h, w = size
+    return np.array([[0.8 * w, 0, (w - 1) / 2], [0, 0.8 * w, (h - 1) / 2], [0, 0, 1.0]])
+
+
+def frame_colour(i):
+    """A known, distinct RGB colour per frame."""
+    return np.array([(40 * i + 30) % 256, (70 * i + 90) % 256, (110 * i + 150) % 256], dtype=np.uint8)
+
+
+def bayer_gbrg(rgb):
+    """The GBRG mosaic of an RGB image: row 0 G B G B..., row 1 R G R G..."""
+    raw = np.empty(rgb.shape[:2], dtype=np.uint8)
+    raw[0::2, 0::2] = rgb[0::2, 0::2, 1]
+    raw[0::2, 1::2] = rgb[0::2, 1::2, 2]
+    raw[1::2, 0::2] = rgb[1::2, 0::2, 0]
+    raw[1::2, 1::2] = rgb[1::2, 1::2, 1]
+    return raw
+
+
+def ins_rows(path: Path2D, start_us, end_us, rate_hz=50):
+    rows = []
+    for stamp in range(start_us, end_us + 1, int(1e6 / rate_hz)):
+        ins = NED_FROM_ENU @ path.vehicle_pose(stamp) @ build_se3_transform(INS_EXTRINSICS)
+        n, e, d, roll, pitch, yaw = se3_to_xyzrpy(ins)
+        rows.append([stamp, "INS_SOLUTION_GOOD", 51.76 + n / 1.11e5, -1.26 + e / 6.9e4, -d, UTM[0] + n, UTM[1] + e,
+                     d, "30U", 0.0, 0.0, 0.0, roll, pitch, yaw])
+    return rows
+
+
+def write_csv(path: Path, header, rows):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(",".join(header) + "\n" + "".join(",".join(str(v) for v in row) + "\n" for row in rows))
+
+
+def write_traverse(root: Path, n=12, size=(24, 32), fps=10, path: Path2D | None = None, bayer=False,
+                   scene_boxes=False, traverse_json=True, vo=True):
+    """Write a traverse folder; returns (folder, timestamps, path, scene or None)."""
+    path = path or Path2D()
+    stamps = T0 + np.arange(n, dtype=np.int64) * int(1e6 / fps)
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "stereo.timestamps").write_text("".join(f"{s} {1 + i // 5}\n" for i, s in enumerate(stamps)))
+    left = root / "stereo" / "left"
+    left.mkdir(parents=True)
+    for i, stamp in enumerate(stamps):
+        rgb = np.broadcast_to(frame_colour(i), (*size, 3)).copy()
+        rgb[: size[0] // 2, : size[1] // 2] = 255 - frame_colour(i)  # a second colour in one quadrant
+        cv2.imwrite(str(left / f"{stamp}.png"), bayer_gbrg(rgb) if bayer else rgb[:, :, ::-1])
+    write_csv(root / "gps" / "ins.csv", INS_COLUMNS, ins_rows(path, int(stamps[0]) - 100_000,
+                                                              int(stamps[-1]) + 100_000))
+    if vo:
+        rows = []
+        for a, b in zip(stamps[:-1], stamps[1:], strict=True):
+            rel = np.linalg.solve(path.vehicle_pose(a), path.vehicle_pose(b))
+            rows.append([b, a, *se3_to_xyzrpy(rel)])
+        write_csv(root / "vo" / "vo.csv", VO_COLUMNS, rows)
+    k = k_matrix(size)
+    if traverse_json:
+        (root / "traverse.json").write_text(json.dumps({"K": k.tolist(), "size": list(size)}))
+    scene = None
+    if scene_boxes:
+        scene = BoxScene(path, stamps)
+        (root / "depth").mkdir()
+        for stamp in stamps:
+            np.save(root / "depth" / f"{stamp}.npy", scene.depth(stamp, k, size))
+    return root, stamps, path, scene

@@ -110,20 +110,23 @@ def test_nonfinite_values_are_masked_and_counted():
     assert np.isfinite(evaluation.caps["40"].metrics["rmse"])
 
 
-def test_raw_robotcar_gt_is_cropped_by_rnw_and_refused_at_other_aspects():
-    gt = np.full((1, 960, 1280), 20.0, dtype=np.float32)
+def test_raw_robotcar_gt_is_cropped_by_rnw_and_adds_only():
+    gt = np.full((1, 960, 1280), 15.0, dtype=np.float32)
     gt[0, 160:800, 64:1216] = 10.0  # the region the RNW network sees
     gt[0, 400:, 600:] *= 2  # lower right quadrant of the crop is twice as far
     pred = np.full((1, 320, 576), 1.0, dtype=np.float32)
     pred[0, 120:, 268:] = 2.0  # same layout at half the crop's resolution
-    evaluation = run("rnw", gt, pred)
-    assert evaluation.gt_cropped
-    assert evaluation.caps["40"].metrics["abs_rel"] == pytest.approx(0.0, abs=1e-6)
-    assert evaluation.caps["40"].ratios[0] == pytest.approx(10.0)
-    with pytest.raises(UserError, match="aspect"):
-        run("monodepth2", gt, pred)  # the uncropped 4:3 frame is not what a 1.8:1 prediction shows
-    with pytest.raises(UserError, match="aspect"):
-        run("adds", gt, pred)  # ADDS keeps all 1280 columns: 2:1
+    rnw = run("rnw", gt, pred)
+    assert rnw.gt_cropped and rnw.caps["40"].pixels[0] == 640 * 1152
+    assert rnw.caps["40"].metrics["abs_rel"] == pytest.approx(0.0, abs=1e-6)
+    assert rnw.caps["40"].ratios[0] == pytest.approx(10.0)
+    adds = run("adds", gt, pred)  # rows 160:800 but all 1280 columns: the side strips are in
+    assert adds.gt_cropped and adds.caps["40"].pixels[0] == 640 * 1280
+    md2 = run("monodepth2", gt, pred)  # no crop: the whole frame
+    assert not md2.gt_cropped and md2.caps["40"].pixels[0] == 960 * 1280
+    assert 0 < adds.caps["40"].metrics["abs_rel"] < md2.caps["40"].metrics["abs_rel"]
+    small = run("rnw", gt[:, ::2, ::2], pred)  # GT at another size is taken as already cropped
+    assert not small.gt_cropped and small.caps["40"].pixels[0] == 480 * 640
 
 
 def test_bad_input_is_refused_clearly():

@@ -1,6 +1,8 @@
 """Evaluate predicted depth maps against ground truth under one protocol and several caps.
 
-Per frame: the protocol's crop of raw RobotCar GT, the prediction resized to the GT's size, invalid pixels
+Per frame: the protocol's crop of raw RobotCar GT, the prediction resized to the GT's size (whatever its
+aspect ratio: the network sees the whole image, resized to its input size, so the prediction covers the GT's
+field of view), invalid pixels
 masked (non-finite GT; non-finite or non-positive predictions; both counted), then per cap the protocol's
 pixel mask, clamping and median scaling (protocols.py) and the metrics (metrics.py). The table values are
 means over the frames that had ground truth; frames without enough valid GT pixels are skipped and counted,
@@ -20,8 +22,6 @@ from adfa.evaluation.metrics import METRIC_NAMES, compute_errors
 from adfa.evaluation.protocols import RAW_ROBOTCAR_SIZE, Protocol
 from adfa.evaluation.resize import resize_depth
 from adfa.evaluation.scaling import median_ratio, ratio_stats
-
-ASPECT_TOLERANCE = 0.05
 
 
 def cap_key(cap: float) -> str:
@@ -124,16 +124,6 @@ def crop_window(size: tuple[int, int], protocol: Protocol) -> tuple[slice, slice
     return slice(r0, r1), slice(c0, c1)
 
 
-def check_aspect(gt_size: tuple[int, int], pred_size: tuple[int, int], what: str) -> None:
-    """Refuse predictions whose aspect ratio is not the (cropped) GT's: they show another field of view."""
-    gt_aspect = gt_size[1] / gt_size[0]
-    pred_aspect = pred_size[1] / pred_size[0]
-    if abs(pred_aspect / gt_aspect - 1) > ASPECT_TOLERANCE:
-        raise UserError(f"{what}: predictions of {pred_size[0]}x{pred_size[1]} cannot be resized to ground "
-                        f"truth of {gt_size[0]}x{gt_size[1]} (aspect {pred_aspect:.3f} vs {gt_aspect:.3f}); "
-                        "export the GT at the network's field of view or pick a protocol that crops it")
-
-
 def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Protocol, caps: Sequence[float],
                     timestamps: np.ndarray | None = None, what: str = "evaluation",
                     progress: bool = False) -> Evaluation:
@@ -161,8 +151,6 @@ def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Pr
     results = {cap_key(c): CapResult(float(c), {m: np.full(n, np.nan) for m in METRIC_NAMES},
                                      np.full(n, np.nan), np.zeros(n, dtype=np.int64)) for c in caps}
     window = crop_window(gt_depths.shape[1:], protocol)
-    gt_size = gt_depths[0][window].shape if window else gt_depths.shape[1:]
-    check_aspect(gt_size, pred_depths.shape[1:], what)
     gt_bad = pred_bad = 0
     for i in tqdm(range(n), desc="evaluate", unit="frame", disable=not progress):
         if excluded[i]:

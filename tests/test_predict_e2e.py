@@ -1,0 +1,83 @@
+"""End to end on the tiny profile: a day-depth run folder (untrained weights), a traverse folder and a GT file
+through the real `adfa.model.load_predictor`, `adfa.data.Traverse`, `adfa predict` and `adfa eval-depth`."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+import torch
+from test_predict import write_traverse
+
+import adfa.predict as p
+from adfa.cli_tools import UserError
+from adfa.commands import eval_depth, predict
+from adfa.config import config_to_dict
+from adfa.evaluation.resize import resize_depth
+from adfa.fileio import save_checkpoint
+from adfa.runs import RunDir
+from adfa.train_day.config import KIND, PROFILES
+from adfa.train_day.networks import DayDepthModel
+from adfa.train_day.state import NETWORKS
+
+
+def make_day_run(path, config):
+    torch.manual_seed(0)
+    model = DayDepthModel(config)
+    run = RunDir(path)
+    run.create(KIND, config_to_dict(config), "tiny", 0, resume=False)
+    save_checkpoint(run.checkpoint_path(1), KIND, {n: getattr(model, n).state_dict() for n in NETWORKS},
+                    {"step": 1, "config": config_to_dict(config), "world_size": 1})
+    return path
+
+
+@pytest.fixture
+def setup(tmp_path):
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    traverse = write_traverse(tmp_path / "night-test", {
+        t: rng.integers(0, 256, (32, 48, 3), dtype=np.uint8) for t in (11, 22, 33)})
+    run = make_day_run(tmp_path / "day", PROFILES["tiny"])
+    return tmp_path, traverse, str(run)
+
+
+def _parse(module, *argv):
+    parser = argparse.ArgumentParser()
+    module.configure(parser)
+    return parser.parse_args(list(argv))
+
+
+def test_predict_and_evaluate_a_day_run(setup):
+    tmp_path, traverse, run = setup
+    predict.run(_parse(predict, "--model", run, "--traverse", str(traverse.path), "--out", str(tmp_path / "pred"),
+                       "--profile", "tiny"))
+    saved = {t: np.load(tmp_path / "pred" / f"{t}.npy") for t in (11, 22, 33)}
+    assert all(d.shape == (64, 64) and np.all(d > 0) for d in saved.values())  # the tiny network's size
+    assert not np.allclose(saved[11], saved[22])  # different images, different depth
+    # GT: three times the model's own depth for frames 33, 11 at 16 x 24, with a hole of no GT
+    gt = np.stack([3 * resize_depth(saved[t], (16, 24)) for t in (33, 11)])
+    gt[:, :4, :4] = 0
+    np.savez(tmp_path / "gt.npz", depth=gt, timestamps=np.array([33, 11]))
+    out = tmp_path / "res.json"
+    eval_depth.run(_parse(eval_depth, "--model", run, "--traverse", str(traverse.path), "--gt-depths",
+                          str(tmp_path / "gt.npz"), "--profile", "tiny", "--json", str(out)))
+    result = json.loads(out.read_text())
+    assert result["results"]["40"]["abs_rel"] == pytest.approx(0.0, abs=1e-5)
+    assert result["results"]["60"]["a1"] == 1.0
+    assert result["scale_ratios"]["40"]["median"] == pytest.approx(3.0, rel=1e-5)
+    assert result["counts"]["per_cap"]["40"]["pixels"] == 2 * (16 * 24 - 16)
+    # the predictions saved by `adfa predict` give the same numbers as the model run
+    np.save(tmp_path / "preds.npy", np.stack([saved[33], saved[11]]))
+    eval_depth.run(_parse(eval_depth, "--pred-depths", str(tmp_path / "preds.npy"), "--gt-depths",
+                          str(tmp_path / "gt.npz"), "--json", str(out)))
+    again = json.loads(out.read_text())["results"]
+    assert all(again[cap] == pytest.approx(result["results"][cap]) for cap in ("40", "60"))
+
+
+def test_a_checkpoint_of_another_architecture_is_refused(setup):
+    tmp_path, traverse, run = setup
+    info = json.loads((tmp_path / "day" / "run.json").read_text())
+    info["config"]["encoder_layers"] = 34
+    (tmp_path / "day" / "run.json").write_text(json.dumps(info))
+    with pytest.raises(UserError, match="day_encoder weights do not fit"):
+        p.load_model(run, "cpu")

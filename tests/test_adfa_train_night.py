@@ -21,6 +21,15 @@ from adfa.train_night.step import AdversarialStep
 H, W = 32, 64
 
 
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """One intra-op thread: the 2-core machine is shared, and tiny convolutions gain nothing from two."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 class Images(torch.utils.data.Dataset):
     """Generated unpaired images: day bright, night dark with a few saturated spots."""
 
@@ -146,6 +155,7 @@ def test_train_night_freezes_day_encoder_and_writes_the_run(tmp_path):
     assert any(not torch.equal(v, night_state[k]) for k, v in day_before.items())
     info = run.info()
     assert info["kind"] == KIND and info["config"]["day_model"] == "runs/day"
+    assert info["config"]["train"]["adapt_stages"] == [3, 4, 5]
     log = run.read_log()
     steps = [r for r in log if "loss_d" in r]
     assert [r["step"] for r in steps] == [2, 4]
@@ -179,9 +189,10 @@ def test_resume_continues_to_the_same_weights(tmp_path, monkeypatch):
     run, resumed = _run(tmp_path, "broken", config, resume=True)
     for k, v in whole.night_encoder.state_dict().items():
         assert torch.allclose(v.float(), resumed.night_encoder.state_dict()[k].float(), atol=1e-6), k
-    with pytest.raises(UserError, match="changed: adapt_stages"):
-        RunDir(run.path).create(KIND, {"day_model": "runs/day", "night": "night-train", "adapt_stages": [4]},
-                                "tiny", 0, resume=True)
+    with pytest.raises(UserError, match="changed: train"):
+        train_night(run, _encoder(), Images(6, False, 1), Images(6, True, 2),
+                    dataclasses.replace(config, adapt_stages=(4,)), {"day_model": "runs/day", "night": "night-train"},
+                    "tiny", resume=True, progress=False)
 
 
 def test_collapse_monitor():

@@ -7,6 +7,7 @@ monitor     running means of the losses and accuracies; discriminator-collapse d
 schedule    Adam's learning rate halved at 3/5 and 4/5 of the steps (paper Sec. 4.2)
 batches     endless shuffled batches of unpaired images
 curves      the training-curve PNG
+checkpoints newest-checkpoint-only saving, resume point, logged steps (also used by train-cyclegan)
 loop        the resumable training loop writing a "night-encoder" run folder
 predictor   night depth G_d(F_n(I_n)) from a "night-encoder" run
 """

@@ -9,9 +9,9 @@ from torch import nn
 from torch.utils.data import Dataset
 from tqdm import tqdm
 
-from adfa.fileio import load_checkpoint, save_checkpoint
 from adfa.runs import RunDir, seed_everything
 from adfa.train_night.batches import endless_batches
+from adfa.train_night.checkpoints import json_config, resume_point, save_latest, step_records
 from adfa.train_night.config import NightConfig
 from adfa.train_night.curves import plot_curves
 from adfa.train_night.monitor import CollapseMonitor, RunningMeans
@@ -24,24 +24,21 @@ CURVE_FILE = "curves.png"
 
 
 def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_images: Dataset,
-                config: NightConfig, run_config: dict[str, Any], profile: str, resume: bool = False,
+                config: NightConfig, sources: dict[str, Any], profile: str, resume: bool = False,
                 device: str = "cpu", progress: bool = True) -> NightNetworks:
     """Adapt F_n (a copy of `day_encoder`) to `night_images` against D_i fed F_d(`day_images`).
 
-    `run_config` is what run.json records (it must name the day run); with `resume` the newest checkpoint
-    is continued. Returns the networks after the last step.
+    run.json's config is `sources` (the day run `day_model`, the traverses, the input size) plus this
+    config under "train"; with `resume` the newest checkpoint is continued. Returns the networks after the last step.
     """
-    run.create(KIND, run_config, profile, config.seed, resume)
+    run.create(KIND, json_config(sources, config), profile, config.seed, resume)
     seed_everything(config.seed)
     nets = build_night_networks(day_encoder, config.adapt_stages, config.disc_max_width,
-                                source=str(run_config.get("day_model", "day model"))).to(device)
+                                source=str(sources.get("day_model", "day model"))).to(device)
     update = AdversarialStep(nets, config)
-    start = 0
-    latest = run.latest_checkpoint() if resume else None
-    if latest is not None:
-        state, meta = load_checkpoint(latest, KIND, map_location=str(device))
+    state, start = resume_point(run, KIND, resume, device)
+    if state is not None:
         update.load_state(state)
-        start = meta["step"]
     if start >= config.steps:
         tqdm.write(f"{run.path}: already trained for {start} steps")
         return nets
@@ -70,7 +67,9 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
                 tqdm.write(f"warning: step {done}: {event['message']}", file=sys.stderr)
             bar.set_postfix_str(_postfix(record, keys))
         if done % config.checkpoint_every == 0 or done == config.steps:
-            _checkpoint(run, update, done, config)
+            save_latest(run, KIND, done, update.state(), {"total_steps": config.steps,
+                                                           "adapt_stages": list(config.adapt_stages)})
+            write_curves(run)
     return nets
 
 
@@ -79,21 +78,9 @@ def _postfix(record: dict[str, float], keys: list[str]) -> str:
     return f"L_D={record['loss_d']:.3f} L_Fn={record['loss_fn']:.3f} acc {accs}"
 
 
-def _checkpoint(run: RunDir, update: AdversarialStep, step: int, config: NightConfig) -> None:
-    """Write step-N.pt atomically, then drop older checkpoints and redraw the training curve."""
-    path = run.checkpoint_path(step)
-    save_checkpoint(path, KIND, update.state(), {"step": step, "total_steps": config.steps,
-                                                 "adapt_stages": list(config.adapt_stages)})
-    for old in run.checkpoint_dir.glob("step-*.pt"):
-        if old != path:
-            old.unlink()
-    write_curves(run)
-
-
 def write_curves(run: RunDir) -> None:
     """curves.png: both losses and each D_i's accuracy (chance = 0.5) against the step."""
-    by_step = {r["step"]: r for r in run.read_log() if "loss_d" in r}  # a resumed run re-logs some steps
-    records = [by_step[s] for s in sorted(by_step)]
+    records = step_records(run, "loss_d")
     if not records:
         return
     acc_keys = sorted(k for k in records[-1] if k.startswith("acc_"))

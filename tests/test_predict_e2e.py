@@ -1,5 +1,5 @@
-"""End to end on the tiny profile: a day-depth run folder (untrained weights), a traverse folder and a GT file
-through the real `adfa.model.load_predictor`, `adfa.data.Traverse`, `adfa predict` and `adfa eval-depth`."""
+"""End to end on the tiny profile: a day-depth run folder (untrained weights) and a traverse folder through
+the real `adfa.model.load_predictor`, `adfa.data.Traverse`, `adfa predict`, export-gt and `adfa eval-depth`."""
 
 import argparse
 import json
@@ -13,6 +13,7 @@ import adfa.predict as p
 from adfa.cli_tools import UserError
 from adfa.commands import eval_depth, predict
 from adfa.config import config_to_dict
+from adfa.data.ground_truth import export_gt
 from adfa.evaluation.resize import resize_depth
 from adfa.fileio import save_checkpoint
 from adfa.runs import RunDir
@@ -54,10 +55,13 @@ def test_predict_and_evaluate_a_day_run(setup):
     saved = {t: np.load(tmp_path / "pred" / f"{t}.npy") for t in (11, 22, 33)}
     assert all(d.shape == (64, 64) and np.all(d > 0) for d in saved.values())  # the tiny network's size
     assert not np.allclose(saved[11], saved[22])  # different images, different depth
-    # GT: three times the model's own depth for frames 33, 11 at 16 x 24, with a hole of no GT
-    gt = np.stack([3 * resize_depth(saved[t], (16, 24)) for t in (33, 11)])
-    gt[:, :4, :4] = 0
-    np.savez(tmp_path / "gt.npz", depth=gt, timestamps=np.array([33, 11]))
+    # the traverse's depth/: three times the model's own depth, with a hole of no GT; exported for 33, 11
+    (traverse.path / "depth").mkdir()
+    for t, depth in saved.items():
+        gt = 3 * resize_depth(depth, (32, 48))
+        gt[:4, :4] = 0
+        np.save(traverse.path / "depth" / f"{t}.npy", gt)
+    export_gt(traverse, tmp_path / "gt.npz", stamps=[33, 11], source="depth", progress=False)
     out = tmp_path / "res.json"
     eval_depth.run(_parse(eval_depth, "--model", run, "--traverse", str(traverse.path), "--gt-depths",
                           str(tmp_path / "gt.npz"), "--profile", "tiny", "--json", str(out)))
@@ -65,7 +69,7 @@ def test_predict_and_evaluate_a_day_run(setup):
     assert result["results"]["40"]["abs_rel"] == pytest.approx(0.0, abs=1e-5)
     assert result["results"]["60"]["a1"] == 1.0
     assert result["scale_ratios"]["40"]["median"] == pytest.approx(3.0, rel=1e-5)
-    assert result["counts"]["per_cap"]["40"]["pixels"] == 2 * (16 * 24 - 16)
+    assert result["counts"]["per_cap"]["40"]["pixels"] == 2 * (32 * 48 - 16)
     # the predictions saved by `adfa predict` give the same numbers as the model run
     np.save(tmp_path / "preds.npy", np.stack([saved[33], saved[11]]))
     eval_depth.run(_parse(eval_depth, "--pred-depths", str(tmp_path / "preds.npy"), "--gt-depths",

@@ -26,25 +26,23 @@ MANIFEST = "predict.json"
 
 
 def images_to_batch(images: Sequence[np.ndarray]):
-    """A (B, 3, H, W) float32 tensor in [0, 1] from H x W x 3 RGB images (uint8, or float in [0, 1])."""
+    """A (B, 3, H, W) float32 tensor in [0, 1] from H x W x 3 uint8 RGB images."""
     import torch
 
-    arrays = []
     for image in images:
-        image = np.asarray(image)
-        if image.ndim != 3 or image.shape[2] != 3:
-            raise UserError(f"expected H x W x 3 RGB images, got shape {image.shape}")
-        arrays.append(image.astype(np.float32) / 255.0 if image.dtype == np.uint8 else image.astype(np.float32))
-    return torch.from_numpy(np.stack(arrays)).permute(0, 3, 1, 2).contiguous()
+        if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+            raise UserError(f"expected H x W x 3 uint8 RGB images, got {image.dtype} {image.shape}")
+    batch = torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2)
+    return batch.float().div_(255.0).contiguous()
 
 
 def predict_batch(predictor: Any, images: Sequence[np.ndarray]) -> np.ndarray:
-    """Depths (B, H, W) float32 in metres for images at the predictor's input size."""
+    """Depths (B, H, W) float32 in metres for images at the predictor's input size (the predictor moves the
+    batch to its device)."""
     import torch
 
-    batch = images_to_batch(images).to(getattr(predictor, "device", "cpu"))
     with torch.inference_mode():
-        depth = predictor.predict_depth(batch)
+        depth = predictor.predict_depth(images_to_batch(images))
     return depth[:, 0].float().cpu().numpy()
 
 

@@ -136,6 +136,8 @@ def test_bad_input_is_refused_clearly():
         run("monodepth2", GT, np.concatenate([PRED, PRED]))
     with pytest.raises(UserError, match="no frame has valid ground truth under the 40 m cap"):
         run("monodepth2", np.zeros_like(GT), PRED)
+    with pytest.raises(UserError, match="caps .* must be positive metres, got \\[0\\]"):
+        run("monodepth2", caps=(0,))
     with pytest.raises(UserError, match="unknown protocol 'kitti'.*monodepth2"):
         get_protocol("kitti")
 

@@ -63,12 +63,18 @@ def test_predict_traverse_follows_the_timestamps_order_in_batches(grey_traverse)
         p.predict_traverse(predictor, grey_traverse, batch_size=0, progress=False)
 
 
-def test_images_to_batch_accepts_uint8_and_float_rgb():
-    batch = p.images_to_batch([np.full((2, 3, 3), 255, np.uint8), np.full((2, 3, 3), 0.5, np.float64)])
+def test_images_to_batch_is_channels_first_in_unit_range():
+    image = np.zeros((2, 3, 3), np.uint8)
+    image[..., 0] = 255  # red
+    image[1, 2, 2] = 51
+    batch = p.images_to_batch([image, np.full((2, 3, 3), 255, np.uint8)])
     assert batch.shape == (2, 3, 2, 3) and batch.dtype == torch.float32
-    assert batch[0].min() == 1.0 and batch[1].max() == 0.5
-    with pytest.raises(UserError, match="H x W x 3"):
+    assert batch[0, 0].min() == 1.0 and batch[0, 1].max() == 0.0 and batch[0, 2, 1, 2] == pytest.approx(0.2)
+    assert batch[1].min() == 1.0
+    with pytest.raises(UserError, match="H x W x 3 uint8"):
         p.images_to_batch([np.zeros((2, 3), np.uint8)])
+    with pytest.raises(UserError, match="float32"):
+        p.images_to_batch([np.zeros((2, 3, 3), np.float32)])
 
 
 def test_colour_map_shows_near_as_bright():

@@ -1,13 +1,12 @@
 """Evaluate predicted depth maps against ground truth under one protocol and several caps.
 
-Per frame: the protocol's crop of raw RobotCar GT, the prediction resized to the GT's size (whatever its
-aspect ratio: the network sees the whole image, resized to its input size, so the prediction covers the GT's
-field of view), invalid pixels
-masked (non-finite GT; non-finite or non-positive predictions; both counted), then per cap the protocol's
-pixel mask, clamping and median scaling (protocols.py) and the metrics (metrics.py). The table values are
-means over the frames that had ground truth; frames without enough valid GT pixels are skipped and counted,
-never averaged in as zeros (the ADFA GT repository's bug: its skipped frames kept 0 and the mean was over
-all 500).
+Per frame: the protocol's crop of raw RobotCar GT; the prediction resized to the GT's size, whatever its
+aspect ratio (the network sees the whole image resized to its input size, so its output covers the GT's
+field of view); invalid pixels masked (non-finite GT; non-finite or non-positive predictions; both
+counted); then per cap the protocol's pixel mask, clamping and median scaling (protocols.py) and the
+metrics (metrics.py). The table values are means over the frames that had ground truth; frames without
+enough valid GT pixels are skipped and counted, never averaged in as zeros (the ADFA GT repository's bug:
+its skipped frames kept 0 and the mean was over all 500).
 """
 
 from __future__ import annotations
@@ -97,7 +96,7 @@ def score_frame(gt: np.ndarray, pred: np.ndarray, protocol: Protocol, cap: float
     """
     valid = np.isfinite(gt) & np.isfinite(pred)
     scale_px = valid & (gt > protocol.gt_min) & (gt < protocol.scale_upper(cap))
-    if scale_px.sum() < max(protocol.min_points, 1):
+    if scale_px.sum() < protocol.min_points:
         return None
     g = gt[scale_px].astype(np.float64)
     p = pred[scale_px].astype(np.float64)
@@ -142,8 +141,8 @@ def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Pr
     if gt_depths.ndim != 3 or pred_depths.ndim != 3:
         raise UserError(f"{what}: need N x H x W arrays, got GT {gt_depths.shape} and predictions "
                         f"{pred_depths.shape}")
-    if not caps:
-        raise UserError(f"{what}: no cap (--max-depth) given")
+    if not caps or min(caps) <= 0:
+        raise UserError(f"{what}: caps (--max-depth) must be positive metres, got {list(caps)}")
     if timestamps is not None and len(timestamps) != n:
         raise UserError(f"{what}: {len(timestamps)} timestamps for {n} ground-truth frames")
     excluded = (np.isin(timestamps, protocol.exclude_timestamps) if timestamps is not None
@@ -157,9 +156,8 @@ def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Pr
             continue
         gt = np.asarray(gt_depths[i][window] if window else gt_depths[i], dtype=np.float32)
         pred = resize_depth(np.asarray(pred_depths[i]), gt.shape, protocol.resize)
-        gt_finite = np.isfinite(gt)
         pred_ok = np.isfinite(pred) & (pred > 0)
-        gt_bad += int((~gt_finite).sum())
+        gt_bad += int((~np.isfinite(gt)).sum())
         pred_bad += int((~pred_ok).sum())
         pred = np.where(pred_ok, pred, np.float32(np.nan))
         for res in results.values():

@@ -39,7 +39,7 @@ class Protocol:
     cap_after_scaling: the evaluated pixels are the scale pixels with gt <= c (else all scale pixels).
     resize: how predictions reach the GT size (resize.RESIZE_MODES).
     raw_crop: (row0, row1, col0, col1) cut from GT of RAW_ROBOTCAR_SIZE before anything else.
-    min_points: frames with fewer scale pixels are skipped (and counted).
+    min_points: frames with fewer scale pixels are skipped (and counted); at least 1.
     exclude_timestamps: frames the reference code leaves out.
     """
 

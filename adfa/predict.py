@@ -163,13 +163,13 @@ def list_images(images_dir: str | os.PathLike) -> list[Path]:
 
 
 def read_image(path: Path, size: tuple[int, int]) -> tuple[np.ndarray, tuple[int, int]]:
-    """An image file as RGB uint8 resized to `size` (area averaging when shrinking), and its own size."""
+    """An image file as RGB uint8 resized to `size` the way `Traverse.load_image` resizes, and its own size."""
     import cv2
+
+    from adfa.data.images import crop_and_resize
 
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise UserError(f"{path}: not a readable image")
-    height, width = size
-    shrink = bgr.shape[0] > height or bgr.shape[1] > width
-    resized = cv2.resize(bgr, (width, height), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-    return cv2.cvtColor(resized, cv2.COLOR_BGR2RGB), bgr.shape[:2]
+    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return crop_and_resize(rgb, (0, rgb.shape[0], 0, rgb.shape[1]), size), rgb.shape[:2]

@@ -57,20 +57,23 @@ class Frames:
 
 def traverse_folder(traverse: str, dataset: str = "nighttown", data_root: str | Path | None = None,
                     profile: str = "demo") -> Path:
-    """The folder of `traverse` (alias, name under the data root, or path)."""
-    from adfa.paths import default_town_dir
+    """The folder of `traverse`: an alias (day, night), a traverse name under `data_root` (default: the
+    night town of `profile`, made on first use by adfa.data.resolve_traverse), or a folder path."""
+    from adfa.data import resolve_traverse
 
     if dataset not in ALIASES:
         raise UserError(f"unknown dataset {dataset!r}; choose one of {', '.join(ALIASES)}")
     if dataset == "robotcar" and data_root is None:
         raise UserError("--dataset robotcar needs --data-root DIR (the folder holding the RobotCar traverses)")
-    root = Path(data_root) if data_root is not None else default_town_dir(profile)
+    if Path(traverse).is_dir():
+        return Path(traverse)
     name = ALIASES[dataset].get(traverse, traverse)
-    for candidate in (Path(traverse), root / name):
-        if candidate.is_dir() and (candidate / "stereo.timestamps").exists():
-            return candidate
-    hint = " (make the town with `adfa make-town` first)" if dataset == "nighttown" else ""
-    raise UserError(f"traverse {traverse!r}: neither a traverse folder nor {root / name}{hint}")
+    if data_root is None:
+        return resolve_traverse(name, profile)
+    folder = Path(data_root) / name
+    if not (folder / "stereo.timestamps").exists():
+        raise UserError(f"traverse {traverse!r}: {folder} is not a traverse folder (no stereo.timestamps)")
+    return folder
 
 
 def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | None = None,

@@ -1,0 +1,77 @@
+"""`vpr-night index`, `query` and `recall-curve` end to end on generated RobotCar-layout traverses."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from test_vpr_helpers import write_traverse
+
+from vpr_night.cli import main
+from vpr_night.matches import COLUMNS
+
+torch.set_num_threads(1)
+COMMON = ["--profile", "tiny", "--size", "64", "64", "--method", "obj-c5"]
+
+
+@pytest.fixture(scope="module")
+def street(tmp_path_factory):
+    root = tmp_path_factory.mktemp("street")
+    write_traverse(root / "day", 20, spacing_m=2.0)
+    write_traverse(root / "night", 8, spacing_m=4.0, night=True, offset_m=1.0)
+    return root
+
+
+def test_index_query_and_recall_curve(street, tmp_path, capsys):
+    work = ["--workdir", str(tmp_path)]
+    assert main(["index", "--traverse", str(street / "day"), *COMMON, *work]) == 0
+    folder = tmp_path / "obj-c5" / "index"
+    info = json.loads((folder / "index.json").read_text())
+    assert info["kind"] == "flat" and info["count"] == 20 and info["dim"] == 2048 * 4
+    assert info["weights"].startswith("random init")
+    assert len(pd.read_csv(folder / "frames.csv")) == 20
+    with pytest.warns(UserWarning, match="--top-k 50 exceeds the 20 references"):
+        assert main(["query", "--traverse", str(street / "night"), *COMMON, *work, "--top-k", "50",
+                     "--save-matches", "3"]) == 0
+    table = pd.read_csv(tmp_path / "obj-c5" / "matches.csv")
+    assert list(table.columns) == list(COLUMNS) and len(table) == 8 * 20
+    assert table.groupby("query_timestamp")["rank"].apply(list).map(lambda r: r == list(range(1, 21))).all()
+    # the ranked list covers the whole database, so the nearest reference by GPS is in it
+    assert table.groupby("query_timestamp")["gps_error_m"].min().max() <= 1.0 + 1e-6
+    assert (tmp_path / "matches.png").stat().st_size > 10_000
+    out = tmp_path / "curve"
+    assert main(["recall-curve", *work, "--out", str(out)]) == 0
+    curve = pd.read_csv(out / "recall_curve.csv")
+    assert list(curve.columns) == ["method", "radius_m", "recall"] and len(curve) == 101
+    assert curve["radius_m"].tolist() == list(range(101)) and curve["recall"].is_monotonic_increasing
+    summary = json.loads((out / "recall_curve.json").read_text())["methods"]["obj-c5"]
+    top1 = table[table["rank"] == 1]["gps_error_m"].to_numpy()
+    assert summary["recall_at_25m"]["1"] == pytest.approx(np.mean(top1 <= 25))
+    assert summary["recall_at_25m"]["20"] == 1.0 and summary["weights"] == info["weights"]
+    assert (out / "recall_curve.png").exists()
+    capsys.readouterr()
+    # a second index run reuses the cached descriptors and index
+    assert main(["index", "--traverse", str(street / "day"), *COMMON, *work]) == 0
+    assert "stale" not in capsys.readouterr().out
+
+
+def test_bad_input_is_refused_with_clear_errors(street, tmp_path, capsys):
+    work = ["--workdir", str(tmp_path)]
+    assert main(["query", "--traverse", str(street / "night"), *COMMON, *work]) == 2
+    assert "index.json: file not found" in capsys.readouterr().err
+    assert main(["index", "--traverse", str(street / "day"), *COMMON, *work]) == 0
+    assert main(["query", "--traverse", str(street / "night"), "--profile", "tiny", "--size", "64", "96",
+                 "--method", "obj-c5", *work]) == 2
+    err = capsys.readouterr().err
+    assert "holds obj-c5 descriptors of 8192 dimensions, but the queries are obj-c5 descriptors of 12288" in err
+    write_traverse(tmp_path / "nogps", 4, gps=False)
+    assert main(["index", "--traverse", str(tmp_path / "nogps"), *COMMON, *work]) == 2
+    assert "ins.csv: file not found" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("query_timestamp,rank\n1,1\n")
+    assert main(["recall-curve", "--matches", str(bad), *work]) == 2
+    assert "bad.csv: missing column(s) query_northing" in capsys.readouterr().err
+    assert main(["index", "--traverse", "nowhere", *COMMON, *work, "--dataset", "robotcar",
+                 "--data-root", str(tmp_path)]) == 2
+    assert "nowhere" in capsys.readouterr().err

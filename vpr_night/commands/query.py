@@ -1,0 +1,71 @@
+"""Describe the query traverse, search each method's index, write `<workdir>/<method>/matches.csv`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+HELP = "describe a query (night) traverse and retrieve its nearest references, per method"
+
+
+def configure(parser) -> None:
+    from vpr_night.options import add_common
+
+    add_common(parser)
+    parser.add_argument("--top-k", type=int, help="references per query (profile: 20, for recall@20)")
+    parser.add_argument("--index-dir", type=Path, help="an index folder (default <workdir>/<method>/index); "
+                                                       "needs a single --method")
+    parser.add_argument("--nprobe", type=int, help="IVF lists searched (ivfpq indices)")
+    parser.add_argument("--save-matches", type=int, default=0, metavar="N",
+                        help="draw N queries with their ground truth and each method's top match "
+                             "(<workdir>/matches.png, green within 25 m, red beyond)")
+    parser.add_argument("--float16", action="store_true", help="store query descriptors as float16")
+
+
+def run(args) -> None:
+    import warnings
+
+    from adfa.cli_tools import UserError
+    from adfa.fileio import atomic_path, write_json
+    from vpr_night.confs import make_extractor
+    from vpr_night.describe import describe
+    from vpr_night.index import search
+    from vpr_night.indexing import check_compatible, open_method_index
+    from vpr_night.matches import matches_table
+    from vpr_night.options import context, frames_for, vpr_config
+    from vpr_night.recall import POSITIVE_RADIUS_M, recall_at_n
+
+    if args.index_dir is not None and len(args.method) != 1:
+        raise UserError("--index-dir names one index; pass a single --method")
+    config = vpr_config(args)
+    frames = frames_for(args, args.traverse, config)
+    ctx = context(args, config)
+    print(f"queries: {len(frames)} frames of {frames.source}")
+    results = {}
+    for method in args.method:
+        folder = args.index_dir or args.workdir / method / "index"
+        index, info, refs = open_method_index(folder, args.nprobe)
+        descriptors, meta = describe(frames, make_extractor(method, ctx), "night", args.workdir / method / "query",
+                                     ctx.size, config.batch_size, "float16" if args.float16 else "float32")
+        check_compatible(info, folder, meta)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            distances, neighbours = search(index, descriptors, args.top_k or config.top_k)
+        table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
+                              refs[["northing", "easting"]].to_numpy(), neighbours, distances)
+        out = args.workdir / method / "matches.csv"
+        with atomic_path(out) as tmp:
+            table.to_csv(tmp, index=False)
+        write_json(out.with_suffix(".json"), {
+            "method": method, "label": info["label"], "weights": info["weights"], "index": info["kind"],
+            "index_dir": str(folder), "database_size": int(index.ntotal), "top_k": int(neighbours.shape[1]),
+            "queries": len(frames), "query_traverse": frames.source, "reference_traverse": info["traverse"]})
+        errors = table["gps_error_m"].to_numpy().reshape(len(frames), -1)
+        r1 = recall_at_n(errors, (1,), POSITIVE_RADIUS_M)[1]
+        print(f"{method}: {len(frames)} queries x {neighbours.shape[1]} references -> {out} "
+              f"(recall@1 at 25 m: {100 * r1:.1f}%)")
+        results[method] = (info, refs, neighbours[:, 0])
+    if args.save_matches:
+        from vpr_night.plots import match_grid
+
+        path = match_grid(frames, results, args.save_matches, ctx.size, args.workdir / "matches.png")
+        print(f"match grid -> {path}")

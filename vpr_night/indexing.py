@@ -1,0 +1,61 @@
+"""The index of one method's reference descriptors on disk: `index.faiss` + `index.json`, rebuilt only when
+the descriptors or the index settings change."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+from adfa.fileio import read_json, write_json
+from vpr_night.index import IndexParams, build_index, load_index, save_index
+
+
+def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params: IndexParams) -> dict:
+    """Index `descriptors` (described by `meta`) into `folder`; returns index.json's content."""
+    info_path, index_path = folder / "index.json", folder / "index.faiss"
+    settings = dataclasses.asdict(params)
+    if info_path.exists() and index_path.exists():
+        old = read_json(info_path)
+        if old.get("descriptors_key") == meta["key"] and old.get("params") == settings:
+            return old
+    index, details = build_index(descriptors, params, progress=True)
+    save_index(index, index_path)
+    info = {**details, "params": settings, "descriptors_key": meta["key"], "method": meta["method"],
+            "label": meta["label"], "weights": meta["weights"], "dim": meta["dim"], "count": meta["count"],
+            "traverse": meta["traverse"], "model": meta["parts"]["model"],
+            "preprocessing": meta["parts"]["preprocessing"]}
+    write_json(info_path, info)
+    return info
+
+
+def open_method_index(folder: Path, nprobe: int | None = None):
+    """(index, index.json, reference frames table) of an index folder, checked for consistency."""
+    import pandas as pd
+
+    info = read_json(folder / "index.json")
+    index = load_index(folder / "index.faiss", nprobe)
+    refs = pd.read_csv(folder / "frames.csv")
+    if index.ntotal != len(refs) or info["count"] != len(refs):
+        raise UserError(f"{folder}: index holds {index.ntotal} references but frames.csv lists {len(refs)}; "
+                        "rerun `vpr-night index`")
+    return index, info, refs
+
+
+def check_compatible(index_info: dict, folder: Path, query_meta: dict) -> None:
+    """Refuse a query whose descriptors do not come from the method, size and model of the index."""
+    q = query_meta
+    if index_info["method"] != q["method"] or index_info["dim"] != q["dim"]:
+        raise UserError(f"index {folder} holds {index_info['method']} descriptors of {index_info['dim']} "
+                        f"dimensions, but the queries are {q['method']} descriptors of {q['dim']}")
+    if index_info["model"] != q["parts"]["model"]:
+        raise UserError(f"index {folder} was built with {index_info['method']} weights "
+                        f"'{index_info['weights']}', the queries use '{q['weights']}' (the model changed "
+                        "since); rerun `vpr-night index`")
+    ref_pre = {k: v for k, v in index_info["preprocessing"].items() if k != "domain"}
+    query_pre = {k: v for k, v in q["parts"]["preprocessing"].items() if k != "domain"}
+    if ref_pre != query_pre:
+        raise UserError(f"index {folder} used preprocessing {ref_pre}, the queries {query_pre}; "
+                        "describe both with the same settings")

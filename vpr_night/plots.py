@@ -1,0 +1,88 @@
+"""Pictures: the recall-versus-radius curve (the paper's Fig. 5) and the match grid (its Fig. 7)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from adfa.fileio import atomic_path
+from vpr_night.recall import POSITIVE_RADIUS_M
+
+
+def plot_recall_curves(curves: dict[str, tuple[np.ndarray, np.ndarray, str]], path: str | Path,
+                       title: str = "Day-night place recognition") -> Path:
+    """One line per method: `curves[name] = (radii_m, recall in [0, 1], weights source)`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, (radii, recall, weights) in curves.items():
+        ax.plot(radii, 100 * recall, lw=2, label=f"{name} ({weights})")
+    ax.axvline(POSITIVE_RADIUS_M, color="grey", ls=":", lw=1)
+    ax.set(xlabel="localisation radius (m)", ylabel="recall (%)", title=title, ylim=(0, 100),
+           xlim=(0, max(r[-1] for r, _, _ in curves.values())))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _traverse_loader(source: str, size):
+    from adfa.data import Traverse
+
+    traverse = Traverse(source)
+    return lambda stamp: traverse.load_image(int(traverse.index([stamp])[0]), size=size)
+
+
+def match_grid(queries, results: dict, n: int, size: tuple[int, int], path: str | Path) -> Path:
+    """Columns: `n` queries spread over the traverse. Rows: the query, its ground-truth reference (nearest by
+    GPS) and each method's top-1 match, framed green within 25 m of the query, red beyond.
+    `results[method] = (index info, reference frames table, top-1 reference index per query)`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    picks = np.linspace(0, len(queries) - 1, min(n, len(queries))).round().astype(int)
+    first_info, first_refs, _ = next(iter(results.values()))
+    ref_pos = first_refs[["northing", "easting"]].to_numpy()
+    loaders = {}
+
+    def ref_image(info, refs, i):
+        loader = loaders.setdefault(info["traverse"], _traverse_loader(info["traverse"], size))
+        return loader(refs["timestamp"].iloc[i])
+
+    rows = ["query", "ground truth"] + list(results)
+    fig, axes = plt.subplots(len(rows), len(picks), figsize=(2.2 * len(picks), 1.4 * len(rows)), squeeze=False)
+    for col, q in enumerate(picks):
+        gt = int(np.argmin(np.linalg.norm(ref_pos - queries.positions[q], axis=1)))
+        cells = [(queries.load(q, size), None), (ref_image(first_info, first_refs, gt), None)]
+        for info, refs, top1 in results.values():
+            r = int(top1[q])
+            error = float(np.linalg.norm(refs[["northing", "easting"]].to_numpy()[r] - queries.positions[q]))
+            cells.append((ref_image(info, refs, r), error))
+        for row, (image, error) in enumerate(cells):
+            ax = axes[row, col]
+            ax.imshow(image)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if error is not None:
+                colour = "limegreen" if error <= POSITIVE_RADIUS_M else "red"
+                for spine in ax.spines.values():
+                    spine.set(color=colour, linewidth=4)
+                ax.set_title(f"{error:.0f} m", fontsize=7, color=colour)
+            if col == 0:
+                ax.set_ylabel(rows[row], fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    return path

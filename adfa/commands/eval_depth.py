@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> None:
         what = f"{args.pred_depths} vs {gt.path}"
     protocol = get_protocol(args.protocol)
     evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True)
-    name = args.name or Path(args.model or args.pred_depths).stem
+    name = args.name or Path(args.model or args.pred_depths).name
     result = {"name": name, **evaluation.to_dict(), "model": args.model, "pred_depths": args.pred_depths,
               "traverse": args.traverse, "gt_depths": str(gt.path)}
     print(f"protocol {protocol.name} ({protocol.source})")

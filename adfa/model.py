@@ -1,0 +1,107 @@
+"""Depth predictors from run folders, whatever trained them: `load_predictor(run_dir, device)`.
+
+The run's `run.json` kind picks the loader in `LOADERS`; "day-depth" is G_d(F_d(I)) of an `adfa train-day`
+run. A checkpoint from another architecture or a config this version does not know is a UserError naming
+the mismatch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from adfa.cli_tools import UserError
+from adfa.runs import RunDir
+
+
+class DepthPredictor:
+    """Depth = 1 / disparity of `decoder(encoder(images))` at the model's `input_size` (H, W).
+
+    Images of another size are resized (bilinear) to `input_size` and the depth back to theirs. Monocular
+    depth has the scale of the training sequences only; evaluation median-scales it per image.
+    """
+
+    def __init__(self, encoder: nn.Module, decoder: nn.Module, input_size: tuple[int, int], disparity: str,
+                 device: str | torch.device = "cpu"):
+        self.encoder = encoder.to(device).eval()
+        self.decoder = decoder.to(device).eval()
+        self.input_size = tuple(input_size)
+        self.disparity = disparity
+        self.device = torch.device(device)
+
+    @torch.no_grad()
+    def predict_disparity(self, images: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) in [0, 1] -> the decoder's sigmoid disparity (B, 1, h, w) at `input_size`."""
+        if images.ndim != 4 or images.shape[1] != 3:
+            raise UserError(f"predict_depth takes (B, 3, H, W) images, got shape {tuple(images.shape)}")
+        x = images.to(self.device, torch.float32)
+        if tuple(x.shape[-2:]) != self.input_size:
+            x = F.interpolate(x, self.input_size, mode="bilinear", align_corners=False)
+        return self.decoder(self.encoder(x))[0]
+
+    @torch.no_grad()
+    def predict_depth(self, images: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) in [0, 1] -> depth (B, 1, H, W)."""
+        from adfa.nets.depth_decoder import disp_to_depth
+
+        disp = self.predict_disparity(images)
+        if tuple(disp.shape[-2:]) != tuple(images.shape[-2:]):
+            disp = F.interpolate(disp, images.shape[-2:], mode="bilinear", align_corners=False)
+        return disp_to_depth(disp, self.disparity)[1]
+
+
+def _load_day_depth(run: RunDir, info: dict, device: str | torch.device) -> DepthPredictor:
+    from adfa.config import config_from_dict
+    from adfa.train_day import state
+    from adfa.train_day.config import TrainDayConfig
+    from adfa.train_day.networks import DayDepthModel
+
+    try:
+        config = config_from_dict(TrainDayConfig, info["config"]).validate()
+    except (UserError, TypeError) as err:
+        raise UserError(f"{run.info_path}: the run's config does not fit this version: {err}") from None
+    latest = run.latest_checkpoint()
+    if latest is None:
+        raise UserError(f"{run.path}: the day-depth run has no checkpoint yet")
+    model = DayDepthModel(dataclasses.replace(config, pretrained=""))  # the checkpoint brings the weights
+    state.load_networks(latest, model, map_location=str(device))
+    return DepthPredictor(model.day_encoder, model.depth_decoder, (config.height, config.width),
+                          config.disparity, device)
+
+
+def _load_night_encoder(run: RunDir, info: dict, device: str | torch.device) -> DepthPredictor:
+    """G_d(F_n(I)) of an `adfa train-night` run: its day run's predictor with F_n as the encoder."""
+    from adfa.train_night.predictor import load_night_predictor
+
+    return load_night_predictor(run.path, device)
+
+
+def _load_cyclegan(run: RunDir, info: dict, device: str | torch.device):
+    """The CycleGAN cascade (night -> day translator, then its day model). `baselines` builds on `adfa`, so the
+    loader is found by module name when such a run is opened, and `adfa` never imports it otherwise."""
+    import importlib
+
+    return importlib.import_module("baselines.cyclegan_train").load_cascade_predictor(run.path, device)
+
+
+LOADERS: dict[str, Callable[[RunDir, dict, str | torch.device], DepthPredictor]] = {
+    "day-depth": _load_day_depth,
+    "night-encoder": _load_night_encoder,
+    "cyclegan": _load_cyclegan,
+}
+
+
+def load_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
+    """The depth predictor of the run in `run_dir`, on `device`, in eval mode."""
+    run = RunDir(run_dir)
+    info = run.info()
+    kind = info.get("kind")
+    if kind not in LOADERS:
+        raise UserError(f"{run.info_path}: no depth predictor for runs of kind {kind!r} "
+                        f"(known: {', '.join(sorted(LOADERS))})")
+    return LOADERS[kind](run, info, device)

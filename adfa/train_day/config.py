@@ -1,0 +1,67 @@
+"""Settings of the day depth training and their named profiles (tiny, demo, paper)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from adfa.cli_tools import UserError
+from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
+from adfa.nets.resnet import ARCHS
+
+KIND = "day-depth"
+
+
+@dataclass(frozen=True)
+class TrainDayConfig:
+    height: int = 64
+    width: int = 128
+    batch_size: int = 8  # over all processes together
+    steps: int = 0  # 0: `epochs` passes over the training set
+    epochs: int = 1
+    learning_rate: float = 1e-4  # halved at 3/5 and again at 4/5 of the steps (paper Sec. 4.2)
+    encoder_layers: int = 18
+    pose_layers: int = 18
+    num_scales: int = 4
+    ssim_weight: float = 0.85
+    smoothness_weight: float = 1e-3
+    automask: bool = True
+    activation: str = "elu"  # Monodepth2; "leaky_relu" is the paper's variant
+    disparity: str = "monodepth2"  # depths 0.1-100; "width30" is the paper's variant
+    pretrained: str = ""  # a local torchvision ResNet state_dict for both encoders; "" trains from scratch
+    augment: bool = True
+    channels_last: bool = True
+    amp: bool = True  # bfloat16 autocast of the networks, on CUDA only
+    num_workers: int = 0
+    log_every: int = 10
+    checkpoint_every: int = 100
+    keep_checkpoints: int = 2
+
+    def validate(self) -> TrainDayConfig:
+        """Self, after checking the settings fit together; UserError naming the first that does not."""
+        if self.height % 32 or self.width % 32 or min(self.height, self.width) < 64:
+            raise UserError(f"image size {self.height}x{self.width}: height and width must be multiples of 32, "
+                            "at least 64")
+        for name, value, allowed in (("encoder_layers", self.encoder_layers, ARCHS),
+                                     ("pose_layers", self.pose_layers, ARCHS),
+                                     ("activation", self.activation, ACTIVATIONS),
+                                     ("disparity", self.disparity, DISPARITY_RANGES)):
+            if value not in allowed:
+                raise UserError(f"{name} {value!r}: choose one of {', '.join(map(str, allowed))}")
+        if not 1 <= self.num_scales <= 4:
+            raise UserError(f"num_scales {self.num_scales}: choose 1-4")
+        for name in ("batch_size", "epochs", "log_every", "checkpoint_every", "keep_checkpoints"):
+            if getattr(self, name) < 1:
+                raise UserError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.steps < 0:
+            raise UserError(f"steps must be positive (or 0 for `epochs` passes), got {self.steps}")
+        return self
+
+
+PROFILES = {
+    "tiny": TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=2),
+    # 64x128 on a 2-core CPU: one stage of the 20-minute demo
+    "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, log_every=10, checkpoint_every=50),
+    # the paper (Sec. 4.1-4.2): 256x512, ResNet18, 40 epochs; Monodepth2's batch size 12
+    "paper": TrainDayConfig(height=256, width=512, batch_size=12, epochs=40, log_every=50, checkpoint_every=2000,
+                            num_workers=8),
+}

@@ -1,0 +1,185 @@
+"""The day-depth training loop: a resumable "day-depth" run folder, one process or torchrun's N.
+
+Adam at 1e-4, halved at 3/5 and 4/5 of the steps (paper Sec. 4.2). Rank 0 writes the folder: run.json,
+log.jsonl every `log_every` steps (means over the interval and the ranks), a loss-curve PNG and atomic
+checkpoints every `checkpoint_every` steps and at the end. A SIGKILL loses the steps since the last
+checkpoint; `resume` continues from it with the same samples, schedule and RNG states.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch.utils.data import DataLoader, Dataset
+from tqdm import tqdm
+
+from adfa.cli_tools import UserError
+from adfa.config import config_to_dict
+from adfa.fileio import write_text
+from adfa.runs import RunDir, seed_everything
+from adfa.train_day import state as ckpt
+from adfa.train_day.config import KIND, TrainDayConfig
+from adfa.train_day.distributed import Context, gather, mean_over_ranks, on_main
+from adfa.train_day.networks import DayDepthModel
+from adfa.train_day.sampling import StepBatches
+from adfa.train_day.step import day_loss
+from adfa.train_night.curves import plot_curves
+from adfa.train_night.schedule import halving_factor
+
+LOSS_CURVE = "loss.png"
+LOGGED = ("loss", "photometric", "smoothness", "automask_kept")
+
+
+@dataclass
+class TrainResult:
+    model: DayDepthModel
+    step: int
+    record: dict[str, Any]  # the last log record
+
+
+def total_steps(config: TrainDayConfig, num_samples: int) -> int:
+    return config.steps or config.epochs * (num_samples // config.batch_size)
+
+
+def _start_run(run: RunDir, config: TrainDayConfig, profile: str, seed: int, resume: bool) -> str | None:
+    """Create or reopen the folder (rank 0); the newest checkpoint to resume from, with the log cut back to it."""
+    run.create(KIND, config_to_dict(config), profile, seed, resume)
+    latest = run.latest_checkpoint() if resume else None
+    if resume:  # records after the checkpoint belong to steps that will run again
+        step = int(latest.stem.split("-")[1]) if latest is not None else 0
+        kept = [r for r in run.read_log() if r.get("step", 0) <= step]
+        write_text(run.log_path, "".join(f"{json.dumps(r)}\n" for r in kept))
+    return None if latest is None else str(latest)
+
+
+@contextlib.contextmanager
+def _deferred_interrupt(enabled: bool):
+    """Turn Ctrl-C into a flag checked between steps, so the checkpoint written on it is a whole step."""
+    flag = {"set": False}
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    previous = signal.signal(signal.SIGINT, lambda *_: flag.update(set=True))
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _to_device(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+
+
+def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Context, profile: str = "custom",
+              seed: int = 0, resume: bool = False) -> TrainResult:
+    """Train F_d, G_d and the pose network on `dataset` (TripletDataset samples)."""
+    config.validate()
+    total = total_steps(config, len(dataset))
+    latest = on_main(ctx, lambda: _start_run(run, config, profile, seed, resume))
+
+    seed_everything(seed)  # the same initial weights on every rank
+    model = DayDepthModel(config).to(ctx.device)
+    if config.channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    # fused: one kernel over all 27M parameters instead of a dozen passes (3x faster on CPU)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, fused=True)
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: halving_factor(step, total))
+    seed_everything(seed * 1000 + ctx.rank)  # each rank its own noise and augmentation
+    start = 0
+    if latest is not None:
+        start = ckpt.restore(latest, model, optimizer, scheduler, ctx.rank, ctx.world_size, str(ctx.device))
+    if start >= total:
+        if ctx.is_main:
+            print(f"{run.path}: already trained for {start} of {total} steps", file=sys.stderr)
+        records = run.read_log()
+        return TrainResult(model, start, records[-1] if records else {"step": start})
+
+    net = model
+    if ctx.distributed:
+        net = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[ctx.device.index] if ctx.device.type == "cuda" else None)
+    sampler = StepBatches(len(dataset), config.batch_size, seed, start, total, ctx.rank, ctx.world_size)
+    # the loader's own generator seeds its workers, so the global RNG stream is the same after a resume
+    loader = DataLoader(dataset, batch_sampler=sampler, num_workers=config.num_workers,
+                        pin_memory=ctx.device.type == "cuda",
+                        generator=torch.Generator().manual_seed(seed * 1000 + ctx.rank + start))
+    autocast = (torch.autocast("cuda", dtype=torch.bfloat16) if config.amp and ctx.device.type == "cuda"
+                else contextlib.nullcontext())
+    config_dict = config_to_dict(config)
+
+    def checkpoint(step: int) -> None:
+        rngs = gather(ctx, ckpt.rng_state())
+        if ctx.is_main:
+            ckpt.save(run, step, model, optimizer, scheduler, rngs, config_dict, config.keep_checkpoints)
+            plot_curves(run.read_log(), {"loss": ["loss", "photometric"], "automask": ["automask_kept"]},
+                        run.path / LOSS_CURVE, f"day depth: {run.path.name}")
+
+    bar = tqdm(total=total, initial=start, desc="train-day", unit="step", disable=not ctx.is_main,
+               dynamic_ncols=True)
+    sums: dict[str, torch.Tensor] = {}
+    count, step, saved = 0, start, start
+    tick = time.perf_counter()
+    record: dict[str, Any] = {"step": start}
+    model.train()
+    with _deferred_interrupt(not ctx.distributed) as interrupt:
+        try:
+            for batch in loader:
+                batch = _to_device(batch, ctx.device)
+                with autocast:
+                    disps, poses = net(batch["color_aug"])
+                loss, parts = day_loss(disps, poses, batch, config)
+                if not torch.isfinite(loss):
+                    raise UserError(f"step {step + 1}: the loss is {loss.item()}; lower the learning rate or "
+                                    "check the data (K, inv_K and images in [0, 1])")
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                lr = optimizer.param_groups[0]["lr"]
+                scheduler.step()
+                step += 1
+                parts["loss"] = loss.detach()
+                for key in LOGGED:
+                    sums[key] = sums.get(key, 0) + parts[key]
+                count += 1
+                bar.update(1)
+                if step % config.log_every == 0 or step == total:
+                    means = mean_over_ranks(ctx, {k: v / count for k, v in sums.items()})
+                    now = time.perf_counter()
+                    record = {"step": step, **means, "lr": lr,
+                              "samples_per_s": count * config.batch_size / (now - tick)}
+                    bar.set_postfix(loss=f"{means['loss']:.4f}", samples_s=f"{record['samples_per_s']:.1f}")
+                    if ctx.is_main:
+                        run.log(record)
+                    sums, count, tick = {}, 0, now
+                if step % config.checkpoint_every == 0 or step == total:
+                    checkpoint(step)
+                    saved = step
+                if interrupt["set"]:
+                    break
+        except RuntimeError:
+            if not interrupt["set"]:  # a DataLoader worker stopped by the same Ctrl-C is no error of its own
+                raise
+        finally:
+            bar.close()
+        if interrupt["set"]:
+            if step > saved:
+                checkpoint(step)
+            raise KeyboardInterrupt
+    return TrainResult(model, step, record)
+
+
+def describe_run(config: TrainDayConfig, num_samples: int) -> str:
+    """A one-line summary of the run's length for the command's start message."""
+    total = total_steps(config, num_samples)
+    epochs = total * config.batch_size / max(num_samples, 1)
+    return f"{total} steps of {config.batch_size} samples ({epochs:.1f} epochs of {num_samples}, " \
+           f"{math.ceil(total / config.checkpoint_every)} checkpoints)"

@@ -1,0 +1,44 @@
+"""DayDepthModel: the Depth-Net (F_d, G_d) and the Pose-Net (F_p, G_p) of Fig. 2a in one module.
+
+One module so that DistributedDataParallel wraps a single forward. Monodepth2's "separate" pose network:
+F_p is a ResNet on the channel-stacked pair with the earlier frame first; the two pairs (t-1, t) and
+(t, t+1) go through F_p as one batch of 2B (Monodepth2 runs them one after the other; batched, BatchNorm
+sees both pairs together and the convolutions run at twice the batch).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from adfa.geometry import transformation_from_parameters
+from adfa.nets.depth_decoder import DepthDecoder
+from adfa.nets.pose import PoseDecoder
+from adfa.nets.resnet import ResNetEncoder, load_torchvision_weights
+from adfa.train_day.config import TrainDayConfig
+
+
+class DayDepthModel(nn.Module):
+    def __init__(self, config: TrainDayConfig):
+        super().__init__()
+        self.day_encoder = ResNetEncoder(config.encoder_layers)
+        self.depth_decoder = DepthDecoder(self.day_encoder.num_ch_enc, config.num_scales, config.activation)
+        self.pose_encoder = ResNetEncoder(config.pose_layers, num_input_images=2)
+        self.pose_decoder = PoseDecoder(self.pose_encoder.num_ch_enc)
+        if config.pretrained:
+            load_torchvision_weights(self.day_encoder, config.pretrained)
+            load_torchvision_weights(self.pose_encoder, config.pretrained)
+
+    def forward(self, colors: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """colors (B, 3, 3, H, W), frames (t, t-1, t+1) -> (sigmoid disparities of frame t per scale,
+        T (2, B, 4, 4) mapping frame-t camera points into the frames t-1 and t+1)."""
+        target, prev, nxt = colors.unbind(1)
+        disps = self.depth_decoder(self.day_encoder(target))
+        pairs = torch.cat([torch.cat([prev, target], 1), torch.cat([target, nxt], 1)])
+        axisangle, translation = self.pose_decoder(self.pose_encoder(pairs))
+        axisangle, translation = axisangle.float(), translation.float()
+        b = target.shape[0]
+        # the pair (t-1, t) predicts the motion t-1 -> t; its inverse maps frame t into frame t-1
+        to_prev = transformation_from_parameters(axisangle[:b], translation[:b], invert=True)
+        to_next = transformation_from_parameters(axisangle[b:], translation[b:])
+        return disps, torch.stack([to_prev, to_next])

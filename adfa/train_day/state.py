@@ -1,0 +1,80 @@
+"""What a day-depth checkpoint holds: the four networks, Adam, the LR schedule, the step and RNG states.
+
+Everything is tensors, numbers, strings and containers of them, so `torch.load(weights_only=True)` reads it.
+RNG states are kept per rank (each process draws its own noise and augmentation).
+"""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from adfa.cli_tools import UserError
+from adfa.fileio import load_checkpoint, save_checkpoint
+from adfa.runs import RunDir
+from adfa.train_day.config import KIND
+
+NETWORKS = ("day_encoder", "depth_decoder", "pose_encoder", "pose_decoder")
+
+
+def rng_state() -> dict[str, Any]:
+    """This process's torch, CUDA, NumPy and Python RNG states."""
+    _, keys, pos, has_gauss, cached = np.random.get_state()
+    state = {"torch": torch.get_rng_state(), "numpy_keys": torch.from_numpy(keys.astype(np.int64)),
+             "numpy_rest": [int(pos), int(has_gauss), float(cached)], "python": list(random.getstate()[1]),
+             "python_gauss": random.getstate()[2]}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    pos, has_gauss, cached = state["numpy_rest"]
+    np.random.set_state(("MT19937", state["numpy_keys"].numpy().astype(np.uint32), pos, has_gauss, cached))
+    random.setstate((3, tuple(state["python"]), state["python_gauss"]))
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def save(run: RunDir, step: int, model: nn.Module, optimizer: torch.optim.Optimizer, scheduler: Any,
+         rng_states: list[dict[str, Any]], config: dict[str, Any], keep: int) -> Path:
+    """Write checkpoints/step-N.pt atomically and delete all but the newest `keep`."""
+    state = {name: getattr(model, name).state_dict() for name in NETWORKS}
+    state.update(optimizer=optimizer.state_dict(), scheduler=scheduler.state_dict(), rng=rng_states)
+    path = run.checkpoint_path(step)
+    save_checkpoint(path, KIND, state, {"step": step, "config": config, "world_size": len(rng_states)})
+    for old in sorted(run.checkpoint_dir.glob("step-*.pt"))[:-keep]:
+        old.unlink()
+    return path
+
+
+def load_networks(path: Path, model: nn.Module, map_location: str = "cpu") -> tuple[dict[str, Any], dict[str, Any]]:
+    """Load the four networks of a checkpoint into `model` (strict); UserError naming what does not fit."""
+    state, meta = load_checkpoint(path, KIND, map_location=map_location)
+    for name in NETWORKS:
+        if name not in state:
+            raise UserError(f"{path}: checkpoint has no {name!r} weights")
+        try:
+            getattr(model, name).load_state_dict(state[name], strict=True)
+        except RuntimeError as err:
+            raise UserError(f"{path}: the {name} weights do not fit the configured architecture: {err}") from None
+    return state, meta
+
+
+def restore(path: Path, model: nn.Module, optimizer: torch.optim.Optimizer, scheduler: Any, rank: int,
+            world_size: int, map_location: str = "cpu") -> int:
+    """Continue from a checkpoint: networks, optimiser, schedule and this rank's RNG; returns its step."""
+    state, meta = load_networks(path, model, map_location)
+    optimizer.load_state_dict(state["optimizer"])
+    scheduler.load_state_dict(state["scheduler"])
+    if len(state["rng"]) == world_size:
+        set_rng_state(state["rng"][rank])
+    else:  # another number of processes: no state to take over, so a fresh deterministic one
+        torch.manual_seed(int(meta["step"]) * 1000 + rank)
+    return int(meta["step"])

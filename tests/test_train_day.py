@@ -1,0 +1,168 @@
+"""`adfa train-day`: config checks, sample order, exact resume after SIGKILL, two torchrun processes, predictor."""
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from test_train_day_synthetic import WallTriplets
+
+from adfa.cli_tools import UserError
+from adfa.fileio import load_checkpoint, write_json
+from adfa.model import load_predictor
+from adfa.runs import RunDir
+from adfa.train_day.config import PROFILES, TrainDayConfig
+from adfa.train_day.distributed import setup
+from adfa.train_day.loop import train_day
+from adfa.train_day.sampling import StepBatches
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "tests" / "test_train_day_synthetic.py"
+TINY = dataclasses.replace(PROFILES["tiny"], steps=3, checkpoint_every=1)
+
+
+@pytest.fixture(scope="module")
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the scripts run single-threaded too, so the sums match bit for bit
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def reference_run(tmp_path_factory, one_thread):
+    """Three unbroken tiny steps on the synthetic wall."""
+    out = tmp_path_factory.mktemp("ref") / "run"
+    result = train_day(RunDir(out), TINY, WallTriplets(), setup("cpu"), profile="tiny")
+    return out, result
+
+
+def _script(*args, **kw):
+    return subprocess.Popen([sys.executable, str(SCRIPT), *map(str, args)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_config_checks():
+    assert PROFILES["paper"].height == 256 and PROFILES["paper"].width == 512 and PROFILES["paper"].epochs == 40
+    with pytest.raises(UserError, match="multiples of 32"):
+        TrainDayConfig(height=100).validate()
+    with pytest.raises(UserError, match="encoder_layers 20"):
+        TrainDayConfig(encoder_layers=20).validate()
+    with pytest.raises(UserError, match="disparity 'linear'"):
+        TrainDayConfig(disparity="linear").validate()
+
+
+def test_step_batches_shard_and_resume():
+    full = list(StepBatches(10, 4, seed=3, start=0, total=6))
+    assert all(len(b) == 4 and len(set(b)) == 4 for b in full)
+    assert sorted(full[0] + full[1]) != list(range(8)) or full[0] != full[2]  # epochs are reshuffled
+    assert full[0] + full[1] != full[2] + full[3]
+    assert list(StepBatches(10, 4, seed=3, start=4, total=6)) == full[4:]
+    ranks = [list(StepBatches(10, 4, seed=3, start=0, total=6, rank=r, world_size=2)) for r in (0, 1)]
+    assert [a + b for a, b in zip(*ranks, strict=True)] == full
+    with pytest.raises(UserError, match="does not split over 3"):
+        StepBatches(10, 4, 0, 0, 1, world_size=3)
+    with pytest.raises(UserError, match="fewer than one batch"):
+        StepBatches(3, 4, 0, 0, 1)
+
+
+def test_run_folder_and_log(reference_run):
+    out, result = reference_run
+    run = RunDir(out)
+    info = run.info()
+    assert info["kind"] == "day-depth" and info["config"]["steps"] == 3 and info["seed"] == 0
+    records = run.read_log()
+    assert [r["step"] for r in records] == [1, 2, 3]
+    assert all(0 < r["loss"] < 1 and 0 <= r["automask_kept"] <= 1 for r in records)
+    assert [r["lr"] for r in records] == [1e-4, 1e-4, 5e-5]  # halved from step 3/5 * 3 = 1.8 (0-based) on
+    assert (out / "loss.png").read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in run.checkpoint_dir.iterdir()) == ["step-00000002.pt", "step-00000003.pt"]
+    state, meta = load_checkpoint(run.latest_checkpoint(), "day-depth")
+    assert meta["step"] == 3 and meta["world_size"] == 1
+    assert set(state) >= {"day_encoder", "depth_decoder", "pose_encoder", "pose_decoder", "optimizer", "scheduler"}
+    with pytest.raises(UserError, match="already holds a run"):
+        train_day(run, TINY, WallTriplets(), setup("cpu"))
+    with pytest.raises(UserError, match="changed: batch_size"):
+        train_day(run, dataclasses.replace(TINY, batch_size=4), WallTriplets(), setup("cpu"), resume=True)
+
+
+def test_sigkill_loses_only_steps_since_the_checkpoint_and_resume_is_exact(tmp_path, reference_run):
+    out = tmp_path / "run"
+    proc = _script("--out", out, "--delay", 0.5)
+    ckpt_dir = out / "checkpoints"
+    deadline = time.time() + 60
+    while not list(ckpt_dir.glob("step-*.pt")) and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    run = RunDir(out)
+    assert run.latest_checkpoint().name == "step-00000001.pt"  # killed during step 2
+    result = train_day(run, TINY, WallTriplets(), setup("cpu"), profile="tiny", resume=True)
+    assert result.step == 3 and [r["step"] for r in run.read_log()] == [1, 2, 3]
+    reference = reference_run[1].model.state_dict()
+    for name, tensor in result.model.state_dict().items():
+        assert torch.equal(tensor, reference[name]), name
+
+
+def test_ctrl_c_checkpoints_the_last_whole_step(tmp_path):
+    out = tmp_path / "run"
+    proc = _script("--out", out, "--steps", 40, "--checkpoint-every", 100, "--delay", 0.1)
+    deadline = time.time() + 60
+    while not (out / "log.jsonl").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and "KeyboardInterrupt" in err
+    run = RunDir(out)
+    last = run.read_log()[-1]["step"]
+    assert 1 <= last < 40 and run.latest_checkpoint().name == f"step-{last:08d}.pt"
+
+
+def test_torchrun_two_cpu_processes_stay_in_sync(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2", str(SCRIPT),
+           "--out", str(out), "--steps", "1", "--checksum", str(tmp_path / "sums")]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert done.returncode == 0, done.stderr[-3000:]
+    sums = [json.loads((tmp_path / f"sums.{r}").read_text()) for r in (0, 1)]
+    assert sums[0] == sums[1]  # DDP averaged the gradients: both ranks hold the same weights
+    _, meta = load_checkpoint(RunDir(out).latest_checkpoint(), "day-depth")
+    state, _ = load_checkpoint(RunDir(out).latest_checkpoint(), "day-depth")
+    assert meta["world_size"] == 2 and not torch.equal(state["rng"][0]["torch"], state["rng"][1]["torch"])
+    assert [r["step"] for r in RunDir(out).read_log()] == [1]
+
+
+def test_load_predictor_predicts_metres_and_rejects_mismatches(tmp_path, reference_run):
+    out, result = reference_run
+    predictor = load_predictor(out)
+    assert predictor.input_size == (64, 64)
+    images = WallTriplets(size=(64, 64))[0]["color"][:2]
+    depth = predictor.predict_depth(images)
+    assert depth.shape == (2, 1, 64, 64) and (depth >= 0.1).all() and (depth <= 100).all()
+    model = result.model.eval()
+    with torch.no_grad():
+        want = 1 / (0.01 + 9.99 * model.depth_decoder(model.day_encoder(images))[0])
+    torch.testing.assert_close(depth, want)
+    assert predictor.predict_depth(torch.rand(1, 3, 48, 80)).shape == (1, 1, 48, 80)
+
+    info = json.loads((out / "run.json").read_text())
+    bad = tmp_path / "bad"
+    (bad / "checkpoints").mkdir(parents=True)
+    os.link(RunDir(out).latest_checkpoint(), bad / "checkpoints" / "step-00000003.pt")
+    write_json(bad / "run.json", {**info, "config": {**info["config"], "encoder_layers": 34}})
+    with pytest.raises(UserError, match="day_encoder weights do not fit the configured architecture"):
+        load_predictor(bad)
+    write_json(bad / "run.json", {**info, "config": {**info["config"], "decoder_width": 2}})
+    with pytest.raises(UserError, match="run.json: the run's config does not fit.*decoder_width"):
+        load_predictor(bad)
+    write_json(bad / "run.json", {**info, "kind": "segmentation"})
+    with pytest.raises(UserError, match="no depth predictor for runs of kind 'segmentation'"):
+        load_predictor(bad)

@@ -1,0 +1,54 @@
+"""`ours-c5` / `ours-c5-fn` / `md2-c5`: which encoder describes which domain, and where F_d comes from."""
+
+import types
+
+import pytest
+import torch
+
+from adfa.cli_tools import UserError
+from adfa.nets.resnet import ResNetEncoder
+from adfa.runs import RunDir
+from vpr_night.confs import make_extractor
+from vpr_night.extractors import Context
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture()
+def runs(tmp_path, monkeypatch):
+    """A day-depth run (F_d) and a night-encoder run (F_n) trained from it, with different encoders."""
+    encoders = {}
+    for kind, seed in (("day-depth", 1), ("night-encoder", 2)):
+        run = RunDir(tmp_path / kind)
+        config = {"day_model": str(tmp_path / "day-depth")} if kind == "night-encoder" else {}
+        run.create(kind, config, "tiny", seed, resume=False)
+        run.checkpoint_dir.mkdir()
+        run.checkpoint_path(1).write_bytes(bytes([seed]) * 10)
+        torch.manual_seed(seed)
+        encoders[str(run.path)] = ResNetEncoder(18).eval()
+    monkeypatch.setattr("adfa.model.load_predictor",
+                        lambda run_dir, device="cpu": types.SimpleNamespace(encoder=encoders[str(run_dir)]))
+    return tmp_path
+
+
+def test_each_method_routes_domains_to_its_encoders(runs):
+    ctx = Context(night_model=runs / "night-encoder", size=(64, 64))   # F_d: the night run's day model
+    images = torch.rand(2, 3, 64, 64)
+    ours, fn, md2 = (make_extractor(m, ctx) for m in ("ours-c5", "ours-c5-fn", "md2-c5"))
+    assert ours(images, "day").shape == (2, 512 * 2 * 2)
+    assert torch.allclose(ours(images, "day"), md2(images, "day"))      # F_d for day images
+    assert torch.allclose(ours(images, "night"), fn(images, "night"))   # F_n for night images
+    assert torch.allclose(fn(images, "day"), fn(images, "night"))       # F_n for both
+    assert not torch.allclose(ours(images, "night"), md2(images, "night"))
+    assert "F_d from" in ours.weights and "F_n from" in ours.weights and "F_n" not in md2.weights
+    assert ours.fingerprint()["ids"]["night"] != ours.fingerprint()["ids"]["day"]
+
+
+def test_missing_runs_are_named(runs):
+    with pytest.raises(UserError, match="ours-c5 needs F_n: pass --night-model"):
+        make_extractor("ours-c5", Context())
+    with pytest.raises(UserError, match="md2-c5 needs F_d: pass --day-model"):
+        make_extractor("md2-c5", Context())
+    (runs / "night-encoder" / "checkpoints" / "step-00000001.pt").unlink()
+    with pytest.raises(UserError, match="night-encoder run has no checkpoint yet"):
+        make_extractor("ours-c5-fn", Context(night_model=runs / "night-encoder"))

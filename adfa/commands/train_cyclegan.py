@@ -1,0 +1,41 @@
+"""`adfa train-cyclegan`: the CycleGAN baseline of Table 1, a night -> day translator in front of a day model."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "train the CycleGAN night->day translator (baseline); the run predicts depth through its day model"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--day-model", required=True, metavar="RUN",
+                        help="the day-depth run that turns translated images into depth (sets the image size)")
+    parser.add_argument("--day", default="day-train", help="day traverse: a night-town name or a folder")
+    parser.add_argument("--night", default="night-train", help="night traverse: a night-town name or a folder")
+    parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
+    parser.add_argument("--steps", type=int, help="override the profile's number of steps")
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--out", required=True, metavar="RUN", help="the cyclegan run folder to write")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+
+
+def run(args: argparse.Namespace) -> None:
+    from adfa.cli_tools import UserError
+    from adfa.config import override, select_profile
+    from adfa.runs import RunDir
+    from adfa.train_night.sources import open_sources
+    from baselines.cyclegan import PROFILES
+    from baselines.cyclegan_train import CURVE_FILE, train_cyclegan
+
+    config = override(select_profile(PROFILES, args.profile), steps=args.steps, seed=args.seed)
+    if config.steps < 1:
+        raise UserError("--steps must be at least 1")
+    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
+    height, width = sources.record["input_size"]
+    if height % 4 or width % 4:
+        raise UserError(f"{args.day_model}: input size {height}x{width}; the CycleGAN generator needs multiples of 4")
+    run_dir = RunDir(args.out)
+    train_cyclegan(run_dir, sources.day_images, sources.night_images, config, sources.record, args.profile,
+                   resume=args.resume, device=args.device)
+    print(f"cyclegan: {run_dir.path}; training curve {run_dir.path / CURVE_FILE}")

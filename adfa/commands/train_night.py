@@ -1,0 +1,47 @@
+"""`adfa train-night`: ADFA's night encoder F_n, adversarially adapted to a frozen day model (paper Sec. 3.2)."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "train the night encoder F_n against per-stage PatchGAN discriminators (ADFA); F_d, G_d stay frozen"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--day-model", required=True, metavar="RUN", help="the day-depth run (adfa train-day)")
+    parser.add_argument("--day", default="day-train", help="day traverse: a night-town name or a folder")
+    parser.add_argument("--night", default="night-train", help="night traverse: a night-town name or a folder")
+    parser.add_argument("--adapt-stages", metavar="LIST",
+                        help="encoder stages cnv-i with a discriminator, e.g. 3,4,5 (default: the profile's)")
+    parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
+    parser.add_argument("--steps", type=int, help="override the profile's number of steps")
+    parser.add_argument("--batch-size", type=int, help="override the profile's batch size")
+    parser.add_argument("--patch-reduction", choices=("mean", "sum"),
+                        help="mean (default) or the paper's sum of the losses over each D_i's patches")
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--out", required=True, metavar="RUN", help="the night-encoder run folder to write")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+
+
+def run(args: argparse.Namespace) -> None:
+    from adfa.cli_tools import UserError
+    from adfa.config import override, select_profile
+    from adfa.runs import RunDir
+    from adfa.train_night.config import PROFILES
+    from adfa.train_night.loop import CURVE_FILE, train_night
+    from adfa.train_night.networks import parse_stages
+    from adfa.train_night.sources import open_sources
+
+    stages = parse_stages(args.adapt_stages) if args.adapt_stages else None
+    config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
+                      adapt_stages=stages, patch_reduction=args.patch_reduction, seed=args.seed)
+    for name in ("steps", "batch_size"):
+        if getattr(config, name) < 1:
+            raise UserError(f"--{name.replace('_', '-')} must be at least 1")
+    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
+    run_dir = RunDir(args.out)
+    train_night(run_dir, sources.day_predictor.encoder, sources.day_images, sources.night_images, config,
+                sources.record, args.profile, resume=args.resume, device=args.device)
+    print(f"night encoder: {run_dir.path} (adapted stages {','.join(map(str, config.adapt_stages))}); "
+          f"training curve {run_dir.path / CURVE_FILE}")

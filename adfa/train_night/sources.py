@@ -1,0 +1,45 @@
+"""What an adversarial training run reads: the day model, and the unpaired day and night image sets at the
+day model's input size (train-night and train-cyclegan)."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from adfa.cli_tools import UserError
+from adfa.runs import RunDir
+
+DAY_KIND = "day-depth"
+
+
+@dataclass
+class Sources:
+    day_predictor: Any  # adfa.model.DepthPredictor of the day run: .encoder is F_d, .decoder G_d
+    day_images: Any  # adfa.data.ImageDataset
+    night_images: Any
+    record: dict[str, Any]  # what run.json keeps: day_model, day, night, input_size
+
+
+def open_sources(day_model: str | Path, day: str, night: str, profile: str, device: str = "cpu") -> Sources:
+    """The day run (which must be a "day-depth" run) and both traverses (names of the `profile` night town, or
+    folders). Traverses whose images differ in size from each other are both resized to the day model's
+    input size, with a warning."""
+    from adfa.data import ImageDataset, Traverse, resolve_traverse
+    from adfa.model import load_predictor
+
+    kind = RunDir(day_model).info()["kind"]
+    if kind != DAY_KIND:
+        raise UserError(f"{day_model}: --day-model must be a {DAY_KIND!r} run (adfa train-day), not {kind!r}")
+    predictor = load_predictor(day_model, device)
+    size = tuple(predictor.input_size)
+    day_traverse = Traverse(resolve_traverse(day, profile))
+    night_traverse = Traverse(resolve_traverse(night, profile))
+    if day_traverse.image_size != night_traverse.image_size:
+        print(f"warning: day images ({day_traverse.path}) are {'x'.join(map(str, day_traverse.image_size))}, night "
+              f"images ({night_traverse.path}) {'x'.join(map(str, night_traverse.image_size))}; both are resized "
+              f"to the day model's input size {size[0]}x{size[1]}", file=sys.stderr)
+    record = {"day_model": str(Path(day_model).resolve()), "day": str(day_traverse.path.resolve()),
+              "night": str(night_traverse.path.resolve()), "input_size": list(size)}
+    return Sources(predictor, ImageDataset([day_traverse], size), ImageDataset([night_traverse], size), record)

@@ -1,0 +1,105 @@
+"""`adfa train-night` end to end on tiny data: a day-depth run folder (untrained weights), two generated
+traverses, the night-encoder run, and night depth G_d(F_n(I)) through `adfa.model.load_predictor`."""
+
+import argparse
+import hashlib
+
+import numpy as np
+import pytest
+import torch
+from test_predict import write_traverse
+from test_predict_e2e import make_day_run
+
+from adfa.cli_tools import UserError
+from adfa.commands import train_night
+from adfa.model import load_predictor
+from adfa.runs import RunDir
+from adfa.train_day.config import PROFILES as DAY_PROFILES
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def write_day_night(root, night_size=(40, 60)):
+    """day-train: bright random images 32x48; night-train: dark ones with lamps, of another size."""
+    rng = np.random.default_rng(0)
+    day = write_traverse(root / "day-train", {
+        1000 + t: rng.integers(60, 256, (32, 48, 3), dtype=np.uint8) for t in range(4)})
+    night_images = {}
+    for t in range(4):
+        image = rng.integers(0, 40, (*night_size, 3), dtype=np.uint8)
+        image[5:9, 10:14] = 255
+        night_images[2000 + t] = image
+    return day, write_traverse(root / "night-train", night_images)
+
+
+@pytest.fixture(scope="module")
+def town(tmp_path_factory):
+    root = tmp_path_factory.mktemp("town")
+    day, night = write_day_night(root)
+    return root, day, night, make_day_run(root / "day-run", DAY_PROFILES["tiny"])
+
+
+def parse(module, *argv):
+    parser = argparse.ArgumentParser()
+    module.configure(parser)
+    return parser.parse_args([str(a) for a in argv])
+
+
+def digest(path):
+    return {p.relative_to(path): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(path.rglob("*"))
+            if p.is_file()}
+
+
+def test_train_night_command_and_night_predictor(town, capsys):
+    root, day, night, day_run = town
+    before = digest(day_run)
+    out = root / "adfa"
+    train_night.run(parse(train_night, "--day-model", day_run, "--day", day.path, "--night", night.path,
+                          "--profile", "tiny", "--adapt-stages", "4,5", "--steps", 2, "--out", out))
+    captured = capsys.readouterr()
+    assert "both are resized to the day model's input size 64x64" in captured.err
+    assert digest(day_run) == before  # the day run (F_d, G_d) is read, never written
+    info = RunDir(out).info()
+    assert info["kind"] == "night-encoder" and info["config"]["day_model"] == str(day_run.resolve())
+    assert info["config"]["train"]["adapt_stages"] == [4, 5] and info["config"]["input_size"] == [64, 64]
+
+    day_pred, night_pred = load_predictor(day_run), load_predictor(out)
+    assert night_pred.decoder.state_dict().keys() == day_pred.decoder.state_dict().keys()
+    assert all(torch.equal(v, day_pred.decoder.state_dict()[k]) for k, v in night_pred.decoder.state_dict().items())
+    assert any(not torch.equal(v, day_pred.encoder.state_dict()[k])
+               for k, v in night_pred.encoder.state_dict().items())
+    images = torch.rand(2, 3, 64, 64) * 0.2
+    d_night, d_day = night_pred.predict_depth(images), day_pred.predict_depth(images)
+    assert d_night.shape == (2, 1, 64, 64) and torch.isfinite(d_night).all()
+    assert not torch.allclose(d_night, d_day)
+
+    with pytest.raises(UserError, match="already holds a run"):
+        train_night.run(parse(train_night, "--day-model", day_run, "--day", day.path, "--night", night.path,
+                              "--profile", "tiny", "--out", out))
+    train_night.run(parse(train_night, "--day-model", day_run, "--day", day.path, "--night", night.path,
+                          "--profile", "tiny", "--adapt-stages", "4,5", "--steps", 2, "--out", out, "--resume"))
+    assert "already trained for 2 steps" in capsys.readouterr().out
+
+
+def test_train_night_refuses_bad_input(town, tmp_path):
+    root, day, night, day_run = town
+    with pytest.raises(UserError, match="--adapt-stages '2,7'"):
+        train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
+                              "--adapt-stages", "2,7", "--profile", "tiny", "--out", tmp_path / "x"))
+    other = RunDir(tmp_path / "not-day")
+    other.create("night-encoder", {}, "tiny", 0, resume=False)
+    with pytest.raises(UserError, match="must be a 'day-depth' run"):
+        train_night.run(parse(train_night, "--day-model", other.path, "--night", night.path, "--day", day.path,
+                              "--profile", "tiny", "--out", tmp_path / "y"))
+    with pytest.raises(UserError, match="no such traverse folder"):
+        train_night.run(parse(train_night, "--day-model", day_run, "--night", tmp_path / "nowhere", "--day",
+                              day.path, "--profile", "tiny", "--out", tmp_path / "z"))
+    with pytest.raises(UserError, match="--batch-size must be at least 1"):
+        train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
+                              "--profile", "tiny", "--batch-size", "0", "--out", tmp_path / "w"))

@@ -73,6 +73,15 @@ def predict_traverse(predictor: Any, traverse: Any, timestamps: Sequence[int] | 
     return out
 
 
+def predict_run(run: str | os.PathLike, traverse: str, timestamps: Sequence[int] | None = None,
+                profile: str | None = None, device: str = "cpu", batch_size: int = 8,
+                progress: bool = True) -> np.ndarray:
+    """`predict_traverse` of the run folder `run` on the traverse named `traverse` (a night-town name of
+    `profile`, default the run's own profile, or a folder)."""
+    traverse_ = open_traverse(traverse, profile or run_profile(run))
+    return predict_traverse(load_model(run, device), traverse_, timestamps, batch_size, progress)
+
+
 def colorize_depth(depth: np.ndarray) -> np.ndarray:
     """H x W x 3 uint8 RGB of the disparity 1 / depth in magma, normalised from its minimum to its 95th
     percentile (Monodepth2's test_simple.py), so near is bright and far is dark."""

@@ -9,8 +9,10 @@ import pytest
 
 from adfa.cli_tools import UserError
 from adfa.evaluation.depth_files import load_gt_depths, load_pred_depths
+from adfa.evaluation.evaluate import evaluate_depths
 from adfa.evaluation.metrics import METRIC_NAMES
-from adfa.evaluation.report import to_csv, to_json, to_markdown, write_table
+from adfa.evaluation.protocols import get_protocol
+from adfa.evaluation.report import result_row, to_csv, to_json, to_markdown, write_table
 
 
 def _metrics(base):
@@ -56,6 +58,18 @@ def test_csv_and_json_round_trip(tmp_path):
     assert (tmp_path / "table.md").read_text() == to_markdown(ROWS)
     with pytest.raises(UserError, match="unknown table format '.txt'"):
         write_table(ROWS, tmp_path / "table.txt")
+
+
+def test_rows_from_evaluations_tabulate_the_better_method_in_bold():
+    gt = np.array([[[2.0, 4.0, 8.0, 16.0]]], dtype=np.float32)
+    exact, noisy = gt / 2, gt * np.array([1.0, 1.0, 1.0, 1.5], dtype=np.float32)
+    rows = [result_row(name, evaluate_depths(gt, pred, get_protocol("monodepth2"), [40]), run=f"runs/{name}")
+            for name, pred in (("noisy", noisy), ("exact", exact))]
+    assert rows[1]["run"] == "runs/exact" and rows[1]["protocol"] == "monodepth2"
+    table = to_markdown(rows)
+    assert "| exact | **0.0000** | **0.0000** | **0.000** | **0.000** | **1.000** |" in table
+    assert "| noisy | 0.1250 |" in table  # ratio 1: only the 16 m pixel is off, by 8 m (abs_rel 0.5 / 4)
+    assert [line.split(",")[-1] for line in to_csv(rows).splitlines()] == ["run", "runs/noisy", "runs/exact"]
 
 
 def test_gt_file_is_read_and_checked(tmp_path):

@@ -47,17 +47,16 @@ def run(args: argparse.Namespace) -> None:
     from adfa.evaluation.depth_files import load_gt_depths, load_pred_depths
     from adfa.evaluation.evaluate import evaluate_depths
     from adfa.evaluation.protocols import get_protocol
-    from adfa.evaluation.report import to_markdown
+    from adfa.evaluation.report import result_row, to_markdown
     from adfa.fileio import write_json
 
     gt = load_gt_depths(args.gt_depths)
     if args.model:
-        import adfa.predict as p
+        from adfa.predict import predict_run
 
         if not args.traverse:
             raise UserError("--model needs --traverse (the traverse the GT frames come from)")
-        traverse = p.open_traverse(args.traverse, args.profile or p.run_profile(args.model))
-        pred = p.predict_traverse(p.load_model(args.model, args.device), traverse, gt.timestamps, args.batch_size)
+        pred = predict_run(args.model, args.traverse, gt.timestamps, args.profile, args.device, args.batch_size)
         what = f"{args.model} on {args.traverse} vs {gt.path}"
     else:
         pred = load_pred_depths(args.pred_depths)
@@ -65,8 +64,8 @@ def run(args: argparse.Namespace) -> None:
     protocol = get_protocol(args.protocol)
     evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True)
     name = args.name or Path(args.model or args.pred_depths).name
-    result = {"name": name, **evaluation.to_dict(), "model": args.model, "pred_depths": args.pred_depths,
-              "traverse": args.traverse, "gt_depths": str(gt.path)}
+    result = result_row(name, evaluation, model=args.model, pred_depths=args.pred_depths, traverse=args.traverse,
+                        gt_depths=str(gt.path))
     print(f"protocol {protocol.name} ({protocol.source})")
     print(to_markdown([result]))
     print("\n".join(summary_lines(result)))

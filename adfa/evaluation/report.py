@@ -2,7 +2,7 @@
 one block per cap; as Markdown (best value per column in bold), CSV (one line per method and cap) or JSON.
 
 A row is a dict {"name": str, "results": {"40": {metric: value}, ...}} and may carry more string fields
-(e.g. "run", "protocol"), which CSV and JSON keep; `Evaluation.to_dict()` plus a "name" is such a row.
+(e.g. "run", "protocol"), which CSV and JSON keep; `result_row(name, evaluation, run=...)` makes one.
 """
 
 from __future__ import annotations
@@ -17,12 +17,18 @@ from pathlib import Path
 from typing import Any
 
 from adfa.cli_tools import UserError
+from adfa.evaluation.evaluate import Evaluation
 from adfa.evaluation.metrics import HIGHER_IS_BETTER, METRIC_NAMES
 from adfa.fileio import write_text
 
 HEADERS = {"abs_rel": "Abs Rel", "sq_rel": "Sq Rel", "rmse": "RMSE", "rmse_log": "RMSE log",
            "a1": "δ<1.25", "a2": "δ<1.25²", "a3": "δ<1.25³"}
 DECIMALS = {"abs_rel": 4, "sq_rel": 4, "rmse": 3, "rmse_log": 3, "a1": 3, "a2": 3, "a3": 3}
+
+
+def result_row(name: str, evaluation: Evaluation, **fields: Any) -> dict[str, Any]:
+    """A table row of an evaluation: its name, `Evaluation.to_dict()` and any other fields (run, files)."""
+    return {"name": name, **evaluation.to_dict(), **fields}
 
 
 def table_caps(rows: Sequence[dict[str, Any]], caps: Sequence[str] | None = None) -> list[str]:

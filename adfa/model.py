@@ -62,13 +62,14 @@ def _load_day_depth(run: RunDir, info: dict, device: str | torch.device) -> Dept
     from adfa.train_day.networks import DayDepthModel
 
     try:
-        config = config_from_dict(TrainDayConfig, info["config"]).validate()
+        # the checkpoint brings the weights: the pretrained file it started from need not exist any more
+        config = dataclasses.replace(config_from_dict(TrainDayConfig, info["config"]), pretrained="").validate()
     except (UserError, TypeError) as err:
         raise UserError(f"{run.info_path}: the run's config does not fit this version: {err}") from None
     latest = run.latest_checkpoint()
     if latest is None:
         raise UserError(f"{run.path}: the day-depth run has no checkpoint yet")
-    model = DayDepthModel(dataclasses.replace(config, pretrained=""))  # the checkpoint brings the weights
+    model = DayDepthModel(config)
     state.load_networks(latest, model, map_location=str(device))
     return DepthPredictor(model.day_encoder, model.depth_decoder, (config.height, config.width),
                           config.disparity, device)

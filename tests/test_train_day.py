@@ -16,6 +16,7 @@ from test_train_day_synthetic import WallTriplets
 from adfa.cli_tools import UserError
 from adfa.fileio import load_checkpoint, write_json
 from adfa.model import load_predictor
+from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES, TrainDayConfig
 from adfa.train_day.distributed import setup
@@ -166,3 +167,15 @@ def test_load_predictor_predicts_metres_and_rejects_mismatches(tmp_path, referen
     write_json(bad / "run.json", {**info, "kind": "segmentation"})
     with pytest.raises(UserError, match="no depth predictor for runs of kind 'segmentation'"):
         load_predictor(bad)
+
+
+def test_pretrained_weights_start_both_encoders(tmp_path):
+    from adfa.train_day.networks import DayDepthModel
+
+    torch.manual_seed(0)
+    source = ResNetEncoder(18, fc=True)
+    path = tmp_path / "resnet18.pth"
+    torch.save(source.state_dict(), path)
+    model = DayDepthModel(dataclasses.replace(TINY, pretrained=str(path)))
+    assert torch.equal(model.day_encoder.layer4[1].conv2.weight, source.layer4[1].conv2.weight)
+    assert torch.equal(model.pose_encoder.conv1.weight, torch.cat([source.conv1.weight] * 2, 1) / 2)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from adfa.cli_tools import UserError
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
@@ -52,6 +53,9 @@ class TrainDayConfig:
         for name in ("batch_size", "epochs", "log_every", "checkpoint_every", "keep_checkpoints"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.pretrained and not Path(self.pretrained).expanduser().is_file():
+            raise UserError(f"{self.pretrained}: weights file not found (pretrained weights are read from a local "
+                            "torchvision ResNet state_dict; nothing is downloaded)")
         if self.steps < 0:
             raise UserError(f"steps must be positive (or 0 for `epochs` passes), got {self.steps}")
         return self

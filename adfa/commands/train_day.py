@@ -1,0 +1,58 @@
+"""`adfa train-day`: the day depth model F_d, G_d with its pose network, Monodepth2's way (paper Sec. 3.1)."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "train the day depth model (F_d, G_d and the pose network) on (t-1, t, t+1) day frames, Monodepth2's way"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--traverse", nargs="+", default=["day-train"], metavar="NAME",
+                        help="training traverses: night-town names or folders")
+    parser.add_argument("--split", metavar="FILE", help="only the frames t listed in this split file")
+    parser.add_argument("--crop", help="crop preset before resizing (adfa.data: centre, hood)")
+    parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
+    parser.add_argument("--steps", type=int, help="override the profile's number of steps")
+    parser.add_argument("--batch-size", type=int, help="override the profile's batch size (all processes together)")
+    parser.add_argument("--activation", choices=("elu", "leaky_relu"),
+                        help="decoder activation: Monodepth2's elu (default) or the paper's leaky_relu")
+    parser.add_argument("--disparity", choices=("monodepth2", "width30"),
+                        help="disparity range: Monodepth2's depths 0.1-100 (default) or the paper's 30%% of the width")
+    parser.add_argument("--pretrained", metavar="FILE",
+                        help="a local torchvision ResNet state_dict to start both encoders from")
+    parser.add_argument("--num-workers", type=int, help="data loading processes")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", required=True, metavar="RUN", help="the day-depth run folder to write")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    parser.add_argument("--device", default="cpu", help="cpu or cuda (under torchrun: each process its GPU)")
+
+
+def run(args: argparse.Namespace) -> None:
+    from adfa.config import override, select_profile
+    from adfa.data import TripletDataset, read_split, resolve_traverse
+    from adfa.runs import RunDir
+    from adfa.train_day.config import PROFILES
+    from adfa.train_day.distributed import on_main, setup, teardown
+    from adfa.train_day.loop import LOSS_CURVE, describe_run, train_day
+
+    config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
+                      activation=args.activation, disparity=args.disparity, pretrained=args.pretrained,
+                      num_workers=args.num_workers).validate()
+    ctx = setup(args.device)
+    try:
+        # rank 0 first: a night-town name makes the town on first use, once
+        folders = on_main(ctx, lambda: [resolve_traverse(t, args.profile) for t in args.traverse])
+        stamps = read_split(args.split) if args.split else None
+        dataset = TripletDataset(folders, (config.height, config.width), augment=config.augment, crop=args.crop,
+                                 timestamps=stamps)
+        if ctx.is_main:
+            print(f"train-day: {len(dataset)} samples from {', '.join(map(str, folders))} "
+                  f"({dataset.dropped_static} static frames left out); {describe_run(config, len(dataset))}")
+        run_dir = RunDir(args.out)
+        result = train_day(run_dir, config, dataset, ctx, profile=args.profile, seed=args.seed, resume=args.resume)
+        if ctx.is_main:
+            print(f"day model: {run_dir.path} (step {result.step}, loss {result.record.get('loss', float('nan')):.4f});"
+                  f" loss curve {run_dir.path / LOSS_CURVE}")
+    finally:
+        teardown(ctx)

@@ -76,8 +76,9 @@ class BoxScene:
             inv = 1.0 / dirs
             t1 = (self.boxes[None, :, :3] - origins[:, None]) * inv[:, None]
             t2 = (self.boxes[None, :, 3:] - origins[:, None]) * inv[:, None]
-        near = np.nanmax(np.minimum(t1, t2), axis=2)
-        far = np.nanmin(np.maximum(t1, t2), axis=2)
+        # fmax/fmin skip the NaN of a ray lying in a slab's plane
+        near = np.fmax.reduce(np.fmin(t1, t2), axis=2)
+        far = np.fmin.reduce(np.fmax(t1, t2), axis=2)
         hit = (far >= near) & (far > 1e-9)
         t = np.where(hit, np.where(near > 1e-9, near, far), np.inf)
         return t.min(axis=1) * np.linalg.norm(dirs, axis=1)

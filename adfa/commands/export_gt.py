@@ -16,6 +16,9 @@ def configure(parser) -> None:
     parser.add_argument("--window-us", type=float, default=1e7, help="scans within +- this of each image")
     parser.add_argument("--size", type=int, nargs=2, metavar=("H", "W"), help="output size; default the image's")
     parser.add_argument("--crop", choices=("centre", "hood"), help="crop preset applied before resizing")
+    parser.add_argument("--pixel-rule", choices=("nearest", "centre"), default="nearest",
+                        help="lidar points sharing a pixel: the nearest (SDK), or the front-surface point "
+                             "closest to the pixel centre")
     parser.add_argument("--camera-models", help="RobotCar SDK models folder (intrinsics, undistortion)")
     parser.add_argument("--extrinsics", help="RobotCar SDK extrinsics folder; default the RobotCar values")
     parser.add_argument("--skip-bad", action="store_true", help="skip bad frames and report them")
@@ -48,7 +51,8 @@ def run(args) -> None:
             stamps = [int(s) for s in stamps if int(s) in known]
     source = args.source or ("depth" if (traverse.path / "depth").is_dir() else "lidar")
     summary = export_gt(traverse, args.out, stamps=stamps, source=source, poses=args.poses,
-                        window_us=args.window_us, size=args.size, crop=args.crop, extrinsics_dir=args.extrinsics)
+                        window_us=args.window_us, size=args.size, crop=args.crop, extrinsics_dir=args.extrinsics,
+                        pixel_rule=args.pixel_rule)
     print(f"wrote {args.out}: {summary['frames']} frames at {summary['size'][0]}x{summary['size'][1]} from {source}"
           f"{f' ({args.poses} poses)' if source == 'lidar' else ''}; ground truth covers "
           f"{100 * summary['coverage_mean']:.1f}% of pixels on average (min {100 * summary['coverage_min']:.1f}%), "

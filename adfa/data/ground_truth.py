@@ -22,7 +22,7 @@ from adfa.se3 import G_CAMERA_IMAGE
 
 def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str = "depth", poses: str = "vo",
               window_us: float = 1e7, size: tuple[int, int] | None = None, crop: str | None = None,
-              extrinsics_dir: str | Path | None = None, progress: bool = True) -> dict:
+              extrinsics_dir: str | Path | None = None, pixel_rule: str = "nearest", progress: bool = True) -> dict:
     """Write the ground truth of the frames `stamps` (default all) of `traverse` to `out`; return a summary
     (frames, size, mean and minimum share of pixels with ground truth, frames without any)."""
     from tqdm import tqdm
@@ -32,10 +32,10 @@ def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str =
     top, bottom, left, right = crop_box(crop, *traverse.image_size)
     size = tuple(size) if size is not None else (bottom - top, right - left)
     settings = {"traverse": str(traverse.path.resolve()), "source": source, "poses": poses, "window_us": window_us,
-                "size": list(size), "crop": crop, "extrinsics": str(extrinsics_dir),
+                "size": list(size), "crop": crop, "extrinsics": str(extrinsics_dir), "pixel_rule": pixel_rule,
                 "timestamps": [int(traverse.timestamps[i]) for i in indices]}
     parts = _parts_folder(out, settings)
-    frame_depth = _depth_source(traverse, source, poses, window_us, size, crop, extrinsics_dir)
+    frame_depth = _depth_source(traverse, source, poses, window_us, size, crop, extrinsics_dir, pixel_rule)
     order = sorted(range(len(indices)), key=lambda j: traverse.timestamps[indices[j]])  # the laser window slides
     for j in tqdm(order, desc=f"export-gt {traverse.name}", unit="frame", disable=not progress):
         part = parts / f"{traverse.timestamps[indices[j]]}.npy"
@@ -63,7 +63,8 @@ def _parts_folder(out: Path, settings: dict) -> Path:
     return parts
 
 
-def _depth_source(traverse: Traverse, source: str, poses: str, window_us: float, size, crop, extrinsics_dir):
+def _depth_source(traverse: Traverse, source: str, poses: str, window_us: float, size, crop, extrinsics_dir,
+                  pixel_rule: str):
     """A function frame index -> float32 (H, W) ground truth."""
     if source == "depth":
         if not (traverse.path / "depth").is_dir():
@@ -77,4 +78,5 @@ def _depth_source(traverse: Traverse, source: str, poses: str, window_us: float,
     cloud = LaserCloud(traverse, poses, extrinsics)
     k = traverse.intrinsics(size, crop)
     g_camera_image = traverse.camera_model.G_camera_image if traverse.camera_model is not None else G_CAMERA_IMAGE
-    return lambda i: lidar_depth(cloud, traverse, i, poses, extrinsics, k, size, window_us, g_camera_image)
+    return lambda i: lidar_depth(cloud, traverse, i, poses, extrinsics, k, size, window_us, g_camera_image,
+                                 pixel_rule)

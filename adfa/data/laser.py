@@ -7,7 +7,8 @@ pose source P (INS or VO) the SDK forms, for an image at time t0 and every scan 
 
 with G_P_laser = SE3(lms_front) for VO and inv(SE3(ins)) SE3(lms_front) for INS, G_camera_P = SE3(stereo)
 for VO and SE3(stereo) SE3(ins) for INS, then projects through G_camera_image and the pinhole K, keeping
-points in front of the camera. Each pixel keeps the nearest depth (camera z).
+points in front of the camera. Each pixel keeps the nearest depth (camera z), or with rule "centre" the
+front-surface point closest to the pixel centre (`project_depth`).
 """
 
 from __future__ import annotations
@@ -81,32 +82,50 @@ class LaserCloud:
         return np.concatenate(parts, axis=1) if parts else np.zeros((4, 0))
 
 
-def project_nearest(points_camera: np.ndarray, k: np.ndarray, size: tuple[int, int],
-                    g_camera_image: np.ndarray = G_CAMERA_IMAGE) -> np.ndarray:
-    """float32 (H, W) depth image of (4, N) points in the camera (vehicle) frame: nearest z per pixel, 0 where
-    no point falls. Pixel (r, c) takes points with round(v) = r, round(u) = c (pixel-centre convention)."""
+# Pixel rules: "nearest" keeps the smallest z of the points in a pixel (the SDK/Monodepth2 rule: occluders win,
+# but with many points per pixel it reports the pixel's near edge); "centre" keeps, among the points within
+# FRONT_BAND of that smallest z (the front surface), the one that projects closest to the pixel centre.
+PIXEL_RULES = ("nearest", "centre")
+FRONT_BAND = 0.05
+
+
+def project_depth(points_camera: np.ndarray, k: np.ndarray, size: tuple[int, int],
+                  g_camera_image: np.ndarray = G_CAMERA_IMAGE, rule: str = "nearest") -> np.ndarray:
+    """float32 (H, W) depth image (camera z, 0 where no point falls) of (4, N) points in the camera (vehicle)
+    frame. Pixel (r, c) takes the points with round(v) = r, round(u) = c (pixel-centre convention) and
+    reduces them by `rule` (see PIXEL_RULES)."""
+    if rule not in PIXEL_RULES:
+        raise UserError(f"unknown pixel rule {rule!r}; choose one of {', '.join(PIXEL_RULES)}")
     image = np.linalg.solve(g_camera_image, points_camera)
-    z = image[2]
-    front = z > 0
-    x, y, z = image[0, front], image[1, front], z[front]
+    front = image[2] > 0
+    x, y, z = image[0, front], image[1, front], image[2, front]
     u = k[0, 0] * x / z + k[0, 1] * y / z + k[0, 2]
     v = k[1, 1] * y / z + k[1, 2]
     height, width = size
     col, row = np.rint(u), np.rint(v)
     inside = (col >= 0) & (col < width) & (row >= 0) & (row < height)
     flat = row[inside].astype(np.int64) * width + col[inside].astype(np.int64)
+    z = z[inside]
     nearest = np.full(height * width, np.inf)
-    np.minimum.at(nearest, flat, z[inside])
+    np.minimum.at(nearest, flat, z)
+    if rule == "centre":
+        offset = np.hypot(u[inside] - col[inside], v[inside] - row[inside])
+        band = z <= nearest[flat] * (1 + FRONT_BAND)
+        closest = np.full(height * width, np.inf)
+        np.minimum.at(closest, flat[band], offset[band])
+        pick = band & (offset == closest[flat])
+        nearest = np.full(height * width, np.inf)
+        np.minimum.at(nearest, flat[pick], z[pick])  # ties at equal offset: the nearer point
     nearest[np.isinf(nearest)] = 0.0
     return nearest.reshape(height, width).astype(np.float32)
 
 
 def lidar_depth(cloud: LaserCloud, traverse: Traverse, i: int, source: str, extrinsics: dict[str, np.ndarray],
                 k: np.ndarray, size: tuple[int, int], window_us: float = 1e7,
-                g_camera_image: np.ndarray = G_CAMERA_IMAGE) -> np.ndarray:
+                g_camera_image: np.ndarray = G_CAMERA_IMAGE, rule: str = "nearest") -> np.ndarray:
     """Ground-truth depth of frame i from the scans within +-window_us of its timestamp."""
     t0 = int(traverse.timestamps[i])
     g_camera_p, _ = pose_source_transforms(source, extrinsics)
     origin = traverse.vehicle_poses(source, [t0])[0]
     world = cloud.window(t0 - int(window_us), t0 + int(window_us))
-    return project_nearest(g_camera_p @ np.linalg.solve(origin, world), k, size, g_camera_image)
+    return project_depth(g_camera_p @ np.linalg.solve(origin, world), k, size, g_camera_image, rule)

@@ -1,0 +1,145 @@
+"""Ground-truth export: depth/ files, and the SDK's laser method checked against exact depth."""
+
+import numpy as np
+import pytest
+from test_data_fixtures import Path2D, write_traverse
+
+from adfa.cli import main
+from adfa.cli_tools import UserError
+from adfa.data import Traverse, write_split
+from adfa.data.ground_truth import export_gt
+from adfa.data.laser import read_scan
+from adfa.se3 import INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS
+from adfa.town.lidar import simulate_traverse
+
+SIZE = (128, 256)
+
+
+@pytest.fixture(scope="module")
+def scanned(tmp_path_factory):
+    """A 3 s curved drive through the box scene at 128x256 (the demo town size) with exact depth and simulated lms_front scans."""
+    root = tmp_path_factory.mktemp("scanned")
+    folder, stamps, _, scene = write_traverse(root / "t", n=30, size=SIZE, scene_boxes=True,
+                                              path=Path2D(speed=8.0, turn=0.05))
+    simulate_traverse(scene, folder, stamps, progress=False)
+    return folder
+
+
+def _agreement(gt, depth):
+    """(share of covered pixels within 2% of the exact depth, coverage) over frames."""
+    covered = (gt > 0) & (depth > 0)
+    rel = np.abs(gt[covered] - depth[covered]) / depth[covered]
+    return float((rel < 0.02).mean()), float((gt > 0).mean())
+
+
+def _export(folder, tmp_path, name, **kwargs):
+    trav = Traverse(folder)
+    summary = export_gt(trav, tmp_path / name, progress=False, **kwargs)
+    data = np.load(tmp_path / name, allow_pickle=False)
+    return trav, summary, data
+
+
+def test_depth_source_copies_depth_files(tmp_path):
+    folder, stamps, _, _ = write_traverse(tmp_path / "t", n=5, size=(24, 32), scene_boxes=True)
+    trav, summary, data = _export(folder, tmp_path, "gt.npz", stamps=stamps[[3, 1]])
+    assert sorted(data.files) == ["depth", "timestamps"]
+    assert data["depth"].dtype == np.float32 and data["depth"].shape == (2, 24, 32)
+    assert data["timestamps"].dtype == np.int64 and list(data["timestamps"]) == [stamps[3], stamps[1]]
+    assert np.array_equal(data["depth"][0], np.load(folder / "depth" / f"{stamps[3]}.npy"))
+    assert summary["frames"] == 2 and 0 < summary["coverage_mean"] <= 1
+    assert not (tmp_path / "gt.npz.partial").exists()
+    _, _, half = _export(folder, tmp_path, "half.npz", size=(12, 16))
+    assert half["depth"].shape == (5, 12, 16)
+
+
+def test_lidar_gt_agrees_with_exact_depth(scanned, tmp_path):
+    frames = Traverse(scanned).timestamps[[0, 6, 12]]
+    depth = np.stack([Traverse(scanned).depth(i) for i in (0, 6, 12)])
+    results = {}
+    for poses in ("vo", "ins"):
+        for rule in ("nearest", "centre"):
+            _, summary, data = _export(scanned, tmp_path, f"{poses}-{rule}.npz", stamps=frames, source="lidar",
+                                       poses=poses, pixel_rule=rule)
+            results[poses, rule] = _agreement(data["depth"], depth)
+            assert summary["coverage_mean"] == pytest.approx(results[poses, rule][1])
+    for poses in ("vo", "ins"):
+        within, coverage = results[poses, "centre"]
+        assert within >= 0.95 and coverage > 0.3
+        # The SDK's nearest-z rule reports each pixel's near edge: biased short on the receding road.
+        assert 0.8 <= results[poses, "nearest"][0] < within
+
+
+def test_wrong_extrinsics_break_the_agreement(scanned, tmp_path):
+    extrinsics = tmp_path / "extrinsics"
+    extrinsics.mkdir()
+    shifted = list(LMS_FRONT_EXTRINSICS)
+    shifted[2] += 0.3  # the laser 30 cm lower than it was
+    for name, values in (("stereo", STEREO_EXTRINSICS), ("ins", INS_EXTRINSICS), ("lms_front", shifted)):
+        (extrinsics / f"{name}.txt").write_text(" ".join(str(v) for v in values) + "\n")
+    trav = Traverse(scanned)
+    frames = trav.timestamps[[0, 6]]
+    _, _, data = _export(scanned, tmp_path, "bad.npz", stamps=frames, source="lidar", pixel_rule="centre",
+                         extrinsics_dir=extrinsics)
+    assert _agreement(data["depth"], np.stack([trav.depth(0), trav.depth(6)]))[0] < 0.6
+    (extrinsics / "ins.txt").write_text("1 2 3\n")
+    with pytest.raises(UserError, match=r"ins.txt: line 1: expected 6 numbers"):
+        export_gt(trav, tmp_path / "x.npz", source="lidar", extrinsics_dir=extrinsics, progress=False)
+
+
+def test_export_resumes_from_partial_frames(tmp_path):
+    folder, stamps, _, _ = write_traverse(tmp_path / "t", n=4, size=(24, 32), scene_boxes=True)
+    trav = Traverse(folder)
+    out = tmp_path / "gt.npz"
+    partial = tmp_path / "gt.npz.partial"
+    marker = np.full((24, 32), 7.0, dtype=np.float32)
+    # A first run stops at frame 3 (its depth file is missing): frames 0-2 are kept in gt.npz.partial/.
+    (folder / "depth" / f"{stamps[3]}.npy").rename(tmp_path / "held.npy")
+    with pytest.raises(UserError, match="depth file not found"):
+        export_gt(trav, out, progress=False)
+    assert sorted(p.name for p in partial.iterdir()) == sorted(["settings.json", *(f"{s}.npy" for s in stamps[:3])])
+    np.save(partial / f"{stamps[1]}.npy", marker)  # proves the finished frame is reused, not recomputed
+    (tmp_path / "held.npy").rename(folder / "depth" / f"{stamps[3]}.npy")
+    export_gt(trav, out, progress=False)
+    data = np.load(out)
+    assert np.array_equal(data["depth"][1], marker) and not partial.exists()
+    # Other settings: the leftover folder is discarded.
+    partial.mkdir()
+    (partial / "settings.json").write_text('{"source": "other"}')
+    np.save(partial / f"{stamps[1]}.npy", marker)
+    export_gt(trav, out, progress=False)
+    assert not np.array_equal(np.load(out)["depth"][1], marker)
+
+
+def test_cli_export_and_errors(scanned, tmp_path, capsys):
+    split = tmp_path / "split.txt"
+    stamps = Traverse(scanned).timestamps
+    write_split(split, stamps[[2, 4]])
+    out = tmp_path / "gt.npz"
+    code = main(["export-gt", "--traverse", str(scanned), "--split", str(split), "--source", "lidar",
+                 "--poses", "ins", "--window-us", "2e6", "--out", str(out)])
+    assert code == 0
+    assert "2 frames at 128x256 from lidar (ins poses); ground truth covers" in capsys.readouterr().out
+    assert list(np.load(out)["timestamps"]) == list(stamps[[2, 4]])
+    split.write_text(f"{stamps[2]}\n123\n")
+    assert main(["export-gt", "--traverse", str(scanned), "--split", str(split), "--out", str(out)]) == 2
+    assert "split.txt: 1 timestamps are not frames" in capsys.readouterr().err
+    assert main(["export-gt", "--traverse", str(scanned), "--split", str(split), "--skip-bad", "--source", "depth",
+                 "--out", str(out)]) == 0
+    assert list(np.load(out)["timestamps"]) == [stamps[2]]
+
+
+def test_bad_laser_files(tmp_path):
+    folder, stamps, _, scene = write_traverse(tmp_path / "t", n=6, size=(24, 32), scene_boxes=True)
+    simulate_traverse(scene, folder, stamps, progress=False)
+    trav = Traverse(folder)
+    scans = sorted((folder / "lms_front").iterdir())
+    assert read_scan(scans[0]).shape[1] == 3
+    scans[3].write_bytes(scans[3].read_bytes()[:-8])
+    with pytest.raises(UserError, match=rf"{scans[3].name}: \d+ bytes is not a whole number of float64 triples"):
+        export_gt(trav, tmp_path / "gt.npz", source="lidar", progress=False)
+    scans[3].unlink()
+    with pytest.raises(UserError, match=rf"{scans[3].name}: laser scan listed but missing"):
+        export_gt(trav, tmp_path / "gt2.npz", source="lidar", progress=False)
+    (folder / "lms_front.timestamps").unlink()
+    with pytest.raises(UserError, match="lms_front.timestamps: timestamps file not found"):
+        export_gt(trav, tmp_path / "gt3.npz", source="lidar", progress=False)

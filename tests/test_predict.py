@@ -125,7 +125,7 @@ def test_predict_command_on_a_traverse_names_files_by_timestamp(tmp_path, monkey
     predict_cmd.run(_args(model="run", traverse=str(grey_traverse.path), out=str(out), profile="tiny"))
     assert sorted(f.name for f in out.glob("*.npy")) == ["100.npy", "200.npy", "300.npy"]
     depth = np.load(out / "300.npy")
-    assert depth.shape == FakePredictor.input_size  # the network's size
+    assert depth.shape == (8, 16)  # the traverse's image size, not the network's
     np.testing.assert_allclose(depth, expected_depth(2), rtol=1e-5)
 
 

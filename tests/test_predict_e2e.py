@@ -14,7 +14,6 @@ from adfa.cli_tools import UserError
 from adfa.commands import eval_depth, predict
 from adfa.config import config_to_dict
 from adfa.data.ground_truth import export_gt
-from adfa.evaluation.resize import resize_depth
 from adfa.fileio import save_checkpoint
 from adfa.runs import RunDir
 from adfa.train_day.config import KIND, PROFILES
@@ -53,12 +52,12 @@ def test_predict_and_evaluate_a_day_run(setup):
     predict.run(_parse(predict, "--model", run, "--traverse", str(traverse.path), "--out", str(tmp_path / "pred"),
                        "--profile", "tiny"))
     saved = {t: np.load(tmp_path / "pred" / f"{t}.npy") for t in (11, 22, 33)}
-    assert all(d.shape == (64, 64) and np.all(d > 0) for d in saved.values())  # the tiny network's size
+    assert all(d.shape == (32, 48) and np.all(d > 0) for d in saved.values())  # the images' size
     assert not np.allclose(saved[11], saved[22])  # different images, different depth
     # the traverse's depth/: three times the model's own depth, with a hole of no GT; exported for 33, 11
     (traverse.path / "depth").mkdir()
     for t, depth in saved.items():
-        gt = 3 * resize_depth(depth, (32, 48))
+        gt = 3 * depth
         gt[:4, :4] = 0
         np.save(traverse.path / "depth" / f"{t}.npy", gt)
     export_gt(traverse, tmp_path / "gt.npz", stamps=[33, 11], source="depth", progress=False)

@@ -5,16 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-HELP = "predict depth (.npy metres + magma PNG per image) with a depth run"
+HELP = "predict depth (.npy metres + magma PNG per image, at the image's size) with a depth run"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", required=True, metavar="RUN", help="a depth run folder (day, ADFA or CycleGAN)")
     source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--images", metavar="DIR", help="a folder of .png/.jpg images; outputs at each image's size")
+    source.add_argument("--images", metavar="DIR", help="a folder of .png/.jpg images")
     source.add_argument("--traverse", metavar="NAME",
-                        help="a night-town traverse name or a traverse folder; outputs at the network's size, "
-                             "named by timestamp")
+                        help="a night-town traverse name or a traverse folder (outputs named by timestamp)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (rerun to resume)")
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -40,7 +39,7 @@ def run(args: argparse.Namespace) -> None:
         source = str(getattr(traverse, "path", args.traverse))
 
         def load(i):
-            return traverse.load_image(i, size=size), size
+            return traverse.load_image(i, size=size), traverse.image_size
     p.open_output(Path(args.out), {"model": str(Path(args.model).resolve()), "source": source,
                                    "input_size": list(size)}, args.overwrite)
     done = p.predict_to_folder(predictor, stems, load, args.out, args.batch_size, args.overwrite)

@@ -55,9 +55,14 @@ class Path2D:
 
 
 class BoxScene:
-    """Axis-aligned boxes in the ENU world: the road, two facades and a pillar; exact ray casting."""
+    """Axis-aligned boxes in the ENU world: the road, two facades and a pillar; exact ray casting.
 
-    def __init__(self, path: Path2D, stamps, boxes=None):
+    `mover`: an optional box (x0, y0, z0, x1, y1, z1) moving north at `mover_speed` m/s from time T0, present
+    only in casts given a `timestamp_us` (the town's Scene.raycast convention for moving solids).
+    """
+
+    def __init__(self, path: Path2D, stamps, boxes=None, mover=None, mover_speed=0.0):
+        self.mover, self.mover_speed = mover, mover_speed
         self.path = path
         self.timestamps = np.asarray(stamps, dtype=np.int64)
         self.boxes = np.array(boxes if boxes is not None else [
@@ -70,18 +75,26 @@ class BoxScene:
     def camera_pose(self, stamp_us):
         return self.path.camera_pose(stamp_us)
 
-    def raycast(self, origins, dirs):
+    def moving_solids(self, stamp_us):
+        if self.mover is None:
+            return []
+        shift = np.array([0, self.mover_speed * (stamp_us - T0) / 1e6, 0] * 2)
+        return [np.asarray(self.mover, dtype=np.float64) + shift]
+
+    def raycast(self, origins, dirs, timestamp_us=None, max_distance=np.inf):
         origins, dirs = np.asarray(origins, float), np.asarray(dirs, float)
+        boxes = self.boxes if timestamp_us is None else np.vstack([self.boxes, *self.moving_solids(timestamp_us)])
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / dirs
-            t1 = (self.boxes[None, :, :3] - origins[:, None]) * inv[:, None]
-            t2 = (self.boxes[None, :, 3:] - origins[:, None]) * inv[:, None]
+            t1 = (boxes[None, :, :3] - origins[:, None]) * inv[:, None]
+            t2 = (boxes[None, :, 3:] - origins[:, None]) * inv[:, None]
         # fmax/fmin skip the NaN of a ray lying in a slab's plane
         near = np.fmax.reduce(np.fmin(t1, t2), axis=2)
         far = np.fmin.reduce(np.fmax(t1, t2), axis=2)
         hit = (far >= near) & (far > 1e-9)
         t = np.where(hit, np.where(near > 1e-9, near, far), np.inf)
-        return t.min(axis=1) * np.linalg.norm(dirs, axis=1)
+        dist = t.min(axis=1) * np.linalg.norm(dirs, axis=1)
+        return np.where(dist <= max_distance, dist, np.inf)
 
     def depth(self, stamp_us, k, size):
         h, w = size
@@ -89,7 +102,8 @@ class BoxScene:
         rays = np.linalg.solve(k, np.stack([u.ravel(), v.ravel(), np.ones(h * w)]))  # camera axes, z = 1
         pose = self.camera_pose(stamp_us)
         dirs = (pose[:3, :3] @ rays).T
-        dist = self.raycast(np.repeat(pose[None, :3, 3], h * w, axis=0), dirs / np.linalg.norm(dirs, axis=1)[:, None])
+        dist = self.raycast(np.repeat(pose[None, :3, 3], h * w, axis=0), dirs / np.linalg.norm(dirs, axis=1)[:, None],
+                            timestamp_us=stamp_us)
         z = dist / np.linalg.norm(rays, axis=0)
         return np.where(np.isfinite(z), z, 0).reshape(h, w).astype(np.float32)
 

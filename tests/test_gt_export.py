@@ -17,7 +17,7 @@ SIZE = (128, 256)
 
 @pytest.fixture(scope="module")
 def scanned(tmp_path_factory):
-    """A 3 s curved drive through the box scene at 128x256 (the demo town size) with exact depth and simulated lms_front scans."""
+    """A 3 s curved drive through the box scene at 128x256 (the demo town's size), exact depth, lms_front scans."""
     root = tmp_path_factory.mktemp("scanned")
     folder, stamps, _, scene = write_traverse(root / "t", n=30, size=SIZE, scene_boxes=True,
                                               path=Path2D(speed=8.0, turn=0.05))

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_data_fixtures import BoxScene, Path2D, write_traverse
+from test_data_fixtures import T0, BoxScene, Path2D, write_traverse
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
@@ -49,7 +49,7 @@ def test_reflectance_is_the_incidence_cosine(tmp_path):
     pose = np.eye(4)
     pose[:3, 3] = (0, 0, 2.0)
     pose[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]  # laser x east, y down, z north: scans across the road
-    ranges = lidar.cast_scans(flat, pose[None])[0]
+    ranges = lidar.cast_scans(flat, pose[None], np.array([0]))[0]
     points = lidar.scan_points(ranges)
     straight_down = np.argmin(np.abs(lidar.BEAM_ANGLES - np.pi / 2))  # beam +90 deg = laser y = world down
     assert ranges[straight_down] == pytest.approx(2.0)
@@ -58,6 +58,28 @@ def test_reflectance_is_the_incidence_cosine(tmp_path):
     hit_angles = lidar.BEAM_ANGLES[np.isfinite(ranges)] - np.pi / 2
     inner = np.abs(hit_angles) < np.radians(80)
     assert np.allclose(points[inner, 2], np.cos(hit_angles[inner]), atol=0.01)
+
+
+def test_oncoming_cars_are_scanned_where_they_are(tmp_path):
+    """A box driving north at 10 m/s beside the road shows up in each scan at that scan's position."""
+    path = Path2D(speed=0.0001, turn=0.0)  # the ego car stands still at the origin, facing north
+    scene = BoxScene(path, [0], boxes=[[-50, -50, -1, 50, 50, 0]], mover=[2.0, 0.5, 0.0, 3.5, 2.5, 1.5],
+                     mover_speed=10.0)
+    frames = np.array([T0, T0 + 400_000])
+    stamps = lidar.scan_stamps(frames)
+    poses = lidar.laser_poses(scene, frames, stamps)
+    ranges = lidar.cast_scans(scene, poses, stamps)
+    hits_car = []
+    for pose, r, stamp in zip(poses, ranges, stamps, strict=True):
+        beams = np.stack([np.cos(lidar.BEAM_ANGLES), np.sin(lidar.BEAM_ANGLES), 0 * r, 1 + 0 * r])
+        world = pose @ np.vstack([beams[:3] * r, np.ones_like(r)])
+        hits_car.append(bool(np.any(np.isfinite(r) & (world[2] > 0.05))))
+        car = scene.moving_solids(int(stamp))[0]
+        above = np.isfinite(r) & (world[2] > 0.05)
+        assert np.all((world[0, above] >= car[0] - 1e-6) & (world[1, above] >= car[1] - 1e-6)
+                      & (world[1, above] <= car[4] + 1e-6))
+    # The car (y from 0.5 to 2.5 m at T0, 10 m/s) is in the laser's plane (~1.8 m ahead) only at the start.
+    assert hits_car[0] and not hits_car[-1]
 
 
 def test_resume_keeps_finished_scans(tmp_path):
@@ -69,9 +91,9 @@ def test_resume_keeps_finished_scans(tmp_path):
     calls = []
     original = scene.raycast
 
-    def counting(origins, dirs):
+    def counting(origins, dirs, **kwargs):
         calls.append(len(origins))
-        return original(origins, dirs)
+        return original(origins, dirs, **kwargs)
 
     scene.raycast = counting
     lidar.simulate_traverse(scene, folder, stamps, progress=False)

@@ -4,8 +4,9 @@ The LMS-151 sweeps 270 degrees in 0.5 degree steps (541 beams) at 50 Hz, in the 
 beam angle a points along (cos a, sin a, 0) and a return at range r is stored as (r cos a, r sin a,
 reflectance), float64, in `lms_front/<ts>.bin`, with `lms_front.timestamps` ("<us> <chunk>") beside it. The
 sensor sits at the RobotCar lms_front extrinsics (`adfa.se3`) on the vehicle. Each scan is instantaneous at
-its timestamp (the SDK treats scans so); the vehicle pose at a scan time is interpolated (linear position,
-SLERP rotation) between the scene's camera poses of the frames, as the SDK interpolates VO poses.
+its timestamp (the SDK treats scans so) and sees the static town plus the oncoming cars of that instant; the
+vehicle pose at a scan time is interpolated (linear position, SLERP rotation) between the scene's camera
+poses of the frames, as the SDK interpolates VO poses.
 
 The scene has no material reflectivity, so reflectance is the cosine of the incidence angle within the scan
 plane, from the neighbouring returns (1 = head-on); the ground-truth export ignores it, as the SDK does.
@@ -24,7 +25,7 @@ from adfa.se3 import G_CAMERA_IMAGE, LMS_FRONT_EXTRINSICS, build_se3_transform
 SCAN_PERIOD_US = 20_000                                # 50 Hz
 BEAM_ANGLES = np.deg2rad(np.arange(-270, 271) * 0.5)   # -135 .. +135 degrees, 541 beams
 MIN_RANGE_M, MAX_RANGE_M = 0.5, 50.0                   # LMS-151 working range (10% reflectivity)
-SCANS_PER_BATCH = 200
+SCANS_PER_BATCH = 8  # the scene culls solids by the rays' bounding box: small batches cast faster
 
 
 def scan_stamps(frame_stamps: np.ndarray) -> np.ndarray:
@@ -38,12 +39,20 @@ def laser_poses(scene, frame_stamps: np.ndarray, stamps: np.ndarray) -> np.ndarr
     return interpolate_poses(frame_stamps, vehicle, stamps) @ build_se3_transform(LMS_FRONT_EXTRINSICS)
 
 
-def cast_scans(scene, poses: np.ndarray) -> np.ndarray:
-    """(S, 541) ranges of the scans at the laser poses; NaN where nothing is hit within range."""
+def cast_scans(scene, poses: np.ndarray, stamps: np.ndarray) -> np.ndarray:
+    """(S, 541) ranges of the scans at the laser poses and times; NaN where nothing is hit within range.
+
+    The static town is cast for all scans at once; a scan during which the scene has moving solids (oncoming
+    cars) is cast again with its own time, so cars are where they were at that instant.
+    """
     beams = np.stack([np.cos(BEAM_ANGLES), np.sin(BEAM_ANGLES), np.zeros_like(BEAM_ANGLES)], axis=1)
-    dirs = np.einsum("sij,bj->sbi", poses[:, :3, :3], beams).reshape(-1, 3)
-    origins = np.repeat(poses[:, :3, 3], len(BEAM_ANGLES), axis=0)
-    ranges = np.asarray(scene.raycast(origins, dirs), dtype=np.float64).reshape(len(poses), len(BEAM_ANGLES))
+    dirs = np.einsum("sij,bj->sbi", poses[:, :3, :3], beams)
+    origins = np.repeat(poses[:, None, :3, 3], len(BEAM_ANGLES), axis=1)
+    ranges = np.asarray(scene.raycast(origins.reshape(-1, 3), dirs.reshape(-1, 3), max_distance=MAX_RANGE_M),
+                        dtype=np.float64).reshape(len(poses), len(BEAM_ANGLES))
+    for k, stamp in enumerate(stamps):
+        if scene.moving_solids(int(stamp)):
+            ranges[k] = scene.raycast(origins[k], dirs[k], timestamp_us=int(stamp), max_distance=MAX_RANGE_M)
     ranges[~((ranges >= MIN_RANGE_M) & (ranges <= MAX_RANGE_M))] = np.nan
     return ranges
 
@@ -80,7 +89,8 @@ def simulate_traverse(scene, folder: str | Path, frame_stamps: np.ndarray, frame
     with tqdm(total=int(todo.sum()), desc=f"lidar {folder.name}", unit="scan", disable=not progress) as bar:
         for start in range(0, len(poses), SCANS_PER_BATCH):
             batch = stamps[todo][start:start + SCANS_PER_BATCH]
-            for stamp, ranges in zip(batch, cast_scans(scene, poses[start:start + SCANS_PER_BATCH]), strict=True):
+            ranges_batch = cast_scans(scene, poses[start:start + SCANS_PER_BATCH], batch)
+            for stamp, ranges in zip(batch, ranges_batch, strict=True):
                 _write_scan(scans / f"{stamp}.bin", scan_points(ranges))
             bar.update(len(batch))
     chunks = np.ones(len(frame_stamps), dtype=np.int64) if frame_chunks is None else np.asarray(frame_chunks)

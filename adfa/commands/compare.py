@@ -1,0 +1,75 @@
+"""`adfa compare`: the paper's Table 1 on the night town (and the Fig. 4 / failure-case figures)."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
+
+#: (option, row name, the run kind it must be), in the paper's row order
+ROWS = (("md2_day", "Monodepth2 (Day)", "day-depth"),
+        ("md2_night", "Monodepth2 (Night)", "day-depth"),
+        ("cyclegan", "CycleGAN", "cyclegan"),
+        ("adfa_other", "ADFA (other town)", "night-encoder"),
+        ("adfa", "ADFA", "night-encoder"))
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.evaluation.protocols import PROTOCOLS
+
+    parser.add_argument("--md2-day", metavar="RUN", help="train-day on day-train")
+    parser.add_argument("--md2-night", metavar="RUN", help="train-day on night-train")
+    parser.add_argument("--cyclegan", metavar="RUN", help="train-cyclegan (night->day, then its day model)")
+    parser.add_argument("--adfa-other", metavar="RUN",
+                        help="train-night from a day model trained on a town of another seed (the paper's "
+                             "ADFA-with-KITTI row)")
+    parser.add_argument("--adfa", metavar="RUN", help="train-night from --md2-day's model")
+    parser.add_argument("--test", default="night-test", help="test traverse: a night-town name or a folder")
+    parser.add_argument("--gt-depths", metavar="NPZ",
+                        help="GT from `adfa export-gt` (default: exported from the traverse's depth/ into --out)")
+    parser.add_argument("--profile", default="demo", help="night-town profile for a traverse name")
+    parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="monodepth2")
+    parser.add_argument("--max-depth", type=float, nargs="+", default=[40.0, 60.0], metavar="M")
+    parser.add_argument("--figure-frames", type=int, default=4, help="rows of the qualitative figure")
+    parser.add_argument("--failure-frames", type=int, default=5, help="worst frames in the failure figure")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="writes table1.{md,csv,json}, targets.json, fig4_qualitative.png, failure_cases.png")
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--device", default="cpu")
+
+
+def run(args: argparse.Namespace) -> None:
+    from pathlib import Path
+
+    from adfa.cli_tools import UserError
+    from adfa.evaluation.protocols import get_protocol
+    from adfa.evaluation.report import to_markdown
+    from adfa.fileio import write_json
+    from adfa.runs import RunDir
+    from adfa.train_night.comparison import comparison_figures, paper_targets
+    from adfa.train_night.tables import evaluate_run, open_test_set, write_tables
+
+    chosen = [(name, getattr(args, opt), kind) for opt, name, kind in ROWS if getattr(args, opt)]
+    if not chosen:
+        raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa")
+    for name, run_dir, kind in chosen:
+        found = RunDir(run_dir).info()["kind"]
+        if found != kind:
+            raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {found!r} run")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    test = open_test_set(args.test, args.profile, args.gt_depths, out)
+    protocol = get_protocol(args.protocol)
+    results = [evaluate_run(name, run_dir, test, protocol, args.max_depth, args.batch_size, args.device)
+               for name, run_dir, _ in chosen]
+    rows = [r.row for r in results]
+    written = write_tables(rows, out, "table1")
+    targets = paper_targets(rows)
+    write_json(out / "targets.json", targets)
+    written += [out / "targets.json"]
+    written += comparison_figures(results, test, out, args.figure_frames, args.failure_frames)
+    print(f"protocol {protocol.name}; {len(test.gt.timestamps)} frames of {test.traverse.path}")
+    print(to_markdown(rows))
+    for line in targets["checks"]:
+        print(f"{'ok  ' if line['met'] else 'MISS'} {line['target']}: {line['value']}")
+    print("wrote " + ", ".join(str(p) for p in written))

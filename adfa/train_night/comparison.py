@@ -1,0 +1,83 @@
+"""What `adfa compare` adds to the Table 1 rows: the issue's targets (the paper's ordering) and the figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adfa.figures import abs_rel_map, failure_figure, qualitative_figure, spread_indices
+from adfa.train_night.tables import RowResult, TestSet
+
+TARGET_CAP = "40"
+ADFA_VS_DAY = 0.6  # ADFA Abs Rel at most this share of Monodepth2 (Day)'s
+
+
+def paper_targets(rows: list[dict[str, Any]], cap: str = TARGET_CAP) -> dict[str, Any]:
+    """The checks that the rows present allow: ADFA's Abs Rel <= 0.6 of Monodepth2 (Day)'s, and ADFA better
+    than Monodepth2 (Night) and CycleGAN on Abs Rel and RMSE, at `cap` metres."""
+    by_name = {r["name"]: r["results"].get(cap) for r in rows}
+    checks = []
+    adfa = by_name.get("ADFA")
+    if adfa is not None:
+        day = by_name.get("Monodepth2 (Day)")
+        if day is not None:
+            ratio = adfa["abs_rel"] / day["abs_rel"]
+            checks.append({"target": f"ADFA Abs Rel <= {ADFA_VS_DAY} x Monodepth2 (Day) Abs Rel",
+                           "value": f"{ratio:.3f} x", "met": bool(ratio <= ADFA_VS_DAY)})
+        for other in ("Monodepth2 (Night)", "CycleGAN"):
+            if by_name.get(other) is None:
+                continue
+            for metric in ("abs_rel", "rmse"):
+                a, b = adfa[metric], by_name[other][metric]
+                checks.append({"target": f"ADFA {metric} < {other} {metric}", "value": f"{a:.4f} vs {b:.4f}",
+                               "met": bool(a < b)})
+    return {"cap": cap, "checks": checks, "all_met": all(c["met"] for c in checks) if checks else None}
+
+
+def _to_uint8(images) -> list[np.ndarray]:
+    return [(np.clip(x, 0, 1) * 255).round().astype(np.uint8) for x in images.permute(0, 2, 3, 1).cpu().numpy()]
+
+
+def _inputs(test: TestSet, frames: list[int], size: tuple[int, int]) -> list[np.ndarray]:
+    indices = test.traverse.index(test.gt.timestamps[frames])
+    return [test.traverse.load_image(int(i), size=size) for i in indices]
+
+
+def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, figure_frames: int,
+                       failure_frames: int) -> list[Path]:
+    """fig4_qualitative.png (every row's depth; CycleGAN's translated image before its depth) and
+    failure_cases.png (the ADFA row's worst frames by Abs Rel at the first cap, else the last row's)."""
+    import torch
+
+    from adfa.predict import images_to_batch
+
+    written = []
+    n = len(test.gt.timestamps)
+    size = tuple(results[0].depths.shape[1:])
+    if figure_frames > 0:
+        frames = spread_indices(n, figure_frames)
+        images = _inputs(test, frames, size)
+        columns: dict[str, list[np.ndarray]] = {}
+        for r in results:
+            if hasattr(r.predictor, "translate"):
+                with torch.no_grad():
+                    columns[f"{r.row['name']} image"] = _to_uint8(r.predictor.translate(images_to_batch(images)))
+            columns[r.row["name"]] = [r.depths[i] for i in frames]
+        written.append(qualitative_figure(images, columns, [test.gt.depth[i] for i in frames],
+                                          [str(test.gt.timestamps[i]) for i in frames],
+                                          out_dir / "fig4_qualitative.png"))
+    if failure_frames > 0:
+        target = next((r for r in results if r.row["name"] == "ADFA"), results[-1])
+        cap_result = next(iter(target.evaluation.caps.values()))
+        abs_rel = cap_result.per_frame["abs_rel"]
+        scored = np.flatnonzero(np.isfinite(abs_rel))
+        worst = scored[np.argsort(-abs_rel[scored], kind="stable")][:failure_frames].tolist()
+        errors = [abs_rel_map(test.gt.depth[i], target.depths[i], cap_result.ratios[i], cap_result.cap)
+                  for i in worst]
+        titles = [f"{test.gt.timestamps[i]}\nAbs Rel {abs_rel[i]:.3f}" for i in worst]
+        written.append(failure_figure(_inputs(test, worst, size), [target.depths[i] for i in worst],
+                                      [test.gt.depth[i] for i in worst], errors, titles,
+                                      out_dir / "failure_cases.png", target.row["name"]))
+    return written

@@ -1,0 +1,80 @@
+"""The paper's depth tables from run folders: each row is one run's night-test depth under one protocol and
+the caps (Table 1: seven metrics at 40 and 60 m; Table 2: the stage ablation at 40 m), written as Markdown,
+CSV and JSON (`adfa.evaluation.report`), each row naming its run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+from adfa.runs import RunDir
+
+GT_FILE = "gt_depths.npz"
+
+
+@dataclass
+class TestSet:
+    traverse: Any  # adfa.data.Traverse
+    gt: Any  # adfa.evaluation.depth_files.GroundTruth
+
+
+@dataclass
+class RowResult:
+    row: dict[str, Any]  # the report row: name, run, kind, results, counts, ...
+    evaluation: Any  # adfa.evaluation.evaluate.Evaluation (per-frame metrics and scale ratios)
+    depths: np.ndarray  # (N, h, w) predicted depths in the GT's frame order
+    predictor: Any
+
+
+def open_test_set(test: str, profile: str, gt_depths: str | Path | None, out_dir: Path) -> TestSet:
+    """The test traverse and its GT: `gt_depths` (from `adfa export-gt`) or, where the traverse has depth/
+    (the night town), exported once to `out_dir`/gt_depths.npz."""
+    from adfa.data import Traverse, resolve_traverse
+    from adfa.data.ground_truth import export_gt
+    from adfa.evaluation.depth_files import load_gt_depths
+
+    traverse = Traverse(resolve_traverse(test, profile))
+    if gt_depths is None:
+        if not (traverse.path / "depth").is_dir():
+            raise UserError(f"{traverse.path}: no depth/ folder; pass --gt-depths from `adfa export-gt`")
+        gt_depths = out_dir / GT_FILE
+        if not gt_depths.exists():
+            export_gt(traverse, gt_depths, source="depth")
+    return TestSet(traverse, load_gt_depths(gt_depths))
+
+
+def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, caps: list[float],
+                 batch_size: int = 8, device: str = "cpu", predictor: Any = None) -> RowResult:
+    """Predict the GT frames of the test traverse with the run's depth predictor (`adfa.model.load_predictor`,
+    unless the caller holds it already as `predictor`) and score them."""
+    from adfa.evaluation.evaluate import evaluate_depths
+    from adfa.model import load_predictor
+    from adfa.predict import predict_traverse
+
+    run = RunDir(run_dir)
+    info = run.info()
+    latest = run.latest_checkpoint()
+    if latest is None:
+        raise UserError(f"{run.path}: the {info['kind']} run has no checkpoint yet")
+    if predictor is None:
+        predictor = load_predictor(run.path, device)
+    depths = predict_traverse(predictor, test.traverse, test.gt.timestamps, batch_size)
+    evaluation = evaluate_depths(test.gt.depth, depths, protocol, caps, test.gt.timestamps,
+                                 f"{name} ({run.path}) vs {test.gt.path}")
+    row = {"name": name, "run": str(run.path), "kind": info["kind"], "checkpoint": latest.name,
+           "traverse": str(test.traverse.path), "gt_depths": str(test.gt.path), **evaluation.to_dict()}
+    return RowResult(row, evaluation, depths, predictor)
+
+
+def write_tables(rows: list[dict[str, Any]], out_dir: Path, stem: str) -> list[Path]:
+    """<stem>.md, <stem>.csv and <stem>.json in `out_dir`."""
+    from adfa.evaluation.report import write_table
+
+    paths = [out_dir / f"{stem}{suffix}" for suffix in (".md", ".csv", ".json")]
+    for path in paths:
+        write_table(rows, path)
+    return paths

@@ -1,0 +1,146 @@
+"""`adfa compare` (Table 1, targets, Fig. 4 and failure figures) and `adfa ablate-stages` (Table 2) on tiny
+runs, and the figure helpers."""
+
+import argparse
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+from test_adfa_cli import write_day_night
+from test_predict import write_traverse
+from test_predict_e2e import make_day_run
+
+from adfa.cli_tools import UserError
+from adfa.commands import ablate_stages, compare, train_cyclegan, train_night
+from adfa.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
+from adfa.train_day.config import PROFILES as DAY_PROFILES
+from adfa.train_night.comparison import paper_targets
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def parse(module, *argv):
+    parser = argparse.ArgumentParser()
+    module.configure(parser)
+    return parser.parse_args([str(a) for a in argv])
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A tiny day run, one-step night-encoder and CycleGAN runs from it, and a night-test traverse with depth/."""
+    root = tmp_path_factory.mktemp("cmp")
+    day, night = write_day_night(root, night_size=(32, 48))
+    rng = np.random.default_rng(1)
+    test = write_traverse(root / "night-test", {3000 + t: rng.integers(0, 50, (32, 48, 3), dtype=np.uint8)
+                                                for t in range(5)})
+    (test.path / "depth").mkdir()
+    for k, t in enumerate(test.timestamps):
+        gt = np.linspace(2, 30 + 5 * k, 32 * 48, dtype=np.float32).reshape(32, 48)
+        gt[:3] = 0  # sky: no GT
+        np.save(test.path / "depth" / f"{t}.npy", gt)
+    day_run = make_day_run(root / "day-run", DAY_PROFILES["tiny"])
+    common = ["--day-model", day_run, "--day", day.path, "--night", night.path, "--profile", "tiny", "--steps", 1]
+    train_night.run(parse(train_night, *common, "--out", root / "adfa"))
+    train_cyclegan.run(parse(train_cyclegan, *common, "--out", root / "cyclegan"))
+    return root, day, night, test, day_run
+
+
+def test_compare_writes_table1_targets_and_figures(runs):
+    root, _, _, test, day_run = runs
+    out = root / "compare"
+    compare.run(parse(compare, "--md2-day", day_run, "--md2-night", day_run, "--cyclegan", root / "cyclegan",
+                      "--adfa", root / "adfa", "--test", test.path, "--figure-frames", 2, "--failure-frames", 3,
+                      "--out", out))
+    table = json.loads((out / "table1.json").read_text())
+    assert table["caps"] == ["40", "60"]
+    names = [r["name"] for r in table["rows"]]
+    assert names == ["Monodepth2 (Day)", "Monodepth2 (Night)", "CycleGAN", "ADFA"]
+    assert [r["kind"] for r in table["rows"]] == ["day-depth", "day-depth", "cyclegan", "night-encoder"]
+    assert table["rows"][3]["run"] == str(root / "adfa")
+    assert all(r["counts"]["frames"] == 5 for r in table["rows"])
+    day_row, night_row, cg_row, adfa_row = table["rows"]
+    assert day_row["results"] == night_row["results"]  # the same run twice gives the same numbers
+    assert adfa_row["results"]["40"]["abs_rel"] != day_row["results"]["40"]["abs_rel"]
+    assert cg_row["results"]["40"]["abs_rel"] != day_row["results"]["40"]["abs_rel"]
+    with open(out / "table1.csv") as f:
+        lines = list(csv.DictReader(f))
+    assert len(lines) == 8 and {line["run"] for line in lines} == {str(day_run), str(root / "cyclegan"),
+                                                                    str(root / "adfa")}
+    md = (out / "table1.md").read_text()
+    assert "**Max depth 40 m**" in md and "| ADFA |" in md
+    targets = json.loads((out / "targets.json").read_text())
+    ratio = adfa_row["results"]["40"]["abs_rel"] / day_row["results"]["40"]["abs_rel"]
+    assert targets["checks"][0]["met"] == (ratio <= 0.6)
+    assert len(targets["checks"]) == 5
+    assert (out / "gt_depths.npz").exists()
+    for name in ("fig4_qualitative.png", "failure_cases.png"):
+        assert (out / name).read_bytes()[:8] == PNG
+
+
+def test_compare_refuses_wrong_runs(runs, tmp_path):
+    root, _, _, test, day_run = runs
+    with pytest.raises(UserError, match="the CycleGAN row needs a 'cyclegan' run, this is a 'day-depth' run"):
+        compare.run(parse(compare, "--cyclegan", day_run, "--test", test.path, "--out", tmp_path))
+    with pytest.raises(UserError, match="name at least one run"):
+        compare.run(parse(compare, "--test", test.path, "--out", tmp_path))
+    with pytest.raises(UserError, match="no depth/ folder; pass --gt-depths"):
+        compare.run(parse(compare, "--adfa", root / "adfa", "--test", root / "night-train", "--out", tmp_path))
+
+
+def test_ablate_stages_trains_the_four_variants(runs):
+    root, day, night, test, day_run = runs
+    out = root / "ablation"
+    argv = ["--day-model", day_run, "--day", day.path, "--night", night.path, "--test", test.path,
+            "--profile", "tiny", "--steps", 1, "--out", out]
+    ablate_stages.run(parse(ablate_stages, *argv))
+    table = json.loads((out / "table2.json").read_text())
+    assert table["caps"] == ["40"]
+    assert [r["name"] for r in table["rows"]] == ["Full conv layers", "without cnv-1", "without cnv-1,2",
+                                                   "without cnv-1,2,3"]
+    stages = [json.loads((out / folder / "run.json").read_text())["config"]["train"]["adapt_stages"]
+              for _, folder, _ in ablate_stages.VARIANTS]
+    assert stages == [[1, 2, 3, 4, 5], [2, 3, 4, 5], [3, 4, 5], [4, 5]]
+    assert len({r["results"]["40"]["abs_rel"] for r in table["rows"]}) == 4  # four different encoders
+    first = (out / "all-stages" / "checkpoints").iterdir().__next__().stat().st_mtime_ns
+    ablate_stages.run(parse(ablate_stages, *argv))  # a rerun continues: nothing is trained again
+    assert (out / "all-stages" / "checkpoints").iterdir().__next__().stat().st_mtime_ns == first
+
+
+def test_paper_targets():
+    def row(name, abs_rel, rmse):
+        return {"name": name, "results": {"40": {"abs_rel": abs_rel, "rmse": rmse}}}
+
+    rows = [row("Monodepth2 (Day)", 0.5, 9.0), row("Monodepth2 (Night)", 0.3, 8.0), row("ADFA", 0.25, 8.5)]
+    checks = paper_targets(rows)["checks"]
+    assert [(c["target"], c["met"]) for c in checks] == [
+        ("ADFA Abs Rel <= 0.6 x Monodepth2 (Day) Abs Rel", True),
+        ("ADFA abs_rel < Monodepth2 (Night) abs_rel", True),
+        ("ADFA rmse < Monodepth2 (Night) rmse", False)]
+    assert paper_targets(rows)["all_met"] is False
+    assert paper_targets(rows[:2]) == {"cap": "40", "checks": [], "all_met": None}
+
+
+def test_abs_rel_map_and_figure_helpers(tmp_path):
+    gt = np.array([[10.0, 20.0], [0.0, 50.0]], dtype=np.float32)
+    pred = np.array([[5.0, 5.0], [5.0, 5.0]], dtype=np.float32)
+    err = abs_rel_map(gt, pred, ratio=2.0, cap=40.0)
+    np.testing.assert_allclose(err[0], [0.0, 0.5])
+    assert np.isnan(err[1]).all()  # no GT, and GT beyond the cap
+    rgb = depth_rgb(gt)
+    assert rgb.shape == (2, 2, 3) and rgb.dtype == np.uint8 and (rgb[1, 0] == 0).all() and rgb[0, 0].any()
+    assert spread_indices(10, 3) == [0, 4, 9] and spread_indices(2, 5) == [0, 1]
+    image = np.zeros((8, 16, 3), np.uint8)
+    path = image_grid([[image, err]], ["a", "b"], ["r"], tmp_path / "g.png")
+    assert path.read_bytes()[:8] == PNG
+    with pytest.raises(ValueError, match="row 0 has 1 cells for 2 columns"):
+        image_grid([[image]], ["a", "b"], ["r"], tmp_path / "h.png")

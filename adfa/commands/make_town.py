@@ -1,0 +1,27 @@
+"""`adfa make-town`: render the embedded night town (six day/night traverses in the RobotCar layout)."""
+
+from __future__ import annotations
+
+HELP = "render the embedded night town (day and night traverses with depth, semantics and GPS)"
+
+
+def configure(parser) -> None:
+    from adfa.config import PROFILE_NAMES
+
+    parser.add_argument("--profile", default="demo", help=f"town size: {', '.join(PROFILE_NAMES)}")
+    parser.add_argument("--seed", type=int, default=0, help="one town per seed")
+    parser.add_argument("--size", default=None, help="HxW image size, multiples of 32 (default: the profile's)")
+    parser.add_argument("--out", default=None, help="output folder (default: the data folder's town-<profile>)")
+    parser.add_argument("--preview", action="store_true", help="also write a contact sheet and a route map")
+    parser.add_argument("--bayer", action="store_true", help="write raw Bayer GBRG images like RobotCar")
+    parser.add_argument("--overwrite", action="store_true", help="replace another town in --out")
+
+
+def run(args) -> None:
+    from adfa.town.profiles import parse_size
+    from adfa.town.writer import make_town
+
+    size = parse_size(args.size) if args.size else None
+    out = make_town(args.out, profile=args.profile, seed=args.seed, size=size, bayer=args.bayer,
+                    overwrite=args.overwrite, preview=args.preview)
+    print(out)

@@ -1,0 +1,88 @@
+"""Town profiles (frozen dataclasses) and the six traverses every town holds."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from adfa.cli_tools import UserError
+from adfa.config import select_profile
+
+# Bump whenever a change alters any written pixel, depth or pose: towns of another version are refused.
+GENERATOR_VERSION = "town-1"
+
+
+@dataclasses.dataclass(frozen=True)
+class TownConfig:
+    size: tuple[int, int]            # (H, W) of the written images, multiples of 32
+    blocks: tuple[int, int]          # city blocks east-west, north-south (the outer ring is never driven)
+    block_size: tuple[float, float]  # block side range in metres
+    train_frames: int                # frames of day-train and night-train
+    test_frames: int                 # frames of day-test and night-test
+    ref_frames: int                  # frames of day-ref and night-query
+    night_test_split: int            # frames listed in splits/night-test.txt (the paper samples 498)
+    fps: float = 10.0
+    far: float = 300.0               # render distance in metres; depth is 0 beyond it
+    shadow_map: int = 1024
+    oncoming_interval_s: float = 14.0  # mean time between oncoming cars
+    motion_blur: bool = True         # blur night frames over their exposure time
+
+
+PROFILES: dict[str, TownConfig] = {
+    "tiny": TownConfig(size=(64, 128), blocks=(6, 3), block_size=(36.0, 52.0), train_frames=30, test_frames=24,
+                       ref_frames=24, night_test_split=16, shadow_map=512, oncoming_interval_s=2.0),
+    "demo": TownConfig(size=(128, 256), blocks=(9, 6), block_size=(60.0, 100.0), train_frames=1000,
+                       test_frames=300, ref_frames=450, night_test_split=200),
+    "paper": TownConfig(size=(256, 512), blocks=(14, 10), block_size=(60.0, 110.0), train_frames=6000,
+                        test_frames=1500, ref_frames=2000, night_test_split=498, shadow_map=2048),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class TraverseSpec:
+    name: str
+    night: bool
+    region: str        # "train" (west) or "test" (east): night-test/night-query never share night-train's streets
+    frames_field: str  # which TownConfig field gives the frame count
+    route: str         # traverses with the same route key drive the same streets
+    start_us: int      # unix time of the first frame (RobotCar-like dates)
+
+
+TRAVERSES: tuple[TraverseSpec, ...] = (
+    TraverseSpec("day-train", False, "train", "train_frames", "day-train", 1418131262000000),
+    TraverseSpec("night-train", True, "train", "train_frames", "night-train", 1418235050000000),
+    TraverseSpec("day-test", False, "test", "test_frames", "day-test", 1418307900000000),
+    TraverseSpec("night-test", True, "test", "test_frames", "night-test", 1418757354000000),
+    TraverseSpec("day-ref", False, "test", "ref_frames", "ref", 1418137262000000),
+    TraverseSpec("night-query", True, "test", "ref_frames", "ref", 1418238650000000),
+)
+TRAVERSE_NAMES = tuple(t.name for t in TRAVERSES)
+
+
+def traverse_spec(name: str) -> TraverseSpec:
+    for spec in TRAVERSES:
+        if spec.name == name:
+            return spec
+    raise UserError(f"unknown traverse {name!r}; a town holds {', '.join(TRAVERSE_NAMES)}")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'HxW' -> (H, W), both positive multiples of 32."""
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UserError(f"--size {text!r}: expected HxW, e.g. 128x256") from None
+    return check_size((h, w))
+
+
+def check_size(size) -> tuple[int, int]:
+    h, w = (int(v) for v in size)
+    if h <= 0 or w <= 0 or h % 32 or w % 32:
+        raise UserError(f"size {h}x{w}: both sides must be positive multiples of 32")
+    return h, w
+
+
+def town_config(profile: str, size=None) -> TownConfig:
+    config = select_profile(PROFILES, profile)
+    if size is not None:
+        config = dataclasses.replace(config, size=check_size(size))
+    return config

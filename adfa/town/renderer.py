@@ -1,0 +1,233 @@
+"""Headless OpenGL renderer (moderngl, EGL: Mesa llvmpipe on a CPU, the GPU where there is one).
+
+One main pass writes linear radiance, camera z (metres, 0 where nothing is hit) and the semantic class into
+float targets; a sky pass fills the background; by day a shadow map from the sun comes first.
+Projection follows the OpenCV pinhole exactly: pixel (i, j) samples the ray through u=i, v=j.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+from adfa.town import shaders
+from adfa.town.geometry import VERTEX_FLOATS, Geometry
+from adfa.town.lighting import Lights, Sky
+
+NEAR = 0.1
+SHADOW_HALF, SHADOW_SNAP = 85.0, 20.0  # metres
+_FORMAT = "3f 3f 2f 4f 4f 1f 1f"
+_ATTRS = ("in_pos", "in_nrm", "in_uv", "in_a", "in_b", "in_mat", "in_cls")
+_GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+EGL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
+
+
+def create_context():
+    """A standalone OpenGL 3.3 context on EGL, or a UserError naming the Debian packages that provide one."""
+    try:
+        import moderngl
+    except ImportError as err:
+        raise UserError(f"the night town needs moderngl ({err}); install the package with its dependencies") from None
+    try:
+        return moderngl.create_standalone_context(backend="egl", require=330)
+    except Exception as err:  # moderngl/glcontext raise plain Exceptions for a missing or broken EGL
+        raise UserError(f"no usable headless OpenGL (EGL) for the night town renderer: {err}. On Debian/Ubuntu "
+                        f"install: apt-get install {EGL_PACKAGES}") from None
+
+
+def projection(K: np.ndarray, size: tuple[int, int], far: float) -> np.ndarray:
+    """OpenGL projection reproducing u = fx X/Z + cx, v = fy Y/Z + cy at pixel centres i, j."""
+    h, w = size
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    p = np.zeros((4, 4))
+    p[0, 0], p[0, 2] = 2 * fx / w, 1 - 2 * (cx + 0.5) / w
+    p[1, 1], p[1, 2] = 2 * fy / h, 2 * (cy + 0.5) / h - 1
+    p[2, 2], p[2, 3] = -(far + NEAR) / (far - NEAR), -2 * far * NEAR / (far - NEAR)
+    p[3, 2] = -1.0
+    return p
+
+
+def _look_at(eye, target, up) -> np.ndarray:
+    f = target - eye
+    f /= np.linalg.norm(f)
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def _ortho(half: float, near: float, far: float) -> np.ndarray:
+    m = np.eye(4)
+    m[0, 0] = m[1, 1] = 1.0 / half
+    m[2, 2] = -2.0 / (far - near)
+    m[2, 3] = -(far + near) / (far - near)
+    return m
+
+
+def _visible_cells(mvp: np.ndarray, aabbs: np.ndarray) -> np.ndarray:
+    """Cells whose boxes are not entirely outside one of the six clip planes of `mvp`."""
+    planes = np.stack([mvp[3] + mvp[0], mvp[3] - mvp[0], mvp[3] + mvp[1], mvp[3] - mvp[1],
+                       mvp[3] + mvp[2], mvp[3] - mvp[2]])
+    pv = np.where(planes[None, :, :3] > 0, aabbs[:, None, 1], aabbs[:, None, 0])  # the most inside corner
+    return np.all(np.einsum("cpk,pk->cp", pv, planes[:, :3]) + planes[None, :, 3] >= 0, axis=1)
+
+
+def _ranges(mask: np.ndarray, ranges: np.ndarray, aabbs: np.ndarray | None = None, eye=None):
+    """Draw calls for the selected cells: merged where contiguous, or nearest first (early depth rejection)."""
+    if eye is not None:
+        centre = aabbs[mask].mean(axis=1)
+        order = np.argsort(np.linalg.norm(centre[:, :2] - eye[:2], axis=1))
+        return [(int(f), int(c)) for f, c in ranges[mask][order]]
+    out: list[tuple[int, int]] = []
+    for first, count in ranges[mask]:
+        if out and out[-1][0] + out[-1][1] == first:
+            out[-1] = (out[-1][0], out[-1][1] + int(count))
+        else:
+            out.append((int(first), int(count)))
+    return out
+
+
+@dataclasses.dataclass
+class RenderOutput:
+    radiance: np.ndarray  # (H, W, 3) float32 linear
+    depth: np.ndarray     # (H, W) float32 camera z in metres, 0 where nothing is hit
+    semantic: np.ndarray  # (H, W) uint8 class ids
+
+
+def _f4(m) -> bytes:
+    return np.ascontiguousarray(np.asarray(m, np.float32).T).tobytes()  # column-major for GLSL mat4
+
+
+class Renderer:
+    def __init__(self, size: tuple[int, int], far: float, shadow_map: int = 1024):
+        import moderngl
+
+        self.mgl = moderngl
+        self.size, self.far = tuple(size), far
+        self.ctx = create_context()
+        ctx = self.ctx
+        self.main = ctx.program(vertex_shader=shaders.MAIN_VS, fragment_shader=shaders.MAIN_FS)
+        self.sky = ctx.program(vertex_shader=shaders.SKY_VS, fragment_shader=shaders.SKY_FS)
+        self.shadow = ctx.program(vertex_shader=shaders.SHADOW_VS, fragment_shader=shaders.SHADOW_FS)
+        h, w = self.size
+        self.targets = [ctx.texture((w, h), 4, dtype="f4"), ctx.texture((w, h), 2, dtype="f4")]
+        self.fbo = ctx.framebuffer(color_attachments=self.targets, depth_attachment=ctx.depth_renderbuffer((w, h)))
+        self.shadow_tex = ctx.depth_texture((shadow_map, shadow_map))
+        self.shadow_tex.compare_func = "<="
+        self.shadow_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.shadow_fbo = ctx.framebuffer(depth_attachment=self.shadow_tex)
+        self.shadow_size = shadow_map
+        quad = ctx.buffer(np.array([-1, -1, 3, -1, -1, 3], np.float32).tobytes())
+        self.sky_vao = ctx.vertex_array(self.sky, [(quad, "2f", "in_xy")])
+        self.static = None
+        self._shadow_key = None
+
+    def _vaos(self, vertices: np.ndarray):
+        vbo = self.ctx.buffer(np.ascontiguousarray(vertices, np.float32).tobytes())
+        main = self.ctx.vertex_array(self.main, [(vbo, _FORMAT, *_ATTRS)])
+        shadow = self.ctx.vertex_array(self.shadow, [(vbo, f"3f {(VERTEX_FLOATS - 3) * 4}x", "in_pos")])
+        return vbo, main, shadow
+
+    def set_geometry(self, geometry: Geometry) -> None:
+        """Upload the static solids once per scene."""
+        if self.static is not None:
+            for obj in self.static[:3]:
+                obj.release()
+        verts, ranges, aabbs = geometry.cells()
+        self._shadow_key = None
+        self.static = (*self._vaos(verts), ranges, aabbs)
+
+    def _set(self, prog, name, value):
+        if name in prog:
+            prog[name].value = value
+
+    def _write(self, prog, name, arr: np.ndarray, width: int):
+        if name in prog:
+            full = np.zeros((shaders.MAX_LIGHTS, width), np.float32)
+            full[: len(arr)] = arr[: shaders.MAX_LIGHTS]
+            prog[name].write(full.tobytes())
+
+    def render(self, t_world_camera: np.ndarray, K: np.ndarray, sky: Sky, lights: Lights, moving=None) -> RenderOutput:
+        """Render one frame from `t_world_camera` (image axes); `moving` is an extra Geometry (oncoming cars)."""
+        mgl, ctx = self.mgl, self.ctx
+        _, vao, shadow_vao, ranges, aabbs = self.static
+        view = _GL_FROM_CV @ np.linalg.inv(t_world_camera)
+        proj = projection(K, self.size, self.far)
+        mvp = proj @ view
+        extra = self._vaos(moving.triangles()) if moving is not None and moving.solid_count else None
+        ctx.enable(mgl.DEPTH_TEST | mgl.CULL_FACE)
+        ctx.depth_func = "<"
+        use_shadow = not sky.night
+        if use_shadow:
+            shadow_mat = self._shadow_pass(t_world_camera, np.array(sky.sun_dir), shadow_vao, ranges, aabbs)
+        prog = self.main
+        prog["u_view"].write(_f4(view))
+        prog["u_proj"].write(_f4(proj))
+        self._set(prog, "u_cam", tuple(t_world_camera[:3, 3]))
+        for p in (prog, self.sky):
+            self._set(p, "u_night", int(sky.night))
+            self._set(p, "u_sun_dir", sky.sun_dir)
+            self._set(p, "u_sun_rgb", sky.sun_rgb)
+        self._set(prog, "u_sky_rgb", sky.sky_rgb)
+        self._set(prog, "u_ground_rgb", sky.ground_rgb)
+        self._set(prog, "u_ambient", sky.ambient)
+        self._set(prog, "u_use_shadow", int(use_shadow))
+        if use_shadow:
+            prog["u_shadow_mat"].write(_f4(shadow_mat))
+            self._set(prog, "u_shadow_texel", 1.0 / self.shadow_size)
+            self.shadow_tex.use(location=0)
+            self._set(prog, "u_shadow", 0)
+        n = min(len(lights), shaders.MAX_LIGHTS)
+        self._set(prog, "u_nl", n)
+        for name, arr, width in (("u_lpos", lights.pos, 3), ("u_ldir", lights.dir, 3), ("u_lrgb", lights.rgb, 3),
+                                 ("u_lshape", lights.shape, 2)):
+            self._write(prog, name, arr, width)
+        self.fbo.use()
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        for first, count in _ranges(_visible_cells(mvp, aabbs), ranges, aabbs, t_world_camera[:3, 3]):
+            vao.render(mgl.TRIANGLES, vertices=count, first=first)
+        if extra is not None:
+            extra[1].render(mgl.TRIANGLES)
+        ctx.depth_func = "<="
+        self.sky["u_inv_viewproj"].write(_f4(np.linalg.inv(mvp)))
+        self.sky_vao.render(mgl.TRIANGLES)
+        if extra is not None:
+            for obj in extra:
+                obj.release()
+        h, w = self.size
+        rad = np.frombuffer(self.fbo.read(components=4, attachment=0, dtype="f4"), np.float32).reshape(h, w, 4)
+        aux = np.frombuffer(self.fbo.read(components=2, attachment=1, dtype="f4"), np.float32).reshape(h, w, 2)
+        rad, aux = rad[::-1], aux[::-1]
+        return RenderOutput(np.ascontiguousarray(rad[..., :3]), np.ascontiguousarray(aux[..., 0]),
+                            np.rint(aux[..., 1]).astype(np.uint8))
+
+    def _shadow_pass(self, t_world_camera, sun_dir, shadow_vao, ranges, aabbs) -> np.ndarray:
+        """Sun depth map of the static town around a target ahead of the camera, snapped to a 20 m grid so
+        that it is re-rendered only when the target moves to another grid point (moving cars cast no shadow)."""
+        fwd = t_world_camera[:3, 2].copy()
+        fwd[2] = 0.0
+        fwd /= max(np.linalg.norm(fwd), 1e-9)
+        target = np.round((t_world_camera[:3, 3] + fwd * 50.0) / SHADOW_SNAP) * SHADOW_SNAP
+        target[2] = 0.0
+        up = np.array([0.0, 0.0, 1.0]) if abs(sun_dir[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
+        light_mvp = _ortho(SHADOW_HALF, 1.0, 800.0) @ _look_at(target + sun_dir * 400.0, target, up)
+        key = (tuple(target), tuple(sun_dir))
+        if key == self._shadow_key:
+            return light_mvp
+        self._shadow_key = key
+        self.shadow_fbo.use()
+        self.shadow_fbo.clear(depth=1.0)
+        self.ctx.disable(self.mgl.CULL_FACE)
+        self.shadow["u_mvp"].write(_f4(light_mvp))
+        for first, count in _ranges(_visible_cells(light_mvp, aabbs), ranges):
+            shadow_vao.render(self.mgl.TRIANGLES, vertices=count, first=first)
+        self.ctx.enable(self.mgl.CULL_FACE)
+        return light_mvp
+
+    def release(self) -> None:
+        self.ctx.release()

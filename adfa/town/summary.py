@@ -1,0 +1,41 @@
+"""Per-frame image statistics and their per-traverse summary (town.json)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
+SATURATION_SHARE = 0.001   # a frame "has saturated spots" above this share of saturated pixels
+DARK_LEVEL = 0.2           # noise-free sRGB luma below which a pixel counts as dark
+
+
+def frame_stats(rgb: np.ndarray, clean: np.ndarray) -> dict:
+    """Mean luma, share of saturated pixels, and the noise (written minus noise-free) in dark pixels."""
+    img = rgb.astype(np.float32) / 255.0
+    clean_luma = clean @ LUMA
+    dark = clean_luma < DARK_LEVEL
+    resid = (img - clean)[dark]
+    return {"mean_luminance": float((img @ LUMA).mean()),
+            "saturated_share": float((rgb.max(axis=2) == 255).mean()),
+            "dark_pixels": int(resid.shape[0]),
+            "dark_sq_sum": float((resid.astype(np.float64) ** 2).sum()),
+            "dark_sum": float(resid.astype(np.float64).sum())}
+
+
+def summarise(stats: list[dict], route_length_m: float, static_frames: int, night: bool) -> dict:
+    n_dark = sum(s["dark_pixels"] for s in stats) * 3
+    mean = sum(s["dark_sum"] for s in stats) / max(n_dark, 1)
+    var = sum(s["dark_sq_sum"] for s in stats) / max(n_dark, 1) - mean**2
+    sat = np.array([s["saturated_share"] for s in stats])
+    return {
+        "time_of_day": "night" if night else "day",
+        "frames": len(stats),
+        "route_length_m": round(route_length_m, 1),
+        "static_frames": static_frames,
+        "mean_luminance": round(float(np.mean([s["mean_luminance"] for s in stats])), 4),
+        "saturated_share": round(float(sat.mean()), 5),
+        "frames_with_saturation": round(float((sat >= SATURATION_SHARE).mean()), 3),
+        "dark_noise_std": round(float(np.sqrt(max(var, 0.0))), 5),
+        "mean_exposure_s": round(float(np.mean([s["exposure_s"] for s in stats])), 5),
+        "mean_gain": round(float(np.mean([s["gain"] for s in stats])), 3),
+    }

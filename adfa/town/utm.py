@@ -1,0 +1,55 @@
+"""WGS84 <-> UTM (northern hemisphere) by the Krueger series of the transverse Mercator projection.
+
+Third-order series (as in Karney 2011, eqs. 11-18 to n^3): sub-millimetre within a zone, ample for GPS.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_A_AXIS = 6378137.0
+_F = 1 / 298.257223563
+_N = _F / (2 - _F)
+_A = _A_AXIS / (1 + _N) * (1 + _N**2 / 4 + _N**4 / 64)
+_K0 = 0.9996
+_E0 = 500000.0
+_ALPHA = (_N / 2 - 2 * _N**2 / 3 + 5 * _N**3 / 16, 13 * _N**2 / 48 - 3 * _N**3 / 5, 61 * _N**3 / 240)
+_BETA = (_N / 2 - 2 * _N**2 / 3 + 37 * _N**3 / 96, _N**2 / 48 + _N**3 / 15, 17 * _N**3 / 480)
+_DELTA = (2 * _N - 2 * _N**2 / 3 - 2 * _N**3, 7 * _N**2 / 3 - 8 * _N**3 / 5, 56 * _N**3 / 15)
+
+
+def central_meridian(zone: int) -> float:
+    return math.radians(6 * zone - 183)
+
+
+def latlon_to_utm(lat_deg, lon_deg, zone: int):
+    """Degrees -> (northing, easting) metres in the given zone (northern hemisphere)."""
+    phi = np.radians(np.asarray(lat_deg, np.float64))
+    lam = np.radians(np.asarray(lon_deg, np.float64)) - central_meridian(zone)
+    c = 2 * math.sqrt(_N) / (1 + _N)
+    t = np.sinh(np.arctanh(np.sin(phi)) - c * np.arctanh(c * np.sin(phi)))
+    xi_p = np.arctan2(t, np.cos(lam))
+    eta_p = np.arctanh(np.sin(lam) / np.sqrt(1 + t**2))
+    xi, eta = xi_p.copy(), eta_p.copy()
+    for j, a in enumerate(_ALPHA, start=1):
+        xi = xi + a * np.sin(2 * j * xi_p) * np.cosh(2 * j * eta_p)
+        eta = eta + a * np.cos(2 * j * xi_p) * np.sinh(2 * j * eta_p)
+    return _K0 * _A * xi, _E0 + _K0 * _A * eta
+
+
+def utm_to_latlon(northing, easting, zone: int):
+    """(northing, easting) metres in the zone (northern hemisphere) -> (latitude, longitude) degrees."""
+    xi = np.asarray(northing, np.float64) / (_K0 * _A)
+    eta = (np.asarray(easting, np.float64) - _E0) / (_K0 * _A)
+    xi_p, eta_p = xi.copy(), eta.copy()
+    for j, b in enumerate(_BETA, start=1):
+        xi_p = xi_p - b * np.sin(2 * j * xi) * np.cosh(2 * j * eta)
+        eta_p = eta_p - b * np.cos(2 * j * xi) * np.sinh(2 * j * eta)
+    chi = np.arcsin(np.sin(xi_p) / np.cosh(eta_p))
+    phi = chi.copy()
+    for j, d in enumerate(_DELTA, start=1):
+        phi = phi + d * np.sin(2 * j * chi)
+    lam = central_meridian(zone) + np.arctan2(np.sinh(eta_p), np.cos(xi_p))
+    return np.degrees(phi), np.degrees(lam)

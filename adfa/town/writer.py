@@ -1,0 +1,261 @@
+"""`make_town`: render the six traverses of a town into the RobotCar layout (docs/architecture.md).
+
+Crash safety: each traverse is written into `.<name>.partial/` (every file atomically, so a rerun resumes
+frame by frame) and renamed into place when complete; `town.json` is written last. The folder's identity
+(seed, profile, size, version, bayer) is recorded first in `.town-partial.json`; another town's folder is
+refused unless `overwrite`.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import zlib
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from adfa.cli_tools import UserError
+from adfa.fileio import atomic_path, read_json, write_json, write_text
+from adfa.paths import default_town_dir
+from adfa.se3 import se3_to_xyzrpy
+from adfa.town.camera import CAMERA_HEIGHT, UTM_ORIGIN, UTM_ZONE, ins_pose_ned
+from adfa.town.classes import SEMANTIC_CLASSES
+from adfa.town.lighting import sky_for
+from adfa.town.pipeline import frame_rng, render_frame
+from adfa.town.profiles import GENERATOR_VERSION, TRAVERSE_NAMES, TRAVERSES, TownConfig, town_config
+from adfa.town.scene import Scene, build_scene
+from adfa.town.sensor import SensorModel, bayer_gbrg
+from adfa.town.summary import frame_stats, summarise
+from adfa.town.utm import utm_to_latlon
+
+MANIFEST = ".town-partial.json"
+INS_COLUMNS = ("timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"
+               "velocity_north,velocity_east,velocity_down,roll,pitch,yaw")
+VO_COLUMNS = "source_timestamp,destination_timestamp,x,y,z,roll,pitch,yaw"
+INS_RATE_HZ = 50.0
+STATIC_STEP_M = 0.05   # frames that moved less than this since the previous frame are static
+PREVIEW_FILES = ("preview.png", "route-map.png")
+
+
+def _identity(config: TownConfig, profile: str, seed: int, bayer: bool) -> dict:
+    return {"seed": int(seed), "profile": profile, "size": list(config.size), "version": GENERATOR_VERSION,
+            "bayer": bool(bayer)}
+
+
+def _same(info: dict, identity: dict) -> bool:
+    return all(info.get(k) == v for k, v in identity.items())
+
+
+def _describe(info: dict) -> str:
+    return ", ".join(f"{k} {info.get(k)!r}" for k in ("seed", "profile", "size", "version", "bayer"))
+
+
+def _our_entries(out: Path) -> list[Path]:
+    names = [*TRAVERSE_NAMES, *(f".{n}.partial" for n in TRAVERSE_NAMES), "splits", "town.json", MANIFEST,
+             *PREVIEW_FILES]
+    return [out / n for n in names if (out / n).exists()]
+
+
+def _remove(paths: list[Path]) -> None:
+    for p in paths:
+        shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+
+
+def _claim(out: Path, identity: dict, overwrite: bool) -> bool:
+    """Prepare `out` for this town; True if it already holds it complete."""
+    for name in ("town.json", MANIFEST):
+        path = out / name
+        if path.exists():
+            info = read_json(path)
+            if _same(info, identity):
+                return name == "town.json"
+            if not overwrite:
+                raise UserError(f"{out}: holds another town ({_describe(info)}); pass --overwrite to replace it "
+                                "or choose another --out")
+            _remove(_our_entries(out))
+            break
+    else:
+        found = _our_entries(out)
+        if found and not overwrite:
+            raise UserError(f"{out}: holds {found[0].name} but no town.json; pass --overwrite to replace it")
+        _remove(found)
+    write_json(out / MANIFEST, identity)
+    return False
+
+
+def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: bool = False,
+              overwrite: bool = False, preview: bool = False, progress: bool = True) -> Path:
+    """Render the whole town (six traverses) into `out` (default: the data folder's town-<profile>)."""
+    from tqdm import tqdm
+
+    from adfa.town.renderer import Renderer
+
+    config = town_config(profile, size)
+    out = Path(out) if out is not None else default_town_dir(profile)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder")
+    identity = _identity(config, profile, seed, bayer)
+    renderer = None
+    if not ((out / "town.json").exists() and _same(read_json(out / "town.json"), identity)):
+        renderer = Renderer(config.size, config.far, config.shadow_map)  # fails early without EGL
+    if _claim(out, identity, overwrite):
+        if preview and not all((out / f).exists() for f in PREVIEW_FILES):
+            from adfa.town.preview import write_preview
+            write_preview(out)
+        return out
+    summaries = {}
+    total = sum(getattr(config, t.frames_field) for t in TRAVERSES)
+    with tqdm(total=total, unit="frame", desc="night town", disable=not progress, dynamic_ncols=True) as bar:
+        for spec in TRAVERSES:
+            bar.set_description(spec.name)
+            scene = build_scene(config, seed, spec.name)
+            final = out / spec.name
+            if (final / "traverse.json").exists():
+                summaries[spec.name] = read_json(final / "traverse.json")["summary"]
+                bar.update(len(scene.timestamps))
+                continue
+            summaries[spec.name] = _write_traverse(out, scene, renderer, bayer, bar)
+    splits = {s.name: _split(build_scene(config, seed, s.name), s.name) for s in TRAVERSES}
+    for name, ts in splits.items():
+        write_text(out / "splits" / f"{name}.txt", "".join(f"{t}\n" for t in ts))
+    driven = _driven_length([build_scene(config, seed, s.name) for s in TRAVERSES])
+    write_json(out / "town.json", {**identity, "fps": config.fps, "frames": total,
+                                   "driven_street_length_m": round(driven, 1),
+                                   "utm": {"zone": UTM_ZONE, "origin_northing": UTM_ORIGIN[0],
+                                           "origin_easting": UTM_ORIGIN[1]},
+                                   "semantic_classes": SEMANTIC_CLASSES, "traverses": summaries})
+    (out / MANIFEST).unlink(missing_ok=True)
+    renderer.release()
+    if preview:
+        from adfa.town.preview import write_preview
+        write_preview(out)
+    return out
+
+
+def _write_traverse(out: Path, scene: Scene, renderer, bayer: bool, bar) -> dict:
+    tmp = out / f".{scene.traverse}.partial"
+    for sub in ("stereo/left", "depth", "semantic", "gps", "vo"):
+        (tmp / sub).mkdir(parents=True, exist_ok=True)
+    renderer.set_geometry(scene.static)
+    sky = sky_for(scene.seed, scene.traverse, scene.night)
+    model = SensorModel()
+    log = tmp / ".frames.jsonl"
+    done = {}
+    if log.exists():
+        for line in log.read_text().splitlines():
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:  # a line cut short by a kill
+                continue
+            done[rec["timestamp"]] = rec
+    stats = []
+    with log.open("a") as log_file:
+        for ts in scene.timestamps:
+            ts = int(ts)
+            files = (tmp / "stereo/left" / f"{ts}.png", tmp / "depth" / f"{ts}.npy", tmp / "semantic" / f"{ts}.png")
+            if ts in done and all(f.exists() for f in files):
+                stats.append(done[ts])
+                bar.update(1)
+                continue
+            frame = render_frame(renderer, scene, ts, sky, model, frame_rng(scene.seed, scene.traverse, ts),
+                                 blur=scene.config.motion_blur)
+            image = bayer_gbrg(frame.rgb) if bayer else cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR)
+            with atomic_path(files[0]) as p:
+                cv2.imwrite(str(p), image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            with atomic_path(files[1]) as p:
+                np.save(p, frame.depth.astype(np.float32))
+            with atomic_path(files[2]) as p:
+                cv2.imwrite(str(p), frame.semantic, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            rec = {"timestamp": ts, "exposure_s": frame.exposure_s, "gain": frame.gain,
+                   **frame_stats(frame.rgb, frame.clean)}
+            log_file.write(json.dumps(rec) + "\n")
+            log_file.flush()
+            stats.append(rec)
+            bar.update(1)
+    write_text(tmp / "stereo.timestamps", "".join(f"{int(t)} 1\n" for t in scene.timestamps))
+    write_text(tmp / "gps" / "ins.csv", ins_csv(scene))
+    write_text(tmp / "vo" / "vo.csv", vo_csv(scene))
+    pos = np.array([scene.camera_pose(t)[:3, 3] for t in scene.timestamps])
+    steps = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    summary = summarise(stats, float(steps.sum()), int((steps < STATIC_STEP_M).sum()), scene.night)
+    write_json(tmp / "traverse.json", {
+        "traverse": scene.traverse, "K": scene.K.tolist(), "size": list(scene.config.size), "seed": scene.seed,
+        "version": GENERATOR_VERSION, "time_of_day": "night" if scene.night else "day", "fps": scene.config.fps,
+        "bayer": "gbrg" if bayer else None, "camera_height_m": CAMERA_HEIGHT, "semantic_classes": SEMANTIC_CLASSES,
+        "depth": "float32 metres, camera z, 0 where nothing is hit", "summary": summary})
+    log.unlink()
+    final = out / scene.traverse
+    tmp.rename(final)
+    return summary
+
+
+def gps_offset(scene: Scene, t: np.ndarray) -> np.ndarray:
+    """(N, 3) NED GPS error: a per-traverse bias of about 1 m plus a slow wander (periods 10-30 min), so relative
+    positions over +-10 s stay within a few centimetres."""
+    rng = np.random.default_rng([scene.seed, zlib.crc32(scene.traverse.encode()), 99])
+    bias = rng.normal(0.0, [0.8, 0.8, 0.4])
+    periods = rng.uniform(600.0, 1800.0, (3, 3))
+    phases = rng.uniform(0, 2 * np.pi, (3, 3))
+    amp = np.array([0.25, 0.25, 0.1])
+    wander = np.sin(2 * np.pi * t[:, None, None] / periods[None] + phases[None]).sum(axis=2) / 3
+    return bias[None] + amp[None] * wander
+
+
+def ins_csv(scene: Scene) -> str:
+    """gps/ins.csv at 50 Hz from the first frame to 1 s after the last: INS pose = vehicle pose x
+    SE3(INS_EXTRINSICS), in NED UTM zone 30U, with GPS noise on the position."""
+    ts0, ts1 = int(scene.timestamps[0]), int(scene.timestamps[-1]) + 1_000_000
+    stamps = np.arange(ts0, ts1 + 1, int(1e6 / INS_RATE_HZ), dtype=np.int64)
+    poses = np.array([ins_pose_ned(scene.vehicle_pose(t)) for t in stamps])
+    noise = gps_offset(scene, scene.trajectory.seconds(stamps))
+    ned = poses[:, :3, 3] + noise + np.array([UTM_ORIGIN[0], UTM_ORIGIN[1], 0.0])
+    dt = 1.0 / INS_RATE_HZ
+    vel = np.gradient(poses[:, :3, 3], dt, axis=0)
+    lat, lon = utm_to_latlon(ned[:, 0], ned[:, 1], int(UTM_ZONE[:-1]))
+    lines = [INS_COLUMNS]
+    for k, ts in enumerate(stamps):
+        roll, pitch, yaw = se3_to_xyzrpy(poses[k])[3:]
+        lines.append(f"{ts},INS_SOLUTION_GOOD,{lat[k]:.9f},{lon[k]:.9f},{-ned[k, 2]:.4f},{ned[k, 0]:.4f},"
+                     f"{ned[k, 1]:.4f},{ned[k, 2]:.4f},{UTM_ZONE},{vel[k, 0]:.5f},{vel[k, 1]:.5f},{vel[k, 2]:.5f},"
+                     f"{roll:.7f},{pitch:.7f},{yaw:.7f}")
+    return "\n".join(lines) + "\n"
+
+
+def vo_csv(scene: Scene) -> str:
+    """vo/vo.csv: exact relative vehicle poses; row k chains frame k to k+1 (source = later frame), as the SDK's
+    interpolate_vo_poses composes them (abs_{k+1} = abs_k @ SE3(row))."""
+    poses = [scene.vehicle_pose(t) for t in scene.timestamps]
+    lines = [VO_COLUMNS]
+    for k in range(len(poses) - 1):
+        rel = np.linalg.solve(poses[k], poses[k + 1])
+        x, y, z, r, p, w = se3_to_xyzrpy(rel)
+        lines.append(f"{int(scene.timestamps[k + 1])},{int(scene.timestamps[k])},{x:.7f},{y:.7f},{z:.7f},"
+                     f"{r:.9f},{p:.9f},{w:.9f}")
+    return "\n".join(lines) + "\n"
+
+
+def _split(scene: Scene, name: str) -> np.ndarray:
+    """All frames, except night-test: a random sample of moving frames (the paper's 498-frame test list)."""
+    ts = scene.timestamps
+    if name != "night-test":
+        return ts
+    pos = np.array([scene.camera_pose(t)[:3, 3] for t in ts])
+    moving = np.nonzero(np.linalg.norm(np.diff(pos, axis=0), axis=1) >= STATIC_STEP_M)[0] + 1
+    moving = moving[moving < len(ts) - 1]
+    rng = np.random.default_rng([scene.seed, 498])
+    pick = rng.choice(moving, size=min(scene.config.night_test_split, len(moving)), replace=False)
+    return ts[np.sort(pick)]
+
+
+def _driven_length(scenes: list[Scene], cell: float = 5.0) -> float:
+    """Length of distinct streets driven by all traverses (5 m cells along the route)."""
+    cells = set()
+    for sc in scenes:
+        s = sc.trajectory.arc_at(sc.trajectory.frame_times)
+        samples = np.arange(s[0], s[-1], 1.0)
+        x, y, _ = sc.trajectory.centre_at(samples)
+        cells |= set(zip(np.floor(x / cell).astype(int).tolist(), np.floor(y / cell).astype(int).tolist(),
+                         strict=True))
+    return len(cells) * cell

@@ -1,0 +1,278 @@
+"""The embedded night town (issue 2, section 3): rendered once on the tiny profile and shared by the tests."""
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from adfa.cli_tools import UserError
+from adfa.se3 import build_se3_transform
+from adfa.town import SEMANTIC_CLASSES, TRAVERSE_NAMES, load_scene, make_town
+from adfa.town.camera import UTM_ORIGIN, ins_pose_ned, intrinsics
+from adfa.town.lighting import sky_for
+from adfa.town.pipeline import frame_rng, render_frame
+from adfa.town.profiles import PROFILES
+from adfa.town.renderer import Renderer
+from adfa.town.sensor import SensorModel
+from adfa.town.summary import LUMA
+from adfa.town.utm import latlon_to_utm
+
+NIGHT = [t for t in TRAVERSE_NAMES if t.startswith("night")]
+DAY = [t for t in TRAVERSE_NAMES if t.startswith("day")]
+
+
+@pytest.fixture(scope="session")
+def town(tmp_path_factory):
+    return make_town(tmp_path_factory.mktemp("town") / "tiny", profile="tiny", seed=0, progress=False)
+
+
+@pytest.fixture(scope="session")
+def renderer():
+    cfg = PROFILES["tiny"]
+    r = Renderer(cfg.size, cfg.far, cfg.shadow_map)
+    yield r
+    r.release()
+
+
+def _images(town, traverse):
+    files = sorted((town / traverse / "stereo" / "left").glob("*.png"))
+    return [cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in files]
+
+
+def _luma(img):
+    return (img.astype(np.float32) / 255.0) @ LUMA
+
+
+def test_layout_is_complete_and_consistent(town):
+    info = json.loads((town / "town.json").read_text())
+    assert (info["seed"], info["profile"], info["size"]) == (0, "tiny", [64, 128])
+    assert sorted(info["traverses"]) == sorted(TRAVERSE_NAMES)
+    assert not list(town.glob(".*")), "no partial folders or manifest left behind"
+    for name in TRAVERSE_NAMES:
+        t = town / name
+        stamps = [int(line.split()[0]) for line in (t / "stereo.timestamps").read_text().splitlines()]
+        assert len(stamps) == info["traverses"][name]["frames"] > 10
+        assert np.all(np.diff(stamps) <= 100_000), "at least 10 Hz"
+        for ts in stamps:
+            assert (t / "stereo" / "left" / f"{ts}.png").is_file() and (t / "semantic" / f"{ts}.png").is_file()
+        depth = np.load(t / "depth" / f"{stamps[0]}.npy")
+        assert depth.dtype == np.float32 and depth.shape == (64, 128)
+        meta = json.loads((t / "traverse.json").read_text())
+        assert np.allclose(meta["K"], intrinsics((64, 128)))
+        assert meta["semantic_classes"] == SEMANTIC_CLASSES and meta["time_of_day"] == name.split("-")[0]
+        split = [int(v) for v in (town / "splits" / f"{name}.txt").read_text().split()]
+        assert set(split) <= set(stamps)
+        assert len(split) == (PROFILES["tiny"].night_test_split if name == "night-test" else len(stamps))
+
+
+def test_intrinsics_are_the_cropped_robotcar_camera():
+    k = intrinsics((640, 1152))
+    assert np.allclose([k[0, 0], k[1, 1], k[0, 2], k[1, 2]], [983.044006, 983.044006, 579.646973, 333.378998])
+    k = intrinsics((128, 256))
+    assert np.isclose(k[0, 0], 983.044006 * 256 / 1152) and np.isclose(k[1, 2], 333.378998 * 128 / 640)
+
+
+def test_ins_csv_robotcar_columns_utm_and_extrinsics(town):
+    scene = load_scene(town, "day-ref")
+    with open(town / "day-ref" / "gps" / "ins.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ("timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"
+                       "velocity_north,velocity_east,velocity_down,roll,pitch,yaw").split(",")
+    body = rows[1:]
+    assert all(len(r) == 15 and r[1] == "INS_SOLUTION_GOOD" and r[8] == "30U" for r in body)
+    north = np.array([float(r[5]) for r in body])
+    east = np.array([float(r[6]) for r in body])
+    assert 5.70e6 < north.min() < 5.77e6 and 5.8e5 < east.min() < 6.6e5
+    n2, e2 = latlon_to_utm(np.array([float(r[2]) for r in body]), np.array([float(r[3]) for r in body]), 30)
+    assert np.abs(n2 - north).max() < 0.01 and np.abs(e2 - east).max() < 0.01
+    # Orientation is exact; position is the true INS position plus a slowly varying GPS offset of about 1 m.
+    ts = int(body[10][0])
+    truth = ins_pose_ned(scene.vehicle_pose(ts))
+    roll, pitch, yaw = (float(v) for v in body[10][12:15])
+    assert np.allclose(build_se3_transform([0, 0, 0, roll, pitch, yaw])[:3, :3], truth[:3, :3], atol=1e-6)
+    offset = np.array([north[10] - UTM_ORIGIN[0], east[10] - UTM_ORIGIN[1]]) - truth[:2, 3]
+    assert 1e-3 < np.linalg.norm(offset) < 4.0
+    later = len(body) - 1
+    truth2 = ins_pose_ned(scene.vehicle_pose(int(body[later][0])))
+    offset2 = np.array([north[later] - UTM_ORIGIN[0], east[later] - UTM_ORIGIN[1]]) - truth2[:2, 3]
+    assert np.linalg.norm(offset2 - offset) < 0.02, "relative GPS positions stay accurate over seconds"
+
+
+def test_vo_chains_to_the_true_poses(town):
+    scene = load_scene(town, "night-query")
+    with open(town / "night-query" / "vo" / "vo.csv") as f:
+        rows = list(csv.reader(f))[1:]
+    pose = scene.vehicle_pose(int(rows[0][1]))
+    for r in rows:
+        pose = pose @ build_se3_transform([float(v) for v in r[2:8]])
+    assert np.allclose(pose, scene.vehicle_pose(int(rows[-1][0])), atol=1e-5)
+
+
+def test_night_is_dark_saturated_and_noisy(town):
+    info = json.loads((town / "town.json").read_text())["traverses"]
+    day = np.mean([_luma(im).mean() for t in DAY for im in _images(town, t)])
+    for name in NIGHT:
+        imgs = _images(town, name)
+        assert np.mean([_luma(im).mean() for im in imgs]) <= 0.25 * day
+        saturated = [(im.max(axis=2) == 255).mean() >= 0.001 for im in imgs]
+        assert np.mean(saturated) >= 0.5
+        assert info[name]["dark_noise_std"] >= 1.5 / 255
+
+
+def test_rerender_is_deterministic_and_dark_noise_is_real(town, renderer):
+    scene = load_scene(town, "night-train")
+    ts = int(scene.timestamps[7])
+    renderer.set_geometry(scene.static)
+    frame = render_frame(renderer, scene, ts, sky_for(0, "night-train", True), SensorModel(),
+                         frame_rng(0, "night-train", ts))
+    written = cv2.cvtColor(cv2.imread(str(town / "night-train" / "stereo" / "left" / f"{ts}.png")), cv2.COLOR_BGR2RGB)
+    assert np.abs(written.astype(int) - frame.rgb).max() <= 1
+    assert np.array_equal(np.load(town / "night-train" / "depth" / f"{ts}.npy"), frame.depth)
+    assert np.array_equal(cv2.imread(str(town / "night-train" / "semantic" / f"{ts}.png"), 0), frame.semantic)
+    dark = (frame.clean @ LUMA) < 0.15
+    assert dark.mean() > 0.2, "night frames have large dark regions"
+    assert np.std(written[dark] / 255.0 - frame.clean[dark]) >= 1.5 / 255
+
+
+def test_same_pose_day_and_night_have_identical_depth(town, renderer):
+    scene = load_scene(town, "day-ref")
+    renderer.set_geometry(scene.static)
+    ts = int(scene.timestamps[5])
+    day = render_frame(renderer, scene, ts, sky_for(0, "day-ref", False), SensorModel(), frame_rng(0, "a", ts))
+    night = render_frame(renderer, scene, ts, sky_for(0, "day-ref", True), SensorModel(), frame_rng(0, "a", ts))
+    assert np.array_equal(day.depth, night.depth) and np.array_equal(day.semantic, night.semantic)
+    assert night.rgb.mean() < 0.5 * day.rgb.mean()
+
+
+@pytest.mark.parametrize("traverse", ["day-train", "night-test"])
+def test_depth_matches_analytic_ray_casting_within_1cm(town, traverse):
+    scene = load_scene(town, traverse)
+    ts = int(scene.timestamps[len(scene.timestamps) // 2])
+    depth = np.load(town / traverse / "depth" / f"{ts}.npy")
+    h, w = depth.shape
+    pad = np.pad(depth, 1, mode="edge")
+    win = np.stack([pad[i:i + h, j:j + w] for i in range(3) for j in range(3)])
+    smooth = (win.max(0) - win.min(0) < 0.05 * np.maximum(depth, 1e-3)) & (win.min(0) > 0)
+    rng = np.random.default_rng(0)
+    v, u = np.nonzero(smooth)
+    pick = rng.choice(len(u), 300, replace=False)
+    u, v = u[pick], v[pick]
+    k_inv = np.linalg.inv(scene.K)
+    rays = (k_inv @ np.stack([u, v, np.ones_like(u)]).astype(np.float64)).T
+    unit = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    pose = scene.camera_pose(ts)
+    dist, cls = scene.raycast(np.repeat(pose[None, :3, 3], len(u), 0), unit @ pose[:3, :3].T, timestamp_us=ts,
+                              return_class=True)
+    z = dist * unit[:, 2]
+    assert np.abs(z - depth[v, u]).max() < 0.01
+    sky = np.nonzero(depth == 0)
+    if len(sky[0]):
+        s = rng.choice(len(sky[0]), min(50, len(sky[0])), replace=False)
+        r2 = (k_inv @ np.stack([sky[1][s], sky[0][s], np.ones(len(s))])).T
+        r2 /= np.linalg.norm(r2, axis=1, keepdims=True)
+        d2 = scene.raycast(np.repeat(pose[None, :3, 3], len(s), 0), r2 @ pose[:3, :3].T, timestamp_us=ts)
+        assert np.all(d2 * r2[:, 2] > scene.far - 1.0)
+
+
+def test_every_class_appears_in_the_towns(town, renderer):
+    seen = set()
+    for name in TRAVERSE_NAMES:
+        for f in (town / name / "semantic").glob("*.png"):
+            seen |= set(np.unique(cv2.imread(str(f), 0)).tolist())
+    assert seen == set(SEMANTIC_CLASSES.values())
+
+
+def test_day_images_carry_texture_below_the_horizon(town):
+    cy = intrinsics((64, 128))[1, 2]
+    for name in DAY:
+        for img in _images(town, name):
+            g = _luma(img)[int(np.ceil(cy)) + 1:]
+            g = g[: g.shape[0] // 8 * 8, : g.shape[1] // 8 * 8]
+            patches = g.reshape(g.shape[0] // 8, 8, -1, 8).swapaxes(1, 2).reshape(-1, 64)
+            assert (patches.std(axis=1) >= 2 / 255).mean() >= 0.8
+
+
+def test_camera_pose_interpolates_between_frames(town):
+    scene = load_scene(town, "day-test")
+    a, b = int(scene.timestamps[3]), int(scene.timestamps[4])
+    pa, pb, pm = (scene.camera_pose(t)[:3, 3] for t in (a, b, (a + b) // 2))
+    assert np.linalg.norm(pb - pa) > 0.3
+    assert np.linalg.norm(pm - (pa + pb) / 2) < 0.05
+    r = scene.camera_pose(a)[:3, :3]
+    assert np.allclose(r.T @ r, np.eye(3)) and r[2, 2] < 0.05, "camera z looks forward, horizontally"
+
+
+def test_other_seed_gives_other_town():
+    from adfa.town.layout import generate_town
+
+    a, b = generate_town(PROFILES["tiny"], 0), generate_town(PROFILES["tiny"], 1)
+    assert a.footprints.shape != b.footprints.shape or not np.allclose(a.footprints, b.footprints)
+    assert np.allclose(generate_town(PROFILES["tiny"], 0).footprints, a.footprints)
+
+
+def test_refuses_another_town_and_bad_input(town, tmp_path):
+    with pytest.raises(UserError, match="holds another town.*seed 0.*overwrite"):
+        make_town(town, profile="tiny", seed=1, progress=False)
+    assert not list(town.glob(".*"))
+    assert make_town(town, profile="tiny", seed=0, progress=False) == town  # already complete: nothing to do
+    with pytest.raises(UserError, match="unknown profile 'huge'"):
+        make_town(tmp_path / "x", profile="huge")
+    with pytest.raises(UserError, match="multiples of 32"):
+        make_town(tmp_path / "y", profile="tiny", size=(60, 128))
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+    with pytest.raises(UserError, match="town.json"):
+        load_scene(tmp_path, "day-ref")
+    with pytest.raises(UserError, match="unknown traverse"):
+        load_scene(town, "dusk")
+
+
+def test_no_egl_names_the_debian_packages(monkeypatch, tmp_path):
+    import moderngl
+
+    def broken(**kwargs):
+        raise Exception("eglGetDisplay failed")
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", broken)
+    with pytest.raises(UserError, match="libegl1 libegl-mesa0 libgl1-mesa-dri"):
+        make_town(tmp_path / "t", profile="tiny")
+    assert not (tmp_path / "t").exists()
+
+
+def test_killed_traverse_is_not_whole_and_resumes(tmp_path, renderer, monkeypatch):
+    from adfa.town import writer
+    from adfa.town.scene import build_scene
+
+    scene = build_scene(PROFILES["tiny"], 3, "day-test")
+    calls = []
+    real = writer.render_frame
+
+    def dying(*args, **kwargs):
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    class Bar:
+        def update(self, n):
+            pass
+
+    monkeypatch.setattr(writer, "render_frame", dying)
+    with pytest.raises(KeyboardInterrupt):
+        writer._write_traverse(tmp_path, scene, renderer, False, Bar())
+    assert not (tmp_path / "day-test").exists() and (tmp_path / ".day-test.partial").is_dir()
+    monkeypatch.setattr(writer, "render_frame", lambda *a, **k: (calls.append(1), real(*a, **k))[1])
+    summary = writer._write_traverse(tmp_path, scene, renderer, False, Bar())
+    assert len(calls) == len(scene.timestamps), "the rerun rendered only the missing frames"
+    assert summary["frames"] == len(scene.timestamps) and (tmp_path / "day-test" / "traverse.json").is_file()
+    assert not (tmp_path / ".day-test.partial").exists()
+
+
+def test_cli_errors_are_clear(tmp_path, capsys):
+    from adfa.cli import main
+
+    assert main(["make-town", "--profile", "tiny", "--size", "60x128", "--out", str(tmp_path / "a")]) == 2
+    assert "multiples of 32" in capsys.readouterr().err
+    assert main(["make-town", "--profile", "huge", "--out", str(tmp_path / "b")]) == 2
+    assert "unknown profile" in capsys.readouterr().err

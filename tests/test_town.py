@@ -276,3 +276,11 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     assert "multiples of 32" in capsys.readouterr().err
     assert main(["make-town", "--profile", "huge", "--out", str(tmp_path / "b")]) == 2
     assert "unknown profile" in capsys.readouterr().err
+
+
+def test_preview_contact_sheet_and_route_map(town):
+    assert make_town(town, profile="tiny", seed=0, preview=True, progress=False) == town
+    sheet = cv2.imread(str(town / "preview.png"))
+    route_map = cv2.imread(str(town / "route-map.png"))
+    assert sheet.shape[1] >= 1000 and route_map is not None
+    assert sheet.std() > 20, "the sheet shows pictures, not a blank canvas"

@@ -101,6 +101,31 @@ def _batches(descriptors: np.ndarray, rows: int):
         yield np.ascontiguousarray(descriptors[start:start + rows], dtype=np.float32)
 
 
+def fit_pca(sample: np.ndarray, k: int):
+    """A trained faiss.PCAMatrix (no whitening) from `sample` (n x d), through the n x n Gram matrix when
+    n < d: faiss's own training takes ~1 minute for 1,024 conv5 vectors, this a second."""
+    import faiss
+
+    mean = sample.mean(axis=0, dtype=np.float64)
+    x = (sample - mean.astype(np.float32)).astype(np.float32)
+    if len(x) < x.shape[1]:
+        lam, u = np.linalg.eigh((x @ x.T).astype(np.float64))
+        order = np.argsort(lam)[::-1][:k]
+        lam, u = lam[order], u[:, order]
+        components = (u.T.astype(np.float32) @ x) / np.sqrt(np.maximum(lam, 1e-12)).astype(np.float32)[:, None]
+    else:
+        lam, v = np.linalg.eigh((x.T @ x).astype(np.float64))
+        order = np.argsort(lam)[::-1][:k]
+        lam, components = lam[order], v[:, order].T
+    pca = faiss.PCAMatrix(x.shape[1], k)
+    faiss.copy_array_to_vector(mean.astype(np.float32), pca.mean)
+    faiss.copy_array_to_vector((lam / max(1, len(x) - 1)).astype(np.float32), pca.eigenvalues)
+    faiss.copy_array_to_vector(components.astype(np.float32).ravel(), pca.PCAMat)
+    pca.prepare_Ab()
+    pca.is_trained = True
+    return pca
+
+
 def build_index(descriptors: np.ndarray, params: IndexParams = IndexParams(), progress: bool = False):
     """Train (where needed) and fill an index over `descriptors` (N x d, float32/16, memory-mapped is fine).
 
@@ -118,14 +143,14 @@ def build_index(descriptors: np.ndarray, params: IndexParams = IndexParams(), pr
         sample = np.ascontiguousarray(descriptors[np.linspace(0, n - 1, res.n_train).round().astype(np.int64)],
                                       dtype=np.float32)
         if res.kind == "pca-flat":
-            index = faiss.IndexPreTransform(faiss.PCAMatrix(dim, res.pca_dim), faiss.IndexFlatL2(res.pca_dim))
+            index = faiss.IndexPreTransform(fit_pca(sample, res.pca_dim), faiss.IndexFlatL2(res.pca_dim))
         else:
             index = faiss.IndexIVFPQ(faiss.IndexFlatL2(dim), dim, res.nlist, res.pq_m, res.pq_bits)
             index.nprobe = res.nprobe
             # faiss prints one line per sub-quantizer when a codebook has < 39 points per centroid;
             # `resolve` warns once instead.
             index.pq.cp.min_points_per_centroid = 1
-        index.train(sample)
+        index.train(sample)   # pca-flat: only the flat part, already trained
         del sample
     rows = max(1, _ADD_BATCH_BYTES // (4 * dim))
     for batch in tqdm(_batches(descriptors, rows), total=math.ceil(n / rows), desc=f"index {res.kind}",

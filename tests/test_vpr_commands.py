@@ -75,3 +75,38 @@ def test_bad_input_is_refused_with_clear_errors(street, tmp_path, capsys):
     assert main(["index", "--traverse", "nowhere", *COMMON, *work, "--dataset", "robotcar",
                  "--data-root", str(tmp_path)]) == 2
     assert "nowhere" in capsys.readouterr().err
+
+
+def test_day_and_night_name_the_vpr_traverses(tmp_path):
+    from adfa.cli_tools import UserError
+    from vpr_night.frames import traverse_folder
+
+    for name in ("day-ref", "night-query", "2014-12-09-13-21-02"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "stereo.timestamps").write_text("1 1\n")
+    assert traverse_folder("day", "nighttown", tmp_path) == tmp_path / "day-ref"
+    assert traverse_folder("night", "nighttown", tmp_path) == tmp_path / "night-query"
+    assert traverse_folder("day", "robotcar", tmp_path) == tmp_path / "2014-12-09-13-21-02"
+    with pytest.raises(UserError, match="2014-12-10-18-10-50 is not a traverse folder"):
+        traverse_folder("night", "robotcar", tmp_path)
+    with pytest.raises(UserError, match="--dataset robotcar needs --data-root"):
+        traverse_folder("night", "robotcar", None)
+
+
+def test_a_query_with_another_model_than_the_index_is_refused():
+    from adfa.cli_tools import UserError
+    from vpr_night.indexing import check_compatible
+
+    pre = {"size": [64, 64], "normalize": "l2", "conf": {"method": "obj-c5"}}
+    index_info = {"method": "obj-c5", "dim": 8192, "weights": "torchvision file a.pth",
+                  "model": {"id": "a.pth:123"}, "preprocessing": {**pre, "domain": "day"}}
+    query = {"method": "obj-c5", "dim": 8192, "weights": "torchvision file b.pth",
+             "parts": {"model": {"id": "b.pth:456"}, "preprocessing": {**pre, "domain": "night"}}}
+    with pytest.raises(UserError, match="built with obj-c5 weights 'torchvision file a.pth', the queries use "
+                                        "'torchvision file b.pth'.*rerun `vpr-night index`"):
+        check_compatible(index_info, "idx", query)
+    query["parts"]["model"] = index_info["model"]
+    check_compatible(index_info, "idx", query)       # only the domain differs: fine
+    query["method"] = "nv"
+    with pytest.raises(UserError, match="holds obj-c5 descriptors of 8192 dimensions, but the queries are nv"):
+        check_compatible(index_info, "idx", query)

@@ -18,7 +18,7 @@ from adfa.town.shaders import MAX_LIGHTS
 NIGHT_AMBIENT = 0.0005  # share of the day's sky light left at night (the issue asks for at most 5%)
 LAMP_SHAPE = (1.5, 0.05)
 LAMP_GLARE_SHAPE = (1.5, 0.35)  # seen from the side, a lamp's diffuser outshines the light it sheds
-LAMP_RANGE = 65.0       # lamps farther than this from the camera do not light the frame (faded in 15 m)
+LAMP_RANGE = 50.0       # lamps farther than this from the camera do not light the frame (faded in 15 m)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,7 +27,7 @@ class SensorModel:
     t_min: float = 1e-4
     t_max: float = 0.05         # seconds: longest exposure at 10 Hz (night frames blur)
     g_max: float = 1.2
-    blur_samples: int = 5
+    blur_samples: int = 4
     glare: tuple[tuple[float, float], ...] = ((0.003, 0.5), (0.012, 0.04), (0.05, 0.01))  # (sigma / W, weight)
 
     def auto_exposure(self, radiance: np.ndarray) -> tuple[float, float]:
@@ -43,13 +43,13 @@ def motion_blur(radiance, depth, K, t_c0_c1_pairs: list[np.ndarray]) -> np.ndarr
     """Average of the frame warped to the poses along the exposure: `t_c0_c1_pairs` are 4x4 transforms from
     the frame's camera to the camera at each sub-exposure time (sky treated as infinitely far)."""
     h, w = depth.shape
-    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=-1)
-    z = np.where(depth > 0, depth, 1e6)[..., None]
-    pts = rays * z
+    z = np.where(depth > 0, depth, np.float32(1e6))[..., None]
+    pts = (rays * z).astype(np.float32)
     acc = np.zeros_like(radiance)
     for t in t_c0_c1_pairs:
-        inv = np.linalg.inv(t)  # maps frame-camera points into the sub-exposure camera
+        inv = np.linalg.inv(t).astype(np.float32)  # maps frame-camera points into the sub-exposure camera
         q = pts @ inv[:3, :3].T + inv[:3, 3]
         qz = np.maximum(q[..., 2], 1e-3)
         pu = K[0, 0] * q[..., 0] / qz + K[0, 2]

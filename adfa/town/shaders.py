@@ -11,7 +11,7 @@ from __future__ import annotations
 from adfa.town import materials as mt
 from adfa.town.classes import SEMANTIC_CLASSES as C
 
-MAX_LIGHTS = 24
+MAX_LIGHTS = 16
 NIGHT_EMISSION = 0.008  # radiance of a lit window (night scenes are ~1000x darker than day)
 
 _DEFINES = "\n".join([f"#define MAT_{name} {mid}" for mid, name in mt.NAMES.items()]
@@ -45,7 +45,9 @@ float fbm(vec2 p, float freq, float fw, uint s) {
     float sum = 0.0, norm = 0.0, amp = 1.0;
     for (int k = 0; k < 4; ++k) {
         float w = amp * clamp(1.5 - 2.0 * freq * fw, 0.0, 1.0);
-        sum += w * (vnoise(p * freq, s + uint(k)) - 0.5); norm += amp; freq *= 2.03; amp *= 0.55;
+        norm += amp;
+        if (w <= 0.0) break;  // finer octaves fall below the pixel footprint too
+        sum += w * (vnoise(p * freq, s + uint(k)) - 0.5); freq *= 2.03; amp *= 0.55;
     }
     return sum / norm;
 }
@@ -53,7 +55,9 @@ float fbm3(vec3 p, float freq, float fw, uint s) {
     float sum = 0.0, norm = 0.0, amp = 1.0;
     for (int k = 0; k < 3; ++k) {
         float w = amp * clamp(1.5 - 2.0 * freq * fw, 0.0, 1.0);
-        sum += w * (vnoise3(p * freq, s + uint(k)) - 0.5); norm += amp; freq *= 2.1; amp *= 0.5;
+        norm += amp;
+        if (w <= 0.0) break;
+        sum += w * (vnoise3(p * freq, s + uint(k)) - 0.5); freq *= 2.1; amp *= 0.5;
     }
     return sum / norm;
 }

@@ -64,7 +64,12 @@ def test_bad_input_is_refused_with_clear_errors(street, tmp_path, capsys):
     assert main(["query", "--traverse", str(street / "night"), "--profile", "tiny", "--size", "64", "96",
                  "--method", "obj-c5", *work]) == 2
     err = capsys.readouterr().err
-    assert "holds obj-c5 descriptors of 8192 dimensions, but the queries are obj-c5 descriptors of 12288" in err
+    assert "used other preprocessing than the queries (size: [[64, 64]] vs [[64, 96]])" in err
+    assert not (tmp_path / "obj-c5" / "query").exists()          # refused before describing anything
+    assert main(["query", "--traverse", str(street / "night"), *COMMON, *work,
+                 "--index-dir", str(tmp_path / "obj-c5" / "index"), "--method", "sem-c5"]) == 2
+    assert "holds obj-c5 descriptors (8192 dimensions), but the queries are to be described with sem-c5" in \
+        capsys.readouterr().err
     write_traverse(tmp_path / "nogps", 4, gps=False)
     assert main(["index", "--traverse", str(tmp_path / "nogps"), *COMMON, *work]) == 2
     assert "ins.csv: file not found" in capsys.readouterr().err
@@ -95,18 +100,15 @@ def test_day_and_night_name_the_vpr_traverses(tmp_path):
 
 def test_a_query_with_another_model_than_the_index_is_refused():
     from adfa.cli_tools import UserError
-    from vpr_night.indexing import check_compatible
+    from vpr_night.indexing import check_compatible, check_dimensions
 
     pre = {"size": [64, 64], "normalize": "l2", "conf": {"method": "obj-c5"}}
     index_info = {"method": "obj-c5", "dim": 8192, "weights": "torchvision file a.pth",
                   "model": {"id": "a.pth:123"}, "preprocessing": {**pre, "domain": "day"}}
-    query = {"method": "obj-c5", "dim": 8192, "weights": "torchvision file b.pth",
-             "parts": {"model": {"id": "b.pth:456"}, "preprocessing": {**pre, "domain": "night"}}}
     with pytest.raises(UserError, match="built with obj-c5 weights 'torchvision file a.pth', the queries use "
                                         "'torchvision file b.pth'.*rerun `vpr-night index`"):
-        check_compatible(index_info, "idx", query)
-    query["parts"]["model"] = index_info["model"]
-    check_compatible(index_info, "idx", query)       # only the domain differs: fine
-    query["method"] = "nv"
-    with pytest.raises(UserError, match="holds obj-c5 descriptors of 8192 dimensions, but the queries are nv"):
-        check_compatible(index_info, "idx", query)
+        check_compatible(index_info, "idx", "obj-c5", {"id": "b.pth:456"}, "torchvision file b.pth",
+                         {**pre, "domain": "night"})
+    check_compatible(index_info, "idx", "obj-c5", {"id": "a.pth:123"}, "same", {**pre, "domain": "night"})
+    with pytest.raises(UserError, match="8192 dimensions, but the queries are obj-c5 descriptors of 4096"):
+        check_dimensions("idx", index_info, {"method": "obj-c5", "dim": 4096})

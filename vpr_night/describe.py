@@ -20,6 +20,11 @@ def write_frames_csv(path: Path, frames) -> None:
         table.to_csv(tmp, index=False)
 
 
+def preprocessing(extractor, domain: str, size: tuple[int, int]) -> dict:
+    """What the descriptors depend on besides the model and the images."""
+    return {"size": list(size), "normalize": extractor.conf["normalize"], "domain": domain, "conf": extractor.conf}
+
+
 def describe(frames, extractor, domain: str, folder: str | Path, size: tuple[int, int], batch_size: int,
              dtype: str = "float32", log: Callable[[str], None] = print) -> tuple[np.ndarray, dict]:
     """(descriptors N x D, meta) of `frames` through `extractor` for images of `domain`, reusing the cache
@@ -30,8 +35,7 @@ def describe(frames, extractor, domain: str, folder: str | Path, size: tuple[int
     conf = extractor.conf
     parts = {"model": extractor.fingerprint(),
              "images": {"source": frames.source, "count": len(frames), "digest": frames.digest()},
-             "preprocessing": {"size": list(size), "normalize": conf["normalize"], "domain": domain,
-                               "conf": conf}}
+             "preprocessing": preprocessing(extractor, domain, size)}
     meta = {"method": conf["method"], "label": conf["label"], "weights": extractor.weights,
             "traverse": frames.source, "domain": domain, "size": list(size)}
 

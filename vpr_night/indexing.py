@@ -44,18 +44,26 @@ def open_method_index(folder: Path, nprobe: int | None = None):
     return index, info, refs
 
 
-def check_compatible(index_info: dict, folder: Path, query_meta: dict) -> None:
-    """Refuse a query whose descriptors do not come from the method, size and model of the index."""
-    q = query_meta
-    if index_info["method"] != q["method"] or index_info["dim"] != q["dim"]:
-        raise UserError(f"index {folder} holds {index_info['method']} descriptors of {index_info['dim']} "
-                        f"dimensions, but the queries are {q['method']} descriptors of {q['dim']}")
-    if index_info["model"] != q["parts"]["model"]:
-        raise UserError(f"index {folder} was built with {index_info['method']} weights "
-                        f"'{index_info['weights']}', the queries use '{q['weights']}' (the model changed "
-                        "since); rerun `vpr-night index`")
+def check_compatible(index_info: dict, folder: Path, method: str, model: dict, weights: str,
+                     preprocessing: dict) -> None:
+    """Refuse queries described by another method, model or preprocessing than the index's references
+    (checked before describing the queries)."""
+    if index_info["method"] != method:
+        raise UserError(f"index {folder} holds {index_info['method']} descriptors ({index_info['dim']} "
+                        f"dimensions), but the queries are to be described with {method}")
+    if index_info["model"] != model:
+        raise UserError(f"index {folder} was built with {method} weights '{index_info['weights']}', the queries "
+                        f"use '{weights}' (the model changed since); rerun `vpr-night index`")
     ref_pre = {k: v for k, v in index_info["preprocessing"].items() if k != "domain"}
-    query_pre = {k: v for k, v in q["parts"]["preprocessing"].items() if k != "domain"}
+    query_pre = {k: v for k, v in preprocessing.items() if k != "domain"}
     if ref_pre != query_pre:
-        raise UserError(f"index {folder} used preprocessing {ref_pre}, the queries {query_pre}; "
+        changed = sorted(k for k in set(ref_pre) | set(query_pre) if ref_pre.get(k) != query_pre.get(k))
+        raise UserError(f"index {folder} used other preprocessing than the queries ({', '.join(changed)}: "
+                        f"{[ref_pre.get(k) for k in changed]} vs {[query_pre.get(k) for k in changed]}); "
                         "describe both with the same settings")
+
+
+def check_dimensions(folder: Path, index_info: dict, query_meta: dict) -> None:
+    if index_info["dim"] != query_meta["dim"]:
+        raise UserError(f"index {folder} holds {index_info['method']} descriptors of {index_info['dim']} "
+                        f"dimensions, but the queries are {query_meta['method']} descriptors of {query_meta['dim']}")

@@ -27,9 +27,9 @@ def run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.fileio import atomic_path, write_json
     from vpr_night.confs import make_extractor
-    from vpr_night.describe import describe
+    from vpr_night.describe import describe, preprocessing
     from vpr_night.index import search
-    from vpr_night.indexing import check_compatible, open_method_index
+    from vpr_night.indexing import check_compatible, check_dimensions, open_method_index
     from vpr_night.matches import matches_table
     from vpr_night.options import context, frames_for, vpr_config
     from vpr_night.recall import POSITIVE_RADIUS_M, recall_at_n
@@ -44,9 +44,12 @@ def run(args) -> None:
     for method in args.method:
         folder = args.index_dir or args.workdir / method / "index"
         index, info, refs = open_method_index(folder, args.nprobe)
-        descriptors, meta = describe(frames, make_extractor(method, ctx), "night", args.workdir / method / "query",
-                                     ctx.size, config.batch_size, "float16" if args.float16 else "float32")
-        check_compatible(info, folder, meta)
+        extractor = make_extractor(method, ctx)
+        check_compatible(info, folder, method, extractor.fingerprint(), extractor.weights,
+                         preprocessing(extractor, "night", ctx.size))
+        descriptors, meta = describe(frames, extractor, "night", args.workdir / method / "query", ctx.size,
+                                     config.batch_size, "float16" if args.float16 else "float32")
+        check_dimensions(folder, info, meta)
         with warnings.catch_warnings():
             warnings.simplefilter("always")
             distances, neighbours = search(index, descriptors, args.top_k or config.top_k)

@@ -36,7 +36,7 @@ def setup(device: str) -> Context:
     rank = int(os.environ.get("RANK", "0"))
     local = int(os.environ.get("LOCAL_RANK", "0"))
     cuda = device.startswith("cuda")
-    dev = torch.device("cuda", local) if cuda and world > 1 else torch.device(device)
+    dev = torch.device("cuda", local) if cuda else torch.device(device)
     if cuda:
         torch.cuda.set_device(dev)
     if world > 1 and not dist.is_initialized():

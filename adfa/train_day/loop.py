@@ -31,7 +31,7 @@ from adfa.train_day.config import KIND, TrainDayConfig
 from adfa.train_day.distributed import Context, gather, mean_over_ranks, on_main
 from adfa.train_day.networks import DayDepthModel
 from adfa.train_day.sampling import StepBatches
-from adfa.train_day.step import day_loss
+from adfa.train_day.step import make_optimizer, train_step
 from adfa.train_night.curves import plot_curves
 from adfa.train_night.schedule import halving_factor
 
@@ -90,8 +90,7 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
     model = DayDepthModel(config).to(ctx.device)
     if config.channels_last:
         model = model.to(memory_format=torch.channels_last)
-    # fused: one kernel over all 27M parameters instead of a dozen passes (3x faster on CPU)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, fused=True)
+    optimizer = make_optimizer(model, config)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: halving_factor(step, total))
     seed_everything(seed * 1000 + ctx.rank)  # each rank its own noise and augmentation
     start = 0
@@ -112,8 +111,7 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
     loader = DataLoader(dataset, batch_sampler=sampler, num_workers=config.num_workers,
                         pin_memory=ctx.device.type == "cuda",
                         generator=torch.Generator().manual_seed(seed * 1000 + ctx.rank + start))
-    autocast = (torch.autocast("cuda", dtype=torch.bfloat16) if config.amp and ctx.device.type == "cuda"
-                else contextlib.nullcontext())
+    autocast = torch.autocast("cuda", dtype=torch.bfloat16) if config.amp and ctx.device.type == "cuda" else None
     config_dict = config_to_dict(config)
 
     def checkpoint(step: int) -> None:
@@ -133,20 +131,14 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
     with _deferred_interrupt(not ctx.distributed) as interrupt:
         try:
             for batch in loader:
-                batch = _to_device(batch, ctx.device)
-                with autocast:
-                    disps, poses = net(batch["color_aug"])
-                loss, parts = day_loss(disps, poses, batch, config)
-                if not torch.isfinite(loss):
-                    raise UserError(f"step {step + 1}: the loss is {loss.item()}; lower the learning rate or "
-                                    "check the data (K, inv_K and images in [0, 1])")
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                optimizer.step()
                 lr = optimizer.param_groups[0]["lr"]
+                try:
+                    loss, parts = train_step(net, optimizer, _to_device(batch, ctx.device), config, autocast)
+                except UserError as err:
+                    raise UserError(f"{run.path}: step {step + 1}: {err}") from None
                 scheduler.step()
                 step += 1
-                parts["loss"] = loss.detach()
+                parts["loss"] = loss
                 for key in LOGGED:
                     sums[key] = sums.get(key, 0) + parts[key]
                 count += 1

@@ -1,0 +1,169 @@
+"""Day-depth training throughput: `adfa train-day`'s step against a Monodepth2-pattern step, in one run.
+
+Both train the same networks (ResNet18 depth encoder, separate ResNet18 pose encoder on frame pairs,
+Monodepth2 depth and pose decoders) on frames 0, -1, 1 with four scales at 64x128, batch 8, on random
+images. The peer follows Monodepth2's `Trainer.process_batch`: pose pairs one at a time, warping and
+scoring scale by scale and source by source, identity errors recomputed per scale, SSIM with five
+separately padded box filters, torch's default (per-parameter) Adam, NCHW tensors. The reference number
+of Monodepth2 itself on this machine (../shared/facts/machine.md) is 5.3 samples/s at 1.52 s/step.
+
+    python -m benchmarks.bench_train [--steps 5] [--threads 2] [--variants ours,peer]
+
+Steps are timed in turns (ours, peer, ours, ...) so that load from other processes hits both alike; the
+table gives the fastest and the median step, and the CPU time of the fastest (all threads; under load the
+ratio of CPU times is the steadier comparison). FLOPs are counted by torch's FlopCounterMode (convolutions and
+matrix products, forward and backward).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import statistics
+import sys
+import time
+
+import torch
+import torch.nn.functional as F
+
+from adfa.geometry import backproject, project, transformation_from_parameters
+from adfa.losses import SSIM_C1, SSIM_C2, smoothness_loss
+from adfa.nets.depth_decoder import disp_to_depth
+from adfa.train_day.config import TrainDayConfig
+from adfa.train_day.networks import DayDepthModel
+from adfa.train_day.step import make_optimizer, train_step
+
+PEAK_GFLOPS = 82.5  # 80-85 GFLOP/s fp32 on 2 threads (../shared/facts/machine.md)
+MONODEPTH2_SAMPLES_S = 5.3
+
+
+def _batch(b: int, h: int, w: int) -> dict[str, torch.Tensor]:
+    gen = torch.Generator().manual_seed(0)
+    K = torch.tensor([[0.58 * w, 0, 0.5 * w, 0], [0, 1.92 * h, 0.5 * h, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+    K = K.expand(b, 4, 4).contiguous()
+    color = torch.rand(b, 3, 3, h, w, generator=gen)
+    return {"color": color, "color_aug": color.clone(), "K": K, "inv_K": torch.linalg.inv(K)}
+
+
+def _ours(config):
+    model = DayDepthModel(config)
+    if config.channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    optimizer = make_optimizer(model, config)
+    return model, lambda batch: train_step(model, optimizer, batch, config)
+
+
+def _peer_ssim(x, y):
+    pad = torch.nn.ReflectionPad2d(1)
+    x, y = pad(x), pad(y)
+    mu_x, mu_y = F.avg_pool2d(x, 3, 1), F.avg_pool2d(y, 3, 1)
+    sigma_x = F.avg_pool2d(x * x, 3, 1) - mu_x**2
+    sigma_y = F.avg_pool2d(y * y, 3, 1) - mu_y**2
+    sigma_xy = F.avg_pool2d(x * y, 3, 1) - mu_x * mu_y
+    n = (2 * mu_x * mu_y + SSIM_C1) * (2 * sigma_xy + SSIM_C2)
+    d = (mu_x**2 + mu_y**2 + SSIM_C1) * (sigma_x + sigma_y + SSIM_C2)
+    return torch.clamp((1 - n / d) / 2, 0, 1)
+
+
+def _peer_reprojection(pred, target):
+    return 0.85 * _peer_ssim(pred, target).mean(1, True) + 0.15 * (target - pred).abs().mean(1, True)
+
+
+def _peer(config):
+    model = DayDepthModel(config)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+    def step(batch):
+        color, K, inv_K = batch["color"], batch["K"], batch["inv_K"]
+        target, h, w = color[:, 0], color.shape[-2], color.shape[-1]
+        aug = batch["color_aug"]
+        disps = model.depth_decoder(model.day_encoder(aug[:, 0]))
+        poses = {}
+        for i, f in ((1, -1), (2, 1)):
+            pair = torch.cat([aug[:, i], aug[:, 0]] if f < 0 else [aug[:, 0], aug[:, i]], 1)
+            axisangle, translation = model.pose_decoder(model.pose_encoder(pair))
+            poses[i] = transformation_from_parameters(axisangle, translation, invert=f < 0)
+        total = 0
+        for s, disp in enumerate(disps):
+            full = F.interpolate(disp, (h, w), mode="bilinear", align_corners=False)
+            points = backproject(disp_to_depth(full)[1], inv_K)
+            reproj = [_peer_reprojection(F.grid_sample(color[:, i], project(points, K, poses[i], h, w),
+                                                       padding_mode="border", align_corners=True), target)
+                      for i in (1, 2)]
+            ident = [_peer_reprojection(color[:, i], target) for i in (1, 2)]
+            ident = torch.cat(ident, 1) + torch.randn(target.shape[0], 2, h, w) * 1e-5
+            loss = torch.cat([ident, *reproj], 1).min(dim=1).values.mean()
+            small = target if s == 0 else F.interpolate(target, disp.shape[-2:], mode="area")
+            total = total + loss + 1e-3 * smoothness_loss(disp, small) / 2**s
+        total = total / len(disps)
+        optimizer.zero_grad()
+        total.backward()
+        optimizer.step()
+        return total
+
+    return model, step
+
+
+def _gflop(step, batch) -> float:
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        step(batch)
+    return counter.get_total_flops() / 1e9
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_train")
+    parser.add_argument("--steps", type=int, default=5, help="timed steps per variant (after one warm-up)")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--size", type=int, nargs=2, default=(64, 128), metavar=("H", "W"))
+    parser.add_argument("--variants", default="ours,ours-nchw,peer")
+    args = parser.parse_args([] if argv is None else argv)  # the benchmarks runner calls main() with defaults
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    h, w = args.size
+    base = TrainDayConfig(height=h, width=w, batch_size=args.batch_size)
+    makers = {"ours": lambda: _ours(base), "ours-nchw": lambda: _ours(dataclasses.replace(base, channels_last=False)),
+              "peer": lambda: _peer(base)}
+    names = args.variants.split(",")
+    batch = _batch(args.batch_size, h, w)
+    steps = {}
+    for name in names:
+        steps[name] = makers[name]()[1]
+        steps[name](batch)  # warm-up
+    flops = _gflop(steps[names[0]], batch)
+    wall: dict[str, list[float]] = {n: [] for n in names}
+    cpu: dict[str, list[float]] = {n: [] for n in names}
+    load_before = os.getloadavg()[0]
+    for _ in range(args.steps):
+        for name in names:
+            t0, c0 = time.perf_counter(), time.process_time()
+            steps[name](batch)
+            wall[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
+    load_after = os.getloadavg()[0]
+
+    cmd = "python -m benchmarks.bench_train " + " ".join(argv or [])
+    print(f"## Day-depth training throughput ({h}x{w}, batch {args.batch_size}, ResNet18 depth + pose, "
+          "frames 0,-1,1, 4 scales)\n")
+    print(f"`{cmd.strip()}` on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"{args.threads} threads, torch {torch.__version__}; load average {load_before:.1f} -> {load_after:.1f} "
+          f"(other processes share the cores when it is above ~0). {flops:.1f} GFLOP per step.\n")
+    print("| variant | fastest s/step | median s/step | CPU s/step (fastest) | samples/s (fastest) | GFLOP/s | "
+          "share of peak | vs peer | vs Monodepth2 5.3 samples/s |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    peer_best = min(wall["peer"]) if "peer" in wall else None
+    for name in names:
+        best, median = min(wall[name]), statistics.median(wall[name])
+        rate = args.batch_size / best
+        ratio = f"{peer_best / best:.2f}x" if peer_best else "-"
+        print(f"| {name} | {best:.3f} | {median:.3f} | {min(cpu[name]):.3f} | {rate:.2f} | {flops / best:.1f} | "
+              f"{flops / best / PEAK_GFLOPS:.0%} | {ratio} | {rate / MONODEPTH2_SAMPLES_S:.2f}x |")
+    print()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

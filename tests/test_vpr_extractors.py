@@ -1,5 +1,8 @@
 """Descriptor methods: the registry, cached extraction, and NetVLAD trained the NetVLAD way."""
 
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -60,22 +63,38 @@ def test_triplet_loss_is_zero_beyond_the_margin():
     assert triplet_loss(q, p, near, margin=0.1).item() == pytest.approx(0.01 + 0.1 - 0.04)
 
 
-def test_netvlad_trains_on_a_day_traverse_and_saves_a_patchnetvlad_checkpoint(tmp_path):
+def test_netvlad_trains_on_a_day_traverse_resumes_and_saves_a_patchnetvlad_checkpoint(tmp_path, monkeypatch):
+    import baselines.netvlad_train as nt
+
     frames = synthetic_frames(24, spacing_m=3.0)
+    cfg = dataclasses.replace(PROFILES["tiny"], epochs=2)
+    real_save = nt.save_checkpoint
+
+    def save_then_stop(path, kind, state, meta):
+        real_save(path, kind, state, meta)
+        if meta["epoch"] == 1:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(nt, "save_checkpoint", save_then_stop)
     logs = []
-    path = train_netvlad(frames, tmp_path / "nv", (32, 64), PROFILES["tiny"], "tiny", log=logs.append)
-    assert path.name == "netvlad_wpca.pth.tar" and any("k-means" in m for m in logs)
+    with pytest.raises(KeyboardInterrupt):
+        train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append)
+    assert any("k-means" in m for m in logs)
+    monkeypatch.setattr(nt, "save_checkpoint", real_save)
+    path = train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append)
+    assert path.name == "netvlad_wpca.pth.tar" and "netvlad: resuming after epoch 1" in " ".join(logs)
     model = load_patchnetvlad(path)
     assert model.pool.centroids.shape == (8, 512)
     assert model.WPCA[0].out_channels == 23                     # rank of 24 training VLADs
-    assert (tmp_path / "nv" / "log.jsonl").read_text().count("epoch") == 1
+    epochs = [json.loads(line)["epoch"] for line in (tmp_path / "netvlad-train" / "log.jsonl").open()]
+    assert epochs == [1, 2]
     logs.clear()
-    assert train_netvlad(frames, tmp_path / "nv", (32, 64), PROFILES["tiny"], "tiny", log=logs.append) == path
+    assert train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append) == path
     assert logs == []                                            # reused, not retrained
+    monkeypatch.setitem(PROFILES, "tiny", cfg)
     ctx = Context(size=(32, 64), workdir=tmp_path, profile="tiny", train_frames=lambda: frames)
-    (tmp_path / "netvlad-train").symlink_to(tmp_path / "nv")
     nv = make_extractor("nv", ctx)
-    assert "trained here on street (24 frames, 1 epochs, random-init VGG16, WPCA 23)" == nv.weights
+    assert "trained here on street (24 frames, 2 epochs, random-init VGG16, WPCA 23)" == nv.weights
     images = torch.from_numpy(next(frames.batches((32, 64), 3)))
     assert nv(images, "night").shape == (3, 23)
     assert make_extractor("nv-c5", ctx)(images, "day").shape == (3, 512 * 2 * 4)

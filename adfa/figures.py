@@ -55,7 +55,8 @@ def image_grid(cells: Sequence[Sequence[np.ndarray]], col_titles: Sequence[str],
         for c, cell in enumerate(row):
             ax = axes[r][c]
             if cell.ndim == 2:
-                shown = ax.imshow(np.ma.masked_invalid(cell), cmap=ERROR_CMAP, vmin=0, vmax=ERROR_MAX)
+                cmap = matplotlib.colormaps[ERROR_CMAP].with_extremes(bad="0.6")  # no GT: grey
+                shown = ax.imshow(np.ma.masked_invalid(cell), cmap=cmap, vmin=0, vmax=ERROR_MAX)
                 fig.colorbar(shown, ax=ax, fraction=0.03, pad=0.02)
             else:
                 ax.imshow(cell)

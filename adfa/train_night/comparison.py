@@ -36,8 +36,12 @@ def paper_targets(rows: list[dict[str, Any]], cap: str = TARGET_CAP) -> dict[str
     return {"cap": cap, "checks": checks, "all_met": all(c["met"] for c in checks) if checks else None}
 
 
-def _to_uint8(images) -> list[np.ndarray]:
-    return [(np.clip(x, 0, 1) * 255).round().astype(np.uint8) for x in images.permute(0, 2, 3, 1).cpu().numpy()]
+def _to_uint8(images, size: tuple[int, int]) -> list[np.ndarray]:
+    """(B, 3, h, w) tensor in [0, 1] -> RGB uint8 images resized to `size` (H, W)."""
+    import cv2
+
+    arrays = (np.clip(images.permute(0, 2, 3, 1).cpu().numpy(), 0, 1) * 255).round().astype(np.uint8)
+    return [cv2.resize(a, size[::-1], interpolation=cv2.INTER_LINEAR) for a in arrays]
 
 
 def _inputs(test: TestSet, frames: list[int], size: tuple[int, int]) -> list[np.ndarray]:
@@ -45,26 +49,34 @@ def _inputs(test: TestSet, frames: list[int], size: tuple[int, int]) -> list[np.
     return [test.traverse.load_image(int(i), size=size) for i in indices]
 
 
+def _depths(result: RowResult, frames: list[int], size: tuple[int, int]) -> list[np.ndarray]:
+    from adfa.evaluation.resize import resize_depth
+
+    return [resize_depth(result.depths[i], size) for i in frames]
+
+
 def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, figure_frames: int,
                        failure_frames: int) -> list[Path]:
     """fig4_qualitative.png (every row's depth; CycleGAN's translated image before its depth) and
-    failure_cases.png (the ADFA row's worst frames by Abs Rel at the first cap, else the last row's)."""
+    failure_cases.png (the ADFA row's worst frames by Abs Rel at the first cap, else the last row's).
+    Every panel is drawn at the ground truth's size."""
     import torch
 
     from adfa.predict import images_to_batch
 
     written = []
     n = len(test.gt.timestamps)
-    size = tuple(results[0].depths.shape[1:])
+    shown = tuple(test.gt.depth.shape[1:])
     if figure_frames > 0:
         frames = spread_indices(n, figure_frames)
-        images = _inputs(test, frames, size)
+        images = _inputs(test, frames, shown)
         columns: dict[str, list[np.ndarray]] = {}
         for r in results:
             if hasattr(r.predictor, "translate"):
                 with torch.no_grad():
-                    columns[f"{r.row['name']} image"] = _to_uint8(r.predictor.translate(images_to_batch(images)))
-            columns[r.row["name"]] = [r.depths[i] for i in frames]
+                    batch = images_to_batch(_inputs(test, frames, tuple(r.predictor.input_size)))
+                    columns[f"{r.row['name']} image"] = _to_uint8(r.predictor.translate(batch), shown)
+            columns[r.row["name"]] = _depths(r, frames, shown)
         written.append(qualitative_figure(images, columns, [test.gt.depth[i] for i in frames],
                                           [str(test.gt.timestamps[i]) for i in frames],
                                           out_dir / "fig4_qualitative.png"))
@@ -77,7 +89,7 @@ def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, f
         errors = [abs_rel_map(test.gt.depth[i], target.depths[i], cap_result.ratios[i], cap_result.cap)
                   for i in worst]
         titles = [f"{test.gt.timestamps[i]}\nAbs Rel {abs_rel[i]:.3f}" for i in worst]
-        written.append(failure_figure(_inputs(test, worst, size), [target.depths[i] for i in worst],
+        written.append(failure_figure(_inputs(test, worst, shown), _depths(target, worst, shown),
                                       [test.gt.depth[i] for i in worst], errors, titles,
                                       out_dir / "failure_cases.png", target.row["name"]))
     return written

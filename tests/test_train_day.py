@@ -89,6 +89,9 @@ def test_run_folder_and_log(reference_run):
     assert set(state) >= {"day_encoder", "depth_decoder", "pose_encoder", "pose_decoder", "optimizer", "scheduler"}
     with pytest.raises(UserError, match="already holds a run"):
         train_day(run, TINY, WallTriplets(), setup("cpu"))
+    with pytest.raises(UserError, match="8 training samples, fewer than one batch of 16"):
+        train_day(RunDir(out.parent / "small"), dataclasses.replace(TINY, batch_size=16), WallTriplets(), setup("cpu"))
+    assert not (out.parent / "small").exists()
     with pytest.raises(UserError, match="changed: batch_size"):
         train_day(run, dataclasses.replace(TINY, batch_size=4), WallTriplets(), setup("cpu"), resume=True)
 

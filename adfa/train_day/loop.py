@@ -83,6 +83,7 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
               seed: int = 0, resume: bool = False) -> TrainResult:
     """Train F_d, G_d and the pose network on `dataset` (TripletDataset samples)."""
     config.validate()
+    StepBatches.check(len(dataset), config.batch_size, ctx.world_size)  # before the run folder is made
     total = total_steps(config, len(dataset))
     latest = on_main(ctx, lambda: _start_run(run, config, profile, seed, resume))
 

@@ -20,14 +20,19 @@ class StepBatches(Sampler[list[int]]):
 
     def __init__(self, num_samples: int, batch_size: int, seed: int, start: int, total: int,
                  rank: int = 0, world_size: int = 1):
-        if batch_size % world_size:
-            raise UserError(f"batch size {batch_size} does not split over {world_size} processes")
-        if num_samples < batch_size:
-            raise UserError(f"{num_samples} training samples, fewer than one batch of {batch_size}")
+        self.check(num_samples, batch_size, world_size)
         self.num_samples, self.batch_size, self.seed = num_samples, batch_size, seed
         self.start, self.total = start, total
         self.per_rank = batch_size // world_size
         self.offset = rank * self.per_rank
+
+    @staticmethod
+    def check(num_samples: int, batch_size: int, world_size: int) -> None:
+        """UserError unless the samples fill a batch and the batch splits evenly over the processes."""
+        if batch_size % world_size:
+            raise UserError(f"batch size {batch_size} does not split over {world_size} processes")
+        if num_samples < batch_size:
+            raise UserError(f"{num_samples} training samples, fewer than one batch of {batch_size}")
 
     @property
     def steps_per_epoch(self) -> int:

@@ -159,7 +159,7 @@ def test_resolve_traverse(tmp_path, monkeypatch):
 
     import adfa.town
 
-    monkeypatch.setattr(adfa.town, "make_town", fake_make_town, raising=False)
+    monkeypatch.setattr(adfa.town, "make_town", fake_make_town)
     monkeypatch.setenv("VPR_NIGHT_DATA", str(tmp_path / "data"))
     path = resolve_traverse("night-test", profile="tiny")
     town = tmp_path / "data" / "town-tiny"

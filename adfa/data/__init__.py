@@ -4,13 +4,13 @@ splits, GPS sampling and ground-truth depth.
 The torch datasets are imported on first use, so `import adfa.data` stays light.
 """
 
-from adfa.data.resolve import TOWN_TRAVERSES, resolve_traverse
+from adfa.data.resolve import resolve_traverse
 from adfa.data.sampling import sample_by_distance
 from adfa.data.splits import read_split, write_split
 from adfa.data.traverse import Traverse
 
-__all__ = ["TOWN_TRAVERSES", "ImageDataset", "Traverse", "TripletDataset", "read_split", "resolve_traverse",
-           "sample_by_distance", "write_split"]
+__all__ = ["ImageDataset", "Traverse", "TripletDataset", "read_split", "resolve_traverse", "sample_by_distance",
+           "write_split"]
 
 
 def __getattr__(name: str):

@@ -7,23 +7,22 @@ from pathlib import Path
 from adfa.cli_tools import UserError
 from adfa.paths import default_town_dir
 
-TOWN_TRAVERSES = ("day-train", "night-train", "day-test", "night-test", "day-ref", "night-query")
-
 
 def resolve_traverse(name_or_path: str | Path, profile: str = "demo") -> Path:
-    """The folder of a traverse: an existing folder as it is; a night-town traverse name (`TOWN_TRAVERSES`)
-    inside `adfa.paths.default_town_dir(profile)`, where the town is made first if it is not there yet."""
+    """The folder of a traverse: an existing folder as it is; a night-town traverse name
+    (`adfa.town.TRAVERSE_NAMES`) inside `adfa.paths.default_town_dir(profile)`, where the town is made first if
+    it is not there yet."""
     path = Path(name_or_path).expanduser()
     if path.is_dir():
         return path
+    from adfa.town import TRAVERSE_NAMES, make_town  # heavy: only when a town name is asked for
+
     name = str(name_or_path)
-    if name not in TOWN_TRAVERSES:
+    if name not in TRAVERSE_NAMES:
         raise UserError(f"{name}: no such traverse folder, and not a night-town traverse "
-                        f"({', '.join(TOWN_TRAVERSES)})")
+                        f"({', '.join(TRAVERSE_NAMES)})")
     town = default_town_dir(profile)
     if not (town / name / "stereo.timestamps").exists():
-        from adfa.town import make_town
-
         print(f"making the {profile} night town in {town} (first use)")
         make_town(town, profile=profile)
     return town / name

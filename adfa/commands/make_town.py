@@ -14,6 +14,7 @@ def configure(parser) -> None:
     parser.add_argument("--out", default=None, help="output folder (default: the data folder's town-<profile>)")
     parser.add_argument("--preview", action="store_true", help="also write a contact sheet and a route map")
     parser.add_argument("--bayer", action="store_true", help="write raw Bayer GBRG images like RobotCar")
+    parser.add_argument("--lidar", action="store_true", help="also simulate lms_front laser scans (SICK LMS-151)")
     parser.add_argument("--overwrite", action="store_true", help="replace another town in --out")
 
 
@@ -23,5 +24,5 @@ def run(args) -> None:
 
     size = parse_size(args.size) if args.size else None
     out = make_town(args.out, profile=args.profile, seed=args.seed, size=size, bayer=args.bayer,
-                    overwrite=args.overwrite, preview=args.preview)
+                    overwrite=args.overwrite, preview=args.preview, lidar=args.lidar)
     print(out)

@@ -86,8 +86,9 @@ def _claim(out: Path, identity: dict, overwrite: bool) -> bool:
 
 
 def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: bool = False,
-              overwrite: bool = False, preview: bool = False, progress: bool = True) -> Path:
-    """Render the whole town (six traverses) into `out` (default: the data folder's town-<profile>)."""
+              overwrite: bool = False, preview: bool = False, progress: bool = True, lidar: bool = False) -> Path:
+    """Render the whole town (six traverses) into `out` (default: the data folder's town-<profile>); with
+    `lidar`, also simulated lms_front scans (`adfa.town.lidar.add_lidar`)."""
     from tqdm import tqdm
 
     from adfa.town.renderer import Renderer
@@ -104,6 +105,9 @@ def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: 
         if preview and not all((out / f).exists() for f in PREVIEW_FILES):
             from adfa.town.preview import write_preview
             write_preview(out)
+        if lidar:
+            from adfa.town.lidar import add_lidar
+            add_lidar(out, progress)
         return out
     summaries = {}
     total = sum(getattr(config, t.frames_field) for t in TRAVERSES)
@@ -131,6 +135,9 @@ def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: 
     if preview:
         from adfa.town.preview import write_preview
         write_preview(out)
+    if lidar:
+        from adfa.town.lidar import add_lidar
+        add_lidar(out, progress)
     return out
 
 

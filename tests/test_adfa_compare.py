@@ -17,6 +17,7 @@ from adfa.commands import ablate_stages, compare, train_cyclegan, train_night
 from adfa.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
 from adfa.train_day.config import PROFILES as DAY_PROFILES
 from adfa.train_night.comparison import paper_targets
+from adfa.train_night.tables import open_test_set
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -114,6 +115,21 @@ def test_ablate_stages_trains_the_four_variants(runs):
     first = (out / "all-stages" / "checkpoints").iterdir().__next__().stat().st_mtime_ns
     ablate_stages.run(parse(ablate_stages, *argv))  # a rerun continues: nothing is trained again
     assert (out / "all-stages" / "checkpoints").iterdir().__next__().stat().st_mtime_ns == first
+
+
+def test_gt_is_exported_once_per_test_traverse(tmp_path):
+    def traverse(name, stamps, metres):
+        t = write_traverse(tmp_path / name, {s: np.zeros((4, 6, 3), np.uint8) for s in stamps})
+        (t.path / "depth").mkdir()
+        for s in stamps:
+            np.save(t.path / "depth" / f"{s}.npy", np.full((4, 6), metres, np.float32))
+        return t.path
+
+    out = tmp_path / "out"
+    first = open_test_set(traverse("a", [1, 2], 5.0), "tiny", None, out)
+    assert first.gt.depth.shape == (2, 4, 6) and (first.gt.depth == 5).all()
+    again = open_test_set(traverse("b", [7, 8, 9], 9.0), "tiny", None, out)  # other frames: exported anew
+    assert again.gt.timestamps.tolist() == [7, 8, 9] and (again.gt.depth == 9).all()
 
 
 def test_paper_targets():

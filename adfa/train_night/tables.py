@@ -32,19 +32,24 @@ class RowResult:
 
 def open_test_set(test: str, profile: str, gt_depths: str | Path | None, out_dir: Path) -> TestSet:
     """The test traverse and its GT: `gt_depths` (from `adfa export-gt`) or, where the traverse has depth/
-    (the night town), exported once to `out_dir`/gt_depths.npz."""
+    (the night town), exported to `out_dir`/gt_depths.npz (again if that file holds other frames)."""
     from adfa.data import Traverse, resolve_traverse
     from adfa.data.ground_truth import export_gt
     from adfa.evaluation.depth_files import load_gt_depths
 
     traverse = Traverse(resolve_traverse(test, profile))
-    if gt_depths is None:
-        if not (traverse.path / "depth").is_dir():
-            raise UserError(f"{traverse.path}: no depth/ folder; pass --gt-depths from `adfa export-gt`")
-        gt_depths = out_dir / GT_FILE
-        if not gt_depths.exists():
-            export_gt(traverse, gt_depths, source="depth")
-    return TestSet(traverse, load_gt_depths(gt_depths))
+    if gt_depths is not None:
+        return TestSet(traverse, load_gt_depths(gt_depths))
+    if not (traverse.path / "depth").is_dir():
+        raise UserError(f"{traverse.path}: no depth/ folder; pass --gt-depths from `adfa export-gt`")
+    path = out_dir / GT_FILE
+    if path.exists():
+        gt = load_gt_depths(path)
+        if np.array_equal(gt.timestamps, traverse.timestamps):
+            return TestSet(traverse, gt)
+        print(f"{path}: holds the GT of other frames; exporting {traverse.path} again")
+    export_gt(traverse, path, source="depth")
+    return TestSet(traverse, load_gt_depths(path))
 
 
 def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, caps: list[float],

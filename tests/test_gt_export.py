@@ -116,9 +116,13 @@ def test_cli_export_and_errors(scanned, tmp_path, capsys):
     write_split(split, stamps[[2, 4]])
     out = tmp_path / "gt.npz"
     code = main(["export-gt", "--traverse", str(scanned), "--split", str(split), "--source", "lidar",
-                 "--poses", "ins", "--window-us", "2e6", "--out", str(out)])
+                 "--poses", "ins", "--window-us", "2e6", "--pixel-rule", "centre", "--compare-depth",
+                 "--out", str(out)])
     assert code == 0
-    assert "2 frames at 128x256 from lidar (ins poses); ground truth covers" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "2 frames at 128x256 from lidar (ins poses); ground truth covers" in printed
+    within = float(printed.split("agreement with depth/: ")[1].split("%")[0])
+    assert 95.0 <= within <= 100.0
     assert list(np.load(out)["timestamps"]) == list(stamps[[2, 4]])
     split.write_text(f"{stamps[2]}\n123\n")
     assert main(["export-gt", "--traverse", str(scanned), "--split", str(split), "--out", str(out)]) == 2

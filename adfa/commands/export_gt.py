@@ -19,6 +19,8 @@ def configure(parser) -> None:
     parser.add_argument("--pixel-rule", choices=("nearest", "centre"), default="nearest",
                         help="lidar points sharing a pixel: the nearest (SDK), or the front-surface point "
                              "closest to the pixel centre")
+    parser.add_argument("--compare-depth", action="store_true",
+                        help="report how well the exported GT agrees with depth/ (night town)")
     parser.add_argument("--camera-models", help="RobotCar SDK models folder (intrinsics, undistortion)")
     parser.add_argument("--extrinsics", help="RobotCar SDK extrinsics folder; default the RobotCar values")
     parser.add_argument("--skip-bad", action="store_true", help="skip bad frames and report them")
@@ -52,8 +54,11 @@ def run(args) -> None:
     source = args.source or ("depth" if (traverse.path / "depth").is_dir() else "lidar")
     summary = export_gt(traverse, args.out, stamps=stamps, source=source, poses=args.poses,
                         window_us=args.window_us, size=args.size, crop=args.crop, extrinsics_dir=args.extrinsics,
-                        pixel_rule=args.pixel_rule)
+                        pixel_rule=args.pixel_rule, compare_depth=args.compare_depth)
     print(f"wrote {args.out}: {summary['frames']} frames at {summary['size'][0]}x{summary['size'][1]} from {source}"
           f"{f' ({args.poses} poses)' if source == 'lidar' else ''}; ground truth covers "
           f"{100 * summary['coverage_mean']:.1f}% of pixels on average (min {100 * summary['coverage_min']:.1f}%), "
           f"{summary['frames_without_gt']} frames have none")
+    if args.compare_depth:
+        print(f"agreement with depth/: {100 * summary['within_2pct']:.1f}% of covered pixels within 2%, "
+              f"{100 * summary['within_5pct']:.1f}% within 5%")

@@ -22,9 +22,12 @@ from adfa.se3 import G_CAMERA_IMAGE
 
 def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str = "depth", poses: str = "vo",
               window_us: float = 1e7, size: tuple[int, int] | None = None, crop: str | None = None,
-              extrinsics_dir: str | Path | None = None, pixel_rule: str = "nearest", progress: bool = True) -> dict:
+              extrinsics_dir: str | Path | None = None, pixel_rule: str = "nearest", compare_depth: bool = False,
+              progress: bool = True) -> dict:
     """Write the ground truth of the frames `stamps` (default all) of `traverse` to `out`; return a summary
-    (frames, size, mean and minimum share of pixels with ground truth, frames without any)."""
+    (frames, size, mean and minimum share of pixels with ground truth, frames without any). With
+    `compare_depth`, also the shares of covered pixels within 2% and 5% of depth/ (the night town's exact
+    depth; moving cars included)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -47,8 +50,14 @@ def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str =
         np.savez_compressed(tmp, depth=depth, timestamps=traverse.timestamps[indices].astype(np.int64))
     shutil.rmtree(parts)
     coverage = (depth > 0).mean(axis=(1, 2))
-    return {"frames": len(indices), "size": list(size), "coverage_mean": float(coverage.mean()),
-            "coverage_min": float(coverage.min()), "frames_without_gt": int((coverage == 0).sum())}
+    summary = {"frames": len(indices), "size": list(size), "coverage_mean": float(coverage.mean()),
+               "coverage_min": float(coverage.min()), "frames_without_gt": int((coverage == 0).sum())}
+    if compare_depth:
+        exact = np.stack([traverse.depth(int(i), size, crop) for i in indices])
+        covered = (depth > 0) & (exact > 0)
+        rel = np.abs(depth[covered] - exact[covered]) / exact[covered]
+        summary.update(within_2pct=float((rel < 0.02).mean()), within_5pct=float((rel < 0.05).mean()))
+    return summary
 
 
 def _parts_folder(out: Path, settings: dict) -> Path:

@@ -65,3 +65,10 @@ def test_pose_decoder_splits_axisangle_then_translation_scaled_by_001():
     axisangle, translation = dec(_features(3, 64, 128))
     torch.testing.assert_close(axisangle, torch.tensor([[0.01, 0.02, 0.03]]).expand(3, 3))
     torch.testing.assert_close(translation, torch.tensor([[0.04, 0.05, 0.06]]).expand(3, 3))
+
+
+def test_disparity_heads_stay_float32_under_autocast():
+    dec = DepthDecoder(ENC18)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        disps = dec(_features(1, 64, 64))
+    assert all(d.dtype == torch.float32 for d in disps)

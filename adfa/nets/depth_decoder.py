@@ -87,5 +87,11 @@ class DepthDecoder(nn.Module):
                 x = torch.cat([x, features[i - 1]], dim=1)
             x = self.decoder[2 * step + 1](x)
             if i < self.num_scales:
-                disps[i] = torch.sigmoid(self.decoder[10 + i](x))
+                disps[i] = self._head(i, x)
         return disps
+
+    def _head(self, scale: int, x: torch.Tensor) -> torch.Tensor:
+        """The disparity head in float32 even under autocast: bfloat16 would quantise disparity (and so
+        depth) to 0.4% steps, coarser than the warping needs."""
+        with torch.autocast(x.device.type, enabled=False):
+            return torch.sigmoid(self.decoder[10 + scale](x.float()))

@@ -31,9 +31,11 @@ def test_index_query_and_recall_curve(street, tmp_path, capsys):
     assert info["kind"] == "flat" and info["count"] == 20 and info["dim"] == 2048 * 4
     assert info["weights"].startswith("random init")
     assert len(pd.read_csv(folder / "frames.csv")) == 20
-    with pytest.warns(UserWarning, match="--top-k 50 exceeds the 20 references"):
-        assert main(["query", "--traverse", str(street / "night"), *COMMON, *work, "--top-k", "50",
-                     "--save-matches", "3"]) == 0
+    capsys.readouterr()
+    assert main(["query", "--traverse", str(street / "night"), *COMMON, *work, "--top-k", "50",
+                 "--save-matches", "3"]) == 0
+    assert "vpr-night query: warning: --top-k 50 exceeds the 20 references in the index; using 20" in \
+        capsys.readouterr().err
     table = pd.read_csv(tmp_path / "obj-c5" / "matches.csv")
     assert list(table.columns) == list(COLUMNS) and len(table) == 8 * 20
     assert table.groupby("query_timestamp")["rank"].apply(list).map(lambda r: r == list(range(1, 21))).all()
@@ -112,3 +114,21 @@ def test_a_query_with_another_model_than_the_index_is_refused():
     check_compatible(index_info, "idx", "obj-c5", {"id": "a.pth:123"}, "same", {**pre, "domain": "night"})
     with pytest.raises(UserError, match="8192 dimensions, but the queries are obj-c5 descriptors of 4096"):
         check_dimensions("idx", index_info, {"method": "obj-c5", "dim": 4096})
+
+
+def test_recall_curve_from_matches_files_names_methods_by_stem(tmp_path, capsys):
+    from vpr_night.matches import matches_table
+
+    q_pos = np.array([[0.0, 0.0], [50.0, 0.0], [100.0, 0.0]])
+    r_pos = np.array([[0.0, 3.0], [50.0, 40.0], [0.0, 0.0]])
+    table = matches_table(np.arange(3), q_pos, np.arange(3), r_pos, np.array([[0], [1], [0]]),
+                          np.zeros((3, 1)))
+    table.to_csv(tmp_path / "mine.csv", index=False)
+    assert main(["recall-curve", "--matches", str(tmp_path / "mine.csv"), "--max-radius", "50",
+                 "--out", str(tmp_path / "out")]) == 0
+    assert "mine.csv: only 1 ranks per query; recall@5 left out" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "recall_curve.json").read_text())["methods"]["mine"]
+    assert summary["recall_at_25m"] == {"1": pytest.approx(1 / 3), "5": None, "10": None, "20": None}
+    curve = pd.read_csv(tmp_path / "out" / "recall_curve.csv")
+    assert len(curve) == 51 and set(curve["method"]) == {"mine"}
+    assert curve.set_index("radius_m")["recall"][[2, 3, 40, 50]].tolist() == pytest.approx([0, 1 / 3, 2 / 3, 2 / 3])

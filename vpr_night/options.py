@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
+import warnings
 from pathlib import Path
 
 from adfa.cli_tools import UserError
@@ -73,3 +76,15 @@ def context(args, config: VPRConfig):
                    night_model=args.night_model, workdir=args.workdir, profile=args.profile,
                    size=(config.height, config.width),
                    train_frames=lambda: frames_for(args, args.train_traverse, config))
+
+
+@contextlib.contextmanager
+def warnings_to_stderr(prog: str):
+    """Show the library's warnings (k clamped, index settings reduced) as one `prog: warning: ...` line each."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            for w in caught:
+                print(f"{prog}: warning: {w.message}", file=sys.stderr)

@@ -24,7 +24,7 @@ def run(args) -> None:
     from vpr_night.describe import describe
     from vpr_night.index import IndexParams
     from vpr_night.indexing import build_method_index
-    from vpr_night.options import context, frames_for, vpr_config
+    from vpr_night.options import context, frames_for, vpr_config, warnings_to_stderr
 
     config = vpr_config(args)
     frames = frames_for(args, args.traverse, config)
@@ -37,7 +37,8 @@ def run(args) -> None:
         extractor = make_extractor(method, ctx)
         descriptors, meta = describe(frames, extractor, "day", folder, ctx.size, config.batch_size,
                                      "float16" if args.float16 else "float32")
-        info = build_method_index(folder, descriptors, meta, params)
+        with warnings_to_stderr("vpr-night index"):
+            info = build_method_index(folder, descriptors, meta, params)
         mem = info["memory_bytes"]
         print(f"{method}: {meta['count']} x {meta['dim']} descriptors ({meta['weights']}); {info['kind']} index, "
               f"{mem['per_descriptor']} B/descriptor + {mem['fixed']} B -> {folder}")

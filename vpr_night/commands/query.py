@@ -22,8 +22,6 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    import warnings
-
     from adfa.cli_tools import UserError
     from adfa.fileio import atomic_path, write_json
     from vpr_night.confs import make_extractor
@@ -31,7 +29,7 @@ def run(args) -> None:
     from vpr_night.index import search
     from vpr_night.indexing import check_compatible, check_dimensions, open_method_index
     from vpr_night.matches import matches_table
-    from vpr_night.options import context, frames_for, vpr_config
+    from vpr_night.options import context, frames_for, vpr_config, warnings_to_stderr
     from vpr_night.recall import POSITIVE_RADIUS_M, recall_at_n
 
     if args.index_dir is not None and len(args.method) != 1:
@@ -50,8 +48,7 @@ def run(args) -> None:
         descriptors, meta = describe(frames, extractor, "night", args.workdir / method / "query", ctx.size,
                                      config.batch_size, "float16" if args.float16 else "float32")
         check_dimensions(folder, info, meta)
-        with warnings.catch_warnings():
-            warnings.simplefilter("always")
+        with warnings_to_stderr("vpr-night query"):
             distances, neighbours = search(index, descriptors, args.top_k or config.top_k)
         table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
                               refs[["northing", "easting"]].to_numpy(), neighbours, distances)

@@ -40,7 +40,7 @@ def _sources(args) -> dict[str, tuple[Path, dict]]:
 
 
 def run(args) -> None:
-    import warnings
+    import sys
 
     import pandas as pd
 
@@ -62,7 +62,8 @@ def run(args) -> None:
         at_n = recall_at_n(errors, RECALL_VALUES, POSITIVE_RADIUS_M)
         for n in RECALL_VALUES:
             if n > ranks and not complete:
-                warnings.warn(f"{path}: only {ranks} ranks per query; recall@{n} left out", stacklevel=1)
+                print(f"vpr-night recall-curve: warning: {path}: only {ranks} ranks per query; recall@{n} left out",
+                      file=sys.stderr)
                 at_n[n] = None
         weights = side.get("weights", "weights not recorded")
         label = side.get("label", name)

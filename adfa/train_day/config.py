@@ -62,7 +62,7 @@ class TrainDayConfig:
 
 
 PROFILES = {
-    "tiny": TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=2),
+    "tiny": TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=4),
     # 64x128 on a 2-core CPU: one stage of the 20-minute demo
     "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, log_every=10, checkpoint_every=50),
     # the paper (Sec. 4.1-4.2): 256x512, ResNet18, 40 epochs; Monodepth2's batch size 12

@@ -1,0 +1,87 @@
+"""The demo pipeline: stage commands parse, done stages are skipped, an interrupted run resumes."""
+
+import pytest
+
+from adfa.cli_tools import UserError
+from vpr_night.demo import build_stages, run_stages
+
+
+def _parser(cli):
+    import adfa.commands
+    import vpr_night.commands
+    from adfa.cli_tools import build_parser
+
+    package = adfa.commands if cli == "adfa" else vpr_night.commands
+    return build_parser(cli, "", package)
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_every_stage_is_a_valid_command_line(tmp_path, full):
+    stages = build_stages("tiny", tmp_path, full=full)
+    names = [s.name for s in stages]
+    assert len(names) == len(set(names))
+    assert ("ablate-stages" in names) == full
+    parsers = {cli: _parser(cli) for cli in ("adfa", "vpr-night")}
+    for stage in stages:
+        args = parsers[stage.cli].parse_args(list(stage.argv))  # exits on an unknown flag
+        assert args.command == stage.argv[0]
+
+
+def test_trainers_resume_an_interrupted_run(tmp_path):
+    fresh = {s.name: s.argv for s in build_stages("tiny", tmp_path)}
+    assert "--resume" not in fresh["md2-day"]
+    (tmp_path / "runs" / "md2-day").mkdir(parents=True)
+    (tmp_path / "runs" / "md2-day" / "run.json").write_text("{}")
+    again = {s.name: s.argv for s in build_stages("tiny", tmp_path)}
+    assert again["md2-day"][-1] == "--resume" and "--resume" not in again["md2-night"]
+
+
+def test_run_stages_skips_done_stages_and_stops_on_failure(tmp_path):
+    stages = build_stages("tiny", tmp_path)[:4]
+    ran = []
+
+    def flaky(stage):
+        ran.append(stage.name)
+        if stage.name == stages[2].name and ran.count(stage.name) == 1:
+            raise UserError("killed")
+
+    with pytest.raises(UserError, match="killed"):
+        run_stages(stages, tmp_path, run=flaky, log=lambda _: None)
+    assert ran == [s.name for s in stages[:3]]
+    timings = run_stages(stages, tmp_path, run=flaky, log=lambda _: None)
+    assert ran == [s.name for s in stages[:3]] + [stages[2].name, stages[3].name]
+    assert set(timings) == {s.name for s in stages}
+    messages = []
+    run_stages(stages, tmp_path, run=flaky, log=messages.append)
+    assert all("done already" in m for m in messages)
+
+
+def test_unknown_profile_is_refused(tmp_path):
+    with pytest.raises(UserError, match="tiny or demo"):
+        build_stages("paper", tmp_path)
+
+
+def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
+    import json
+
+    from vpr_night.report import write_report
+
+    monkeypatch.setenv("VPR_NIGHT_DATA", str(tmp_path / "data"))
+    metrics = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
+
+    def results(abs_rel):
+        return {cap: dict(zip(metrics, (abs_rel, 1.0, 5.0, 0.3, 0.7, 0.9, 0.95), strict=True)) for cap in ("40", "60")}
+
+    depth = tmp_path / "depth"
+    depth.mkdir()
+    rows = [{"name": "Monodepth2 (Day)", "results": results(0.5), "protocol": "monodepth2"},
+            {"name": "ADFA", "results": results(0.25), "protocol": "monodepth2"}]
+    (depth / "table1.json").write_text(json.dumps({"caps": ["40", "60"], "rows": rows}))
+    (depth / "day-test.json").write_text(json.dumps({"results": results(0.2)}))
+    (tmp_path / "timings.json").write_text(json.dumps({"town": 60.0, "md2-day": 120.0}))
+    text = write_report("tiny", tmp_path).read_text()
+    assert "| ADFA | **0.2500** |" in text
+    assert "| 40 m | 0.2000 | 0.5000 | 2.50x |" in text  # the day model's night/day gap
+    assert "ADFA (with Oxford) — paper, RobotCar | 0.2005" in text
+    assert "Total: 3.0 minutes." in text
+    assert "Study 2" in text and "(not run)" in text

@@ -1,0 +1,26 @@
+"""Run the whole pipeline on the embedded night town and write `<workdir>/report.md`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+HELP = ("the one-command demo: night town, day model, ADFA and baselines, depth tables, place recognition "
+        "and the recall curve, with a report")
+
+
+def configure(parser) -> None:
+    parser.add_argument("--profile", default="demo", choices=("tiny", "demo"),
+                        help="tiny: a couple of minutes; demo: about 20 minutes on a 2-core CPU")
+    parser.add_argument("--workdir", type=Path, help="where runs, tables and pictures go (default: runs/<profile>)")
+    parser.add_argument("--full", action="store_true",
+                        help="also the stage ablation (Table 2) and the other-town ADFA row of Table 1")
+
+
+def run(args) -> None:
+    from vpr_night.demo import build_stages, run_stages
+    from vpr_night.report import write_report
+
+    workdir = args.workdir or Path("runs") / args.profile
+    workdir.mkdir(parents=True, exist_ok=True)
+    run_stages(build_stages(args.profile, workdir, full=args.full), workdir)
+    print(f"report: {write_report(args.profile, workdir)}")

@@ -1,0 +1,139 @@
+"""The one-command demo: the paper's two studies on the embedded night town.
+
+Each stage is one toolkit command (run in-process through its CLI, so the demo does exactly what a user
+typing the commands would). A stage is done when its marker `<workdir>/stages/<name>.done` exists; trainers
+are re-entered with `--resume`, so a second run after an interruption continues where the first stopped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from adfa.cli_tools import UserError
+from adfa.fileio import read_json, write_json, write_text
+from adfa.paths import default_town_dir
+
+# The paper's Fig. 5 methods: ours, the unadapted day encoder, NetVLAD and its conv5, ResNet50, RefineNet.
+VPR_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
+
+# Expected seconds per stage on the 2-core development machine (for the ETA line), by profile.
+_ESTIMATES = {
+    "tiny": {"town": 20, "train": 8, "eval": 10, "vpr": 20},
+    "demo": {"town": 180, "train": 150, "eval": 40, "vpr": 90},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One step of the demo: `argv` is run by `cli` (adfa or vpr-night); `estimate_s` feeds the ETA."""
+
+    name: str
+    cli: str
+    argv: tuple[str, ...]
+    estimate_s: float
+
+
+def _format_duration(seconds: float) -> str:
+    minutes, secs = divmod(int(round(seconds)), 60)
+    return f"{minutes}m{secs:02d}s" if minutes else f"{secs}s"
+
+
+def _train(run: Path, argv: list[str]) -> tuple[str, ...]:
+    """A trainer's argv, resuming when its run folder was started by an earlier, interrupted demo."""
+    return (*argv, "--out", str(run), *(["--resume"] if (run / "run.json").exists() else []))
+
+
+def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]:
+    """The demo's stages in order; `full` adds the stage ablation (Table 2) and the other-town ADFA row."""
+    if profile not in _ESTIMATES:
+        raise UserError(f"the demo runs the tiny or demo profile, not {profile!r}")
+    est = _ESTIMATES[profile]
+    town = default_town_dir(profile)
+    runs, gt, depth, vpr = workdir / "runs", workdir / "gt", workdir / "depth", workdir / "vpr"
+    p = ["--profile", profile]
+    stages = [
+        Stage("town", "adfa", ("make-town", *p, "--preview"), est["town"]),
+        *[Stage(f"gt-{name}", "adfa", ("export-gt", "--traverse", name, *p, "--split",
+                                        str(town / "splits" / f"{name}.txt"), "--out", str(gt / f"{name}.npz")),
+                est["eval"] / 4)
+          for name in ("night-test", "day-test")],
+        Stage("md2-day", "adfa", _train(runs / "md2-day", ["train-day", "--traverse", "day-train", *p]),
+              est["train"]),
+        Stage("md2-night", "adfa", _train(runs / "md2-night", ["train-day", "--traverse", "night-train", *p]),
+              est["train"]),
+        Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p]),
+              est["train"]),
+        Stage("cyclegan", "adfa", _train(runs / "cyclegan",
+                                         ["train-cyclegan", "--day-model", str(runs / "md2-day"), *p]),
+              est["train"]),
+    ]
+    other: list[str] = []
+    if full:
+        other_town = workdir / "town-seed1"
+        stages += [
+            Stage("town-seed1", "adfa", ("make-town", *p, "--seed", "1", "--out", str(other_town)), est["town"]),
+            Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
+                "train-day", "--traverse", str(other_town / "day-train"), *p]), est["train"]),
+            Stage("adfa-other", "adfa", _train(runs / "adfa-other", [
+                "train-night", "--day-model", str(runs / "md2-day-seed1"), *p]), est["train"]),
+            Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
+                                            "--gt-depths", str(gt / "night-test.npz"), "--out",
+                                            str(depth / "ablation")), 4 * est["train"]),
+        ]
+        other = ["--adfa-other", str(runs / "adfa-other")]
+    stages += [
+        Stage("eval-day-test", "adfa", ("eval-depth", "--model", str(runs / "md2-day"), "--traverse", "day-test",
+                                        *p, "--gt-depths", str(gt / "day-test.npz"), "--name", "Monodepth2 (Day)",
+                                        "--json", str(depth / "day-test.json")), est["eval"] / 2),
+        Stage("compare", "adfa", ("compare", "--md2-day", str(runs / "md2-day"), "--md2-night",
+                                  str(runs / "md2-night"), "--cyclegan", str(runs / "cyclegan"), "--adfa",
+                                  str(runs / "adfa"), *other, *p, "--gt-depths", str(gt / "night-test.npz"),
+                                  "--out", str(depth)), est["eval"]),
+    ]
+    models = ("--method", *VPR_METHODS, "--day-model", str(runs / "md2-day"), "--night-model",
+              str(runs / "adfa"), "--train-traverse", "day-train", *p, "--workdir", str(vpr))
+    stages += [
+        Stage("vpr-index", "vpr-night", ("index", "--traverse", "day", *models), est["vpr"]),
+        Stage("vpr-query", "vpr-night", ("query", "--traverse", "night", *models, "--save-matches", "6"),
+              est["vpr"] / 2),
+        Stage("recall-curve", "vpr-night", ("recall-curve", "--workdir", str(vpr)), est["vpr"] / 10),
+    ]
+    return stages
+
+
+def _run_cli(stage: Stage) -> None:
+    if stage.cli == "adfa":
+        from adfa.cli import main
+    else:
+        from vpr_night.cli import main
+    code = main(list(stage.argv))
+    if code:
+        raise UserError(f"demo stage {stage.name} failed (exit {code}): {stage.cli} {' '.join(stage.argv)}")
+
+
+def run_stages(stages: list[Stage], workdir: Path, run: Callable[[Stage], None] = _run_cli,
+               log: Callable[[str], None] = print) -> dict[str, float]:
+    """Run the stages not yet done, in order; returns and records (`timings.json`) each one's seconds."""
+    markers = workdir / "stages"
+    timings_path = workdir / "timings.json"
+    timings: dict[str, float] = read_json(timings_path) if timings_path.exists() else {}
+    remaining = sum(s.estimate_s for s in stages if not (markers / f"{s.name}.done").exists())
+    for number, stage in enumerate(stages, 1):
+        prefix = f"[{number}/{len(stages)}] {stage.name}"
+        marker = markers / f"{stage.name}.done"
+        if marker.exists():
+            log(f"{prefix}: done already")
+            continue
+        log(f"{prefix}: {stage.cli} {' '.join(stage.argv)}\n{prefix}: about {_format_duration(stage.estimate_s)}"
+            f" (all remaining stages: about {_format_duration(remaining)})")
+        start = time.perf_counter()
+        run(stage)
+        timings[stage.name] = round(time.perf_counter() - start, 1)
+        remaining -= stage.estimate_s
+        write_json(timings_path, timings)
+        write_text(marker, f"{stage.cli} {' '.join(stage.argv)}\n")
+        log(f"{prefix}: done in {_format_duration(timings[stage.name])}")
+    return timings

@@ -1,0 +1,136 @@
+"""`<workdir>/report.md`: the demo's tables and pictures, the training budgets, configs and timings.
+
+Everything in the report is read from the files the demo's stages wrote; the paper's published numbers
+(Oxford RobotCar, not our data) stand beside ours for orientation, marked as such.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from adfa.evaluation.published import ADFA_TABLE1, ADFA_TABLE2_40M
+from adfa.evaluation.report import to_markdown
+from adfa.fileio import read_json, write_text
+from adfa.paths import default_town_dir
+from adfa.runs import code_version
+
+_TRAINED_RUNS = ("md2-day", "md2-night", "adfa", "cyclegan", "md2-day-seed1", "adfa-other")
+
+
+def _picture(workdir: Path, path: Path, caption: str) -> list[str]:
+    """A Markdown image line for `path` (copied under `<workdir>/figures/` when it lies outside)."""
+    if not path.exists():
+        return []
+    if workdir not in path.resolve().parents:
+        target = workdir / "figures" / path.name
+        target.parent.mkdir(exist_ok=True)
+        shutil.copyfile(path, target)
+        path = target
+    return [f"![{caption}]({path.resolve().relative_to(workdir.resolve())})", "", f"*{caption}*", ""]
+
+
+def _published_rows() -> list[dict[str, Any]]:
+    names = sorted({name for rows in ADFA_TABLE1.values() for name in rows}, key=list(ADFA_TABLE1["40"]).index)
+    return [{"name": f"{name} — paper, RobotCar", "results": {cap: ADFA_TABLE1[cap][name] for cap in ("40", "60")}}
+            for name in names]
+
+
+def _depth_section(workdir: Path) -> list[str]:
+    depth = workdir / "depth"
+    lines = ["## Study 1: night-time depth (the paper's Table 1)", ""]
+    table = depth / "table1.json"
+    if not table.exists():
+        return lines + ["(not run)", ""]
+    rows = read_json(table)["rows"]
+    lines += ["Night-town `night-test`, protocol "
+              f"`{rows[0].get('protocol', 'monodepth2')}` (per-image median scaling, caps 40 and 60 m):", "",
+              to_markdown(rows)]
+    targets = depth / "targets.json"
+    if targets.exists():
+        lines += ["Checks of the paper's ordering (issue targets, 40 m):", ""]
+        lines += [f"- {'met' if c['met'] else 'MISSED'}: {c['target']} ({c['value']})"
+                  for c in read_json(targets)["checks"]]
+        lines.append("")
+    day_test = depth / "day-test.json"
+    if day_test.exists():
+        day = read_json(day_test)["results"]
+        night = next(r for r in rows if r["name"].startswith("Monodepth2 (Day)"))["results"]
+        lines += ["The domain gap: the day model on `day-test` against `night-test` (Abs Rel):", "",
+                  "| cap | day-test | night-test | night / day |", "|---|---:|---:|---:|"]
+        lines += [f"| {cap} m | {day[cap]['abs_rel']:.4f} | {night[cap]['abs_rel']:.4f} | "
+                  f"{night[cap]['abs_rel'] / day[cap]['abs_rel']:.2f}x |" for cap in day if cap in night]
+        lines.append("")
+    ablation = depth / "ablation" / "table2.json"
+    if ablation.exists():
+        lines += ["### Stage ablation (Table 2, 40 m)", "", to_markdown(read_json(ablation)["rows"], caps=["40"])]
+        lines += ["Paper (RobotCar): " + "; ".join(f"{k} {v['abs_rel']:.4f}" for k, v in ADFA_TABLE2_40M.items()),
+                  ""]
+    lines += _picture(workdir, depth / "fig4_qualitative.png",
+                      "Night input, Monodepth2 (Day) depth, CycleGAN image and depth, ADFA depth, ground truth")
+    lines += _picture(workdir, depth / "failure_cases.png", "The worst night frames by Abs Rel, with error maps")
+    lines += ["Published on Oxford RobotCar (other data, for orientation only):", "",
+              to_markdown(_published_rows(), bold_best=False)]
+    return lines
+
+
+def _vpr_section(workdir: Path) -> list[str]:
+    vpr = workdir / "vpr"
+    lines = ["## Study 2: day-night place recognition (the paper's Fig. 5)", ""]
+    curve = vpr / "recall_curve.json"
+    if not curve.exists():
+        return lines + ["(not run)", ""]
+    methods = read_json(curve)["methods"]
+    lines += ["Day reference `day-ref` against night queries `night-query`; top-1 match within r metres (GPS).",
+              "", "| method | weights | queries | R@1 | R@5 | R@10 | R@20 (25 m) |",
+              "|---|---|---:|---:|---:|---:|---:|"]
+    for name, m in methods.items():
+        r = m["recall_at_25m"]
+        lines.append(f"| {m.get('label', name)} | {m.get('weights', '')} | {m['queries']} | "
+                     + " | ".join(f"{100 * r[k]:.1f}" for k in ("1", "5", "10", "20")) + " |")
+    lines.append("")
+    lines += _picture(workdir, vpr / "recall_curve.png", "Recall against localisation radius, 0-100 m")
+    lines += _picture(workdir, vpr / "matches.png", "Night queries, their ground-truth reference and each "
+                      "method's top match (green within 25 m, red beyond)")
+    return lines
+
+
+def _runs_section(workdir: Path, timings: dict[str, float]) -> list[str]:
+    lines = ["## Training budgets and resolved configurations", "",
+             "| run | kind | steps | batch | size | seconds |", "|---|---|---:|---:|---|---:|"]
+    configs = []
+    for name in _TRAINED_RUNS:
+        info_path = workdir / "runs" / name / "run.json"
+        if not info_path.exists():
+            continue
+        info = read_json(info_path)
+        c = info["config"]
+        size = f"{c.get('height', '?')}x{c.get('width', '?')}"
+        lines.append(f"| {name} | {info['kind']} | {c.get('steps', '?')} | {c.get('batch_size', '?')} | {size} | "
+                     f"{timings.get(name, float('nan')):.0f} |")
+        configs += [f"<details><summary>{name}: run.json</summary>", "", "```json",
+                    json.dumps(info, indent=2, sort_keys=True), "```", "", "</details>", ""]
+    return lines + [""] + configs
+
+
+def write_report(profile: str, workdir: Path) -> Path:
+    """Write `<workdir>/report.md` from the demo's outputs; returns its path."""
+    workdir = Path(workdir)
+    timings_path = workdir / "timings.json"
+    timings = read_json(timings_path) if timings_path.exists() else {}
+    town = default_town_dir(profile)
+    lines = [f"# vpr-night demo report (profile `{profile}`)", "",
+             f"Code version `{code_version()}`; made by `vpr-night demo --profile {profile} --workdir {workdir}`.",
+             "Every number below comes from the files of this run; rerun the command to reproduce it.", "",
+             "## The night town", ""]
+    lines += _picture(workdir, town / "preview.png", "Day and night of the same poses, depth and semantics")
+    lines += _picture(workdir, town / "route-map.png", "The traverses of the town")
+    lines += _depth_section(workdir) + _vpr_section(workdir) + _runs_section(workdir, timings)
+    lines += ["## Timings per stage", "", "| stage | seconds |", "|---|---:|"]
+    lines += [f"| {name} | {seconds:.1f} |" for name, seconds in timings.items()]
+    lines += ["", f"Total: {sum(timings.values()) / 60:.1f} minutes.", ""]
+    path = workdir / "report.md"
+    write_text(path, "\n".join(lines))
+    return path

@@ -145,6 +145,17 @@ def test_step_updates_discriminators_and_lowers_night_loss():
     assert all(p.grad is None for p in nets.day_encoder.parameters())
 
 
+@pytest.mark.parametrize("adapt_bn", [True, False])
+def test_night_batchnorm_follows_night_batches_or_keeps_day_statistics(adapt_bn):
+    nets = build_night_networks(_encoder(), (4, 5), 32)
+    update = AdversarialStep(nets, dataclasses.replace(PROFILES["tiny"], adapt_bn=adapt_bn))
+    update.train_mode()
+    stats_before = nets.night_encoder.stages[0][1].running_mean.clone()
+    update(Images(2, False, 1).images, Images(2, True, 2).images)
+    assert nets.night_encoder.training is adapt_bn and not nets.day_encoder.training
+    assert torch.equal(nets.night_encoder.stages[0][1].running_mean, stats_before) is not adapt_bn
+
+
 def test_train_night_freezes_day_encoder_and_writes_the_run(tmp_path):
     encoder = _encoder()
     day_before = _state(encoder)

@@ -15,7 +15,7 @@ NUM_STAGES = 5
 
 
 def parse_stages(text: str) -> tuple[int, ...]:
-    """"3,4,5" -> (3, 4, 5): the encoder stages cnv-i to adapt, each 1..5, sorted, no repeats."""
+    """Parse "3,4,5" -> (3, 4, 5): the encoder stages cnv-i to adapt, each 1..5, sorted, no repeats."""
     try:
         stages = tuple(sorted({int(part) for part in text.split(",") if part.strip()}))
     except ValueError:

@@ -81,6 +81,7 @@ def test_run_folder_and_log(reference_run):
     records = run.read_log()
     assert [r["step"] for r in records] == [1, 2, 3]
     assert all(0 < r["loss"] < 1 and 0 <= r["automask_kept"] <= 1 for r in records)
+    assert records[-1]["photometric"] < records[0]["photometric"]  # it learns the wall
     assert [r["lr"] for r in records] == [1e-4, 1e-4, 5e-5]  # halved from step 3/5 * 3 = 1.8 (0-based) on
     assert (out / "loss.png").read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in run.checkpoint_dir.iterdir()) == ["step-00000002.pt", "step-00000003.pt"]

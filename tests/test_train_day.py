@@ -116,18 +116,28 @@ def test_sigkill_loses_only_steps_since_the_checkpoint_and_resume_is_exact(tmp_p
         assert torch.equal(tensor, reference[name]), name
 
 
-def test_ctrl_c_checkpoints_the_last_whole_step(tmp_path):
-    out = tmp_path / "run"
-    proc = _script("--out", out, "--steps", 40, "--checkpoint-every", 100, "--delay", 0.1)
-    deadline = time.time() + 60
-    while not (out / "log.jsonl").exists() and time.time() < deadline:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode != 0 and "KeyboardInterrupt" in err
-    run = RunDir(out)
-    last = run.read_log()[-1]["step"]
-    assert 1 <= last < 40 and run.latest_checkpoint().name == f"step-{last:08d}.pt"
+class _CtrlCAt(WallTriplets):
+    """Sends this process SIGINT (Ctrl-C) while loading sample number `at`."""
+
+    def __init__(self, at):
+        super().__init__()
+        self.at, self.loaded = at, 0
+
+    def __getitem__(self, i):
+        self.loaded += 1
+        if self.loaded == self.at:
+            os.kill(os.getpid(), signal.SIGINT)
+        return super().__getitem__(i)
+
+
+def test_ctrl_c_checkpoints_the_last_whole_step(tmp_path, one_thread):
+    run = RunDir(tmp_path / "run")
+    config = dataclasses.replace(TINY, steps=40, checkpoint_every=100)
+    with pytest.raises(KeyboardInterrupt):
+        train_day(run, config, _CtrlCAt(at=3), setup("cpu"))  # during the first sample of step 2
+    assert [r["step"] for r in run.read_log()] == [1, 2]  # step 2 is finished, then the run stops
+    assert run.latest_checkpoint().name == "step-00000002.pt"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_torchrun_two_cpu_processes_stay_in_sync(tmp_path):

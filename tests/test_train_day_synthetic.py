@@ -1,7 +1,8 @@
 """A synthetic TripletDataset (a textured wall seen by a camera moving towards it) and a training script.
 
 Run as a script (also under torchrun) it trains the tiny profile on this data:
-    python tests/test_train_day_synthetic.py --out RUN [--steps N] [--resume] [--delay S] [--checksum FILE]
+    python tests/test_train_day_synthetic.py --out RUN [--steps N] [--delay S] [--checksum FILE]
+(a checkpoint after every step).
 The tests here check that the data is geometrically consistent with the training loss.
 """
 
@@ -95,8 +96,6 @@ def main(argv=None):
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", required=True)
     parser.add_argument("--steps", type=int, default=3)
-    parser.add_argument("--checkpoint-every", type=int, default=1)
-    parser.add_argument("--resume", action="store_true")
     parser.add_argument("--delay", type=float, default=0.0, help="seconds per sample (to be killed mid-run)")
     parser.add_argument("--checksum", help="write this rank's final parameter sum here (+ .<rank>)")
     args = parser.parse_args(argv)
@@ -107,11 +106,10 @@ def main(argv=None):
     from adfa.train_day.distributed import setup, teardown
     from adfa.train_day.loop import train_day
 
-    config = dataclasses.replace(PROFILES["tiny"], steps=args.steps, checkpoint_every=args.checkpoint_every)
+    config = dataclasses.replace(PROFILES["tiny"], steps=args.steps, checkpoint_every=1)
     ctx = setup("cpu")
     try:
-        result = train_day(RunDir(args.out), config, WallTriplets(delay=args.delay), ctx, profile="tiny",
-                           resume=args.resume)
+        result = train_day(RunDir(args.out), config, WallTriplets(delay=args.delay), ctx, profile="tiny")
         if args.checksum:
             sums = {name: float(p.double().sum()) for name, p in result.model.named_parameters()}
             Path(f"{args.checksum}.{ctx.rank}").write_text(json.dumps(sums))

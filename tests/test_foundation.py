@@ -87,3 +87,13 @@ def test_run_dir_resume_rules(tmp_path):
         f.write('{"step": 2, "lo')  # a kill mid-line
     assert run.read_log() == [{"step": 1, "loss": 0.5}]
     assert run.latest_checkpoint() is None
+
+
+def test_atomic_files_get_ordinary_permissions(tmp_path):
+    import os
+    import stat
+
+    write_json(tmp_path / "a.json", {})
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o666 & ~umask

@@ -133,7 +133,7 @@ def test_step_updates_discriminators_and_lowers_night_loss():
     update.train_mode()
     day, night = Images(2, False, 1).images, Images(2, True, 2).images
     disc_before = _state(nets.discriminators)
-    fn_before = build_night_networks(_encoder(), (3, 4, 5), 32).night_encoder.train()
+    fn_before = build_night_networks(_encoder(), (3, 4, 5), 32).night_encoder.train(config.adapt_bn)
     metrics = update(day, night)
     assert set(metrics) >= {"loss_d", "loss_fn", "acc_cnv3", "acc_cnv4", "acc_cnv5", "logit_std_cnv5"}
     assert any(not torch.equal(v, nets.discriminators.state_dict()[k]) for k, v in disc_before.items())

@@ -18,8 +18,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-size", type=int, help="override the profile's batch size")
     parser.add_argument("--patch-reduction", choices=("mean", "sum"),
                         help="mean (default) or the paper's sum of the losses over each D_i's patches")
-    parser.add_argument("--frozen-bn", action="store_true",
-                        help="keep F_d's BatchNorm statistics in F_n (default: F_n's BatchNorm follows night batches)")
+    parser.add_argument("--adapt-bn", action="store_true",
+                        help="F_n's BatchNorm follows the night batches (AdaBN-like); default: F_d's statistics")
     parser.add_argument("--seed", type=int)
     parser.add_argument("--out", required=True, metavar="RUN", help="the night-encoder run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> None:
     stages = parse_stages(args.adapt_stages) if args.adapt_stages else None
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       adapt_stages=stages, patch_reduction=args.patch_reduction, seed=args.seed,
-                      adapt_bn=False if args.frozen_bn else None)
+                      adapt_bn=True if args.adapt_bn else None)
     for name in ("steps", "batch_size"):
         if getattr(config, name) < 1:
             raise UserError(f"--{name.replace('_', '-')} must be at least 1")

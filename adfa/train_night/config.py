@@ -14,7 +14,10 @@ class NightConfig:
     betas: tuple[float, float] = (0.9, 0.999)  # the paper names Adam only: Monodepth2's (torch's default) betas
     patch_reduction: str = "mean"  # see adfa.adversarial for why not the paper's sum
     disc_max_width: int = 256
-    adapt_bn: bool = True  # F_n's BatchNorm layers track night statistics (train mode); False keeps F_d's
+    # F_n's BatchNorm in eval mode keeps F_d's statistics, so F_n = F_d exactly at the start and only the
+    # adversarial loss moves it (the paper's reading). True: BatchNorm follows the night batches (train mode).
+    # A 60-step day model on the tiny town gave night-test Abs Rel 0.552 (False) vs 0.625 (True), day 0.576.
+    adapt_bn: bool = False
     log_every: int = 10
     checkpoint_every: int = 100
     collapse_accuracy: float = 0.99  # a D_i this accurate ...

@@ -79,6 +79,7 @@ def test_compare_writes_table1_targets_and_figures(runs):
                                                                     str(root / "adfa")}
     md = (out / "table1.md").read_text()
     assert "**Max depth 40 m**" in md and "| ADFA |" in md
+    assert f"- ADFA: `{root / 'adfa'}` (night-encoder, step-00000001.pt)" in md
     targets = json.loads((out / "targets.json").read_text())
     ratio = adfa_row["results"]["40"]["abs_rel"] / day_row["results"]["40"]["abs_rel"]
     assert targets["checks"][0]["met"] == (ratio <= 0.6)

@@ -76,10 +76,15 @@ def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, c
 
 
 def write_tables(rows: list[dict[str, Any]], out_dir: Path, stem: str) -> list[Path]:
-    """<stem>.md, <stem>.csv and <stem>.json in `out_dir`."""
-    from adfa.evaluation.report import write_table
+    """<stem>.md (the tables, then the run of each row), <stem>.csv and <stem>.json in `out_dir`."""
+    from adfa.evaluation.report import to_markdown, write_table
+    from adfa.fileio import write_text
 
-    paths = [out_dir / f"{stem}{suffix}" for suffix in (".md", ".csv", ".json")]
-    for path in paths:
-        write_table(rows, path)
+    runs = "\n".join(f"- {r['name']}: `{r['run']}` ({r['kind']}, {r['checkpoint']})" for r in rows)
+    markdown = out_dir / f"{stem}.md"
+    write_text(markdown, f"{to_markdown(rows)}\nRuns:\n\n{runs}\n")
+    paths = [markdown]
+    for suffix in (".csv", ".json"):
+        paths.append(out_dir / f"{stem}{suffix}")
+        write_table(rows, paths[-1])
     return paths

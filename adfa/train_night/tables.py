@@ -57,6 +57,7 @@ def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, c
     """Predict the GT frames of the test traverse with the run's depth predictor (`adfa.model.load_predictor`,
     unless the caller holds it already as `predictor`) and score them."""
     from adfa.evaluation.evaluate import evaluate_depths
+    from adfa.evaluation.report import result_row
     from adfa.model import load_predictor
     from adfa.predict import predict_traverse
 
@@ -70,8 +71,8 @@ def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, c
     depths = predict_traverse(predictor, test.traverse, test.gt.timestamps, batch_size)
     evaluation = evaluate_depths(test.gt.depth, depths, protocol, caps, test.gt.timestamps,
                                  f"{name} ({run.path}) vs {test.gt.path}")
-    row = {"name": name, "run": str(run.path), "kind": info["kind"], "checkpoint": latest.name,
-           "traverse": str(test.traverse.path), "gt_depths": str(test.gt.path), **evaluation.to_dict()}
+    row = result_row(name, evaluation, run=str(run.path), kind=info["kind"], checkpoint=latest.name,
+                     traverse=str(test.traverse.path), gt_depths=str(test.gt.path))
     return RowResult(row, evaluation, depths, predictor)
 
 

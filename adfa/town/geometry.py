@@ -208,32 +208,31 @@ class Geometry:
     def solid_count(self) -> int:
         return sum(len(bt) for bt in self.batches)
 
-    def triangles(self) -> np.ndarray:
-        """(T*3, 18) float32 vertices of all solids."""
-        if not self.batches:
-            return np.zeros((0, VERTEX_FLOATS), np.float32)
-        return np.concatenate([bt.vertices.reshape(-1, VERTEX_FLOATS) for bt in self.batches])
-
-    def cells(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Triangles sorted by ground cell: (vertices (T*3, 18), ranges (C, 2) first/count, aabbs (C, 2, 3))."""
-        verts, cell_of_vertex, aabb_of_vertex = [], [], []
+    def cells(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Triangles sorted by material, then ground cell: (vertices (T*3, 18), ranges (C, 2) first/count,
+        aabbs (C, 2, 3), material id (C,)) for the C (material, cell) groups."""
+        verts, key_of_vertex, aabb_of_vertex = [], [], []
         for bt, box in zip(self.batches, self._aabbs, strict=True):
             centre = box.mean(axis=1)[:, :2]
             cell = np.floor(centre / CELL_SIZE).astype(np.int64)
-            key = (cell[:, 0] + 10_000) * 100_000 + (cell[:, 1] + 10_000)
+            mat = np.rint(bt.vertices[:, 0, 16]).astype(np.int64)
+            key = (mat * 100_000 + cell[:, 0] + 10_000) * 100_000 + (cell[:, 1] + 10_000)
             nv = bt.vertices.shape[1]
             verts.append(bt.vertices.reshape(-1, VERTEX_FLOATS))
-            cell_of_vertex.append(np.repeat(key, nv))
+            key_of_vertex.append(np.repeat(key, nv))
             aabb_of_vertex.append(np.repeat(box, nv, axis=0))
+        if not verts:
+            return (np.zeros((0, VERTEX_FLOATS), np.float32), np.zeros((0, 2), np.int64), np.zeros((0, 2, 3)),
+                    np.zeros(0, np.int64))
         verts = np.concatenate(verts)
-        keys = np.concatenate(cell_of_vertex)
+        keys = np.concatenate(key_of_vertex)
         boxes_v = np.concatenate(aabb_of_vertex)
         order = np.argsort(keys, kind="stable")
         verts, keys, boxes_v = verts[order], keys[order], boxes_v[order]
         uniq, first, counts = np.unique(keys, return_index=True, return_counts=True)
         lo = np.minimum.reduceat(boxes_v[:, 0], first, axis=0)
         hi = np.maximum.reduceat(boxes_v[:, 1], first, axis=0)
-        return verts, np.stack([first, counts], axis=1), np.stack([lo, hi], axis=1)
+        return verts, np.stack([first, counts], axis=1), np.stack([lo, hi], axis=1), uniq // 10_000_000_000
 
     def raycast(self, origins, directions, max_distance: float = np.inf, return_class: bool = False):
         """Distance along each ray (N, 3) to the nearest solid (inf on a miss); with return_class also the

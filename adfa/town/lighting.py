@@ -13,8 +13,8 @@ import numpy as np
 
 from adfa.town.camera import CAMERA_HEIGHT
 from adfa.town.cars import HEADLIGHT, HEADLIGHT_EXPONENT, HEADLIGHT_HEIGHT, HEADLIGHT_INTENSITY
-from adfa.town.shaders import MAX_LIGHTS
 
+MAX_LIGHTS = 16        # point lights per frame (uniform arrays of the main shader)
 NIGHT_AMBIENT = 0.0005  # share of the day's sky light left at night (the issue asks for at most 5%)
 LAMP_SHAPE = (1.5, 0.05)
 LAMP_GLARE_SHAPE = (1.5, 0.35)  # seen from the side, a lamp's diffuser outshines the light it sheds
@@ -50,6 +50,9 @@ class Lights:
 
     def __len__(self) -> int:
         return len(self.pos)
+
+    def first(self, n: int) -> Lights:
+        return Lights(self.pos[:n], self.dir[:n], self.rgb[:n], self.shape[:n], self.glare[:n])
 
 
 def ego_headlights(t_world_vehicle: np.ndarray) -> Lights:

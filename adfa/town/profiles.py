@@ -8,7 +8,7 @@ from adfa.cli_tools import UserError
 from adfa.config import select_profile
 
 # Bump whenever a change alters any written pixel, depth or pose: towns of another version are refused.
-GENERATOR_VERSION = "town-1"
+GENERATOR_VERSION = "town-2"
 
 
 @dataclasses.dataclass(frozen=True)

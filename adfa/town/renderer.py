@@ -1,7 +1,9 @@
 """Headless OpenGL renderer (moderngl, EGL: Mesa llvmpipe on a CPU, the GPU where there is one).
 
 One main pass writes linear radiance, camera z (metres, 0 where nothing is hit) and the semantic class into
-float targets; a sky pass fills the background; by day a shadow map from the sun comes first.
+float targets, one draw call per material (each with its own specialised shader, see shaders.py), big
+occluders first and near cells first; a sky pass fills the background; by day a shadow map from the sun
+comes first.
 Projection follows the OpenCV pinhole exactly: pixel (i, j) samples the ray through u=i, v=j.
 """
 
@@ -14,12 +16,13 @@ import numpy as np
 from adfa.cli_tools import UserError
 from adfa.town import shaders
 from adfa.town.geometry import VERTEX_FLOATS, Geometry
-from adfa.town.lighting import Lights, Sky
+from adfa.town.lighting import LAMP_SHAPE, Lights, Sky
 
 NEAR = 0.1
 SHADOW_HALF, SHADOW_SNAP = 85.0, 20.0  # metres
-_FORMAT = "3f 3f 2f 4f 4f 1f 1f"
-_ATTRS = ("in_pos", "in_nrm", "in_uv", "in_a", "in_b", "in_mat", "in_cls")
+_FORMAT = "3f 3f 2f 4f 4f 4x 1f"  # the material id is known per draw call
+_ATTRS = ("in_pos", "in_nrm", "in_uv", "in_a", "in_b", "in_cls")
+_SHADOW_FORMAT = f"3f {(VERTEX_FLOATS - 3) * 4}x"
 _GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 EGL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
 
@@ -81,7 +84,7 @@ def _ranges(mask: np.ndarray, ranges: np.ndarray, aabbs: np.ndarray | None = Non
     """Draw calls for the selected cells: merged where contiguous, or nearest first (early depth rejection)."""
     if eye is not None:
         centre = aabbs[mask].mean(axis=1)
-        order = np.argsort(np.linalg.norm(centre[:, :2] - eye[:2], axis=1))
+        order = np.argsort(np.linalg.norm(centre[:, :2] - eye[:2], axis=1), kind="stable")
         return [(int(f), int(c)) for f, c in ranges[mask][order]]
     out: list[tuple[int, int]] = []
     for first, count in ranges[mask]:
@@ -103,6 +106,25 @@ def _f4(m) -> bytes:
     return np.ascontiguousarray(np.asarray(m, np.float32).T).tobytes()  # column-major for GLSL mat4
 
 
+class _Mesh:
+    """Cell-sorted triangles in one vertex buffer, with a vertex array per program that draws them."""
+
+    def __init__(self, ctx, cells):
+        self.verts, self.ranges, self.aabbs, self.mats = cells
+        self.vbo = ctx.buffer(np.ascontiguousarray(self.verts, np.float32).tobytes())
+        self.vaos: dict = {}
+
+    def vao(self, ctx, prog, fmt=_FORMAT, attrs=_ATTRS):
+        if prog not in self.vaos:
+            self.vaos[prog] = ctx.vertex_array(prog, [(self.vbo, fmt, *attrs)], skip_errors=True)  # unused inputs
+        return self.vaos[prog]
+
+    def release(self) -> None:
+        for vao in self.vaos.values():
+            vao.release()
+        self.vbo.release()
+
+
 class Renderer:
     def __init__(self, size: tuple[int, int], far: float, shadow_map: int = 1024):
         import moderngl
@@ -111,8 +133,9 @@ class Renderer:
         self.size, self.far = tuple(size), far
         self.ctx = create_context()
         ctx = self.ctx
-        self.main = ctx.program(vertex_shader=shaders.MAIN_VS, fragment_shader=shaders.MAIN_FS)
-        self.sky = ctx.program(vertex_shader=shaders.SKY_VS, fragment_shader=shaders.SKY_FS)
+        self._programs: dict[tuple[int, bool], object] = {}
+        self._sky = {night: ctx.program(vertex_shader=shaders.SKY_VS, fragment_shader=shaders.sky_fs(night))
+                     for night in (False, True)}
         self.shadow = ctx.program(vertex_shader=shaders.SHADOW_VS, fragment_shader=shaders.SHADOW_FS)
         h, w = self.size
         self.targets = [ctx.texture((w, h), 4, dtype="f4"), ctx.texture((w, h), 2, dtype="f4")]
@@ -123,82 +146,91 @@ class Renderer:
         self.shadow_fbo = ctx.framebuffer(depth_attachment=self.shadow_tex)
         self.shadow_size = shadow_map
         quad = ctx.buffer(np.array([-1, -1, 3, -1, -1, 3], np.float32).tobytes())
-        self.sky_vao = ctx.vertex_array(self.sky, [(quad, "2f", "in_xy")])
-        self.static = None
+        self.sky_vaos = {night: ctx.vertex_array(prog, [(quad, "2f", "in_xy")]) for night, prog in self._sky.items()}
+        self.static: _Mesh | None = None
         self._shadow_key = None
 
-    def _vaos(self, vertices: np.ndarray):
-        vbo = self.ctx.buffer(np.ascontiguousarray(vertices, np.float32).tobytes())
-        main = self.ctx.vertex_array(self.main, [(vbo, _FORMAT, *_ATTRS)])
-        shadow = self.ctx.vertex_array(self.shadow, [(vbo, f"3f {(VERTEX_FLOATS - 3) * 4}x", "in_pos")])
-        return vbo, main, shadow
+    def _program(self, material: int, night: bool):
+        """The main-pass program of one material by day or night, compiled on first use."""
+        key = (material, night)
+        if key not in self._programs:
+            self._programs[key] = self.ctx.program(vertex_shader=shaders.MAIN_VS,
+                                                   fragment_shader=shaders.main_fs(material, night))
+        return self._programs[key]
 
     def set_geometry(self, geometry: Geometry) -> None:
         """Upload the static solids once per scene."""
         if self.static is not None:
-            for obj in self.static[:3]:
-                obj.release()
-        verts, ranges, aabbs = geometry.cells()
+            self.static.release()
         self._shadow_key = None
-        self.static = (*self._vaos(verts), ranges, aabbs)
+        self.static = _Mesh(self.ctx, geometry.cells())
 
-    def _set(self, prog, name, value):
-        if name in prog:
-            prog[name].value = value
+    @staticmethod
+    def _apply(prog, uniforms: dict) -> None:
+        """Set the uniforms this program uses: bytes are written raw (matrices, arrays), others by value."""
+        for name, value in uniforms.items():
+            if name in prog:
+                if isinstance(value, bytes):
+                    prog[name].write(value)
+                else:
+                    prog[name].value = value
 
-    def _write(self, prog, name, arr: np.ndarray, width: int):
-        if name in prog:
-            full = np.zeros((shaders.MAX_LIGHTS, width), np.float32)
-            full[: len(arr)] = arr[: shaders.MAX_LIGHTS]
-            prog[name].write(full.tobytes())
+    @staticmethod
+    def _light_uniforms(lights: Lights) -> dict:
+        """Up to MAX_LIGHTS lights, headlight beams first (the shader unrolls each kind's lobe)."""
+        lights = lights.first(shaders.MAX_LIGHTS)
+        beam = np.all(lights.shape == (shaders.BEAM_EXPONENT, 0.0), axis=1)
+        if not np.all(beam | np.all(lights.shape == LAMP_SHAPE, axis=1)):
+            raise ValueError(f"the shader draws headlight beams and street lamps only, not lobes {lights.shape}")
+        order = np.argsort(~beam, kind="stable")
+        out = {"u_nbeam": int(beam.sum()), "u_nl": len(lights)}
+        for name, arr in (("u_lpos", lights.pos), ("u_ldir", lights.dir), ("u_lrgb", lights.rgb)):
+            full = np.zeros((shaders.MAX_LIGHTS, 3), np.float32)
+            full[: len(lights)] = arr[order]
+            out[name] = full.tobytes()
+        return out
 
     def render(self, t_world_camera: np.ndarray, K: np.ndarray, sky: Sky, lights: Lights, moving=None) -> RenderOutput:
         """Render one frame from `t_world_camera` (image axes); `moving` is an extra Geometry (oncoming cars)."""
         mgl, ctx = self.mgl, self.ctx
-        _, vao, shadow_vao, ranges, aabbs = self.static
+        mesh = self.static
         view = _GL_FROM_CV @ np.linalg.inv(t_world_camera)
         proj = projection(K, self.size, self.far)
         mvp = proj @ view
-        extra = self._vaos(moving.triangles()) if moving is not None and moving.solid_count else None
+        extra = _Mesh(ctx, moving.cells()) if moving is not None and moving.solid_count else None
         ctx.enable(mgl.DEPTH_TEST | mgl.CULL_FACE)
         ctx.depth_func = "<"
         use_shadow = not sky.night
+        uniforms = {"u_view": _f4(view), "u_proj": _f4(proj), "u_cam": tuple(t_world_camera[:3, 3]),
+                    "u_sun_dir": sky.sun_dir, "u_sun_rgb": sky.sun_rgb, "u_sky_rgb": sky.sky_rgb,
+                    "u_ground_rgb": sky.ground_rgb, "u_ambient": sky.ambient, "u_use_shadow": int(use_shadow),
+                    **self._light_uniforms(lights)}
         if use_shadow:
-            shadow_mat = self._shadow_pass(t_world_camera, np.array(sky.sun_dir), shadow_vao, ranges, aabbs)
-        prog = self.main
-        prog["u_view"].write(_f4(view))
-        prog["u_proj"].write(_f4(proj))
-        self._set(prog, "u_cam", tuple(t_world_camera[:3, 3]))
-        for p in (prog, self.sky):
-            self._set(p, "u_night", int(sky.night))
-            self._set(p, "u_sun_dir", sky.sun_dir)
-            self._set(p, "u_sun_rgb", sky.sun_rgb)
-        self._set(prog, "u_sky_rgb", sky.sky_rgb)
-        self._set(prog, "u_ground_rgb", sky.ground_rgb)
-        self._set(prog, "u_ambient", sky.ambient)
-        self._set(prog, "u_use_shadow", int(use_shadow))
-        if use_shadow:
-            prog["u_shadow_mat"].write(_f4(shadow_mat))
-            self._set(prog, "u_shadow_texel", 1.0 / self.shadow_size)
+            shadow_mat = self._shadow_pass(t_world_camera, np.array(sky.sun_dir))
+            uniforms.update(u_shadow_mat=_f4(shadow_mat), u_shadow_texel=1.0 / self.shadow_size, u_shadow=0)
             self.shadow_tex.use(location=0)
-            self._set(prog, "u_shadow", 0)
-        n = min(len(lights), shaders.MAX_LIGHTS)
-        self._set(prog, "u_nl", n)
-        for name, arr, width in (("u_lpos", lights.pos, 3), ("u_ldir", lights.dir, 3), ("u_lrgb", lights.rgb, 3),
-                                 ("u_lshape", lights.shape, 2)):
-            self._write(prog, name, arr, width)
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        for first, count in _ranges(_visible_cells(mvp, aabbs), ranges, aabbs, t_world_camera[:3, 3]):
-            vao.render(mgl.TRIANGLES, vertices=count, first=first)
+        eye = t_world_camera[:3, 3]
+        visible = _visible_cells(mvp, mesh.aabbs)
+        for material in shaders.DRAW_ORDER:
+            calls = [(mesh, _ranges(visible & (mesh.mats == material), mesh.ranges, mesh.aabbs, eye))]
+            if extra is not None:
+                calls.append((extra, _ranges(extra.mats == material, extra.ranges)))
+            if not any(r for _, r in calls):
+                continue
+            prog = self._program(material, sky.night)
+            self._apply(prog, uniforms)
+            for m, ranges in calls:
+                for first, count in ranges:
+                    m.vao(ctx, prog).render(mgl.TRIANGLES, vertices=count, first=first)
         if extra is not None:
-            extra[1].render(mgl.TRIANGLES)
+            extra.release()
         ctx.depth_func = "<="
-        self.sky["u_inv_viewproj"].write(_f4(np.linalg.inv(mvp)))
-        self.sky_vao.render(mgl.TRIANGLES)
-        if extra is not None:
-            for obj in extra:
-                obj.release()
+        sky_prog = self._sky[sky.night]
+        self._apply(sky_prog, {"u_sun_dir": sky.sun_dir, "u_sun_rgb": sky.sun_rgb,
+                               "u_inv_viewproj": _f4(np.linalg.inv(mvp))})
+        self.sky_vaos[sky.night].render(mgl.TRIANGLES)
         h, w = self.size
         rad = np.frombuffer(self.fbo.read(components=4, attachment=0, dtype="f4"), np.float32).reshape(h, w, 4)
         aux = np.frombuffer(self.fbo.read(components=2, attachment=1, dtype="f4"), np.float32).reshape(h, w, 2)
@@ -206,7 +238,7 @@ class Renderer:
         return RenderOutput(np.ascontiguousarray(rad[..., :3]), np.ascontiguousarray(aux[..., 0]),
                             np.rint(aux[..., 1]).astype(np.uint8))
 
-    def _shadow_pass(self, t_world_camera, sun_dir, shadow_vao, ranges, aabbs) -> np.ndarray:
+    def _shadow_pass(self, t_world_camera, sun_dir) -> np.ndarray:
         """Sun depth map of the static town around a target ahead of the camera, snapped to a 20 m grid so
         that it is re-rendered only when the target moves to another grid point (moving cars cast no shadow)."""
         fwd = t_world_camera[:3, 2].copy()
@@ -224,8 +256,10 @@ class Renderer:
         self.shadow_fbo.clear(depth=1.0)
         self.ctx.disable(self.mgl.CULL_FACE)
         self.shadow["u_mvp"].write(_f4(light_mvp))
-        for first, count in _ranges(_visible_cells(light_mvp, aabbs), ranges):
-            shadow_vao.render(self.mgl.TRIANGLES, vertices=count, first=first)
+        mesh = self.static
+        vao = mesh.vao(self.ctx, self.shadow, _SHADOW_FORMAT, ("in_pos",))
+        for first, count in _ranges(_visible_cells(light_mvp, mesh.aabbs), mesh.ranges):
+            vao.render(self.mgl.TRIANGLES, vertices=count, first=first)
         self.ctx.enable(self.mgl.CULL_FACE)
         return light_mvp
 

@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from adfa.nets.patchgan import image_discriminator
+from adfa.train_night.step import amp_context
 from baselines.cyclegan_generator import ResnetGenerator
 
 
@@ -32,6 +33,7 @@ class CycleGANConfig:
     lambda_cycle: float = 10.0
     lambda_identity: float = 0.5  # times lambda_cycle
     pool_size: int = 50
+    amp: bool = True  # bfloat16 autocast of the networks, on CUDA only
     log_every: int = 10
     checkpoint_every: int = 100
     num_workers: int = 0
@@ -143,24 +145,27 @@ class CycleGANStep:
     def __call__(self, night01: Tensor, day01: Tensor) -> dict[str, float]:
         m, c = self.model, self.config
         real_a, real_b = to_gan(night01), to_gan(day01)
-        fake_b, fake_a = m.gen_a(real_a), m.gen_b(real_b)  # night -> day, day -> night
-        rec_a, rec_b = m.gen_b(fake_b), m.gen_a(fake_a)
-
         discs = (m.disc_a, m.disc_b)
         for d in discs:
             d.requires_grad_(False)
-        gan = lsgan_loss(m.disc_a(fake_b), True) + lsgan_loss(m.disc_b(fake_a), True)
-        cycle = F.l1_loss(rec_a, real_a) + F.l1_loss(rec_b, real_b)
-        identity = F.l1_loss(m.gen_a(real_b), real_b) + F.l1_loss(m.gen_b(real_a), real_a)
-        loss_g = gan + c.lambda_cycle * cycle + c.lambda_identity * c.lambda_cycle * identity
+        with amp_context(c.amp, night01.device):
+            fake_b, fake_a = m.gen_a(real_a), m.gen_b(real_b)  # night -> day, day -> night
+            rec_a, rec_b = m.gen_b(fake_b), m.gen_a(fake_a)
+            gan = lsgan_loss(m.disc_a(fake_b), True) + lsgan_loss(m.disc_b(fake_a), True)
+            cycle = F.l1_loss(rec_a, real_a) + F.l1_loss(rec_b, real_b)
+            identity = F.l1_loss(m.gen_a(real_b), real_b) + F.l1_loss(m.gen_b(real_a), real_a)
+            loss_g = gan + c.lambda_cycle * cycle + c.lambda_identity * c.lambda_cycle * identity
         self.opt_gen.zero_grad(set_to_none=True)
         loss_g.backward()
         self.opt_gen.step()
         for d in discs:
             d.requires_grad_(True)
 
-        loss_d_a = 0.5 * (lsgan_loss(m.disc_a(real_b), True) + lsgan_loss(m.disc_a(self.pool_a.query(fake_b)), False))
-        loss_d_b = 0.5 * (lsgan_loss(m.disc_b(real_a), True) + lsgan_loss(m.disc_b(self.pool_b.query(fake_a)), False))
+        with amp_context(c.amp, night01.device):
+            loss_d_a = 0.5 * (lsgan_loss(m.disc_a(real_b), True)
+                              + lsgan_loss(m.disc_a(self.pool_a.query(fake_b)), False))
+            loss_d_b = 0.5 * (lsgan_loss(m.disc_b(real_a), True)
+                              + lsgan_loss(m.disc_b(self.pool_b.query(fake_a)), False))
         self.opt_disc.zero_grad(set_to_none=True)
         (loss_d_a + loss_d_b).backward()
         self.opt_disc.step()

@@ -1,5 +1,6 @@
 """The night-encoder adaptation: frozen F_d, F_n from F_d, D_i updates, schedule, collapse log, resume."""
 
+import contextlib
 import dataclasses
 
 import pytest
@@ -16,7 +17,7 @@ from adfa.train_night.loop import CURVE_FILE, KIND, train_night
 from adfa.train_night.monitor import CollapseMonitor
 from adfa.train_night.networks import build_night_networks, parse_stages
 from adfa.train_night.schedule import halving_factor
-from adfa.train_night.step import AdversarialStep
+from adfa.train_night.step import AdversarialStep, amp_context
 
 H, W = 32, 64
 
@@ -97,6 +98,13 @@ def test_encoder_without_the_adapted_stages_is_refused():
 
     with pytest.raises(UserError, match="runs/day: the day encoder has 3 stages.*cnv-4,5"):
         build_night_networks(ThreeStage(), (3, 4, 5), 32, source="runs/day")
+
+
+def test_amp_only_on_cuda():
+    with pytest.warns(UserWarning) if not torch.cuda.is_available() else contextlib.nullcontext():
+        assert isinstance(amp_context(True, torch.device("cuda")), torch.autocast)
+    assert not isinstance(amp_context(True, torch.device("cpu")), torch.autocast)
+    assert not isinstance(amp_context(False, torch.device("cuda")), torch.autocast)
 
 
 def test_halving_schedule():

@@ -18,6 +18,7 @@ class NightConfig:
     # adversarial loss moves it (the paper's reading). True: BatchNorm follows the night batches (train mode).
     # A 60-step day model on the tiny town gave night-test Abs Rel 0.552 (False) vs 0.625 (True), day 0.576.
     adapt_bn: bool = False
+    amp: bool = True  # bfloat16 autocast of the networks, on CUDA only
     log_every: int = 10
     checkpoint_every: int = 100
     collapse_accuracy: float = 0.99  # a D_i this accurate ...

@@ -3,12 +3,21 @@ learns to fool the updated D_i by L_Fn (equation (3)). F_d only runs forward, wi
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 from torch import Tensor
 
 from adfa.adversarial import discriminator_accuracy, discriminator_loss, night_encoder_loss
 from adfa.train_night.config import NightConfig
 from adfa.train_night.networks import NightNetworks
+
+
+def amp_context(enabled: bool, device: torch.device):
+    """bfloat16 autocast of the forward passes on CUDA (as train-day); full precision elsewhere."""
+    if enabled and device.type == "cuda":
+        return torch.autocast("cuda", dtype=torch.bfloat16)
+    return contextlib.nullcontext()
 
 
 class AdversarialStep:
@@ -31,20 +40,21 @@ class AdversarialStep:
     def __call__(self, day_images: Tensor, night_images: Tensor) -> dict[str, float]:
         """Update the D_i, then F_n; returns both losses, each D_i's accuracy and the spread of its logits."""
         nets, red = self.nets, self.config.patch_reduction
-        with torch.no_grad():
-            day_feats = nets.select(nets.day_encoder(day_images))
-        night_feats = nets.select(nets.night_encoder(night_images))
-
-        day_logits = self._judge(day_feats)
-        night_logits = self._judge({k: f.detach() for k, f in night_feats.items()})
-        loss_d = discriminator_loss(day_logits, night_logits, red)
+        with amp_context(self.config.amp, night_images.device):
+            with torch.no_grad():
+                day_feats = nets.select(nets.day_encoder(day_images))
+            night_feats = nets.select(nets.night_encoder(night_images))
+            day_logits = self._judge(day_feats)
+            night_logits = self._judge({k: f.detach() for k, f in night_feats.items()})
+            loss_d = discriminator_loss(day_logits, night_logits, red)
         self.opt_disc.zero_grad(set_to_none=True)
         loss_d.backward()
         self.opt_disc.step()
 
         nets.discriminators.requires_grad_(False)
         try:
-            loss_fn = night_encoder_loss(self._judge(night_feats), red)
+            with amp_context(self.config.amp, night_images.device):
+                loss_fn = night_encoder_loss(self._judge(night_feats), red)
             self.opt_night.zero_grad(set_to_none=True)
             loss_fn.backward()
             self.opt_night.step()
@@ -54,7 +64,8 @@ class AdversarialStep:
         metrics = {"loss_d": loss_d.item(), "loss_fn": loss_fn.item()}
         for k, acc in discriminator_accuracy(day_logits, night_logits).items():
             metrics[f"acc_{k}"] = acc
-            metrics[f"logit_std_{k}"] = torch.cat([day_logits[k].flatten(), night_logits[k].flatten()]).std().item()
+            both = torch.cat([day_logits[k].flatten(), night_logits[k].flatten()]).float()
+            metrics[f"logit_std_{k}"] = both.std().item()
         return metrics
 
     def state(self) -> dict:

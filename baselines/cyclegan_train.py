@@ -16,10 +16,10 @@ from adfa.cli_tools import UserError
 from adfa.config import config_from_dict
 from adfa.fileio import load_checkpoint
 from adfa.runs import RunDir, seed_everything
-from adfa.train_night.batches import endless_batches
-from adfa.train_night.checkpoints import json_config, resume_point, save_latest, step_records
-from adfa.train_night.curves import plot_curves
 from adfa.train_night.monitor import RunningMeans
+from adfa.training.batches import endless_batches
+from adfa.training.checkpoints import json_config, resume_point, save_latest, step_records
+from adfa.training.curves import plot_curves
 from baselines.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep, linear_decay_factor
 
 KIND = "cyclegan"

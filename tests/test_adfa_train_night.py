@@ -11,13 +11,13 @@ from adfa.cli_tools import UserError
 from adfa.fileio import load_checkpoint
 from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
-from adfa.train_night.batches import endless_batches
 from adfa.train_night.config import PROFILES
 from adfa.train_night.loop import CURVE_FILE, KIND, train_night
 from adfa.train_night.monitor import CollapseMonitor
 from adfa.train_night.networks import build_night_networks, parse_stages
-from adfa.train_night.schedule import halving_factor
 from adfa.train_night.step import AdversarialStep, amp_context
+from adfa.training.batches import endless_batches
+from adfa.training.schedule import halving_factor
 
 H, W = 32, 64
 

@@ -32,8 +32,8 @@ from adfa.train_day.distributed import Context, gather, mean_over_ranks, on_main
 from adfa.train_day.networks import DayDepthModel
 from adfa.train_day.sampling import StepBatches
 from adfa.train_day.step import make_optimizer, train_step
-from adfa.train_night.curves import plot_curves
-from adfa.train_night.schedule import halving_factor
+from adfa.training.curves import plot_curves
+from adfa.training.schedule import halving_factor
 
 LOSS_CURVE = "loss.png"
 LOGGED = ("loss", "photometric", "smoothness", "automask_kept")

@@ -10,14 +10,14 @@ from torch.utils.data import Dataset
 from tqdm import tqdm
 
 from adfa.runs import RunDir, seed_everything
-from adfa.train_night.batches import endless_batches
-from adfa.train_night.checkpoints import json_config, resume_point, save_latest, step_records
 from adfa.train_night.config import NightConfig
-from adfa.train_night.curves import plot_curves
 from adfa.train_night.monitor import CollapseMonitor, RunningMeans
 from adfa.train_night.networks import NightNetworks, build_night_networks
-from adfa.train_night.schedule import halving_factor, set_lr
 from adfa.train_night.step import AdversarialStep
+from adfa.training.batches import endless_batches
+from adfa.training.checkpoints import json_config, resume_point, save_latest, step_records
+from adfa.training.curves import plot_curves
+from adfa.training.schedule import halving_factor, set_lr
 
 KIND = "night-encoder"
 CURVE_FILE = "curves.png"

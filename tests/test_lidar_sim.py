@@ -34,7 +34,7 @@ def test_scans_lie_on_the_scene(tmp_path):
         ranges = np.hypot(points[:, 0], points[:, 1])
         assert ranges.min() >= lidar.MIN_RANGE_M and ranges.max() <= lidar.MAX_RANGE_M
         assert np.all((points[:, 2] >= 0) & (points[:, 2] <= 1))
-        # Frames every 100 ms on a straight-enough path: the interpolated and the true pose agree to < 1 mm.
+        # Each scan is taken from the true vehicle pose at its own time.
         world = path.vehicle_pose(stamp) @ lms @ np.stack([points[:, 0], points[:, 1], 0 * ranges, 1 + 0 * ranges])
         lo, hi = scene.boxes[:, None, :3], scene.boxes[:, None, 3:]
         on_surface = np.all((world[None, :3].transpose(0, 2, 1) >= lo - 1e-3) &
@@ -67,7 +67,7 @@ def test_oncoming_cars_are_scanned_where_they_are(tmp_path):
                      mover_speed=10.0)
     frames = np.array([T0, T0 + 400_000])
     stamps = lidar.scan_stamps(frames)
-    poses = lidar.laser_poses(scene, frames, stamps)
+    poses = lidar.laser_poses(scene, stamps)
     ranges = lidar.cast_scans(scene, poses, stamps)
     hits_car = []
     for pose, r, stamp in zip(poses, ranges, stamps, strict=True):

@@ -17,8 +17,23 @@ def configure(parser) -> None:
     parser.add_argument("--size", type=int, nargs=2, metavar=("H", "W"), help="output size; default the image's")
     parser.add_argument("--crop", choices=("centre", "hood"), help="crop preset applied before resizing")
     parser.add_argument("--pixel-rule", choices=("nearest", "centre"), default="nearest",
-                        help="lidar points sharing a pixel: the nearest (SDK), or the front-surface point "
-                             "closest to the pixel centre")
+                        help="lidar points sharing a pixel: the nearest (default: the SDK's rule), or the "
+                             "front-surface point closest to the pixel centre (exact depth at the pixel centre "
+                             "on slanted surfaces such as the far road)")
+    parser.add_argument("--visibility-filter", action="store_true",
+                        help="drop lidar points hidden from the camera (a nearer non-ground point within a "
+                             "k x k neighbourhood, or above it in its column, by more than the margin: "
+                             "adfa.data.laser.Visibility). Off by default: the default is the SDK's method, "
+                             "which the published RobotCar ground truth (and the paper's numbers) use; on the "
+                             "night town it lifts agreement with the exact depth to >= 95%% within 2%% "
+                             "(docs/results/gt_agreement.md)")
+    parser.add_argument("--visibility-kernel", type=int,
+                        help="neighbourhood side in pixels of --visibility-filter (odd; default 11)")
+    parser.add_argument("--visibility-margin", type=float,
+                        help="relative depth margin of --visibility-filter (default 0.1)")
+    parser.add_argument("--max-vantage-m", type=float,
+                        help="keep only scans taken within this many metres of the camera (default: every scan "
+                             "in the window, as the SDK does); fewer hidden points, less coverage")
     parser.add_argument("--compare-depth", action="store_true",
                         help="report how well the exported GT agrees with depth/ (night town)")
     parser.add_argument("--camera-models", help="RobotCar SDK models folder (intrinsics, undistortion)")
@@ -34,6 +49,16 @@ def run(args) -> None:
 
     if args.window_us <= 0:
         raise UserError("--window-us must be positive")
+    if args.max_vantage_m is not None and args.max_vantage_m <= 0:
+        raise UserError("--max-vantage-m must be positive")
+    visibility = None
+    if args.visibility_filter:
+        from adfa.data.laser import Visibility
+
+        chosen = {"kernel": args.visibility_kernel, "margin": args.visibility_margin}
+        visibility = Visibility(**{k: v for k, v in chosen.items() if v is not None})
+    elif args.visibility_kernel is not None or args.visibility_margin is not None:
+        raise UserError("--visibility-kernel and --visibility-margin need --visibility-filter")
     traverse = Traverse(resolve_traverse(args.traverse, args.profile), camera_models=args.camera_models,
                         skip_bad=args.skip_bad)
     for stamp, reason in traverse.skipped:
@@ -54,7 +79,8 @@ def run(args) -> None:
     source = args.source or ("depth" if (traverse.path / "depth").is_dir() else "lidar")
     summary = export_gt(traverse, args.out, stamps=stamps, source=source, poses=args.poses,
                         window_us=args.window_us, size=args.size, crop=args.crop, extrinsics_dir=args.extrinsics,
-                        pixel_rule=args.pixel_rule, compare_depth=args.compare_depth)
+                        pixel_rule=args.pixel_rule, visibility=visibility, max_vantage_m=args.max_vantage_m,
+                        compare_depth=args.compare_depth)
     print(f"wrote {args.out}: {summary['frames']} frames at {summary['size'][0]}x{summary['size'][1]} from {source}"
           f"{f' ({args.poses} poses)' if source == 'lidar' else ''}; ground truth covers "
           f"{100 * summary['coverage_mean']:.1f}% of pixels on average (min {100 * summary['coverage_min']:.1f}%), "

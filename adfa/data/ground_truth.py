@@ -7,6 +7,7 @@ interrupted export resumes where it stopped; the finished file is written atomic
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from pathlib import Path
 
@@ -22,12 +23,13 @@ from adfa.se3 import G_CAMERA_IMAGE
 
 def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str = "depth", poses: str = "vo",
               window_us: float = 1e7, size: tuple[int, int] | None = None, crop: str | None = None,
-              extrinsics_dir: str | Path | None = None, pixel_rule: str = "nearest", compare_depth: bool = False,
-              progress: bool = True) -> dict:
+              extrinsics_dir: str | Path | None = None, pixel_rule: str = "nearest", visibility=None,
+              max_vantage_m: float | None = None, compare_depth: bool = False, progress: bool = True) -> dict:
     """Write the ground truth of the frames `stamps` (default all) of `traverse` to `out`; return a summary
-    (frames, size, mean and minimum share of pixels with ground truth, frames without any). With
-    `compare_depth`, also the shares of covered pixels within 2% and 5% of depth/ (the night town's exact
-    depth; moving cars included)."""
+    (frames, size, mean and minimum share of pixels with ground truth, frames without any). The lidar source
+    takes `pixel_rule`, `visibility` (an `adfa.data.laser.Visibility` or None) and `max_vantage_m` (see
+    `laser.lidar_depth`). With `compare_depth`, also the shares of covered pixels within 2% and 5% of depth/
+    (the night town's exact depth; moving cars included: `adfa.data.gt_check` restricts it to static scenes)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -36,9 +38,11 @@ def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str =
     size = tuple(size) if size is not None else (bottom - top, right - left)
     settings = {"traverse": str(traverse.path.resolve()), "source": source, "poses": poses, "window_us": window_us,
                 "size": list(size), "crop": crop, "extrinsics": str(extrinsics_dir), "pixel_rule": pixel_rule,
-                "timestamps": [int(traverse.timestamps[i]) for i in indices]}
+                "visibility": None if visibility is None else dataclasses.asdict(visibility),
+                "max_vantage_m": max_vantage_m, "timestamps": [int(traverse.timestamps[i]) for i in indices]}
     parts = _parts_folder(out, settings)
-    frame_depth = _depth_source(traverse, source, poses, window_us, size, crop, extrinsics_dir, pixel_rule)
+    frame_depth = _depth_source(traverse, source, poses, window_us, size, crop, extrinsics_dir, pixel_rule,
+                                visibility, max_vantage_m)
     order = sorted(range(len(indices)), key=lambda j: traverse.timestamps[indices[j]])  # the laser window slides
     for j in tqdm(order, desc=f"export-gt {traverse.name}", unit="frame", disable=not progress):
         part = parts / f"{traverse.timestamps[indices[j]]}.npy"
@@ -73,7 +77,7 @@ def _parts_folder(out: Path, settings: dict) -> Path:
 
 
 def _depth_source(traverse: Traverse, source: str, poses: str, window_us: float, size, crop, extrinsics_dir,
-                  pixel_rule: str):
+                  pixel_rule: str, visibility, max_vantage_m):
     """A function frame index -> float32 (H, W) ground truth."""
     if source == "depth":
         if not (traverse.path / "depth").is_dir():
@@ -88,4 +92,4 @@ def _depth_source(traverse: Traverse, source: str, poses: str, window_us: float,
     k = traverse.intrinsics(size, crop)
     g_camera_image = traverse.camera_model.G_camera_image if traverse.camera_model is not None else G_CAMERA_IMAGE
     return lambda i: lidar_depth(cloud, traverse, i, poses, extrinsics, k, size, window_us, g_camera_image,
-                                 pixel_rule)
+                                 pixel_rule, visibility, max_vantage_m)

@@ -4,9 +4,10 @@ The LMS-151 sweeps 270 degrees in 0.5 degree steps (541 beams) at 50 Hz, in the 
 beam angle a points along (cos a, sin a, 0) and a return at range r is stored as (r cos a, r sin a,
 reflectance), float64, in `lms_front/<ts>.bin`, with `lms_front.timestamps` ("<us> <chunk>") beside it. The
 sensor sits at the RobotCar lms_front extrinsics (`adfa.se3`) on the vehicle. Each scan is instantaneous at
-its timestamp (the SDK treats scans so) and sees the static town plus the oncoming cars of that instant; the
-vehicle pose at a scan time is interpolated (linear position, SLERP rotation) between the scene's camera
-poses of the frames, as the SDK interpolates VO poses.
+its timestamp (the SDK treats scans so), taken from the scene's true pose at that instant (`Scene.camera_pose`
+at the scan time, not poses interpolated between frames: the interpolation error of the INS or VO poses is
+part of what the ground-truth check measures), and sees the static town plus the oncoming cars of that
+instant (`moving=False` leaves the cars out: a static scene for the check of `adfa.data.gt_check`).
 
 The scene has no material reflectivity, so reflectance is the cosine of the incidence angle within the scan
 plane, from the neighbouring returns (1 = head-on); the ground-truth export ignores it, as the SDK does.
@@ -18,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.data.poses import interpolate_poses
 from adfa.data.timestamps import write_timestamps
 from adfa.se3 import G_CAMERA_IMAGE, LMS_FRONT_EXTRINSICS, build_se3_transform
 
@@ -33,24 +33,24 @@ def scan_stamps(frame_stamps: np.ndarray) -> np.ndarray:
     return np.arange(int(frame_stamps[0]), int(frame_stamps[-1]) + 1, SCAN_PERIOD_US, dtype=np.int64)
 
 
-def laser_poses(scene, frame_stamps: np.ndarray, stamps: np.ndarray) -> np.ndarray:
-    """(N, 4, 4) T_world_laser at `stamps`: vehicle poses of the frames interpolated, times SE3(lms_front)."""
-    vehicle = np.stack([scene.camera_pose(int(t)) for t in frame_stamps]) @ np.linalg.inv(G_CAMERA_IMAGE)
-    return interpolate_poses(frame_stamps, vehicle, stamps) @ build_se3_transform(LMS_FRONT_EXTRINSICS)
+def laser_poses(scene, stamps: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) T_world_laser at `stamps`: the true vehicle pose at each time, times SE3(lms_front)."""
+    vehicle = np.stack([scene.camera_pose(int(t)) for t in stamps]).reshape(-1, 4, 4) @ np.linalg.inv(G_CAMERA_IMAGE)
+    return vehicle @ build_se3_transform(LMS_FRONT_EXTRINSICS)
 
 
-def cast_scans(scene, poses: np.ndarray, stamps: np.ndarray) -> np.ndarray:
+def cast_scans(scene, poses: np.ndarray, stamps: np.ndarray, moving: bool = True) -> np.ndarray:
     """(S, 541) ranges of the scans at the laser poses and times; NaN where nothing is hit within range.
 
-    The static town is cast for all scans at once; a scan during which the scene has moving solids (oncoming
-    cars) is cast again with its own time, so cars are where they were at that instant.
+    The static town is cast for all scans at once; with `moving`, a scan during which the scene has moving
+    solids (oncoming cars) is cast again with its own time, so cars are where they were at that instant.
     """
     beams = np.stack([np.cos(BEAM_ANGLES), np.sin(BEAM_ANGLES), np.zeros_like(BEAM_ANGLES)], axis=1)
     dirs = np.einsum("sij,bj->sbi", poses[:, :3, :3], beams)
     origins = np.repeat(poses[:, None, :3, 3], len(BEAM_ANGLES), axis=1)
     ranges = np.asarray(scene.raycast(origins.reshape(-1, 3), dirs.reshape(-1, 3), max_distance=MAX_RANGE_M),
                         dtype=np.float64).reshape(len(poses), len(BEAM_ANGLES))
-    for k, stamp in enumerate(stamps):
+    for k, stamp in enumerate(stamps if moving else []):
         if scene.moving_solids(int(stamp)):
             ranges[k] = scene.raycast(origins[k], dirs[k], timestamp_us=int(stamp), max_distance=MAX_RANGE_M)
     ranges[~((ranges >= MIN_RANGE_M) & (ranges <= MAX_RANGE_M))] = np.nan
@@ -72,8 +72,9 @@ def scan_points(ranges: np.ndarray) -> np.ndarray:
 
 
 def simulate_traverse(scene, folder: str | Path, frame_stamps: np.ndarray, frame_chunks: np.ndarray | None = None,
-                      progress: bool = True) -> int:
-    """Write lms_front scans for one traverse folder; return the number of scans.
+                      progress: bool = True, moving: bool = True) -> int:
+    """Write lms_front scans for one traverse folder (without the oncoming cars unless `moving`); return the
+    number of scans.
 
     Resumable: scans already on disk are kept, and lms_front.timestamps, written last, marks completion.
     """
@@ -85,11 +86,11 @@ def simulate_traverse(scene, folder: str | Path, frame_stamps: np.ndarray, frame
     scans = folder / "lms_front"
     scans.mkdir(parents=True, exist_ok=True)
     todo = np.array([not (scans / f"{t}.bin").exists() for t in stamps], dtype=bool)
-    poses = laser_poses(scene, frame_stamps, stamps[todo]) if todo.any() else np.zeros((0, 4, 4))
+    poses = laser_poses(scene, stamps[todo]) if todo.any() else np.zeros((0, 4, 4))
     with tqdm(total=int(todo.sum()), desc=f"lidar {folder.name}", unit="scan", disable=not progress) as bar:
         for start in range(0, len(poses), SCANS_PER_BATCH):
             batch = stamps[todo][start:start + SCANS_PER_BATCH]
-            ranges_batch = cast_scans(scene, poses[start:start + SCANS_PER_BATCH], batch)
+            ranges_batch = cast_scans(scene, poses[start:start + SCANS_PER_BATCH], batch, moving)
             for stamp, ranges in zip(batch, ranges_batch, strict=True):
                 _write_scan(scans / f"{stamp}.bin", scan_points(ranges))
             bar.update(len(batch))

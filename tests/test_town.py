@@ -246,7 +246,7 @@ def test_killed_traverse_is_not_whole_and_resumes(tmp_path, renderer, monkeypatc
 
     scene = build_scene(PROFILES["tiny"], 3, "day-test")
     calls = []
-    real = writer.render_frame
+    real = writer.expose
 
     def dying(*args, **kwargs):
         if len(calls) == 5:
@@ -258,11 +258,12 @@ def test_killed_traverse_is_not_whole_and_resumes(tmp_path, renderer, monkeypatc
         def update(self, n):
             pass
 
-    monkeypatch.setattr(writer, "render_frame", dying)
+    monkeypatch.setattr(writer, "expose", dying)
     with pytest.raises(KeyboardInterrupt):
         writer._write_traverse(tmp_path, scene, renderer, False, Bar())
     assert not (tmp_path / "day-test").exists() and (tmp_path / ".day-test.partial").is_dir()
-    monkeypatch.setattr(writer, "render_frame", lambda *a, **k: (calls.append(1), real(*a, **k))[1])
+    assert len(list((tmp_path / ".day-test.partial" / "depth").glob("*.npy"))) == 5, "rendered frames were written"
+    monkeypatch.setattr(writer, "expose", lambda *a, **k: (calls.append(1), real(*a, **k))[1])
     summary = writer._write_traverse(tmp_path, scene, renderer, False, Bar())
     assert len(calls) == len(scene.timestamps), "the rerun rendered only the missing frames"
     assert summary["frames"] == len(scene.timestamps) and (tmp_path / "day-test" / "traverse.json").is_file()

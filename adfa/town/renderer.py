@@ -169,11 +169,12 @@ class Renderer:
     def _apply(prog, uniforms: dict) -> None:
         """Set the uniforms this program uses: bytes are written raw (matrices, arrays), others by value."""
         for name, value in uniforms.items():
-            if name in prog:
+            member = prog.get(name, None)  # (`name in prog` scans all members)
+            if member is not None:
                 if isinstance(value, bytes):
-                    prog[name].write(value)
+                    member.write(value)
                 else:
-                    prog[name].value = value
+                    member.value = value
 
     @staticmethod
     def _light_uniforms(lights: Lights) -> dict:

@@ -10,6 +10,7 @@ signal `target` but cannot exceed t_max and g_max: night frames stay dark and no
 from __future__ import annotations
 
 import dataclasses
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -39,31 +40,54 @@ class SensorModel:
         return t, g
 
 
+@lru_cache(maxsize=8)
+def _pixel_rays(size: tuple[int, int], k: tuple[float, float, float, float]):
+    """Pixel coordinates u (1, W), v (H, 1) and normalised ray coordinates x = (u - cx) / fx, y = (v - cy) / fy."""
+    h, w = size
+    fx, fy, cx, cy = k
+    u = np.arange(w, dtype=np.float32)[None, :]
+    v = np.arange(h, dtype=np.float32)[:, None]
+    return u, v, (u - np.float32(cx)) / np.float32(fx), (v - np.float32(cy)) / np.float32(fy)
+
+
+def _k(K) -> tuple[float, float, float, float]:
+    return float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])
+
+
 def motion_blur(radiance, depth, K, t_c0_c1_pairs: list[np.ndarray]) -> np.ndarray:
     """Average of the frame warped to the poses along the exposure: `t_c0_c1_pairs` are 4x4 transforms from
     the frame's camera to the camera at each sub-exposure time (sky treated as infinitely far)."""
-    h, w = depth.shape
-    u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=-1)
-    z = np.where(depth > 0, depth, np.float32(1e6))[..., None]
-    pts = (rays * z).astype(np.float32)
+    fx, fy, cx, cy = _k(K)
+    u, v, x, y = _pixel_rays(depth.shape, (fx, fy, cx, cy))
+    z = np.where(depth > 0, depth, np.float32(1e6))
     acc = np.zeros_like(radiance)
     for t in t_c0_c1_pairs:
         inv = np.linalg.inv(t).astype(np.float32)  # maps frame-camera points into the sub-exposure camera
-        q = pts @ inv[:3, :3].T + inv[:3, 3]
-        qz = np.maximum(q[..., 2], 1e-3)
-        pu = K[0, 0] * q[..., 0] / qz + K[0, 2]
-        pv = K[1, 1] * q[..., 1] / qz + K[1, 2]
+        r, tr = inv[:3, :3], inv[:3, 3]
+        # q = z * (R @ ray) + t with ray = (x, y, 1): each component is separable in the pixel's row and column.
+        qx, qy, qz = ((r[i, 0] * x + (r[i, 1] * y + r[i, 2])) * z + tr[i] for i in range(3))
+        qz = np.maximum(qz, np.float32(1e-3))
         # The pixel sees at that time what the frame shows where the point came from: sample backwards.
-        mu = (2 * u - pu).astype(np.float32)
-        mv = (2 * v - pv).astype(np.float32)
-        acc += cv2.remap(radiance, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return acc / len(t_c0_c1_pairs)
+        mu = 2 * u - (fx * qx / qz + cx)
+        mv = 2 * v - (fy * qy / qz + cy)
+        acc += cv2.remap(radiance, mu.astype(np.float32), mv.astype(np.float32), cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+    return acc / np.float32(len(t_c0_c1_pairs))
+
+
+def _gaussian_rows(centres: np.ndarray, n: int, sigma: float) -> np.ndarray:
+    """(S, n) samples of unit-sum Gaussians at the pixel centres 0..n-1; the sum runs over the whole line, so
+    light spread beyond the image is lost (a dark border)."""
+    reach = int(np.ceil(5 * sigma)) + 1
+    x = np.arange(-reach, n + reach, dtype=np.float64)
+    g = np.exp(-0.5 * ((x[None, :] - centres[:, None]) / sigma) ** 2)
+    return (g[:, reach:reach + n] / g.sum(axis=1, keepdims=True)).astype(np.float32)
 
 
 def add_glare(radiance, depth, K, t_world_camera, sources: Lights, model: SensorModel) -> np.ndarray:
     """Lens glare of visible light sources: each source's irradiance at the lens, I(w)/d^2, spread by a
-    point-spread function of a sharp core and wide halos (the paper's saturated light spots)."""
+    point-spread function of a sharp core and wide halos (the paper's saturated light spots). Each halo is a
+    separable Gaussian, so all sources together are one small matrix product per halo and colour."""
     if not len(sources):
         return radiance
     h, w = depth.shape
@@ -82,32 +106,33 @@ def add_glare(radiance, depth, K, t_world_camera, sources: Lights, model: Sensor
     visible = inside & ((d_hit == 0) | (d_hit > p[:, 2] - 0.6))
     if not visible.any():
         return radiance
-    to_cam = t_world_camera[:3, 3] - pos
+    to_cam = t_world_camera[:3, 3] - pos[visible]
     dist2 = np.sum(to_cam**2, axis=1)
     wdir = to_cam / np.sqrt(dist2)[:, None]
-    cos = np.clip(np.sum(wdir * axis, axis=1), 0.0, 1.0)
+    cos = np.clip(np.sum(wdir * axis[visible], axis=1), 0.0, 1.0)
+    shape = shape[visible]
     lobe = shape[:, 1] + (1 - shape[:, 1]) * cos ** shape[:, 0]
-    flux = rgb * (lobe / dist2 * K[0, 0] * K[1, 1])[:, None]  # radiance x pixel area
-    impulses = np.zeros((h, w, 3), np.float32)
-    for k in np.nonzero(visible)[0]:  # bilinear splat of each source
-        x0, y0 = int(np.floor(u[k])), int(np.floor(v[k]))
-        fx, fy = u[k] - x0, v[k] - y0
-        for dx, dy, wt in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
-            if 0 <= x0 + dx < w and 0 <= y0 + dy < h:
-                impulses[y0 + dy, x0 + dx] += flux[k] * wt
+    flux = rgb[visible] * (lobe / dist2 * K[0, 0] * K[1, 1])[:, None]  # radiance x pixel area
     out = radiance.copy()
     for sigma_w, weight in model.glare:
         sigma = max(sigma_w * w, 0.35)
-        out += weight * cv2.GaussianBlur(impulses, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
+        gy, gx = _gaussian_rows(v[visible], h, sigma), _gaussian_rows(u[visible], w, sigma)
+        for c in range(3):
+            out[..., c] += gy.T @ (gx * np.float32(weight) * flux[:, c:c + 1].astype(np.float32))
     return out
 
 
+@lru_cache(maxsize=8)
+def _vignetting(size: tuple[int, int], k: tuple[float, float, float, float]) -> np.ndarray:
+    _, _, x, y = _pixel_rays(size, k)
+    return (1.0 / (1.0 + x**2 + y**2)).astype(np.float32)[..., None]
+
+
 def vignetting(size, K) -> np.ndarray:
-    """cos^2 falloff of the off-axis angle (a lens with partial compensation)."""
-    h, w = size
-    u, v = np.meshgrid(np.arange(w), np.arange(h))
-    r2 = ((u - K[0, 2]) / K[0, 0]) ** 2 + ((v - K[1, 2]) / K[1, 1]) ** 2
-    return (1.0 / (1.0 + r2)).astype(np.float32)[..., None]
+    """cos^2 falloff of the off-axis angle (a lens with partial compensation); (H, W, 1), read-only."""
+    out = _vignetting(tuple(size), _k(K))
+    out.flags.writeable = False
+    return out
 
 
 def srgb_encode(x: np.ndarray) -> np.ndarray:
@@ -118,13 +143,13 @@ def srgb_encode(x: np.ndarray) -> np.ndarray:
 def capture(radiance: np.ndarray, t: float, g: float, model: SensorModel, rng: np.random.Generator):
     """8-bit sRGB image with noise and clipping, and the noise-free sRGB image in [0, 1]."""
     x = radiance * np.float32(model.sensitivity * t * g)
-    shot = np.sqrt(np.maximum(x, 0.0) * (g / model.full_well))
-    read = model.read_noise * g / model.full_well
+    floor = (model.read_noise * g / model.full_well) ** 2 + model.adc_noise**2  # read and ADC variance
+    var = np.maximum(x, 0.0) * np.float32(g / model.full_well) + np.float32(floor)  # + shot noise variance
     noise = rng.standard_normal(x.shape, dtype=np.float32)
-    noisy = x + noise * np.sqrt(shot**2 + read**2 + model.adc_noise**2).astype(np.float32)
+    noisy = x + noise * np.sqrt(var)
     clean = srgb_encode(x)
-    img = np.rint(srgb_encode(noisy) * 255.0).astype(np.uint8)
-    return img, clean.astype(np.float32)
+    img = np.rint(srgb_encode(noisy) * np.float32(255.0)).astype(np.uint8)
+    return img, clean.astype(np.float32, copy=False)
 
 
 def bayer_gbrg(rgb: np.ndarray) -> np.ndarray:

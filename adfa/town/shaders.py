@@ -124,7 +124,8 @@ MAIN_VS = """
 #version 330
 in vec3 in_pos; in vec3 in_nrm; in vec2 in_uv; in vec4 in_a; in vec4 in_b; in float in_cls;
 uniform mat4 u_view; uniform mat4 u_proj;
-out vec3 v_pos; out vec3 v_nrm; out vec2 v_uv; out float v_z;
+out vec3 v_pos; out vec2 v_uv; out float v_z;
+flat out vec3 v_nrm;  // every face is flat (fewer values to interpolate)
 flat out vec4 v_a; flat out vec4 v_b; flat out int v_cls;
 void main() {
     vec4 eye = u_view * vec4(in_pos, 1.0);
@@ -135,8 +136,8 @@ void main() {
 """
 
 _MAIN_FS = """
-in vec3 v_pos; in vec3 v_nrm; in vec2 v_uv; in float v_z;
-flat in vec4 v_a; flat in vec4 v_b; flat in int v_cls;
+in vec3 v_pos; in vec2 v_uv; in float v_z;
+flat in vec3 v_nrm; flat in vec4 v_a; flat in vec4 v_b; flat in int v_cls;
 uniform vec3 u_cam;
 uniform vec3 u_sky_rgb; uniform vec3 u_ground_rgb; uniform float u_ambient;
 uniform mat4 u_shadow_mat; uniform sampler2DShadow u_shadow; uniform int u_use_shadow; uniform float u_shadow_texel;

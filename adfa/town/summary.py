@@ -11,15 +11,16 @@ DARK_LEVEL = 0.2           # noise-free sRGB luma below which a pixel counts as 
 
 def frame_stats(rgb: np.ndarray, clean: np.ndarray) -> dict:
     """Mean luma, share of saturated pixels, and the noise (written minus noise-free) in dark pixels."""
-    img = rgb.astype(np.float32) / 255.0
-    clean_luma = clean @ LUMA
-    dark = clean_luma < DARK_LEVEL
-    resid = (img - clean)[dark]
+    img = rgb.reshape(-1, 3).astype(np.float32) * np.float32(1 / 255)
+    clean = clean.reshape(-1, 3)
+    dark = (clean @ LUMA) < DARK_LEVEL
+    resid = ((img - clean) * dark[:, None]).astype(np.float64).ravel()  # masked (cheaper than indexing)
+    top = np.maximum(np.maximum(rgb[..., 0], rgb[..., 1]), rgb[..., 2])
     return {"mean_luminance": float((img @ LUMA).mean()),
-            "saturated_share": float((rgb.max(axis=2) == 255).mean()),
-            "dark_pixels": int(resid.shape[0]),
-            "dark_sq_sum": float((resid.astype(np.float64) ** 2).sum()),
-            "dark_sum": float(resid.astype(np.float64).sum())}
+            "saturated_share": float(np.count_nonzero(top == 255) / top.size),
+            "dark_pixels": int(np.count_nonzero(dark)),
+            "dark_sq_sum": float(np.vdot(resid, resid)),  # vdot: no BLAS thread start-up
+            "dark_sum": float(resid.sum())}
 
 
 def summarise(stats: list[dict], route_length_m: float, static_frames: int, night: bool) -> dict:

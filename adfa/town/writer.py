@@ -11,19 +11,22 @@ from __future__ import annotations
 import json
 import shutil
 import zlib
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
 import numpy as np
+from threadpoolctl import threadpool_limits  # installed with scikit-learn
 
 from adfa.cli_tools import UserError
-from adfa.fileio import atomic_path, read_json, write_json, write_text
+from adfa.fileio import atomic_path, read_json, write_bytes, write_json, write_text
 from adfa.paths import default_town_dir
 from adfa.se3 import se3_to_xyzrpy
 from adfa.town.camera import CAMERA_HEIGHT, UTM_ORIGIN, UTM_ZONE, ins_pose_ned
 from adfa.town.classes import SEMANTIC_CLASSES
 from adfa.town.lighting import sky_for
-from adfa.town.pipeline import frame_rng, render_frame
+from adfa.town.pipeline import Shot, develop, expose, frame_rng
 from adfa.town.profiles import GENERATOR_VERSION, TRAVERSE_NAMES, TRAVERSES, TownConfig, town_config
 from adfa.town.scene import Scene, build_scene
 from adfa.town.sensor import SensorModel, bayer_gbrg
@@ -37,6 +40,10 @@ VO_COLUMNS = "source_timestamp,destination_timestamp,x,y,z,roll,pitch,yaw"
 INS_RATE_HZ = 50.0
 STATIC_STEP_M = 0.05   # frames that moved less than this since the previous frame are static
 PREVIEW_FILES = ("preview.png", "route-map.png")
+MAX_PENDING = 2        # rendered frames waiting for the sensor/writer thread
+# Lossless and fast: Huffman coding only (LZ77 matching finds little in sensor noise), cheap adaptive filters.
+PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
+              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FAST_FILTERS]
 
 
 def _identity(config: TownConfig, profile: str, seed: int, bayer: bool) -> dict:
@@ -141,6 +148,25 @@ def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: 
     return out
 
 
+def _write_frame(shot: Shot, model: SensorModel, rng, blur: bool, bayer: bool, files: tuple[Path, ...]) -> dict:
+    """The sensor part of a frame and its files (numpy, OpenCV and I/O only: runs beside the renderer)."""
+    frame = develop(shot, model, rng, blur)
+    image = bayer_gbrg(frame.rgb) if bayer else cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR)
+    for path, data in ((files[0], _png(image)), (files[2], _png(frame.semantic))):
+        write_bytes(path, data)
+    with atomic_path(files[1]) as p:
+        np.save(p, frame.depth.astype(np.float32))
+    return {"timestamp": shot.timestamp_us, "exposure_s": frame.exposure_s, "gain": frame.gain,
+            **frame_stats(frame.rgb, frame.clean)}
+
+
+def _png(image: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", image, PNG_PARAMS)
+    if not ok:
+        raise RuntimeError(f"PNG encoding failed for an image of shape {image.shape}")
+    return buf.tobytes()
+
+
 def _write_traverse(out: Path, scene: Scene, renderer, bayer: bool, bar) -> dict:
     tmp = out / f".{scene.traverse}.partial"
     for sub in ("stereo/left", "depth", "semantic", "gps", "vo"):
@@ -157,30 +183,37 @@ def _write_traverse(out: Path, scene: Scene, renderer, bayer: bool, bar) -> dict
             except json.JSONDecodeError:  # a line cut short by a kill
                 continue
             done[rec["timestamp"]] = rec
-    stats = []
-    with log.open("a") as log_file:
-        for ts in scene.timestamps:
-            ts = int(ts)
-            files = (tmp / "stereo/left" / f"{ts}.png", tmp / "depth" / f"{ts}.npy", tmp / "semantic" / f"{ts}.png")
-            if ts in done and all(f.exists() for f in files):
-                stats.append(done[ts])
-                bar.update(1)
-                continue
-            frame = render_frame(renderer, scene, ts, sky, model, frame_rng(scene.seed, scene.traverse, ts),
-                                 blur=scene.config.motion_blur)
-            image = bayer_gbrg(frame.rgb) if bayer else cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR)
-            with atomic_path(files[0]) as p:
-                cv2.imwrite(str(p), image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
-            with atomic_path(files[1]) as p:
-                np.save(p, frame.depth.astype(np.float32))
-            with atomic_path(files[2]) as p:
-                cv2.imwrite(str(p), frame.semantic, [cv2.IMWRITE_PNG_COMPRESSION, 1])
-            rec = {"timestamp": ts, "exposure_s": frame.exposure_s, "gain": frame.gain,
-                   **frame_stats(frame.rgb, frame.clean)}
+    stats = {}
+    pending: deque = deque()
+    # The renderer (this thread and llvmpipe's) and one thread for the sensor model and the files overlap;
+    # BLAS stays single-threaded (its threads would only contend for the same cores).
+    with log.open("a") as log_file, ThreadPoolExecutor(1) as pool, threadpool_limits(1):
+
+        def finish():
+            rec = pending.popleft().result()
             log_file.write(json.dumps(rec) + "\n")
             log_file.flush()
-            stats.append(rec)
+            stats[rec["timestamp"]] = rec
             bar.update(1)
+
+        try:
+            for ts in scene.timestamps:
+                ts = int(ts)
+                files = (tmp / "stereo/left" / f"{ts}.png", tmp / "depth" / f"{ts}.npy",
+                         tmp / "semantic" / f"{ts}.png")
+                if ts in done and all(f.exists() for f in files):
+                    stats[ts] = done[ts]
+                    bar.update(1)
+                    continue
+                shot = expose(renderer, scene, ts, sky)
+                pending.append(pool.submit(_write_frame, shot, model, frame_rng(scene.seed, scene.traverse, ts),
+                                           scene.config.motion_blur, bayer, files))
+                while len(pending) > MAX_PENDING:
+                    finish()
+        finally:  # frames already rendered are written and logged, also when interrupted
+            while pending:
+                finish()
+    stats = [stats[int(t)] for t in scene.timestamps]
     write_text(tmp / "stereo.timestamps", "".join(f"{int(t)} 1\n" for t in scene.timestamps))
     write_text(tmp / "gps" / "ins.csv", ins_csv(scene))
     write_text(tmp / "vo" / "vo.csv", vo_csv(scene))

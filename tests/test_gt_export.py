@@ -8,8 +8,8 @@ from adfa.cli import main
 from adfa.cli_tools import UserError
 from adfa.data import Traverse, write_split
 from adfa.data.ground_truth import export_gt
-from adfa.data.laser import read_scan
-from adfa.se3 import INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS
+from adfa.data.laser import Visibility, project_depth, read_scan
+from adfa.se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS
 from adfa.town.lidar import simulate_traverse
 
 SIZE = (128, 256)
@@ -69,6 +69,61 @@ def test_lidar_gt_agrees_with_exact_depth(scanned, tmp_path):
         assert 0.8 <= results[poses, "nearest"][0] < within
 
 
+K_DEMO = np.array([[196.6, 0.0, 128.0], [0.0, 196.6, 64.0], [0.0, 0.0, 1.0]])
+
+
+def _grid(x, y, z):
+    """(4, N) homogeneous vehicle-frame points of the image-axes grid x (right), y (down), z (forward)."""
+    xs, ys, zs = (a.ravel() for a in np.meshgrid(x, y, z, indexing="ij"))
+    return G_CAMERA_IMAGE @ np.stack([xs, ys, zs, np.ones(xs.size)])
+
+
+def test_visibility_filter_drops_hidden_points_and_keeps_the_far_road():
+    """Camera 1.45 m above a road; a wall at 20 m seen behind a sparsely scanned pole at 8 m; a parked car
+    whose top alone was scanned (rows of points 1.4 m up) in front of road points that its rear face hides."""
+    road = _grid(np.arange(-6, 6, 0.05), [1.45], np.arange(2, 40, 0.05))
+    wall = _grid(np.arange(-10, 10, 0.03), np.arange(-5, 1.45, 0.03), [20.0])
+    pole = _grid(np.arange(0, 0.15, 0.04), np.arange(-3, 1.45, 0.3), [8.0])  # a few returns per metre
+    car_top = _grid(np.arange(-4, -2, 0.05), [0.05], np.arange(6, 10, 0.2))
+    hidden_road = _grid(np.arange(-4, -2, 0.05), [1.45], np.arange(10.2, 14, 0.05))
+    x, _, z, _ = np.linalg.solve(G_CAMERA_IMAGE, road)
+    road_mask = ~((x > -4.05) & (x < -1.95) & (z > 6))  # under and behind the car: `hidden_road` only
+    points = np.hstack([road[:, road_mask], wall, pole, car_top, hidden_road])
+    plain = project_depth(points, K_DEMO, (128, 256), rule="centre")
+    filtered = project_depth(points, K_DEMO, (128, 256), rule="centre", visibility=Visibility())
+    pole_cols = slice(128, 132)  # u = 128 + 196.6 * x / 8 for x in [0, 0.15]
+    pole_rows = slice(16, 78)  # where the wall (y in [-5, 1.45] m at 20 m) stands behind the pole
+    assert (plain[pole_rows, pole_cols] == np.float32(20.0)).sum() > 20  # the wall shows through the pole's gaps
+    assert not (filtered[pole_rows, pole_cols] == np.float32(20.0)).any()
+    # The car's rear face (z = 6 m, 1.4 m high) spans rows 64 + 196.6 * [0.05, 1.45] / 6; the road behind it
+    # (z 10-14 m) projects there, and the stixels below the scanned top hide it.
+    car_cols = slice(int(128 - 196.6 * 4 / 6) + 3, int(128 - 196.6 * 2 / 10) - 3)
+    behind = (plain[:, car_cols] > 10) & (plain[:, car_cols] < 14.5)
+    assert behind.sum() > 50 and not ((filtered[:, car_cols] > 10) & (filtered[:, car_cols] < 14.5)).any()
+    # Nothing hides the road right of the pole up to the wall (10-20 m away in rows 79-92, ~6% of depth per
+    # row: the neighbourhood test would drop it if the ground counted as an occluder), nor the open wall.
+    open_road = np.zeros_like(plain, dtype=bool)
+    open_road[79:, 140:] = plain[79:, 140:] > 0
+    assert open_road[79:93].sum() > 500 and np.array_equal(filtered[open_road], plain[open_road])
+    open_wall = np.zeros_like(open_road)
+    open_wall[16:78, 150:] = plain[16:78, 150:] == np.float32(20.0)
+    assert open_wall.sum() > 2000 and (filtered[open_wall] == np.float32(20.0)).all()
+    with pytest.raises(UserError, match="odd"):
+        Visibility(kernel=4)
+
+
+def test_max_vantage_keeps_the_scans_near_the_camera(scanned, tmp_path):
+    trav = Traverse(scanned)
+    frames = trav.timestamps[[0, 6]]
+    _, every, _ = _export(scanned, tmp_path, "all.npz", stamps=frames, source="lidar", pixel_rule="centre")
+    _, near, data = _export(scanned, tmp_path, "near.npz", stamps=frames, source="lidar", pixel_rule="centre",
+                            max_vantage_m=6.0)
+    assert 0 < near["coverage_mean"] < 0.8 * every["coverage_mean"]
+    # The laser sits 1.76 m ahead of the camera and scans the road just before it: the depth ahead of the car
+    # that scans within 6 m of the camera reach stays below ~10 m.
+    assert data["depth"].max() < 12.0
+
+
 def test_wrong_extrinsics_break_the_agreement(scanned, tmp_path):
     extrinsics = tmp_path / "extrinsics"
     extrinsics.mkdir()
@@ -124,6 +179,11 @@ def test_cli_export_and_errors(scanned, tmp_path, capsys):
     within = float(printed.split("agreement with depth/: ")[1].split("%")[0])
     assert 95.0 <= within <= 100.0
     assert list(np.load(out)["timestamps"]) == list(stamps[[2, 4]])
+    assert main(["export-gt", "--traverse", str(scanned), "--split", str(split), "--source", "lidar",
+                 "--visibility-filter", "--visibility-kernel", "7", "--max-vantage-m", "20", "--out", str(out)]) == 0
+    assert "ground truth covers" in capsys.readouterr().out
+    assert main(["export-gt", "--traverse", str(scanned), "--visibility-margin", "0.2", "--out", str(out)]) == 2
+    assert "need --visibility-filter" in capsys.readouterr().err
     split.write_text(f"{stamps[2]}\n123\n")
     assert main(["export-gt", "--traverse", str(scanned), "--split", str(split), "--out", str(out)]) == 2
     assert "split.txt: 1 timestamps are not frames" in capsys.readouterr().err

@@ -70,8 +70,8 @@ def static_pixels(scene, traverse, i: int, depth: np.ndarray) -> np.ndarray:
     h, w = depth.shape
     k = traverse.intrinsics()
     pose = scene.camera_pose(stamp)
-    corners = np.linalg.inv(pose)[:3] @ np.vstack([cars.triangles()[:, :3].T.astype(np.float64),
-                                                   np.ones(len(cars.triangles()))])
+    vertices = np.concatenate([b.vertices[..., :3].reshape(-1, 3) for b in moving]).astype(np.float64)
+    corners = np.linalg.inv(pose)[:3] @ np.vstack([vertices.T, np.ones(len(vertices))])
     rows, cols = slice(0, h), slice(0, w)
     if corners[2].min() > 0.1:
         u, v = (k @ corners)[:2] / corners[2]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 HELP = "export ground-truth depth (depth/ or accumulated lms_front scans) to an .npz file"
 
 
@@ -27,9 +29,9 @@ def configure(parser) -> None:
                              "which the published RobotCar ground truth (and the paper's numbers) use; on the "
                              "night town it lifts agreement with the exact depth to >= 95%% within 2%% "
                              "(docs/results/gt_agreement.md)")
-    parser.add_argument("--visibility-kernel", type=int,
+    parser.add_argument("--visibility-kernel", type=int, default=argparse.SUPPRESS,
                         help="neighbourhood side in pixels of --visibility-filter (odd; default 11)")
-    parser.add_argument("--visibility-margin", type=float,
+    parser.add_argument("--visibility-margin", type=float, default=argparse.SUPPRESS,
                         help="relative depth margin of --visibility-filter (default 0.1)")
     parser.add_argument("--max-vantage-m", type=float,
                         help="keep only scans taken within this many metres of the camera (default: every scan "
@@ -55,9 +57,9 @@ def run(args) -> None:
     if args.visibility_filter:
         from adfa.data.laser import Visibility
 
-        chosen = {"kernel": args.visibility_kernel, "margin": args.visibility_margin}
-        visibility = Visibility(**{k: v for k, v in chosen.items() if v is not None})
-    elif args.visibility_kernel is not None or args.visibility_margin is not None:
+        chosen = {"kernel": "visibility_kernel", "margin": "visibility_margin"}
+        visibility = Visibility(**{k: getattr(args, name) for k, name in chosen.items() if hasattr(args, name)})
+    elif hasattr(args, "visibility_kernel") or hasattr(args, "visibility_margin"):
         raise UserError("--visibility-kernel and --visibility-margin need --visibility-filter")
     traverse = Traverse(resolve_traverse(args.traverse, args.profile), camera_models=args.camera_models,
                         skip_bad=args.skip_bad)

@@ -97,6 +97,7 @@ class Oncoming:
     length: np.ndarray
     lane_offset: float = -1.65   # to the right of the centre line (left-hand traffic)
     window_s: float = 15.0
+    _cache: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)  # car solids at the origin
 
     @classmethod
     def sample(cls, rng: np.random.Generator, duration: float, interval: float) -> Oncoming:
@@ -121,11 +122,17 @@ class Oncoming:
         return centre, heading_from_x, near
 
     def solids(self, trajectory, t: float, lit: bool) -> list[geo.SolidBatch]:
+        """The cars present at time t: each car's solids, built once about the origin, moved into place."""
         centre, heading, idx = self.states(trajectory, t)
-        if not len(idx):
-            return []
-        return car_solids(centre, heading, self.length[idx], np.full(len(idx), 1.8), self.paint[idx],
-                          np.full(len(idx), float(lit)))
+        return [geo.moved(batch, c, h) for k, c, h in zip(idx, centre, heading, strict=True)
+                for batch in self._local(int(k), lit)]
+
+    def _local(self, k: int, lit: bool) -> list[geo.SolidBatch]:
+        key = (k, lit)
+        if key not in self._cache:
+            self._cache[key] = car_solids(np.zeros((1, 2)), 0.0, self.length[k:k + 1], 1.8, self.paint[k:k + 1],
+                                          float(lit))
+        return self._cache[key]
 
     def headlights(self, trajectory, t: float):
         """(positions (2k, 3), directions (2k, 3)) of the oncoming cars' headlights at time t."""

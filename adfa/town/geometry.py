@@ -187,6 +187,21 @@ def crowns(centre, radii, mat, cls, a=(0.2, 0.3, 0.1, 0.0), b=(0.0, 0.0, 0.0, 0.
     return SolidBatch(_vertex_block(pos, nrm_v, uv, a, b, mat, cls), planes, cls[:, 0].astype(np.uint8))
 
 
+def moved(batch: SolidBatch, centre, heading: float) -> SolidBatch:
+    """`batch` turned by `heading` (radians) about the z axis through the origin, then shifted by `centre` (x, y):
+    vertices, normals and planes (n.x <= d becomes (Rn).x <= d + (Rn).c). Texture coordinates stay put."""
+    c, s = np.cos(heading), np.sin(heading)
+    rot = np.array([[c, -s], [s, c]])
+    centre = np.asarray(centre, np.float64)
+    verts = batch.vertices.astype(np.float64)
+    verts[..., 0:2] = verts[..., 0:2] @ rot.T + centre
+    verts[..., 3:5] = verts[..., 3:5] @ rot.T
+    planes = batch.planes.copy()
+    planes[..., 0:2] = planes[..., 0:2] @ rot.T
+    planes[..., 3] += planes[..., 0:2] @ centre
+    return SolidBatch(verts.astype(np.float32), planes, batch.cls)
+
+
 def concat(batches: list[SolidBatch]) -> list[SolidBatch]:
     """Merge batches of equal vertex and plane counts (fewer, larger numpy operations later)."""
     groups: dict[tuple[int, int], list[SolidBatch]] = {}

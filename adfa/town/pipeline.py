@@ -63,7 +63,8 @@ def develop(shot: Shot, model: SensorModel, rng: np.random.Generator, blur: bool
         inv = np.linalg.inv(t_wc)
         offsets = (np.arange(model.blur_samples) / (model.blur_samples - 1) - 0.5) * t_exp * 1e6
         poses = [inv @ scene.camera_pose(ts + dt) for dt in offsets]
-        radiance = motion_blur(radiance, out.depth, scene.K, poses)
+        if not all(np.allclose(p, np.eye(4), atol=1e-9) for p in poses):  # a standing car does not blur
+            radiance = motion_blur(radiance, out.depth, scene.K, poses)
     if shot.sky.night:
         radiance = add_glare(radiance, out.depth, scene.K, t_wc, glare_sources(scene, ts, shot.lights), model)
     radiance = radiance * vignetting(out.depth.shape, scene.K)

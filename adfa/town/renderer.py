@@ -80,19 +80,24 @@ def _visible_cells(mvp: np.ndarray, aabbs: np.ndarray) -> np.ndarray:
     return np.all(np.einsum("cpk,pk->cp", pv, planes[:, :3]) + planes[None, :, 3] >= 0, axis=1)
 
 
-def _ranges(mask: np.ndarray, ranges: np.ndarray, aabbs: np.ndarray | None = None, eye=None):
-    """Draw calls for the selected cells: merged where contiguous, or nearest first (early depth rejection)."""
-    if eye is not None:
-        centre = aabbs[mask].mean(axis=1)
-        order = np.argsort(np.linalg.norm(centre[:, :2] - eye[:2], axis=1), kind="stable")
-        return [(int(f), int(c)) for f, c in ranges[mask][order]]
+def _ranges(mask: np.ndarray, ranges: np.ndarray) -> list[tuple[int, int]]:
+    """Draw calls for the selected cells, merged where contiguous."""
     out: list[tuple[int, int]] = []
-    for first, count in ranges[mask]:
+    for first, count in ranges[mask].tolist():
         if out and out[-1][0] + out[-1][1] == first:
-            out[-1] = (out[-1][0], out[-1][1] + int(count))
+            out[-1] = (out[-1][0], out[-1][1] + count)
         else:
-            out.append((int(first), int(count)))
+            out.append((first, count))
     return out
+
+
+def _near_first(mask: np.ndarray, mesh, eye: np.ndarray) -> dict[int, list[tuple[int, int]]]:
+    """Draw calls per material for the selected cells, nearest first (early depth rejection)."""
+    groups = np.nonzero(mask)[0]
+    dist = np.linalg.norm(mesh.aabbs[groups].mean(axis=1)[:, :2] - eye[:2], axis=1)
+    groups = groups[np.argsort(dist, kind="stable")]
+    mats = mesh.mats[groups]
+    return {int(m): mesh.ranges[groups[mats == m]].tolist() for m in np.unique(mats)}
 
 
 @dataclasses.dataclass
@@ -213,17 +218,16 @@ class Renderer:
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         eye = t_world_camera[:3, 3]
-        visible = _visible_cells(mvp, mesh.aabbs)
+        calls = [(mesh, _near_first(_visible_cells(mvp, mesh.aabbs), mesh, eye))]
+        if extra is not None:
+            calls.append((extra, _near_first(np.ones(len(extra.mats), bool), extra, eye)))
         for material in shaders.DRAW_ORDER:
-            calls = [(mesh, _ranges(visible & (mesh.mats == material), mesh.ranges, mesh.aabbs, eye))]
-            if extra is not None:
-                calls.append((extra, _ranges(extra.mats == material, extra.ranges)))
-            if not any(r for _, r in calls):
+            if not any(material in lists for _, lists in calls):
                 continue
             prog = self._program(material, sky.night)
             self._apply(prog, uniforms)
-            for m, ranges in calls:
-                for first, count in ranges:
+            for m, lists in calls:
+                for first, count in lists.get(material, ()):
                     m.vao(ctx, prog).render(mgl.TRIANGLES, vertices=count, first=first)
         if extra is not None:
             extra.release()

@@ -112,7 +112,8 @@ def _f4(m) -> bytes:
 
 
 class _Mesh:
-    """Cell-sorted triangles in one vertex buffer, with a vertex array per program that draws them."""
+    """Triangles sorted by (material, cell) in one vertex buffer (`Geometry.cells`), with a vertex array per
+    program that draws them."""
 
     def __init__(self, ctx, cells):
         self.verts, self.ranges, self.aabbs, self.mats = cells

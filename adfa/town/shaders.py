@@ -20,7 +20,8 @@ from adfa.town.lighting import LAMP_SHAPE, MAX_LIGHTS
 
 NIGHT_EMISSION = 0.008  # radiance of a lit window (night scenes are ~1000x darker than day)
 BEAM_EXPONENT = int(HEADLIGHT_EXPONENT)  # headlight lobes cos^p, unrolled (p must be an integer)
-assert BEAM_EXPONENT == HEADLIGHT_EXPONENT and LAMP_SHAPE[0] == 1.5, "the light loop hard-codes these lobes"
+if BEAM_EXPONENT != HEADLIGHT_EXPONENT or LAMP_SHAPE[0] != 1.5:
+    raise ImportError("the main shader's light loop hard-codes an integer beam exponent and lamp lobes cos^1.5")
 # Draw order: big occluders first, so that llvmpipe's early depth test rejects the surfaces they hide.
 DRAW_ORDER = (mt.FACADE, mt.CAR, mt.PLAIN, mt.FOLIAGE, mt.SIGN, mt.EMITTER, mt.PAVEMENT, mt.ROAD, mt.GROUND)
 

@@ -14,7 +14,7 @@ import tempfile
 import time
 
 TARGET_FPS = 20.0
-FRAMES = 100
+FRAMES = 300
 COMMAND = ".venv/bin/python -m benchmarks bench_render"
 
 

@@ -187,7 +187,7 @@ def _write_traverse(out: Path, scene: Scene, renderer, bayer: bool, bar) -> dict
     pending: deque = deque()
     # The renderer (this thread and llvmpipe's) and one thread for the sensor model and the files overlap;
     # BLAS stays single-threaded (its threads would only contend for the same cores).
-    with log.open("a") as log_file, ThreadPoolExecutor(1) as pool, threadpool_limits(1):
+    with log.open("a") as log_file, ThreadPoolExecutor(1) as pool, threadpool_limits(1, user_api="blas"):
 
         def finish():
             rec = pending.popleft().result()

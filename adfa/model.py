@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import torch
@@ -82,27 +83,31 @@ def _load_night_encoder(run: RunDir, info: dict, device: str | torch.device) -> 
     return load_night_predictor(run.path, device)
 
 
-def _load_cyclegan(run: RunDir, info: dict, device: str | torch.device):
-    """The CycleGAN cascade (night -> day translator, then its day model). `baselines` builds on `adfa`, so the
-    loader is found by module name when such a run is opened, and `adfa` never imports it otherwise."""
-    import importlib
-
-    return importlib.import_module("baselines.cyclegan_train").load_cascade_predictor(run.path, device)
-
-
 LOADERS: dict[str, Callable[[RunDir, dict, str | torch.device], DepthPredictor]] = {
     "day-depth": _load_day_depth,
     "night-encoder": _load_night_encoder,
-    "cyclegan": _load_cyclegan,
 }
+
+
+def _loader(kind: str):
+    """The loader of a run kind: built in, or contributed through the `adfa.predictors` entry points (the
+    CycleGAN cascade lives in `baselines`, which builds on `adfa`)."""
+    if kind in LOADERS:
+        return LOADERS[kind]
+    plugins = {ep.name: ep for ep in entry_points(group="adfa.predictors")}
+    if kind in plugins:
+        load = plugins[kind].load()
+        return lambda run, info, device: load(run.path, device)
+    known = sorted({*LOADERS, *plugins})
+    raise UserError(f"no depth predictor for runs of kind {kind!r} (known: {', '.join(known)})")
 
 
 def load_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
     """The depth predictor of the run in `run_dir`, on `device`, in eval mode."""
     run = RunDir(run_dir)
     info = run.info()
-    kind = info.get("kind")
-    if kind not in LOADERS:
-        raise UserError(f"{run.info_path}: no depth predictor for runs of kind {kind!r} "
-                        f"(known: {', '.join(sorted(LOADERS))})")
-    return LOADERS[kind](run, info, device)
+    try:
+        loader = _loader(info.get("kind"))
+    except UserError as err:
+        raise UserError(f"{run.info_path}: {err}") from None
+    return loader(run, info, device)

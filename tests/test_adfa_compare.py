@@ -13,11 +13,12 @@ from test_predict import write_traverse
 from test_predict_e2e import make_day_run
 
 from adfa.cli_tools import UserError
-from adfa.commands import ablate_stages, compare, train_cyclegan, train_night
+from adfa.commands import ablate_stages, compare, train_night
 from adfa.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
 from adfa.train_day.config import PROFILES as DAY_PROFILES
 from adfa.train_night.comparison import paper_targets
 from adfa.train_night.tables import open_test_set
+from baselines.commands import train_cyclegan
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

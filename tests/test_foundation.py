@@ -97,3 +97,27 @@ def test_atomic_files_get_ordinary_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o666 & ~umask
+
+
+def test_dependencies_point_one_way():
+    """vpr_night -> baselines -> adfa: adfa imports neither, baselines does not import vpr_night."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    forbidden = {"adfa": {"baselines", "vpr_night"}, "baselines": {"vpr_night"}}
+    offences = []
+    for package, banned in forbidden.items():
+        for path in (root / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                    [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+                offences += [f"{path.relative_to(root)} imports {n}" for n in names if n.split(".")[0] in banned]
+    assert not offences, offences
+
+
+def test_plugin_commands_and_predictors_are_registered():
+    from importlib.metadata import entry_points
+
+    assert "baselines.commands.train_cyclegan" in {ep.value for ep in entry_points(group="adfa.commands")}
+    assert "cyclegan" in {ep.name for ep in entry_points(group="adfa.predictors")}

@@ -15,6 +15,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
     parser.add_argument("--steps", type=int, help="override the profile's number of steps")
     parser.add_argument("--batch-size", type=int, help="override the profile's batch size (all processes together)")
+    parser.add_argument("--learning-rate", type=float, help="override the profile's Adam learning rate")
+    parser.add_argument("--smoothness-weight", type=float,
+                        help="override the profile's edge-aware smoothness weight (Monodepth2: 1e-3)")
     parser.add_argument("--activation", choices=("elu", "leaky_relu"),
                         help="decoder activation: Monodepth2's elu (default) or the paper's leaky_relu")
     parser.add_argument("--disparity", choices=("monodepth2", "width30"),
@@ -37,6 +40,7 @@ def run(args: argparse.Namespace) -> None:
     from adfa.train_day.loop import LOSS_CURVE, describe_run, train_day
 
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
+                      learning_rate=args.learning_rate, smoothness_weight=args.smoothness_weight,
                       activation=args.activation, disparity=args.disparity, pretrained=args.pretrained,
                       num_workers=args.num_workers).validate()
     ctx = setup(args.device)

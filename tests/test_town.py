@@ -194,6 +194,53 @@ def test_day_images_carry_texture_below_the_horizon(town):
             assert (patches.std(axis=1) >= 2 / 255).mean() >= 0.8
 
 
+def test_oncoming_cars_moved_into_place_match_cars_built_there():
+    from adfa.town.cars import car_solids
+    from adfa.town.geometry import Geometry
+    from adfa.town.scene import build_scene
+
+    scene = build_scene(PROFILES["tiny"], 0, "night-test")
+    on = scene.oncoming
+    t = next(t for t in on.meet_t if len(on.states(scene.trajectory, t)[2]) >= 2)
+    centre, heading, idx = on.states(scene.trajectory, t)
+    moved = Geometry(on.solids(scene.trajectory, t, lit=True))
+    built = Geometry(car_solids(centre, heading, on.length[idx], np.full(len(idx), 1.8), on.paint[idx],
+                                np.ones(len(idx))))
+    a, b = moved.cells(), built.cells()
+    order_a, order_b = (np.lexsort(c[0][:, :3].T) for c in (a, b))
+    cols = [0, 1, 2, 3, 4, 5, 8, 9, 10, 12, 13, 14, 15, 16, 17]  # position, normal, paint, b, material, class
+    assert np.allclose(a[0][order_a][:, cols], b[0][order_b][:, cols], atol=1e-4)
+    rng = np.random.default_rng(1)
+    dirs = rng.normal(size=(400, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    targets = np.concatenate([centre, np.full((len(centre), 1), 0.8)], axis=1)[rng.integers(0, len(centre), 400)]
+    origins = targets - dirs * 12.0
+    hits = built.raycast(origins, dirs)
+    assert np.isfinite(hits).sum() > 300 and np.allclose(moved.raycast(origins, dirs), hits, atol=1e-9)
+
+
+def test_glare_spreads_each_source_over_the_image_keeping_its_light():
+    from adfa.town.lighting import Lights
+    from adfa.town.sensor import add_glare
+
+    k = intrinsics((128, 256))
+    pose = np.eye(4)  # camera at the origin looking along +z
+    src = Lights(np.array([[0.0, 0.0, 40.0]]), np.array([[0.0, 0.0, -1.0]]), np.array([[1.0, 0.5, 0.25]]),
+                 np.array([[18.0, 0.0]]), np.ones(1, bool))
+    model = SensorModel()
+    black = np.zeros((128, 256, 3), np.float32)
+    depth = np.zeros((128, 256), np.float32)
+    out = add_glare(black, depth, k, pose, src, model)
+    flux = src.rgb[0] / 40.0**2 * k[0, 0] * k[1, 1]
+    kept = sum(w for s, w in model.glare if 3 * s * 256 < 40)  # halos narrow enough to stay inside the image
+    assert np.all(out.sum(axis=(0, 1)) >= kept * flux * 0.999)
+    assert np.all(out.sum(axis=(0, 1)) <= sum(w for _, w in model.glare) * flux * 1.001)
+    v, u = np.unravel_index(np.argmax(out[..., 0]), depth.shape)
+    assert (u, v) == (round(k[0, 2]), round(k[1, 2])), "the core sits on the source's pixel"
+    hidden = add_glare(black, np.full_like(depth, 10.0), k, pose, src, model)
+    assert not hidden.any(), "a source behind a surface shines no glare"
+
+
 def test_camera_pose_interpolates_between_frames(town):
     scene = load_scene(town, "day-test")
     a, b = int(scene.timestamps[3]), int(scene.timestamps[4])

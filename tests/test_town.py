@@ -332,3 +332,25 @@ def test_preview_contact_sheet_and_route_map(town):
     route_map = cv2.imread(str(town / "route-map.png"))
     assert sheet.shape[1] >= 1000 and route_map is not None
     assert sheet.std() > 20, "the sheet shows pictures, not a blank canvas"
+
+
+def test_demo_profile_drives_2km_of_streets_and_shows_every_class():
+    """Issue 2: a route of at least 2 km in the demo profile, and every class in a demo traverse."""
+    from adfa.town.pipeline import expose
+    from adfa.town.scene import build_scene
+    from adfa.town.writer import driven_length
+
+    config = PROFILES["demo"]
+    scenes = {name: build_scene(config, 0, name) for name in TRAVERSE_NAMES}
+    assert driven_length(list(scenes.values())) >= 2000.0
+    demo_renderer = Renderer(config.size, config.far, config.shadow_map)
+    try:
+        scene = scenes["day-ref"]
+        demo_renderer.set_geometry(scene.static)
+        seen = set()
+        for ts in scene.timestamps[::10]:
+            seen |= set(np.unique(expose(demo_renderer, scene, int(ts), sky_for(0, "day-ref", False))
+                                  .out.semantic).tolist())
+    finally:
+        demo_renderer.release()
+    assert seen == set(SEMANTIC_CLASSES.values())

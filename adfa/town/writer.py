@@ -118,20 +118,20 @@ def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: 
         return out
     summaries = {}
     total = sum(getattr(config, t.frames_field) for t in TRAVERSES)
+    scenes = {spec.name: build_scene(config, seed, spec.name) for spec in TRAVERSES}
     with tqdm(total=total, unit="frame", desc="night town", disable=not progress, dynamic_ncols=True) as bar:
         for spec in TRAVERSES:
             bar.set_description(spec.name)
-            scene = build_scene(config, seed, spec.name)
+            scene = scenes[spec.name]
             final = out / spec.name
             if (final / "traverse.json").exists():
                 summaries[spec.name] = read_json(final / "traverse.json")["summary"]
                 bar.update(len(scene.timestamps))
                 continue
             summaries[spec.name] = _write_traverse(out, scene, renderer, bayer, bar)
-    splits = {s.name: _split(build_scene(config, seed, s.name), s.name) for s in TRAVERSES}
-    for name, ts in splits.items():
-        write_text(out / "splits" / f"{name}.txt", "".join(f"{t}\n" for t in ts))
-    driven = _driven_length([build_scene(config, seed, s.name) for s in TRAVERSES])
+    for name, scene in scenes.items():
+        write_text(out / "splits" / f"{name}.txt", "".join(f"{t}\n" for t in _split(scene, name)))
+    driven = driven_length(list(scenes.values()))
     write_json(out / "town.json", {**identity, "fps": config.fps, "frames": total,
                                    "driven_street_length_m": round(driven, 1),
                                    "utm": {"zone": UTM_ZONE, "origin_northing": UTM_ORIGIN[0],
@@ -289,7 +289,7 @@ def _split(scene: Scene, name: str) -> np.ndarray:
     return ts[np.sort(pick)]
 
 
-def _driven_length(scenes: list[Scene], cell: float = 5.0) -> float:
+def driven_length(scenes: list[Scene], cell: float = 5.0) -> float:
     """Length of distinct streets driven by all traverses (5 m cells along the route)."""
     cells = set()
     for sc in scenes:

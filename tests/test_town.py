@@ -354,3 +354,21 @@ def test_demo_profile_drives_2km_of_streets_and_shows_every_class():
     finally:
         demo_renderer.release()
     assert seen == set(SEMANTIC_CLASSES.values())
+
+
+def test_bayer_output_is_gbrg_that_the_reader_demosaics_back(town):
+    """--bayer writes RobotCar's GBRG mosaic; adfa.data's SDK demosaicing recovers the colours."""
+    from adfa.data.images import demosaic
+    from adfa.town.sensor import bayer_gbrg
+
+    rgb = _images(town, "day-ref")[3]
+    raw = bayer_gbrg(rgb)
+    assert raw.shape == rgb.shape[:2] and raw.dtype == np.uint8
+    assert np.array_equal(raw[0::2, 0::2], rgb[0::2, 0::2, 1]) and np.array_equal(raw[0::2, 1::2], rgb[0::2, 1::2, 2])
+    assert np.array_equal(raw[1::2, 0::2], rgb[1::2, 0::2, 0]) and np.array_equal(raw[1::2, 1::2], rgb[1::2, 1::2, 1])
+    colours = np.random.default_rng(0).integers(0, 256, (4, 8, 3)).astype(np.uint8)
+    blocks = np.kron(colours, np.ones((16, 16, 1), dtype=np.uint8))  # flat 16x16 colour blocks
+    back = demosaic(bayer_gbrg(blocks), "gbrg").astype(int)
+    near_edge = np.isin(np.arange(128) % 16, (0, 1, 14, 15))
+    keep = ~near_edge[:64, None] & ~near_edge[None, :]
+    assert np.abs(back - blocks.astype(int))[keep].max() <= 1

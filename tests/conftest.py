@@ -38,3 +38,15 @@ def night_train_128(tmp_path_factory):
     write_json(out / "town.json", {"seed": 0, "profile": "tiny", "size": list(config.size),
                                    "version": GENERATOR_VERSION, "bayer": False})
     return out
+
+
+@pytest.fixture(scope="module")
+def one_thread():
+    """One intra-op torch thread for a module: the 2-core machine is shared, and tiny convolutions gain nothing
+    from two. Modules opt in with `pytestmark = pytest.mark.usefixtures("one_thread")`."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -16,13 +16,7 @@ from adfa.model import load_predictor
 from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES as DAY_PROFILES
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def write_day_night(root, night_size=(40, 60)):

@@ -7,7 +7,6 @@ import json
 
 import numpy as np
 import pytest
-import torch
 from test_adfa_cli import write_day_night
 from test_predict import write_traverse
 from test_predict_e2e import make_day_run
@@ -23,12 +22,7 @@ from baselines.commands import train_cyclegan
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def parse(module, *argv):

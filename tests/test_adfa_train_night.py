@@ -22,13 +22,7 @@ from adfa.training.schedule import halving_factor
 H, W = 32, 64
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One intra-op thread: the 2-core machine is shared, and tiny convolutions gain nothing from two."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 class Images(torch.utils.data.Dataset):

@@ -24,8 +24,8 @@ DAY = [t for t in TRAVERSE_NAMES if t.startswith("day")]
 
 
 @pytest.fixture(scope="session")
-def town(tmp_path_factory):
-    return make_town(tmp_path_factory.mktemp("town") / "tiny", profile="tiny", seed=0, progress=False)
+def town(tiny_town):
+    return tiny_town  # tests/conftest.py renders the tiny town once per session
 
 
 @pytest.fixture(scope="session")

@@ -57,6 +57,10 @@ def test_config_checks():
         TrainDayConfig(encoder_layers=20).validate()
     with pytest.raises(UserError, match="disparity 'linear'"):
         TrainDayConfig(disparity="linear").validate()
+    with pytest.raises(UserError, match="learning_rate 0.0 must be positive"):
+        TrainDayConfig(learning_rate=0.0).validate()
+    with pytest.raises(UserError, match="smoothness_weight -0.1 at least 0"):
+        TrainDayConfig(smoothness_weight=-0.1).validate()
 
 
 def test_step_batches_shard_and_resume():

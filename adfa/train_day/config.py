@@ -56,6 +56,9 @@ class TrainDayConfig:
         if self.pretrained and not Path(self.pretrained).expanduser().is_file():
             raise UserError(f"{self.pretrained}: weights file not found (pretrained weights are read from a local "
                             "torchvision ResNet state_dict; nothing is downloaded)")
+        if not self.learning_rate > 0 or not self.smoothness_weight >= 0:
+            raise UserError(f"learning_rate {self.learning_rate} must be positive and smoothness_weight "
+                            f"{self.smoothness_weight} at least 0")
         if self.steps < 0:
             raise UserError(f"steps must be positive (or 0 for `epochs` passes), got {self.steps}")
         return self

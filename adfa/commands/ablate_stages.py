@@ -15,10 +15,9 @@ VARIANTS = (("Full conv layers", "all-stages", (1, 2, 3, 4, 5)),
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.evaluation.protocols import PROTOCOLS
+    from adfa.train_night.sources import add_source_arguments
 
-    parser.add_argument("--day-model", required=True, metavar="RUN", help="the day-depth run (adfa train-day)")
-    parser.add_argument("--day", default="day-train", help="day traverse: a night-town name or a folder")
-    parser.add_argument("--night", default="night-train", help="night traverse: a night-town name or a folder")
+    add_source_arguments(parser)
     parser.add_argument("--test", default="night-test", help="test traverse: a night-town name or a folder")
     parser.add_argument("--gt-depths", metavar="NPZ",
                         help="GT from `adfa export-gt` (default: exported from the traverse's depth/ into --out)")

@@ -8,9 +8,9 @@ HELP = "train the night encoder F_n against per-stage PatchGAN discriminators (A
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--day-model", required=True, metavar="RUN", help="the day-depth run (adfa train-day)")
-    parser.add_argument("--day", default="day-train", help="day traverse: a night-town name or a folder")
-    parser.add_argument("--night", default="night-train", help="night traverse: a night-town name or a folder")
+    from adfa.train_night.sources import add_source_arguments
+
+    add_source_arguments(parser)
     parser.add_argument("--adapt-stages", metavar="LIST",
                         help="encoder stages cnv-i with a discriminator, e.g. 3,4,5 (default: the profile's)")
     parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")

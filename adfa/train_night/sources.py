@@ -22,6 +22,14 @@ class Sources:
     record: dict[str, Any]  # what run.json keeps: day_model, day, night, input_size
 
 
+def add_source_arguments(parser, day_model_help: str = "the day-depth run (adfa train-day)") -> None:
+    """The command-line arguments `open_sources` takes: --day-model, --day, --night (train-night,
+    ablate-stages and train-cyclegan share them)."""
+    parser.add_argument("--day-model", required=True, metavar="RUN", help=day_model_help)
+    parser.add_argument("--day", default="day-train", help="day traverse: a night-town name or a folder")
+    parser.add_argument("--night", default="night-train", help="night traverse: a night-town name or a folder")
+
+
 def open_sources(day_model: str | Path, day: str, night: str, profile: str, device: str = "cpu") -> Sources:
     """The day run (which must be a "day-depth" run) and both traverses (names of the `profile` night town, or
     folders). Traverses whose images differ in size from each other are both resized to the day model's

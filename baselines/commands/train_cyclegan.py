@@ -8,10 +8,9 @@ HELP = "train the CycleGAN night->day translator (baseline); the run predicts de
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--day-model", required=True, metavar="RUN",
-                        help="the day-depth run that turns translated images into depth (sets the image size)")
-    parser.add_argument("--day", default="day-train", help="day traverse: a night-town name or a folder")
-    parser.add_argument("--night", default="night-train", help="night traverse: a night-town name or a folder")
+    from adfa.train_night.sources import add_source_arguments
+
+    add_source_arguments(parser, "the day-depth run that turns translated images into depth (sets the image size)")
     parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
     parser.add_argument("--steps", type=int, help="override the profile's number of steps")
     parser.add_argument("--seed", type=int)

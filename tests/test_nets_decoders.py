@@ -65,6 +65,10 @@ def test_pose_decoder_splits_axisangle_then_translation_scaled_by_001():
     axisangle, translation = dec(_features(3, 64, 128))
     torch.testing.assert_close(axisangle, torch.tensor([[0.01, 0.02, 0.03]]).expand(3, 3))
     torch.testing.assert_close(translation, torch.tensor([[0.04, 0.05, 0.06]]).expand(3, 3))
+    dec.translation_scale = 0.1  # the demo profile's translation scale leaves the rotation at 0.01
+    axisangle, translation = dec(_features(3, 64, 128))
+    torch.testing.assert_close(axisangle, torch.tensor([[0.01, 0.02, 0.03]]).expand(3, 3))
+    torch.testing.assert_close(translation, torch.tensor([[0.4, 0.5, 0.6]]).expand(3, 3))
 
 
 def test_disparity_heads_stay_float32_under_autocast():

@@ -51,13 +51,15 @@ def _script(*args, **kw):
 
 def test_config_checks():
     assert PROFILES["paper"].height == 256 and PROFILES["paper"].width == 512 and PROFILES["paper"].epochs == 40
+    # the paper profile keeps Monodepth2's optimiser and pose head; only the demo profile departs from them
+    assert PROFILES["paper"].learning_rate == 1e-4 and PROFILES["paper"].pose_translation_scale == 0.01
     with pytest.raises(UserError, match="multiples of 32"):
         TrainDayConfig(height=100).validate()
     with pytest.raises(UserError, match="encoder_layers 20"):
         TrainDayConfig(encoder_layers=20).validate()
     with pytest.raises(UserError, match="disparity 'linear'"):
         TrainDayConfig(disparity="linear").validate()
-    with pytest.raises(UserError, match="learning_rate 0.0 must be positive"):
+    with pytest.raises(UserError, match="learning_rate 0.0 and pose_translation_scale 0.01 must be positive"):
         TrainDayConfig(learning_rate=0.0).validate()
     with pytest.raises(UserError, match="smoothness_weight -0.1 at least 0"):
         TrainDayConfig(smoothness_weight=-0.1).validate()

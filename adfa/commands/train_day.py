@@ -18,6 +18,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--learning-rate", type=float, help="override the profile's Adam learning rate")
     parser.add_argument("--smoothness-weight", type=float,
                         help="override the profile's edge-aware smoothness weight (Monodepth2: 1e-3)")
+    parser.add_argument("--pose-translation-scale", type=float,
+                        help="override the profile's scale of the pose head's translation (Monodepth2: 0.01)")
     parser.add_argument("--activation", choices=("elu", "leaky_relu"),
                         help="decoder activation: Monodepth2's elu (default) or the paper's leaky_relu")
     parser.add_argument("--disparity", choices=("monodepth2", "width30"),
@@ -41,6 +43,7 @@ def run(args: argparse.Namespace) -> None:
 
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       learning_rate=args.learning_rate, smoothness_weight=args.smoothness_weight,
+                      pose_translation_scale=args.pose_translation_scale,
                       activation=args.activation, disparity=args.disparity, pretrained=args.pretrained,
                       num_workers=args.num_workers).validate()
     ctx = setup(args.device)

@@ -11,10 +11,16 @@ from torch import nn
 
 
 class PoseDecoder(nn.Module):
-    """cnv-5 of a frame pair -> (axisangle (B, 3), translation (B, 3)), scaled by 0.01 as in Monodepth2."""
+    """cnv-5 of a frame pair -> (axisangle (B, 3), translation (B, 3)), scaled by 0.01 as in Monodepth2.
 
-    def __init__(self, num_ch_enc: list[int]):
+    `translation_scale` replaces the 0.01 for the translation only: Adam moves the translation by about
+    scale * lr per step, and the depth it must match is at least 0.1 (disp_to_depth), so a small scale with
+    a short, from-scratch run leaves the disparities pinned at their upper bound (the demo profile).
+    """
+
+    def __init__(self, num_ch_enc: list[int], translation_scale: float = 0.01):
         super().__init__()
+        self.translation_scale = translation_scale
         self.squeeze = nn.Conv2d(num_ch_enc[-1], 256, 1)
         self.pose0 = nn.Conv2d(256, 256, 3, padding=1)
         self.pose1 = nn.Conv2d(256, 256, 3, padding=1)
@@ -25,5 +31,5 @@ class PoseDecoder(nn.Module):
         x = self.relu(self.squeeze(features[-1]))
         x = self.relu(self.pose0(x))
         x = self.relu(self.pose1(x))
-        out = 0.01 * self.pose2(x).mean(dim=(2, 3))
-        return out[:, :3], out[:, 3:]
+        out = self.pose2(x).mean(dim=(2, 3))
+        return 0.01 * out[:, :3], self.translation_scale * out[:, 3:]

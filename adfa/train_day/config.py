@@ -22,6 +22,7 @@ class TrainDayConfig:
     learning_rate: float = 1e-4  # halved at 3/5 and again at 4/5 of the steps (paper Sec. 4.2)
     encoder_layers: int = 18
     pose_layers: int = 18
+    pose_translation_scale: float = 0.01  # Monodepth2 scales the pose head's output by 0.01
     num_scales: int = 4
     ssim_weight: float = 0.85
     smoothness_weight: float = 1e-3
@@ -56,8 +57,9 @@ class TrainDayConfig:
         if self.pretrained and not Path(self.pretrained).expanduser().is_file():
             raise UserError(f"{self.pretrained}: weights file not found (pretrained weights are read from a local "
                             "torchvision ResNet state_dict; nothing is downloaded)")
-        if not self.learning_rate > 0 or not self.smoothness_weight >= 0:
-            raise UserError(f"learning_rate {self.learning_rate} must be positive and smoothness_weight "
+        if not self.learning_rate > 0 or not self.pose_translation_scale > 0 or not self.smoothness_weight >= 0:
+            raise UserError(f"learning_rate {self.learning_rate} and pose_translation_scale "
+                            f"{self.pose_translation_scale} must be positive, smoothness_weight "
                             f"{self.smoothness_weight} at least 0")
         if self.steps < 0:
             raise UserError(f"steps must be positive (or 0 for `epochs` passes), got {self.steps}")
@@ -66,8 +68,11 @@ class TrainDayConfig:
 
 PROFILES = {
     "tiny": TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=4),
-    # 64x128 on a 2-core CPU: one stage of the 20-minute demo
-    "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, log_every=10, checkpoint_every=50),
+    # 64x128 on a 2-core CPU: one stage of the 20-minute demo. From random weights in 300 steps (no ImageNet
+    # weights offline) Monodepth2's 1e-4 and 0.01 pose scale leave the pose translation tiny, so the disparities
+    # pin at their upper bound; a 10x translation scale and 3e-4 learn depth (docs/results/day-depth.md)
+    "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, learning_rate=3e-4,
+                           pose_translation_scale=0.1, log_every=10, checkpoint_every=50),
     # the paper (Sec. 4.1-4.2): 256x512, ResNet18, 40 epochs; Monodepth2's batch size 12
     "paper": TrainDayConfig(height=256, width=512, batch_size=12, epochs=40, log_every=50, checkpoint_every=2000,
                             num_workers=8),

@@ -1,9 +1,10 @@
 """The day-depth training loop: a resumable "day-depth" run folder, one process or torchrun's N.
 
-Adam at 1e-4, halved at 3/5 and 4/5 of the steps (paper Sec. 4.2). Rank 0 writes the folder: run.json,
-log.jsonl every `log_every` steps (means over the interval and the ranks), a loss-curve PNG and atomic
-checkpoints every `checkpoint_every` steps and at the end. A SIGKILL loses the steps since the last
-checkpoint; `resume` continues from it with the same samples, schedule and RNG states.
+Adam at the profile's rate (the paper's 1e-4; higher in the demo profile), halved at 3/5 and 4/5 of the
+steps (Sec. 4.2). Rank 0 writes the folder: run.json, log.jsonl every `log_every` steps (means over the
+interval and the ranks), a loss-curve PNG and atomic checkpoints every `checkpoint_every` steps and at the
+end. A SIGKILL loses the steps since the last checkpoint; `resume` continues from it with the same samples,
+schedule and RNG states.
 """
 
 from __future__ import annotations

@@ -69,6 +69,13 @@ def test_pose_decoder_splits_axisangle_then_translation_scaled_by_001():
     axisangle, translation = dec(_features(3, 64, 128))
     torch.testing.assert_close(axisangle, torch.tensor([[0.01, 0.02, 0.03]]).expand(3, 3))
     torch.testing.assert_close(translation, torch.tensor([[0.4, 0.5, 0.6]]).expand(3, 3))
+    # zero_init: no motion (the identity warp) for any input, and the last layer still gets gradients
+    zero = PoseDecoder(ENC18, translation_scale=0.1, zero_init=True)
+    features = _features(2, 64, 128)
+    axisangle, translation = zero(features)
+    assert axisangle.abs().max() == 0 and translation.abs().max() == 0
+    translation.sum().backward()
+    assert zero.pose2.weight.grad[3:].abs().sum() > 0 and zero.pose2.weight.grad[:3].abs().sum() == 0
 
 
 def test_disparity_heads_stay_float32_under_autocast():

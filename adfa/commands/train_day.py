@@ -20,6 +20,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="override the profile's edge-aware smoothness weight (Monodepth2: 1e-3)")
     parser.add_argument("--pose-translation-scale", type=float,
                         help="override the profile's scale of the pose head's translation (Monodepth2: 0.01)")
+    parser.add_argument("--pose-zero-init", action="store_true", default=None,
+                        help="start the pose head's last layer at zero: training starts from no motion")
     parser.add_argument("--activation", choices=("elu", "leaky_relu"),
                         help="decoder activation: Monodepth2's elu (default) or the paper's leaky_relu")
     parser.add_argument("--disparity", choices=("monodepth2", "width30"),
@@ -43,7 +45,7 @@ def run(args: argparse.Namespace) -> None:
 
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       learning_rate=args.learning_rate, smoothness_weight=args.smoothness_weight,
-                      pose_translation_scale=args.pose_translation_scale,
+                      pose_translation_scale=args.pose_translation_scale, pose_zero_init=args.pose_zero_init,
                       activation=args.activation, disparity=args.disparity, pretrained=args.pretrained,
                       num_workers=args.num_workers).validate()
     ctx = setup(args.device)

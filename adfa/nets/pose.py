@@ -16,9 +16,11 @@ class PoseDecoder(nn.Module):
     `translation_scale` replaces the 0.01 for the translation only: Adam moves the translation by about
     scale * lr per step, and the depth it must match is at least 0.1 (disp_to_depth), so a small scale with
     a short, from-scratch run leaves the disparities pinned at their upper bound (the demo profile).
+    `zero_init` zeroes the last layer, so training starts from no motion (the identity warp) instead of the
+    random head's motions, which are far from the true ones at a large translation scale.
     """
 
-    def __init__(self, num_ch_enc: list[int], translation_scale: float = 0.01):
+    def __init__(self, num_ch_enc: list[int], translation_scale: float = 0.01, zero_init: bool = False):
         super().__init__()
         self.translation_scale = translation_scale
         self.squeeze = nn.Conv2d(num_ch_enc[-1], 256, 1)
@@ -26,6 +28,9 @@ class PoseDecoder(nn.Module):
         self.pose1 = nn.Conv2d(256, 256, 3, padding=1)
         self.pose2 = nn.Conv2d(256, 6, 1)
         self.relu = nn.ReLU()
+        if zero_init:
+            nn.init.zeros_(self.pose2.weight)
+            nn.init.zeros_(self.pose2.bias)
 
     def forward(self, features: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         x = self.relu(self.squeeze(features[-1]))

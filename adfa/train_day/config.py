@@ -23,6 +23,7 @@ class TrainDayConfig:
     encoder_layers: int = 18
     pose_layers: int = 18
     pose_translation_scale: float = 0.01  # Monodepth2 scales the pose head's output by 0.01
+    pose_zero_init: bool = False  # start the pose head's last layer at zero (no motion); Monodepth2: random
     num_scales: int = 4
     ssim_weight: float = 0.85
     smoothness_weight: float = 1e-3
@@ -69,10 +70,11 @@ class TrainDayConfig:
 PROFILES = {
     "tiny": TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=4),
     # 64x128 on a 2-core CPU: one stage of the 20-minute demo. From random weights in 300 steps (no ImageNet
-    # weights offline) Monodepth2's 1e-4 and 0.01 pose scale leave the pose translation tiny, so the disparities
-    # pin at their upper bound; a 10x translation scale and 3e-4 learn depth (docs/results/day-depth.md)
-    "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, learning_rate=3e-4,
-                           pose_translation_scale=0.1, log_every=10, checkpoint_every=50),
+    # weights offline) Monodepth2's 0.01 pose scale leaves the translation tiny and pins the disparities at
+    # their bound; scale 0.1 learns depth. Adam stays at 1e-4: 3e-4 was better once (day-test 0.46 vs 0.53)
+    # but collapsed to a flat map in 2 of 4 runs, 1e-3 in all (docs/results/day-depth.md)
+    "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, pose_translation_scale=0.1,
+                           log_every=10, checkpoint_every=50),
     # the paper (Sec. 4.1-4.2): 256x512, ResNet18, 40 epochs; Monodepth2's batch size 12
     "paper": TrainDayConfig(height=256, width=512, batch_size=12, epochs=40, log_every=50, checkpoint_every=2000,
                             num_workers=8),

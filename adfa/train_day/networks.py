@@ -24,7 +24,8 @@ class DayDepthModel(nn.Module):
         self.day_encoder = ResNetEncoder(config.encoder_layers)
         self.depth_decoder = DepthDecoder(self.day_encoder.num_ch_enc, config.num_scales, config.activation)
         self.pose_encoder = ResNetEncoder(config.pose_layers, num_input_images=2)
-        self.pose_decoder = PoseDecoder(self.pose_encoder.num_ch_enc, config.pose_translation_scale)
+        self.pose_decoder = PoseDecoder(self.pose_encoder.num_ch_enc, config.pose_translation_scale,
+                                        config.pose_zero_init)
         if config.pretrained:
             load_torchvision_weights(self.day_encoder, config.pretrained)
             load_torchvision_weights(self.pose_encoder, config.pretrained)

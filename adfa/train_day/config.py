@@ -71,8 +71,8 @@ PROFILES = {
     "tiny": TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=4),
     # 64x128 on a 2-core CPU: one stage of the 20-minute demo. From random weights in 300 steps (no ImageNet
     # weights offline) Monodepth2's 0.01 pose scale leaves the translation tiny and pins the disparities at
-    # their bound; scale 0.1 learns depth. Adam stays at 1e-4: 3e-4 was better once (day-test 0.46 vs 0.53)
-    # but collapsed to a flat map in 2 of 4 runs, 1e-3 in all (docs/results/day-depth.md)
+    # their bound; scale 0.1 learns depth. Adam stays at 1e-4: 3e-4 gave day-test 0.46 once (vs 0.53) but no
+    # depth (0.58-0.79) in its three other runs, 1e-3 in every run (docs/results/day-depth.md)
     "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, pose_translation_scale=0.1,
                            log_every=10, checkpoint_every=50),
     # the paper (Sec. 4.1-4.2): 256x512, ResNet18, 40 epochs; Monodepth2's batch size 12

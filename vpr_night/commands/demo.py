@@ -10,7 +10,7 @@ HELP = ("the one-command demo: night town, day model, ADFA and baselines, depth 
 
 def configure(parser) -> None:
     parser.add_argument("--profile", default="demo", choices=("tiny", "demo"),
-                        help="tiny: toy sizes, minutes; demo: the 128x256 town and 64x128 models (see report.md for timings)")
+                        help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models (timings: report.md)")
     parser.add_argument("--workdir", type=Path, help="where runs, tables and pictures go (default: runs/<profile>)")
     parser.add_argument("--full", action="store_true",
                         help="also the stage ablation (Table 2) and the other-town ADFA row of Table 1")

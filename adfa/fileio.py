@@ -73,17 +73,23 @@ def save_checkpoint(path: str | os.PathLike, kind: str, state: dict[str, Any], m
         torch.save(payload, tmp)
 
 
-def load_checkpoint(path: str | os.PathLike, kind: str, map_location: str = "cpu") -> tuple[dict, dict]:
-    """Load a checkpoint written by `save_checkpoint`; refuse files of another `kind` by name."""
+def read_torch_file(path: Path, missing: str, what: str = "checkpoint", map_location: str = "cpu") -> Any:
+    """`torch.load(path, weights_only=True)`, with a UserError `"<path>: <missing>"` when there is no such file
+    and `"<path>: not a readable <what>"` when torch cannot read it (weights are never downloaded)."""
     import torch
 
-    path = Path(path)
     if not path.is_file():
-        raise UserError(f"{path}: checkpoint not found")
+        raise UserError(f"{path}: {missing}")
     try:
-        payload = torch.load(path, map_location=map_location, weights_only=True)
+        return torch.load(path, map_location=map_location, weights_only=True)
     except Exception as err:  # torch raises several types for corrupt or foreign files
-        raise UserError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from None
+        raise UserError(f"{path}: not a readable {what} ({type(err).__name__}: {err})") from None
+
+
+def load_checkpoint(path: str | os.PathLike, kind: str, map_location: str = "cpu") -> tuple[dict, dict]:
+    """Load a checkpoint written by `save_checkpoint`; refuse files of another `kind` by name."""
+    path = Path(path)
+    payload = read_torch_file(path, "checkpoint not found", map_location=map_location)
     if not isinstance(payload, dict) or "kind" not in payload:
         raise UserError(f"{path}: not a vpr-night checkpoint (no 'kind' tag)")
     if payload["kind"] != kind:

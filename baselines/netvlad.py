@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from adfa.cli_tools import UserError
+from adfa.fileio import read_torch_file
 from baselines.vgg import CONV5_CHANNELS, vgg16_conv5_layers
 
 NUM_CLUSTERS = 64
@@ -98,12 +99,7 @@ class NetVLADModel(nn.Module):
 def load_patchnetvlad(path: str | Path) -> NetVLADModel:
     """A NetVLADModel from a Patch-NetVLAD `.pth.tar` (or a bare state_dict with the same keys)."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: NetVLAD checkpoint not found (nothing is downloaded at run time)")
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt or foreign files
-        raise UserError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from None
+    checkpoint = read_torch_file(path, "NetVLAD checkpoint not found (nothing is downloaded at run time)")
     state = checkpoint.get("state_dict", checkpoint) if isinstance(checkpoint, dict) else None
     if not isinstance(state, dict) or "pool.centroids" not in state:
         raise UserError(f"{path}: not a Patch-NetVLAD checkpoint (no state_dict with pool.centroids)")

@@ -17,6 +17,7 @@ from pathlib import Path
 import torch
 
 from adfa.cli_tools import UserError
+from adfa.fileio import read_torch_file
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
 
 _ENCODER_PREFIXES = ("conv1.", "bn1.", "layer1.", "layer2.", "layer3.", "layer4.")
@@ -45,12 +46,8 @@ def resnet101_encoder(weights: str | Path | None = None) -> tuple[ResNetEncoder,
     if weights is None:
         return encoder.eval(), "random init"
     path = Path(weights)
-    if not path.is_file():
-        raise UserError(f"{path}: RefineNet/ResNet101 weights file not found (nothing is downloaded at run time)")
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt or foreign files
-        raise UserError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from None
+    checkpoint = read_torch_file(path, "RefineNet/ResNet101 weights file not found (nothing is downloaded at run "
+                                 "time)")
     state, fmt = refinenet_encoder_state(checkpoint, path)
     try:
         encoder.load_state_dict(state, strict=True)

@@ -15,6 +15,7 @@ import torch
 from torch import nn
 
 from adfa.cli_tools import UserError
+from adfa.fileio import read_torch_file
 
 # torchvision's configuration "D" (VGG16); "M" is a 2x2 max-pool.
 _CFG = (64, 64, "M", 128, 128, "M", 256, 256, 256, "M", 512, 512, 512, "M", 512, 512, 512)
@@ -53,12 +54,7 @@ class VGG16Conv5(nn.Module):
 def load_vgg16_weights(model: VGG16Conv5, path: str | Path) -> None:
     """Load torchvision VGG16 weights (`features.N`, classifier ignored) from a local file, strictly."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: VGG16 weights file not found (nothing is downloaded at run time)")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt or foreign files
-        raise UserError(f"{path}: not a readable state_dict ({type(err).__name__}: {err})") from None
+    state = read_torch_file(path, "VGG16 weights file not found (nothing is downloaded at run time)", "state_dict")
     if not isinstance(state, dict) or not any(k.startswith("features.") for k in state):
         raise UserError(f"{path}: not a torchvision VGG16 state_dict (no features.N keys)")
     state = {k: v for k, v in state.items() if k.startswith("features.")}

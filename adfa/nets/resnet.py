@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from adfa.cli_tools import UserError
+from adfa.fileio import read_torch_file
 
 MONODEPTH2_MEAN = (0.45, 0.45, 0.45)
 MONODEPTH2_STD = (0.225, 0.225, 0.225)
@@ -169,13 +170,8 @@ def adapt_torchvision_state(encoder: ResNetEncoder, state: dict[str, torch.Tenso
 def load_torchvision_weights(encoder: ResNetEncoder, path: str | Path) -> None:
     """Load a torchvision ResNet state_dict from a local file (never downloads) with strict key checks."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: weights file not found (download torchvision's resnet{encoder.depth} "
-                        "weights yourself; nothing is fetched at run time)")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt or foreign files
-        raise UserError(f"{path}: not a readable state_dict ({type(err).__name__}: {err})") from None
+    state = read_torch_file(path, f"weights file not found (download torchvision's resnet{encoder.depth} "
+                            "weights yourself; nothing is fetched at run time)", "state_dict")
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise UserError(f"{path}: not a plain state_dict of tensors")
     state = adapt_torchvision_state(encoder, state)

@@ -21,18 +21,20 @@ from adfa.runs import RunDir
 
 
 class DepthPredictor:
-    """Depth = 1 / disparity of `decoder(encoder(images))` at the model's `input_size` (H, W).
+    """Depth = `depth_unit_m` / disparity of `decoder(encoder(images))` at the model's `input_size` (H, W).
 
     Images of another size are resized (bilinear) to `input_size` and the depth back to theirs. Monocular
-    depth has the scale of the training sequences only; evaluation median-scales it per image.
+    depth has the scale of the training sequences only (unit 1); a model trained with known poses predicts
+    metres. Evaluation median-scales either per image.
     """
 
     def __init__(self, encoder: nn.Module, decoder: nn.Module, input_size: tuple[int, int], disparity: str,
-                 device: str | torch.device = "cpu"):
+                 device: str | torch.device = "cpu", depth_unit_m: float = 1.0):
         self.encoder = encoder.to(device).eval()
         self.decoder = decoder.to(device).eval()
         self.input_size = tuple(input_size)
         self.disparity = disparity
+        self.depth_unit_m = depth_unit_m
         self.device = torch.device(device)
 
     @torch.no_grad()
@@ -53,7 +55,7 @@ class DepthPredictor:
         disp = self.predict_disparity(images)
         if tuple(disp.shape[-2:]) != tuple(images.shape[-2:]):
             disp = F.interpolate(disp, images.shape[-2:], mode="bilinear", align_corners=False)
-        return disp_to_depth(disp, self.disparity)[1]
+        return disp_to_depth(disp, self.disparity)[1] * self.depth_unit_m
 
 
 def _load_day_depth(run: RunDir, info: dict, device: str | torch.device) -> DepthPredictor:
@@ -73,7 +75,7 @@ def _load_day_depth(run: RunDir, info: dict, device: str | torch.device) -> Dept
     model = DayDepthModel(config)
     state.load_networks(latest, model, map_location=str(device))
     return DepthPredictor(model.day_encoder, model.depth_decoder, (config.height, config.width),
-                          config.disparity, device)
+                          config.disparity, device, config.depth_unit_m)
 
 
 def _load_night_encoder(run: RunDir, info: dict, device: str | torch.device) -> DepthPredictor:

@@ -165,3 +165,28 @@ def test_resolve_traverse(tmp_path, monkeypatch):
     town = tmp_path / "data" / "town-tiny"
     assert path == town / "night-test" and made == [(town, "tiny")]
     assert resolve_traverse("night-test", profile="tiny") == path and len(made) == 1  # made once
+
+
+@pytest.mark.parametrize("source", ["vo", "ins"])
+def test_known_poses_follow_the_traverse_and_mirror_with_the_flip(tmp_path, source):
+    # 8 m/s at 10 Hz, turning left at 0.04 rad/s: 0.8 m forward and -0.004 rad of yaw per frame
+    folder, stamps, _, _ = write_traverse(tmp_path / "t", n=6, size=(24, 32))
+    plain = TripletDataset(folder, size=(12, 16), augment=False, pose_source=source)
+    sample = plain[1]
+    to_prev, to_next = sample["poses"].double().numpy()
+    assert sample["poses"].shape == (2, 4, 4) and sample["poses"].dtype == torch.float32
+    np.testing.assert_allclose(to_next[:3, 3], [0.0, 0.0, -0.8], atol=0.02)  # points come closer
+    np.testing.assert_allclose(to_prev[:3, 3], [0.0, 0.0, 0.8], atol=0.02)
+    assert to_next[0, 2] == pytest.approx(np.sin(0.004), abs=1e-4)  # after the left turn, ahead lies to the right
+    flipping = TripletDataset(folder, size=(12, 16), augment=True, pose_source=source)
+    mirror = np.diag([-1.0, 1, 1, 1])
+    torch.manual_seed(0)
+    seen = set()
+    for _ in range(12):
+        s = flipping[1]
+        flipped = not torch.equal(s["color"], sample["color"])
+        seen.add(flipped)
+        want = mirror @ sample["poses"].double().numpy() @ mirror if flipped else sample["poses"].numpy()
+        np.testing.assert_allclose(s["poses"].numpy(), want, atol=1e-6)
+    assert seen == {True, False}
+    assert "poses" not in TripletDataset(folder, size=(12, 16), augment=False)[1]

@@ -59,8 +59,14 @@ def test_config_checks():
         TrainDayConfig(encoder_layers=20).validate()
     with pytest.raises(UserError, match="disparity 'linear'"):
         TrainDayConfig(disparity="linear").validate()
-    with pytest.raises(UserError, match="learning_rate 0.0 and pose_translation_scale 0.01 must be positive"):
+    with pytest.raises(UserError, match="learning_rate 0.0, pose_translation_scale 0.01 and pose_unit_m 20.0 must"):
         TrainDayConfig(learning_rate=0.0).validate()
+    with pytest.raises(UserError, match="pose_unit_m -1.0 must be positive"):
+        TrainDayConfig(poses="vo", pose_unit_m=-1.0).validate()
+    with pytest.raises(UserError, match="poses 'gps': choose one of posenet, vo, ins"):
+        TrainDayConfig(poses="gps").validate()
+    assert PROFILES["paper"].poses == "posenet" and PROFILES["paper"].depth_unit_m == 1.0
+    assert PROFILES["demo"].known_poses and PROFILES["demo"].depth_unit_m == PROFILES["demo"].pose_unit_m
     with pytest.raises(UserError, match="smoothness_weight -0.1 at least 0"):
         TrainDayConfig(smoothness_weight=-0.1).validate()
 
@@ -199,3 +205,19 @@ def test_pretrained_weights_start_both_encoders(tmp_path):
     model = DayDepthModel(dataclasses.replace(TINY, pretrained=str(path)))
     assert torch.equal(model.day_encoder.layer4[1].conv2.weight, source.layer4[1].conv2.weight)
     assert torch.equal(model.pose_encoder.conv1.weight, torch.cat([source.conv1.weight] * 2, 1) / 2)
+
+
+def test_known_poses_train_depth_alone_and_predict_metres(tmp_path, one_thread):
+    config = dataclasses.replace(TINY, steps=2, poses="vo", pose_unit_m=5.0)
+    result = train_day(RunDir(tmp_path / "run"), config, WallTriplets(with_poses=True), setup("cpu"), profile="tiny")
+    model = result.model.eval()
+    assert model.network_names == ("day_encoder", "depth_decoder") and not hasattr(model, "pose_encoder")
+    state, meta = load_checkpoint(RunDir(tmp_path / "run").latest_checkpoint(), "day-depth")
+    assert {"day_encoder", "depth_decoder"} <= set(state) and not {"pose_encoder", "pose_decoder"} & set(state)
+    assert meta["config"]["poses"] == "vo"
+    images = WallTriplets()[0]["color"][:2]
+    with torch.no_grad():
+        units = 1 / (0.01 + 9.99 * model.depth_decoder(model.day_encoder(images))[0])
+    torch.testing.assert_close(load_predictor(tmp_path / "run").predict_depth(images), 5.0 * units)
+    with pytest.raises(UserError, match="step 1: .*'poses'"):  # known poses need a dataset that brings them
+        train_day(RunDir(tmp_path / "bare"), config, WallTriplets(), setup("cpu"))

@@ -28,9 +28,9 @@ class WallTriplets(Dataset):
     """Samples with the data contract of adfa.data.TripletDataset: color, color_aug (3 frames t, t-1, t+1),
     K, inv_K (4x4 pixel intrinsics), timestamp. Frame i sees the wall from camera centre i * SPEED."""
 
-    def __init__(self, size=(64, 64), length=8, seed=0, delay=0.0):
+    def __init__(self, size=(64, 64), length=8, seed=0, delay=0.0, with_poses=False):
         self.h, self.w = size
-        self.length, self.delay = length, delay
+        self.length, self.delay, self.with_poses = length, delay, with_poses
         gen = torch.Generator().manual_seed(seed)
         coarse = torch.rand(1, 3, 12, 12, generator=gen)
         fine = torch.rand(1, 3, 48, 48, generator=gen)
@@ -60,8 +60,11 @@ class WallTriplets(Dataset):
         frame = i + 1
         color = torch.stack([self.render(frame + d) for d in (0, -1, 1)])
         gain = 0.8 + 0.4 * torch.rand(())  # a colour jitter drawn from the global RNG, as augmentation does
-        return {"color": color, "color_aug": (color * gain).clamp(0, 1), "K": self.K.clone(),
-                "inv_K": torch.linalg.inv(self.K), "timestamp": torch.tensor(1_000_000 * frame)}
+        sample = {"color": color, "color_aug": (color * gain).clamp(0, 1), "K": self.K.clone(),
+                  "inv_K": torch.linalg.inv(self.K), "timestamp": torch.tensor(1_000_000 * frame)}
+        if self.with_poses:  # as TripletDataset(pose_source=...): (2, 4, 4) in metres
+            sample["poses"] = true_poses(1)[:, 0]
+        return sample
 
 
 def true_poses(batch_size: int) -> torch.Tensor:
@@ -72,24 +75,45 @@ def true_poses(batch_size: int) -> torch.Tensor:
     return out
 
 
-def test_true_depth_and_pose_explain_the_frames():
-    from adfa.train_day.config import PROFILES
+def _wall_loss(data, batch, config, poses, depths):
+    """day_loss with a flat disparity per image: sigmoid output s with 1 / (0.01 + 9.99 s) = depth."""
     from adfa.train_day.step import day_loss
 
+    s = torch.stack([(1 / torch.tensor(d) - 0.01) / 9.99 for d in depths]).view(-1, 1, 1, 1)
+    disps = [s.expand(2, 1, 64 // 2**i, 64 // 2**i) for i in range(4)]
+    return day_loss(disps, poses, batch, config)[0].item()
+
+
+def _exact_config(**changes):
+    from adfa.train_day.config import PROFILES
+
+    return dataclasses.replace(PROFILES["tiny"], automask=False, smoothness_weight=0.0, disparity="monodepth2",
+                               **changes)
+
+
+def test_true_depth_and_pose_explain_the_frames():
     data = WallTriplets()
     batch = torch.utils.data.default_collate([data[0], data[3]])
-    config = dataclasses.replace(PROFILES["tiny"], automask=False, smoothness_weight=0.0, disparity="monodepth2")
-
-    def loss_for(depths):
-        # sigmoid output s with 1 / (0.01 + 9.99 s) = depth
-        s = torch.stack([(1 / torch.tensor(d) - 0.01) / 9.99 for d in depths]).view(-1, 1, 1, 1)
-        disps = [s.expand(2, 1, 64 // 2**i, 64 // 2**i) for i in range(4)]
-        return day_loss(disps, true_poses(2), batch, config)[0].item()
-
-    right = loss_for([data.depth(1), data.depth(4)])
-    wrong = loss_for([2 * data.depth(1), 0.5 * data.depth(4)])
+    config = _exact_config()
+    right = _wall_loss(data, batch, config, true_poses(2), [data.depth(1), data.depth(4)])
+    wrong = _wall_loss(data, batch, config, true_poses(2), [2 * data.depth(1), 0.5 * data.depth(4)])
     assert right < 0.02 < wrong
     assert right < 0.2 * wrong
+
+
+def test_known_poses_in_depth_units_explain_the_frames():
+    from adfa.train_day.step import known_poses
+
+    data = WallTriplets(with_poses=True)
+    batch = torch.utils.data.default_collate([data[0], data[3]])
+    config = _exact_config(poses="vo", pose_unit_m=4.0)
+    poses = known_poses(batch, config)
+    assert poses.shape == (2, 2, 4, 4)
+    torch.testing.assert_close(poses[..., :3, 3], true_poses(2)[..., :3, 3] / 4.0)
+    assert torch.equal(batch["poses"], torch.stack([true_poses(1)[:, 0]] * 2))  # the batch keeps its metres
+    units = [data.depth(1) / 4.0, data.depth(4) / 4.0]  # the wall in units of 4 m
+    right = _wall_loss(data, batch, config, poses, units)
+    assert right < 0.02 < _wall_loss(data, batch, config, poses, [data.depth(1), data.depth(4)])
 
 
 def main(argv=None):

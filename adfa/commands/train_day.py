@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "train the day depth model (F_d, G_d and the pose network) on (t-1, t, t+1) day frames, Monodepth2's way"
+HELP = ("train the day depth model (F_d, G_d and the pose network, or known poses) on (t-1, t, t+1) day frames, "
+        "Monodepth2's way")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -22,6 +23,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="override the profile's scale of the pose head's translation (Monodepth2: 0.01)")
     parser.add_argument("--pose-zero-init", action="store_true", default=None,
                         help="start the pose head's last layer at zero: training starts from no motion")
+    parser.add_argument("--poses", choices=("posenet", "vo", "ins"),
+                        help="the motion between frames: the pose network (Monodepth2, the paper; default except in "
+                             "the demo profile) or the traverse's vo/vo.csv or gps/ins.csv (no pose network)")
+    parser.add_argument("--pose-unit", type=float, metavar="METRES", dest="pose_unit_m",
+                        help="with known poses: metres per network depth unit (default 20)")
     parser.add_argument("--activation", choices=("elu", "leaky_relu"),
                         help="decoder activation: Monodepth2's elu (default) or the paper's leaky_relu")
     parser.add_argument("--disparity", choices=("monodepth2", "width30"),
@@ -46,6 +52,7 @@ def run(args: argparse.Namespace) -> None:
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       learning_rate=args.learning_rate, smoothness_weight=args.smoothness_weight,
                       pose_translation_scale=args.pose_translation_scale, pose_zero_init=args.pose_zero_init,
+                      poses=args.poses, pose_unit_m=args.pose_unit_m,
                       activation=args.activation, disparity=args.disparity, pretrained=args.pretrained,
                       num_workers=args.num_workers).validate()
     ctx = setup(args.device)
@@ -54,7 +61,7 @@ def run(args: argparse.Namespace) -> None:
         folders = on_main(ctx, lambda: [resolve_traverse(t, args.profile) for t in args.traverse])
         stamps = read_split(args.split) if args.split else None
         dataset = TripletDataset(folders, (config.height, config.width), augment=config.augment, crop=args.crop,
-                                 timestamps=stamps)
+                                 timestamps=stamps, pose_source=config.poses if config.known_poses else None)
         if ctx.is_main:
             print(f"train-day: {len(dataset)} samples from {', '.join(map(str, folders))} "
                   f"({dataset.dropped_static} static frames left out); {describe_run(config, len(dataset))}")

@@ -5,6 +5,10 @@ order of `frame_ids` (default (0, -1, 1)), `K` and `inv_K` float32 (4, 4) pixel 
 the int64 `timestamp` of frame t. Augmentation is Monodepth2's (`augment.py`): colour jitter with
 probability 0.5, identical over the frames, and a horizontal flip with probability 0.5 that also mirrors the
 principal point (cx -> W - 1 - cx in the pixel-centre convention of `images.py`).
+
+With `pose_source` ("vo" or "ins") a sample also holds `poses` float32 (F - 1, 4, 4): for each source frame
+(the frame ids after 0) the rigid transform taking frame-t camera points into that frame's camera, in
+metres, from the traverse's own poses; a flipped sample gets the mirrored motion (x negated on both sides).
 """
 
 from __future__ import annotations
@@ -51,7 +55,8 @@ class TripletDataset(Dataset):
     """
 
     def __init__(self, traverses, size: tuple[int, int], frame_ids=(0, -1, 1), augment: bool = True,
-                 static_threshold_m: float = STATIC_THRESHOLD_M, crop: str | None = None, timestamps=None):
+                 static_threshold_m: float = STATIC_THRESHOLD_M, crop: str | None = None, timestamps=None,
+                 pose_source: str | None = None):
         if frame_ids[0] != 0:
             raise ValueError("frame_ids must start with 0, the target frame")
         self.traverses = _open(traverses)
@@ -78,6 +83,7 @@ class TripletDataset(Dataset):
                     continue
                 self.samples.append((t_index, int(i)))
         self._k = [t.intrinsics(self.size, crop) for t in self.traverses]
+        self._camera_poses = [t.poses(pose_source) for t in self.traverses] if pose_source else None
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -89,15 +95,28 @@ class TripletDataset(Dataset):
         k = np.eye(4)
         k[:3, :3] = self._k[t_index]
         color_aug = color
+        flipped = False
         if self.augment:
             if torch.rand(()) < 0.5:
                 color_aug = ColorJitter()(color)
             if torch.rand(()) < 0.5:
-                color, color_aug = color.flip(-1), color_aug.flip(-1)
+                color, color_aug, flipped = color.flip(-1), color_aug.flip(-1), True
                 k[0, 2] = self.size[1] - 1 - k[0, 2]
-        return {"color": color, "color_aug": color_aug.contiguous(), "K": torch.from_numpy(k).float(),
-                "inv_K": torch.from_numpy(np.linalg.inv(k)).float(),
-                "timestamp": torch.tensor(traverse.timestamps[i], dtype=torch.int64)}
+        sample = {"color": color, "color_aug": color_aug.contiguous(), "K": torch.from_numpy(k).float(),
+                  "inv_K": torch.from_numpy(np.linalg.inv(k)).float(),
+                  "timestamp": torch.tensor(traverse.timestamps[i], dtype=torch.int64)}
+        if self._camera_poses is not None:
+            sample["poses"] = torch.from_numpy(self._relative_poses(t_index, i, flipped)).float()
+        return sample
+
+    def _relative_poses(self, t_index: int, i: int, flipped: bool) -> np.ndarray:
+        """(F - 1, 4, 4) T_source_target = inv(T_world_source) @ T_world_target, mirrored when flipped."""
+        poses = self._camera_poses[t_index]
+        relative = np.stack([np.linalg.inv(poses[i + f]) @ poses[i] for f in self.frame_ids[1:]])
+        if flipped:
+            mirror = np.diag([-1.0, 1.0, 1.0, 1.0])
+            relative = mirror @ relative @ mirror
+        return relative
 
 
 class ImageDataset(Dataset):

@@ -10,6 +10,9 @@ from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
 from adfa.nets.resnet import ARCHS
 
 KIND = "day-depth"
+# Where the motion between frames comes from: Monodepth2's pose network (the paper's monocular training) or
+# the traverse's own poses (vo/vo.csv or gps/ins.csv), a fixed transform as in Monodepth2's stereo mode.
+POSE_SOURCES = ("posenet", "vo", "ins")
 
 
 @dataclass(frozen=True)
@@ -24,6 +27,11 @@ class TrainDayConfig:
     pose_layers: int = 18
     pose_translation_scale: float = 0.01  # Monodepth2 scales the pose head's output by 0.01
     pose_zero_init: bool = False  # start the pose head's last layer at zero (no motion); Monodepth2: random
+    poses: str = "posenet"  # or "vo"/"ins": known poses, no pose network is built or trained
+    # known poses only: metres per network depth unit. Their translations are divided by it, so that scene
+    # depths of 2-80 m fall at 0.1-4 units, inside the sigmoid's working range of Monodepth2's 0.1-100 (in
+    # metres, 10 m needs a sigmoid of 0.009, where it barely learns); predicted depths are multiplied back.
+    pose_unit_m: float = 20.0
     num_scales: int = 4
     ssim_weight: float = 0.85
     smoothness_weight: float = 1e-3
@@ -39,6 +47,15 @@ class TrainDayConfig:
     checkpoint_every: int = 100
     keep_checkpoints: int = 2
 
+    @property
+    def known_poses(self) -> bool:
+        return self.poses != "posenet"
+
+    @property
+    def depth_unit_m(self) -> float:
+        """Metres per predicted depth unit: pose_unit_m with known poses, else 1 (monocular: no scale)."""
+        return self.pose_unit_m if self.known_poses else 1.0
+
     def validate(self) -> TrainDayConfig:
         """Self, after checking the settings fit together; UserError naming the first that does not."""
         if self.height % 32 or self.width % 32 or min(self.height, self.width) < 64:
@@ -47,7 +64,8 @@ class TrainDayConfig:
         for name, value, allowed in (("encoder_layers", self.encoder_layers, ARCHS),
                                      ("pose_layers", self.pose_layers, ARCHS),
                                      ("activation", self.activation, ACTIVATIONS),
-                                     ("disparity", self.disparity, DISPARITY_RANGES)):
+                                     ("disparity", self.disparity, DISPARITY_RANGES),
+                                     ("poses", self.poses, POSE_SOURCES)):
             if value not in allowed:
                 raise UserError(f"{name} {value!r}: choose one of {', '.join(map(str, allowed))}")
         if not 1 <= self.num_scales <= 4:
@@ -58,10 +76,10 @@ class TrainDayConfig:
         if self.pretrained and not Path(self.pretrained).expanduser().is_file():
             raise UserError(f"{self.pretrained}: weights file not found (pretrained weights are read from a local "
                             "torchvision ResNet state_dict; nothing is downloaded)")
-        if not self.learning_rate > 0 or not self.pose_translation_scale > 0 or not self.smoothness_weight >= 0:
-            raise UserError(f"learning_rate {self.learning_rate} and pose_translation_scale "
-                            f"{self.pose_translation_scale} must be positive, smoothness_weight "
-                            f"{self.smoothness_weight} at least 0")
+        if min(self.learning_rate, self.pose_translation_scale, self.pose_unit_m) <= 0 or self.smoothness_weight < 0:
+            raise UserError(f"learning_rate {self.learning_rate}, pose_translation_scale "
+                            f"{self.pose_translation_scale} and pose_unit_m {self.pose_unit_m} must be positive, "
+                            f"smoothness_weight {self.smoothness_weight} at least 0")
         if self.steps < 0:
             raise UserError(f"steps must be positive (or 0 for `epochs` passes), got {self.steps}")
         return self
@@ -69,11 +87,11 @@ class TrainDayConfig:
 
 PROFILES = {
     "tiny": TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=4),
-    # 64x128 on a 2-core CPU: one stage of the 20-minute demo. From random weights in 300 steps (no ImageNet
-    # weights offline) Monodepth2's 0.01 pose scale leaves the translation tiny and pins the disparities at
-    # their bound; scale 0.1 learns depth. Adam stays at 1e-4: 3e-4 gave day-test 0.46 once (vs 0.53) but no
-    # depth (0.58-0.79) in its three other runs, 1e-3 in every run (docs/results/day-depth.md)
-    "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, pose_translation_scale=0.1,
+    # 64x128 on a 2-core CPU: one stage of the 20-minute demo. From random weights (no ImageNet weights offline)
+    # 300 steps are too few for the pose network: with it day-test Abs Rel stayed at 0.46-0.79, no better than
+    # a constant prior. The demo takes the traverse's VO poses instead (Monodepth2's stereo-style known
+    # motion) in units of 20 m: 0.19 on day-test; it also drops the Pose-Net's compute (docs/results/day-depth.md)
+    "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, poses="vo", pose_unit_m=20.0,
                            log_every=10, checkpoint_every=50),
     # the paper (Sec. 4.1-4.2): 256x512, ResNet18, 40 epochs; Monodepth2's batch size 12
     "paper": TrainDayConfig(height=256, width=512, batch_size=12, epochs=40, log_every=50, checkpoint_every=2000,

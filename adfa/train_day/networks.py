@@ -3,7 +3,8 @@
 One module so that DistributedDataParallel wraps a single forward. Monodepth2's "separate" pose network:
 F_p is a ResNet on the channel-stacked pair with the earlier frame first; the two pairs (t-1, t) and
 (t, t+1) go through F_p as one batch of 2B (Monodepth2 runs them one after the other; batched, BatchNorm
-sees both pairs together and the convolutions run at twice the batch).
+sees both pairs together and the convolutions run at twice the batch). With known poses (`config.poses`
+"vo" or "ins") there is no Pose-Net: the motion comes with the batch.
 """
 
 from __future__ import annotations
@@ -23,18 +24,24 @@ class DayDepthModel(nn.Module):
         super().__init__()
         self.day_encoder = ResNetEncoder(config.encoder_layers)
         self.depth_decoder = DepthDecoder(self.day_encoder.num_ch_enc, config.num_scales, config.activation)
-        self.pose_encoder = ResNetEncoder(config.pose_layers, num_input_images=2)
-        self.pose_decoder = PoseDecoder(self.pose_encoder.num_ch_enc, config.pose_translation_scale,
-                                        config.pose_zero_init)
+        self.network_names = ("day_encoder", "depth_decoder")
+        if not config.known_poses:
+            self.pose_encoder = ResNetEncoder(config.pose_layers, num_input_images=2)
+            self.pose_decoder = PoseDecoder(self.pose_encoder.num_ch_enc, config.pose_translation_scale,
+                                            config.pose_zero_init)
+            self.network_names += ("pose_encoder", "pose_decoder")
         if config.pretrained:
-            load_torchvision_weights(self.day_encoder, config.pretrained)
-            load_torchvision_weights(self.pose_encoder, config.pretrained)
+            for name in ("day_encoder", "pose_encoder"):
+                if name in self.network_names:
+                    load_torchvision_weights(getattr(self, name), config.pretrained)
 
-    def forward(self, colors: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
+    def forward(self, colors: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor | None]:
         """colors (B, 3, 3, H, W), frames (t, t-1, t+1) -> (sigmoid disparities of frame t per scale,
-        T (2, B, 4, 4) mapping frame-t camera points into the frames t-1 and t+1)."""
+        T (2, B, 4, 4) mapping frame-t camera points into the frames t-1 and t+1; None with known poses)."""
         target, prev, nxt = colors.unbind(1)
         disps = self.depth_decoder(self.day_encoder(target))
+        if "pose_encoder" not in self.network_names:
+            return disps, None
         pairs = torch.cat([torch.cat([prev, target], 1), torch.cat([target, nxt], 1)])
         axisangle, translation = self.pose_decoder(self.pose_encoder(pairs))
         axisangle, translation = axisangle.float(), translation.float()

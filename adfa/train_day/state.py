@@ -1,4 +1,5 @@
-"""What a day-depth checkpoint holds: the four networks, Adam, the LR schedule, the step and RNG states.
+"""What a day-depth checkpoint holds: the networks (four; two with known poses), Adam, the LR schedule, the
+step and RNG states.
 
 Everything is tensors, numbers, strings and containers of them, so `torch.load(weights_only=True)` reads it.
 RNG states are kept per rank (each process draws its own noise and augmentation).
@@ -18,8 +19,6 @@ from adfa.cli_tools import UserError
 from adfa.fileio import load_checkpoint, save_checkpoint
 from adfa.runs import RunDir
 from adfa.train_day.config import KIND
-
-NETWORKS = ("day_encoder", "depth_decoder", "pose_encoder", "pose_decoder")
 
 
 def rng_state() -> dict[str, Any]:
@@ -45,7 +44,7 @@ def set_rng_state(state: dict[str, Any]) -> None:
 def save(run: RunDir, step: int, model: nn.Module, optimizer: torch.optim.Optimizer, scheduler: Any,
          rng_states: list[dict[str, Any]], config: dict[str, Any], keep: int) -> Path:
     """Write checkpoints/step-N.pt atomically and delete all but the newest `keep`."""
-    state = {name: getattr(model, name).state_dict() for name in NETWORKS}
+    state = {name: getattr(model, name).state_dict() for name in model.network_names}
     state.update(optimizer=optimizer.state_dict(), scheduler=scheduler.state_dict(), rng=rng_states)
     path = run.checkpoint_path(step)
     save_checkpoint(path, KIND, state, {"step": step, "config": config, "world_size": len(rng_states)})
@@ -55,9 +54,9 @@ def save(run: RunDir, step: int, model: nn.Module, optimizer: torch.optim.Optimi
 
 
 def load_networks(path: Path, model: nn.Module, map_location: str = "cpu") -> tuple[dict[str, Any], dict[str, Any]]:
-    """Load the four networks of a checkpoint into `model` (strict); UserError naming what does not fit."""
+    """Load the model's networks from a checkpoint (strict); UserError naming what does not fit."""
     state, meta = load_checkpoint(path, KIND, map_location=map_location)
-    for name in NETWORKS:
+    for name in model.network_names:
         if name not in state:
             raise UserError(f"{path}: checkpoint has no {name!r} weights")
         try:

@@ -69,6 +69,16 @@ def day_loss(disps: list[torch.Tensor], poses: torch.Tensor, batch: dict[str, to
     return loss, parts
 
 
+def known_poses(batch: dict[str, torch.Tensor], config: TrainDayConfig) -> torch.Tensor:
+    """The batch's poses (B, 2, 4, 4) in metres as (2, B, 4, 4) with translations in network depth units."""
+    if "poses" not in batch:
+        raise UserError(f"poses {config.poses!r} needs samples that bring their 'poses' (TripletDataset with "
+                        "pose_source); this dataset has none")
+    poses = batch["poses"].transpose(0, 1).clone()
+    poses[..., :3, 3] /= config.pose_unit_m
+    return poses
+
+
 def make_optimizer(model: torch.nn.Module, config: TrainDayConfig) -> torch.optim.Optimizer:
     """Adam at the configured rate; fused: one kernel over all 27M parameters instead of a dozen passes
     (3x faster on CPU than the per-parameter loop)."""
@@ -80,6 +90,8 @@ def train_step(net: torch.nn.Module, optimizer: torch.optim.Optimizer, batch: di
     """One update of all four networks on `batch`; returns the (detached) loss and its parts."""
     with autocast or contextlib.nullcontext():
         disps, poses = net(batch["color_aug"])
+    if poses is None:
+        poses = known_poses(batch, config)
     loss, parts = day_loss(disps, poses, batch, config)
     if not torch.isfinite(loss):
         raise UserError(f"the loss is {loss.item()}; lower the learning rate or check the data (K, inv_K and "

@@ -1,4 +1,5 @@
-"""Where the toolkit keeps its data: `$VPR_NIGHT_DATA`, else a per-user cache folder."""
+"""Where the toolkit keeps its data: `$VPR_NIGHT_DATA`, else a per-user cache folder; RobotCar camera models
+from `$VPR_NIGHT_CAMERA_MODELS`."""
 
 from __future__ import annotations
 
@@ -17,3 +18,10 @@ def data_root() -> Path:
 
 def default_town_dir(profile: str) -> Path:
     return data_root() / f"town-{profile}"
+
+
+def camera_models_dir() -> Path | None:
+    """The RobotCar SDK `models/` folder every traverse reader undistorts with, from
+    `$VPR_NIGHT_CAMERA_MODELS` (None: images are used as stored, with the traverse's or the published K)."""
+    env = os.environ.get("VPR_NIGHT_CAMERA_MODELS")
+    return Path(env).expanduser() if env else None

@@ -68,7 +68,7 @@ def test_intrinsics_follow_traverse_json(tmp_path):
     assert np.allclose(trav.intrinsics((48, 64)), adjust_intrinsics(np.array(trav.info["K"]), (0, 24, 0, 32), (48, 64)))
 
 
-def test_camera_models_give_intrinsics_and_undistort(tmp_path):
+def test_camera_models_give_intrinsics_and_undistort(tmp_path, monkeypatch):
     folder, stamps, _, _ = write_traverse(tmp_path / "t", n=2, size=(24, 32), traverse_json=False)
     models = tmp_path / "models"
     models.mkdir()
@@ -81,6 +81,9 @@ def test_camera_models_give_intrinsics_and_undistort(tmp_path):
     plain, undistorted = Traverse(folder).load_image(0), trav.load_image(0)
     assert np.array_equal(undistorted[:, :-2], plain[:, 2:])
     assert np.all(undistorted[:, -1] == 0)  # sampled outside the image
+    monkeypatch.setenv("VPR_NIGHT_CAMERA_MODELS", str(models))  # what every command's reader falls back on
+    assert np.array_equal(Traverse(folder).load_image(0), undistorted)
+    monkeypatch.delenv("VPR_NIGHT_CAMERA_MODELS")
     (models / "stereo_wide_left_distortion_lut.bin").write_bytes(np.zeros(10).tobytes())
     with pytest.raises(UserError, match="distortion_lut.bin: table is for 5 pixels"):
         Traverse(folder, camera_models=models).load_image(0)

@@ -24,6 +24,7 @@ from adfa.data.ins import read_ins, read_vo
 from adfa.data.poses import chain_vo, ins_poses, interpolate_poses
 from adfa.data.timestamps import read_timestamps
 from adfa.fileio import read_json
+from adfa.paths import camera_models_dir
 from adfa.se3 import G_CAMERA_IMAGE
 
 DEFAULT_INS_TOLERANCE_US = 1_000_000  # RobotCar's INS runs at 50 Hz; a longer gap means lost coverage
@@ -44,7 +45,7 @@ class Traverse:
         self.camera = camera
         self.skip_bad = skip_bad
         self.bayer_pattern = "gbrg" if camera.startswith("stereo") else "rggb"
-        self.camera_model = camera_model_for(camera_models, camera)
+        self.camera_model = camera_model_for(camera_models or camera_models_dir(), camera)
         info_path = self.path / "traverse.json"
         self.info = read_json(info_path) if info_path.exists() else None
         problems = Problems(skip_bad)

@@ -1,0 +1,140 @@
+"""Descriptor extraction throughput of the place-recognition methods, against the machine's peak and a peer.
+
+Each method runs through its registry extractor (`vpr_night.confs` -> `vpr_night.extractors`): the real
+`features()` and `BaseExtractor.__call__` (inference mode, flatten, L2 normalisation), on random images in
+[0, 1] with random weights; nothing is downloaded. obj-c5 and sem-c5 are built by their own constructors
+(random init without a weights file); ours-c5, md2-c5 (ResNet18 from adfa.nets) and nv, nv-c5 (VGG16 +
+NetVLAD 64 + WPCA 4096 from baselines.netvlad) need trained run folders or weight files to construct, so
+their networks are built directly and put on the same extractor classes. Image decoding and resizing
+(`Frames.batches`) are not timed.
+
+Peer: the same networks run the plain way, as hloc and Patch-NetVLAD extract (eval mode, NCHW fp32 eager
+under `torch.no_grad()`, flatten, L2). The toolkit's path differs from it only in `torch.inference_mode()`
+(no channels_last, no fusion, no lower precision), so a ratio of about 1.0x is the expected outcome.
+
+    python -m benchmarks.bench_extract [--size 256 512] [--batch-size 8] [--batches 10] [--methods nv,obj-c5]
+    python -m benchmarks.bench_extract --quick      # smoke run: 2 batches, ours-c5 and nv
+
+Batches are timed in turns (every method, toolkit and peer, then again) so that load from other processes
+hits all alike. FLOPs (convolutions and matrix products) are counted by torch's FlopCounterMode. While
+another multi-threaded process runs, 2 threads can be tens of times slower than 1 (OpenMP threads waiting
+for a descheduled peer): check the load average in the output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import statistics
+import sys
+import time
+
+import torch
+import torch.nn.functional as F
+
+from vpr_night.confs import DEFAULT_METHODS, method_conf
+from vpr_night.extractors import BaseExtractor, Context, get_extractor
+
+PEAK_GFLOPS = 82.5  # 80-85 GFLOP/s fp32 on 2 threads (../shared/facts/machine.md)
+DOMAIN = "night"    # query images: F_n for ours-c5; every method costs the same for either domain
+NETWORKS = {"encoder_c5": "ResNet18 layer4", "netvlad": "VGG16 conv5_3", "resnet_c5": "ResNet{depth} layer4"}
+
+
+def _extractor(method: str, size: tuple[int, int]) -> BaseExtractor:
+    """The registry's extractor of `method` with random weights."""
+    conf, ctx = method_conf(method), Context(size=size)
+    cls = get_extractor(conf["extractor"])
+    if conf["extractor"] == "resnet_c5":
+        return cls(conf, ctx)
+    extractor = cls.__new__(cls)  # the constructor would load trained runs / weight files
+    BaseExtractor.__init__(extractor, conf, ctx)
+    if conf["extractor"] == "encoder_c5":
+        from adfa.nets.resnet import ResNetEncoder
+
+        extractor.encoders = {which: ResNetEncoder(18).eval() for which in {conf["day"], conf["night"]}}
+    else:
+        from baselines.netvlad import NUM_PCS, NetVLADModel
+
+        extractor.model = NetVLADModel(num_pcs=NUM_PCS if conf["output"] == "wpca" else None).eval()
+    return extractor
+
+
+def _network(conf: dict) -> str:
+    name = NETWORKS[conf["extractor"]].format(**conf)
+    return name + " + NetVLAD 64 + WPCA" if conf.get("output") == "wpca" else name
+
+
+def _peer(extractor: BaseExtractor):
+    def run(images):
+        with torch.no_grad():
+            return F.normalize(extractor.features(images, DOMAIN).flatten(1), dim=1)
+
+    return run
+
+
+def _gflop(fn, images) -> float:
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        fn(images)
+    return counter.get_total_flops() / 1e9 / len(images)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_extract", description=__doc__.splitlines()[0])
+    parser.add_argument("--size", type=int, nargs=2, default=(64, 128), metavar=("H", "W"))
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--batches", type=int, help="timed batches per method and variant (default 10, --quick 2)")
+    parser.add_argument("--methods", help=f"comma-separated (default {','.join(DEFAULT_METHODS)}; --quick ours-c5,nv)")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--quick", action="store_true", help="smoke run: fewer batches and methods")
+    args = parser.parse_args([] if argv is None else argv)  # the benchmarks runner calls main() with defaults
+    batches = args.batches or (2 if args.quick else 10)
+    methods = (args.methods or ("ours-c5,nv" if args.quick else ",".join(DEFAULT_METHODS))).split(",")
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    size = tuple(args.size)
+    images = torch.rand(args.batch_size, 3, *size, generator=torch.Generator().manual_seed(0))
+
+    runs, gflop, dims = {}, {}, {}
+    for method in methods:
+        extractor = _extractor(method, size)
+        runs[method] = {"ours": lambda x, e=extractor: e(x, DOMAIN), "peer": _peer(extractor)}
+        dims[method] = runs[method]["ours"](images).shape[1]  # warm-up
+        runs[method]["peer"](images)
+        gflop[method] = _gflop(runs[method]["ours"], images)
+    wall = {(m, v): [] for m in methods for v in ("ours", "peer")}
+    load_before = os.getloadavg()[0]
+    for i in range(batches):
+        for method in methods:
+            for variant in ("ours", "peer") if i % 2 == 0 else ("peer", "ours"):
+                start = time.perf_counter()
+                runs[method][variant](images)
+                wall[method, variant].append(time.perf_counter() - start)
+    load_after = os.getloadavg()[0]
+
+    h, w, b = *size, args.batch_size
+    cmd = "python -m benchmarks.bench_extract " + " ".join(argv or [])
+    print(f"## Descriptor extraction throughput ({h}x{w}, batch {b}, random weights)\n")
+    print(f"`{cmd.strip()}` on {datetime.date.today()}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, {args.threads} threads, torch {torch.__version__}; {batches} timed batches "
+          f"per method and variant after one warm-up; load average {load_before:.1f} -> {load_after:.1f} (other "
+          f"processes share the cores when it is above ~0). Peak {PEAK_GFLOPS} GFLOP/s; peer: the same network, "
+          "NCHW fp32 eager under no_grad (the toolkit adds only inference_mode).\n")
+    print("| method | network | descriptor dim | GFLOP/img | img/s median | img/s fastest | GFLOP/s (fastest) | "
+          "share of peak | img/s at peak | peer img/s median | peer img/s fastest | vs peer (fastest) |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for method in methods:
+        ours, peer = wall[method, "ours"], wall[method, "peer"]
+        rate, g = b / min(ours), gflop[method]
+        print(f"| {method} | {_network(method_conf(method))} | {dims[method]:,} | {g:.2f} | "
+              f"{b / statistics.median(ours):.1f} | {rate:.1f} | {rate * g:.1f} | {rate * g / PEAK_GFLOPS:.0%} | "
+              f"{PEAK_GFLOPS / g:.1f} | {b / statistics.median(peer):.1f} | {b / min(peer):.1f} | "
+              f"{min(peer) / min(ours):.2f}x |")
+    print()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -16,6 +16,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
     parser.add_argument("--steps", type=int, help="override the profile's number of steps")
     parser.add_argument("--batch-size", type=int, help="override the profile's batch size")
+    parser.add_argument("--learning-rate", type=float, dest="lr",
+                        help="override Adam's rate for F_n and the discriminators (paper: 1e-4)")
     parser.add_argument("--patch-reduction", choices=("mean", "sum"),
                         help="mean (default) or the paper's sum of the losses over each D_i's patches")
     parser.add_argument("--adapt-bn", action="store_true",
@@ -38,10 +40,10 @@ def run(args: argparse.Namespace) -> None:
     stages = parse_stages(args.adapt_stages) if args.adapt_stages else None
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       adapt_stages=stages, patch_reduction=args.patch_reduction, seed=args.seed,
-                      adapt_bn=True if args.adapt_bn else None)
-    for name in ("steps", "batch_size"):
-        if getattr(config, name) < 1:
-            raise UserError(f"--{name.replace('_', '-')} must be at least 1")
+                      adapt_bn=True if args.adapt_bn else None, lr=args.lr)
+    for name, flag in (("steps", "--steps"), ("batch_size", "--batch-size"), ("lr", "--learning-rate")):
+        if not getattr(config, name) > 0:
+            raise UserError(f"{flag} must be positive, got {getattr(config, name)}")
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
     run_dir = RunDir(args.out)
     train_night(run_dir, sources.day_predictor.encoder, sources.day_images, sources.night_images, config,

@@ -97,6 +97,6 @@ def test_train_night_refuses_bad_input(town, tmp_path):
     with pytest.raises(UserError, match="--batch-size must be positive, got 0"):
         train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
                               "--profile", "tiny", "--batch-size", "0", "--out", tmp_path / "w"))
-    with pytest.raises(UserError, match="--learning-rate must be positive, got -0.001"):
+    with pytest.raises(UserError, match="--learning-rate must be positive, got 0.0"):
         train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
-                              "--profile", "tiny", "--learning-rate", "-1e-3", "--out", tmp_path / "v"))
+                              "--profile", "tiny", "--learning-rate", "0", "--out", tmp_path / "v"))

@@ -18,7 +18,6 @@ from adfa.fileio import save_checkpoint
 from adfa.runs import RunDir
 from adfa.train_day.config import KIND, PROFILES
 from adfa.train_day.networks import DayDepthModel
-from adfa.train_day.state import NETWORKS
 
 
 def make_day_run(path, config):
@@ -26,7 +25,7 @@ def make_day_run(path, config):
     model = DayDepthModel(config)
     run = RunDir(path)
     run.create(KIND, config_to_dict(config), "tiny", 0, resume=False)
-    save_checkpoint(run.checkpoint_path(1), KIND, {n: getattr(model, n).state_dict() for n in NETWORKS},
+    save_checkpoint(run.checkpoint_path(1), KIND, {n: getattr(model, n).state_dict() for n in model.network_names},
                     {"step": 1, "config": config_to_dict(config), "world_size": 1})
     return path
 

@@ -79,7 +79,15 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
     (depth / "table1.json").write_text(json.dumps({"caps": ["40", "60"], "rows": rows}))
     (depth / "day-test.json").write_text(json.dumps({"results": results(0.2)}))
     (tmp_path / "timings.json").write_text(json.dumps({"town": 60.0, "md2-day": 120.0}))
+    for name, kind, config in (
+            ("md2-day", "day-depth", {"steps": 300, "batch_size": 8, "height": 64, "width": 128, "poses": "vo"}),
+            ("adfa", "night-encoder", {"input_size": [64, 128], "train": {"steps": 400, "batch_size": 8,
+                                                                          "adapt_stages": [3, 4, 5]}})):
+        (tmp_path / "runs" / name).mkdir(parents=True)
+        (tmp_path / "runs" / name / "run.json").write_text(json.dumps({"kind": kind, "config": config}))
     text = write_report("tiny", tmp_path).read_text()
+    assert "| md2-day | day-depth | 300 | 8 | 64x128 | known vo poses | 120 |" in text
+    assert "| adfa | night-encoder | 400 | 8 | 64x128 | stages cnv-3,4,5 | nan |" in text
     assert "| ADFA | **0.2500** |" in text
     assert "| 40 m | 0.2000 | 0.5000 | 2.50x |" in text  # the day model's night/day gap
     assert "ADFA (with Oxford) — paper, RobotCar | 0.2005" in text

@@ -19,10 +19,11 @@ from adfa.paths import default_town_dir
 # The paper's Fig. 5 methods: ours, the unadapted day encoder, NetVLAD and its conv5, ResNet50, RefineNet.
 VPR_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
 
-# Expected seconds per stage on the 2-core development machine (for the ETA line), by profile.
+# Expected seconds per stage on the 2-core development machine (for the ETA line), by profile: the demo
+# profile's from its run of 2026-12-14 (report.md, "Timings per stage"), where nothing else ran.
 _ESTIMATES = {
-    "tiny": {"town": 20, "train": 8, "eval": 10, "vpr": 20},
-    "demo": {"town": 180, "train": 150, "eval": 40, "vpr": 90},
+    "tiny": {"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "eval": 10, "vpr": 20},
+    "demo": {"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "eval": 30, "vpr": 150},
 }
 
 
@@ -65,10 +66,10 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
         Stage("md2-night", "adfa", _train(runs / "md2-night", ["train-day", "--traverse", "night-train", *p]),
               est["train"]),
         Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p]),
-              est["train"]),
+              est["adapt"]),
         Stage("cyclegan", "adfa", _train(runs / "cyclegan",
                                          ["train-cyclegan", "--day-model", str(runs / "md2-day"), *p]),
-              est["train"]),
+              est["cyclegan"]),
     ]
     other: list[str] = []
     if full:
@@ -78,10 +79,10 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
             Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
                 "train-day", "--traverse", str(other_town / "day-train"), *p]), est["train"]),
             Stage("adfa-other", "adfa", _train(runs / "adfa-other", [
-                "train-night", "--day-model", str(runs / "md2-day-seed1"), *p]), est["train"]),
+                "train-night", "--day-model", str(runs / "md2-day-seed1"), *p]), est["adapt"]),
             Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
                                             "--gt-depths", str(gt / "night-test.npz"), "--out",
-                                            str(depth / "ablation")), 4 * est["train"]),
+                                            str(depth / "ablation")), 4 * est["adapt"]),
         ]
         other = ["--adfa-other", str(runs / "adfa-other")]
     stages += [

@@ -97,18 +97,30 @@ def _vpr_section(workdir: Path) -> list[str]:
     return lines
 
 
+def _budget(info: dict[str, Any]) -> tuple[Any, Any, str, str]:
+    """(steps, batch size, input size, what else bounds it) of a run.json: a day-depth run keeps its settings
+    at the top of `config`; the night-encoder and CycleGAN runs under `train`, beside their day model's size."""
+    config = info["config"]
+    if "train" not in config:
+        motion = "pose network" if config.get("poses", "posenet") == "posenet" else f"known {config['poses']} poses"
+        return config.get("steps"), config.get("batch_size"), f"{config.get('height')}x{config.get('width')}", motion
+    train, (h, w) = config["train"], config.get("input_size", ("?", "?"))
+    extra = (f"stages cnv-{','.join(map(str, train['adapt_stages']))}" if "adapt_stages" in train
+             else f"ResNet generator {train.get('n_blocks')} blocks, width {train.get('ngf')}")
+    return train.get("steps"), train.get("batch_size"), f"{h}x{w}", extra
+
+
 def _runs_section(workdir: Path, timings: dict[str, float]) -> list[str]:
     lines = ["## Training budgets and resolved configurations", "",
-             "| run | kind | steps | batch | size | seconds |", "|---|---|---:|---:|---|---:|"]
+             "| run | kind | steps | batch | size | setting | seconds |", "|---|---|---:|---:|---|---|---:|"]
     configs = []
     for name in _TRAINED_RUNS:
         info_path = workdir / "runs" / name / "run.json"
         if not info_path.exists():
             continue
         info = read_json(info_path)
-        c = info["config"]
-        size = f"{c.get('height', '?')}x{c.get('width', '?')}"
-        lines.append(f"| {name} | {info['kind']} | {c.get('steps', '?')} | {c.get('batch_size', '?')} | {size} | "
+        steps, batch, size, extra = _budget(info)
+        lines.append(f"| {name} | {info['kind']} | {steps} | {batch} | {size} | {extra} | "
                      f"{timings.get(name, float('nan')):.0f} |")
         configs += [f"<details><summary>{name}: run.json</summary>", "", "```json",
                     json.dumps(info, indent=2, sort_keys=True), "```", "", "</details>", ""]

@@ -42,8 +42,9 @@ class CycleGANConfig:
 
 PROFILES = {
     "tiny": CycleGANConfig(steps=4, ngf=4, ndf=4, n_blocks=1, pool_size=3, log_every=2, checkpoint_every=2),
-    # a few minutes of the 2-core CPU at 64x128: a narrow generator
-    "demo": CycleGANConfig(steps=600, ngf=16, ndf=16, n_blocks=6),
+    # a narrow generator at 64x128, ~2.6 steps/s on the 2-core CPU: 400 steps (~2.6 min) keep the demo within
+    # its 20 minutes (600 steps took 3.8 min)
+    "demo": CycleGANConfig(steps=400, ngf=16, ndf=16, n_blocks=6),
     # the CycleGAN paper's networks: 9 blocks, width 64; 200 epochs are far more than 60k steps at batch 1
     "paper": CycleGANConfig(steps=60_000, ngf=64, ndf=64, n_blocks=9, log_every=100, checkpoint_every=5000,
                             num_workers=4),

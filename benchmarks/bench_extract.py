@@ -34,10 +34,10 @@ import time
 import torch
 import torch.nn.functional as F
 
+from benchmarks.peak import peak_gflops
 from vpr_night.confs import DEFAULT_METHODS, method_conf
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
 
-PEAK_GFLOPS = 82.5  # 80-85 GFLOP/s fp32 on 2 threads (../shared/facts/machine.md)
 DOMAIN = "night"    # query images: F_n for ours-c5; every method costs the same for either domain
 NETWORKS = {"encoder_c5": "ResNet18 layer4", "netvlad": "VGG16 conv5_3", "resnet_c5": "ResNet{depth} layer4"}
 
@@ -114,6 +114,7 @@ def main(argv: list[str] | None = None) -> None:
                 runs[method][variant](images)
                 wall[method, variant].append(time.perf_counter() - start)
     load_after = os.getloadavg()[0]
+    peak = peak_gflops()
 
     h, w, b = *size, args.batch_size
     cmd = "python -m benchmarks.bench_extract " + " ".join(argv or [])
@@ -121,7 +122,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"`{cmd.strip()}` on {datetime.date.today()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, {args.threads} threads, torch {torch.__version__}; {batches} timed batches "
           f"per method and variant after one warm-up; load average {load_before:.1f} -> {load_after:.1f} (other "
-          f"processes share the cores when it is above ~0). Peak {PEAK_GFLOPS} GFLOP/s; peer: the same network, "
+          f"processes share the cores when it is above ~0). Peak {peak:.0f} GFLOP/s (a 4096^2 fp32 matrix product, "
+          f"this run); peer: the same network, "
           "NCHW fp32 eager under no_grad (the toolkit adds only inference_mode).\n")
     print("| method | network | descriptor dim | GFLOP/img | img/s median | img/s fastest | GFLOP/s (fastest) | "
           "share of peak | img/s at peak | peer img/s median | peer img/s fastest | vs peer (fastest) |")
@@ -130,8 +132,8 @@ def main(argv: list[str] | None = None) -> None:
         ours, peer = wall[method, "ours"], wall[method, "peer"]
         rate, g = b / min(ours), gflop[method]
         print(f"| {method} | {_network(method_conf(method))} | {dims[method]:,} | {g:.2f} | "
-              f"{b / statistics.median(ours):.1f} | {rate:.1f} | {rate * g:.1f} | {rate * g / PEAK_GFLOPS:.0%} | "
-              f"{PEAK_GFLOPS / g:.1f} | {b / statistics.median(peer):.1f} | {b / min(peer):.1f} | "
+              f"{b / statistics.median(ours):.1f} | {rate:.1f} | {rate * g:.1f} | {rate * g / peak:.0%} | "
+              f"{peak / g:.1f} | {b / statistics.median(peer):.1f} | {b / min(peer):.1f} | "
               f"{min(peer) / min(ours):.2f}x |")
     print()
 

@@ -34,8 +34,8 @@ from adfa.nets.depth_decoder import disp_to_depth
 from adfa.train_day.config import TrainDayConfig
 from adfa.train_day.networks import DayDepthModel
 from adfa.train_day.step import make_optimizer, train_step
+from benchmarks.peak import peak_gflops
 
-PEAK_GFLOPS = 82.5  # 80-85 GFLOP/s fp32 on 2 threads (../shared/facts/machine.md)
 MONODEPTH2_SAMPLES_S = 5.3
 
 
@@ -145,13 +145,15 @@ def main(argv: list[str] | None = None) -> None:
             wall[name].append(time.perf_counter() - t0)
             cpu[name].append(time.process_time() - c0)
     load_after = os.getloadavg()[0]
+    peak = peak_gflops()
 
     cmd = "python -m benchmarks.bench_train " + " ".join(argv or [])
     print(f"## Day-depth training throughput ({h}x{w}, batch {args.batch_size}, ResNet18 depth + pose, "
           "frames 0,-1,1, 4 scales)\n")
     print(f"`{cmd.strip()}` on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"{args.threads} threads, torch {torch.__version__}; load average {load_before:.1f} -> {load_after:.1f} "
-          f"(other processes share the cores when it is above ~0). {flops:.1f} GFLOP per step.\n")
+          f"(other processes share the cores when it is above ~0). {flops:.1f} GFLOP per step; peak {peak:.0f} "
+          "GFLOP/s (a 4096^2 fp32 matrix product, this run).\n")
     print("| variant | fastest s/step | median s/step | CPU s/step (fastest) | samples/s (fastest) | GFLOP/s | "
           "share of peak | vs peer | vs Monodepth2 5.3 samples/s |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -161,7 +163,7 @@ def main(argv: list[str] | None = None) -> None:
         rate = args.batch_size / best
         ratio = f"{peer_best / best:.2f}x" if peer_best else "-"
         print(f"| {name} | {best:.3f} | {median:.3f} | {min(cpu[name]):.3f} | {rate:.2f} | {flops / best:.1f} | "
-              f"{flops / best / PEAK_GFLOPS:.0%} | {ratio} | {rate / MONODEPTH2_SAMPLES_S:.2f}x |")
+              f"{flops / best / peak:.0%} | {ratio} | {rate / MONODEPTH2_SAMPLES_S:.2f}x |")
     print()
 
 

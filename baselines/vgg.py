@@ -26,14 +26,20 @@ FIRST_CONV5 = 24  # features.24 is conv5_1: Patch-NetVLAD trains conv5_1..conv5_
 
 
 def vgg16_conv5_layers() -> list[nn.Module]:
-    """features.0..28: conv1_1 ... conv5_3 (no final ReLU and max-pool)."""
+    """features.0..28: conv1_1 ... conv5_3 (no final ReLU and max-pool), initialised as torchvision's VGG
+    (He normal, fan-out, zero bias). With torch's default conv init the activations shrink layer by layer
+    until the biases dominate: random-init conv5 features are then nearly the same for every image and
+    NetVLAD's triplet loss sits at its margin."""
     layers: list[nn.Module] = []
     in_ch = 3
     for v in _CFG:
         if v == "M":
             layers.append(nn.MaxPool2d(2, 2))
         else:
-            layers += [nn.Conv2d(in_ch, v, 3, padding=1), nn.ReLU(inplace=True)]
+            conv = nn.Conv2d(in_ch, v, 3, padding=1)
+            nn.init.kaiming_normal_(conv.weight, mode="fan_out", nonlinearity="relu")
+            nn.init.zeros_(conv.bias)
+            layers += [conv, nn.ReLU(inplace=True)]
             in_ch = v
     return layers[:-1]
 

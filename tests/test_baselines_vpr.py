@@ -119,3 +119,14 @@ def test_refinenet_encoder_from_light_weight_refinenet_checkpoint(tmp_path):
     torch.save({k: v for k, v in encoder_state.items() if not k.startswith("layer4.")}, tmp_path / "cut.pth")
     with pytest.raises(UserError, match="(?s)cut.pth: does not fit a ResNet101 encoder.*layer4"):
         resnet101_encoder(tmp_path / "cut.pth")
+
+
+def test_random_init_vgg16_keeps_images_apart():
+    # torch's default conv init collapses conv5_3 to one direction for every image (cosine 1.0000); He init not
+    torch.manual_seed(0)
+    model = VGG16Conv5().eval()
+    with torch.no_grad():
+        out = model(torch.rand(3, 3, 64, 128))
+    unit = F.normalize(out.flatten(1), dim=1)
+    assert (unit @ unit.T)[0, 1:].max() < 0.999
+    assert out.std() > 0.05  # the activations do not vanish through the 13 layers

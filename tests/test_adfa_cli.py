@@ -4,11 +4,9 @@ traverses, the night-encoder run, and night depth G_d(F_n(I)) through `adfa.mode
 import argparse
 import hashlib
 
-import numpy as np
 import pytest
 import torch
-from test_predict import write_traverse
-from test_predict_e2e import make_day_run
+from depth_fixtures import make_day_run, write_day_night
 
 from adfa.cli_tools import UserError
 from adfa.commands import train_night
@@ -17,19 +15,6 @@ from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES as DAY_PROFILES
 
 pytestmark = pytest.mark.usefixtures("one_thread")
-
-
-def write_day_night(root, night_size=(40, 60)):
-    """day-train: bright random images 32x48; night-train: dark ones with lamps, of another size."""
-    rng = np.random.default_rng(0)
-    day = write_traverse(root / "day-train", {
-        1000 + t: rng.integers(60, 256, (32, 48, 3), dtype=np.uint8) for t in range(4)})
-    night_images = {}
-    for t in range(4):
-        image = rng.integers(0, 40, (*night_size, 3), dtype=np.uint8)
-        image[5:9, 10:14] = 255
-        night_images[2000 + t] = image
-    return day, write_traverse(root / "night-train", night_images)
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from test_adfa_cli import write_day_night
-from test_predict import write_traverse
-from test_predict_e2e import make_day_run
+from depth_fixtures import make_day_run, write_day_night, write_image_traverse
 
 from adfa.cli_tools import UserError
 from adfa.commands import ablate_stages, compare, train_night
@@ -37,7 +35,7 @@ def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("cmp")
     day, night = write_day_night(root, night_size=(32, 48))
     rng = np.random.default_rng(1)
-    test = write_traverse(root / "night-test", {3000 + t: rng.integers(0, 50, (32, 48, 3), dtype=np.uint8)
+    test = write_image_traverse(root / "night-test", {3000 + t: rng.integers(0, 50, (32, 48, 3), dtype=np.uint8)
                                                 for t in range(5)})
     (test.path / "depth").mkdir()
     for k, t in enumerate(test.timestamps):
@@ -115,7 +113,7 @@ def test_ablate_stages_trains_the_four_variants(runs):
 
 def test_gt_is_exported_once_per_test_traverse(tmp_path):
     def traverse(name, stamps, metres):
-        t = write_traverse(tmp_path / name, {s: np.zeros((4, 6, 3), np.uint8) for s in stamps})
+        t = write_image_traverse(tmp_path / name, {s: np.zeros((4, 6, 3), np.uint8) for s in stamps})
         (t.path / "depth").mkdir()
         for s in stamps:
             np.save(t.path / "depth" / f"{s}.npy", np.full((4, 6), metres, np.float32))

@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from test_predict import write_traverse
+from depth_fixtures import write_image_traverse
 
 import adfa.predict as p
 from adfa.cli_tools import UserError
@@ -94,7 +94,7 @@ def step_traverse(root):
         image = np.full((4, 8, 3), 4 + i, dtype=np.uint8)
         image[:, 4:] *= i + 2
         images[10 * (i + 1)] = image
-    return write_traverse(root, images)
+    return write_image_traverse(root, images)
 
 
 def test_a_model_is_evaluated_on_the_gt_frames_in_gt_order(tmp_path, monkeypatch):

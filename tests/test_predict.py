@@ -7,11 +7,11 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from depth_fixtures import write_image_traverse
 
 import adfa.predict as p
 from adfa.cli_tools import UserError
 from adfa.commands import predict as predict_cmd
-from adfa.data import Traverse
 
 
 class FakePredictor:
@@ -29,19 +29,10 @@ class FakePredictor:
         return 1 + 9 * images.mean(dim=1, keepdim=True)
 
 
-def write_traverse(root, images):
-    """A traverse folder in the RobotCar layout (stereo.timestamps, stereo/left/<ts>.png): {timestamp: RGB}."""
-    (root / "stereo" / "left").mkdir(parents=True)
-    (root / "stereo.timestamps").write_text("".join(f"{t} 0\n" for t in sorted(images)))
-    for stamp, rgb in images.items():
-        cv2.imwrite(str(root / "stereo" / "left" / f"{stamp}.png"), np.ascontiguousarray(rgb[:, :, ::-1]))
-    return Traverse(root)
-
-
 @pytest.fixture
 def grey_traverse(tmp_path):
     """Frames 100, 200, 300 of 8 x 16 pixels, flat grey of value 50 * i for frame i."""
-    return write_traverse(tmp_path / "night-test", {
+    return write_image_traverse(tmp_path / "night-test", {
         100 * (i + 1): np.full((8, 16, 3), 50 * i, dtype=np.uint8) for i in range(3)})
 
 

@@ -7,34 +7,20 @@ import json
 import numpy as np
 import pytest
 import torch
-from test_predict import write_traverse
+from depth_fixtures import make_day_run, write_image_traverse
 
 import adfa.predict as p
 from adfa.cli_tools import UserError
 from adfa.commands import eval_depth, predict
-from adfa.config import config_to_dict
 from adfa.data.ground_truth import export_gt
-from adfa.fileio import save_checkpoint
-from adfa.runs import RunDir
-from adfa.train_day.config import KIND, PROFILES
-from adfa.train_day.networks import DayDepthModel
-
-
-def make_day_run(path, config):
-    torch.manual_seed(0)
-    model = DayDepthModel(config)
-    run = RunDir(path)
-    run.create(KIND, config_to_dict(config), "tiny", 0, resume=False)
-    save_checkpoint(run.checkpoint_path(1), KIND, {n: getattr(model, n).state_dict() for n in model.network_names},
-                    {"step": 1, "config": config_to_dict(config), "world_size": 1})
-    return path
+from adfa.train_day.config import PROFILES
 
 
 @pytest.fixture
 def setup(tmp_path):
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
-    traverse = write_traverse(tmp_path / "night-test", {
+    traverse = write_image_traverse(tmp_path / "night-test", {
         t: rng.integers(0, 256, (32, 48, 3), dtype=np.uint8) for t in (11, 22, 33)})
     run = make_day_run(tmp_path / "day", PROFILES["tiny"])
     return tmp_path, traverse, str(run)

@@ -1,0 +1,46 @@
+"""Helpers shared by the depth tests: image traverses from arrays, a day-depth run folder with untrained
+weights, and a day/night pair of traverses."""
+
+import cv2
+import numpy as np
+import torch
+
+from adfa.config import config_to_dict
+from adfa.data import Traverse
+from adfa.fileio import save_checkpoint
+from adfa.runs import RunDir
+from adfa.train_day.config import KIND
+from adfa.train_day.networks import DayDepthModel
+
+
+def write_image_traverse(root, images):
+    """A traverse folder in the RobotCar layout (stereo.timestamps, stereo/left/<ts>.png): {timestamp: RGB}."""
+    (root / "stereo" / "left").mkdir(parents=True)
+    (root / "stereo.timestamps").write_text("".join(f"{t} 0\n" for t in sorted(images)))
+    for stamp, rgb in images.items():
+        cv2.imwrite(str(root / "stereo" / "left" / f"{stamp}.png"), np.ascontiguousarray(rgb[:, :, ::-1]))
+    return Traverse(root)
+
+
+def make_day_run(path, config):
+    """A day-depth run folder whose one checkpoint holds the seed-0 untrained networks of `config`."""
+    torch.manual_seed(0)
+    model = DayDepthModel(config)
+    run = RunDir(path)
+    run.create(KIND, config_to_dict(config), "tiny", 0, resume=False)
+    save_checkpoint(run.checkpoint_path(1), KIND, {n: getattr(model, n).state_dict() for n in model.network_names},
+                    {"step": 1, "config": config_to_dict(config), "world_size": 1})
+    return path
+
+
+def write_day_night(root, night_size=(40, 60)):
+    """day-train: bright random images 32x48; night-train: dark ones with lamps, of another size."""
+    rng = np.random.default_rng(0)
+    day = write_image_traverse(root / "day-train", {
+        1000 + t: rng.integers(60, 256, (32, 48, 3), dtype=np.uint8) for t in range(4)})
+    night_images = {}
+    for t in range(4):
+        image = rng.integers(0, 40, (*night_size, 3), dtype=np.uint8)
+        image[5:9, 10:14] = 255
+        night_images[2000 + t] = image
+    return day, write_image_traverse(root / "night-train", night_images)

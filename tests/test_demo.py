@@ -25,6 +25,9 @@ def test_every_stage_is_a_valid_command_line(tmp_path, full):
     for stage in stages:
         args = parsers[stage.cli].parse_args(list(stage.argv))  # exits on an unknown flag
         assert args.command == stage.argv[0]
+        if stage.name == "adfa-other":  # the other town's day model adapts against that town's day images
+            assert args.day == str(tmp_path / "town-seed1" / "day-train")
+            assert str(args.day_model) == str(tmp_path / "runs" / "md2-day-seed1")
 
 
 def test_trainers_resume_an_interrupted_run(tmp_path):

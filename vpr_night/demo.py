@@ -78,8 +78,10 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
             Stage("town-seed1", "adfa", ("make-town", *p, "--seed", "1", "--out", str(other_town)), est["town"]),
             Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
                 "train-day", "--traverse", str(other_town / "day-train"), *p]), est["train"]),
+            # the paper's ADFA-with-KITTI row: F_d, G_d and the D_i's day features from the other town
             Stage("adfa-other", "adfa", _train(runs / "adfa-other", [
-                "train-night", "--day-model", str(runs / "md2-day-seed1"), *p]), est["adapt"]),
+                "train-night", "--day-model", str(runs / "md2-day-seed1"), "--day", str(other_town / "day-train"),
+                *p]), est["adapt"]),
             Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
                                             "--gt-depths", str(gt / "night-test.npz"), "--out",
                                             str(depth / "ablation")), 4 * est["adapt"]),

@@ -88,7 +88,8 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
                                                                           "adapt_stages": [3, 4, 5]}})):
         (tmp_path / "runs" / name).mkdir(parents=True)
         (tmp_path / "runs" / name / "run.json").write_text(json.dumps({"kind": kind, "config": config}))
-    text = write_report("tiny", tmp_path).read_text()
+    text = write_report("tiny", tmp_path, ["town", "md2-day"]).read_text()
+    assert text.index("| town | 60.0 |") < text.index("| md2-day | 120.0 |")  # in stage order, not by name
     assert "| md2-day | day-depth | 300 | 8 | 64x128 | known vo poses | 120 |" in text
     assert "| adfa | night-encoder | 400 | 8 | 64x128 | stages cnv-3,4,5 | nan |" in text
     assert "| ADFA | **0.2500** |" in text

@@ -127,8 +127,9 @@ def _runs_section(workdir: Path, timings: dict[str, float]) -> list[str]:
     return lines + [""] + configs
 
 
-def write_report(profile: str, workdir: Path) -> Path:
-    """Write `<workdir>/report.md` from the demo's outputs; returns its path."""
+def write_report(profile: str, workdir: Path, stage_order: list[str] | None = None) -> Path:
+    """Write `<workdir>/report.md` from the demo's outputs, timings in `stage_order` (the demo's stages) where
+    given; returns its path."""
     workdir = Path(workdir)
     timings_path = workdir / "timings.json"
     timings = read_json(timings_path) if timings_path.exists() else {}
@@ -141,7 +142,8 @@ def write_report(profile: str, workdir: Path) -> Path:
     lines += _picture(workdir, town / "route-map.png", "The traverses of the town")
     lines += _depth_section(workdir) + _vpr_section(workdir) + _runs_section(workdir, timings)
     lines += ["## Timings per stage", "", "| stage | seconds |", "|---|---:|"]
-    lines += [f"| {name} | {seconds:.1f} |" for name, seconds in timings.items()]
+    order = {name: i for i, name in enumerate(stage_order or [])}
+    lines += [f"| {name} | {timings[name]:.1f} |" for name in sorted(timings, key=lambda n: order.get(n, len(order)))]
     lines += ["", f"Total: {sum(timings.values()) / 60:.1f} minutes.", ""]
     path = workdir / "report.md"
     write_text(path, "\n".join(lines))

@@ -22,5 +22,6 @@ def run(args) -> None:
 
     workdir = args.workdir or Path("runs") / args.profile
     workdir.mkdir(parents=True, exist_ok=True)
-    run_stages(build_stages(args.profile, workdir, full=args.full), workdir)
-    print(f"report: {write_report(args.profile, workdir)}")
+    stages = build_stages(args.profile, workdir, full=args.full)
+    run_stages(stages, workdir)
+    print(f"report: {write_report(args.profile, workdir, [stage.name for stage in stages])}")

@@ -372,3 +372,37 @@ def test_bayer_output_is_gbrg_that_the_reader_demosaics_back(town):
     near_edge = np.isin(np.arange(128) % 16, (0, 1, 14, 15))
     keep = ~near_edge[:64, None] & ~near_edge[None, :]
     assert np.abs(back - blocks.astype(int))[keep].max() <= 1
+
+
+def test_day_twins_repeat_the_night_traverses_by_day(town, tmp_path):
+    import shutil
+
+    from adfa.data.resolve import resolve_traverse
+    from adfa.town import DAY_TWIN_NAMES
+
+    copy = tmp_path / "tiny"
+    shutil.copytree(town, copy)
+    assert make_town(copy, profile="tiny", seed=0, progress=False, day_twins=True) == copy
+    assert DAY_TWIN_NAMES == tuple(f"{n}-by-day" for n in NIGHT)
+    for night in NIGHT:
+        twin = copy / f"{night}-by-day"
+        info = json.loads((twin / "traverse.json").read_text())
+        assert (info["time_of_day"], info["day_twin_of"]) == ("day", night)
+        assert (twin / "stereo.timestamps").read_text() == (copy / night / "stereo.timestamps").read_text()
+        assert (copy / "splits" / f"{night}-by-day.txt").read_text() == (copy / "splits" / f"{night}.txt").read_text()
+        for sub in ("gps/ins.csv", "vo/vo.csv"):  # the same poses and GPS readings
+            assert (twin / sub).read_bytes() == (copy / night / sub).read_bytes()
+        for f in sorted((copy / night / "depth").glob("*.npy")):  # the same scene, cars included
+            assert np.array_equal(np.load(f), np.load(twin / "depth" / f.name))
+            sem = f"semantic/{f.stem}.png"
+            assert np.array_equal(cv2.imread(str(copy / night / sem)), cv2.imread(str(twin / sem)))
+        day_luma = np.mean([_luma(i).mean() for i in _images(copy, twin.name)])
+        night_luma = np.mean([_luma(i).mean() for i in _images(copy, night)])
+        assert day_luma > 3 * night_luma
+    assert json.loads((copy / "town.json").read_text())["traverses"].keys() == set(TRAVERSE_NAMES)
+    stamp = (copy / "night-test-by-day" / "traverse.json").stat().st_mtime_ns
+    make_town(copy, profile="tiny", seed=0, progress=False, day_twins=True)  # complete: nothing rendered again
+    assert (copy / "night-test-by-day" / "traverse.json").stat().st_mtime_ns == stamp
+    assert resolve_traverse(copy / "night-test-by-day") == copy / "night-test-by-day"
+    with pytest.raises(UserError, match="night-test-by-day"):
+        resolve_traverse("dusk-test")

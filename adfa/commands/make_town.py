@@ -15,6 +15,9 @@ def configure(parser) -> None:
     parser.add_argument("--preview", action="store_true", help="also write a contact sheet and a route map")
     parser.add_argument("--bayer", action="store_true", help="write raw Bayer GBRG images like RobotCar")
     parser.add_argument("--lidar", action="store_true", help="also simulate lms_front laser scans (SICK LMS-151)")
+    parser.add_argument("--day-twins", action="store_true",
+                        help="also render each night traverse by day from the same poses (night-train-by-day, ...): "
+                             "the ceiling of night adaptation and paired data for train-night --objective paired")
     parser.add_argument("--overwrite", action="store_true", help="replace another town in --out")
 
 
@@ -24,5 +27,6 @@ def run(args) -> None:
 
     size = parse_size(args.size) if args.size else None
     out = make_town(args.out, profile=args.profile, seed=args.seed, size=size, bayer=args.bayer,
-                    overwrite=args.overwrite, preview=args.preview, lidar=args.lidar)
+                    overwrite=args.overwrite, preview=args.preview, lidar=args.lidar,
+                    day_twins=args.day_twins)
     print(out)

@@ -10,19 +10,19 @@ from adfa.paths import default_town_dir
 
 def resolve_traverse(name_or_path: str | Path, profile: str = "demo") -> Path:
     """The folder of a traverse: an existing folder as it is; a night-town traverse name
-    (`adfa.town.TRAVERSE_NAMES`) inside `adfa.paths.default_town_dir(profile)`, where the town is made first if
-    it is not there yet."""
+    (`adfa.town.TRAVERSE_NAMES`, or a day twin's) inside `adfa.paths.default_town_dir(profile)`, where the town
+    (and the day twins, when one is asked for) is made first if it is not there yet."""
     path = Path(name_or_path).expanduser()
     if path.is_dir():
         return path
-    from adfa.town import TRAVERSE_NAMES, make_town  # heavy: only when a town name is asked for
+    from adfa.town import DAY_TWIN_NAMES, TRAVERSE_NAMES, make_town  # heavy: only when a town name is asked for
 
     name = str(name_or_path)
-    if name not in TRAVERSE_NAMES:
+    if name not in TRAVERSE_NAMES + DAY_TWIN_NAMES:
         raise UserError(f"{name}: no such traverse folder, and not a night-town traverse "
-                        f"({', '.join(TRAVERSE_NAMES)})")
+                        f"({', '.join(TRAVERSE_NAMES + DAY_TWIN_NAMES)})")
     town = default_town_dir(profile)
     if not (town / name / "stereo.timestamps").exists():
         print(f"making the {profile} night town in {town} (first use)")
-        make_town(town, profile=profile)
+        make_town(town, profile=profile, day_twins=name in DAY_TWIN_NAMES)
     return town / name

@@ -45,6 +45,12 @@ class TraverseSpec:
     frames_field: str  # which TownConfig field gives the frame count
     route: str         # traverses with the same route key drive the same streets
     start_us: int      # unix time of the first frame (RobotCar-like dates)
+    poses_of: str = ""  # a day twin's night traverse: the same poses, cars and frames, lit by day
+
+    @property
+    def scene_key(self) -> str:
+        """The traverse whose drive, parked and oncoming cars this one shares (itself, or a twin's original)."""
+        return self.poses_of or self.name
 
 
 TRAVERSES: tuple[TraverseSpec, ...] = (
@@ -57,12 +63,22 @@ TRAVERSES: tuple[TraverseSpec, ...] = (
 )
 TRAVERSE_NAMES = tuple(t.name for t in TRAVERSES)
 
+# Day twins (`adfa make-town --day-twins`): each night traverse rendered again by day from the same poses, with
+# the same cars. The town knows what its night frames would look like in daylight, which RobotCar cannot: the
+# depth a day model reaches on them bounds what any night-encoder adaptation can recover, and the pairs train
+# the paired-feature reference of `adfa train-night --objective paired`.
+DAY_TWIN_SUFFIX = "-by-day"
+DAY_TWINS: tuple[TraverseSpec, ...] = tuple(
+    dataclasses.replace(t, name=t.name + DAY_TWIN_SUFFIX, night=False, poses_of=t.name) for t in TRAVERSES if t.night)
+DAY_TWIN_NAMES = tuple(t.name for t in DAY_TWINS)
+
 
 def traverse_spec(name: str) -> TraverseSpec:
-    for spec in TRAVERSES:
+    for spec in (*TRAVERSES, *DAY_TWINS):
         if spec.name == name:
             return spec
-    raise UserError(f"unknown traverse {name!r}; a town holds {', '.join(TRAVERSE_NAMES)}")
+    raise UserError(f"unknown traverse {name!r}; a town holds {', '.join(TRAVERSE_NAMES)} "
+                    f"(and with --day-twins {', '.join(DAY_TWIN_NAMES)})")
 
 
 def parse_size(text: str) -> tuple[int, int]:

@@ -18,7 +18,7 @@ from adfa.town import geometry as geo
 from adfa.town.camera import camera_from_vehicle, intrinsics
 from adfa.town.cars import Oncoming, parked_cars
 from adfa.town.layout import Town, generate_town
-from adfa.town.profiles import GENERATOR_VERSION, TRAVERSES, TownConfig, town_config, traverse_spec
+from adfa.town.profiles import GENERATOR_VERSION, TownConfig, town_config, traverse_spec
 from adfa.town.trajectory import LANE_OFFSET, plan, random_route
 
 MAX_CRUISE = 13.0
@@ -46,16 +46,17 @@ class Scene:
         n_frames = getattr(config, spec.frames_field)
         route_rng = np.random.default_rng(_key(seed, "route", spec.route))
         route = random_route(self.town, spec.region, route_rng, n_frames / config.fps * MAX_CRUISE + 60.0)
-        rng = np.random.default_rng(_key(seed, "drive", traverse))
+        self.scene_key = key = spec.scene_key  # a day twin drives, meets the cars and has the GPS of its night one
+        rng = np.random.default_rng(_key(seed, "drive", key))
         cruise = rng.uniform(9.0, MAX_CRUISE)
         lane = LANE_OFFSET + rng.uniform(-0.3, 0.3)
         self.trajectory = plan(self.town, route, n_frames, config.fps, rng, spec.start_us, cruise, lane)
         if self.trajectory is None:  # cannot happen: the route is long enough at the highest cruise speed
             raise RuntimeError(f"route of {traverse} too short for {n_frames} frames")
         self.timestamps = self.trajectory.timestamps
-        parked = parked_cars(self.town, np.random.default_rng(_key(seed, "parked", traverse)))
+        parked = parked_cars(self.town, np.random.default_rng(_key(seed, "parked", key)))
         self.static = geo.Geometry(self.town.geometry.batches + parked)
-        self.oncoming = Oncoming.sample(np.random.default_rng(_key(seed, "oncoming", traverse)),
+        self.oncoming = Oncoming.sample(np.random.default_rng(_key(seed, "oncoming", key)),
                                         float(self.trajectory.frame_times[-1]), config.oncoming_interval_s)
         self.K = intrinsics(config.size)
 
@@ -102,6 +103,5 @@ def load_scene(town_dir, traverse: str) -> Scene:
     if info.get("version") != GENERATOR_VERSION:
         raise UserError(f"{path}: made by generator {info.get('version')!r}; this code is {GENERATOR_VERSION!r} "
                         "and cannot rebuild its scene (remake the town with --overwrite)")
-    if traverse not in {t.name for t in TRAVERSES}:
-        traverse_spec(traverse)  # raises with the list of names
+    traverse_spec(traverse)  # raises with the list of names
     return build_scene(town_config(info["profile"], info["size"]), int(info["seed"]), traverse)

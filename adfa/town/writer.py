@@ -1,4 +1,5 @@
-"""`make_town`: render the six traverses of a town into the RobotCar layout (docs/architecture.md).
+"""`make_town`: render the six traverses of a town (and on request the night ones' day twins) into the RobotCar
+layout (docs/architecture.md).
 
 Crash safety: each traverse is written into `.<name>.partial/` (every file atomically, so a rerun resumes
 frame by frame) and renamed into place when complete; `town.json` is written last. The folder's identity
@@ -27,7 +28,16 @@ from adfa.town.camera import CAMERA_HEIGHT, UTM_ORIGIN, UTM_ZONE, ins_pose_ned
 from adfa.town.classes import SEMANTIC_CLASSES
 from adfa.town.lighting import sky_for
 from adfa.town.pipeline import Shot, develop, expose, frame_rng
-from adfa.town.profiles import GENERATOR_VERSION, TRAVERSE_NAMES, TRAVERSES, TownConfig, town_config
+from adfa.town.profiles import (
+    DAY_TWIN_NAMES,
+    DAY_TWINS,
+    GENERATOR_VERSION,
+    TRAVERSE_NAMES,
+    TRAVERSES,
+    TownConfig,
+    town_config,
+    traverse_spec,
+)
 from adfa.town.scene import Scene, build_scene
 from adfa.town.sensor import SensorModel, bayer_gbrg
 from adfa.town.summary import frame_stats, summarise
@@ -60,8 +70,8 @@ def _describe(info: dict) -> str:
 
 
 def _our_entries(out: Path) -> list[Path]:
-    names = [*TRAVERSE_NAMES, *(f".{n}.partial" for n in TRAVERSE_NAMES), "splits", "town.json", MANIFEST,
-             *PREVIEW_FILES]
+    traverses = (*TRAVERSE_NAMES, *DAY_TWIN_NAMES)
+    names = [*traverses, *(f".{n}.partial" for n in traverses), "splits", "town.json", MANIFEST, *PREVIEW_FILES]
     return [out / n for n in names if (out / n).exists()]
 
 
@@ -93,59 +103,66 @@ def _claim(out: Path, identity: dict, overwrite: bool) -> bool:
 
 
 def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: bool = False,
-              overwrite: bool = False, preview: bool = False, progress: bool = True, lidar: bool = False) -> Path:
+              overwrite: bool = False, preview: bool = False, progress: bool = True, lidar: bool = False,
+              day_twins: bool = False) -> Path:
     """Render the whole town (six traverses) into `out` (default: the data folder's town-<profile>); with
-    `lidar`, also simulated lms_front scans (`adfa.town.lidar.add_lidar`)."""
-    from tqdm import tqdm
-
-    from adfa.town.renderer import Renderer
-
+    `lidar`, also simulated lms_front scans (`adfa.town.lidar.add_lidar`); with `day_twins`, also each night
+    traverse by day (`DAY_TWIN_NAMES`, added to a complete town too)."""
     config = town_config(profile, size)
     out = Path(out) if out is not None else default_town_dir(profile)
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: exists and is not a folder")
     identity = _identity(config, profile, seed, bayer)
+    complete = (out / "town.json").exists() and _same(read_json(out / "town.json"), identity)
+    twins = [t for t in DAY_TWINS if day_twins and not (out / t.name / "traverse.json").exists()]
     renderer = None
-    if not ((out / "town.json").exists() and _same(read_json(out / "town.json"), identity)):
+    if not complete or twins:
+        from adfa.town.renderer import Renderer
+
         renderer = Renderer(config.size, config.far, config.shadow_map)  # fails early without EGL
-    if _claim(out, identity, overwrite):
-        if preview and not all((out / f).exists() for f in PREVIEW_FILES):
-            from adfa.town.preview import write_preview
-            write_preview(out)
-        if lidar:
-            from adfa.town.lidar import add_lidar
-            add_lidar(out, progress)
-        return out
-    summaries = {}
-    total = sum(getattr(config, t.frames_field) for t in TRAVERSES)
-    scenes = {spec.name: build_scene(config, seed, spec.name) for spec in TRAVERSES}
-    with tqdm(total=total, unit="frame", desc="night town", disable=not progress, dynamic_ncols=True) as bar:
-        for spec in TRAVERSES:
-            bar.set_description(spec.name)
-            scene = scenes[spec.name]
-            final = out / spec.name
-            if (final / "traverse.json").exists():
-                summaries[spec.name] = read_json(final / "traverse.json")["summary"]
-                bar.update(len(scene.timestamps))
-                continue
-            summaries[spec.name] = _write_traverse(out, scene, renderer, bayer, bar)
-    for name, scene in scenes.items():
-        write_text(out / "splits" / f"{name}.txt", "".join(f"{t}\n" for t in _split(scene, name)))
-    driven = driven_length(list(scenes.values()))
-    write_json(out / "town.json", {**identity, "fps": config.fps, "frames": total,
-                                   "driven_street_length_m": round(driven, 1),
-                                   "utm": {"zone": UTM_ZONE, "origin_northing": UTM_ORIGIN[0],
-                                           "origin_easting": UTM_ORIGIN[1]},
-                                   "semantic_classes": SEMANTIC_CLASSES, "traverses": summaries})
-    (out / MANIFEST).unlink(missing_ok=True)
-    renderer.release()
-    if preview:
+    if not _claim(out, identity, overwrite):
+        scenes = _write_traverses(out, config, seed, TRAVERSES, renderer, bayer, progress, "night town")
+        summaries = {name: read_json(out / name / "traverse.json")["summary"] for name in scenes}
+        driven = driven_length(list(scenes.values()))
+        frames = sum(getattr(config, t.frames_field) for t in TRAVERSES)
+        write_json(out / "town.json", {**identity, "fps": config.fps, "frames": frames,
+                                       "driven_street_length_m": round(driven, 1),
+                                       "utm": {"zone": UTM_ZONE, "origin_northing": UTM_ORIGIN[0],
+                                               "origin_easting": UTM_ORIGIN[1]},
+                                       "semantic_classes": SEMANTIC_CLASSES, "traverses": summaries})
+        (out / MANIFEST).unlink(missing_ok=True)
+    if twins:
+        _write_traverses(out, config, seed, twins, renderer, bayer, progress, "day twins")
+    if renderer is not None:
+        renderer.release()
+    if preview and not all((out / f).exists() for f in PREVIEW_FILES):
         from adfa.town.preview import write_preview
         write_preview(out)
     if lidar:
         from adfa.town.lidar import add_lidar
         add_lidar(out, progress)
     return out
+
+
+def _write_traverses(out: Path, config: TownConfig, seed: int, specs, renderer, bayer: bool, progress: bool,
+                     desc: str) -> dict[str, Scene]:
+    """Render the traverses of `specs` not yet complete in `out`, and their split files; returns their scenes."""
+    from tqdm import tqdm
+
+    scenes = {spec.name: build_scene(config, seed, spec.name) for spec in specs}
+    total = sum(len(scene.timestamps) for scene in scenes.values())
+    with tqdm(total=total, unit="frame", desc=desc, disable=not progress, dynamic_ncols=True) as bar:
+        for spec in specs:
+            bar.set_description(spec.name)
+            scene = scenes[spec.name]
+            if (out / spec.name / "traverse.json").exists():
+                bar.update(len(scene.timestamps))
+                continue
+            _write_traverse(out, scene, renderer, bayer, bar)
+    for spec in specs:
+        split = _split(scenes[spec.name], spec.scene_key)  # a day twin lists its night traverse's frames
+        write_text(out / "splits" / f"{spec.name}.txt", "".join(f"{t}\n" for t in split))
+    return scenes
 
 
 def _write_frame(shot: Shot, model: SensorModel, rng, blur: bool, bayer: bool, files: tuple[Path, ...]) -> dict:
@@ -224,7 +241,8 @@ def _write_traverse(out: Path, scene: Scene, renderer, bayer: bool, bar) -> dict
         "traverse": scene.traverse, "K": scene.K.tolist(), "size": list(scene.config.size), "seed": scene.seed,
         "version": GENERATOR_VERSION, "time_of_day": "night" if scene.night else "day", "fps": scene.config.fps,
         "bayer": "gbrg" if bayer else None, "camera_height_m": CAMERA_HEIGHT, "semantic_classes": SEMANTIC_CLASSES,
-        "depth": "float32 metres, camera z, 0 where nothing is hit", "summary": summary})
+        "depth": "float32 metres, camera z, 0 where nothing is hit", "summary": summary,
+        "day_twin_of": traverse_spec(scene.traverse).poses_of or None})
     log.unlink()
     final = out / scene.traverse
     tmp.rename(final)
@@ -234,7 +252,7 @@ def _write_traverse(out: Path, scene: Scene, renderer, bayer: bool, bar) -> dict
 def gps_offset(scene: Scene, t: np.ndarray) -> np.ndarray:
     """(N, 3) NED GPS error: a per-traverse bias of about 1 m plus a slow wander (periods 10-30 min), so relative
     positions over +-10 s stay within a few centimetres."""
-    rng = np.random.default_rng([scene.seed, zlib.crc32(scene.traverse.encode()), 99])
+    rng = np.random.default_rng([scene.seed, zlib.crc32(scene.scene_key.encode()), 99])
     bias = rng.normal(0.0, [0.8, 0.8, 0.4])
     periods = rng.uniform(600.0, 1800.0, (3, 3))
     phases = rng.uniform(0, 2 * np.pi, (3, 3))

@@ -229,3 +229,71 @@ def test_collapse_is_logged_by_the_loop(tmp_path, capsys):
     events = [r for r in run.read_log() if r.get("event") == "discriminator-collapse"]
     assert [(e["step"], e["stage"], e["kind"]) for e in events] == [(2, "cnv5", "separates")]
     assert "discriminator cnv5 collapsed" in capsys.readouterr().err
+
+
+class Twins(torch.utils.data.Dataset):
+    """A night set and its day twin: the same frames (timestamps), by night a darker copy of the day image."""
+
+    def __init__(self, night, stamps=range(8)):
+        self.traverses = [type("T", (), {"timestamps": list(stamps), "path": "night" if night else "day"})()]
+        self.samples = [(0, i) for i in range(len(self.traverses[0].timestamps))]
+        g = torch.Generator().manual_seed(5)
+        self.images = torch.rand(len(self.samples), 3, H, W, generator=g) * (0.2 if night else 1.0)
+
+    def __len__(self):
+        return len(self.samples)
+
+    def __getitem__(self, i):
+        return {"color": self.images[i]}
+
+
+def test_paired_feature_loss_is_normalised_per_stage():
+    from adfa.train_night.paired import paired_feature_loss
+
+    day = {"cnv1": torch.ones(2, 4, 8, 8), "cnv5": 100 * torch.ones(2, 16, 1, 2)}
+    night = {"cnv1": 0.5 * day["cnv1"], "cnv5": 0.5 * day["cnv5"]}  # the same relative error at both scales
+    losses = paired_feature_loss(night, day)
+    assert losses["loss_cnv1"].item() == pytest.approx(0.25) and losses["loss_cnv5"].item() == pytest.approx(0.25)
+    assert losses["loss_paired"].item() == pytest.approx(0.25)
+    assert paired_feature_loss(day, day)["loss_paired"].item() == 0.0
+    with pytest.raises(ValueError, match="other stages"):
+        paired_feature_loss({"cnv1": day["cnv1"]}, day)
+
+
+def test_paired_objective_needs_the_day_twin():
+    from adfa.train_night.paired import check_pairs
+
+    check_pairs(Twins(False), Twins(True))
+    with pytest.raises(UserError, match=r"day twin of --night.*day has 8 frames, night 6, 3 in common"):
+        check_pairs(Twins(False), Twins(True, stamps=range(5, 11)))
+
+
+def test_paired_objective_matches_night_features_to_the_day_twin(tmp_path):
+    from adfa.train_night.paired import paired_feature_loss
+
+    encoder = _encoder()
+    day_before = _state(encoder)
+    config = dataclasses.replace(PROFILES["tiny"], objective="paired", adapt_stages=(1, 2, 3, 4, 5), steps=30,
+                                 batch_size=4, lr=1e-2, log_every=10, checkpoint_every=30)
+    day, night = Twins(False), Twins(True)
+    run = RunDir(tmp_path / "paired")
+    nets = train_night(run, encoder, day, night, config, {"day_model": "runs/day"}, "tiny", progress=False)
+    assert all(torch.equal(v, encoder.state_dict()[k]) for k, v in day_before.items())
+    assert len(nets.discriminators) == 0
+
+    def loss(night_encoder):
+        night_encoder.eval()
+        with torch.no_grad():
+            return paired_feature_loss(nets.select(night_encoder(night.images)),
+                                       nets.select(encoder(day.images)))["loss_paired"].item()
+
+    assert loss(nets.night_encoder) < 0.5 * loss(_encoder())  # F_n started as F_d: it moved towards the twin
+    log = [r for r in run.read_log() if "loss_paired" in r]
+    assert [r["step"] for r in log] == [10, 20, 30] and {"loss_cnv1", "loss_cnv5"} <= set(log[0])
+    state, _ = load_checkpoint(run.latest_checkpoint(), KIND)
+    assert sorted(state) == ["night_encoder", "opt_night"] and run.info()["config"]["train"]["objective"] == "paired"
+    assert (run.path / CURVE_FILE).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(UserError, match="day twin"):
+        train_night(RunDir(tmp_path / "bad"), _encoder(), Twins(False), Twins(True, range(3, 11)), config, {}, "tiny",
+                    progress=False)
+    assert not (tmp_path / "bad").exists()

@@ -12,7 +12,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
     add_source_arguments(parser)
     parser.add_argument("--adapt-stages", metavar="LIST",
-                        help="encoder stages cnv-i with a discriminator, e.g. 3,4,5 (default: the profile's)")
+                        help="encoder stages cnv-i with a discriminator, e.g. 3,4,5 (default: the profile's; "
+                             "--objective paired matches all five)")
+    parser.add_argument("--objective", choices=("adversarial", "paired"), default="adversarial",
+                        help="adversarial: ADFA (paper eq. 3); paired: a reference, not ADFA, that matches "
+                             "F_n(night frame) to F_d(the same frame by day), with --day the night traverse's day "
+                             "twin (adfa make-town --day-twins; e.g. --day night-train-by-day)")
     parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
     parser.add_argument("--steps", type=int, help="override the profile's number of steps")
     parser.add_argument("--batch-size", type=int, help="override the profile's batch size")
@@ -38,9 +43,11 @@ def run(args: argparse.Namespace) -> None:
     from adfa.train_night.sources import open_sources
 
     stages = parse_stages(args.adapt_stages) if args.adapt_stages else None
+    if stages is None and args.objective == "paired":
+        stages = (1, 2, 3, 4, 5)  # the decoder reads all five through its skips
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       adapt_stages=stages, patch_reduction=args.patch_reduction, seed=args.seed,
-                      adapt_bn=True if args.adapt_bn else None, lr=args.lr)
+                      adapt_bn=True if args.adapt_bn else None, lr=args.lr, objective=args.objective)
     for name, flag in (("steps", "--steps"), ("batch_size", "--batch-size"), ("lr", "--learning-rate")):
         if not getattr(config, name) > 0:
             raise UserError(f"{flag} must be positive, got {getattr(config, name)}")
@@ -48,5 +55,6 @@ def run(args: argparse.Namespace) -> None:
     run_dir = RunDir(args.out)
     train_night(run_dir, sources.day_predictor.encoder, sources.day_images, sources.night_images, config,
                 sources.record, args.profile, resume=args.resume, device=args.device)
-    print(f"night encoder: {run_dir.path} (adapted stages {','.join(map(str, config.adapt_stages))}); "
-          f"training curve {run_dir.path / CURVE_FILE}")
+    stages_text = ",".join(map(str, config.adapt_stages))
+    print(f"night encoder ({config.objective}): {run_dir.path} (adapted stages {stages_text}); training curve "
+          f"{run_dir.path / CURVE_FILE}")

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+OBJECTIVES = ("adversarial", "paired")
+
 
 @dataclass(frozen=True)
 class NightConfig:
+    # "adversarial": ADFA, equation (3). "paired": the paired-feature reference on a night traverse's day twin
+    # (adfa.train_night.paired), an upper bound of the adaptation, not the paper's method.
+    objective: str = "adversarial"
     adapt_stages: tuple[int, ...] = (3, 4, 5)  # the paper's best: without cnv-1,2 (Table 2)
     steps: int = 400
     batch_size: int = 8

@@ -13,6 +13,7 @@ from adfa.runs import RunDir, seed_everything
 from adfa.train_night.config import NightConfig
 from adfa.train_night.monitor import CollapseMonitor, RunningMeans
 from adfa.train_night.networks import NightNetworks, build_night_networks
+from adfa.train_night.paired import PairedFeatureStep, check_pairs
 from adfa.train_night.step import AdversarialStep
 from adfa.training.batches import endless_batches
 from adfa.training.checkpoints import json_config, resume_point, save_latest, step_records
@@ -31,11 +32,14 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
     run.json's config is `sources` (the day run `day_model`, the traverses, the input size) plus this
     config under "train"; with `resume` the newest checkpoint is continued. Returns the networks after the last step.
     """
+    paired = config.objective == "paired"
+    if paired:
+        check_pairs(day_images, night_images)
     run.create(KIND, json_config(sources, config), profile, config.seed, resume)
     seed_everything(config.seed)
     nets = build_night_networks(day_encoder, config.adapt_stages, config.disc_max_width,
-                                source=str(sources.get("day_model", "day model"))).to(device)
-    update = AdversarialStep(nets, config)
+                                source=str(sources.get("day_model", "day model")), discriminators=not paired).to(device)
+    update = PairedFeatureStep(nets, config) if paired else AdversarialStep(nets, config)
     state, start = resume_point(run, KIND, resume, device)
     if state is not None:
         update.load_state(state)
@@ -46,7 +50,8 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
     keys = list(nets.discriminators)
     day_batches = endless_batches(day_images, config.batch_size, config.seed, "day images", start,
                                   config.num_workers, device)
-    night_batches = endless_batches(night_images, config.batch_size, config.seed + 1_000_003, "night images", start,
+    night_seed = config.seed if paired else config.seed + 1_000_003  # paired: batch k holds the same frames
+    night_batches = endless_batches(night_images, config.batch_size, night_seed, "night images", start,
                                     config.num_workers, device)
     means = RunningMeans()
     monitor = CollapseMonitor(keys, config.collapse_accuracy, config.collapse_patience)
@@ -55,8 +60,8 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
                unit="step", dynamic_ncols=True, disable=not progress)
     for step in bar:
         lr = config.lr * halving_factor(step, config.steps)
-        set_lr(update.opt_night, lr)
-        set_lr(update.opt_disc, lr)
+        for optimiser in update.optimisers:
+            set_lr(optimiser, lr)
         means.add(update(next(day_batches), next(night_batches)))
         done = step + 1
         if done % config.log_every == 0 or done == config.steps:
@@ -74,12 +79,21 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
 
 
 def _postfix(record: dict[str, float], keys: list[str]) -> str:
+    if "loss_paired" in record:
+        return f"L_pair={record['loss_paired']:.4f}"
     accs = " ".join(f"{k}={record[f'acc_{k}']:.2f}" for k in keys)
     return f"L_D={record['loss_d']:.3f} L_Fn={record['loss_fn']:.3f} acc {accs}"
 
 
 def write_curves(run: RunDir) -> None:
-    """curves.png: both losses and each D_i's accuracy (chance = 0.5) against the step."""
+    """curves.png: both losses and each D_i's accuracy (chance = 0.5) against the step; for the paired
+    reference, its loss per stage."""
+    paired = step_records(run, "loss_paired")
+    if paired:
+        stage_keys = sorted(k for k in paired[-1] if k.startswith("loss_cnv"))
+        plot_curves(paired, {"paired feature loss": ["loss_paired", *stage_keys]}, run.path / CURVE_FILE,
+                    f"train-night --objective paired: {run.path.name}")
+        return
     records = step_records(run, "loss_d")
     if not records:
         return

@@ -67,12 +67,14 @@ class NightNetworks:
 
 
 def build_night_networks(day_encoder: nn.Module, stages: Sequence[int], disc_max_width: int,
-                         source: str = "day model") -> NightNetworks:
-    """F_n initialised as a copy of F_d (Sec. 3.2); F_d frozen; D_i sized to each adapted stage's channels."""
+                         source: str = "day model", discriminators: bool = True) -> NightNetworks:
+    """F_n initialised as a copy of F_d (Sec. 3.2); F_d frozen; D_i sized to each adapted stage's channels
+    (none without `discriminators`: the paired reference needs none)."""
     channels = check_encoder_stages(day_encoder, stages, source)
     night_encoder = copy.deepcopy(day_encoder)
     for p in night_encoder.parameters():
         p.requires_grad_(True)
     return NightNetworks(day_encoder=freeze(day_encoder), night_encoder=night_encoder,
-                         discriminators=build_discriminators(channels, stages, disc_max_width),
+                         discriminators=build_discriminators(channels, stages, disc_max_width) if discriminators
+                         else nn.ModuleDict(),
                          stages=tuple(stages))

@@ -29,6 +29,10 @@ class AdversarialStep:
         self.opt_night = torch.optim.Adam(nets.night_encoder.parameters(), lr=config.lr, betas=config.betas)
         self.opt_disc = torch.optim.Adam(nets.discriminators.parameters(), lr=config.lr, betas=config.betas)
 
+    @property
+    def optimisers(self) -> list[torch.optim.Optimizer]:
+        return [self.opt_night, self.opt_disc]
+
     def train_mode(self) -> None:
         self.nets.day_encoder.eval()
         self.nets.discriminators.train()

@@ -116,3 +116,23 @@ def test_a_model_is_evaluated_on_the_gt_frames_in_gt_order(tmp_path, monkeypatch
     eval_depth.run(parse("--model", "day", "--traverse", traverse, "--gt-depths", gt_path, "--profile", "tiny",
                          "--max-depth", "40", "--protocol", "rnw", "--json", str(out)))
     assert json.loads(out.read_text())["results"]["40"]["abs_rel"] > 0.1
+
+
+def test_median_prior_predicts_the_per_pixel_median_for_every_frame(tmp_path, capsys):
+    from adfa.evaluation.prior import median_depth_prior
+
+    train = np.array([[[2, 4, 0]], [[4, 8, 0]], [[6, 0, 0]]], dtype=np.float32)  # 0 = no GT; the last pixel is sky
+    assert median_depth_prior(train).tolist() == [[4.0, 6.0, 8.0]]
+    np.savez(tmp_path / "train.npz", depth=train, timestamps=np.arange(3))
+    test = np.array([[[4, 6, 0]], [[8, 12, 0]]], dtype=np.float32)
+    np.savez(tmp_path / "test.npz", depth=test, timestamps=np.arange(2))
+    out = tmp_path / "prior.json"
+    eval_depth.run(parse("--prior", str(tmp_path / "train.npz"), "--gt-depths", str(tmp_path / "test.npz"),
+                         "--max-depth", "40", "--json", str(out)))
+    result = json.loads(out.read_text())
+    # frame 1 matches the prior after median scaling; frame 2 is twice it: also exact after scaling
+    assert result["results"]["40"]["abs_rel"] == pytest.approx(0.0, abs=1e-6)
+    assert result["scale_ratios"]["40"]["median"] == pytest.approx(1.5)  # ratios 1.0 and 2.0
+    assert result["name"] == "median prior (train)" and result["prior"].endswith("train.npz")
+    with pytest.raises(UserError, match="no valid ground-truth depth"):
+        median_depth_prior(np.zeros((2, 1, 3), np.float32), "empty.npz")

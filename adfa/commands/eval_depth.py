@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
+
 HELP = "evaluate depth against ground truth (abs_rel ... a3, median scaling, per protocol and cap)"
 
 
@@ -15,6 +17,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--model", metavar="RUN", help="a depth run folder: predicts the GT frames of --traverse")
     source.add_argument("--pred-depths", metavar="NPY",
                         help="N x h x w float32 depths in the GT file's order (resized to the GT's size)")
+    source.add_argument("--prior", metavar="NPZ",
+                        help="the median-depth prior: every frame predicted as the per-pixel median of this GT file "
+                             "(e.g. `adfa export-gt` of day-train), a baseline that ignores the image")
     parser.add_argument("--traverse", metavar="NAME", help="traverse of the GT frames (with --model), e.g. night-test")
     parser.add_argument("--gt-depths", required=True, metavar="NPZ", help="GT from `adfa export-gt`")
     parser.add_argument("--max-depth", type=float, nargs="+", default=[40.0, 60.0], metavar="M",
@@ -58,14 +63,21 @@ def run(args: argparse.Namespace) -> None:
             raise UserError("--model needs --traverse (the traverse the GT frames come from)")
         pred = predict_run(args.model, args.traverse, gt.timestamps, args.profile, args.device, args.batch_size)
         what = f"{args.model} on {args.traverse} vs {gt.path}"
+    elif args.prior:
+        from adfa.evaluation.prior import median_depth_prior
+
+        prior = median_depth_prior(load_gt_depths(args.prior).depth, args.prior)
+        pred = np.broadcast_to(prior, (len(gt.depth), *prior.shape))
+        what = f"the median prior of {args.prior} vs {gt.path}"
     else:
         pred = load_pred_depths(args.pred_depths)
         what = f"{args.pred_depths} vs {gt.path}"
     protocol = get_protocol(args.protocol)
     evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True)
-    name = args.name or Path(args.model or args.pred_depths).name
-    result = result_row(name, evaluation, model=args.model, pred_depths=args.pred_depths, traverse=args.traverse,
-                        gt_depths=str(gt.path))
+    name = args.name or (f"median prior ({Path(args.prior).stem})" if args.prior
+                         else Path(args.model or args.pred_depths).name)
+    result = result_row(name, evaluation, model=args.model, pred_depths=args.pred_depths, prior=args.prior,
+                        traverse=args.traverse, gt_depths=str(gt.path))
     print(f"protocol {protocol.name} ({protocol.source})")
     print(to_markdown([result]))
     print("\n".join(summary_lines(result)))

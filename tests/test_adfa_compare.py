@@ -92,6 +92,37 @@ def test_compare_refuses_wrong_runs(runs, tmp_path):
         compare.run(parse(compare, "--adfa", root / "adfa", "--test", root / "night-train", "--out", tmp_path))
 
 
+def test_compare_adds_the_paired_reference_and_the_day_twin_ceiling(runs, tmp_path):
+    root, _, _, test, day_run = runs
+    rng = np.random.default_rng(2)
+    twin = write_image_traverse(tmp_path / "night-test-by-day", {
+        int(t): rng.integers(100, 255, (32, 48, 3), dtype=np.uint8) for t in test.timestamps})
+    (twin.path / "traverse.json").write_text(json.dumps({"day_twin_of": "night-test"}))
+    train_night.run(parse(train_night, "--day-model", day_run, "--day", twin.path, "--night", test.path,
+                          "--objective", "paired", "--profile", "tiny", "--steps", 1, "--out", tmp_path / "paired"))
+    out = tmp_path / "cmp"
+    common = ["--test", test.path, "--figure-frames", 0, "--failure-frames", 0, "--out", out]
+    compare.run(parse(compare, "--md2-day", day_run, "--adfa", root / "adfa", "--paired", tmp_path / "paired",
+                      "--day-twin", twin.path, *common))
+    rows = json.loads((out / "table1.json").read_text())["rows"]
+    assert [r["name"] for r in rows] == ["Monodepth2 (Day)", "ADFA", "Paired features (reference)",
+                                         "Monodepth2 (Day) on the day twin (ceiling)"]
+    day_row, ceiling = rows[0], rows[3]
+    assert (ceiling["run"], ceiling["traverse"]) == (str(day_run), str(twin.path))
+    assert ceiling["results"]["40"]["abs_rel"] != day_row["results"]["40"]["abs_rel"]  # other images, same GT
+    ratio = ceiling["results"]["40"]["abs_rel"] / day_row["results"]["40"]["abs_rel"]
+    bounds = json.loads((out / "targets.json").read_text())["bounds"]
+    assert len(bounds) == 1 and f"goes below {ratio:.3f} x Monodepth2 (Day)" in bounds[0]
+    with pytest.raises(UserError, match="needs a train-night run with --objective adversarial, this one is paired"):
+        compare.run(parse(compare, "--adfa", tmp_path / "paired", *common))
+    with pytest.raises(UserError, match="--objective paired, this one is adversarial"):
+        compare.run(parse(compare, "--paired", root / "adfa", *common))
+    with pytest.raises(UserError, match="not a day twin"):
+        compare.run(parse(compare, "--md2-day", day_run, "--day-twin", test.path, *common))
+    with pytest.raises(UserError, match="pass --md2-day too"):
+        compare.run(parse(compare, "--adfa", root / "adfa", "--day-twin", twin.path, *common))
+
+
 def test_ablate_stages_trains_the_four_variants(runs):
     root, day, night, test, day_run = runs
     out = root / "ablation"
@@ -137,7 +168,7 @@ def test_paper_targets():
         ("ADFA abs_rel < Monodepth2 (Night) abs_rel", True),
         ("ADFA rmse < Monodepth2 (Night) rmse", False)]
     assert paper_targets(rows)["all_met"] is False
-    assert paper_targets(rows[:2]) == {"cap": "40", "checks": [], "all_met": None}
+    assert paper_targets(rows[:2]) == {"cap": "40", "checks": [], "all_met": None, "bounds": []}
 
 
 def test_abs_rel_map_and_figure_helpers(tmp_path):

@@ -6,12 +6,13 @@ import argparse
 
 HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
 
-#: (option, row name, the run kind it must be), in the paper's row order
+#: (option, row name, the run kind it must be), in the paper's row order, then the night town's reference
 ROWS = (("md2_day", "Monodepth2 (Day)", "day-depth"),
         ("md2_night", "Monodepth2 (Night)", "day-depth"),
         ("cyclegan", "CycleGAN", "cyclegan"),
         ("adfa_other", "ADFA (other town)", "night-encoder"),
-        ("adfa", "ADFA", "night-encoder"))
+        ("adfa", "ADFA", "night-encoder"),
+        ("paired", "Paired features (reference)", "night-encoder"))
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -24,6 +25,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="train-night from a day model trained on a town of another seed (the paper's "
                              "ADFA-with-KITTI row)")
     parser.add_argument("--adfa", metavar="RUN", help="train-night from --md2-day's model")
+    parser.add_argument("--paired", metavar="RUN",
+                        help="train-night --objective paired from --md2-day's model: a reference row, not ADFA")
+    parser.add_argument("--day-twin", metavar="TRAVERSE",
+                        help="the test traverse's day twin (adfa make-town --day-twins, e.g. night-test-by-day): "
+                             "adds --md2-day on the same frames by day, the ceiling of any adaptation of F_n")
     parser.add_argument("--test", default="night-test", help="test traverse: a night-town name or a folder")
     parser.add_argument("--gt-depths", metavar="NPZ",
                         help="GT from `adfa export-gt` (default: exported from the traverse's depth/ into --out)")
@@ -46,22 +52,35 @@ def run(args: argparse.Namespace) -> None:
     from adfa.evaluation.report import to_markdown
     from adfa.fileio import write_json
     from adfa.runs import RunDir
-    from adfa.train_night.comparison import comparison_figures, paper_targets
-    from adfa.train_night.tables import evaluate_run, open_test_set, write_tables
+    from adfa.train_night.comparison import CEILING_ROW, DAY_ROW, comparison_figures, paper_targets
+    from adfa.train_night.tables import TestSet, evaluate_run, open_day_twin, open_test_set, write_tables
 
     chosen = [(name, getattr(args, opt), kind) for opt, name, kind in ROWS if getattr(args, opt)]
     if not chosen:
-        raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa")
+        raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa, --paired")
+    if args.day_twin and not args.md2_day:
+        raise UserError("--day-twin evaluates the --md2-day run on the day twin: pass --md2-day too")
     for name, run_dir, kind in chosen:
-        found = RunDir(run_dir).info()["kind"]
-        if found != kind:
-            raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {found!r} run")
+        info = RunDir(run_dir).info()
+        if info["kind"] != kind:
+            raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {info['kind']!r} run")
+        if kind == "night-encoder":
+            objective = info["config"]["train"].get("objective", "adversarial")
+            wanted = "paired" if name.startswith("Paired") else "adversarial"
+            if objective != wanted:
+                raise UserError(f"{run_dir}: the {name} row needs a train-night run with --objective {wanted}, "
+                                f"this one is {objective}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     test = open_test_set(args.test, args.profile, args.gt_depths, out)
     protocol = get_protocol(args.protocol)
     results = [evaluate_run(name, run_dir, test, protocol, args.max_depth, args.batch_size, args.device)
                for name, run_dir, _ in chosen]
+    if args.day_twin:
+        twin = TestSet(open_day_twin(args.day_twin, args.profile), test.gt)
+        day = next(r for r in results if r.row["name"] == DAY_ROW)
+        results.append(evaluate_run(CEILING_ROW, args.md2_day, twin, protocol, args.max_depth, args.batch_size,
+                                    args.device, predictor=day.predictor))
     rows = [r.row for r in results]
     written = write_tables(rows, out, "table1")
     targets = paper_targets(rows)
@@ -72,4 +91,6 @@ def run(args: argparse.Namespace) -> None:
     print(to_markdown(rows))
     for line in targets["checks"]:
         print(f"{'ok  ' if line['met'] else 'MISS'} {line['target']}: {line['value']}")
+    for line in targets["bounds"]:
+        print(f"note {line}")
     print("wrote " + ", ".join(str(p) for p in written))

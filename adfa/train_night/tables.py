@@ -52,6 +52,17 @@ def open_test_set(test: str, profile: str, gt_depths: str | Path | None, out_dir
     return TestSet(traverse, load_gt_depths(path))
 
 
+def open_day_twin(name: str, profile: str):
+    """A night traverse's day twin (`adfa make-town --day-twins`), refused if the folder is not one."""
+    from adfa.data import Traverse, resolve_traverse
+
+    traverse = Traverse(resolve_traverse(name, profile))
+    if not (traverse.info or {}).get("day_twin_of"):
+        raise UserError(f"{traverse.path}: not a day twin (its traverse.json names no day_twin_of); render the "
+                        "twins with `adfa make-town --day-twins` and pass e.g. night-test-by-day")
+    return traverse
+
+
 def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, caps: list[float],
                  batch_size: int = 8, device: str = "cpu", predictor: Any = None) -> RowResult:
     """Predict the GT frames of the test traverse with the run's depth predictor (`adfa.model.load_predictor`,

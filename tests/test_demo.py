@@ -28,6 +28,12 @@ def test_every_stage_is_a_valid_command_line(tmp_path, full):
         if stage.name == "adfa-other":  # the other town's day model adapts against that town's day images
             assert args.day == str(tmp_path / "town-seed1" / "day-train")
             assert str(args.day_model) == str(tmp_path / "runs" / "md2-day-seed1")
+        if stage.name == "paired":  # the paired reference learns from night-train's day twin
+            assert (args.objective, args.day) == ("paired", "night-train-by-day")
+        if stage.name == "compare" and full:
+            assert args.paired == str(tmp_path / "runs" / "paired") and args.day_twin == "night-test-by-day"
+    if full:  # the twins are rendered before the paired run needs them, and both before the comparison
+        assert names.index("day-twins") < names.index("paired") < names.index("compare")
 
 
 def test_trainers_resume_an_interrupted_run(tmp_path):
@@ -81,17 +87,25 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
             {"name": "ADFA", "results": results(0.25), "protocol": "monodepth2"}]
     (depth / "table1.json").write_text(json.dumps({"caps": ["40", "60"], "rows": rows}))
     (depth / "day-test.json").write_text(json.dumps({"results": results(0.2)}))
+    (depth / "targets.json").write_text(json.dumps({"cap": "40", "checks": [
+        {"target": "ADFA Abs Rel <= 0.6 x Monodepth2 (Day) Abs Rel", "value": "0.500 x", "met": True}],
+        "bounds": ["the day twin gives Abs Rel 0.2100"]}))
     (tmp_path / "timings.json").write_text(json.dumps({"town": 60.0, "md2-day": 120.0}))
     for name, kind, config in (
             ("md2-day", "day-depth", {"steps": 300, "batch_size": 8, "height": 64, "width": 128, "poses": "vo"}),
             ("adfa", "night-encoder", {"input_size": [64, 128], "train": {"steps": 400, "batch_size": 8,
-                                                                          "adapt_stages": [3, 4, 5]}})):
+                                                                          "adapt_stages": [3, 4, 5]}}),
+            ("paired", "night-encoder", {"input_size": [64, 128], "train": {
+                "steps": 400, "batch_size": 8, "adapt_stages": [1, 2, 3, 4, 5], "objective": "paired"}})):
         (tmp_path / "runs" / name).mkdir(parents=True)
         (tmp_path / "runs" / name / "run.json").write_text(json.dumps({"kind": kind, "config": config}))
     text = write_report("tiny", tmp_path, ["town", "md2-day"]).read_text()
     assert text.index("| town | 60.0 |") < text.index("| md2-day | 120.0 |")  # in stage order, not by name
     assert "| md2-day | day-depth | 300 | 8 | 64x128 | known vo poses | 120 |" in text
     assert "| adfa | night-encoder | 400 | 8 | 64x128 | stages cnv-3,4,5 | nan |" in text
+    assert "| paired | night-encoder | 400 | 8 | 64x128 | paired features, stages cnv-1,2,3,4,5 | nan |" in text
+    assert "- met: ADFA Abs Rel <= 0.6 x Monodepth2 (Day) Abs Rel (0.500 x)" in text
+    assert "- bound: the day twin gives Abs Rel 0.2100" in text
     assert "| ADFA | **0.2500** |" in text
     assert "| 40 m | 0.2000 | 0.5000 | 2.50x |" in text  # the day model's night/day gap
     assert "ADFA (with Oxford) — paper, RobotCar | 0.2005" in text

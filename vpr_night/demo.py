@@ -48,7 +48,9 @@ def _train(run: Path, argv: list[str]) -> tuple[str, ...]:
 
 
 def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]:
-    """The demo's stages in order; `full` adds the stage ablation (Table 2) and the other-town ADFA row."""
+    """The demo's stages in order; `full` adds the stage ablation (Table 2), the other-town ADFA row, and the
+    day twins with the rows they allow: the day model on night-test by day (the ceiling of any adaptation)
+    and the paired-feature reference."""
     if profile not in _ESTIMATES:
         raise UserError(f"the demo runs the tiny or demo profile, not {profile!r}")
     est = _ESTIMATES[profile]
@@ -85,8 +87,13 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
             Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
                                             "--gt-depths", str(gt / "night-test.npz"), "--out",
                                             str(depth / "ablation")), 4 * est["adapt"]),
+            Stage("day-twins", "adfa", ("make-town", *p, "--day-twins"), est["town"] / 2),
+            Stage("paired", "adfa", _train(runs / "paired", [
+                "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
+                "night-train-by-day", *p]), est["adapt"]),
         ]
-        other = ["--adfa-other", str(runs / "adfa-other")]
+        other = ["--adfa-other", str(runs / "adfa-other"), "--paired", str(runs / "paired"), "--day-twin",
+                 "night-test-by-day"]
     stages += [
         Stage("eval-day-test", "adfa", ("eval-depth", "--model", str(runs / "md2-day"), "--traverse", "day-test",
                                         *p, "--gt-depths", str(gt / "day-test.npz"), "--name", "Monodepth2 (Day)",

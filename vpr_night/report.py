@@ -17,7 +17,7 @@ from adfa.fileio import read_json, write_text
 from adfa.paths import default_town_dir
 from adfa.runs import code_version
 
-_TRAINED_RUNS = ("md2-day", "md2-night", "adfa", "cyclegan", "md2-day-seed1", "adfa-other")
+_TRAINED_RUNS = ("md2-day", "md2-night", "adfa", "cyclegan", "md2-day-seed1", "adfa-other", "paired")
 
 
 def _picture(workdir: Path, path: Path, caption: str) -> list[str]:
@@ -51,8 +51,9 @@ def _depth_section(workdir: Path) -> list[str]:
     targets = depth / "targets.json"
     if targets.exists():
         lines += ["Checks of the paper's ordering (issue targets, 40 m):", ""]
-        lines += [f"- {'met' if c['met'] else 'MISSED'}: {c['target']} ({c['value']})"
-                  for c in read_json(targets)["checks"]]
+        found = read_json(targets)
+        lines += [f"- {'met' if c['met'] else 'MISSED'}: {c['target']} ({c['value']})" for c in found["checks"]]
+        lines += [f"- bound: {b}" for b in found.get("bounds", [])]
         lines.append("")
     day_test = depth / "day-test.json"
     if day_test.exists():
@@ -107,6 +108,8 @@ def _budget(info: dict[str, Any]) -> tuple[Any, Any, str, str]:
     train, (h, w) = config["train"], config.get("input_size", ("?", "?"))
     extra = (f"stages cnv-{','.join(map(str, train['adapt_stages']))}" if "adapt_stages" in train
              else f"ResNet generator {train.get('n_blocks')} blocks, width {train.get('ngf')}")
+    if train.get("objective") == "paired":
+        extra = f"paired features, {extra}"
     return train.get("steps"), train.get("batch_size"), f"{h}x{w}", extra
 
 

@@ -40,13 +40,15 @@ def test_train_night_command_and_night_predictor(town, capsys):
     before = digest(day_run)
     out = root / "adfa"
     train_night.run(parse(train_night, "--day-model", day_run, "--day", day.path, "--night", night.path,
-                          "--profile", "tiny", "--adapt-stages", "4,5", "--steps", 2, "--out", out))
+                          "--profile", "tiny", "--adapt-stages", "4,5", "--steps", 2, "--night-learning-rate", "2e-5",
+                          "--betas", "0.5", "0.99", "--out", out))
     captured = capsys.readouterr()
     assert "both are resized to the day model's input size 64x64" in captured.err
     assert digest(day_run) == before  # the day run (F_d, G_d) is read, never written
     info = RunDir(out).info()
     assert info["kind"] == "night-encoder" and info["config"]["day_model"] == str(day_run.resolve())
     assert info["config"]["train"]["adapt_stages"] == [4, 5] and info["config"]["input_size"] == [64, 64]
+    assert (info["config"]["train"]["night_lr"], info["config"]["train"]["betas"]) == (2e-5, [0.5, 0.99])
 
     day_pred, night_pred = load_predictor(day_run), load_predictor(out)
     assert night_pred.decoder.state_dict().keys() == day_pred.decoder.state_dict().keys()
@@ -62,7 +64,8 @@ def test_train_night_command_and_night_predictor(town, capsys):
         train_night.run(parse(train_night, "--day-model", day_run, "--day", day.path, "--night", night.path,
                               "--profile", "tiny", "--out", out))
     train_night.run(parse(train_night, "--day-model", day_run, "--day", day.path, "--night", night.path,
-                          "--profile", "tiny", "--adapt-stages", "4,5", "--steps", 2, "--out", out, "--resume"))
+                          "--profile", "tiny", "--adapt-stages", "4,5", "--steps", 2, "--night-learning-rate", "2e-5",
+                          "--betas", "0.5", "0.99", "--out", out, "--resume"))
     assert "already trained for 2 steps" in capsys.readouterr().out
 
 
@@ -85,3 +88,10 @@ def test_train_night_refuses_bad_input(town, tmp_path):
     with pytest.raises(UserError, match="--learning-rate must be positive, got 0.0"):
         train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
                               "--profile", "tiny", "--learning-rate", "0", "--out", tmp_path / "v"))
+    with pytest.raises(UserError, match="--night-learning-rate must be positive, got -1.0"):
+        train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
+                              "--profile", "tiny", "--night-learning-rate", "-1", "--out", tmp_path / "u"))
+    with pytest.raises(UserError, match=r"--betas must lie in \[0, 1\), got 0.5 1.0"):
+        train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
+                              "--profile", "tiny", "--betas", "0.5", "1", "--out", tmp_path / "t"))
+    assert not any((tmp_path / n).exists() for n in "uvt")

@@ -297,3 +297,13 @@ def test_paired_objective_matches_night_features_to_the_day_twin(tmp_path):
         train_night(RunDir(tmp_path / "bad"), _encoder(), Twins(False), Twins(True, range(3, 11)), config, {}, "tiny",
                     progress=False)
     assert not (tmp_path / "bad").exists()
+
+
+def test_night_encoder_can_learn_slower_than_the_discriminators(tmp_path):
+    config = dataclasses.replace(PROFILES["tiny"], night_lr=1e-5, lr=1e-3)
+    run, _ = _run(tmp_path, "slow", config)
+    last = [r for r in run.read_log() if "loss_d" in r][-1]
+    assert (last["lr"], last["lr_night"]) == (pytest.approx(5e-4), pytest.approx(5e-6))  # both halved once
+    state, _ = load_checkpoint(run.latest_checkpoint(), KIND)
+    assert state["opt_night"]["param_groups"][0]["lr"] == pytest.approx(5e-6)
+    assert state["opt_disc"]["param_groups"][0]["lr"] == pytest.approx(5e-4)

@@ -22,7 +22,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, help="override the profile's number of steps")
     parser.add_argument("--batch-size", type=int, help="override the profile's batch size")
     parser.add_argument("--learning-rate", type=float, dest="lr",
-                        help="override Adam's rate for F_n and the discriminators (paper: 1e-4)")
+                        help="override Adam's rate for the discriminators, and for F_n unless "
+                             "--night-learning-rate (paper: 1e-4)")
+    parser.add_argument("--night-learning-rate", type=float, dest="night_lr", metavar="LR",
+                        help="override F_n's rate (default: the profile's, else --learning-rate)")
+    parser.add_argument("--betas", type=float, nargs=2, metavar=("B1", "B2"),
+                        help="override Adam's betas for F_n and the discriminators")
     parser.add_argument("--patch-reduction", choices=("mean", "sum"),
                         help="mean (default) or the paper's sum of the losses over each D_i's patches")
     parser.add_argument("--adapt-bn", action="store_true",
@@ -47,9 +52,13 @@ def run(args: argparse.Namespace) -> None:
         stages = (1, 2, 3, 4, 5)  # the decoder reads all five through its skips
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       adapt_stages=stages, patch_reduction=args.patch_reduction, seed=args.seed,
-                      adapt_bn=True if args.adapt_bn else None, lr=args.lr, objective=args.objective)
-    for name, flag in (("steps", "--steps"), ("batch_size", "--batch-size"), ("lr", "--learning-rate")):
-        if not getattr(config, name) > 0:
+                      adapt_bn=True if args.adapt_bn else None, lr=args.lr, objective=args.objective,
+                      night_lr=args.night_lr, betas=tuple(args.betas) if args.betas else None)
+    if not all(0 <= b < 1 for b in config.betas):
+        raise UserError(f"--betas must lie in [0, 1), got {' '.join(map(str, config.betas))}")
+    for name, flag in (("steps", "--steps"), ("batch_size", "--batch-size"), ("lr", "--learning-rate"),
+                       ("night_lr", "--night-learning-rate")):
+        if getattr(config, name) is not None and not getattr(config, name) > 0:
             raise UserError(f"{flag} must be positive, got {getattr(config, name)}")
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
     run_dir = RunDir(args.out)

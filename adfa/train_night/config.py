@@ -15,8 +15,14 @@ class NightConfig:
     adapt_stages: tuple[int, ...] = (3, 4, 5)  # the paper's best: without cnv-1,2 (Table 2)
     steps: int = 400
     batch_size: int = 8
-    lr: float = 1e-4  # paper Sec. 4.2, halved at 3/5 and 4/5 of the steps
-    betas: tuple[float, float] = (0.9, 0.999)  # the paper names Adam only: Monodepth2's (torch's default) betas
+    # The paper (Sec. 4.2) gives Adam at 1e-4, halved at 3/5 and 4/5 of the steps, for "the network", and no
+    # setting of the adversarial game. The D_i keep 1e-4; F_n moves ten times slower, with the betas of
+    # pix2pix/CycleGAN's adversarial training. Measured on the demo town (docs/results/night-depth.md): with
+    # 1e-4 and Monodepth2's betas (0.9, 0.999) for both, F_n chases the D_i and night Abs Rel swings 0.28-0.36
+    # from seed to seed, never below the day model's 0.292; with these, seeds 0-2 give 0.254-0.263.
+    lr: float = 1e-4
+    night_lr: float | None = 1e-5  # F_n's rate (None: `lr`), on the same schedule
+    betas: tuple[float, float] = (0.5, 0.999)
     patch_reduction: str = "mean"  # see adfa.adversarial for why not the paper's sum
     disc_max_width: int = 256
     # F_n's BatchNorm in eval mode keeps F_d's statistics, so F_n = F_d exactly at the start and only the
@@ -30,6 +36,11 @@ class NightConfig:
     collapse_patience: int = 3  # ... for this many log intervals in a row has collapsed F_n's gradient
     num_workers: int = 0
     seed: int = 0
+
+
+def night_rate(config: NightConfig) -> float:
+    """F_n's initial learning rate: `night_lr`, else the D_i's `lr`."""
+    return config.lr if config.night_lr is None else config.night_lr
 
 
 PROFILES = {

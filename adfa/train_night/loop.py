@@ -59,13 +59,14 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
     bar = tqdm(range(start, config.steps), initial=start, total=config.steps, desc="train-night",
                unit="step", dynamic_ncols=True, disable=not progress)
     for step in bar:
-        lr = config.lr * halving_factor(step, config.steps)
-        for optimiser in update.optimisers:
-            set_lr(optimiser, lr)
+        factor = halving_factor(step, config.steps)
+        for optimiser, base in update.base_rates:
+            set_lr(optimiser, base * factor)
+        lr = config.lr * factor
         means.add(update(next(day_batches), next(night_batches)))
         done = step + 1
         if done % config.log_every == 0 or done == config.steps:
-            record = {"step": done, "lr": lr, **means.pop()}
+            record = {"step": done, "lr": lr, "lr_night": update.base_rates[0][1] * factor, **means.pop()}
             run.log(record)
             for event in monitor.check(record):
                 run.log({"step": done, **event})

@@ -55,8 +55,9 @@ class PairedFeatureStep:
         self.opt_night = torch.optim.Adam(nets.night_encoder.parameters(), lr=config.lr, betas=config.betas)
 
     @property
-    def optimisers(self) -> list[torch.optim.Optimizer]:
-        return [self.opt_night]
+    def base_rates(self) -> list[tuple[torch.optim.Optimizer, float]]:
+        """F_n at `lr`: `night_lr` slows F_n down in the adversarial game, and here there is none."""
+        return [(self.opt_night, self.config.lr)]
 
     def train_mode(self) -> None:
         self.nets.day_encoder.eval()

@@ -9,7 +9,7 @@ import torch
 from torch import Tensor
 
 from adfa.adversarial import discriminator_accuracy, discriminator_loss, night_encoder_loss
-from adfa.train_night.config import NightConfig
+from adfa.train_night.config import NightConfig, night_rate
 from adfa.train_night.networks import NightNetworks
 
 
@@ -26,12 +26,13 @@ class AdversarialStep:
     def __init__(self, nets: NightNetworks, config: NightConfig):
         self.nets = nets
         self.config = config
-        self.opt_night = torch.optim.Adam(nets.night_encoder.parameters(), lr=config.lr, betas=config.betas)
+        self.opt_night = torch.optim.Adam(nets.night_encoder.parameters(), lr=night_rate(config), betas=config.betas)
         self.opt_disc = torch.optim.Adam(nets.discriminators.parameters(), lr=config.lr, betas=config.betas)
 
     @property
-    def optimisers(self) -> list[torch.optim.Optimizer]:
-        return [self.opt_night, self.opt_disc]
+    def base_rates(self) -> list[tuple[torch.optim.Optimizer, float]]:
+        """Each optimiser with its initial learning rate (the loop applies the halving schedule)."""
+        return [(self.opt_night, night_rate(self.config)), (self.opt_disc, self.config.lr)]
 
     def train_mode(self) -> None:
         self.nets.day_encoder.eval()

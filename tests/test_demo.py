@@ -30,9 +30,12 @@ def test_every_stage_is_a_valid_command_line(tmp_path, full):
             assert str(args.day_model) == str(tmp_path / "runs" / "md2-day-seed1")
         if stage.name == "paired":  # the paired reference learns from night-train's day twin
             assert (args.objective, args.day) == ("paired", "night-train-by-day")
-        if stage.name == "compare" and full:
-            assert args.paired == str(tmp_path / "runs" / "paired") and args.day_twin == "night-test-by-day"
-    if full:  # the twins are rendered before the paired run needs them, and both before the comparison
+        if stage.name == "compare":  # the ceiling row always; the paired reference with --full
+            assert args.day_twin == "night-test-by-day"
+            assert args.paired == (str(tmp_path / "runs" / "paired") if full else None)
+    assert names.index("town") < names.index("day-twins") < names.index("compare")
+    assert ("paired" in names) == full
+    if full:
         assert names.index("day-twins") < names.index("paired") < names.index("compare")
 
 

@@ -48,9 +48,9 @@ def _train(run: Path, argv: list[str]) -> tuple[str, ...]:
 
 
 def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]:
-    """The demo's stages in order; `full` adds the stage ablation (Table 2), the other-town ADFA row, and the
-    day twins with the rows they allow: the day model on night-test by day (the ceiling of any adaptation)
-    and the paired-feature reference."""
+    """The demo's stages in order; `full` adds the stage ablation (Table 2), the other-town ADFA row and the
+    paired-feature reference. Table 1 always has the day model on night-test's day twin: the ceiling of any
+    adaptation of the night encoder."""
     if profile not in _ESTIMATES:
         raise UserError(f"the demo runs the tiny or demo profile, not {profile!r}")
     est = _ESTIMATES[profile]
@@ -59,6 +59,7 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     p = ["--profile", profile]
     stages = [
         Stage("town", "adfa", ("make-town", *p, "--preview"), est["town"]),
+        Stage("day-twins", "adfa", ("make-town", *p, "--day-twins"), est["town"] / 3),
         *[Stage(f"gt-{name}", "adfa", ("export-gt", "--traverse", name, *p, "--split",
                                         str(town / "splits" / f"{name}.txt"), "--out", str(gt / f"{name}.npz")),
                 est["eval"] / 4)
@@ -87,20 +88,19 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
             Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
                                             "--gt-depths", str(gt / "night-test.npz"), "--out",
                                             str(depth / "ablation")), 4 * est["adapt"]),
-            Stage("day-twins", "adfa", ("make-town", *p, "--day-twins"), est["town"] / 2),
             Stage("paired", "adfa", _train(runs / "paired", [
                 "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
                 "night-train-by-day", *p]), est["adapt"]),
         ]
-        other = ["--adfa-other", str(runs / "adfa-other"), "--paired", str(runs / "paired"), "--day-twin",
-                 "night-test-by-day"]
+        other = ["--adfa-other", str(runs / "adfa-other"), "--paired", str(runs / "paired")]
     stages += [
         Stage("eval-day-test", "adfa", ("eval-depth", "--model", str(runs / "md2-day"), "--traverse", "day-test",
                                         *p, "--gt-depths", str(gt / "day-test.npz"), "--name", "Monodepth2 (Day)",
                                         "--json", str(depth / "day-test.json")), est["eval"] / 2),
         Stage("compare", "adfa", ("compare", "--md2-day", str(runs / "md2-day"), "--md2-night",
                                   str(runs / "md2-night"), "--cyclegan", str(runs / "cyclegan"), "--adfa",
-                                  str(runs / "adfa"), *other, *p, "--gt-depths", str(gt / "night-test.npz"),
+                                  str(runs / "adfa"), *other, "--day-twin", "night-test-by-day", *p,
+                                  "--gt-depths", str(gt / "night-test.npz"),
                                   "--out", str(depth)), est["eval"]),
     ]
     models = ("--method", *VPR_METHODS, "--day-model", str(runs / "md2-day"), "--night-model",

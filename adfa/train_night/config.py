@@ -18,8 +18,8 @@ class NightConfig:
     # The paper (Sec. 4.2) gives Adam at 1e-4, halved at 3/5 and 4/5 of the steps, for "the network", and no
     # setting of the adversarial game. The D_i keep 1e-4; F_n moves ten times slower, with the betas of
     # pix2pix/CycleGAN's adversarial training. Measured on the demo town (docs/results/night-depth.md): with
-    # 1e-4 and Monodepth2's betas (0.9, 0.999) for both, F_n chases the D_i and night Abs Rel swings 0.28-0.36
-    # from seed to seed, never below the day model's 0.292; with these, seeds 0-2 give 0.253-0.266.
+    # 1e-4 and Monodepth2's betas (0.9, 0.999) for both, F_n chases the D_i and night Abs Rel lands at
+    # 0.277-0.363 over three seeds (the day model: 0.292); with these, seeds 0-2 give 0.253-0.266.
     lr: float = 1e-4
     night_lr: float | None = 1e-5  # F_n's rate (None: `lr`), on the same schedule
     betas: tuple[float, float] = (0.5, 0.999)

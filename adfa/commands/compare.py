@@ -6,13 +6,14 @@ import argparse
 
 HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
 
-#: (option, row name, the run kind it must be), in the paper's row order, then the night town's reference
-ROWS = (("md2_day", "Monodepth2 (Day)", "day-depth"),
-        ("md2_night", "Monodepth2 (Night)", "day-depth"),
-        ("cyclegan", "CycleGAN", "cyclegan"),
-        ("adfa_other", "ADFA (other town)", "night-encoder"),
-        ("adfa", "ADFA", "night-encoder"),
-        ("paired", "Paired features (reference)", "night-encoder"))
+#: (option, row name, the run kind it must be, a night-encoder run's objective), in the paper's row order, then
+#: the night town's reference
+ROWS = (("md2_day", "Monodepth2 (Day)", "day-depth", None),
+        ("md2_night", "Monodepth2 (Night)", "day-depth", None),
+        ("cyclegan", "CycleGAN", "cyclegan", None),
+        ("adfa_other", "ADFA (other town)", "night-encoder", "adversarial"),
+        ("adfa", "ADFA", "night-encoder", "adversarial"),
+        ("paired", "Paired features (reference)", "night-encoder", "paired"))
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -55,27 +56,25 @@ def run(args: argparse.Namespace) -> None:
     from adfa.train_night.comparison import CEILING_ROW, DAY_ROW, comparison_figures, paper_targets
     from adfa.train_night.tables import TestSet, evaluate_run, open_day_twin, open_test_set, write_tables
 
-    chosen = [(name, getattr(args, opt), kind) for opt, name, kind in ROWS if getattr(args, opt)]
+    chosen = [(name, getattr(args, opt), kind, wanted) for opt, name, kind, wanted in ROWS if getattr(args, opt)]
     if not chosen:
         raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa, --paired")
     if args.day_twin and not args.md2_day:
         raise UserError("--day-twin evaluates the --md2-day run on the day twin: pass --md2-day too")
-    for name, run_dir, kind in chosen:
+    for name, run_dir, kind, wanted in chosen:
         info = RunDir(run_dir).info()
         if info["kind"] != kind:
             raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {info['kind']!r} run")
-        if kind == "night-encoder":
-            objective = info["config"]["train"].get("objective", "adversarial")
-            wanted = "paired" if name.startswith("Paired") else "adversarial"
-            if objective != wanted:
-                raise UserError(f"{run_dir}: the {name} row needs a train-night run with --objective {wanted}, "
-                                f"this one is {objective}")
+        objective = info["config"]["train"].get("objective", "adversarial") if wanted else None
+        if objective != wanted:
+            raise UserError(f"{run_dir}: the {name} row needs a train-night run with --objective {wanted}, "
+                            f"this one is {objective}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     test = open_test_set(args.test, args.profile, args.gt_depths, out)
     protocol = get_protocol(args.protocol)
     results = [evaluate_run(name, run_dir, test, protocol, args.max_depth, args.batch_size, args.device)
-               for name, run_dir, _ in chosen]
+               for name, run_dir, _, _ in chosen]
     if args.day_twin:
         twin = TestSet(open_day_twin(args.day_twin, args.profile), test.gt)
         day = next(r for r in results if r.row["name"] == DAY_ROW)

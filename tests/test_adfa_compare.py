@@ -107,6 +107,8 @@ def test_compare_adds_the_paired_reference_and_the_day_twin_ceiling(runs, tmp_pa
     rows = json.loads((out / "table1.json").read_text())["rows"]
     assert [r["name"] for r in rows] == ["Monodepth2 (Day)", "ADFA", "Paired features (reference)",
                                          "Monodepth2 (Day) on the day twin (ceiling)"]
+    assert [r["reference"] for r in rows] == [False, False, True, True]
+    assert "| *Monodepth2 (Day) on the day twin (ceiling)* |" in (out / "table1.md").read_text()
     day_row, ceiling = rows[0], rows[3]
     assert (ceiling["run"], ceiling["traverse"]) == (str(day_run), str(twin.path))
     assert ceiling["results"]["40"]["abs_rel"] != day_row["results"]["40"]["abs_rel"]  # other images, same GT

@@ -37,6 +37,14 @@ def test_markdown_has_a_block_per_cap_and_bolds_the_best():
     assert "Abs Rel ↓" in text and "δ<1.25 ↑" in text
 
 
+def test_reference_rows_are_italic_and_never_bold():
+    ceiling = {"name": "ceiling", "reference": True, "results": {"40": _metrics(0.1), "60": _metrics(0.1)}}
+    text = to_markdown([*ROWS, ceiling], caps=["40"])
+    rows = {line.split(" | ")[0]: line for line in text.splitlines() if line.startswith("| ")}
+    assert rows["| *ceiling*"].startswith("| *ceiling* | 0.1000 | 0.1100 |") and "**" not in rows["| *ceiling*"]
+    assert rows["| ADFA"].startswith("| ADFA | **0.2000** |")  # the best method, though the reference is lower
+
+
 def test_markdown_marks_missing_caps_and_checks_rows():
     rows = [ROWS[0], {"name": "CycleGAN", "results": {"40": _metrics(0.5)}}]
     text = to_markdown(rows, caps=["60"])

@@ -6,6 +6,7 @@ import argparse
 
 HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
 
+PAIRED_ROW = "Paired features (reference)"
 #: (option, row name, the run kind it must be, a night-encoder run's objective), in the paper's row order, then
 #: the night town's reference
 ROWS = (("md2_day", "Monodepth2 (Day)", "day-depth", None),
@@ -13,7 +14,7 @@ ROWS = (("md2_day", "Monodepth2 (Day)", "day-depth", None),
         ("cyclegan", "CycleGAN", "cyclegan", None),
         ("adfa_other", "ADFA (other town)", "night-encoder", "adversarial"),
         ("adfa", "ADFA", "night-encoder", "adversarial"),
-        ("paired", "Paired features (reference)", "night-encoder", "paired"))
+        ("paired", PAIRED_ROW, "night-encoder", "paired"))
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -80,6 +81,8 @@ def run(args: argparse.Namespace) -> None:
         day = next(r for r in results if r.row["name"] == DAY_ROW)
         results.append(evaluate_run(CEILING_ROW, args.md2_day, twin, protocol, args.max_depth, args.batch_size,
                                     args.device, predictor=day.predictor))
+    for r in results:  # the paired run and the ceiling bound the methods; they do not compete in the table
+        r.row["reference"] = r.row["name"] in (PAIRED_ROW, CEILING_ROW)
     rows = [r.row for r in results]
     written = write_tables(rows, out, "table1")
     targets = paper_targets(rows)

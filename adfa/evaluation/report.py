@@ -49,7 +49,8 @@ def table_caps(rows: Sequence[dict[str, Any]], caps: Sequence[str] | None = None
 
 
 def _best(rows: Sequence[dict[str, Any]], cap: str, metric: str) -> float | None:
-    values = [row["results"][cap][metric] for row in rows if cap in row["results"]]
+    """The best value of the metric among the rows that are methods (rows marked "reference" do not compete)."""
+    values = [row["results"][cap][metric] for row in rows if cap in row["results"] and not row.get("reference")]
     values = [v for v in values if v is not None and math.isfinite(v)]
     if len(values) < 2:
         return None
@@ -57,7 +58,8 @@ def _best(rows: Sequence[dict[str, Any]], cap: str, metric: str) -> float | None
 
 
 def to_markdown(rows: Sequence[dict[str, Any]], caps: Sequence[str] | None = None, bold_best: bool = True) -> str:
-    """One Markdown table per cap; ↓ columns are errors, ↑ accuracies; the best of several rows in bold."""
+    """One Markdown table per cap; ↓ columns are errors, ↑ accuracies; the best of several rows in bold (rows with
+    a true "reference" field, such as the day-twin ceiling, are shown in italics and never bold)."""
     lines = []
     for cap in table_caps(rows, caps):
         header = [f"{HEADERS[m]} {'↑' if m in HIGHER_IS_BETTER else '↓'}" for m in METRIC_NAMES]
@@ -71,9 +73,10 @@ def to_markdown(rows: Sequence[dict[str, Any]], caps: Sequence[str] | None = Non
                     cells.append("—")
                     continue
                 text = f"{value:.{DECIMALS[metric]}f}"
-                best = _best(rows, cap, metric) if bold_best else None
+                best = _best(rows, cap, metric) if bold_best and not row.get("reference") else None
                 cells.append(f"**{text}**" if value == best else text)
-            lines.append(f"| {row['name']} | " + " | ".join(cells) + " |")
+            name = f"*{row['name']}*" if row.get("reference") else row["name"]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
 

@@ -51,6 +51,13 @@ def test_index_query_and_recall_curve(street, tmp_path, capsys):
     top1 = table[table["rank"] == 1]["gps_error_m"].to_numpy()
     assert summary["recall_at_25m"]["1"] == pytest.approx(np.mean(top1 <= 25))
     assert summary["recall_at_25m"]["20"] == 1.0 and summary["weights"] == info["weights"]
+    # random retrieval: the share of the index's references within 25 m of each query
+    ref_pos = pd.read_csv(folder / "frames.csv")[["northing", "easting"]].to_numpy()
+    q_pos = table.drop_duplicates("query_timestamp")[["query_northing", "query_easting"]].to_numpy()
+    within = np.linalg.norm(q_pos[:, None] - ref_pos[None], axis=2) <= 25
+    assert summary["chance_recall_at_25m"] == pytest.approx(within.mean())
+    low, high = summary["recall_at_25m_interval"]["1"]
+    assert low <= summary["recall_at_25m"]["1"] <= high
     assert (out / "recall_curve.png").exists()
     capsys.readouterr()
     # a second index run reuses the cached descriptors and index
@@ -132,3 +139,40 @@ def test_recall_curve_from_matches_files_names_methods_by_stem(tmp_path, capsys)
     curve = pd.read_csv(tmp_path / "out" / "recall_curve.csv")
     assert len(curve) == 51 and set(curve["method"]) == {"mine"}
     assert curve.set_index("radius_m")["recall"][[2, 3, 40, 50]].tolist() == pytest.approx([0, 1 / 3, 2 / 3, 2 / 3])
+
+
+def test_recall_curve_compares_each_method_with_the_baseline_on_the_same_queries(tmp_path, capsys):
+    from vpr_night.matches import matches_table
+
+    q_pos = np.stack([np.arange(40) * 10.0, np.zeros(40)], axis=1)
+    refs = q_pos + [0.0, 2.0]
+
+    def write(name, top1, queries=40):
+        table = matches_table(np.arange(queries), q_pos[:queries], np.arange(40), refs,
+                              np.asarray(top1)[:queries, None], np.zeros((queries, 1)))
+        table.to_csv(tmp_path / f"{name}.csv", index=False)
+        return str(tmp_path / f"{name}.csv")
+
+    right = np.arange(40)
+    wrong = (right + 20) % 40                             # 200 m away
+    md2 = write("md2-c5", np.where(right < 10, right, wrong))       # 10 of 40 recalled
+    ours = write("ours", np.where(right < 30, right, wrong))         # the same 10 and 20 more
+    out = ["--out", str(tmp_path / "out"), "--bootstrap", "500"]
+    assert main(["recall-curve", "--matches", md2, ours, *out]) == 0
+    printed = capsys.readouterr().out
+    assert "ours - md2-c5: R@1 at 25 m +50.0 points" in printed and ": separated" in printed
+    summary = json.loads((tmp_path / "out" / "recall_curve.json").read_text())["methods"]
+    versus = summary["ours"]["versus"]
+    assert versus["baseline"] == "md2-c5" and versus["difference"] == pytest.approx(0.5) and versus["separated"]
+    assert "versus" not in summary["md2-c5"]
+    low, high = summary["md2-c5"]["recall_at_25m_interval"]["1"]
+    assert low < 0.25 < high
+    # the other way round, with --baseline
+    assert main(["recall-curve", "--matches", md2, ours, "--baseline", "ours", *out]) == 0
+    summary = json.loads((tmp_path / "out" / "recall_curve.json").read_text())["methods"]
+    assert summary["md2-c5"]["versus"]["difference"] == pytest.approx(-0.5)
+    assert main(["recall-curve", "--matches", md2, ours, "--baseline", "nv", *out]) == 2
+    assert "--baseline nv: not among the methods (md2-c5, ours)" in capsys.readouterr().err
+    fewer = write("fewer", right, queries=30)
+    assert main(["recall-curve", "--matches", md2, fewer, *out]) == 2
+    assert "fewer.csv and" in capsys.readouterr().err

@@ -60,9 +60,14 @@ def read_matches(path: str | Path):
     return table
 
 
+def query_timestamps(table) -> np.ndarray:
+    """The queries of a matches table, in file order (the rows of `error_matrix`)."""
+    return table["query_timestamp"].drop_duplicates().to_numpy()
+
+
 def error_matrix(table) -> np.ndarray:
     """GPS errors as (queries x ranks), queries in file order; NaN where a query has fewer ranks."""
-    queries = table["query_timestamp"].drop_duplicates().to_numpy()
+    queries = query_timestamps(table)
     row = {ts: i for i, ts in enumerate(queries)}
     errors = np.full((len(queries), int(table["rank"].max())), np.nan)
     errors[table["query_timestamp"].map(row).to_numpy(), table["rank"].to_numpy() - 1] = table["gps_error_m"]

@@ -10,22 +10,30 @@ from adfa.fileio import atomic_path
 from vpr_night.recall import POSITIVE_RADIUS_M
 
 
-def plot_recall_curves(curves: dict[str, tuple[np.ndarray, np.ndarray, str]], path: str | Path,
-                       title: str = "Day-night place recognition") -> Path:
-    """One line per method: `curves[name] = (radii_m, recall in [0, 1], weights source)`."""
+def plot_recall_curves(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.ndarray | None]],
+                       path: str | Path, title: str = "Day-night place recognition",
+                       chance: tuple[np.ndarray, np.ndarray, str] | None = None) -> Path:
+    """One line per method: `curves[name] = (radii_m, recall in [0, 1], weights source, band)`, `band` the
+    (2, radii) interval shaded around the line or None; `chance = (radii_m, recall, reference traverse)`
+    draws random retrieval as a dashed grey line."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for name, (radii, recall, weights) in curves.items():
-        ax.plot(radii, 100 * recall, lw=2, label=f"{name} ({weights})")
+    for name, (radii, recall, weights, band) in curves.items():
+        (line,) = ax.plot(radii, 100 * recall, lw=2, label=f"{name} ({weights})")
+        if band is not None:
+            ax.fill_between(radii, 100 * band[0], 100 * band[1], color=line.get_color(), alpha=0.12, lw=0)
+    if chance is not None:
+        radii, recall, source = chance
+        ax.plot(radii, 100 * recall, color="grey", ls="--", lw=1.5, label=f"random retrieval ({source})")
     ax.axvline(POSITIVE_RADIUS_M, color="grey", ls=":", lw=1)
     ax.set(xlabel="localisation radius (m)", ylabel="recall (%)", title=title, ylim=(0, 100),
-           xlim=(0, max(r[-1] for r, _, _ in curves.values())))
+           xlim=(0, max(c[0][-1] for c in curves.values())))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     path = Path(path)
     with atomic_path(path) as tmp:

@@ -26,13 +26,20 @@ def recall_curve(top1_error_m: np.ndarray, max_radius_m: float = 100.0, step_m: 
     return radii, recall
 
 
-def recall_at_n(errors_m: np.ndarray, n_values: tuple[int, ...] = RECALL_VALUES,
-                radius_m: float = POSITIVE_RADIUS_M) -> dict[int, float]:
-    """recall@N for `errors_m` (queries x ranks, GPS error of each ranked reference; NaN where a query has
-    fewer ranks). N beyond the available ranks uses all of them: the caller decides whether that is valid."""
+def hits_at_n(errors_m: np.ndarray, n_values: tuple[int, ...] = RECALL_VALUES,
+              radius_m: float = POSITIVE_RADIUS_M) -> dict[int, np.ndarray]:
+    """Per query, whether one of its N best-ranked references lies within `radius_m`, for each N.
+    `errors_m`: queries x ranks, the GPS error of each ranked reference (NaN where a query has fewer ranks).
+    N beyond the available ranks uses all of them: the caller decides whether that is valid."""
     errors = np.asarray(errors_m, dtype=np.float64)
     if errors.ndim != 2 or errors.shape[0] == 0:
         raise ValueError("need a (queries, ranks) array of GPS errors")
     hit = np.nan_to_num(errors, nan=np.inf) <= radius_m
     first_hit = np.where(hit.any(axis=1), hit.argmax(axis=1) + 1, np.iinfo(np.int64).max)
-    return {n: float(np.mean(first_hit <= n)) for n in n_values}
+    return {n: first_hit <= n for n in n_values}
+
+
+def recall_at_n(errors_m: np.ndarray, n_values: tuple[int, ...] = RECALL_VALUES,
+                radius_m: float = POSITIVE_RADIUS_M) -> dict[int, float]:
+    """recall@N: the share of queries that `hits_at_n` counts, for each N."""
+    return {n: float(np.mean(hits)) for n, hits in hits_at_n(errors_m, n_values, radius_m).items()}

@@ -8,11 +8,19 @@ HELP = "recall versus GPS radius per method (PNG, CSV, JSON) and recall@1/5/10/2
 
 
 def configure(parser) -> None:
+    from vpr_night.significance import BOOTSTRAP_SAMPLES
+
     parser.add_argument("--methods", nargs="+", default=[], metavar="M",
                         help="methods queried in --workdir (default: every one with a matches.csv)")
     parser.add_argument("--matches", nargs="+", type=Path, default=[], metavar="FILE",
                         help="matches CSV files; the method's name is the file's stem")
     parser.add_argument("--max-radius", type=float, default=100.0)
+    parser.add_argument("--baseline", metavar="M",
+                        help="compare every other method with M: the difference of recall@1 at 25 m and its "
+                             "95%% paired-bootstrap interval over the queries (default: md2-c5, the "
+                             "unadapted encoder, when it is among the methods)")
+    parser.add_argument("--bootstrap", type=int, default=BOOTSTRAP_SAMPLES, metavar="N",
+                        help="bootstrap samples of the queries behind the 95%% intervals")
     parser.add_argument("--workdir", type=Path, default=Path("runs/vpr"))
     parser.add_argument("--out", type=Path, help="receives recall_curve.png/.csv/.json (default: --workdir)")
 
@@ -39,45 +47,126 @@ def _sources(args) -> dict[str, tuple[Path, dict]]:
     return sources
 
 
-def run(args) -> None:
-    import sys
-
+def _reference_positions(side: dict):
+    """(positions, traverse name) of the references a method was queried against, from its index's
+    frames.csv, or None when the matches file does not say where its index is."""
     import pandas as pd
 
-    from adfa.cli_tools import UserError
-    from adfa.fileio import atomic_path, write_json
-    from vpr_night.matches import error_matrix, read_matches
-    from vpr_night.plots import plot_recall_curves
-    from vpr_night.recall import POSITIVE_RADIUS_M, RECALL_VALUES, recall_at_n, recall_curve
+    frames = Path(side.get("index_dir", "")) / "frames.csv"
+    if "index_dir" not in side or not frames.is_file():
+        return None
+    table = pd.read_csv(frames)
+    return table[["northing", "easting"]].to_numpy(), Path(side.get("reference_traverse", "references")).name
 
-    if args.max_radius <= 0:
-        raise UserError(f"--max-radius must be positive, got {args.max_radius}")
-    out = args.out or args.workdir
-    rows, summary, curves = [], {}, {}
-    for name, (path, side) in _sources(args).items():
-        errors = error_matrix(read_matches(path))
-        radii, recall = recall_curve(errors[:, 0], args.max_radius)
+
+def _percent(value) -> str:
+    return "-" if value is None else f"{100 * value:.1f}"
+
+
+class _Method:
+    """One method's matches, summarised: recall@N at 25 m with intervals, the curve with its band, chance."""
+
+    def __init__(self, name: str, path: Path, side: dict, args):
+        import sys
+
+        from vpr_night.matches import error_matrix, query_timestamps, read_matches
+        from vpr_night.recall import POSITIVE_RADIUS_M, RECALL_VALUES, hits_at_n, recall_curve
+        from vpr_night.significance import bootstrap_interval, chance_recall
+
+        table = read_matches(path)
+        errors = error_matrix(table)
+        self.name, self.path, self.timestamps = name, path, query_timestamps(table)
+        self.radii, self.recall = recall_curve(errors[:, 0], args.max_radius)
+        self.band = bootstrap_interval(errors[:, :1] <= self.radii[None, :], args.bootstrap)
         ranks = errors.shape[1]
         complete = side.get("database_size") == ranks          # every reference is ranked
-        at_n = recall_at_n(errors, RECALL_VALUES, POSITIVE_RADIUS_M)
+        hits = hits_at_n(errors, RECALL_VALUES, POSITIVE_RADIUS_M)
         for n in RECALL_VALUES:
             if n > ranks and not complete:
                 print(f"vpr-night recall-curve: warning: {path}: only {ranks} ranks per query; recall@{n} left out",
                       file=sys.stderr)
-                at_n[n] = None
-        weights = side.get("weights", "weights not recorded")
-        label = side.get("label", name)
-        summary[name] = {"label": label, "weights": weights, "matches": str(path), "queries": len(errors),
-                         "ranks": ranks, "recall_at_25m": {str(n): v for n, v in at_n.items()},
-                         "recall_at_radius": {f"{r:g}": float(v) for r, v in zip(radii, recall, strict=True)}}
-        rows += [{"method": name, "radius_m": r, "recall": v} for r, v in zip(radii, recall, strict=True)]
-        curves[label if label != name else name] = (radii, recall, weights)
-        shown = ", ".join(f"R@{n} {100 * v:.1f}" if v is not None else f"R@{n} -" for n, v in at_n.items())
-        print(f"{name}: {len(errors)} queries; at 25 m {shown}; weights: {weights}")
+                hits[n] = None
+        self.hits_at_1 = hits[1]
+        self.weights = side.get("weights", "weights not recorded")
+        self.label = side.get("label", name)
+        at_n = {str(n): None if h is None else float(h.mean()) for n, h in hits.items()}
+        intervals = {str(n): None if h is None else [float(v) for v in bootstrap_interval(h, args.bootstrap)]
+                     for n, h in hits.items()}
+        self.chance = None
+        references = _reference_positions(side)
+        if references is not None:
+            positions = table.drop_duplicates("query_timestamp")[["query_northing", "query_easting"]].to_numpy()
+            self.chance = (self.radii, chance_recall(positions, references[0], self.radii), references[1])
+        self.summary = {"label": self.label, "weights": self.weights, "matches": str(path), "queries": len(errors),
+                        "ranks": ranks, "recall_at_25m": at_n, "recall_at_25m_interval": intervals,
+                        "recall_at_radius": {f"{r:g}": float(v) for r, v in zip(self.radii, self.recall,
+                                                                                  strict=True)}}
+        if self.chance is not None:
+            self.summary["chance_recall_at_25m"] = float(chance_recall(positions, references[0],
+                                                                       [POSITIVE_RADIUS_M])[0])
+        shown = ", ".join(f"R@{n} {_percent(at_n[str(n)])}" + (f" [{_percent(intervals[str(n)][0])}, "
+                                                                  f"{_percent(intervals[str(n)][1])}]"
+                                                                  if intervals[str(n)] else "")
+                          for n in RECALL_VALUES)
+        print(f"{name}: {len(errors)} queries; at 25 m {shown}; weights: {self.weights}")
+
+
+def _compare(method: _Method, baseline: _Method, samples: int) -> dict:
+    """recall@1 at 25 m of `method` minus `baseline`'s over the same queries, paired-bootstrapped."""
+    import numpy as np
+
+    from adfa.cli_tools import UserError
+    from vpr_night.significance import paired_difference
+
+    if set(method.timestamps) != set(baseline.timestamps):
+        shared = len(set(method.timestamps) & set(baseline.timestamps))
+        raise UserError(f"{method.path} and {baseline.path} hold other queries ({len(method.timestamps)} and "
+                        f"{len(baseline.timestamps)}, {shared} shared): compare methods on the same queries")
+    order = {ts: i for i, ts in enumerate(baseline.timestamps)}
+    aligned = np.empty_like(method.hits_at_1)
+    aligned[[order[ts] for ts in method.timestamps]] = method.hits_at_1
+    found = paired_difference(aligned, baseline.hits_at_1, samples)
+    low, high = found["interval"]
+    print(f"{method.name} - {baseline.name}: R@1 at 25 m {100 * found['difference']:+.1f} points "
+          f"[{100 * low:+.1f}, {100 * high:+.1f}] (95%, paired bootstrap of the queries): "
+          f"{'separated' if found['separated'] else 'within the noise of the queries'}")
+    return {"baseline": baseline.name, **found}
+
+
+def run(args) -> None:
+    import pandas as pd
+
+    from adfa.cli_tools import UserError
+    from adfa.fileio import atomic_path, write_json
+    from vpr_night.plots import plot_recall_curves
+    from vpr_night.recall import POSITIVE_RADIUS_M
+
+    if args.max_radius <= 0:
+        raise UserError(f"--max-radius must be positive, got {args.max_radius}")
+    if args.bootstrap < 100:
+        raise UserError(f"--bootstrap needs at least 100 samples for a 95% interval, got {args.bootstrap}")
+    methods = [_Method(name, path, side, args) for name, (path, side) in _sources(args).items()]
+    by_name = {m.name: m for m in methods}
+    if args.baseline is not None and args.baseline not in by_name:
+        raise UserError(f"--baseline {args.baseline}: not among the methods ({', '.join(by_name)})")
+    baseline = by_name.get(args.baseline or "md2-c5")
+    if baseline is not None and baseline.hits_at_1 is not None:
+        for method in methods:
+            if method is not baseline and method.hits_at_1 is not None:
+                method.summary["versus"] = _compare(method, baseline, args.bootstrap)
+    chance = next((m.chance for m in methods if m.chance is not None), None)
+    if chance is not None:
+        print(f"random retrieval against {chance[2]}: R@1 at 25 m "
+              f"{100 * next(m.summary['chance_recall_at_25m'] for m in methods if m.chance):.1f}")
+    rows = [{"method": m.name, "radius_m": r, "recall": v} for m in methods
+            for r, v in zip(m.radii, m.recall, strict=True)]
+    out = args.out or args.workdir
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(out / "recall_curve.csv") as tmp:
         pd.DataFrame(rows, columns=["method", "radius_m", "recall"]).to_csv(tmp, index=False)
     write_json(out / "recall_curve.json", {"max_radius_m": args.max_radius, "positive_radius_m": POSITIVE_RADIUS_M,
-                                           "methods": summary})
-    plot_recall_curves(curves, out / "recall_curve.png")
+                                           "interval": {"level": 0.95, "bootstrap_samples": args.bootstrap},
+                                           "methods": {m.name: m.summary for m in methods}})
+    curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band) for m in methods}
+    plot_recall_curves(curves, out / "recall_curve.png", chance=chance)
     print(f"recall curve -> {out / 'recall_curve.png'}, .csv, .json")

@@ -114,3 +114,28 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
     assert "ADFA (with Oxford) — paper, RobotCar | 0.2005" in text
     assert "Total: 3.0 minutes." in text
     assert "Study 2" in text and "(not run)" in text
+
+
+def test_report_shows_recall_intervals_and_the_paired_difference(tmp_path):
+    import json
+
+    from vpr_night.report import _vpr_section
+
+    def method(r1, interval, **extra):
+        return {"label": extra.pop("label"), "weights": "w", "queries": 160,
+                "recall_at_25m": {"1": r1, "5": 0.3, "10": 0.4, "20": 0.6},
+                "recall_at_25m_interval": {"1": interval}, "chance_recall_at_25m": 0.143, **extra}
+
+    (tmp_path / "vpr").mkdir()
+    (tmp_path / "vpr" / "recall_curve.json").write_text(json.dumps({"methods": {
+        "md2-c5": method(0.175, [0.119, 0.238], label="MD2-C5"),
+        "ours-c5": method(0.169, [0.112, 0.231], label="Ours-C5", versus={
+            "baseline": "md2-c5", "difference": -0.00625, "interval": [-0.075, 0.0625], "separated": False}),
+        "obj-c5": method(0.0625, [0.025, 0.1], label="Obj-C5", versus={
+            "baseline": "md2-c5", "difference": -0.1125, "interval": [-0.175, -0.05], "separated": True})}}))
+    text = "\n".join(_vpr_section(tmp_path))
+    assert "| MD2-C5 | w | 160 | 17.5 [11.9, 23.8] | 30.0 | 40.0 | 60.0 | (baseline) |" in text
+    assert ("| Ours-C5 | w | 160 | 16.9 [11.2, 23.1] | 30.0 | 40.0 | 60.0 | "
+            "-0.6 [-7.5, +6.2] vs md2-c5, within noise |") in text
+    assert "| -11.2 [-17.5, -5.0] vs md2-c5 |" in text
+    assert "Random retrieval (a reference drawn uniformly) reaches R@1 14.3 at 25 m" in text

@@ -77,6 +77,21 @@ def _depth_section(workdir: Path) -> list[str]:
     return lines
 
 
+def _pct(value) -> str:
+    return "-" if value is None else f"{100 * value:.1f}"
+
+
+def _versus(name: str, methods: dict) -> str:
+    """The paired difference of recall@1 against the baseline, "(baseline)" for the baseline itself."""
+    versus = methods[name].get("versus")
+    if versus is None:
+        is_baseline = any(m.get("versus", {}).get("baseline") == name for m in methods.values())
+        return "(baseline)" if is_baseline else ""
+    low, high = versus["interval"]
+    return (f"{100 * versus['difference']:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}] vs {versus['baseline']}"
+            + ("" if versus["separated"] else ", within noise"))
+
+
 def _vpr_section(workdir: Path) -> list[str]:
     vpr = workdir / "vpr"
     lines = ["## Study 2: day-night place recognition (the paper's Fig. 5)", ""]
@@ -85,12 +100,19 @@ def _vpr_section(workdir: Path) -> list[str]:
         return lines + ["(not run)", ""]
     methods = read_json(curve)["methods"]
     lines += ["Day reference `day-ref` against night queries `night-query`; top-1 match within r metres (GPS).",
-              "", "| method | weights | queries | R@1 | R@5 | R@10 | R@20 (25 m) |",
-              "|---|---|---:|---:|---:|---:|---:|"]
+              "Brackets: 95% bootstrap intervals over the queries; the last column is recall@1 minus the "
+              "baseline's on the same queries (paired bootstrap).", "",
+              "| method | weights | queries | R@1 (25 m) | R@5 | R@10 | R@20 | R@1 - baseline |",
+              "|---|---|---:|---|---:|---:|---:|---|"]
     for name, m in methods.items():
-        r = m["recall_at_25m"]
-        lines.append(f"| {m.get('label', name)} | {m.get('weights', '')} | {m['queries']} | "
-                     + " | ".join(f"{100 * r[k]:.1f}" for k in ("1", "5", "10", "20")) + " |")
+        r, low_high = m["recall_at_25m"], m.get("recall_at_25m_interval", {}).get("1")
+        first = _pct(r["1"]) + (f" [{_pct(low_high[0])}, {_pct(low_high[1])}]" if low_high else "")
+        lines.append(f"| {m.get('label', name)} | {m.get('weights', '')} | {m['queries']} | {first} | "
+                     + " | ".join(_pct(r[k]) for k in ("5", "10", "20")) + f" | {_versus(name, methods)} |")
+    chance = next((m["chance_recall_at_25m"] for m in methods.values() if "chance_recall_at_25m" in m), None)
+    if chance is not None:
+        lines += ["", f"Random retrieval (a reference drawn uniformly) reaches R@1 {_pct(chance)} at 25 m on "
+                  "these traverses: the dashed line of the curve."]
     lines.append("")
     lines += _picture(workdir, vpr / "recall_curve.png", "Recall against localisation radius, 0-100 m")
     lines += _picture(workdir, vpr / "matches.png", "Night queries, their ground-truth reference and each "

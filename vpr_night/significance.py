@@ -53,11 +53,15 @@ def paired_difference(hits_a, hits_b, samples: int = BOOTSTRAP_SAMPLES, level: f
 
 
 def chance_recall(query_positions, ref_positions, radii) -> np.ndarray:
-    """recall(r) of random retrieval: the mean over queries of the share of references within r metres."""
+    """recall(r) of random retrieval: the mean over queries of the share of references within r metres.
+    A k-d tree finds only the references within the largest radius, so a million references cost no more
+    memory than their neighbourhoods."""
+    from sklearn.neighbors import KDTree
+
     queries, refs = np.asarray(query_positions, np.float64), np.asarray(ref_positions, np.float64)
+    radii = np.asarray(radii, np.float64)
     if len(queries) == 0 or len(refs) == 0:
         raise ValueError("need at least one query and one reference position")
-    distances = np.linalg.norm(queries[:, None, :] - refs[None, :, :], axis=2)
-    ordered = np.sort(distances, axis=1)
-    within = np.stack([np.searchsorted(row, radii, side="right") for row in ordered])
+    _, distances = KDTree(refs).query_radius(queries, r=float(radii.max()), return_distance=True, sort_results=True)
+    within = np.stack([np.searchsorted(near, radii, side="right") for near in distances])
     return within.mean(axis=0) / len(refs)

@@ -136,6 +136,6 @@ def test_report_shows_recall_intervals_and_the_paired_difference(tmp_path):
     text = "\n".join(_vpr_section(tmp_path))
     assert "| MD2-C5 | w | 160 | 17.5 [11.9, 23.8] | 30.0 | 40.0 | 60.0 | (baseline) |" in text
     assert ("| Ours-C5 | w | 160 | 16.9 [11.2, 23.1] | 30.0 | 40.0 | 60.0 | "
-            "-0.6 [-7.5, +6.2] vs md2-c5, within noise |") in text
+            "-0.6 [-7.5, +6.2] vs md2-c5, within the noise of the queries |") in text
     assert "| -11.2 [-17.5, -5.0] vs md2-c5 |" in text
     assert "Random retrieval (a reference drawn uniformly) reaches R@1 14.3 at 25 m" in text

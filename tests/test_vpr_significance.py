@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vpr_night.significance import bootstrap_interval, chance_recall, paired_difference
+from vpr_night.significance import bootstrap_interval, chance_recall, paired_difference, verdict
 
 
 def _hits(queries: int, share: float) -> np.ndarray:
@@ -33,11 +33,12 @@ def test_paired_difference_separates_a_consistent_gain_that_an_unpaired_view_hid
     base = _hits(400, 0.3)
     same = paired_difference(base, base)
     assert same["difference"] == 0 and same["interval"] == [0, 0] and not same["separated"]
+    assert verdict(same) == "the same queries recalled"
     better = base.copy()
     better[np.flatnonzero(base == 0)[:6]] = 1                # six more queries found, none lost
     found = paired_difference(better, base)
     assert found["difference"] == pytest.approx(6 / 400) and found["separated"]
-    assert found["interval"][0] > 0
+    assert found["interval"][0] > 0 and verdict(found) == "separated"
     # the two unpaired intervals overlap: only pairing the queries shows the gain
     assert bootstrap_interval(better)[0] < bootstrap_interval(base)[1]
     noisy = base.copy()
@@ -45,6 +46,7 @@ def test_paired_difference_separates_a_consistent_gain_that_an_unpaired_view_hid
     noisy[np.flatnonzero(base == 0)[:20]] = 1
     mixed = paired_difference(noisy, base)
     assert mixed["difference"] == 0 and not mixed["separated"] and mixed["interval"][0] < 0 < mixed["interval"][1]
+    assert verdict(mixed) == "within the noise of the queries"
     with pytest.raises(ValueError, match="equal, non-empty"):
         paired_difference(base, base[:10])
 

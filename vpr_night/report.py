@@ -16,6 +16,7 @@ from adfa.evaluation.report import to_markdown
 from adfa.fileio import read_json, write_text
 from adfa.paths import default_town_dir
 from adfa.runs import code_version
+from vpr_night.significance import verdict
 
 _TRAINED_RUNS = ("md2-day", "md2-night", "adfa", "cyclegan", "md2-day-seed1", "adfa-other", "paired")
 
@@ -89,7 +90,7 @@ def _versus(name: str, methods: dict) -> str:
         return "(baseline)" if is_baseline else ""
     low, high = versus["interval"]
     return (f"{100 * versus['difference']:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}] vs {versus['baseline']}"
-            + ("" if versus["separated"] else ", within noise"))
+            + ("" if versus["separated"] else f", {verdict(versus)}"))
 
 
 def _vpr_section(workdir: Path) -> list[str]:

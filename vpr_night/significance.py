@@ -52,6 +52,15 @@ def paired_difference(hits_a, hits_b, samples: int = BOOTSTRAP_SAMPLES, level: f
             "separated": bool(low > 0 or high < 0), "level": level, "samples": samples}
 
 
+def verdict(difference: dict) -> str:
+    """A few words for a `paired_difference`: separated, no difference at all, or within the noise."""
+    if difference["separated"]:
+        return "separated"
+    if difference["interval"] == [0.0, 0.0]:
+        return "the same queries recalled"
+    return "within the noise of the queries"
+
+
 def chance_recall(query_positions, ref_positions, radii) -> np.ndarray:
     """recall(r) of random retrieval: the mean over queries of the share of references within r metres.
     A k-d tree finds only the references within the largest radius, so a million references cost no more

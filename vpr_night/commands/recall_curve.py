@@ -116,7 +116,7 @@ def _compare(method: _Method, baseline: _Method, samples: int) -> dict:
     import numpy as np
 
     from adfa.cli_tools import UserError
-    from vpr_night.significance import paired_difference
+    from vpr_night.significance import paired_difference, verdict
 
     if set(method.timestamps) != set(baseline.timestamps):
         shared = len(set(method.timestamps) & set(baseline.timestamps))
@@ -129,7 +129,7 @@ def _compare(method: _Method, baseline: _Method, samples: int) -> dict:
     low, high = found["interval"]
     print(f"{method.name} - {baseline.name}: R@1 at 25 m {100 * found['difference']:+.1f} points "
           f"[{100 * low:+.1f}, {100 * high:+.1f}] (95%, paired bootstrap of the queries): "
-          f"{'separated' if found['separated'] else 'within the noise of the queries'}")
+          f"{verdict(found)}")
     return {"baseline": baseline.name, **found}
 
 

@@ -145,11 +145,16 @@ class _CtrlCAt(WallTriplets):
 def test_ctrl_c_checkpoints_the_last_whole_step(tmp_path, one_thread):
     run = RunDir(tmp_path / "run")
     config = dataclasses.replace(TINY, steps=40, checkpoint_every=100)
-    with pytest.raises(KeyboardInterrupt):
-        train_day(run, config, _CtrlCAt(at=3), setup("cpu"))  # during the first sample of step 2
+    # Python's own handler, whatever this process inherited (a background job starts with SIGINT ignored)
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            train_day(run, config, _CtrlCAt(at=3), setup("cpu"))  # during the first sample of step 2
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the trainer's handler is gone
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     assert [r["step"] for r in run.read_log()] == [1, 2]  # step 2 is finished, then the run stops
     assert run.latest_checkpoint().name == "step-00000002.pt"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_torchrun_two_cpu_processes_stay_in_sync(tmp_path):

@@ -16,7 +16,7 @@ from adfa.evaluation.report import to_markdown
 from adfa.fileio import read_json, write_text
 from adfa.paths import default_town_dir
 from adfa.runs import code_version
-from vpr_night.significance import verdict
+from vpr_night.significance import percent, points, verdict
 
 _TRAINED_RUNS = ("md2-day", "md2-night", "adfa", "cyclegan", "md2-day-seed1", "adfa-other", "paired")
 
@@ -78,19 +78,13 @@ def _depth_section(workdir: Path) -> list[str]:
     return lines
 
 
-def _pct(value) -> str:
-    return "-" if value is None else f"{100 * value:.1f}"
-
-
 def _versus(name: str, methods: dict) -> str:
     """The paired difference of recall@1 against the baseline, "(baseline)" for the baseline itself."""
     versus = methods[name].get("versus")
     if versus is None:
         is_baseline = any(m.get("versus", {}).get("baseline") == name for m in methods.values())
         return "(baseline)" if is_baseline else ""
-    low, high = versus["interval"]
-    return (f"{100 * versus['difference']:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}] vs {versus['baseline']}"
-            + ("" if versus["separated"] else f", {verdict(versus)}"))
+    return f"{points(versus)} vs {versus['baseline']}" + ("" if versus["separated"] else f", {verdict(versus)}")
 
 
 def _vpr_section(workdir: Path) -> list[str]:
@@ -106,13 +100,13 @@ def _vpr_section(workdir: Path) -> list[str]:
               "| method | weights | queries | R@1 (25 m) | R@5 | R@10 | R@20 | R@1 - baseline |",
               "|---|---|---:|---|---:|---:|---:|---|"]
     for name, m in methods.items():
-        r, low_high = m["recall_at_25m"], m.get("recall_at_25m_interval", {}).get("1")
-        first = _pct(r["1"]) + (f" [{_pct(low_high[0])}, {_pct(low_high[1])}]" if low_high else "")
-        lines.append(f"| {m.get('label', name)} | {m.get('weights', '')} | {m['queries']} | {first} | "
-                     + " | ".join(_pct(r[k]) for k in ("5", "10", "20")) + f" | {_versus(name, methods)} |")
+        r, interval = m["recall_at_25m"], m.get("recall_at_25m_interval", {}).get("1")
+        lines.append(f"| {m.get('label', name)} | {m.get('weights', '')} | {m['queries']} | "
+                     f"{percent(r['1'], interval)} | " + " | ".join(percent(r[k]) for k in ("5", "10", "20"))
+                     + f" | {_versus(name, methods)} |")
     chance = next((m["chance_recall_at_25m"] for m in methods.values() if "chance_recall_at_25m" in m), None)
     if chance is not None:
-        lines += ["", f"Random retrieval (a reference drawn uniformly) reaches R@1 {_pct(chance)} at 25 m on "
+        lines += ["", f"Random retrieval (a reference drawn uniformly) reaches R@1 {percent(chance)} at 25 m on "
                   "these traverses: the dashed line of the curve."]
     lines.append("")
     lines += _picture(workdir, vpr / "recall_curve.png", "Recall against localisation radius, 0-100 m")

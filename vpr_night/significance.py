@@ -52,6 +52,20 @@ def paired_difference(hits_a, hits_b, samples: int = BOOTSTRAP_SAMPLES, level: f
             "separated": bool(low > 0 or high < 0), "level": level, "samples": samples}
 
 
+def percent(share, interval=None) -> str:
+    """A share as a percentage, "17.5", with its interval where given, "17.5 [11.9, 23.8]"; "-" for None."""
+    if share is None:
+        return "-"
+    return f"{100 * share:.1f}" + (f" [{100 * interval[0]:.1f}, {100 * interval[1]:.1f}]" if interval else "")
+
+
+def points(difference: dict, unit: str = "") -> str:
+    """A `paired_difference` in percentage points with its interval: "-0.6 [-7.5, +6.2]", or with `unit`
+    "-0.6 points [-7.5, +6.2]"."""
+    low, high = difference["interval"]
+    return f"{100 * difference['difference']:+.1f}{' ' + unit if unit else ''} [{100 * low:+.1f}, {100 * high:+.1f}]"
+
+
 def verdict(difference: dict) -> str:
     """A few words for a `paired_difference`: separated, no difference at all, or within the noise."""
     if difference["separated"]:

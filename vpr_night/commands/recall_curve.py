@@ -59,10 +59,6 @@ def _reference_positions(side: dict):
     return table[["northing", "easting"]].to_numpy(), Path(side.get("reference_traverse", "references")).name
 
 
-def _percent(value) -> str:
-    return "-" if value is None else f"{100 * value:.1f}"
-
-
 class _Method:
     """One method's matches, summarised: recall@N at 25 m with intervals, the curve with its band, chance."""
 
@@ -71,7 +67,7 @@ class _Method:
 
         from vpr_night.matches import error_matrix, query_timestamps, read_matches
         from vpr_night.recall import POSITIVE_RADIUS_M, RECALL_VALUES, hits_at_n, recall_curve
-        from vpr_night.significance import bootstrap_interval, chance_recall
+        from vpr_night.significance import bootstrap_interval, chance_recall, percent
 
         table = read_matches(path)
         errors = error_matrix(table)
@@ -92,22 +88,18 @@ class _Method:
         at_n = {str(n): None if h is None else float(h.mean()) for n, h in hits.items()}
         intervals = {str(n): None if h is None else [float(v) for v in bootstrap_interval(h, args.bootstrap)]
                      for n, h in hits.items()}
-        self.chance = None
-        references = _reference_positions(side)
-        if references is not None:
-            positions = table.drop_duplicates("query_timestamp")[["query_northing", "query_easting"]].to_numpy()
-            self.chance = (self.radii, chance_recall(positions, references[0], self.radii), references[1])
         self.summary = {"label": self.label, "weights": self.weights, "matches": str(path), "queries": len(errors),
                         "ranks": ranks, "recall_at_25m": at_n, "recall_at_25m_interval": intervals,
                         "recall_at_radius": {f"{r:g}": float(v) for r, v in zip(self.radii, self.recall,
                                                                                   strict=True)}}
-        if self.chance is not None:
-            self.summary["chance_recall_at_25m"] = float(chance_recall(positions, references[0],
-                                                                       [POSITIVE_RADIUS_M])[0])
-        shown = ", ".join(f"R@{n} {_percent(at_n[str(n)])}" + (f" [{_percent(intervals[str(n)][0])}, "
-                                                                  f"{_percent(intervals[str(n)][1])}]"
-                                                                  if intervals[str(n)] else "")
-                          for n in RECALL_VALUES)
+        self.chance = None
+        references = _reference_positions(side)
+        if references is not None:
+            positions = table.drop_duplicates("query_timestamp")[["query_northing", "query_easting"]].to_numpy()
+            chance = chance_recall(positions, references[0], [*self.radii, POSITIVE_RADIUS_M])
+            self.chance = (self.radii, chance[:-1], references[1])
+            self.summary["chance_recall_at_25m"] = float(chance[-1])
+        shown = ", ".join(f"R@{n} {percent(at_n[str(n)], intervals[str(n)])}" for n in RECALL_VALUES)
         print(f"{name}: {len(errors)} queries; at 25 m {shown}; weights: {self.weights}")
 
 
@@ -116,7 +108,7 @@ def _compare(method: _Method, baseline: _Method, samples: int) -> dict:
     import numpy as np
 
     from adfa.cli_tools import UserError
-    from vpr_night.significance import paired_difference, verdict
+    from vpr_night.significance import paired_difference, points, verdict
 
     if set(method.timestamps) != set(baseline.timestamps):
         shared = len(set(method.timestamps) & set(baseline.timestamps))
@@ -126,10 +118,8 @@ def _compare(method: _Method, baseline: _Method, samples: int) -> dict:
     aligned = np.empty_like(method.hits_at_1)
     aligned[[order[ts] for ts in method.timestamps]] = method.hits_at_1
     found = paired_difference(aligned, baseline.hits_at_1, samples)
-    low, high = found["interval"]
-    print(f"{method.name} - {baseline.name}: R@1 at 25 m {100 * found['difference']:+.1f} points "
-          f"[{100 * low:+.1f}, {100 * high:+.1f}] (95%, paired bootstrap of the queries): "
-          f"{verdict(found)}")
+    print(f"{method.name} - {baseline.name}: R@1 at 25 m {points(found, 'points')} (95%, paired bootstrap of "
+          f"the queries): {verdict(found)}")
     return {"baseline": baseline.name, **found}
 
 
@@ -154,10 +144,10 @@ def run(args) -> None:
         for method in methods:
             if method is not baseline and method.hits_at_1 is not None:
                 method.summary["versus"] = _compare(method, baseline, args.bootstrap)
-    chance = next((m.chance for m in methods if m.chance is not None), None)
-    if chance is not None:
-        print(f"random retrieval against {chance[2]}: R@1 at 25 m "
-              f"{100 * next(m.summary['chance_recall_at_25m'] for m in methods if m.chance):.1f}")
+    with_chance = next((m for m in methods if m.chance is not None), None)
+    if with_chance is not None:
+        print(f"random retrieval against {with_chance.chance[2]}: R@1 at 25 m "
+              f"{100 * with_chance.summary['chance_recall_at_25m']:.1f}")
     rows = [{"method": m.name, "radius_m": r, "recall": v} for m in methods
             for r, v in zip(m.radii, m.recall, strict=True)]
     out = args.out or args.workdir
@@ -168,5 +158,5 @@ def run(args) -> None:
                                            "interval": {"level": 0.95, "bootstrap_samples": args.bootstrap},
                                            "methods": {m.name: m.summary for m in methods}})
     curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band) for m in methods}
-    plot_recall_curves(curves, out / "recall_curve.png", chance=chance)
+    plot_recall_curves(curves, out / "recall_curve.png", chance=with_chance and with_chance.chance)
     print(f"recall curve -> {out / 'recall_curve.png'}, .csv, .json")

@@ -140,9 +140,9 @@ def run(args) -> None:
     if args.baseline is not None and args.baseline not in by_name:
         raise UserError(f"--baseline {args.baseline}: not among the methods ({', '.join(by_name)})")
     baseline = by_name.get(args.baseline or "md2-c5")
-    if baseline is not None and baseline.hits_at_1 is not None:
+    if baseline is not None:  # recall@1 is always there: every query has a first rank
         for method in methods:
-            if method is not baseline and method.hits_at_1 is not None:
+            if method is not baseline:
                 method.summary["versus"] = _compare(method, baseline, args.bootstrap)
     with_chance = next((m for m in methods if m.chance is not None), None)
     if with_chance is not None:
@@ -158,5 +158,5 @@ def run(args) -> None:
                                            "interval": {"level": 0.95, "bootstrap_samples": args.bootstrap},
                                            "methods": {m.name: m.summary for m in methods}})
     curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band) for m in methods}
-    plot_recall_curves(curves, out / "recall_curve.png", chance=with_chance and with_chance.chance)
+    plot_recall_curves(curves, out / "recall_curve.png", chance=with_chance.chance if with_chance else None)
     print(f"recall curve -> {out / 'recall_curve.png'}, .csv, .json")

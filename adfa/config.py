@@ -11,7 +11,7 @@ from typing import Any, TypeVar
 
 from adfa.cli_tools import UserError
 
-PROFILE_NAMES = ("tiny", "demo", "paper")
+PROFILE_NAMES = ("tiny", "demo", "reference", "paper")
 
 C = TypeVar("C")
 

@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from adfa.nets.patchgan import image_discriminator
-from adfa.train_night.step import amp_context
+from adfa.precision import autocast
 from baselines.cyclegan_generator import ResnetGenerator
 
 
@@ -33,7 +33,7 @@ class CycleGANConfig:
     lambda_cycle: float = 10.0
     lambda_identity: float = 0.5  # times lambda_cycle
     pool_size: int = 50
-    amp: bool = True  # bfloat16 autocast of the networks, on CUDA only
+    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.precision)
     log_every: int = 10
     checkpoint_every: int = 100
     num_workers: int = 0
@@ -45,6 +45,7 @@ PROFILES = {
     # a narrow generator at 64x128, ~2.6 steps/s on the 2-core CPU: 400 steps (~2.6 min) keep the demo within
     # its 20 minutes (600 steps took 3.8 min)
     "demo": CycleGANConfig(steps=400, ngf=16, ndf=16, n_blocks=6),
+    "reference": CycleGANConfig(steps=4000, ngf=32, ndf=32, n_blocks=6, log_every=50, checkpoint_every=500),
     # the CycleGAN paper's networks: 9 blocks, width 64; 200 epochs are far more than 60k steps at batch 1
     "paper": CycleGANConfig(steps=60_000, ngf=64, ndf=64, n_blocks=9, log_every=100, checkpoint_every=5000,
                             num_workers=4),
@@ -149,7 +150,7 @@ class CycleGANStep:
         discs = (m.disc_a, m.disc_b)
         for d in discs:
             d.requires_grad_(False)
-        with amp_context(c.amp, night01.device):
+        with autocast(c.amp, night01.device):
             fake_b, fake_a = m.gen_a(real_a), m.gen_b(real_b)  # night -> day, day -> night
             rec_a, rec_b = m.gen_b(fake_b), m.gen_a(fake_a)
             gan = lsgan_loss(m.disc_a(fake_b), True) + lsgan_loss(m.disc_b(fake_a), True)
@@ -162,7 +163,7 @@ class CycleGANStep:
         for d in discs:
             d.requires_grad_(True)
 
-        with amp_context(c.amp, night01.device):
+        with autocast(c.amp, night01.device):
             loss_d_a = 0.5 * (lsgan_loss(m.disc_a(real_b), True)
                               + lsgan_loss(m.disc_a(self.pool_a.query(fake_b)), False))
             loss_d_b = 0.5 * (lsgan_loss(m.disc_b(real_a), True)

@@ -58,6 +58,8 @@ PROFILES = {
     # minutes of the 2-core CPU: conv1-4 are cached, only conv5 + NetVLAD train
     "demo": NetVLADTrainConfig(kmeans_descriptors=20_000, kmeans_iters=30, epochs=3, n_neg=5, neg_pool=200,
                                lr=1e-3),
+    "reference": NetVLADTrainConfig(kmeans_descriptors=50_000, kmeans_iters=50, epochs=6, n_neg=5, neg_pool=500,
+                                    lr=1e-3),
     "paper": NetVLADTrainConfig(),
 }
 

@@ -1,6 +1,5 @@
 """The night-encoder adaptation: frozen F_d, F_n from F_d, D_i updates, schedule, collapse log, resume."""
 
-import contextlib
 import dataclasses
 
 import pytest
@@ -15,7 +14,7 @@ from adfa.train_night.config import PROFILES
 from adfa.train_night.loop import CURVE_FILE, KIND, train_night
 from adfa.train_night.monitor import CollapseMonitor
 from adfa.train_night.networks import build_night_networks, parse_stages
-from adfa.train_night.step import AdversarialStep, amp_context
+from adfa.train_night.step import AdversarialStep
 from adfa.training.batches import endless_batches
 from adfa.training.schedule import halving_factor
 
@@ -92,13 +91,6 @@ def test_encoder_without_the_adapted_stages_is_refused():
 
     with pytest.raises(UserError, match="runs/day: the day encoder has 3 stages.*cnv-4,5"):
         build_night_networks(ThreeStage(), (3, 4, 5), 32, source="runs/day")
-
-
-def test_amp_only_on_cuda():
-    with pytest.warns(UserWarning) if not torch.cuda.is_available() else contextlib.nullcontext():
-        assert isinstance(amp_context(True, torch.device("cuda")), torch.autocast)
-    assert not isinstance(amp_context(True, torch.device("cpu")), torch.autocast)
-    assert not isinstance(amp_context(False, torch.device("cuda")), torch.autocast)
 
 
 def test_halving_schedule():

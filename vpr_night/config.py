@@ -19,5 +19,6 @@ PROFILES = {
     "tiny": VPRConfig(height=64, width=128, batch_size=4),   # the tiny town's image size
     # the demo's depth models train at 64x128 (adfa.train_day PROFILES["demo"])
     "demo": VPRConfig(height=64, width=128, batch_size=8),
+    "reference": VPRConfig(height=64, width=128, batch_size=16),
     "paper": VPRConfig(height=256, width=512, first_n=6000, batch_size=16),
 }

@@ -24,7 +24,9 @@ VPR_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
 _ESTIMATES = {
     "tiny": {"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "eval": 10, "vpr": 20},
     "demo": {"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "eval": 30, "vpr": 150},
+    "reference": {"town": 1500, "train": 3600, "adapt": 1800, "cyclegan": 900, "eval": 120, "vpr": 600},
 }
+PROFILES = tuple(_ESTIMATES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,7 +54,7 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     paired-feature reference. Table 1 always has the day model on night-test's day twin: the ceiling of any
     adaptation of the night encoder."""
     if profile not in _ESTIMATES:
-        raise UserError(f"the demo runs the tiny or demo profile, not {profile!r}")
+        raise UserError(f"the demo runs the {', '.join(_ESTIMATES)} profile, not {profile!r}")
     est = _ESTIMATES[profile]
     town = default_town_dir(profile)
     runs, gt, depth, vpr = workdir / "runs", workdir / "gt", workdir / "depth", workdir / "vpr"
@@ -125,8 +127,14 @@ def _run_cli(stage: Stage) -> None:
 
 
 def run_stages(stages: list[Stage], workdir: Path, run: Callable[[Stage], None] = _run_cli,
-               log: Callable[[str], None] = print) -> dict[str, float]:
-    """Run the stages not yet done, in order; returns and records (`timings.json`) each one's seconds."""
+               log: Callable[[str], None] = print, stop_after: str | None = None) -> dict[str, float]:
+    """Run the stages not yet done, in order, up to and including `stop_after` (default: all); returns and
+    records (`timings.json`) each one's seconds."""
+    names = [s.name for s in stages]
+    if stop_after is not None:
+        if stop_after not in names:
+            raise UserError(f"--stop-after {stop_after!r}: no such stage; the stages are {', '.join(names)}")
+        stages = stages[:names.index(stop_after) + 1]
     markers = workdir / "stages"
     timings_path = workdir / "timings.json"
     timings: dict[str, float] = read_json(timings_path) if timings_path.exists() else {}

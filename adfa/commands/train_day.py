@@ -9,12 +9,16 @@ HELP = ("train the day depth model (F_d, G_d and the pose network, or known pose
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.training.validation import add_validation_arguments
+
     parser.add_argument("--traverse", nargs="+", default=["day-train"], metavar="NAME",
                         help="training traverses: night-town names or folders")
     parser.add_argument("--split", metavar="FILE", help="only the frames t listed in this split file")
     parser.add_argument("--crop", help="crop preset before resizing (adfa.data: centre, hood)")
-    parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
+    parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
     parser.add_argument("--steps", type=int, help="override the profile's number of steps")
+    parser.add_argument("--size", type=int, nargs=2, metavar=("H", "W"),
+                        help="override the profile's network input size (multiples of 32)")
     parser.add_argument("--batch-size", type=int, help="override the profile's batch size (all processes together)")
     parser.add_argument("--learning-rate", type=float, help="override the profile's Adam learning rate")
     parser.add_argument("--smoothness-weight", type=float,
@@ -39,6 +43,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="RUN", help="the day-depth run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     parser.add_argument("--device", default="cpu", help="cpu or cuda (under torchrun: each process its GPU)")
+    add_validation_arguments(parser, "day-test")
 
 
 def run(args: argparse.Namespace) -> None:
@@ -48,8 +53,11 @@ def run(args: argparse.Namespace) -> None:
     from adfa.train_day.config import PROFILES
     from adfa.train_day.distributed import on_main, setup, teardown
     from adfa.train_day.loop import LOSS_CURVE, describe_run, train_day
+    from adfa.training.validation import validation_from_args
 
+    height, width = args.size or (None, None)
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
+                      height=height, width=width,
                       learning_rate=args.learning_rate, smoothness_weight=args.smoothness_weight,
                       pose_translation_scale=args.pose_translation_scale, pose_zero_init=args.pose_zero_init,
                       poses=args.poses, pose_unit_m=args.pose_unit_m,
@@ -66,7 +74,9 @@ def run(args: argparse.Namespace) -> None:
             print(f"train-day: {len(dataset)} samples from {', '.join(map(str, folders))} "
                   f"({dataset.dropped_static} static frames left out); {describe_run(config, len(dataset))}")
         run_dir = RunDir(args.out)
-        result = train_day(run_dir, config, dataset, ctx, profile=args.profile, seed=args.seed, resume=args.resume)
+        validation = on_main(ctx, lambda: validation_from_args(args, args.profile, (config.height, config.width)))
+        result = train_day(run_dir, config, dataset, ctx, profile=args.profile, seed=args.seed, resume=args.resume,
+                           validation=validation)
         if ctx.is_main:
             print(f"day model: {run_dir.path} (step {result.step}, loss {result.record.get('loss', float('nan')):.4f});"
                   f" loss curve {run_dir.path / LOSS_CURVE}")

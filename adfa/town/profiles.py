@@ -1,4 +1,4 @@
-"""Town profiles (frozen dataclasses) and the six traverses every town holds."""
+"""Town profiles (frozen dataclasses) and the seven traverses every town holds."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from adfa.cli_tools import UserError
 from adfa.config import select_profile
 
 # Bump whenever a change alters any written pixel, depth or pose: towns of another version are refused.
-GENERATOR_VERSION = "town-2"
+GENERATOR_VERSION = "town-3"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,6 +19,7 @@ class TownConfig:
     train_frames: int                # frames of day-train and night-train
     test_frames: int                 # frames of day-test and night-test
     ref_frames: int                  # frames of day-ref and night-query
+    second_day_frames: int           # frames of day-train-2: day-train's streets again, other cars and sun
     night_test_split: int            # frames listed in splits/night-test.txt (the paper samples 498)
     fps: float = 10.0
     far: float = 300.0               # render distance in metres; depth is 0 beyond it
@@ -29,11 +30,18 @@ class TownConfig:
 
 PROFILES: dict[str, TownConfig] = {
     "tiny": TownConfig(size=(64, 128), blocks=(6, 3), block_size=(36.0, 52.0), train_frames=30, test_frames=24,
-                       ref_frames=24, night_test_split=16, shadow_map=512, oncoming_interval_s=2.0),
+                       ref_frames=24, second_day_frames=16, night_test_split=16, shadow_map=512,
+                       oncoming_interval_s=2.0),
     "demo": TownConfig(size=(128, 256), blocks=(9, 6), block_size=(60.0, 100.0), train_frames=1000,
-                       test_frames=300, ref_frames=450, night_test_split=200),
+                       test_frames=300, ref_frames=450, second_day_frames=500, night_test_split=200),
+    # issue 13's reference study, hours of the 2-core CPU: 8,000 training frames per domain on 8 x 11 junctions
+    # of the west half; 500 GT frames per test traverse and ~2.9 km of day-ref / night-query (>= 1,000 places
+    # at 2 m) in the east half, which no training traverse enters
+    "reference": TownConfig(size=(128, 256), blocks=(16, 10), block_size=(60.0, 100.0), train_frames=8000,
+                            test_frames=700, ref_frames=4000, second_day_frames=4000, night_test_split=500),
     "paper": TownConfig(size=(256, 512), blocks=(14, 10), block_size=(60.0, 110.0), train_frames=6000,
-                        test_frames=1500, ref_frames=2000, night_test_split=498, shadow_map=2048),
+                        test_frames=1500, ref_frames=2000, second_day_frames=2000, night_test_split=498,
+                        shadow_map=2048),
 }
 
 
@@ -60,6 +68,8 @@ TRAVERSES: tuple[TraverseSpec, ...] = (
     TraverseSpec("night-test", True, "test", "test_frames", "night-test", 1418757354000000),
     TraverseSpec("day-ref", False, "test", "ref_frames", "ref", 1418137262000000),
     TraverseSpec("night-query", True, "test", "ref_frames", "ref", 1418238650000000),
+    # NetVLAD's GPS positives across two day drives of the same streets (Arandjelovic et al. 2016, Sec. 4)
+    TraverseSpec("day-train-2", False, "train", "second_day_frames", "day-train", 1418390462000000),
 )
 TRAVERSE_NAMES = tuple(t.name for t in TRAVERSES)
 

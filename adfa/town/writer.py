@@ -1,4 +1,4 @@
-"""`make_town`: render the six traverses of a town (and on request the night ones' day twins) into the RobotCar
+"""`make_town`: render the seven traverses of a town (and on request the night ones' day twins) into the RobotCar
 layout (docs/architecture.md).
 
 Crash safety: each traverse is written into `.<name>.partial/` (every file atomically, so a rerun resumes
@@ -105,7 +105,7 @@ def _claim(out: Path, identity: dict, overwrite: bool) -> bool:
 def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: bool = False,
               overwrite: bool = False, preview: bool = False, progress: bool = True, lidar: bool = False,
               day_twins: bool = False) -> Path:
-    """Render the whole town (six traverses) into `out` (default: the data folder's town-<profile>); with
+    """Render the whole town (seven traverses) into `out` (default: the data folder's town-<profile>); with
     `lidar`, also simulated lms_front scans (`adfa.town.lidar.add_lidar`); with `day_twins`, also each night
     traverse by day (`DAY_TWIN_NAMES`, added to a complete town too)."""
     config = town_config(profile, size)

@@ -41,7 +41,7 @@ class TrainDayConfig:
     pretrained: str = ""  # a local torchvision ResNet state_dict for both encoders; "" trains from scratch
     augment: bool = True
     channels_last: bool = True
-    amp: bool = True  # bfloat16 autocast of the networks, on CUDA only
+    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.precision)
     num_workers: int = 0
     log_every: int = 10
     checkpoint_every: int = 100
@@ -93,6 +93,9 @@ PROFILES = {
     # motion) in units of 20 m: 0.19 on day-test; it also drops the Pose-Net's compute (docs/results/day-depth.md)
     "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, poses="vo", pose_unit_m=20.0,
                            log_every=10, checkpoint_every=50),
+    # the reference study (issue 13): see docs/results/reference.md for the measurements behind each setting
+    "reference": TrainDayConfig(height=64, width=128, batch_size=8, steps=20_000, poses="vo", pose_unit_m=20.0,
+                                log_every=50, checkpoint_every=500),
     # the paper (Sec. 4.1-4.2): 256x512, ResNet18, 40 epochs; Monodepth2's batch size 12
     "paper": TrainDayConfig(height=256, width=512, batch_size=12, epochs=40, log_every=50, checkpoint_every=2000,
                             num_workers=8),

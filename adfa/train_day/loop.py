@@ -23,6 +23,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
+from adfa import precision
 from adfa.cli_tools import UserError
 from adfa.config import config_to_dict
 from adfa.fileio import write_text
@@ -35,9 +36,11 @@ from adfa.train_day.sampling import StepBatches
 from adfa.train_day.step import make_optimizer, train_step
 from adfa.training.curves import plot_curves
 from adfa.training.schedule import halving_factor
+from adfa.training.validation import HeldOutDepth
 
 LOSS_CURVE = "loss.png"
 LOGGED = ("loss", "photometric", "smoothness", "automask_kept")
+CURVE_PANELS = {"loss": ["loss", "photometric"], "automask": ["automask_kept"], "held-out Abs Rel": ["val_abs_rel"]}
 
 
 @dataclass
@@ -81,8 +84,9 @@ def _to_device(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str
 
 
 def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Context, profile: str = "custom",
-              seed: int = 0, resume: bool = False) -> TrainResult:
-    """Train F_d, G_d and the pose network on `dataset` (TripletDataset samples)."""
+              seed: int = 0, resume: bool = False, validation: HeldOutDepth | None = None) -> TrainResult:
+    """Train F_d, G_d and the pose network on `dataset` (TripletDataset samples); with `validation`, log the
+    held-out depth error of F_d, G_d every `validation.spec.every` steps and at the end (rank 0)."""
     config.validate()
     StepBatches.check(len(dataset), config.batch_size, ctx.world_size)  # before the run folder is made
     total = total_steps(config, len(dataset))
@@ -113,15 +117,21 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
     loader = DataLoader(dataset, batch_sampler=sampler, num_workers=config.num_workers,
                         pin_memory=ctx.device.type == "cuda",
                         generator=torch.Generator().manual_seed(seed * 1000 + ctx.rank + start))
-    autocast = torch.autocast("cuda", dtype=torch.bfloat16) if config.amp and ctx.device.type == "cuda" else None
+    networks_precision = precision.autocast(config.amp, ctx.device)
     config_dict = config_to_dict(config)
 
     def checkpoint(step: int) -> None:
         rngs = gather(ctx, ckpt.rng_state())
         if ctx.is_main:
             ckpt.save(run, step, model, optimizer, scheduler, rngs, config_dict, config.keep_checkpoints)
-            plot_curves(run.read_log(), {"loss": ["loss", "photometric"], "automask": ["automask_kept"]},
-                        run.path / LOSS_CURVE, f"day depth: {run.path.name}")
+            plot_curves(run.read_log(), CURVE_PANELS, run.path / LOSS_CURVE, f"day depth: {run.path.name}")
+
+    def validate(step: int) -> None:
+        if validation is not None and ctx.is_main:
+            metrics = validation.score(model.day_encoder, model.depth_decoder, config.disparity,
+                                       config.depth_unit_m, ctx.device)
+            run.log(validation.record(step, step * config.batch_size, metrics))
+            bar.write(f"step {step}: {validation.name} Abs Rel {metrics['val_abs_rel']:.4f}")
 
     bar = tqdm(total=total, initial=start, desc="train-day", unit="step", disable=not ctx.is_main,
                dynamic_ncols=True)
@@ -129,13 +139,15 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
     count, step, saved = 0, start, start
     tick = time.perf_counter()
     record: dict[str, Any] = {"step": start}
+    if start == 0:
+        validate(0)  # the curve starts at the initial weights
     model.train()
     with _deferred_interrupt(not ctx.distributed) as interrupt:
         try:
             for batch in loader:
                 lr = optimizer.param_groups[0]["lr"]
                 try:
-                    loss, parts = train_step(net, optimizer, _to_device(batch, ctx.device), config, autocast)
+                    loss, parts = train_step(net, optimizer, _to_device(batch, ctx.device), config, networks_precision)
                 except UserError as err:
                     raise UserError(f"{run.path}: step {step + 1}: {err}") from None
                 scheduler.step()
@@ -154,6 +166,8 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
                     if ctx.is_main:
                         run.log(record)
                     sums, count, tick = {}, 0, now
+                if validation is not None and (step % validation.spec.every == 0 or step == total):
+                    validate(step)
                 if step % config.checkpoint_every == 0 or step == total:
                     checkpoint(step)
                     saved = step

@@ -29,7 +29,7 @@ class NightConfig:
     # adversarial loss moves it (the paper's reading). True: BatchNorm follows the night batches (train mode).
     # A 60-step day model on the tiny town gave night-test Abs Rel 0.552 (False) vs 0.625 (True), day 0.576.
     adapt_bn: bool = False
-    amp: bool = True  # bfloat16 autocast of the networks, on CUDA only
+    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.precision)
     log_every: int = 10
     checkpoint_every: int = 100
     collapse_accuracy: float = 0.99  # a D_i this accurate ...
@@ -48,6 +48,7 @@ PROFILES = {
                         collapse_patience=1),
     # a few minutes of the 2-core CPU at 64x128
     "demo": NightConfig(steps=400, batch_size=8, log_every=10, checkpoint_every=100),
+    "reference": NightConfig(steps=8000, batch_size=8, log_every=50, checkpoint_every=500),
     # 40 epochs of ~20k night images (Sec. 4.1-4.2) at Monodepth2's batch size 12
     "paper": NightConfig(steps=66_000, batch_size=12, log_every=50, checkpoint_every=2000, num_workers=4),
 }

@@ -3,21 +3,13 @@ learns to fool the updated D_i by L_Fn (equation (3)). F_d only runs forward, wi
 
 from __future__ import annotations
 
-import contextlib
-
 import torch
 from torch import Tensor
 
 from adfa.adversarial import discriminator_accuracy, discriminator_loss, night_encoder_loss
+from adfa.precision import autocast
 from adfa.train_night.config import NightConfig, night_rate
 from adfa.train_night.networks import NightNetworks
-
-
-def amp_context(enabled: bool, device: torch.device):
-    """bfloat16 autocast of the forward passes on CUDA (as train-day); full precision elsewhere."""
-    if enabled and device.type == "cuda":
-        return torch.autocast("cuda", dtype=torch.bfloat16)
-    return contextlib.nullcontext()
 
 
 class AdversarialStep:
@@ -45,7 +37,7 @@ class AdversarialStep:
     def __call__(self, day_images: Tensor, night_images: Tensor) -> dict[str, float]:
         """Update the D_i, then F_n; returns both losses, each D_i's accuracy and the spread of its logits."""
         nets, red = self.nets, self.config.patch_reduction
-        with amp_context(self.config.amp, night_images.device):
+        with autocast(self.config.amp, night_images.device):
             with torch.no_grad():
                 day_feats = nets.select(nets.day_encoder(day_images))
             night_feats = nets.select(nets.night_encoder(night_images))
@@ -58,7 +50,7 @@ class AdversarialStep:
 
         nets.discriminators.requires_grad_(False)
         try:
-            with amp_context(self.config.amp, night_images.device):
+            with autocast(self.config.amp, night_images.device):
                 loss_fn = night_encoder_loss(self._judge(night_feats), red)
             self.opt_night.zero_grad(set_to_none=True)
             loss_fn.backward()

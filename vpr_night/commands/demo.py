@@ -9,11 +9,15 @@ HELP = ("the one-command demo: night town, day model, ADFA and baselines, depth 
 
 
 def configure(parser) -> None:
-    parser.add_argument("--profile", default="demo", choices=("tiny", "demo"),
-                        help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models (timings: report.md)")
+    from vpr_night.demo import PROFILES
+
+    parser.add_argument("--profile", default="demo", choices=PROFILES,
+                        help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models, 15 minutes; "
+                             "reference: the reference study (issue 13), hours, always --full")
     parser.add_argument("--workdir", type=Path, help="where runs, tables and pictures go (default: runs/<profile>)")
     parser.add_argument("--full", action="store_true",
                         help="also the stage ablation (Table 2) and the other-town ADFA row of Table 1")
+    parser.add_argument("--stop-after", metavar="STAGE", help="stop after this stage (rerun without it to go on)")
 
 
 def run(args) -> None:
@@ -23,5 +27,7 @@ def run(args) -> None:
     workdir = args.workdir or Path("runs") / args.profile
     workdir.mkdir(parents=True, exist_ok=True)
     stages = build_stages(args.profile, workdir, full=args.full)
-    run_stages(stages, workdir)
+    run_stages(stages, workdir, stop_after=args.stop_after)
+    if args.stop_after:
+        return
     print(f"report: {write_report(args.profile, workdir, [stage.name for stage in stages])}")

@@ -1,0 +1,108 @@
+"""Held-out depth error during training: does more training still help?
+
+Every `every` steps a trainer scores its current networks on the GT frames of a held-out traverse (train-day on
+day-test, train-night on night-test) with the Monodepth2 protocol at one cap (per-image median scaling), and
+logs `val_abs_rel`, `val_rmse` and `val_a1` with the step and the number of samples seen. The images are read
+once, at the network's input size; the networks are put in eval mode for the pass and every submodule's mode
+is restored after it (F_n keeps BatchNorm in eval mode while it trains, adfa.train_night.config).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from adfa.cli_tools import UserError
+
+VAL_KEYS = {"abs_rel": "val_abs_rel", "rmse": "val_rmse", "a1": "val_a1"}
+
+
+@dataclasses.dataclass(frozen=True)
+class ValidationSpec:
+    """What to validate on: a traverse (night-town name or folder), its GT file and how often."""
+
+    traverse: str
+    gt_depths: str
+    every: int
+    max_frames: int = 500
+    cap: float = 40.0
+
+    def check(self) -> ValidationSpec:
+        if self.every < 1 or self.max_frames < 1 or not self.cap > 0:
+            raise UserError(f"validation every {self.every} steps on {self.max_frames} frames at {self.cap} m: "
+                            "all three must be positive")
+        if not Path(self.gt_depths).is_file():
+            raise UserError(f"{self.gt_depths}: ground-truth file for validation not found (adfa export-gt)")
+        return self
+
+
+def _frame_subset(count: int, limit: int) -> np.ndarray:
+    """Up to `limit` indices spread evenly over `count` frames (all of them when there are fewer)."""
+    return np.unique(np.linspace(0, count - 1, min(count, limit)).round().astype(int))
+
+
+class HeldOutDepth:
+    """The held-out frames of a ValidationSpec, loaded at `size` (H, W), and their scoring."""
+
+    def __init__(self, spec: ValidationSpec, profile: str, size: tuple[int, int]):
+        from adfa.evaluation.depth_files import load_gt_depths
+        from adfa.predict import open_traverse
+
+        self.spec = spec.check()
+        gt = load_gt_depths(spec.gt_depths)
+        keep = _frame_subset(len(gt.timestamps), spec.max_frames)
+        self.gt, self.timestamps = gt.depth[keep], gt.timestamps[keep]
+        traverse = open_traverse(spec.traverse, profile)
+        indices = traverse.index(self.timestamps)
+        self.images = np.stack([traverse.load_image(i, size=tuple(size)) for i in indices])
+
+    @property
+    def name(self) -> str:
+        return Path(self.spec.traverse).name
+
+    def score(self, encoder: nn.Module, decoder: nn.Module, disparity: str, depth_unit_m: float,
+              device: str | torch.device = "cpu", batch_size: int = 16) -> dict[str, float]:
+        """{val_abs_rel, val_rmse, val_a1} of G(E(I)) on the held-out frames; modes restored afterwards."""
+        from adfa.evaluation.evaluate import cap_key, evaluate_depths
+        from adfa.evaluation.protocols import get_protocol
+        from adfa.model import DepthPredictor
+        from adfa.predict import predict_batch
+
+        modes = [(m, m.training) for net in (encoder, decoder) for m in net.modules()]
+        try:
+            predictor = DepthPredictor(encoder, decoder, self.images.shape[1:3], disparity, device, depth_unit_m)
+            pred = np.concatenate([predict_batch(predictor, self.images[i:i + batch_size])
+                                   for i in range(0, len(self.images), batch_size)])
+        finally:
+            for module, training in modes:
+                module.training = training
+        evaluation = evaluate_depths(self.gt, pred, get_protocol("monodepth2"), [self.spec.cap], self.timestamps,
+                                     f"validation on {self.spec.traverse} vs {self.spec.gt_depths}")
+        metrics = evaluation.caps[cap_key(self.spec.cap)].metrics
+        return {key: metrics[name] for name, key in VAL_KEYS.items()}
+
+    def record(self, step: int, samples: int, metrics: dict[str, float]) -> dict:
+        """The log record of one validation: step, samples seen, the traverse and the metrics."""
+        return {"step": step, "samples": samples, "val_traverse": self.name, **metrics}
+
+
+def add_validation_arguments(parser, example: str) -> None:
+    """The trainers' --val-* flags; validation is off unless --val-gt is given."""
+    parser.add_argument("--val-traverse", metavar="NAME", default=example,
+                        help=f"held-out traverse scored during training (default {example}; needs --val-gt)")
+    parser.add_argument("--val-gt", metavar="NPZ", help="its GT (adfa export-gt): turns held-out validation on")
+    parser.add_argument("--val-every", type=int, default=500, metavar="STEPS", help="steps between validations")
+    parser.add_argument("--val-frames", type=int, default=500, metavar="N",
+                        help="at most this many GT frames, spread over the split")
+
+
+def validation_from_args(args, profile: str, size: tuple[int, int]) -> HeldOutDepth | None:
+    """The HeldOutDepth the --val-* flags ask for, loaded at `size`, or None without --val-gt."""
+    if not args.val_gt:
+        return None
+    spec = ValidationSpec(args.val_traverse, args.val_gt, args.val_every, args.val_frames)
+    return HeldOutDepth(spec, profile, size)

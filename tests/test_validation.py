@@ -1,0 +1,70 @@
+"""Held-out validation during training: train-day logs the day-test error from step 0, every N steps and at
+the end, against the GT file, with the networks' train/eval modes left as they were."""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from adfa.cli_tools import UserError
+from adfa.commands import export_gt, train_day
+from adfa.evaluation.depth_files import load_gt_depths
+from adfa.nets.depth_decoder import DepthDecoder
+from adfa.nets.resnet import ResNetEncoder
+from adfa.runs import RunDir
+from adfa.training.validation import HeldOutDepth, ValidationSpec, _frame_subset
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def parse(module, *argv):
+    parser = argparse.ArgumentParser()
+    module.configure(parser)
+    return parser.parse_args([str(a) for a in argv])
+
+
+@pytest.fixture(scope="module")
+def day_test_gt(tiny_town, tmp_path_factory):
+    out = tmp_path_factory.mktemp("gt") / "day-test.npz"
+    export_gt.run(parse(export_gt, "--traverse", tiny_town / "day-test", "--split",
+                        tiny_town / "splits" / "day-test.txt", "--out", out))
+    return out
+
+
+def test_train_day_logs_held_out_error(tiny_town, day_test_gt, tmp_path):
+    out = tmp_path / "run"
+    train_day.run(parse(train_day, "--traverse", tiny_town / "day-train", "--profile", "tiny", "--steps", 5,
+                        "--poses", "vo", "--val-traverse", tiny_town / "day-test", "--val-gt", day_test_gt,
+                        "--val-every", 2, "--out", out))
+    val = [r for r in RunDir(out).read_log() if "val_abs_rel" in r]
+    assert [r["step"] for r in val] == [0, 2, 4, 5]
+    assert [r["samples"] for r in val] == [0, 4, 8, 10]  # tiny: batch 2
+    assert all(r["val_traverse"] == "day-test" and 0 < r["val_abs_rel"] < 5 and 0 <= r["val_a1"] <= 1
+               for r in val)
+    assert len({r["val_abs_rel"] for r in val}) > 1  # the weights changed between validations
+
+
+def test_validation_restores_each_module_mode(tiny_town, day_test_gt):
+    spec = ValidationSpec(str(tiny_town / "day-test"), str(day_test_gt), every=1, max_frames=3)
+    held_out = HeldOutDepth(spec, "tiny", (64, 64))
+    assert held_out.images.shape == (3, 64, 64, 3)
+    assert set(held_out.timestamps) <= set(load_gt_depths(day_test_gt).timestamps)
+    encoder, decoder = ResNetEncoder(18), DepthDecoder(ResNetEncoder(18).num_ch_enc)
+    encoder.train()
+    encoder.bn1.eval()  # F_n's BatchNorm stays in eval mode while it trains
+    before = [m.training for m in encoder.modules()]
+    metrics = held_out.score(encoder, decoder, "monodepth2", 20.0)
+    assert [m.training for m in encoder.modules()] == before and decoder.training
+    assert set(metrics) == {"val_abs_rel", "val_rmse", "val_a1"} and np.isfinite(list(metrics.values())).all()
+
+
+def test_frame_subset_spreads_over_the_split():
+    assert list(_frame_subset(10, 3)) == [0, 4, 9]
+    assert list(_frame_subset(4, 10)) == [0, 1, 2, 3]
+
+
+def test_bad_validation_settings_are_named(tmp_path):
+    with pytest.raises(UserError, match="missing.npz: ground-truth file for validation not found"):
+        ValidationSpec("day-test", str(tmp_path / "missing.npz"), every=10).check()
+    with pytest.raises(UserError, match="must be positive"):
+        ValidationSpec("day-test", str(tmp_path / "x.npz"), every=0).check()

@@ -110,13 +110,15 @@ def _init_clusters(net: _Trainable, conv4: torch.Tensor, cfg: NetVLADTrainConfig
 
 
 def mine_triplets(positions: np.ndarray, vlads: np.ndarray, cfg: NetVLADTrainConfig,
-                  rng: np.random.Generator) -> list[tuple[int, int, np.ndarray]]:
+                  rng: np.random.Generator, groups: np.ndarray | None = None) -> list[tuple[int, int, np.ndarray]]:
     """(query, best positive, hardest negatives) for every frame that has positives and enough negatives
-    and whose negatives violate the margin (the others give no gradient)."""
+    and whose negatives violate the margin (the others give no gradient). With `groups` (the traverse of each
+    frame), positives come from another traverse only: the same place under other cars and sun."""
     triplets = []
     for q in rng.permutation(len(positions)):
         gps = np.linalg.norm(positions - positions[q], axis=1)
-        pos = np.flatnonzero((gps <= cfg.pos_radius_m) & (np.arange(len(positions)) != q))
+        other = np.arange(len(positions)) != q if groups is None else groups != groups[q]
+        pos = np.flatnonzero((gps <= cfg.pos_radius_m) & other)
         neg = np.flatnonzero(gps > cfg.neg_radius_m)
         if not len(pos) or len(neg) < cfg.n_neg:
             continue
@@ -136,16 +138,29 @@ def triplet_loss(q: torch.Tensor, p: torch.Tensor, n: torch.Tensor, margin: floa
     return torch.relu(d_pos + margin - d_neg).mean()
 
 
+def held_out_recall(net: _Trainable, queries: torch.Tensor, database: torch.Tensor, query_xy: np.ndarray,
+                    database_xy: np.ndarray, device, radius_m: float = 25.0) -> float:
+    """R@1 at `radius_m` of held-out queries against a held-out database (cached conv4 maps of each), by
+    nearest NetVLAD descriptor: the share of queries whose best match lies within the radius."""
+    q, d = _vlads(net, queries, device).numpy(), _vlads(net, database, device).numpy()
+    best = np.argmin(((q ** 2).sum(1)[:, None] - 2 * q @ d.T + (d ** 2).sum(1)[None]), axis=1)
+    return float(np.mean(np.linalg.norm(query_xy - database_xy[best], axis=1) <= radius_m))
+
+
 def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTrainConfig, profile: str,
                   vgg_weights: str | Path | None = None, device: str = "cpu",
-                  log: Callable[[str], None] = print) -> Path:
-    """Train (or resume, or reuse) NetVLAD on `frames` (a vpr_night Frames set) in run folder `out`;
-    returns the Patch-NetVLAD-format checkpoint."""
+                  log: Callable[[str], None] = print, validation=None) -> Path:
+    """Train (or resume, or reuse) NetVLAD on `frames` (one vpr_night Frames set, or several traverses of the
+    same streets: then each query's positives come from the other traverses) in run folder `out`; returns
+    the Patch-NetVLAD-format checkpoint. `validation` = (queries, database) Frames of held-out streets: their
+    R@1 at 25 m is logged before training and after every epoch (`val_r1`)."""
     from tqdm import tqdm
 
+    sets = list(frames) if isinstance(frames, (list, tuple)) else [frames]
     run = RunDir(out)
     final = run.path / FINAL
-    config = {**config_to_dict(cfg), "size": list(size), "frames": frames.source,
+    config = {**config_to_dict(cfg), "size": list(size), "frames": [f.source for f in sets],
+              "validation": [f.source for f in validation] if validation else None,
               "vgg_weights": str(vgg_weights) if vgg_weights else None}
     run.create(KIND, config, profile, cfg.seed, resume=True)
     if final.exists():
@@ -160,25 +175,38 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
     net = _Trainable(model)
     optimiser = torch.optim.SGD(net.parameters(), lr=cfg.lr, momentum=cfg.momentum,
                                 weight_decay=cfg.weight_decay)
-    log(f"netvlad: caching conv1-conv4 of {len(frames)} frames of {frames.name} at {size[0]}x{size[1]}")
-    conv4 = _conv4_cache(model, frames.batches(size, 16), device)
+    names = " + ".join(f"{len(f)} frames of {f.name}" for f in sets)
+    log(f"netvlad: caching conv1-conv4 of {names} at {size[0]}x{size[1]}")
+    conv4 = torch.cat([_conv4_cache(model, f.batches(size, 16), device) for f in sets])
+    positions = np.concatenate([f.positions for f in sets])
+    groups = np.repeat(np.arange(len(sets)), [len(f) for f in sets]) if len(sets) > 1 else None
+    val_maps = [_conv4_cache(model, f.batches(size, 16), device) for f in validation] if validation else None
+
+    def validate(epoch: int, tuples: int) -> None:
+        if validation:
+            r1 = held_out_recall(net, *val_maps, validation[0].positions, validation[1].positions, device)
+            run.log({"epoch": epoch, "samples": tuples, "val_r1": r1})
+            log(f"netvlad epoch {epoch}: held-out R@1 at 25 m {100 * r1:.1f}% ({validation[0].name} against "
+                f"{validation[1].name})")
+
     latest = run.latest_checkpoint()
     if latest is None:
         log("netvlad: centroids by faiss k-means")
         _init_clusters(net, conv4, cfg, device)
-        done = 0
-        save_checkpoint(run.checkpoint_path(0), KIND, {"model": model.state_dict()}, {"epoch": 0})
+        done, tuples = 0, 0
+        save_checkpoint(run.checkpoint_path(0), KIND, {"model": model.state_dict()}, {"epoch": 0, "tuples": 0})
+        validate(0, 0)
     else:
         state, meta = load_checkpoint(latest, KIND, map_location=device)
         model.load_state_dict(state["model"])
         if "optimiser" in state:
             optimiser.load_state_dict(state["optimiser"])
-        done = meta["epoch"]
+        done, tuples = meta["epoch"], meta.get("tuples", 0)
         log(f"netvlad: resuming after epoch {done} ({latest.name})")
     rng = np.random.default_rng(cfg.seed + done)
     for epoch in range(done + 1, cfg.epochs + 1):
         net.train()
-        triplets = mine_triplets(frames.positions, _vlads(net, conv4, device).numpy(), cfg, rng)
+        triplets = mine_triplets(positions, _vlads(net, conv4, device).numpy(), cfg, rng, groups)
         losses = []
         bar = tqdm(range(0, len(triplets), cfg.batch_size), desc=f"netvlad epoch {epoch}/{cfg.epochs}",
                    unit="step")
@@ -192,17 +220,23 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
             optimiser.step()
             losses.append(loss.item())
             bar.set_postfix(loss=f"{loss.item():.4f}")
-        record = {"epoch": epoch, "triplets": len(triplets), "loss": float(np.mean(losses)) if losses else None}
+        tuples += len(triplets)
+        record = {"epoch": epoch, "samples": tuples, "triplets": len(triplets),
+                  "loss": float(np.mean(losses)) if losses else None}
         run.log(record)
+        net.eval()
+        validate(epoch, tuples)
         save_checkpoint(run.checkpoint_path(epoch), KIND, {"model": model.state_dict(),
-                                                           "optimiser": optimiser.state_dict()}, {"epoch": epoch})
+                                                           "optimiser": optimiser.state_dict()},
+                        {"epoch": epoch, "tuples": tuples})
     net.eval()
-    keep = np.linspace(0, len(frames) - 1, min(len(frames), cfg.max_pca_frames)).round().astype(np.int64)
+    count = len(conv4)
+    keep = np.linspace(0, count - 1, min(count, cfg.max_pca_frames)).round().astype(np.int64)
     num_pcs = model.set_wpca(_vlads(net, conv4[keep], device).numpy(), cfg.num_pcs)
     log(f"netvlad: whitening PCA to {num_pcs} dimensions on {len(keep)} frames")
     with atomic_path(final) as tmp:
         torch.save({"num_pcs": num_pcs, "state_dict": model.cpu().state_dict()}, tmp)
-    write_json(run.path / "trained.json", {"frames": len(frames), "traverse": frames.source,
+    write_json(run.path / "trained.json", {"frames": count, "traverse": " + ".join(f.source for f in sets),
                                            "epochs": cfg.epochs, "num_pcs": num_pcs,
                                            "vgg_init": str(vgg_weights) if vgg_weights else "random init"})
     load_patchnetvlad(final)   # the file must load as any Patch-NetVLAD checkpoint does

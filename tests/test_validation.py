@@ -5,13 +5,16 @@ import argparse
 
 import numpy as np
 import pytest
+from depth_fixtures import make_day_run
 
 from adfa.cli_tools import UserError
-from adfa.commands import export_gt, train_day
+from adfa.commands import export_gt, train_day, train_night
 from adfa.evaluation.depth_files import load_gt_depths
+from adfa.model import load_predictor
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
+from adfa.train_day.config import PROFILES
 from adfa.training.validation import HeldOutDepth, ValidationSpec, _frame_subset
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -68,3 +71,29 @@ def test_bad_validation_settings_are_named(tmp_path):
         ValidationSpec("day-test", str(tmp_path / "missing.npz"), every=10).check()
     with pytest.raises(UserError, match="must be positive"):
         ValidationSpec("day-test", str(tmp_path / "x.npz"), every=0).check()
+
+
+@pytest.fixture(scope="module")
+def night_test_gt(tiny_town, tmp_path_factory):
+    out = tmp_path_factory.mktemp("gt") / "night-test.npz"
+    export_gt.run(parse(export_gt, "--traverse", tiny_town / "night-test", "--split",
+                        tiny_town / "splits" / "night-test.txt", "--out", out))
+    return out
+
+
+def test_train_night_logs_held_out_error_through_the_frozen_decoder(tiny_town, night_test_gt, tmp_path):
+    day_run = make_day_run(tmp_path / "day", PROFILES["tiny"])
+    out = tmp_path / "adfa"
+    train_night.run(parse(train_night, "--day-model", day_run, "--day", tiny_town / "day-train", "--night",
+                          tiny_town / "night-train", "--profile", "tiny", "--steps", 3, "--night-learning-rate",
+                          "1e-3", "--val-traverse", tiny_town / "night-test", "--val-gt", night_test_gt,
+                          "--val-every", 2, "--out", out))
+    val = [r for r in RunDir(out).read_log() if "val_abs_rel" in r]
+    assert [r["step"] for r in val] == [0, 2, 3] and val[0]["val_traverse"] == "night-test"
+    # step 0 is the unadapted day model: the same error as G_d(F_d) on the same frames
+    held_out = HeldOutDepth(ValidationSpec(str(tiny_town / "night-test"), str(night_test_gt), every=1), "tiny",
+                            (64, 64))
+    day = load_predictor(day_run)
+    assert held_out.score(day.encoder, day.decoder, day.disparity, day.depth_unit_m)["val_abs_rel"] == \
+        pytest.approx(val[0]["val_abs_rel"], rel=1e-5)
+    assert val[-1]["val_abs_rel"] != val[0]["val_abs_rel"]

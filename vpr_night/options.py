@@ -38,8 +38,9 @@ def add_common(parser: argparse.ArgumentParser, methods_default: tuple[str, ...]
                              "sem-c5=ResNet101 or LW-RefineNet, vgg16=torchvision VGG16 (to train NetVLAD)")
     parser.add_argument("--day-model", type=Path, help="day-depth run (F_d; default: the night run's day model)")
     parser.add_argument("--night-model", type=Path, help="night-encoder run (F_n)")
-    parser.add_argument("--train-traverse", default="day-train",
-                        help="where NetVLAD trains without --weights nv=FILE")
+    parser.add_argument("--train-traverse", nargs="+", default=["day-train", "day-train-2"], metavar="NAME",
+                        help="day traverses of the same streets NetVLAD trains on without --weights nv=FILE "
+                             "(GPS positives across them)")
     parser.add_argument("--device", default="cpu")
 
 
@@ -75,7 +76,7 @@ def context(args, config: VPRConfig):
     return Context(device=args.device, weights=parse_weights(args.weights), day_model=args.day_model,
                    night_model=args.night_model, workdir=args.workdir, profile=args.profile,
                    size=(config.height, config.width),
-                   train_frames=lambda: frames_for(args, args.train_traverse, config))
+                   train_frames=lambda: [frames_for(args, t, config) for t in args.train_traverse])
 
 
 @contextlib.contextmanager

@@ -9,6 +9,7 @@ HELP = "train the night encoder F_n against per-stage PatchGAN discriminators (A
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.train_night.sources import add_source_arguments
+    from adfa.training.validation import add_validation_arguments
 
     add_source_arguments(parser)
     parser.add_argument("--adapt-stages", metavar="LIST",
@@ -18,7 +19,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="adversarial: ADFA (paper eq. 3); paired: a reference, not ADFA, that matches "
                              "F_n(night frame) to F_d(the same frame by day), with --day the night traverse's day "
                              "twin (adfa make-town --day-twins; e.g. --day night-train-by-day)")
-    parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
+    parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
     parser.add_argument("--steps", type=int, help="override the profile's number of steps")
     parser.add_argument("--batch-size", type=int, help="override the profile's batch size")
     parser.add_argument("--learning-rate", type=float, dest="lr",
@@ -36,6 +37,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="RUN", help="the night-encoder run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_validation_arguments(parser, "night-test")
 
 
 def run(args: argparse.Namespace) -> None:
@@ -46,6 +48,7 @@ def run(args: argparse.Namespace) -> None:
     from adfa.train_night.loop import CURVE_FILE, train_night
     from adfa.train_night.networks import parse_stages
     from adfa.train_night.sources import open_sources
+    from adfa.training.validation import FrozenDecoderValidation, validation_from_args
 
     stages = parse_stages(args.adapt_stages) if args.adapt_stages else None
     if stages is None and args.objective == "paired":
@@ -62,8 +65,10 @@ def run(args: argparse.Namespace) -> None:
             raise UserError(f"{flag} must be positive, got {getattr(config, name)}")
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
     run_dir = RunDir(args.out)
+    held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size)
+    validation = None if held_out is None else FrozenDecoderValidation(held_out, sources.day_predictor)
     train_night(run_dir, sources.day_predictor.encoder, sources.day_images, sources.night_images, config,
-                sources.record, args.profile, resume=args.resume, device=args.device)
+                sources.record, args.profile, resume=args.resume, device=args.device, validation=validation)
     stages_text = ",".join(map(str, config.adapt_stages))
     print(f"night encoder ({config.objective}): {run_dir.path} (adapted stages {stages_text}); training curve "
           f"{run_dir.path / CURVE_FILE}")

@@ -132,6 +132,21 @@ class Traverse:
             depth = cv2.resize(depth, (size[1], size[0]), interpolation=cv2.INTER_NEAREST_EXACT)
         return depth
 
+    def semantic(self, i: int, size: tuple[int, int] | None = None) -> np.ndarray:
+        """uint8 HxW class ids (adfa.town.classes; 255: none) from semantic/<ts>.png, nearest-resized."""
+        import cv2
+
+        path = self.path / "semantic" / f"{int(self.timestamps[i])}.png"
+        if not path.exists():
+            raise UserError(f"{path}: semantic label file not found (the night town writes semantic/)")
+        labels = read_png(path)
+        if labels.ndim != 2 or labels.dtype != np.uint8:
+            raise UserError(f"{path}: semantic labels must be an 8-bit single-channel PNG, got {labels.dtype} "
+                            f"{labels.shape}")
+        if size is not None and tuple(size) != labels.shape:
+            labels = cv2.resize(labels, (size[1], size[0]), interpolation=cv2.INTER_NEAREST_EXACT)
+        return labels
+
     def intrinsics(self, size: tuple[int, int] | None = None, crop: str | None = None) -> np.ndarray:
         """3x3 float64 pixel intrinsics of `load_image(i, size, crop)`.
 

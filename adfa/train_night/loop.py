@@ -19,6 +19,7 @@ from adfa.training.batches import endless_batches
 from adfa.training.checkpoints import json_config, resume_point, save_latest, step_records
 from adfa.training.curves import plot_curves
 from adfa.training.schedule import halving_factor, set_lr
+from adfa.training.validation import FrozenDecoderValidation
 
 KIND = "night-encoder"
 CURVE_FILE = "curves.png"
@@ -26,11 +27,14 @@ CURVE_FILE = "curves.png"
 
 def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_images: Dataset,
                 config: NightConfig, sources: dict[str, Any], profile: str, resume: bool = False,
-                device: str = "cpu", progress: bool = True) -> NightNetworks:
+                device: str = "cpu", progress: bool = True,
+                validation: FrozenDecoderValidation | None = None) -> NightNetworks:
     """Adapt F_n (a copy of `day_encoder`) to `night_images` against D_i fed F_d(`day_images`).
 
     run.json's config is `sources` (the day run `day_model`, the traverses, the input size) plus this
-    config under "train"; with `resume` the newest checkpoint is continued. Returns the networks after the last step.
+    config under "train"; with `resume` the newest checkpoint is continued. With `validation`, the held-out
+    error of G_d(F_n) is logged at step 0 (the unadapted day model), every `validation.every` steps and at the
+    end. Returns the networks after the last step.
     """
     paired = config.objective == "paired"
     if paired:
@@ -55,7 +59,15 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
                                     config.num_workers, device)
     means = RunningMeans()
     monitor = CollapseMonitor(keys, config.collapse_accuracy, config.collapse_patience)
+    def validate(done: int) -> None:
+        if validation is not None:
+            record = validation.record(nets.night_encoder, done, done * config.batch_size)
+            run.log(record)
+            tqdm.write(f"step {done}: {validation.held_out.name} Abs Rel {record['val_abs_rel']:.4f}")
+
     update.train_mode()
+    if start == 0:
+        validate(0)
     bar = tqdm(range(start, config.steps), initial=start, total=config.steps, desc="train-night",
                unit="step", dynamic_ncols=True, disable=not progress)
     for step in bar:
@@ -72,6 +84,8 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
                 run.log({"step": done, **event})
                 tqdm.write(f"warning: step {done}: {event['message']}", file=sys.stderr)
             bar.set_postfix_str(_postfix(record, keys))
+        if validation is not None and (done % validation.every == 0 or done == config.steps):
+            validate(done)
         if done % config.checkpoint_every == 0 or done == config.steps:
             save_latest(run, KIND, done, update.state(), {"total_steps": config.steps,
                                                            "adapt_stages": list(config.adapt_stages)})
@@ -99,6 +113,10 @@ def write_curves(run: RunDir) -> None:
     if not records:
         return
     acc_keys = sorted(k for k in records[-1] if k.startswith("acc_"))
-    plot_curves(records, {"losses (eq. 3)": ["loss_d", "loss_fn"], "discriminator accuracy": acc_keys},
-                run.path / CURVE_FILE, f"train-night: {run.path.name}", hlines={"discriminator accuracy": 0.5})
+    panels = {"losses (eq. 3)": ["loss_d", "loss_fn"], "discriminator accuracy": acc_keys}
+    held_out = step_records(run, "val_abs_rel")
+    if held_out:
+        panels["held-out Abs Rel"] = ["val_abs_rel"]
+    plot_curves(records + held_out, panels, run.path / CURVE_FILE, f"train-night: {run.path.name}",
+                hlines={"discriminator accuracy": 0.5})
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -88,6 +89,23 @@ class HeldOutDepth:
     def record(self, step: int, samples: int, metrics: dict[str, float]) -> dict:
         """The log record of one validation: step, samples seen, the traverse and the metrics."""
         return {"step": step, "samples": samples, "val_traverse": self.name, **metrics}
+
+
+@dataclasses.dataclass
+class FrozenDecoderValidation:
+    """The held-out error of an encoder in training read through a frozen decoder: G_d(F_n(I)) in train-night."""
+
+    held_out: HeldOutDepth
+    predictor: Any  # the frozen day model's adfa.model.DepthPredictor (G_d, its disparity range and unit)
+
+    @property
+    def every(self) -> int:
+        return self.held_out.spec.every
+
+    def record(self, encoder: nn.Module, step: int, samples: int) -> dict:
+        p = self.predictor
+        return self.held_out.record(step, samples, self.held_out.score(encoder, p.decoder, p.disparity,
+                                                                       p.depth_unit_m, p.device))
 
 
 def add_validation_arguments(parser, example: str) -> None:

@@ -27,7 +27,7 @@ class Context:
     workdir: Path = Path("runs/vpr")   # where baselines trained here are kept
     profile: str = "demo"
     size: tuple[int, int] = (64, 128)  # (H, W) every method describes
-    train_frames: Callable[[], Any] | None = None  # day-train Frames, for NetVLAD without a weights file
+    train_frames: Callable[[], Any] | None = None  # [day-train Frames, ...], for NetVLAD without a weights file
 
 
 class BaseExtractor:

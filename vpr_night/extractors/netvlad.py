@@ -1,7 +1,7 @@
 """`nv` (VGG16 + NetVLAD 64 clusters + whitening PCA, 4096-d) and `nv-c5` (the same VGG16's conv5_3, flattened).
 
 Weights: a Patch-NetVLAD `.pth.tar` from a local file (`--weights nv=FILE`, used by both methods); without
-one, NetVLAD is trained here on the day-train traverse (baselines.netvlad_train), starting from ImageNet VGG16
+one, NetVLAD is trained here on the day-train traverses (baselines.netvlad_train), starting from ImageNet VGG16
 if `--weights vgg16=FILE` is given, else from random init. ImageNet normalisation (torchvision). nv-c5 is
 conv5_3 before ReLU, 512 (H/16) (W/16)-d (131,072 at 128x256), L2-normalised; nv is L2-normalised WPCA output
 (4096-d, or fewer when WPCA was fitted on fewer frames).
@@ -33,8 +33,8 @@ class Extractor(BaseExtractor):
         from baselines.netvlad_train import PROFILES, train_netvlad
 
         if self.ctx.train_frames is None:
-            raise UserError("nv/nv-c5 without --weights nv=FILE train NetVLAD on the town's day-train traverse, "
-                            "which is not available here; pass --train-traverse or a Patch-NetVLAD checkpoint")
+            raise UserError("nv/nv-c5 without --weights nv=FILE train NetVLAD on the town's day-train traverses, "
+                            "which are not available here; pass --train-traverse or a Patch-NetVLAD checkpoint")
         frames = self.ctx.train_frames()
         vgg = self.ctx.weights.get("vgg16")
         cfg = PROFILES[self.ctx.profile]
@@ -42,7 +42,8 @@ class Extractor(BaseExtractor):
         path = train_netvlad(frames, run_dir, self.ctx.size, cfg, self.ctx.profile, vgg, self.ctx.device)
         trained = read_json(run_dir / "trained.json")
         init = f"ImageNet VGG16 {vgg.name}" if vgg else "random-init VGG16"
-        return path, (f"trained here on {frames.name} ({len(frames)} frames, {cfg.epochs} epochs, {init}, "
+        names = " + ".join(f.name for f in frames)
+        return path, (f"trained here on {names} ({trained['frames']} frames, {cfg.epochs} epochs, {init}, "
                       f"WPCA {trained['num_pcs']})")
 
     def fingerprint(self):

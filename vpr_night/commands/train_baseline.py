@@ -1,0 +1,90 @@
+"""Train a place-recognition baseline for its own task on the town's day traverses, when no published
+weights are at hand: NetVLAD (GPS positives across day traverses of the same streets), Obj-C5's ResNet50
+(object recognition on crops) or Sem-C5's ResNet101 (semantic segmentation). Each logs a held-out score during
+training and writes a weights file that `vpr-night index/query --weights METHOD=FILE` takes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+HELP = "train NetVLAD, Obj-C5 or Sem-C5 for its own task on day traverses (weights for --weights)"
+METHODS = ("nv", "obj-c5", "sem-c5")
+
+
+def configure(parser) -> None:
+    from adfa.config import PROFILE_NAMES
+
+    parser.add_argument("--method", required=True, choices=METHODS,
+                        help="nv: NetVLAD (for nv and nv-c5); obj-c5: ResNet50 classifier; sem-c5: ResNet101 "
+                             "segmenter")
+    parser.add_argument("--traverse", nargs="+", default=["day-train", "day-train-2"], metavar="NAME",
+                        help="day training traverses (night-town names or folders); nv needs two of the same "
+                             "streets for its cross-traverse positives")
+    parser.add_argument("--val-traverse", default="day-test", metavar="NAME",
+                        help="held-out traverse scored during training (nv: its queries)")
+    parser.add_argument("--val-database", default="day-ref", metavar="NAME",
+                        help="nv only: the held-out references the --val-traverse queries are matched against")
+    parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
+    parser.add_argument("--steps", type=int, help="override the profile's steps (obj-c5, sem-c5)")
+    parser.add_argument("--vgg16", type=Path, help="nv: start from this torchvision VGG16 state_dict")
+    parser.add_argument("--out", required=True, type=Path, help="the run folder (resumed when it exists)")
+    parser.add_argument("--device", default="cpu")
+
+
+def _traverses(names, profile: str):
+    from adfa.data import Traverse, resolve_traverse
+
+    return [Traverse(resolve_traverse(name, profile)) for name in names]
+
+
+def _train_netvlad(args) -> Path:
+    from baselines.netvlad_train import PROFILES, train_netvlad
+    from vpr_night.config import PROFILES as VPR_PROFILES
+    from vpr_night.frames import traverse_folder, traverse_frames
+
+    vpr = VPR_PROFILES[args.profile]
+
+    def frames(name):
+        return traverse_frames(traverse_folder(name, profile=args.profile), vpr.spacing_m)
+
+    validation = (frames(args.val_traverse), frames(args.val_database))
+    return train_netvlad([frames(t) for t in args.traverse], args.out, (vpr.height, vpr.width),
+                         PROFILES[args.profile], args.profile, args.vgg16, args.device, validation=validation)
+
+
+def _train_supervised(args) -> Path:
+    import dataclasses
+
+    from adfa.config import select_profile
+    from adfa.runs import RunDir
+    from baselines.supervised import train_supervised
+
+    train, held_out = _traverses(args.traverse, args.profile), _traverses([args.val_traverse], args.profile)
+    if args.method == "obj-c5":
+        from baselines.obj_c5_train import PROFILES, collect_crops, object_task
+
+        data, config = select_profile(PROFILES, args.profile)
+        config = dataclasses.replace(config, steps=args.steps or config.steps)
+        task = object_task(collect_crops(train, data.max_frames, data, "object crops"),
+                           collect_crops(held_out, data.val_frames, data, "held-out crops"), config)
+        sources = {"crops": dataclasses.asdict(data)}
+    else:
+        from baselines.sem_c5_train import PROFILES, collect_frames, segmentation_task
+
+        data, config = select_profile(PROFILES, args.profile)
+        config = dataclasses.replace(config, steps=args.steps or config.steps)
+        task = segmentation_task(collect_frames(train, data.max_frames, data.size, "labelled frames"),
+                                 collect_frames(held_out, data.val_frames, data.size, "held-out frames"), data,
+                                 config)
+        sources = {"segmentation": dataclasses.asdict(data)}
+    sources.update(traverses=[str(t.path) for t in train], val_traverse=str(held_out[0].path))
+    return train_supervised(RunDir(args.out), task, config, sources, args.profile, args.device)
+
+
+def run(args) -> None:
+    from adfa.cli_tools import UserError
+
+    if args.steps is not None and args.steps < 1:
+        raise UserError(f"--steps must be at least 1, got {args.steps}")
+    path = _train_netvlad(args) if args.method == "nv" else _train_supervised(args)
+    print(f"{args.method}: {path}\nuse it with: --weights {args.method}={path}")

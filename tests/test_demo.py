@@ -69,8 +69,29 @@ def test_run_stages_skips_done_stages_and_stops_on_failure(tmp_path):
 
 
 def test_unknown_profile_is_refused(tmp_path):
-    with pytest.raises(UserError, match="tiny or demo"):
+    with pytest.raises(UserError, match="tiny, demo, reference profile, not 'paper'"):
         build_stages("paper", tmp_path)
+
+
+def test_reference_profile_is_always_full_and_validates_its_trainers(tmp_path):
+    stages = {s.name: s.argv for s in build_stages("reference", tmp_path)}
+    assert {"ablate-stages", "adfa-other", "paired", "train-nv", "train-obj-c5", "train-sem-c5"} <= set(stages)
+    for name, gt in (("md2-day", "day-test"), ("md2-night", "night-test"), ("adfa", "night-test")):
+        argv = stages[name]
+        assert argv[argv.index("--val-gt") + 1] == str(tmp_path / "gt" / f"{gt}.npz")
+        assert argv[argv.index("--val-traverse") + 1] == gt
+    index = stages["vpr-index"]
+    assert f"--weights=obj-c5={tmp_path / 'runs' / 'baseline-obj-c5' / 'encoder.pth'}" in index
+    assert "obj-c5-untrained" in index and "sem-c5-untrained" in index
+
+
+def test_stop_after_runs_the_stages_up_to_it(tmp_path):
+    stages = build_stages("tiny", tmp_path)
+    ran = []
+    run_stages(stages, tmp_path, run=lambda s: ran.append(s.name), log=lambda _: None, stop_after="day-twins")
+    assert ran == ["town", "day-twins"]
+    with pytest.raises(UserError, match="--stop-after 'nope': no such stage; the stages are town, day-twins"):
+        run_stages(stages, tmp_path, run=lambda s: None, log=lambda _: None, stop_after="nope")
 
 
 def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):

@@ -9,9 +9,11 @@
 | nv-c5       | the same VGG16, conv5_3 before ReLU                | 512 (H/16)(W/16), L2                   |
 | obj-c5      | ResNet50, torchvision (ImageNet) weights           | layer4 flattened, 2048 (H/32)(W/32), L2|
 | sem-c5      | RefineNet's ResNet101 encoder                      | layer4 flattened, 2048 (H/32)(W/32), L2|
+| *-untrained | obj-c5 / sem-c5 at random init (a control)         | same                                   |
 
 Images are resized to the profile's size (the same for every method) and given in [0, 1]; each network
 applies its own input normalisation (Monodepth2's for the depth encoders, ImageNet's for the others).
+Obj-C5 and Sem-C5 weights trained here for their own task come from `vpr-night train-baseline`.
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ confs: dict[str, dict[str, Any]] = {
     "nv-c5": {"extractor": "netvlad", "label": "NV-C5", "output": "conv5"},
     "obj-c5": {"extractor": "resnet_c5", "label": "Obj-C5", "depth": 50},
     "sem-c5": {"extractor": "resnet_c5", "label": "Sem-C5", "depth": 101},
+    # controls: the same networks at their fixed random initialisation, whatever --weights holds
+    "obj-c5-untrained": {"extractor": "resnet_c5", "label": "Obj-C5 (untrained)", "depth": 50, "untrained": True},
+    "sem-c5-untrained": {"extractor": "resnet_c5", "label": "Sem-C5 (untrained)", "depth": 101, "untrained": True},
 }
 DEFAULT_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
 

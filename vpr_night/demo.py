@@ -18,14 +18,22 @@ from adfa.paths import default_town_dir
 
 # The paper's Fig. 5 methods: ours, the unadapted day encoder, NetVLAD and its conv5, ResNet50, RefineNet.
 VPR_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
+# Obj-C5 and Sem-C5 are trained here (vpr-night train-baseline); their random-init networks stay as controls
+UNTRAINED_CONTROLS = ("obj-c5-untrained", "sem-c5-untrained")
 
 # Expected seconds per stage on the 2-core development machine (for the ETA line), by profile: the demo
 # profile's from its run of 2026-12-14 (report.md, "Timings per stage"), where nothing else ran.
 _ESTIMATES = {
-    "tiny": {"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "eval": 10, "vpr": 20},
-    "demo": {"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "eval": 30, "vpr": 150},
-    "reference": {"town": 1500, "train": 3600, "adapt": 1800, "cyclegan": 900, "eval": 120, "vpr": 600},
+    "tiny": {"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "baseline": 5, "eval": 10, "vpr": 20},
+    "demo": {"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "baseline": 60, "eval": 30, "vpr": 150},
+    "reference": {"town": 700, "train": 3000, "adapt": 1500, "cyclegan": 900, "baseline": 500, "eval": 120,
+                  "vpr": 600},
 }
+# steps between held-out validations of the depth trainers
+VALIDATE_EVERY = {"tiny": 2, "demo": 100, "reference": 1000}
+# shorter runs where the reference study's budget asks for them (docs/results/reference.md)
+OTHER_TOWN_STEPS: dict[str, tuple[str, ...]] = {}
+ABLATION_STEPS: dict[str, tuple[str, ...]] = {}
 PROFILES = tuple(_ESTIMATES)
 
 
@@ -49,64 +57,107 @@ def _train(run: Path, argv: list[str]) -> tuple[str, ...]:
     return (*argv, "--out", str(run), *(["--resume"] if (run / "run.json").exists() else []))
 
 
-def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]:
-    """The demo's stages in order; `full` adds the stage ablation (Table 2), the other-town ADFA row and the
-    paired-feature reference. Table 1 always has the day model on night-test's day twin: the ceiling of any
-    adaptation of the night encoder."""
-    if profile not in _ESTIMATES:
-        raise UserError(f"the demo runs the {', '.join(_ESTIMATES)} profile, not {profile!r}")
-    est = _ESTIMATES[profile]
+def _validated(argv: list[str], traverse: str, gt: Path, every: int) -> list[str]:
+    """A trainer's argv with held-out validation on `traverse` against its GT file every `every` steps."""
+    return [*argv, "--val-traverse", traverse, "--val-gt", str(gt), "--val-every", str(every)]
+
+
+def _town_stages(profile: str, est: dict[str, float], gt: Path) -> list[Stage]:
+    """The town, its day twins and the GT files: night-test, day-test and day-train (the median-depth prior)."""
     town = default_town_dir(profile)
-    runs, gt, depth, vpr = workdir / "runs", workdir / "gt", workdir / "depth", workdir / "vpr"
     p = ["--profile", profile]
-    stages = [
+    return [
         Stage("town", "adfa", ("make-town", *p, "--preview"), est["town"]),
         Stage("day-twins", "adfa", ("make-town", *p, "--day-twins"), est["town"] / 3),
         *[Stage(f"gt-{name}", "adfa", ("export-gt", "--traverse", name, *p, "--split",
                                         str(town / "splits" / f"{name}.txt"), "--out", str(gt / f"{name}.npz")),
                 est["eval"] / 4)
-          for name in ("night-test", "day-test")],
-        Stage("md2-day", "adfa", _train(runs / "md2-day", ["train-day", "--traverse", "day-train", *p]),
-              est["train"]),
-        Stage("md2-night", "adfa", _train(runs / "md2-night", ["train-day", "--traverse", "night-train", *p]),
-              est["train"]),
-        Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p]),
-              est["adapt"]),
+          for name in ("night-test", "day-test", "day-train")],
+    ]
+
+
+def _training_stages(profile: str, est: dict[str, float], runs: Path, gt: Path) -> list[Stage]:
+    """The day models (day-train, night-train), ADFA and CycleGAN, each validated on held-out GT."""
+    p = ["--profile", profile]
+    every = VALIDATE_EVERY[profile]
+    night_val = _validated([], "night-test", gt / "night-test.npz", every)
+    return [
+        Stage("md2-day", "adfa", _train(runs / "md2-day", _validated(
+            ["train-day", "--traverse", "day-train", *p], "day-test", gt / "day-test.npz", every)),
+            est["train"]),
+        Stage("md2-night", "adfa", _train(runs / "md2-night", ["train-day", "--traverse", "night-train", *p,
+                                                               *night_val]), est["train"]),
+        Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p,
+                                                     *night_val]), est["adapt"]),
         Stage("cyclegan", "adfa", _train(runs / "cyclegan",
                                          ["train-cyclegan", "--day-model", str(runs / "md2-day"), *p]),
               est["cyclegan"]),
     ]
+
+
+def _baseline_stages(profile: str, est: dict[str, float], runs: Path) -> list[Stage]:
+    """NetVLAD, Obj-C5 and Sem-C5 trained for their own task on the day traverses (vpr-night train-baseline)."""
+    return [Stage(f"train-{method}", "vpr-night", ("train-baseline", "--method", method, "--profile", profile,
+                                                   "--out", str(runs / f"baseline-{method}")), est["baseline"])
+            for method in ("nv", "obj-c5", "sem-c5")]
+
+
+def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path, gt: Path,
+                 depth: Path) -> list[Stage]:
+    """Table 2, the other-town ADFA row and the paired-feature reference."""
+    p = ["--profile", profile]
+    other_town = workdir / "town-seed1"
+    return [
+        Stage("town-seed1", "adfa", ("make-town", *p, "--seed", "1", "--out", str(other_town)), est["town"]),
+        Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
+            "train-day", "--traverse", str(other_town / "day-train"), *p, *OTHER_TOWN_STEPS.get(profile, ())]),
+            est["train"]),
+        # the paper's ADFA-with-KITTI row: F_d, G_d and the D_i's day features from the other town
+        Stage("adfa-other", "adfa", _train(runs / "adfa-other", [
+            "train-night", "--day-model", str(runs / "md2-day-seed1"), "--day", str(other_town / "day-train"),
+            *p]), est["adapt"]),
+        Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
+                                        *ABLATION_STEPS.get(profile, ()), "--gt-depths", str(gt / "night-test.npz"),
+                                        "--out", str(depth / "ablation")), 4 * est["adapt"]),
+        Stage("paired", "adfa", _train(runs / "paired", [
+            "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
+            "night-train-by-day", *p]), est["adapt"]),
+    ]
+
+
+def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]:
+    """The demo's stages in order; `full` (always for the reference profile) adds the stage ablation
+    (Table 2), the other-town ADFA row and the paired-feature reference. Table 1 always has the day model on
+    night-test's day twin (the ceiling of any adaptation of the night encoder) and the median-depth prior."""
+    if profile not in _ESTIMATES:
+        raise UserError(f"the demo runs the {', '.join(_ESTIMATES)} profile, not {profile!r}")
+    full = full or profile == "reference"
+    est = _ESTIMATES[profile]
+    runs, gt, depth, vpr = workdir / "runs", workdir / "gt", workdir / "depth", workdir / "vpr"
+    p = ["--profile", profile]
+    stages = [*_town_stages(profile, est, gt), *_training_stages(profile, est, runs, gt),
+              *_baseline_stages(profile, est, runs)]
     other: list[str] = []
     if full:
-        other_town = workdir / "town-seed1"
-        stages += [
-            Stage("town-seed1", "adfa", ("make-town", *p, "--seed", "1", "--out", str(other_town)), est["town"]),
-            Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
-                "train-day", "--traverse", str(other_town / "day-train"), *p]), est["train"]),
-            # the paper's ADFA-with-KITTI row: F_d, G_d and the D_i's day features from the other town
-            Stage("adfa-other", "adfa", _train(runs / "adfa-other", [
-                "train-night", "--day-model", str(runs / "md2-day-seed1"), "--day", str(other_town / "day-train"),
-                *p]), est["adapt"]),
-            Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
-                                            "--gt-depths", str(gt / "night-test.npz"), "--out",
-                                            str(depth / "ablation")), 4 * est["adapt"]),
-            Stage("paired", "adfa", _train(runs / "paired", [
-                "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
-                "night-train-by-day", *p]), est["adapt"]),
-        ]
+        stages += _full_stages(profile, est, workdir, runs, gt, depth)
         other = ["--adfa-other", str(runs / "adfa-other"), "--paired", str(runs / "paired")]
     stages += [
         Stage("eval-day-test", "adfa", ("eval-depth", "--model", str(runs / "md2-day"), "--traverse", "day-test",
                                         *p, "--gt-depths", str(gt / "day-test.npz"), "--name", "Monodepth2 (Day)",
                                         "--json", str(depth / "day-test.json")), est["eval"] / 2),
+        Stage("eval-prior", "adfa", ("eval-depth", "--prior", str(gt / "day-train.npz"), "--gt-depths",
+                                     str(gt / "night-test.npz"), "--name", "prior",
+                                     "--json", str(depth / "prior.json")), est["eval"] / 4),
         Stage("compare", "adfa", ("compare", "--md2-day", str(runs / "md2-day"), "--md2-night",
                                   str(runs / "md2-night"), "--cyclegan", str(runs / "cyclegan"), "--adfa",
                                   str(runs / "adfa"), *other, "--day-twin", "night-test-by-day", *p,
                                   "--gt-depths", str(gt / "night-test.npz"),
                                   "--out", str(depth)), est["eval"]),
     ]
-    models = ("--method", *VPR_METHODS, "--day-model", str(runs / "md2-day"), "--night-model",
-              str(runs / "adfa"), "--train-traverse", "day-train", *p, "--workdir", str(vpr))
+    weights = [f"--weights={m}={runs / f'baseline-{m}' / f}" for m, f in
+               (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
+    models = ("--method", *VPR_METHODS, *UNTRAINED_CONTROLS, "--day-model", str(runs / "md2-day"), "--night-model",
+              str(runs / "adfa"), *weights, *p, "--workdir", str(vpr))
     stages += [
         Stage("vpr-index", "vpr-night", ("index", "--traverse", "day", *models), est["vpr"]),
         Stage("vpr-query", "vpr-night", ("query", "--traverse", "night", *models, "--save-matches", "6"),

@@ -16,7 +16,8 @@ from adfa.town.scene import load_scene
 from adfa.town.sensor import SensorModel
 
 TRAVERSE_COLOURS = {"day-train": "#1f77b4", "night-train": "#17becf", "day-test": "#2ca02c",
-                    "night-test": "#d62728", "day-ref": "#ff7f0e", "night-query": "#9467bd"}
+                    "night-test": "#d62728", "day-ref": "#ff7f0e", "night-query": "#9467bd",
+                    "day-train-2": "#aec7e8"}
 
 
 def depth_colours(depth: np.ndarray, far: float = 80.0) -> np.ndarray:

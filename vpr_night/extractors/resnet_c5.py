@@ -2,8 +2,8 @@
 
 Descriptor size 2048 (H/32) (W/32): 262,144 at 256x512, 16,384 at 64x128. ImageNet normalisation inside the
 encoder; L2 normalisation of the flattened map. The same encoder describes day and night images. Without a
-weights file the network is torchvision's random initialisation under a fixed seed, so that cached
-descriptors and indices stay valid between runs.
+weights file (and always for the `-untrained` controls) the network is torchvision's random initialisation
+under a fixed seed, so that cached descriptors and indices stay valid between runs.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from vpr_night.extractors import BaseExtractor, file_fingerprint
 class Extractor(BaseExtractor):
     def __init__(self, conf, ctx):
         super().__init__(conf, ctx)
-        path = ctx.weights.get(conf["method"])
+        path = None if conf.get("untrained") else ctx.weights.get(conf["method"])
         seed = conf.get("seed", 0)
         with torch.random.fork_rng():
             torch.manual_seed(seed)

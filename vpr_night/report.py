@@ -16,6 +16,7 @@ from adfa.evaluation.report import to_markdown
 from adfa.fileio import read_json, write_text
 from adfa.paths import default_town_dir
 from adfa.runs import code_version
+from vpr_night.learning_curves import curves_section
 from vpr_night.significance import percent, points, verdict
 
 _TRAINED_RUNS = ("md2-day", "md2-night", "adfa", "cyclegan", "md2-day-seed1", "adfa-other", "paired")
@@ -160,7 +161,8 @@ def write_report(profile: str, workdir: Path, stage_order: list[str] | None = No
              "## The night town", ""]
     lines += _picture(workdir, town / "preview.png", "Day and night of the same poses, depth and semantics")
     lines += _picture(workdir, town / "route-map.png", "The traverses of the town")
-    lines += _depth_section(workdir) + _vpr_section(workdir) + _runs_section(workdir, timings)
+    lines += _depth_section(workdir) + _vpr_section(workdir) + curves_section(workdir)
+    lines += _runs_section(workdir, timings)
     lines += ["## Timings per stage", "", "| stage | seconds |", "|---|---:|"]
     order = {name: i for i, name in enumerate(stage_order or [])}
     lines += [f"| {name} | {timings[name]:.1f} |" for name in sorted(timings, key=lambda n: order.get(n, len(order)))]

@@ -1,0 +1,96 @@
+"""Held-out scores of the demo's trainers against the samples they had seen: would more training have helped?
+
+Each trainer logs its held-out score during training (adfa.training.validation, baselines.supervised,
+baselines.netvlad_train). This module reads them from the run folders into one figure, one panel per run, and
+one table row per run: the score at the start, at its best and at the end, and the change over the last
+quarter of the samples seen, which says whether the curve had flattened.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from adfa.fileio import atomic_path
+from adfa.runs import RunDir
+
+# (run folder under runs/, logged key, what it measures, lower is better)
+CURVES = (("md2-day", "val_abs_rel", "Monodepth2 (Day): day-test Abs Rel", True),
+          ("md2-night", "val_abs_rel", "Monodepth2 (Night): night-test Abs Rel", True),
+          ("adfa", "val_abs_rel", "ADFA: night-test Abs Rel of G_d(F_n)", True),
+          ("baseline-nv", "val_r1", "NetVLAD: day-test R@1 at 25 m vs day-ref", False),
+          ("baseline-obj-c5", "val_class_accuracy", "Obj-C5: day-test class accuracy", False),
+          ("baseline-sem-c5", "val_miou", "Sem-C5: day-test mean IoU", False))
+
+
+def read_curve(run: Path, key: str) -> list[tuple[int, float]]:
+    """(samples seen, score) of a run's held-out records, one per sample count (a resumed run's last wins)."""
+    if not (run / "log.jsonl").exists():
+        return []
+    points = {r["samples"]: float(r[key]) for r in RunDir(run).read_log() if key in r and "samples" in r}
+    return sorted(points.items())
+
+
+def late_change(points: list[tuple[int, float]]) -> float | None:
+    """The score at the end minus the score a quarter of the samples earlier (None with fewer than 3 points)."""
+    if len(points) < 3:
+        return None
+    end = points[-1][0]
+    earlier = [s for n, s in points if n <= 0.75 * end]
+    return points[-1][1] - earlier[-1] if earlier else None
+
+
+def curve_rows(runs: Path) -> list[dict]:
+    """One row per run that logged held-out scores: first, best, last, samples and the late change."""
+    rows = []
+    for name, key, what, lower in CURVES:
+        points = read_curve(runs / name, key)
+        if not points:
+            continue
+        scores = [s for _, s in points]
+        change = late_change(points)
+        rows.append({"run": name, "what": what, "first": scores[0], "best": min(scores) if lower else max(scores),
+                     "last": scores[-1], "samples": points[-1][0], "late_change": change,
+                     "still_improving": change is not None and (change < -0.01 * abs(scores[-1]) if lower
+                                                                else change > 0.01 * abs(scores[-1]))})
+    return rows
+
+
+def plot_learning_curves(runs: Path, path: Path) -> Path | None:
+    """learning-curves.png: one panel per run with held-out scores, against samples seen; None if none."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    found = [(what, read_curve(runs / name, key)) for name, key, what, _ in CURVES]
+    found = [(what, points) for what, points in found if points]
+    if not found:
+        return None
+    fig, axes = plt.subplots(1, len(found), figsize=(4.2 * len(found), 3.4), squeeze=False)
+    for ax, (what, points) in zip(axes[0], found, strict=True):
+        ax.plot(*zip(*points, strict=True), marker="o", ms=3)
+        ax.set_title(what, fontsize=9)
+        ax.set_xlabel("training samples seen")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    plt.close(fig)
+    return path
+
+
+def curves_section(workdir: Path) -> list[str]:
+    """The report's learning-curve section: the figure and the table (empty where no run logged scores)."""
+    rows = curve_rows(workdir / "runs")
+    if not rows:
+        return []
+    figure = plot_learning_curves(workdir / "runs", workdir / "learning-curves.png")
+    lines = ["## Learning curves", "", f"![held-out scores against samples seen]({figure.name})", "",
+             "| run | held-out score | first | best | last | samples seen | change over the last quarter |",
+             "|---|---|---:|---:|---:|---:|---|"]
+    for r in rows:
+        change = "n/a" if r["late_change"] is None else (
+            f"{r['late_change']:+.4f} ({'still improving' if r['still_improving'] else 'flat'})")
+        lines.append(f"| {r['run']} | {r['what']} | {r['first']:.4f} | {r['best']:.4f} | {r['last']:.4f} | "
+                     f"{r['samples']:,} | {change} |")
+    return lines + [""]

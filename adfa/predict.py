@@ -21,7 +21,6 @@ from adfa.cli_tools import UserError
 from adfa.evaluation.resize import resize_depth
 from adfa.fileio import atomic_path, read_json, write_json
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 MANIFEST = "predict.json"
 
 
@@ -60,14 +59,21 @@ def _batches(predictor: Any, count: int, load: Callable[[int], np.ndarray], batc
             bar.update(len(indices))
 
 
+def input_resize(predictor: Any) -> str:
+    """The filter that brings images to the predictor's input size (`adfa.data.images.RESIZE_FILTERS`): its own
+    `resize` where it has one (an imported Monodepth2 model: "lanczos"), else "area"."""
+    return getattr(predictor, "resize", "area")
+
+
 def predict_traverse(predictor: Any, traverse: Any, timestamps: Sequence[int] | None = None,
                      batch_size: int = 8, progress: bool = True) -> np.ndarray:
     """(N, H, W) float32 depths in metres of an `adfa.data.Traverse`'s frames (those of `timestamps`, in that
     order; an unknown timestamp is an error)."""
     indices = range(len(traverse)) if timestamps is None else traverse.index(timestamps)
-    size = tuple(predictor.input_size)
+    size, resize = tuple(predictor.input_size), input_resize(predictor)
     out = np.empty((len(indices), *size), dtype=np.float32)
-    for i, depth in _batches(predictor, len(indices), lambda i: traverse.load_image(indices[i], size=size),
+    for i, depth in _batches(predictor, len(indices),
+                             lambda i: traverse.load_image(indices[i], size=size, resize=resize),
                              batch_size, progress, "predict"):
         out[i] = depth
     return out
@@ -158,27 +164,3 @@ def run_profile(run: str | os.PathLike) -> str:
     from adfa.runs import RunDir
 
     return RunDir(run).info().get("profile", "demo")
-
-
-def list_images(images_dir: str | os.PathLike) -> list[Path]:
-    """The image files of a folder, sorted by name."""
-    images_dir = Path(images_dir)
-    if not images_dir.is_dir():
-        raise UserError(f"{images_dir}: not a folder")
-    found = sorted(p for p in images_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
-    if not found:
-        raise UserError(f"{images_dir}: no images ({', '.join(IMAGE_SUFFIXES)})")
-    return found
-
-
-def read_image(path: Path, size: tuple[int, int]) -> tuple[np.ndarray, tuple[int, int]]:
-    """An image file as RGB uint8 resized to `size` the way `Traverse.load_image` resizes, and its own size."""
-    import cv2
-
-    from adfa.data.images import crop_and_resize
-
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise UserError(f"{path}: not a readable image")
-    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-    return crop_and_resize(rgb, (0, rgb.shape[0], 0, rgb.shape[1]), size), rgb.shape[:2]

@@ -78,7 +78,7 @@ def test_colour_map_shows_near_as_bright():
 
 
 def _args(**values):
-    defaults = dict(batch_size=2, device="cpu", profile=None, overwrite=False, images=None, traverse=None)
+    defaults = dict(batch_size=2, device="cpu", profile=None, overwrite=False, images=None, gps=None, traverse=None)
     return argparse.Namespace(**{**defaults, **values})
 
 

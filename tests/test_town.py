@@ -17,7 +17,7 @@ from adfa.town.profiles import PROFILES
 from adfa.town.renderer import Renderer
 from adfa.town.sensor import SensorModel
 from adfa.town.summary import LUMA
-from adfa.town.utm import latlon_to_utm
+from adfa.utm import latlon_to_utm
 
 NIGHT = [t for t in TRAVERSE_NAMES if t.startswith("night")]
 DAY = [t for t in TRAVERSE_NAMES if t.startswith("day")]

@@ -12,12 +12,23 @@ from vpr_night.store import compute_cached
 
 
 def write_frames_csv(path: Path, frames) -> None:
+    """One row per descriptor: timestamp, northing, easting (UTM metres) and, where known, the image file."""
     import pandas as pd
 
     table = pd.DataFrame({"timestamp": frames.timestamps, "northing": frames.positions[:, 0],
                           "easting": frames.positions[:, 1]})
+    if frames.images is not None:
+        table["image"] = frames.images
     with atomic_path(path) as tmp:
         table.to_csv(tmp, index=False)
+
+
+def save_descriptors(path: Path, descriptors: np.ndarray) -> None:
+    """The descriptors as one float32 .npy, rows in frames.csv's order (VPR-methods-evaluation's
+    `--save_descriptors` files)."""
+    with atomic_path(path) as tmp:
+        np.save(tmp, np.asarray(descriptors, dtype=np.float32), allow_pickle=False)
+    print(f"descriptors -> {path}")
 
 
 def preprocessing(extractor, domain: str, size: tuple[int, int]) -> dict:

@@ -1,4 +1,5 @@
-"""The frames a place-recognition command works on: a traverse, GPS-sampled, with positions and images.
+"""The frames a place-recognition command works on: a traverse or an image folder with a GPS table,
+GPS-sampled, with positions and images (VPR-dataset folders: `vpr_night.vpr_folder`).
 
 `--traverse day` / `night` name the town's VPR traverses (`day-ref` as references, `night-query` as
 queries) or, with `--dataset robotcar`, the paper's RobotCar runs (day 2014-12-09-13-21-02, night
@@ -24,15 +25,19 @@ ALIASES = {
 
 @dataclasses.dataclass
 class Frames:
-    """N frames: timestamps (us), positions (N, 2: northing, easting, metres), and an image loader
-    `load(i, (H, W)) -> uint8 HxWx3` for frame i of this set. `source` says where they come from."""
+    """N frames: timestamps (us), positions (N, 2: UTM northing, easting, metres), and an image loader
+    `load(i, (H, W) or None for the stored size) -> uint8 HxWx3` for frame i of this set. `source` says where
+    they come from; `zone` is the UTM zone of the positions ("30U") and `images` the frames' image files,
+    where known."""
 
     name: str
     source: str
     timestamps: np.ndarray
     positions: np.ndarray
-    load: Callable[[int, tuple[int, int]], np.ndarray]
+    load: Callable[[int, tuple[int, int] | None], np.ndarray]
     digest: Callable[[], str]
+    zone: str | None = None
+    images: list[str] | None = None
 
     def __post_init__(self):
         if len(self.timestamps) == 0:
@@ -53,6 +58,16 @@ class Frames:
         for first in range(start, len(self), batch_size):
             stack = np.stack([self.load(i, size) for i in range(first, min(first + batch_size, len(self)))])
             yield stack.transpose(0, 3, 1, 2).astype(np.float32) / 255.0
+
+
+def files_digest(paths, *extra: str) -> str:
+    """Content hash of image files (and of any `extra` strings the images depend on)."""
+    h = hashlib.blake2b(digest_size=16)
+    for text in extra:
+        h.update(text.encode())
+    for path in paths:
+        h.update(Path(path).read_bytes())
+    return h.hexdigest()
 
 
 def traverse_folder(traverse: str, dataset: str = "nighttown", data_root: str | Path | None = None,
@@ -86,15 +101,32 @@ def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | N
     keep = sample_by_distance(positions, spacing_m=spacing_m, first_n=first_n)
     stamps = traverse.timestamps[keep]
 
-    def load(i: int, size: tuple[int, int]) -> np.ndarray:
+    paths = [traverse.image_path(stamp) for stamp in stamps]
+
+    def load(i: int, size: tuple[int, int] | None) -> np.ndarray:
         return traverse.load_image(int(keep[i]), size=size)
 
-    def digest() -> str:
-        """Content hash of the kept images (and the camera models used to undistort them)."""
-        h = hashlib.blake2b(digest_size=16)
-        h.update(str(camera_models).encode())
-        for stamp in stamps:
-            h.update(traverse.image_path(stamp).read_bytes())
-        return h.hexdigest()
+    return Frames(traverse.name, str(traverse.path), stamps, positions[keep], load,
+                  lambda: files_digest(paths, str(camera_models)), zone=str(traverse.ins["utm_zone"].iloc[0]),
+                  images=[str(p.relative_to(traverse.path)) for p in paths])
 
-    return Frames(traverse.name, str(traverse.path), stamps, positions[keep], load, digest)
+
+def image_folder_frames(images: str | Path, gps: str | Path, spacing_m: float = 2.0,
+                        first_n: int | None = None) -> Frames:
+    """Frames of a plain image folder with a GPS table (`adfa.data.gps_table`), sampled like a traverse."""
+    from adfa.data import sample_by_distance
+    from adfa.data.gps_table import read_gps_table
+    from adfa.data.image_files import read_image
+
+    table = read_gps_table(images, gps)
+    positions = table.positions()
+    keep = sample_by_distance(positions, spacing_m=spacing_m, first_n=first_n)
+    paths = [table.paths[k] for k in keep]
+    number, band = table.zone
+
+    def load(i: int, size: tuple[int, int] | None) -> np.ndarray:
+        return read_image(paths[i], size)[0]
+
+    return Frames(table.folder.name, str(table.folder), table.timestamps[keep], positions[keep], load,
+                  lambda: files_digest(paths), zone=f"{number}{band}",
+                  images=[str(p.relative_to(table.folder)) for p in paths])

@@ -14,23 +14,35 @@ from vpr_night.config import PROFILES, VPRConfig
 from vpr_night.confs import confs
 
 DEFAULT_WORKDIR = Path("runs/vpr")
+DATASETS = ("nighttown", "robotcar", "vpr-folder")
+
+
+def add_source(parser: argparse.ArgumentParser) -> None:
+    """Where the frames come from (one of --traverse, --images with --gps, --dataset vpr-folder) and how they
+    are sampled."""
+    parser.add_argument("--traverse",
+                        help="day | night (the town's day-ref / night-query, or RobotCar's VPR runs), a traverse "
+                             "name under --data-root, or a folder")
+    parser.add_argument("--dataset", choices=DATASETS, default="nighttown",
+                        help="vpr-folder: --data-root holds a VPR dataset's database/ and queries/")
+    parser.add_argument("--data-root", type=Path, help="folder holding the traverses (default: the town of "
+                                                      "--profile in the data folder) or the VPR dataset")
+    parser.add_argument("--images", type=Path, metavar="DIR", help="a plain image folder (with --gps)")
+    parser.add_argument("--gps", type=Path, metavar="CSV",
+                        help="the image folder's GPS table: image,latitude,longitude[,timestamp]")
+    parser.add_argument("--camera-models", type=Path, help="RobotCar SDK camera models, to undistort")
+    parser.add_argument("--skip-bad", action="store_true", help="skip bad frames instead of stopping")
+    parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
+    parser.add_argument("--spacing", type=float, help="GPS sampling distance in metres (profile: 2; not for "
+                                                      "vpr-folder, whose images are all kept)")
+    parser.add_argument("--first-n", type=int, help="keep the first N frames before sampling (paper: 6000)")
 
 
 def add_common(parser: argparse.ArgumentParser, methods_default: tuple[str, ...] = ("ours-c5",)) -> None:
-    parser.add_argument("--traverse", required=True,
-                        help="day | night (the town's day-ref / night-query, or RobotCar's VPR runs), a traverse "
-                             "name under --data-root, or a folder")
-    parser.add_argument("--dataset", choices=("nighttown", "robotcar"), default="nighttown")
-    parser.add_argument("--data-root", type=Path, help="folder holding the traverses (default: the town of "
-                                                      "--profile in the data folder)")
-    parser.add_argument("--camera-models", type=Path, help="RobotCar SDK camera models, to undistort")
-    parser.add_argument("--skip-bad", action="store_true", help="skip bad frames instead of stopping")
+    add_source(parser)
     parser.add_argument("--method", nargs="+", default=list(methods_default), choices=list(confs), metavar="M",
                         help=f"descriptor methods: {', '.join(confs)}")
-    parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
     parser.add_argument("--size", type=int, nargs=2, metavar=("H", "W"), help="image size (profile's default)")
-    parser.add_argument("--spacing", type=float, help="GPS sampling distance in metres (profile: 2)")
-    parser.add_argument("--first-n", type=int, help="keep the first N frames before sampling (paper: 6000)")
     parser.add_argument("--batch-size", type=int)
     parser.add_argument("--workdir", type=Path, default=DEFAULT_WORKDIR, help="descriptors, indices and matches")
     parser.add_argument("--weights", action="append", default=[], metavar="NAME=FILE",
@@ -41,13 +53,18 @@ def add_common(parser: argparse.ArgumentParser, methods_default: tuple[str, ...]
     parser.add_argument("--train-traverse", default="day-train",
                         help="where NetVLAD trains without --weights nv=FILE")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--save-descriptors", action="store_true",
+                        help="also write <workdir>/<method>/database_descriptors.npy (index) or "
+                             "queries_descriptors.npy (query), float32 rows in frames.csv's order")
+
+
+def sampling_config(args) -> VPRConfig:
+    return override(select_profile(PROFILES, args.profile), spacing_m=args.spacing, first_n=args.first_n)
 
 
 def vpr_config(args) -> VPRConfig:
-    config = select_profile(PROFILES, args.profile)
     size = args.size or (None, None)
-    return override(config, height=size[0], width=size[1], spacing_m=args.spacing, first_n=args.first_n,
-                    batch_size=args.batch_size)
+    return override(sampling_config(args), height=size[0], width=size[1], batch_size=args.batch_size)
 
 
 def parse_weights(items: list[str]) -> dict[str, Path]:
@@ -62,10 +79,36 @@ def parse_weights(items: list[str]) -> dict[str, Path]:
     return weights
 
 
-def frames_for(args, traverse: str, config: VPRConfig):
-    from vpr_night.frames import traverse_folder, traverse_frames
+def frames_for(args, role: str, config: VPRConfig):
+    """The frames of the source the arguments name: `role` ("database" or "queries") picks the folder of a
+    VPR dataset."""
+    from vpr_night.frames import image_folder_frames
 
-    folder = traverse_folder(traverse, args.dataset, args.data_root, args.profile)
+    given = [flag for flag, value in (("--traverse", args.traverse), ("--images", args.images)) if value]
+    if args.dataset == "vpr-folder":
+        given.append("--dataset vpr-folder")
+    if len(given) != 1:
+        raise UserError(f"name the frames once: {' or '.join(given)}" if given else
+                        "name the frames: --traverse NAME, --images DIR --gps CSV or --dataset vpr-folder")
+    if (args.gps is None) != (args.images is None):
+        raise UserError("--images DIR and --gps CSV go together")
+    if args.images:
+        return image_folder_frames(args.images, args.gps, config.spacing_m, config.first_n)
+    if args.dataset == "vpr-folder":
+        from vpr_night.vpr_folder import vpr_folder_frames
+
+        if args.data_root is None:
+            raise UserError("--dataset vpr-folder needs --data-root DIR (the folder holding database/ and queries/)")
+        return vpr_folder_frames(args.data_root, role)
+    return traverse_frames_for(args, args.traverse, config)
+
+
+def traverse_frames_for(args, traverse: str, config: VPRConfig):
+    """The frames of a traverse: of --dataset (the night town where it names a VPR dataset)."""
+    from vpr_night.frames import ALIASES, traverse_folder, traverse_frames
+
+    dataset, root = (args.dataset, args.data_root) if args.dataset in ALIASES else ("nighttown", None)
+    folder = traverse_folder(traverse, dataset, root, args.profile)
     return traverse_frames(folder, config.spacing_m, config.first_n, args.skip_bad, args.camera_models)
 
 
@@ -75,7 +118,7 @@ def context(args, config: VPRConfig):
     return Context(device=args.device, weights=parse_weights(args.weights), day_model=args.day_model,
                    night_model=args.night_model, workdir=args.workdir, profile=args.profile,
                    size=(config.height, config.width),
-                   train_frames=lambda: frames_for(args, args.train_traverse, config))
+                   train_frames=lambda: traverse_frames_for(args, args.train_traverse, config))
 
 
 @contextlib.contextmanager

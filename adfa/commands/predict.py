@@ -12,6 +12,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", required=True, metavar="RUN", help="a depth run folder (day, ADFA or CycleGAN)")
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--images", metavar="DIR", help="a folder of .png/.jpg images")
+    parser.add_argument("--gps", metavar="CSV", help="with --images: its GPS table (image,latitude,longitude"
+                                                     "[,timestamp]); outputs are named by timestamp where it has one")
     source.add_argument("--traverse", metavar="NAME",
                         help="a night-town traverse name or a traverse folder (outputs named by timestamp)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (rerun to resume)")
@@ -21,25 +23,42 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true", help="predict again images already in --out")
 
 
+def image_folder(images: str, gps: str | None) -> tuple[list[Path], list[str]]:
+    """(image files, output names) of an image folder: every image by name, or with a GPS table its images in
+    frame order, named by timestamp where the table has them."""
+    from adfa.data.gps_table import read_gps_table
+    from adfa.data.image_files import list_images
+
+    if gps is None:
+        paths = list_images(images)
+        return paths, [path.stem for path in paths]
+    table = read_gps_table(images, gps)
+    stems = [str(t) for t in table.timestamps] if table.has_timestamps else [path.stem for path in table.paths]
+    return table.paths, stems
+
+
 def run(args: argparse.Namespace) -> None:
     import adfa.predict as p
+    from adfa.cli_tools import UserError
+    from adfa.data.image_files import read_image
 
+    if args.gps and not args.images:
+        raise UserError("--gps goes with --images (a traverse brings its own gps/ins.csv)")
     predictor = p.load_model(args.model, args.device)
-    size = tuple(predictor.input_size)
+    size, resize = tuple(predictor.input_size), p.input_resize(predictor)
     if args.images:
-        paths = p.list_images(args.images)
-        stems = [path.stem for path in paths]
+        paths, stems = image_folder(args.images, args.gps)
         source = str(Path(args.images).resolve())
 
         def load(i):
-            return p.read_image(paths[i], size)
+            return read_image(paths[i], size, resize)
     else:
         traverse = p.open_traverse(args.traverse, args.profile or p.run_profile(args.model))
         stems = [str(int(t)) for t in traverse.timestamps]
         source = str(getattr(traverse, "path", args.traverse))
 
         def load(i):
-            return traverse.load_image(i, size=size), traverse.image_size
+            return traverse.load_image(i, size=size, resize=resize), traverse.image_size
     p.open_output(Path(args.out), {"model": str(Path(args.model).resolve()), "source": source,
                                    "input_size": list(size)}, args.overwrite)
     done = p.predict_to_folder(predictor, stems, load, args.out, args.batch_size, args.overwrite)

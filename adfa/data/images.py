@@ -22,6 +22,7 @@ PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
 # "centre" is the RNW / ADFA-GT 1152x640 centre crop (rows 160:800, columns 64:1216);
 # "hood" drops the car bonnet at the bottom and keeps the 2:1 aspect of the paper's 256x512 input
 # (rows 160:800, all columns; the crop ADDS uses for the same split).
+RESIZE_FILTERS = ("area", "lanczos")
 CROPS = {
     "centre": (160 / 960, 800 / 960, 64 / 1280, 1216 / 1280),
     "hood": (160 / 960, 800 / 960, 0.0, 1.0),
@@ -92,13 +93,21 @@ def crop_box(crop: str | None, height: int, width: int) -> tuple[int, int, int, 
     return round(top * height), round(bottom * height), round(left * width), round(right * width)
 
 
-def crop_and_resize(image: np.ndarray, box: tuple[int, int, int, int], size: tuple[int, int] | None) -> np.ndarray:
-    """Crop `image` to `box` and resize it to `size` (H, W): area averaging when shrinking, else bilinear."""
+def crop_and_resize(image: np.ndarray, box: tuple[int, int, int, int], size: tuple[int, int] | None,
+                    resize: str = "area") -> np.ndarray:
+    """Crop `image` to `box` and resize it to `size` (H, W). `resize` (RESIZE_FILTERS): "area" averages when
+    shrinking and is bilinear otherwise; "lanczos" is PIL's LANCZOS filter (Monodepth2's test_simple.py)."""
+    if resize not in RESIZE_FILTERS:
+        raise UserError(f"unknown resize filter {resize!r}; choose one of {', '.join(RESIZE_FILTERS)}")
     top, bottom, left, right = box
     image = image[top:bottom, left:right]
     if size is None or tuple(size) == image.shape[:2]:
         return np.ascontiguousarray(image)
     height, width = size
+    if resize == "lanczos":
+        from PIL import Image
+
+        return np.asarray(Image.fromarray(np.ascontiguousarray(image)).resize((width, height), Image.LANCZOS))
     shrink = height < image.shape[0] and width < image.shape[1]
     return cv2.resize(image, (width, height), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
 

@@ -99,9 +99,10 @@ class Traverse:
             header = f.read(24)
         return int.from_bytes(header[20:24], "big"), int.from_bytes(header[16:20], "big")
 
-    def load_image(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None) -> np.ndarray:
+    def load_image(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None,
+                   resize: str = "area") -> np.ndarray:
         """Frame i as uint8 HxWx3 RGB: demosaiced if Bayer, undistorted if a camera model was given, then
-        cropped (`crop` preset of `images.CROPS`) and resized to `size` (H, W)."""
+        cropped (`crop` preset of `images.CROPS`) and resized to `size` (H, W) with the `resize` filter."""
         path = self.image_path(self.timestamps[i])
         image = read_png(path)
         if image.dtype != np.uint8:
@@ -111,7 +112,7 @@ class Traverse:
         if self.camera_model is not None:
             image = self.camera_model.undistort(image)
         image = np.clip(image, 0, 255).astype(np.uint8)  # the SDK's astype(uint8) truncates the same way
-        return crop_and_resize(image, crop_box(crop, *image.shape[:2]), size)
+        return crop_and_resize(image, crop_box(crop, *image.shape[:2]), size, resize)
 
     def depth(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None) -> np.ndarray:
         """float32 HxW depth in metres (camera z, 0 where unknown) from depth/<ts>.npy, nearest-resized."""

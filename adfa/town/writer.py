@@ -41,7 +41,7 @@ from adfa.town.profiles import (
 from adfa.town.scene import Scene, build_scene
 from adfa.town.sensor import SensorModel, bayer_gbrg
 from adfa.town.summary import frame_stats, summarise
-from adfa.town.utm import utm_to_latlon
+from adfa.utm import utm_to_latlon
 
 MANIFEST = ".town-partial.json"
 INS_COLUMNS = ("timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"

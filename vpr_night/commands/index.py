@@ -21,22 +21,25 @@ def configure(parser) -> None:
 
 def run(args) -> None:
     from vpr_night.confs import make_extractor
-    from vpr_night.describe import describe
+    from vpr_night.describe import describe, save_descriptors
     from vpr_night.index import IndexParams
     from vpr_night.indexing import build_method_index
     from vpr_night.options import context, frames_for, vpr_config, warnings_to_stderr
 
     config = vpr_config(args)
-    frames = frames_for(args, args.traverse, config)
+    frames = frames_for(args, "database", config)
     ctx = context(args, config)
     params = IndexParams(kind=args.index, pca_dim=args.pca_dim, pq_m=args.pq_m, nlist=args.nlist,
                          nprobe=args.nprobe)
-    print(f"references: {len(frames)} frames of {frames.source} (every ~{config.spacing_m:g} m)")
+    sampled = "" if args.dataset == "vpr-folder" else f" (every ~{config.spacing_m:g} m)"
+    print(f"references: {len(frames)} frames of {frames.source}{sampled}")
     for method in args.method:
         folder = args.workdir / method / "index"
         extractor = make_extractor(method, ctx)
         descriptors, meta = describe(frames, extractor, "day", folder, ctx.size, config.batch_size,
                                      "float16" if args.float16 else "float32")
+        if args.save_descriptors:
+            save_descriptors(args.workdir / method / "database_descriptors.npy", descriptors)
         with warnings_to_stderr("vpr-night index"):
             info = build_method_index(folder, descriptors, meta, params)
         mem = info["memory_bytes"]

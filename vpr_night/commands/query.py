@@ -25,7 +25,7 @@ def run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.fileio import atomic_path, write_json
     from vpr_night.confs import make_extractor
-    from vpr_night.describe import describe, preprocessing
+    from vpr_night.describe import describe, preprocessing, save_descriptors
     from vpr_night.index import search
     from vpr_night.indexing import check_compatible, check_dimensions, open_method_index
     from vpr_night.matches import matches_table
@@ -35,7 +35,7 @@ def run(args) -> None:
     if args.index_dir is not None and len(args.method) != 1:
         raise UserError("--index-dir names one index; pass a single --method")
     config = vpr_config(args)
-    frames = frames_for(args, args.traverse, config)
+    frames = frames_for(args, "queries", config)
     ctx = context(args, config)
     print(f"queries: {len(frames)} frames of {frames.source}")
     results = {}
@@ -48,6 +48,8 @@ def run(args) -> None:
         descriptors, meta = describe(frames, extractor, "night", args.workdir / method / "query", ctx.size,
                                      config.batch_size, "float16" if args.float16 else "float32")
         check_dimensions(folder, info, meta)
+        if args.save_descriptors:
+            save_descriptors(args.workdir / method / "queries_descriptors.npy", descriptors)
         with warnings_to_stderr("vpr-night query"):
             distances, neighbours = search(index, descriptors, args.top_k or config.top_k)
         table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),

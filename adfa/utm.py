@@ -1,6 +1,7 @@
-"""WGS84 <-> UTM (northern hemisphere) by the Krueger series of the transverse Mercator projection.
+"""WGS84 <-> UTM by the Krueger series of the transverse Mercator projection, and the UTM zone of a position.
 
 Third-order series (as in Karney 2011, eqs. 11-18 to n^3): sub-millimetre within a zone, ample for GPS.
+Southern-hemisphere northings carry the false northing of 10,000 km (`northern=False`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ _N = _F / (2 - _F)
 _A = _A_AXIS / (1 + _N) * (1 + _N**2 / 4 + _N**4 / 64)
 _K0 = 0.9996
 _E0 = 500000.0
+_FALSE_NORTHING_SOUTH = 10_000_000.0
+LATITUDE_BANDS = "CDEFGHJKLMNPQRSTUVWX"  # 8 degrees each from 80 S; X spans 72-84 N
 _ALPHA = (_N / 2 - 2 * _N**2 / 3 + 5 * _N**3 / 16, 13 * _N**2 / 48 - 3 * _N**3 / 5, 61 * _N**3 / 240)
 _BETA = (_N / 2 - 2 * _N**2 / 3 + 37 * _N**3 / 96, _N**2 / 48 + _N**3 / 15, 17 * _N**3 / 480)
 _DELTA = (2 * _N - 2 * _N**2 / 3 - 2 * _N**3, 7 * _N**2 / 3 - 8 * _N**3 / 5, 56 * _N**3 / 15)
@@ -24,8 +27,8 @@ def central_meridian(zone: int) -> float:
     return math.radians(6 * zone - 183)
 
 
-def latlon_to_utm(lat_deg, lon_deg, zone: int):
-    """Degrees -> (northing, easting) metres in the given zone (northern hemisphere)."""
+def latlon_to_utm(lat_deg, lon_deg, zone: int, northern: bool = True):
+    """Degrees -> (northing, easting) metres in the given zone."""
     phi = np.radians(np.asarray(lat_deg, np.float64))
     lam = np.radians(np.asarray(lon_deg, np.float64)) - central_meridian(zone)
     c = 2 * math.sqrt(_N) / (1 + _N)
@@ -36,12 +39,12 @@ def latlon_to_utm(lat_deg, lon_deg, zone: int):
     for j, a in enumerate(_ALPHA, start=1):
         xi = xi + a * np.sin(2 * j * xi_p) * np.cosh(2 * j * eta_p)
         eta = eta + a * np.cos(2 * j * xi_p) * np.sinh(2 * j * eta_p)
-    return _K0 * _A * xi, _E0 + _K0 * _A * eta
+    return _K0 * _A * xi + (0.0 if northern else _FALSE_NORTHING_SOUTH), _E0 + _K0 * _A * eta
 
 
-def utm_to_latlon(northing, easting, zone: int):
-    """(northing, easting) metres in the zone (northern hemisphere) -> (latitude, longitude) degrees."""
-    xi = np.asarray(northing, np.float64) / (_K0 * _A)
+def utm_to_latlon(northing, easting, zone: int, northern: bool = True):
+    """(northing, easting) metres in the zone -> (latitude, longitude) degrees."""
+    xi = (np.asarray(northing, np.float64) - (0.0 if northern else _FALSE_NORTHING_SOUTH)) / (_K0 * _A)
     eta = (np.asarray(easting, np.float64) - _E0) / (_K0 * _A)
     xi_p, eta_p = xi.copy(), eta.copy()
     for j, b in enumerate(_BETA, start=1):
@@ -53,3 +56,17 @@ def utm_to_latlon(northing, easting, zone: int):
         phi = phi + d * np.sin(2 * j * chi)
     lam = central_meridian(zone) + np.arctan2(np.sinh(eta_p), np.cos(xi_p))
     return np.degrees(phi), np.degrees(lam)
+
+
+def utm_zone(lat_deg: float, lon_deg: float) -> tuple[int, str]:
+    """(zone number 1-60, latitude band letter) of a position, with the Norway and Svalbard exceptions."""
+    if not -80.0 <= lat_deg <= 84.0:
+        raise ValueError(f"latitude {lat_deg} lies outside UTM's 80 S to 84 N")
+    lon = (lon_deg + 180.0) % 360.0 - 180.0
+    zone = int((lon + 180.0) // 6.0) + 1
+    if 56.0 <= lat_deg < 64.0 and 3.0 <= lon < 12.0:
+        zone = 32
+    elif lat_deg >= 72.0 and 0.0 <= lon < 42.0:
+        zone = 31 + 2 * int((lon + 3.0) // 12.0)  # 31, 33, 35, 37 over 0-9, 9-21, 21-33, 33-42 E
+    band = LATITUDE_BANDS[min(int((lat_deg + 80.0) // 8.0), len(LATITUDE_BANDS) - 1)]
+    return zone, band

@@ -1,0 +1,129 @@
+"""The field's VPR-dataset folders (Pitts30k, Tokyo 24/7, SVOX, Nordland, SF-XL), read and written.
+
+A dataset folder holds `database/` (references) and `queries/`, each with JPEG images anywhere below it,
+named `@UTM_east@UTM_north@UTM_zone_number@UTM_zone_letter@latitude@longitude@pano_id@tile_num@heading@pitch@
+roll@height@timestamp@note@.jpg` (fields may be empty; the two UTM coordinates may not). The frames are in the
+order of VPR-methods-evaluation's image list (the sorted paths of a recursive glob for `*.jpg`), so that
+descriptor rows match that tool's. Timestamps come from the `timestamp` field where every image has a
+distinct integer one (as `export-vpr-folder` writes), else they are the row numbers.
+"""
+
+from __future__ import annotations
+
+import glob
+import math
+from pathlib import Path
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+from vpr_night.frames import Frames, files_digest
+
+FIELDS = ("utm_east", "utm_north", "utm_zone_number", "utm_zone_letter", "latitude", "longitude", "pano_id",
+          "tile_num", "heading", "pitch", "roll", "height", "timestamp", "note")
+ROLES = ("database", "queries")
+
+
+def format_name(fields: dict[str, object]) -> str:
+    """The file name of an image with these `FIELDS` (the others left empty)."""
+    unknown = set(fields) - set(FIELDS)
+    if unknown:
+        raise ValueError(f"unknown VPR name fields {sorted(unknown)}")
+    values = [str(fields.get(name, "")) for name in FIELDS]
+    if any("@" in v or "/" in v for v in values):
+        raise ValueError(f"VPR name fields may not hold '@' or '/': {values}")
+    return "@" + "@".join(values) + "@.jpg"
+
+
+def parse_name(path: Path) -> dict[str, str]:
+    """The named fields of an image's file name; a UserError names the file when the UTM position is unreadable."""
+    parts = path.name.split("@")
+    fields = dict(zip(FIELDS, parts[1:], strict=False))
+    try:
+        east, north = float(fields["utm_east"]), float(fields["utm_north"])
+    except (KeyError, ValueError):
+        raise UserError(f"{path}: not a VPR-dataset image name (expected @UTM_east@UTM_north@...@.jpg)") from None
+    if not (math.isfinite(east) and math.isfinite(north)):
+        raise UserError(f"{path}: UTM position {east}, {north} is not finite")
+    return fields
+
+
+def image_list(folder: Path) -> list[Path]:
+    """The JPEG images below `folder`, in VPR-methods-evaluation's order."""
+    if not folder.is_dir():
+        raise UserError(f"{folder}: VPR-dataset folder not found")
+    paths = [Path(p) for p in sorted(glob.glob(f"{folder}/**/*.jpg", recursive=True))]
+    if not paths:
+        raise UserError(f"{folder}: holds no .jpg images")
+    return paths
+
+
+def _timestamps(fields: list[dict[str, str]]) -> np.ndarray:
+    stamps = [f.get("timestamp", "") for f in fields]
+    if all(s.isdigit() for s in stamps) and len(set(stamps)) == len(stamps):
+        return np.array([int(s) for s in stamps], dtype=np.int64)
+    return np.arange(len(stamps), dtype=np.int64)
+
+
+def _zone(folder: Path, paths: list[Path], fields: list[dict[str, str]]) -> str | None:
+    """The one UTM zone ("30U") the names give, None where they give none."""
+    first: dict[str, Path] = {}
+    for path, f in zip(paths, fields, strict=True):
+        zone = f.get("utm_zone_number", "") + f.get("utm_zone_letter", "").upper()
+        if zone:
+            first.setdefault(zone, path)
+    if len(first) > 1:
+        examples = ", ".join(f"{zone}: {path.name}" for zone, path in first.items())
+        raise UserError(f"{folder}: images in several UTM zones ({examples}); planar distances need one zone")
+    return next(iter(first), None)
+
+
+def vpr_folder_frames(root: str | Path, role: str) -> Frames:
+    """Frames of `root/<role>` (role "database" or "queries"), every image in the image-list order."""
+    from adfa.data.image_files import read_image
+
+    if role not in ROLES:
+        raise ValueError(f"role must be one of {ROLES}, got {role!r}")
+    folder = Path(root) / role
+    paths = image_list(folder)
+    fields = [parse_name(p) for p in paths]
+    positions = np.array([[float(f["utm_north"]), float(f["utm_east"])] for f in fields])
+
+    def load(i: int, size: tuple[int, int] | None) -> np.ndarray:
+        return read_image(paths[i], size)[0]
+
+    return Frames(f"{Path(root).name}-{role}", str(folder), _timestamps(fields), positions, load,
+                  lambda: files_digest(paths), zone=_zone(folder, paths, fields),
+                  images=[str(p.relative_to(folder)) for p in paths])
+
+
+def export_vpr_folder(frames: Frames, root: str | Path, role: str, quality: int = 95) -> Path:
+    """Write `frames` as `root/<role>/` of a VPR dataset (JPEG at the stored size, `quality` 1-100); returns
+    the folder. A folder already holding other images is refused, so that no stale image is read back."""
+    import cv2
+    from tqdm import tqdm
+
+    from adfa.fileio import atomic_path
+    from adfa.utm import utm_to_latlon
+
+    if role not in ROLES:
+        raise UserError(f"--as {role!r}: choose one of {', '.join(ROLES)}")
+    if not frames.zone:
+        raise UserError(f"{frames.source}: no UTM zone known for these positions")
+    number, letter = int(frames.zone[:-1]), frames.zone[-1].upper()
+    lat, lon = utm_to_latlon(frames.positions[:, 0], frames.positions[:, 1], number, northern=letter >= "N")
+    names = [format_name({"utm_east": f"{e:.2f}", "utm_north": f"{n:.2f}", "utm_zone_number": number,
+                          "utm_zone_letter": letter, "latitude": f"{la:.7f}", "longitude": f"{lo:.7f}",
+                          "timestamp": int(t)})
+             for (n, e), la, lo, t in zip(frames.positions, lat, lon, frames.timestamps, strict=True)]
+    folder = Path(root) / role
+    others = sorted({Path(p).name for p in glob.glob(f"{folder}/**/*.jpg", recursive=True)} - set(names))
+    if others:
+        raise UserError(f"{folder}: already holds {len(others)} other image(s), first {others[0]}; choose another "
+                        "--out or empty it")
+    for i, name in enumerate(tqdm(names, desc=f"export {frames.name}", unit="img")):
+        rgb = frames.load(i, None)
+        with atomic_path(folder / name) as tmp:
+            if not cv2.imwrite(str(tmp), rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality]):
+                raise UserError(f"{folder / name}: could not be written")
+    return folder

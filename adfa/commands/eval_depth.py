@@ -16,7 +16,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--model", metavar="RUN", help="a depth run folder: predicts the GT frames of --traverse")
     source.add_argument("--pred-depths", metavar="NPY",
-                        help="N x h x w float32 depths in the GT file's order (resized to the GT's size)")
+                        help="N x h x w float32 depths in the GT file's order (resized to the GT's size), or an "
+                             "`adfa predict` output folder of <timestamp>.npy")
     source.add_argument("--prior", metavar="NPZ",
                         help="the median-depth prior: every frame predicted as the per-pixel median of this GT file "
                              "(e.g. `adfa export-gt` of day-train), a baseline that ignores the image")
@@ -70,7 +71,7 @@ def run(args: argparse.Namespace) -> None:
         pred = np.broadcast_to(prior, (len(gt.depth), *prior.shape))
         what = f"the median prior of {args.prior} vs {gt.path}"
     else:
-        pred = load_pred_depths(args.pred_depths)
+        pred = load_pred_depths(args.pred_depths, gt.timestamps)
         what = f"{args.pred_depths} vs {gt.path}"
     protocol = get_protocol(args.protocol)
     evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True)

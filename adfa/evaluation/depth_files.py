@@ -2,7 +2,8 @@
 
 GT: an .npz with `depth` (N, H, W) float32 metres, 0 where there is none, and `timestamps` (N,) int64,
 loaded with allow_pickle=False. Predictions: an .npy (N, h, w) of depths in metres in the GT's order,
-memory-mapped so that a large split is not read at once.
+memory-mapped so that a large split is not read at once, or a folder of `<timestamp>.npy` depth maps as
+`adfa predict` writes them (of a traverse, or of an image folder whose GPS table has timestamps).
 """
 
 from __future__ import annotations
@@ -46,9 +47,34 @@ def load_gt_depths(path: str | Path) -> GroundTruth:
     return GroundTruth(path, depth, timestamps.astype(np.int64))
 
 
-def load_pred_depths(path: str | Path) -> np.ndarray:
-    """A memory-mapped (N, h, w) float array of predicted depths from an .npy file."""
+def load_pred_folder(folder: Path, timestamps: np.ndarray) -> np.ndarray:
+    """(N, h, w) float32 depths of the GT frames `timestamps` from `<timestamp>.npy` files in `folder`."""
+    missing = [int(t) for t in timestamps if not (folder / f"{int(t)}.npy").is_file()]
+    if missing:
+        raise UserError(f"{folder}: no prediction for {len(missing)} ground-truth frame(s), first {missing[0]}.npy "
+                        "(run `adfa predict` on the same frames, with a GPS table that has their timestamps)")
+    maps = []
+    for t in timestamps:
+        path = folder / f"{int(t)}.npy"
+        try:
+            depth = np.load(path, allow_pickle=False)
+        except ValueError as err:
+            raise UserError(f"{path}: not a readable .npy array ({err})") from None
+        if depth.ndim != 2 or (maps and depth.shape != maps[0].shape):
+            raise UserError(f"{path}: depth of shape {depth.shape}; expected h x w"
+                            + (f" = {maps[0].shape} as the first" if maps else ""))
+        maps.append(depth.astype(np.float32))
+    return np.stack(maps)
+
+
+def load_pred_depths(path: str | Path, timestamps: np.ndarray | None = None) -> np.ndarray:
+    """A memory-mapped (N, h, w) float array of predicted depths from an .npy file, or those of the GT frames
+    `timestamps` from a folder of `adfa predict` outputs."""
     path = Path(path)
+    if path.is_dir():
+        if timestamps is None:
+            raise UserError(f"{path}: a predictions folder needs the GT's timestamps to pick its files")
+        return load_pred_folder(path, timestamps)
     if not path.is_file():
         raise UserError(f"{path}: predictions file not found")
     try:

@@ -1,8 +1,8 @@
 """Depth predictors from run folders, whatever trained them: `load_predictor(run_dir, device)`.
 
 The run's `run.json` kind picks the loader in `LOADERS`; "day-depth" is G_d(F_d(I)) of an `adfa train-day`
-run. A checkpoint from another architecture or a config this version does not know is a UserError naming
-the mismatch.
+run, "monodepth2" that of a published Monodepth2 model (`adfa import-monodepth2`). A checkpoint from another
+architecture or a config this version does not know is a UserError naming the mismatch.
 """
 
 from __future__ import annotations
@@ -29,12 +29,13 @@ class DepthPredictor:
     """
 
     def __init__(self, encoder: nn.Module, decoder: nn.Module, input_size: tuple[int, int], disparity: str,
-                 device: str | torch.device = "cpu", depth_unit_m: float = 1.0):
+                 device: str | torch.device = "cpu", depth_unit_m: float = 1.0, resize: str = "area"):
         self.encoder = encoder.to(device).eval()
         self.decoder = decoder.to(device).eval()
         self.input_size = tuple(input_size)
         self.disparity = disparity
         self.depth_unit_m = depth_unit_m
+        self.resize = resize  # the filter that brings images to input_size (adfa.data.images.RESIZE_FILTERS)
         self.device = torch.device(device)
 
     @torch.no_grad()
@@ -85,9 +86,17 @@ def _load_night_encoder(run: RunDir, info: dict, device: str | torch.device) -> 
     return load_night_predictor(run.path, device)
 
 
+def _load_monodepth2(run: RunDir, info: dict, device: str | torch.device) -> DepthPredictor:
+    """G_d(F_d(I)) of a Monodepth2 model imported by `adfa import-monodepth2`."""
+    from adfa.monodepth2 import load_monodepth2_run
+
+    return load_monodepth2_run(run, info, device)
+
+
 LOADERS: dict[str, Callable[[RunDir, dict, str | torch.device], DepthPredictor]] = {
     "day-depth": _load_day_depth,
     "night-encoder": _load_night_encoder,
+    "monodepth2": _load_monodepth2,
 }
 
 

@@ -167,11 +167,22 @@ def adapt_torchvision_state(encoder: ResNetEncoder, state: dict[str, torch.Tenso
     return state
 
 
+def unwrap_monodepth2_encoder(state: dict) -> dict:
+    """The torchvision ResNet state_dict inside a Monodepth2 `encoder.pth` (its weights under `encoder.`, beside
+    the `height`, `width` and `use_stereo` entries); any other dict as it is."""
+    if "height" in state and any(str(k).startswith("encoder.") for k in state):
+        return {k[len("encoder."):]: v for k, v in state.items() if k.startswith("encoder.")}
+    return state
+
+
 def load_torchvision_weights(encoder: ResNetEncoder, path: str | Path) -> None:
-    """Load a torchvision ResNet state_dict from a local file (never downloads) with strict key checks."""
+    """Load a torchvision ResNet state_dict, or the encoder of a Monodepth2 `encoder.pth`, from a local file
+    (never downloads) with strict key checks."""
     path = Path(path)
     state = read_torch_file(path, f"weights file not found (download torchvision's resnet{encoder.depth} "
                             "weights yourself; nothing is fetched at run time)", "state_dict")
+    if isinstance(state, dict):
+        state = unwrap_monodepth2_encoder(state)
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise UserError(f"{path}: not a plain state_dict of tensors")
     state = adapt_torchvision_state(encoder, state)

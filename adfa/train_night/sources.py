@@ -11,7 +11,7 @@ from typing import Any
 from adfa.cli_tools import UserError
 from adfa.runs import RunDir
 
-DAY_KIND = "day-depth"
+DAY_KINDS = ("day-depth", "monodepth2")  # adfa train-day, adfa import-monodepth2
 
 
 @dataclass
@@ -22,7 +22,7 @@ class Sources:
     record: dict[str, Any]  # what run.json keeps: day_model, day, night, input_size
 
 
-def add_source_arguments(parser, day_model_help: str = "the day-depth run (adfa train-day)") -> None:
+def add_source_arguments(parser, day_model_help: str = "a day-depth run (adfa train-day, import-monodepth2)") -> None:
     """The command-line arguments `open_sources` takes: --day-model, --day, --night (train-night,
     ablate-stages and train-cyclegan share them)."""
     parser.add_argument("--day-model", required=True, metavar="RUN", help=day_model_help)
@@ -31,15 +31,16 @@ def add_source_arguments(parser, day_model_help: str = "the day-depth run (adfa 
 
 
 def open_sources(day_model: str | Path, day: str, night: str, profile: str, device: str = "cpu") -> Sources:
-    """The day run (which must be a "day-depth" run) and both traverses (names of the `profile` night town, or
+    """The day run (a "day-depth" or "monodepth2" run) and both traverses (names of the `profile` night town, or
     folders). Traverses whose images differ in size from each other are both resized to the day model's
     input size, with a warning."""
     from adfa.data import ImageDataset, Traverse, resolve_traverse
     from adfa.model import load_predictor
 
     kind = RunDir(day_model).info()["kind"]
-    if kind != DAY_KIND:
-        raise UserError(f"{day_model}: --day-model must be a {DAY_KIND!r} run (adfa train-day), not {kind!r}")
+    if kind not in DAY_KINDS:
+        raise UserError(f"{day_model}: --day-model must be a 'day-depth' or 'monodepth2' run (adfa train-day, "
+                        f"adfa import-monodepth2), not {kind!r}")
     predictor = load_predictor(day_model, device)
     size = tuple(predictor.input_size)
     day_traverse = Traverse(resolve_traverse(day, profile))

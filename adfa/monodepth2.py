@@ -1,0 +1,111 @@
+"""Monodepth2's published models (mono_640x192, stereo_640x192, mono+stereo_640x192, ...) as depth runs.
+
+A model folder holds `encoder.pth` and `depth.pth` as Monodepth2's trainer saves them: the ResnetEncoder's
+state_dict (a torchvision ResNet under `encoder.`, its unused `fc` included) plus the entries `height`,
+`width` and `use_stereo`, and the DepthDecoder's (`decoder.<i>.conv.conv.*`, disparity heads
+`decoder.10-13.conv.*`), which `adfa.nets.DepthDecoder` matches key for key. `import_monodepth2` writes them
+into a "monodepth2" run that `adfa.model.load_predictor` (predict, eval-depth, train-night --day-model,
+vpr-night --day-model) loads.
+
+Its predictor follows Monodepth2's test_simple.py: the image resized to the model's width x height with
+PIL's LANCZOS filter, input in [0, 1], the encoder's own (x - 0.45) / 0.225, the scale-0 disparity resized
+bilinearly to the image's size, disp_to_depth(0.1, 100), and depth x 5.4 (STEREO_SCALE_FACTOR) for
+stereo-trained models, whose depth is then metric; mono models' depth has no scale (unit 1).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import torch
+
+from adfa.cli_tools import UserError
+from adfa.fileio import load_checkpoint, read_torch_file, save_checkpoint
+from adfa.nets.depth_decoder import DepthDecoder
+from adfa.nets.resnet import ARCHS, ResNetEncoder, unwrap_monodepth2_encoder
+from adfa.runs import RunDir
+
+KIND = "monodepth2"
+STEREO_SCALE_FACTOR = 5.4
+META_KEYS = ("height", "width", "use_stereo")
+PREPROCESSING = {"resize": "lanczos", "input_range": [0, 1], "normalisation": "(x - 0.45) / 0.225 in the encoder",
+                 "disparity": "scale 0, resized bilinearly", "depth": "disp_to_depth(0.1, 100)"}
+
+
+def _tensors(path: Path, what: str) -> dict:
+    state = read_torch_file(path, f"no {what} (a Monodepth2 model folder holds encoder.pth and depth.pth)",
+                            "Monodepth2 weights file")
+    if not isinstance(state, dict):
+        raise UserError(f"{path}: not a Monodepth2 {what} (expected a dict of tensors)")
+    return state
+
+
+def encoder_depth(state: dict[str, torch.Tensor], path: Path) -> int:
+    """The ResNet depth (18, 34, 50, 101) whose blocks the `encoder.layer*` keys hold."""
+    blocks = [1 + max((int(m.group(1)) for k in state if (m := re.match(rf"layer{i}\.(\d+)\.", k))), default=-1)
+              for i in range(1, 5)]
+    bottleneck = any(k.endswith("conv3.weight") for k in state)
+    for depth, (block, layers) in ARCHS.items():
+        if tuple(blocks) == layers and (block.expansion == 4) == bottleneck:
+            return depth
+    raise UserError(f"{path}: the encoder's blocks per stage {blocks} match no ResNet ({', '.join(map(str, ARCHS))})")
+
+
+def read_encoder(path: Path) -> tuple[dict[str, torch.Tensor], dict]:
+    """(the ResNet's state_dict without the `encoder.` prefix and the classifier, {height, width, use_stereo})."""
+    saved = _tensors(path, "encoder.pth")
+    missing = [k for k in META_KEYS[:2] if k not in saved]
+    if missing:
+        raise UserError(f"{path}: no {' or '.join(missing)} entry; not an encoder.pth as Monodepth2 saves it")
+    if not any(str(k).startswith("encoder.") for k in saved):
+        raise UserError(f"{path}: no encoder.* weights; not an encoder.pth as Monodepth2 saves it")
+    state = {k: v for k, v in unwrap_monodepth2_encoder(saved).items() if not k.startswith("fc.")}
+    meta = {"height": int(saved["height"]), "width": int(saved["width"]),
+            "use_stereo": bool(saved.get("use_stereo", False))}
+    if meta["height"] % 32 or meta["width"] % 32:
+        raise UserError(f"{path}: input size {meta['height']}x{meta['width']} is not a multiple of 32")
+    return state, meta
+
+
+def build_networks(state: dict, decoder_state: dict, path: Path, decoder_path: Path) -> tuple[ResNetEncoder,
+                                                                                                   DepthDecoder]:
+    encoder = ResNetEncoder(encoder_depth(state, path))
+    decoder = DepthDecoder(encoder.num_ch_enc)
+    for net, weights, source in ((encoder, state, path), (decoder, decoder_state, decoder_path)):
+        try:
+            net.load_state_dict(weights, strict=True)
+        except RuntimeError as err:
+            raise UserError(f"{source}: does not fit Monodepth2's {type(net).__name__}: {err}") from None
+    return encoder, decoder
+
+
+def import_monodepth2(folder: str | Path, out: str | Path) -> RunDir:
+    """Write the model of a Monodepth2 folder as a "monodepth2" run in `out` (one checkpoint, step 0)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise UserError(f"{folder}: Monodepth2 model folder not found")
+    state, meta = read_encoder(folder / "encoder.pth")
+    decoder_state = _tensors(folder / "depth.pth", "depth.pth")
+    encoder, decoder = build_networks(state, decoder_state, folder / "encoder.pth", folder / "depth.pth")
+    config = {**meta, "encoder_layers": encoder.depth, "source": str(folder.resolve()),
+              "depth_unit_m": STEREO_SCALE_FACTOR if meta["use_stereo"] else 1.0, "preprocessing": PREPROCESSING}
+    run = RunDir(out)
+    run.create(KIND, config, profile="paper", seed=0, resume=False)
+    save_checkpoint(run.checkpoint_path(0), KIND, {"day_encoder": encoder.state_dict(),
+                                                   "depth_decoder": decoder.state_dict()}, {"step": 0, **meta})
+    return run
+
+
+def load_monodepth2_run(run: RunDir, info: dict, device: str | torch.device = "cpu"):
+    """The DepthPredictor of an imported Monodepth2 run (test_simple.py's preprocessing)."""
+    from adfa.model import DepthPredictor
+
+    config = info["config"]
+    latest = run.latest_checkpoint()
+    if latest is None:
+        raise UserError(f"{run.path}: the monodepth2 run has no checkpoint (rerun `adfa import-monodepth2`)")
+    state, _ = load_checkpoint(latest, KIND, map_location=str(device))
+    encoder, decoder = build_networks(state["day_encoder"], state["depth_decoder"], latest, latest)
+    return DepthPredictor(encoder, decoder, (config["height"], config["width"]), "monodepth2", device,
+                          config["depth_unit_m"], resize=config["preprocessing"]["resize"])

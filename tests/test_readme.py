@@ -1,0 +1,48 @@
+"""Every `adfa` and `vpr-night` command line the README shows parses with the real argument parsers, so a
+flag that does not exist, or a value a flag does not take, fails here."""
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+import adfa.commands
+import vpr_night.commands
+from adfa.cli_tools import build_parser
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+PROGRAMS = {"adfa": adfa.commands, "vpr-night": vpr_night.commands}
+
+
+def readme_commands() -> list[str]:
+    """The command lines of the README's code blocks: continuations joined, comments dropped."""
+    blocks = re.findall(r"^```\n(.*?)^```", README.read_text(), flags=re.S | re.M)
+    lines = []
+    for block in blocks:
+        for line in block.replace("\\\n", " ").splitlines():
+            words = shlex.split(line, comments=True)
+            if words and words[0] in PROGRAMS:
+                lines.append(line)
+    return lines
+
+
+def test_the_readme_shows_commands_of_both_programs():
+    programs = {shlex.split(line, comments=True)[0] for line in readme_commands()}
+    assert programs == set(PROGRAMS) and len(readme_commands()) > 30
+
+
+@pytest.mark.parametrize("line", readme_commands())
+def test_readme_command_parses(line, capsys):
+    program, *argv = shlex.split(line, comments=True)
+    parser = build_parser(program, program, PROGRAMS[program])
+    try:
+        parser.parse_args(argv)
+    except SystemExit:
+        pytest.fail(f"README line does not parse: {line}\n{capsys.readouterr().err}")
+
+
+def test_a_flag_that_does_not_exist_fails(capsys):
+    parser = build_parser("vpr-night", "vpr-night", vpr_night.commands)
+    with pytest.raises(SystemExit):
+        parser.parse_args(shlex.split("query --traverse night --weights nv=a.pth obj-c5=b.pth"))

@@ -5,12 +5,21 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 import pandas as pd
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
+
+
+def open_csv(path: Path, missing: str = "file not found") -> TextIO:
+    """`path` opened for the csv module; a UserError `"<path>: <missing>"` when there is no such file."""
+    try:
+        return open(path, newline="")
+    except FileNotFoundError:
+        raise UserError(f"{path}: {missing}") from None
 
 
 def read_table(path: Path, columns: tuple[str, ...], problems: Problems, *, int_columns: tuple[str, ...],
@@ -21,11 +30,7 @@ def read_table(path: Path, columns: tuple[str, ...], problems: Problems, *, int_
     A wrong header is always an error; a bad row (field count, numbers, a key not after the previous one)
     goes to `problems` and is left out. `what` names the table in messages ("the 15 RobotCar INS columns").
     """
-    try:
-        handle = open(path, newline="")
-    except FileNotFoundError:
-        raise UserError(f"{path}: file not found") from None
-    with handle:
+    with open_csv(path) as handle:
         reader = csv.reader(handle)
         header = next(reader, None)
         if header is None or tuple(h.strip() for h in header) != columns:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.data.csv_table import open_csv
 from adfa.data.image_files import list_images
 from adfa.utm import latlon_to_utm, utm_zone
 
@@ -64,11 +65,7 @@ def read_gps_table(images_dir: str | Path, table_path: str | Path) -> GeoImages:
     """The images of `images_dir` with the positions of `table_path`; every image needs exactly one row and every
     row an image, else a UserError naming the file, the line and the problem."""
     folder, table_path = Path(images_dir), Path(table_path)
-    try:
-        handle = open(table_path, newline="")
-    except FileNotFoundError:
-        raise UserError(f"{table_path}: GPS table not found") from None
-    with handle:
+    with open_csv(table_path, "GPS table not found") as handle:
         reader = csv.DictReader(handle)
         header = [h.strip() for h in reader.fieldnames or []]
         missing = [c for c in REQUIRED if c not in header]

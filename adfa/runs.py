@@ -98,6 +98,14 @@ class RunDir:
                 break
         return records
 
+    def day_model(self) -> Path:
+        """The day-depth run a night-encoder or CycleGAN run was trained from (`config.day_model`); a relative
+        path is relative to this folder (as in shipped weights, `weights/reference/adfa` -> `../md2-day`)."""
+        day = self.info()["config"].get("day_model")
+        if not day:
+            raise UserError(f"{self.info_path}: names no day model (config.day_model)")
+        return Path(day) if Path(day).is_absolute() else self.path / day
+
     def checkpoint_path(self, step: int) -> Path:
         return self.checkpoint_dir / f"step-{step:08d}.pt"
 

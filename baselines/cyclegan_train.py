@@ -108,4 +108,4 @@ def load_cascade_predictor(run_dir: str | Path, device: str | torch.device = "cp
     from adfa.model import load_predictor
 
     translator = load_translator(run_dir, device)
-    return CascadePredictor(translator, load_predictor(RunDir(run_dir).info()["config"]["day_model"], device))
+    return CascadePredictor(translator, load_predictor(RunDir(run_dir).day_model(), device))

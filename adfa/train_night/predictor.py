@@ -36,6 +36,6 @@ def load_night_predictor(run_dir: str | Path, device: str | torch.device = "cpu"
     info = run.info()
     if info["kind"] != KIND:
         raise UserError(f"{run.path}: holds a {info['kind']!r} run, not a {KIND!r} one")
-    predictor = load_predictor(info["config"]["day_model"], device)
+    predictor = load_predictor(run.day_model(), device)
     predictor.encoder = load_night_encoder(run, predictor.encoder, device)
     return predictor

@@ -41,7 +41,7 @@ class Extractor(BaseExtractor):
         if "day" in needs:
             day = ctx.day_model
             if day is None and ctx.night_model is not None:
-                day = RunDir(ctx.night_model).info()["config"].get("day_model")
+                day = RunDir(ctx.night_model).day_model()
             if day is None:
                 raise UserError(f"{conf['method']} needs F_d: pass --day-model RUN (an `adfa train-day` run)")
             runs["day"] = Path(day)

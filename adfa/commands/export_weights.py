@@ -1,0 +1,19 @@
+"""`adfa export-weights`: a trained run as shipped weights (float16 networks, a run folder any command reads)."""
+
+from __future__ import annotations
+
+HELP = "write a day-depth or night-encoder run's networks as float16 weights (e.g. weights/reference/adfa)"
+
+
+def configure(parser) -> None:
+    parser.add_argument("--run", required=True, metavar="RUN", help="a train-day or train-night run folder")
+    parser.add_argument("--out", required=True, metavar="DIR", help="the weights folder to write")
+    parser.add_argument("--day-model", metavar="PATH",
+                        help="night-encoder runs: the exported day model's folder, relative to --out (../md2-day)")
+
+
+def run(args) -> None:
+    from adfa.weights import export_weights
+
+    path = export_weights(args.run, args.out, args.day_model)
+    print(f"{args.run} -> {path} ({path.stat().st_size / 1e6:.1f} MB)")

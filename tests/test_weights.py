@@ -1,0 +1,100 @@
+"""Shipped weights (issue 13): float16 networks in a run folder any command reads, relative day models, a
+manifest of sha256 digests; the format is pinned here so that later refactors keep loading it."""
+
+import dataclasses
+import json
+import shutil
+
+import pytest
+import torch
+from depth_fixtures import make_day_run
+
+from adfa.cli_tools import UserError
+from adfa.fileio import save_checkpoint, write_json
+from adfa.model import load_predictor
+from adfa.nets.resnet import ResNetEncoder
+from adfa.runs import RunDir
+from adfa.train_day.config import PROFILES
+from adfa.weights import export_weights, verify_manifest, write_manifest
+
+
+def _night_run(path, day_run):
+    """A night-encoder run whose F_n is F_d with every weight nudged."""
+    encoder = load_predictor(day_run).encoder
+    torch.manual_seed(1)
+    state = {k: v + 0.01 * torch.randn_like(v) if v.is_floating_point() else v
+             for k, v in encoder.state_dict().items()}
+    run = RunDir(path)
+    run.create("night-encoder", {"day_model": str(day_run), "input_size": [64, 64], "train": {"steps": 2}},
+               "tiny", 0, resume=False)
+    save_checkpoint(run.checkpoint_path(2), "night-encoder",
+                    {"night_encoder": state, "discriminators": {"x": torch.zeros(3)}},
+                    {"step": 2, "total_steps": 2, "adapt_stages": [3, 4, 5]})
+    return path
+
+
+@pytest.fixture(scope="module")
+def shipped(tmp_path_factory):
+    root = tmp_path_factory.mktemp("w")
+    day_run = make_day_run(root / "runs" / "md2-day", dataclasses.replace(PROFILES["tiny"], poses="vo"))
+    night_run = _night_run(root / "runs" / "adfa", day_run)
+    weights = root / "weights"
+    export_weights(day_run, weights / "md2-day")
+    export_weights(night_run, weights / "adfa", day_model="../md2-day")
+    write_manifest(weights, ["md2-day", "adfa"], {"command": "test", "town": {"profile": "tiny", "seed": 0}})
+    return day_run, night_run, weights
+
+
+def test_format_is_plain_float16_state_dicts(shipped):
+    _, _, weights = shipped
+    (day_ckpt,) = (weights / "md2-day" / "checkpoints").glob("step-*.pt")
+    payload = torch.load(day_ckpt, weights_only=True)
+    assert set(payload) == {"kind", "meta_json", "state"} and payload["kind"] == "day-depth"
+    assert set(payload["state"]) == {"day_encoder", "depth_decoder"}  # no optimiser, schedule or RNG
+    floats = [v for net in payload["state"].values() for v in net.values() if v.is_floating_point()]
+    assert floats and all(v.dtype == torch.float16 for v in floats)
+    (night_ckpt,) = (weights / "adfa" / "checkpoints").glob("step-*.pt")
+    night = torch.load(night_ckpt, weights_only=True)
+    assert set(night["state"]) == {"night_encoder"}  # the discriminators are not shipped
+    info = json.loads((weights / "adfa" / "run.json").read_text())
+    assert info["kind"] == "night-encoder" and info["config"]["day_model"] == "../md2-day"
+
+
+def test_shipped_weights_predict_as_the_runs_do(shipped):
+    day_run, night_run, weights = shipped
+    images = torch.rand(2, 3, 64, 64)
+    for run, shipped_run in ((day_run, weights / "md2-day"), (night_run, weights / "adfa")):
+        ours, theirs = load_predictor(shipped_run).predict_depth(images), load_predictor(run).predict_depth(images)
+        assert torch.allclose(ours, theirs, rtol=5e-3)  # float16 rounding of the weights only
+    day, night = load_predictor(weights / "md2-day"), load_predictor(weights / "adfa")
+    assert not torch.allclose(day.predict_depth(images), night.predict_depth(images))
+    assert isinstance(night.encoder, ResNetEncoder)
+
+
+def test_manifest_catches_a_damaged_file(shipped, tmp_path):
+    _, _, weights = shipped
+    manifest = verify_manifest(weights)
+    assert set(manifest["files"]) == {"md2-day/run.json", "adfa/run.json",
+                                      *(str(p.relative_to(weights)) for p in weights.rglob("*.pt"))}
+    copy = tmp_path / "copy"
+    shutil.copytree(weights, copy)
+    (ckpt,) = (copy / "adfa" / "checkpoints").glob("*.pt")
+    data = bytearray(ckpt.read_bytes())
+    data[-100] ^= 0xFF
+    ckpt.write_bytes(bytes(data))
+    with pytest.raises(UserError, match="sha256 differs"):
+        verify_manifest(copy)
+
+
+def test_export_refuses_other_runs(tmp_path, shipped):
+    day_run, night_run, _ = shipped
+    with pytest.raises(UserError, match="need `day_model`"):
+        export_weights(night_run, tmp_path / "a")
+    run = RunDir(tmp_path / "cg")
+    run.create("cyclegan", {}, "tiny", 0, resume=False)
+    with pytest.raises(UserError, match="a 'cyclegan' run"):
+        export_weights(run.path, tmp_path / "b")
+    empty = RunDir(tmp_path / "empty")
+    write_json(empty.info_path, {"kind": "day-depth", "config": {}})
+    with pytest.raises(UserError, match="no checkpoint yet"):
+        export_weights(empty.path, tmp_path / "c")

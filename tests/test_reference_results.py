@@ -1,0 +1,95 @@
+"""docs/results/reference.json from a reference demo's files: the issue's schema, row names and targets."""
+
+import argparse
+import json
+
+import pytest
+
+from adfa.cli_tools import UserError
+from adfa.evaluation.metrics import METRIC_NAMES
+from vpr_night.commands import reference_results
+
+
+def _row(name, abs_rel):
+    caps = {cap: {m: abs_rel if m == "abs_rel" else 0.5 for m in METRIC_NAMES} for cap in ("40", "60")}
+    return {"name": name, "results": caps}
+
+
+def _method(r1, low, high, versus=None):
+    m = {"recall_at_25m": {"1": r1, "5": r1 + 0.1, "10": r1 + 0.2, "20": r1 + 0.3},
+         "recall_at_25m_interval": {"1": [low, high]}, "chance_recall_at_25m": 0.02}
+    if versus:
+        m["versus"] = {"baseline": "md2-c5", "difference": versus[0], "interval": list(versus[1:])}
+    return m
+
+
+@pytest.fixture
+def workdir(tmp_path):
+    depth, vpr = tmp_path / "depth", tmp_path / "vpr"
+    depth.mkdir()
+    vpr.mkdir()
+    rows = [_row("Monodepth2 (Day)", 0.30), _row("Monodepth2 (Night)", 0.35), _row("CycleGAN", 0.28),
+            _row("ADFA (other town)", 0.2), _row("ADFA", 0.17), _row("Paired features (reference)", 0.15),
+            _row("Monodepth2 (Day) on the day twin (ceiling)", 0.14)]
+    (depth / "table1.json").write_text(json.dumps({"rows": rows}))
+    (depth / "prior.json").write_text(json.dumps(_row("prior", 0.4)))
+    (depth / "day-test.json").write_text(json.dumps(_row("Monodepth2 (Day)", 0.11)))
+    methods = {"ours-c5": _method(0.40, 0.35, 0.45, (0.1, 0.05, 0.15)), "md2-c5": _method(0.30, 0.25, 0.35),
+               "nv": _method(0.2, 0.15, 0.25, (-0.1, -0.15, -0.05))}
+    (vpr / "recall_curve.json").write_text(json.dumps({"positive_radius_m": 25.0, "methods": methods}))
+    (tmp_path / "timings.json").write_text(json.dumps({"town": 600.0, "md2-day": 3000.0}))
+    return tmp_path
+
+
+def run(*argv):
+    parser = argparse.ArgumentParser()
+    reference_results.configure(parser)
+    reference_results.run(parser.parse_args([str(a) for a in argv]))
+
+
+def test_reference_json_has_the_issue_schema(workdir, tmp_path):
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"ADFA": 0.2, "Monodepth2 (Day)": 0.3}))
+    run("--workdir", workdir, "--out", tmp_path / "docs", "--other-seed", other)
+    result = json.loads((tmp_path / "docs" / "reference.json").read_text())
+    assert result["town"] == {"profile": "reference", "seed": 0}
+    assert set(result["depth"]["night-test"]) == {"Monodepth2 (Day)", "Monodepth2 (Night)", "CycleGAN", "ADFA",
+                                                  "ADFA (other town)", "ceiling", "prior"}  # no paired row
+    assert result["depth"]["night-test"]["ceiling"]["40"]["abs_rel"] == 0.14
+    assert set(result["depth"]["night-test"]["ADFA"]["60"]) == set(METRIC_NAMES)
+    assert result["depth"]["day-test"]["Monodepth2 (Day)"]["40"]["abs_rel"] == 0.11
+    ours = result["vpr"]["methods"]["ours-c5"]
+    assert ours["recall"] == {"1": 40.0, "5": 50.0, "10": 60.0, "20": 70.0}
+    assert ours["r1_ci95"] == [35.0, 45.0] and ours["r1_minus_md2_c5_ci95"] == [5.0, 15.0]
+    assert "r1_minus_md2_c5_ci95" not in result["vpr"]["methods"]["md2-c5"]
+    assert result["vpr"]["chance_r1"] == 2.0 and result["vpr"]["radius_m"] == 25.0
+    assert result["weights"] == {"md2-day": "weights/reference/md2-day", "adfa": "weights/reference/adfa"}
+    met = {t["target"]: t["met"] for t in result["targets"]}
+    assert met["day-test Abs Rel <= 0.12"] and met["Monodepth2 (Day) night/day Abs Rel >= 1.5"]
+    assert met["ADFA / Monodepth2 (Day) on night-test <= 0.6"]  # 0.17 / 0.30 = 0.567
+    assert met["ADFA / ceiling <= 1.3"] and met["best R@1 at 25 m >= 5x chance"]
+    assert met["ours-c5 minus md2-c5 R@1: 95% interval above zero"]
+    assert met["other-seed town: ADFA below Monodepth2 (Day) on night-test"]
+    text = (tmp_path / "docs" / "reference.md").read_text()
+    assert "| ours-c5 | 40.0 | 50.0 | 60.0 | 70.0 | [35.0, 45.0] | [+5.0, +15.0] |" in text
+    assert "| total | 60.0 |" in text
+
+
+def test_an_incomplete_workdir_is_named(workdir, tmp_path):
+    (workdir / "depth" / "prior.json").unlink()
+    with pytest.raises(UserError, match="prior.json: file not found"):
+        run("--workdir", workdir, "--out", tmp_path / "docs")
+
+
+def test_missed_targets_are_recorded_as_missed():
+    from vpr_night.reference_results import targets
+
+    caps = {"40": {"abs_rel": 0.3}}
+    depth = {"night-test": {"Monodepth2 (Day)": caps, "ADFA": {"40": {"abs_rel": 0.29}},
+                            "ceiling": {"40": {"abs_rel": 0.1}}},
+             "day-test": {"Monodepth2 (Day)": {"40": {"abs_rel": 0.25}}}}
+    vpr = {"chance_r1": 10.0, "methods": {"ours-c5": {"recall": {"1": 20.0}, "r1_minus_md2_c5_ci95": [-3.0, 4.0]},
+                                          "md2-c5": {"recall": {"1": 21.0}}}}
+    found = {t["target"]: (t["value"], t["met"]) for t in targets(depth, vpr)}
+    assert not any(met for _, met in found.values())
+    assert found["day-test Abs Rel <= 0.12"] == (0.25, False) and found["ADFA / ceiling <= 1.3"] == (2.9, False)

@@ -1,0 +1,42 @@
+"""Write docs/results/reference.{json,md} from a finished `vpr-night demo --profile reference` workdir."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+HELP = "reference.json and reference.md (issue 13's tables, figures, targets) from a reference demo's workdir"
+
+
+def configure(parser) -> None:
+    parser.add_argument("--workdir", type=Path, required=True, help="the reference demo's --workdir")
+    parser.add_argument("--out", type=Path, default=Path("docs/results"),
+                        help="receives reference.json, reference.md and reference-figures/")
+    parser.add_argument("--seed", type=int, default=0, help="the reference town's seed")
+    parser.add_argument("--other-seed", type=Path, metavar="JSON",
+                        help='the shipped weights on a town of another seed: {"ADFA": x, "Monodepth2 (Day)": y}, '
+                             "night-test Abs Rel at 40 m")
+
+
+def run(args) -> None:
+    import shutil
+
+    from adfa.fileio import read_json, write_json, write_text
+    from vpr_night.reference_results import FIGURES, build_reference_results, reference_markdown
+
+    other = read_json(args.other_seed) if args.other_seed else None
+    result = build_reference_results(args.workdir, args.seed, other)
+    figures_dir = args.out / "reference-figures"
+    figures = {}
+    for source, _ in FIGURES:
+        path = args.workdir / source
+        if path.exists():
+            figures_dir.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, figures_dir / path.name)
+            figures[source] = f"reference-figures/{path.name}"
+    command = f"vpr-night reference-results --workdir {args.workdir} --out {args.out}"
+    write_json(args.out / "reference.json", result)
+    write_text(args.out / "reference.md", reference_markdown(result, args.workdir, command, figures))
+    for target in result["targets"]:
+        print(f"{'met ' if target['met'] else 'MISS'} {target['target']}: {target['value']}")
+    print(json.dumps({k: result[k] for k in ("town", "weights")}), f"-> {args.out / 'reference.json'}")

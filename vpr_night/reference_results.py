@@ -1,0 +1,145 @@
+"""`docs/results/reference.json`: the reference study's numbers in one file the README, the report and checks
+read, built from a finished `vpr-night demo --profile reference` workdir.
+
+Schema (issue 13): town {profile, seed}; depth.night-test.ROW.{40,60}.{abs_rel, ...} for the rows of Table 1
+(ROW one of DEPTH_ROWS) and depth.day-test."Monodepth2 (Day)"; vpr {radius_m, chance_r1, methods.METHOD
+{recall {1,5,10,20}, r1_ci95, r1_minus_md2_c5_ci95}} in percent; weights {md2-day, adfa}; and the targets
+with their values and whether each was met.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from adfa.cli_tools import UserError
+from adfa.evaluation.metrics import METRIC_NAMES
+from adfa.fileio import read_json
+from vpr_night.learning_curves import curve_rows
+
+# Table 1's row names in the demo's files -> the row names of reference.json
+DEPTH_ROWS = {"Monodepth2 (Day)": "Monodepth2 (Day)", "Monodepth2 (Night)": "Monodepth2 (Night)",
+              "CycleGAN": "CycleGAN", "ADFA": "ADFA", "ADFA (other town)": "ADFA (other town)",
+              "Monodepth2 (Day) on the day twin (ceiling)": "ceiling", "prior": "prior"}
+WEIGHTS = {"md2-day": "weights/reference/md2-day", "adfa": "weights/reference/adfa"}
+
+
+def _metrics(row: dict) -> dict[str, dict[str, float]]:
+    return {cap: {m: row["results"][cap][m] for m in METRIC_NAMES} for cap in ("40", "60") if cap in row["results"]}
+
+
+def _depth(workdir: Path) -> dict[str, Any]:
+    depth = workdir / "depth"
+    rows = [*read_json(depth / "table1.json")["rows"], read_json(depth / "prior.json")]
+    night = {DEPTH_ROWS[r["name"]]: _metrics(r) for r in rows if r["name"] in DEPTH_ROWS}
+    return {"night-test": night, "day-test": {"Monodepth2 (Day)": _metrics(read_json(depth / "day-test.json"))}}
+
+
+def _percent(value: float) -> float:
+    return round(100 * value, 2)
+
+
+def _vpr(workdir: Path) -> dict[str, Any]:
+    found = read_json(workdir / "vpr" / "recall_curve.json")
+    methods = {}
+    for name, m in found["methods"].items():
+        entry = {"recall": {k: _percent(v) for k, v in m["recall_at_25m"].items()},
+                 "r1_ci95": [_percent(v) for v in m["recall_at_25m_interval"]["1"]]}
+        versus = m.get("versus")
+        if versus is not None and versus["baseline"] == "md2-c5":
+            entry["r1_minus_md2_c5_ci95"] = [_percent(v) for v in versus["interval"]]
+        methods[name] = entry
+    chance = next((m["chance_recall_at_25m"] for m in found["methods"].values() if "chance_recall_at_25m" in m),
+                  None)
+    return {"radius_m": found["positive_radius_m"], "chance_r1": None if chance is None else _percent(chance),
+            "methods": methods}
+
+
+def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, Any] | None = None) -> list[dict]:
+    """Issue 13's targets at 40 m, each with its value and whether it was met."""
+    night = {row: m["40"]["abs_rel"] for row, m in depth["night-test"].items()}
+    day = depth["day-test"]["Monodepth2 (Day)"]["40"]["abs_rel"]
+    out = [("day-test Abs Rel <= 0.12", day, day <= 0.12),
+           ("Monodepth2 (Day) night/day Abs Rel >= 1.5", night["Monodepth2 (Day)"] / day,
+            night["Monodepth2 (Day)"] / day >= 1.5),
+           ("ADFA / Monodepth2 (Day) on night-test <= 0.6", night["ADFA"] / night["Monodepth2 (Day)"],
+            night["ADFA"] / night["Monodepth2 (Day)"] <= 0.6),
+           ("ADFA / ceiling <= 1.3", night["ADFA"] / night["ceiling"], night["ADFA"] / night["ceiling"] <= 1.3)]
+    methods = vpr["methods"]
+    best = max(m["recall"]["1"] for m in methods.values())
+    if vpr["chance_r1"]:
+        out.append(("best R@1 at 25 m >= 5x chance", best / vpr["chance_r1"], best >= 5 * vpr["chance_r1"]))
+    ours = methods["ours-c5"]["recall"]["1"]
+    others = max(m["recall"]["1"] for name, m in methods.items() if name != "ours-c5")
+    out.append(("ours-c5 R@1 above every other method", ours - others, ours > others))
+    low = methods["ours-c5"].get("r1_minus_md2_c5_ci95", [float("nan")])[0]
+    out.append(("ours-c5 minus md2-c5 R@1: 95% interval above zero", low, low > 0))
+    if other_seed is not None:
+        gap = other_seed["ADFA"] - other_seed["Monodepth2 (Day)"]
+        out.append(("other-seed town: ADFA below Monodepth2 (Day) on night-test", gap, gap < 0))
+    return [{"target": name, "value": round(float(value), 4), "met": bool(met)} for name, value, met in out]
+
+
+def build_reference_results(workdir: str | Path, seed: int = 0, other_seed: dict[str, Any] | None = None
+                            ) -> dict[str, Any]:
+    """reference.json's content from a finished reference demo in `workdir`; `other_seed` holds the shipped
+    weights' night-test Abs Rel at 40 m on a town of another seed ({"ADFA": x, "Monodepth2 (Day)": y})."""
+    workdir = Path(workdir)
+    try:
+        depth, vpr = _depth(workdir), _vpr(workdir)
+    except KeyError as err:
+        raise UserError(f"{workdir}: the demo's results lack {err}: is the reference demo complete?") from None
+    result = {"town": {"profile": "reference", "seed": seed}, "depth": depth, "vpr": vpr, "weights": WEIGHTS}
+    if other_seed is not None:
+        result["other_seed"] = other_seed
+    result["targets"] = targets(depth, vpr, other_seed)
+    return result
+
+
+FIGURES = (("depth/fig4_qualitative.png", "Night input, every Table 1 row's depth and the ground truth (Fig. 4)"),
+           ("vpr/recall_curve.png", "Recall against localisation radius with 95% bands; random retrieval dashed"),
+           ("learning-curves.png", "Held-out scores of every trainer against the samples it had seen"))
+
+
+def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figures: dict[str, str]) -> str:
+    """docs/results/reference.md: the targets, Table 1, day-test, Table 2, place recognition, the figures and
+    the budgets, from `result` (reference.json) and the demo's workdir; `figures` maps a workdir file to the
+    path the document shows it under."""
+    from adfa.evaluation.report import to_markdown
+
+    night = result["depth"]["night-test"]
+    lines = ["# The reference study (issue 13)", "", f"Made by `{command}`; every number below is in "
+             "`reference.json` beside this file.", "", "## Targets", "", "| target | value | met |", "|---|---:|---|"]
+    lines += [f"| {t['target']} | {t['value']} | {'yes' if t['met'] else 'no'} |" for t in result["targets"]]
+    rows = [{"name": name, "results": caps, "reference": name in ("ceiling", "prior")} for name, caps in night.items()]
+    lines += ["", "## Night-time depth: Table 1 (night-test, Monodepth2 protocol, median scaling)", "",
+              to_markdown(rows), "",
+              "Day-test: " + ", ".join(f"{k} {v:.4f}" for k, v in
+                                       result["depth"]["day-test"]["Monodepth2 (Day)"]["40"].items()) + " (40 m).",
+              ""]
+    table2 = workdir / "depth" / "ablation" / "table2.md"
+    if table2.exists():
+        lines += ["## Table 2: which stages to adapt", "", table2.read_text().strip(), ""]
+    vpr = result["vpr"]
+    lines += ["## Place recognition (night-query against day-ref)", "",
+              f"Recall@N at {vpr['radius_m']:g} m in percent, the 95% bootstrap interval of R@1 and R@1 minus "
+              f"md2-c5's on the same queries (paired bootstrap); random retrieval: {vpr['chance_r1']}%.", "",
+              "| method | R@1 | R@5 | R@10 | R@20 | R@1 95% | minus md2-c5 95% |", "|---|---:|---:|---:|---:|---|---|"]
+    for name, m in vpr["methods"].items():
+        versus = m.get("r1_minus_md2_c5_ci95")
+        lines.append(f"| {name} | " + " | ".join(f"{m['recall'][k]:.1f}" for k in ("1", "5", "10", "20"))
+                     + f" | [{m['r1_ci95'][0]:.1f}, {m['r1_ci95'][1]:.1f}] | "
+                     + (f"[{versus[0]:+.1f}, {versus[1]:+.1f}]" if versus else "") + " |")
+    lines.append("")
+    for source, caption in FIGURES:
+        if source in figures:
+            lines += [f"![{caption}]({figures[source]})", "", f"*{caption}*", ""]
+    lines += ["## Learning curves", "", "| run | held-out score | first | best | last | samples | still improving |",
+              "|---|---|---:|---:|---:|---:|---|"]
+    lines += [f"| {r['run']} | {r['what']} | {r['first']:.4f} | {r['best']:.4f} | {r['last']:.4f} | "
+              f"{r['samples']:,} | {'yes' if r['still_improving'] else 'no'} |" for r in curve_rows(workdir / "runs")]
+    timings = read_json(workdir / "timings.json") if (workdir / "timings.json").exists() else {}
+    lines += ["", "## Budgets: wall time per stage (2-core CPU)", "", "| stage | minutes |", "|---|---:|"]
+    lines += [f"| {name} | {seconds / 60:.1f} |" for name, seconds in timings.items()]
+    lines += [f"| total | {sum(timings.values()) / 60:.1f} |", ""]
+    return "\n".join(lines)

@@ -85,6 +85,21 @@ def test_reference_profile_is_always_full_and_validates_its_trainers(tmp_path):
     assert "obj-c5-untrained" in index and "sem-c5-untrained" in index
 
 
+def test_shipped_weights_are_evaluated_where_they_exist(tmp_path, monkeypatch):
+    import vpr_night.demo
+
+    assert not any(s.name.startswith("shipped-") for s in build_stages("tiny", tmp_path))
+    (tmp_path / "weights").mkdir()
+    (tmp_path / "weights" / "manifest.json").write_text("{}")
+    monkeypatch.setattr(vpr_night.demo, "SHIPPED_WEIGHTS", tmp_path / "weights")
+    stages = {s.name: s.argv for s in build_stages("tiny", tmp_path)}
+    argv = stages["shipped-adfa-night-test"]
+    assert argv[argv.index("--model") + 1] == str(tmp_path / "weights" / "adfa")
+    assert argv[argv.index("--name") + 1] == "ADFA (reference weights)"
+    assert {"shipped-md2-day-day-test", "shipped-md2-day-night-test"} <= set(stages)
+    assert not any(s.name.startswith("shipped-") for s in build_stages("reference", tmp_path))
+
+
 def test_stop_after_runs_the_stages_up_to_it(tmp_path):
     stages = build_stages("tiny", tmp_path)
     ran = []
@@ -111,6 +126,8 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
             {"name": "ADFA", "results": results(0.25), "protocol": "monodepth2"}]
     (depth / "table1.json").write_text(json.dumps({"caps": ["40", "60"], "rows": rows}))
     (depth / "day-test.json").write_text(json.dumps({"results": results(0.2)}))
+    (depth / "shipped-adfa-night-test.json").write_text(json.dumps(
+        {"name": "ADFA (reference weights)", "traverse": "night-test", "results": results(0.125)}))
     (depth / "targets.json").write_text(json.dumps({"cap": "40", "checks": [
         {"target": "ADFA Abs Rel <= 0.6 x Monodepth2 (Day) Abs Rel", "value": "0.500 x", "met": True}],
         "bounds": ["the day twin gives Abs Rel 0.2100"]}))
@@ -132,6 +149,7 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
     assert "- bound: the day twin gives Abs Rel 0.2100" in text
     assert "| ADFA | **0.2500** |" in text
     assert "| 40 m | 0.2000 | 0.5000 | 2.50x |" in text  # the day model's night/day gap
+    assert "| ADFA (reference weights) on night-test | 0.1250 |" in text
     assert "ADFA (with Oxford) — paper, RobotCar | 0.2005" in text
     assert "Total: 3.0 minutes." in text
     assert "Study 2" in text and "(not run)" in text

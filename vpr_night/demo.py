@@ -29,6 +29,8 @@ _ESTIMATES = {
     "reference": {"town": 700, "train": 3000, "adapt": 1500, "cyclegan": 900, "baseline": 500, "eval": 120,
                   "vpr": 600},
 }
+# the reference study's weights, shipped in the repository (issue 13)
+SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
 # steps between held-out validations of the depth trainers
 VALIDATE_EVERY = {"tiny": 2, "demo": 100, "reference": 1000}
 # shorter runs where the reference study's budget asks for them (docs/results/reference.md)
@@ -125,6 +127,20 @@ def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path,
     ]
 
 
+def _shipped_weight_stages(profile: str, est: dict[str, float], gt: Path, depth: Path) -> list[Stage]:
+    """The shipped reference weights (weights/reference/, trained on the reference town) on this profile's
+    night-test and day-test, beside the demo's own short training: rows "... (reference weights)"."""
+    if not (SHIPPED_WEIGHTS / "manifest.json").exists():
+        return []
+    p = ["--profile", profile]
+    runs = (("md2-day", "Monodepth2 (Day)", "day-test"), ("md2-day", "Monodepth2 (Day)", "night-test"),
+            ("adfa", "ADFA", "night-test"))
+    return [Stage(f"shipped-{name}-{test}", "adfa", (
+        "eval-depth", "--model", str(SHIPPED_WEIGHTS / name), "--traverse", test, *p, "--gt-depths",
+        str(gt / f"{test}.npz"), "--name", f"{row} (reference weights)",
+        "--json", str(depth / f"shipped-{name}-{test}.json")), est["eval"] / 2) for name, row, test in runs]
+
+
 def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]:
     """The demo's stages in order; `full` (always for the reference profile) adds the stage ablation
     (Table 2), the other-town ADFA row and the paired-feature reference. Table 1 always has the day model on
@@ -154,6 +170,8 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
                                   "--gt-depths", str(gt / "night-test.npz"),
                                   "--out", str(depth)), est["eval"]),
     ]
+    if profile != "reference":
+        stages += _shipped_weight_stages(profile, est, gt, depth)
     weights = [f"--weights={m}={runs / f'baseline-{m}' / f}" for m, f in
                (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
     models = ("--method", *VPR_METHODS, *UNTRAINED_CONTROLS, "--day-model", str(runs / "md2-day"), "--night-model",

@@ -66,6 +66,12 @@ def _depth_section(workdir: Path) -> list[str]:
         lines += [f"| {cap} m | {day[cap]['abs_rel']:.4f} | {night[cap]['abs_rel']:.4f} | "
                   f"{night[cap]['abs_rel'] / day[cap]['abs_rel']:.2f}x |" for cap in day if cap in night]
         lines.append("")
+    shipped = [read_json(p) for p in sorted(depth.glob("shipped-*.json"))]
+    if shipped:
+        lines += ["### The shipped reference weights on this town", "",
+                  "Trained on the reference town (`weights/reference/`, issue 13), not on this one; beside the rows "
+                  "above, which this demo trained from scratch in minutes:", "",
+                  to_markdown([{**r, "name": f"{r['name']} on {r['traverse']}"} for r in shipped], bold_best=False)]
     ablation = depth / "ablation" / "table2.json"
     if ablation.exists():
         lines += ["### Stage ablation (Table 2, 40 m)", "", to_markdown(read_json(ablation)["rows"], caps=["40"])]

@@ -92,7 +92,7 @@ def test_netvlad_trains_on_a_day_traverse_resumes_and_saves_a_patchnetvlad_check
     assert train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append) == path
     assert logs == []                                            # reused, not retrained
     monkeypatch.setitem(PROFILES, "tiny", cfg)
-    ctx = Context(size=(32, 64), workdir=tmp_path, profile="tiny", train_frames=lambda: frames)
+    ctx = Context(size=(32, 64), workdir=tmp_path, profile="tiny", train_frames=lambda: [frames])
     nv = make_extractor("nv", ctx)
     assert "trained here on street (24 frames, 2 epochs, random-init VGG16, WPCA 23)" == nv.weights
     images = torch.from_numpy(next(frames.batches((32, 64), 3)))

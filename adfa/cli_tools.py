@@ -12,14 +12,47 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import pkgutil
 import sys
+from collections.abc import Callable
 from importlib.metadata import entry_points
 from types import ModuleType
 
 
 class UserError(Exception):
     """An error caused by the user's input; printed without a traceback."""
+
+
+def number(parse: type, low: float | None = None, high: float | None = None, *, low_open: bool = False,
+           why: str = "") -> Callable[[str], int | float]:
+    """An argparse `type` parsing a finite `parse` (int or float) within [low, high] (or (low, high] with
+    `low_open`); out of range, argparse names the flag and the range (and `why`, for limits that guard memory)
+    and exits with status 2."""
+    kind = "an integer" if parse is int else "a number"
+    if low is not None:
+        kind += f" {'>' if low_open else '>='} {low:g}"
+    if high is not None:
+        kind += f"{' and' if low is not None else ''} <= {high:g}"
+
+    def convert(text: str) -> int | float:
+        try:
+            value = parse(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {kind}, got {text!r}") from None
+        if not math.isfinite(value) or (low is not None and (value < low or (low_open and value == low))) or (
+                high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"expected {kind}, got {text!r}{f' ({why})' if why else ''}")
+        return value
+
+    convert.__name__ = kind  # argparse shows it in "invalid <name> value"
+    return convert
+
+
+positive_int = number(int, 1)
+nonnegative_int = number(int, 0)
+positive_float = number(float, 0, low_open=True)
+finite_float = number(float)
 
 
 def _command_modules(prog: str, package: ModuleType) -> dict[str, str]:

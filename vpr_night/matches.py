@@ -37,27 +37,72 @@ def matches_table(query_timestamps: np.ndarray, query_positions: np.ndarray, ref
     }, columns=list(COLUMNS))
 
 
+INT_COLUMNS = ("query_timestamp", "rank", "ref_timestamp")
+NONNEGATIVE_COLUMNS = ("distance", "gps_error_m")
+
+
 def read_matches(path: str | Path):
-    """Read a matches CSV, checking its columns and ranks; a UserError names the file and the problem."""
+    """Read a matches CSV, type-checking its columns and ranks (integers; each query ranked 1, 2, ... once;
+    distances finite and non-negative); a UserError names the file, the line and the problem."""
+    import io
+
     import pandas as pd
 
+    from adfa.fileio import read_text
+
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: matches file not found (run `vpr-night query` first)")
+    text = read_text(path, "matches file not found (run `vpr-night query` first)")
     try:
-        table = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        table = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, skip_blank_lines=False)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as err:
         raise UserError(f"{path}: not a readable CSV ({err})") from None
     missing = [c for c in COLUMNS if c not in table.columns]
     if missing:
         raise UserError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}")
     if table.empty:
         raise UserError(f"{path}: holds no matches")
-    if table[list(COLUMNS)].isna().any().any():
-        raise UserError(f"{path}: has empty cells")
+    typed = pd.DataFrame({name: _typed_column(path, table[name], name) for name in COLUMNS})
+    _check_ranks(path, typed)
+    return typed
+
+
+def _typed_column(path: Path, column, name: str) -> np.ndarray:
+    """`column` (text) as int64 or float64, or a UserError naming the first line that is not."""
+    import pandas as pd
+
+    text = column.str.strip()
+    values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+    bad = ~np.isfinite(values)
+    if name in INT_COLUMNS:
+        bad |= values != np.round(values)
+        kind = "an integer"
+    else:
+        kind = "a finite number"
+    if name in NONNEGATIVE_COLUMNS:
+        bad |= values < 0
+        kind = "a finite number >= 0"
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise UserError(f"{path}: line {row + 2}: {name} must be {kind}, got {text.iloc[row]!r}")
+    return values.astype(np.int64) if name in INT_COLUMNS else values
+
+
+def _check_ranks(path: Path, table) -> None:
+    """Every query ranked 1, 2, ..., k: no rank below 1, repeated or missing."""
     if (table["rank"] < 1).any():
-        raise UserError(f"{path}: ranks start at 1")
-    return table
+        row = int(np.flatnonzero(table["rank"].to_numpy() < 1)[0])
+        raise UserError(f"{path}: line {row + 2}: ranks start at 1, got {table['rank'].iloc[row]}")
+    repeated = table.duplicated(["query_timestamp", "rank"])
+    if repeated.any():
+        row = int(np.flatnonzero(repeated.to_numpy())[0])
+        raise UserError(f"{path}: line {row + 2}: query {table['query_timestamp'].iloc[row]} has rank "
+                        f"{table['rank'].iloc[row]} twice")
+    ranks = table.groupby("query_timestamp", sort=False)["rank"].agg(["min", "max", "count"])
+    gaps = ranks[(ranks["min"] != 1) | (ranks["max"] != ranks["count"])]
+    if len(gaps):
+        low, high = int(gaps["min"].iloc[0]), int(gaps["max"].iloc[0])
+        lacks = "rank 1" if low != 1 else f"a rank between 1 and {high}"
+        raise UserError(f"{path}: query {gaps.index[0]} lacks {lacks} (ranks must run 1, 2, ... without gaps)")
 
 
 def query_timestamps(table) -> np.ndarray:

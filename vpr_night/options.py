@@ -8,7 +8,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from adfa.cli_tools import UserError
+from adfa.cli_tools import UserError, positive_float, positive_int
 from adfa.config import PROFILE_NAMES, override, select_profile
 from vpr_night.config import PROFILES, VPRConfig
 from vpr_night.confs import confs
@@ -33,17 +33,17 @@ def add_source(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera-models", type=Path, help="RobotCar SDK camera models, to undistort")
     parser.add_argument("--skip-bad", action="store_true", help="skip bad frames instead of stopping")
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
-    parser.add_argument("--spacing", type=float, help="GPS sampling distance in metres (profile: 2; not for "
+    parser.add_argument("--spacing", type=positive_float, help="GPS sampling distance in metres (profile: 2; not for "
                                                       "vpr-folder, whose images are all kept)")
-    parser.add_argument("--first-n", type=int, help="keep the first N frames before sampling (paper: 6000)")
+    parser.add_argument("--first-n", type=positive_int, help="keep the first N frames before sampling (paper: 6000)")
 
 
 def add_common(parser: argparse.ArgumentParser, methods_default: tuple[str, ...] = ("ours-c5",)) -> None:
     add_source(parser)
     parser.add_argument("--method", nargs="+", default=list(methods_default), choices=list(confs), metavar="M",
                         help=f"descriptor methods: {', '.join(confs)}")
-    parser.add_argument("--size", type=int, nargs=2, metavar=("H", "W"), help="image size (profile's default)")
-    parser.add_argument("--batch-size", type=int)
+    parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"), help="image size (profile's default)")
+    parser.add_argument("--batch-size", type=positive_int)
     parser.add_argument("--workdir", type=Path, default=DEFAULT_WORKDIR, help="descriptors, indices and matches")
     parser.add_argument("--weights", action="append", default=[], metavar="NAME=FILE",
                         help="local weights: nv=Patch-NetVLAD .pth.tar, obj-c5=torchvision ResNet50, "

@@ -14,6 +14,7 @@ VARIANTS = (("Full conv layers", "all-stages", (1, 2, 3, 4, 5)),
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.cli_tools import positive_float, positive_int
     from adfa.evaluation.protocols import PROTOCOLS
     from adfa.train_night.sources import add_source_arguments
 
@@ -22,12 +23,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gt-depths", metavar="NPZ",
                         help="GT from `adfa export-gt` (default: exported from the traverse's depth/ into --out)")
     parser.add_argument("--profile", default="demo", help="tiny, demo or paper (training settings and night town)")
-    parser.add_argument("--steps", type=int, help="override the profile's steps of each training")
+    parser.add_argument("--steps", type=positive_int, help="override the profile's steps of each training")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="monodepth2")
-    parser.add_argument("--max-depth", type=float, nargs="+", default=[40.0], metavar="M")
+    parser.add_argument("--max-depth", type=positive_float, nargs="+", default=[40.0], metavar="M")
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="one night-encoder run per row (continued where it stopped) and table2.{md,csv,json}")
-    parser.add_argument("--batch-size", type=int, default=8, help="prediction batch size")
+    parser.add_argument("--batch-size", type=positive_int, default=8, help="prediction batch size")
     parser.add_argument("--device", default="cpu")
 
 

@@ -18,6 +18,7 @@ ROWS = (("md2_day", "Monodepth2 (Day)", "day-depth", None),
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.cli_tools import nonnegative_int, positive_float, positive_int
     from adfa.evaluation.protocols import PROTOCOLS
 
     parser.add_argument("--md2-day", metavar="RUN", help="train-day on day-train")
@@ -37,12 +38,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="GT from `adfa export-gt` (default: exported from the traverse's depth/ into --out)")
     parser.add_argument("--profile", default="demo", help="night-town profile for a traverse name")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="monodepth2")
-    parser.add_argument("--max-depth", type=float, nargs="+", default=[40.0, 60.0], metavar="M")
-    parser.add_argument("--figure-frames", type=int, default=4, help="rows of the qualitative figure")
-    parser.add_argument("--failure-frames", type=int, default=5, help="worst frames in the failure figure")
+    parser.add_argument("--max-depth", type=positive_float, nargs="+", default=[40.0, 60.0], metavar="M")
+    parser.add_argument("--figure-frames", type=nonnegative_int, default=4, help="rows of the qualitative figure")
+    parser.add_argument("--failure-frames", type=nonnegative_int, default=5, help="worst frames in the failure figure")
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="writes table1.{md,csv,json}, targets.json, fig4_qualitative.png, failure_cases.png")
-    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--batch-size", type=positive_int, default=8)
     parser.add_argument("--device", default="cpu")
 
 

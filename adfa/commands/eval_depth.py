@@ -11,6 +11,7 @@ HELP = "evaluate depth against ground truth (abs_rel ... a3, median scaling, per
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.cli_tools import positive_float, positive_int
     from adfa.evaluation.protocols import PROTOCOLS
 
     source = parser.add_mutually_exclusive_group(required=True)
@@ -23,13 +24,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "(e.g. `adfa export-gt` of day-train), a baseline that ignores the image")
     parser.add_argument("--traverse", metavar="NAME", help="traverse of the GT frames (with --model), e.g. night-test")
     parser.add_argument("--gt-depths", required=True, metavar="NPZ", help="GT from `adfa export-gt`")
-    parser.add_argument("--max-depth", type=float, nargs="+", default=[40.0, 60.0], metavar="M",
+    parser.add_argument("--max-depth", type=positive_float, nargs="+", default=[40.0, 60.0], metavar="M",
                         help="caps in metres, one table block each")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="monodepth2",
                         help="masks, clipping order, crop and cap of a published evaluation")
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON")
     parser.add_argument("--name", help="method name in the table (default: the run or predictions file name)")
-    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--batch-size", type=positive_int, default=8)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
     parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
 

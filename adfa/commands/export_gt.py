@@ -8,6 +8,7 @@ HELP = "export ground-truth depth (depth/ or accumulated lms_front scans) to an 
 
 
 def configure(parser) -> None:
+    from adfa.cli_tools import positive_float, positive_int
     parser.add_argument("--traverse", default="night-test",
                         help="traverse folder, or a night-town traverse name (made on first use)")
     parser.add_argument("--profile", default="demo", help="night-town profile for a traverse name")
@@ -15,8 +16,9 @@ def configure(parser) -> None:
     parser.add_argument("--source", choices=("depth", "lidar"),
                         help="depth/<ts>.npy, or lms_front scans; default depth where the folder exists")
     parser.add_argument("--poses", choices=("ins", "vo"), default="vo", help="poses for the lidar source")
-    parser.add_argument("--window-us", type=float, default=1e7, help="scans within +- this of each image")
-    parser.add_argument("--size", type=int, nargs=2, metavar=("H", "W"), help="output size; default the image's")
+    parser.add_argument("--window-us", type=positive_float, default=1e7, help="scans within +- this of each image")
+    parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"),
+                        help="output size; default the image's")
     parser.add_argument("--crop", choices=("centre", "hood"), help="crop preset applied before resizing")
     parser.add_argument("--pixel-rule", choices=("nearest", "centre"), default="nearest",
                         help="lidar points sharing a pixel: the nearest (default: the SDK's rule), or the "
@@ -29,11 +31,11 @@ def configure(parser) -> None:
                              "which the published RobotCar ground truth (and the paper's numbers) use; on the "
                              "night town it lifts agreement with the exact depth to >= 95%% within 2%% "
                              "(docs/results/gt_agreement.md)")
-    parser.add_argument("--visibility-kernel", type=int, default=argparse.SUPPRESS,
+    parser.add_argument("--visibility-kernel", type=positive_int, default=argparse.SUPPRESS,
                         help="neighbourhood side in pixels of --visibility-filter (odd; default 11)")
-    parser.add_argument("--visibility-margin", type=float, default=argparse.SUPPRESS,
+    parser.add_argument("--visibility-margin", type=positive_float, default=argparse.SUPPRESS,
                         help="relative depth margin of --visibility-filter (default 0.1)")
-    parser.add_argument("--max-vantage-m", type=float,
+    parser.add_argument("--max-vantage-m", type=positive_float,
                         help="keep only scans taken within this many metres of the camera (default: every scan "
                              "in the window, as the SDK does); fewer hidden points, less coverage")
     parser.add_argument("--compare-depth", action="store_true",
@@ -49,10 +51,6 @@ def run(args) -> None:
     from adfa.data import Traverse, read_split, resolve_traverse
     from adfa.data.ground_truth import export_gt
 
-    if args.window_us <= 0:
-        raise UserError("--window-us must be positive")
-    if args.max_vantage_m is not None and args.max_vantage_m <= 0:
-        raise UserError("--max-vantage-m must be positive")
     visibility = None
     if args.visibility_filter:
         from adfa.data.laser import Visibility

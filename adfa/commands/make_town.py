@@ -6,10 +6,11 @@ HELP = "render the embedded night town (day and night traverses with depth, sema
 
 
 def configure(parser) -> None:
+    from adfa.cli_tools import nonnegative_int
     from adfa.config import PROFILE_NAMES
 
     parser.add_argument("--profile", default="demo", help=f"town size: {', '.join(PROFILE_NAMES)}")
-    parser.add_argument("--seed", type=int, default=0, help="one town per seed")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="one town per seed")
     parser.add_argument("--size", default=None, help="HxW image size, multiples of 32 (default: the profile's)")
     parser.add_argument("--out", default=None, help="output folder (default: the data folder's town-<profile>)")
     parser.add_argument("--preview", action="store_true", help="also write a contact sheet and a route map")

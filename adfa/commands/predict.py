@@ -9,6 +9,8 @@ HELP = "predict depth (.npy metres + magma PNG per image, at the image's size) w
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.cli_tools import positive_int
+
     parser.add_argument("--model", required=True, metavar="RUN", help="a depth run folder (day, ADFA or CycleGAN)")
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--images", metavar="DIR", help="a folder of .png/.jpg images")
@@ -17,7 +19,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--traverse", metavar="NAME",
                         help="a night-town traverse name or a traverse folder (outputs named by timestamp)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (rerun to resume)")
-    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--batch-size", type=positive_int, default=8)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
     parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
     parser.add_argument("--overwrite", action="store_true", help="predict again images already in --out")

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.fileio import read_text
 
 # stereo/left -> stereo_wide_left, stereo/centre -> stereo_narrow_left, stereo/right -> stereo_wide_right.
 MODEL_NAMES = {"stereo/left": "stereo_wide_left", "stereo/centre": "stereo_narrow_left",
@@ -37,10 +38,7 @@ class CameraModel:
         models_dir = Path(models_dir)
         self.name = model_name
         path = models_dir / f"{model_name}.txt"
-        try:
-            lines = [line.split() for line in path.read_text().splitlines() if line.strip()]
-        except FileNotFoundError:
-            raise UserError(f"{path}: camera model not found") from None
+        lines = [line.split() for line in read_text(path, "camera model not found").splitlines() if line.strip()]
         try:
             fx, fy, cx, cy = (float(v) for v in lines[0])
             g = np.array([[float(v) for v in row] for row in lines[1:5]])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 from typing import TextIO
@@ -12,14 +13,13 @@ import pandas as pd
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
+from adfa.fileio import read_text
 
 
 def open_csv(path: Path, missing: str = "file not found") -> TextIO:
-    """`path` opened for the csv module; a UserError `"<path>: <missing>"` when there is no such file."""
-    try:
-        return open(path, newline="")
-    except FileNotFoundError:
-        raise UserError(f"{path}: {missing}") from None
+    """`path`'s text for the csv module; a UserError `"<path>: <missing>"` when there is no such file, and one
+    naming the line when it is binary or not UTF-8."""
+    return io.StringIO(read_text(path, missing), newline="")
 
 
 def read_table(path: Path, columns: tuple[str, ...], problems: Problems, *, int_columns: tuple[str, ...],

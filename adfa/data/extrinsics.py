@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.fileio import read_text
 from adfa.se3 import INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS, build_se3_transform
 
 DEFAULTS = {"stereo": STEREO_EXTRINSICS, "lms_front": LMS_FRONT_EXTRINSICS, "ins": INS_EXTRINSICS}
@@ -22,10 +23,7 @@ def load_extrinsics(folder: str | Path | None = None) -> dict[str, np.ndarray]:
     out = {}
     for name in DEFAULTS:
         path = Path(folder) / f"{name}.txt"
-        try:
-            first = path.read_text().splitlines()[:1]
-        except FileNotFoundError:
-            raise UserError(f"{path}: extrinsics file not found") from None
+        first = read_text(path, "extrinsics file not found").splitlines()[:1]
         try:
             values = [float(v) for v in first[0].split()] if first else []
         except ValueError:

@@ -7,19 +7,14 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
-from adfa.fileio import write_text
+from adfa.fileio import read_text, write_text
 
 
 def read_split(path: str | Path) -> np.ndarray:
     """The timestamps (int64) of a split file; blank lines are ignored, anything else that is not a single
     non-negative integer, or a repeated timestamp, is an error naming the line."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise UserError(f"{path}: split file not found") from None
-    except UnicodeDecodeError:
-        raise UserError(f"{path}: not a text file") from None
+    text = read_text(path, "split file not found")
     stamps: list[int] = []
     seen: dict[int, int] = {}
     for number, line in enumerate(text.splitlines(), start=1):

@@ -8,14 +8,12 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
+from adfa.fileio import read_text, write_text
 
 
 def read_timestamps(path: Path, problems: Problems) -> tuple[np.ndarray, np.ndarray]:
     """(timestamps int64, chunks int64) of a timestamps file; bad lines go to `problems`."""
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise UserError(f"{path}: timestamps file not found") from None
+    text = read_text(path, "timestamps file not found")
     stamps: list[int] = []
     chunks: list[int] = []
     for number, line in enumerate(text.splitlines(), start=1):
@@ -44,6 +42,4 @@ def read_timestamps(path: Path, problems: Problems) -> tuple[np.ndarray, np.ndar
 
 def write_timestamps(path: Path, stamps, chunks) -> None:
     """Write a timestamps file atomically."""
-    from adfa.fileio import write_text
-
     write_text(path, "".join(f"{int(s)} {int(c)}\n" for s, c in zip(stamps, chunks, strict=True)))

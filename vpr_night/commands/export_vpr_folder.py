@@ -8,13 +8,14 @@ HELP = "write a traverse's GPS-sampled frames as a VPR-dataset folder (@UTM_east
 
 
 def configure(parser) -> None:
+    from adfa.cli_tools import number
     from vpr_night.options import add_source
 
     add_source(parser)
     parser.add_argument("--as", dest="role", required=True, choices=("database", "queries"),
                         help="the dataset folder to write: database (references) or queries")
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="the VPR dataset folder")
-    parser.add_argument("--quality", type=int, default=95, help="JPEG quality, 1-100")
+    parser.add_argument("--quality", type=number(int, 1, 100), default=95, help="JPEG quality, 1-100")
 
 
 def run(args) -> None:
@@ -24,8 +25,6 @@ def run(args) -> None:
 
     if args.dataset == "vpr-folder":
         raise UserError("export-vpr-folder writes a VPR dataset; read it from --traverse or --images --gps")
-    if not 1 <= args.quality <= 100:
-        raise UserError(f"--quality {args.quality}: choose 1-100")
     frames = frames_for(args, args.role, sampling_config(args))
     folder = export_vpr_folder(frames, args.out, args.role, args.quality)
     print(f"{len(frames)} frames of {frames.source} (every ~{sampling_config(args).spacing_m:g} m) -> {folder}")

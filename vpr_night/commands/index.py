@@ -6,16 +6,17 @@ HELP = "describe a reference (day) traverse and build its faiss index, per metho
 
 
 def configure(parser) -> None:
+    from adfa.cli_tools import positive_int
     from vpr_night.options import add_common
 
     add_common(parser)
     parser.add_argument("--index", choices=("flat", "ivfpq", "pca-flat"), default="flat",
                         help="flat: exact IndexFlatL2, 4d bytes/descriptor; pca-flat: PCA to --pca-dim then "
                              "flat, 4*pca_dim bytes; ivfpq: IVF + PQ, --pq-m bytes (+8 for the id)")
-    parser.add_argument("--pca-dim", type=int, default=256)
-    parser.add_argument("--pq-m", type=int, default=64, help="PQ sub-quantisers (bytes per code at 8 bits)")
-    parser.add_argument("--nlist", type=int, help="IVF lists (default 4 sqrt(N), fewer for small databases)")
-    parser.add_argument("--nprobe", type=int, default=32)
+    parser.add_argument("--pca-dim", type=positive_int, default=256)
+    parser.add_argument("--pq-m", type=positive_int, default=64, help="PQ sub-quantisers (bytes per code at 8 bits)")
+    parser.add_argument("--nlist", type=positive_int, help="IVF lists (default 4 sqrt(N), fewer for small databases)")
+    parser.add_argument("--nprobe", type=positive_int, default=32)
     parser.add_argument("--float16", action="store_true", help="store descriptors as float16 (half the disk)")
 
 

@@ -8,14 +8,15 @@ HELP = "describe a query (night) traverse and retrieve its nearest references, p
 
 
 def configure(parser) -> None:
+    from adfa.cli_tools import nonnegative_int, positive_int
     from vpr_night.options import add_common
 
     add_common(parser)
-    parser.add_argument("--top-k", type=int, help="references per query (profile: 20, for recall@20)")
+    parser.add_argument("--top-k", type=positive_int, help="references per query (profile: 20, for recall@20)")
     parser.add_argument("--index-dir", type=Path, help="an index folder (default <workdir>/<method>/index); "
                                                        "needs a single --method")
-    parser.add_argument("--nprobe", type=int, help="IVF lists searched (ivfpq indices)")
-    parser.add_argument("--save-matches", type=int, default=0, metavar="N",
+    parser.add_argument("--nprobe", type=positive_int, help="IVF lists searched (ivfpq indices)")
+    parser.add_argument("--save-matches", type=nonnegative_int, default=0, metavar="N",
                         help="draw N queries with their ground truth and each method's top match "
                              "(<workdir>/matches.png, green within 25 m, red beyond)")
     parser.add_argument("--float16", action="store_true", help="store query descriptors as float16")
@@ -51,7 +52,7 @@ def run(args) -> None:
         if args.save_descriptors:
             save_descriptors(args.workdir / method / "queries_descriptors.npy", descriptors)
         with warnings_to_stderr("vpr-night query"):
-            distances, neighbours = search(index, descriptors, args.top_k or config.top_k)
+            distances, neighbours = search(index, descriptors, config.top_k if args.top_k is None else args.top_k)
         table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
                               refs[["northing", "easting"]].to_numpy(), neighbours, distances)
         out = args.workdir / method / "matches.csv"

@@ -7,19 +7,25 @@ from pathlib import Path
 HELP = "recall versus GPS radius per method (PNG, CSV, JSON) and recall@1/5/10/20 at 25 m"
 
 
+MAX_RADIUS_M = 10_000.0
+
+
 def configure(parser) -> None:
+    from adfa.cli_tools import number
     from vpr_night.significance import BOOTSTRAP_SAMPLES
 
     parser.add_argument("--methods", nargs="+", default=[], metavar="M",
                         help="methods queried in --workdir (default: every one with a matches.csv)")
     parser.add_argument("--matches", nargs="+", type=Path, default=[], metavar="FILE",
                         help="matches CSV files; the method's name is the file's stem")
-    parser.add_argument("--max-radius", type=float, default=100.0)
+    parser.add_argument("--max-radius", default=100.0,
+                        type=number(float, 0, MAX_RADIUS_M, low_open=True, why="one curve point per metre"))
     parser.add_argument("--baseline", metavar="M",
                         help="compare every other method with M: the difference of recall@1 at 25 m and its "
                              "95%% paired-bootstrap interval over the queries (default: md2-c5, the "
                              "unadapted encoder, when it is among the methods)")
-    parser.add_argument("--bootstrap", type=int, default=BOOTSTRAP_SAMPLES, metavar="N",
+    parser.add_argument("--bootstrap", type=number(int, 100, why="a 95% interval needs 100 samples"),
+                        default=BOOTSTRAP_SAMPLES, metavar="N",
                         help="bootstrap samples of the queries behind the 95%% intervals")
     parser.add_argument("--workdir", type=Path, default=Path("runs/vpr"))
     parser.add_argument("--out", type=Path, help="receives recall_curve.png/.csv/.json (default: --workdir)")
@@ -131,10 +137,6 @@ def run(args) -> None:
     from vpr_night.plots import plot_recall_curves
     from vpr_night.recall import POSITIVE_RADIUS_M
 
-    if args.max_radius <= 0:
-        raise UserError(f"--max-radius must be positive, got {args.max_radius}")
-    if args.bootstrap < 100:
-        raise UserError(f"--bootstrap needs at least 100 samples for a 95% interval, got {args.bootstrap}")
     methods = [_Method(name, path, side, args) for name, (path, side) in _sources(args).items()]
     by_name = {m.name: m for m in methods}
     if args.baseline is not None and args.baseline not in by_name:

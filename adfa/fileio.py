@@ -1,7 +1,8 @@
 """Atomic file writes and safe checkpoints.
 
 Every file is written to a temporary name in the same folder and renamed into place, so a killed
-process never leaves a half-written file under the real name. Checkpoints are plain state_dicts
+process never leaves a half-written file under the real name; the next writer sweeps such temporaries
+(`sweep_temporaries`, under the output's lock). Checkpoints are plain state_dicts
 plus JSON metadata and load with `torch.load(weights_only=True)`.
 """
 
@@ -17,6 +18,7 @@ from typing import Any
 
 from adfa.cli_tools import UserError
 
+TEMP_MARK = ".tmp-"   # atomic_path's temporaries: .<name>.tmp-<random><suffix>
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
@@ -29,7 +31,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix if suffix is None else suffix,
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}", suffix=path.suffix if suffix is None else suffix,
                                dir=path.parent)
     os.close(fd)
     tmp = Path(tmp)
@@ -39,6 +41,19 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def sweep_temporaries(folder: str | os.PathLike, name: str = "*") -> list[Path]:
+    """Remove the temporaries `atomic_path` left under `folder` (of files called `name`) when its process was
+    killed; only safe while holding the output's lock (`adfa.locks`). Returns what it removed."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    pattern = f".{name}{TEMP_MARK}*"
+    found = [p for p in (folder.rglob(pattern) if name == "*" else folder.glob(pattern)) if p.is_file()]
+    for path in found:
+        path.unlink(missing_ok=True)
+    return found
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:

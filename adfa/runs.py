@@ -18,6 +18,7 @@ from typing import Any
 from adfa import __version__
 from adfa.cli_tools import UserError
 from adfa.fileio import read_json, write_json
+from adfa.locks import acquire
 
 
 def code_version() -> str:
@@ -59,7 +60,13 @@ class RunDir:
         return self.path / "checkpoints"
 
     def create(self, kind: str, config: dict[str, Any], profile: str, seed: int, resume: bool) -> None:
-        """Start a run, or with `resume` check that the folder holds the same kind and config."""
+        """Start a run, or with `resume` check that the folder holds the same kind and config. The folder is
+        locked until the process ends (`adfa.locks`: one writer per run); a run.json whose run never logged
+        a step nor wrote a checkpoint (it failed to start) is replaced."""
+        acquire(self.path)
+        if self.info_path.exists() and not self.started():
+            print(f"{self.path}: replacing the run.json of a run that never started")
+            self.info_path.unlink()
         if self.info_path.exists():
             info = read_json(self.info_path)
             if not resume:
@@ -75,6 +82,10 @@ class RunDir:
         write_json(self.info_path, {"kind": kind, "config": config, "profile": profile, "seed": seed,
                                     "code_version": code_version(),
                                     "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+
+    def started(self) -> bool:
+        """Whether the run logged a step or wrote a checkpoint."""
+        return bool(self.read_log()) or self.latest_checkpoint() is not None
 
     def info(self) -> dict[str, Any]:
         if not self.info_path.exists():

@@ -78,7 +78,8 @@ def test_colour_map_shows_near_as_bright():
 
 
 def _args(**values):
-    defaults = dict(batch_size=2, device="cpu", profile=None, overwrite=False, images=None, gps=None, traverse=None)
+    defaults = dict(batch_size=2, device="cpu", profile=None, overwrite=False, images=None, gps=None, traverse=None,
+                    wait=False)
     return argparse.Namespace(**{**defaults, **values})
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from adfa.cli_tools import UserError, positive_float, positive_int
 from adfa.config import PROFILE_NAMES, override, select_profile
+from adfa.locks import add_wait_flag
 from vpr_night.config import PROFILES, VPRConfig
 from vpr_night.confs import confs
 
@@ -44,7 +45,9 @@ def add_common(parser: argparse.ArgumentParser, methods_default: tuple[str, ...]
                         help=f"descriptor methods: {', '.join(confs)}")
     parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"), help="image size (profile's default)")
     parser.add_argument("--batch-size", type=positive_int)
-    parser.add_argument("--workdir", type=Path, default=DEFAULT_WORKDIR, help="descriptors, indices and matches")
+    parser.add_argument("--workdir", type=Path, default=DEFAULT_WORKDIR,
+                        help="descriptors, indices and matches (one writer at a time)")
+    add_wait_flag(parser)
     parser.add_argument("--weights", action="append", default=[], metavar="NAME=FILE",
                         help="local weights: nv=Patch-NetVLAD .pth.tar, obj-c5=torchvision ResNet50, "
                              "sem-c5=ResNet101 or LW-RefineNet, vgg16=torchvision VGG16 (to train NetVLAD)")

@@ -9,6 +9,7 @@ HELP = "export ground-truth depth (depth/ or accumulated lms_front scans) to an 
 
 def configure(parser) -> None:
     from adfa.cli_tools import positive_float, positive_int
+    from adfa.locks import add_wait_flag
     parser.add_argument("--traverse", default="night-test",
                         help="traverse folder, or a night-town traverse name (made on first use)")
     parser.add_argument("--profile", default="demo", help="night-town profile for a traverse name")
@@ -44,6 +45,7 @@ def configure(parser) -> None:
     parser.add_argument("--extrinsics", help="RobotCar SDK extrinsics folder; default the RobotCar values")
     parser.add_argument("--skip-bad", action="store_true", help="skip bad frames and report them")
     parser.add_argument("--out", default="gt_depths.npz", help="output .npz")
+    add_wait_flag(parser)
 
 
 def run(args) -> None:
@@ -80,7 +82,7 @@ def run(args) -> None:
     summary = export_gt(traverse, args.out, stamps=stamps, source=source, poses=args.poses,
                         window_us=args.window_us, size=args.size, crop=args.crop, extrinsics_dir=args.extrinsics,
                         pixel_rule=args.pixel_rule, visibility=visibility, max_vantage_m=args.max_vantage_m,
-                        compare_depth=args.compare_depth)
+                        compare_depth=args.compare_depth, wait=args.wait)
     print(f"wrote {args.out}: {summary['frames']} frames at {summary['size'][0]}x{summary['size'][1]} from {source}"
           f"{f' ({args.poses} poses)' if source == 'lidar' else ''}; ground truth covers "
           f"{100 * summary['coverage_mean']:.1f}% of pixels on average (min {100 * summary['coverage_min']:.1f}%), "

@@ -8,6 +8,7 @@ HELP = "render the embedded night town (day and night traverses with depth, sema
 def configure(parser) -> None:
     from adfa.cli_tools import nonnegative_int
     from adfa.config import PROFILE_NAMES
+    from adfa.locks import add_wait_flag
 
     parser.add_argument("--profile", default="demo", help=f"town size: {', '.join(PROFILE_NAMES)}")
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="one town per seed")
@@ -20,6 +21,7 @@ def configure(parser) -> None:
                         help="also render each night traverse by day from the same poses (night-train-by-day, ...): "
                              "the ceiling of night adaptation and paired data for train-night --objective paired")
     parser.add_argument("--overwrite", action="store_true", help="replace another town in --out")
+    add_wait_flag(parser)
 
 
 def run(args) -> None:
@@ -29,5 +31,5 @@ def run(args) -> None:
     size = parse_size(args.size) if args.size else None
     out = make_town(args.out, profile=args.profile, seed=args.seed, size=size, bayer=args.bayer,
                     overwrite=args.overwrite, preview=args.preview, lidar=args.lidar,
-                    day_twins=args.day_twins)
+                    day_twins=args.day_twins, wait=args.wait)
     print(out)

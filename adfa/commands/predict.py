@@ -10,6 +10,7 @@ HELP = "predict depth (.npy metres + magma PNG per image, at the image's size) w
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import positive_int
+    from adfa.locks import add_wait_flag
 
     parser.add_argument("--model", required=True, metavar="RUN", help="a depth run folder (day, ADFA or CycleGAN)")
     source = parser.add_mutually_exclusive_group(required=True)
@@ -23,6 +24,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
     parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
     parser.add_argument("--overwrite", action="store_true", help="predict again images already in --out")
+    add_wait_flag(parser)
 
 
 def image_folder(images: str, gps: str | None) -> tuple[list[Path], list[str]]:
@@ -43,6 +45,7 @@ def run(args: argparse.Namespace) -> None:
     import adfa.predict as p
     from adfa.cli_tools import UserError
     from adfa.data.image_files import read_image
+    from adfa.locks import locked
 
     if args.gps and not args.images:
         raise UserError("--gps goes with --images (a traverse brings its own gps/ins.csv)")
@@ -61,7 +64,8 @@ def run(args: argparse.Namespace) -> None:
 
         def load(i):
             return traverse.load_image(i, size=size, resize=resize), traverse.image_size
-    p.open_output(Path(args.out), {"model": str(Path(args.model).resolve()), "source": source,
-                                   "input_size": list(size)}, args.overwrite)
-    done = p.predict_to_folder(predictor, stems, load, args.out, args.batch_size, args.overwrite)
+    with locked(args.out, wait=args.wait):
+        p.open_output(Path(args.out), {"model": str(Path(args.model).resolve()), "source": source,
+                                       "input_size": list(size)}, args.overwrite)
+        done = p.predict_to_folder(predictor, stems, load, args.out, args.batch_size, args.overwrite)
     print(f"adfa predict: {done} images predicted, {len(stems) - done} already in {args.out}")

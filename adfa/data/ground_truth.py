@@ -17,22 +17,33 @@ from adfa.cli_tools import UserError
 from adfa.data.extrinsics import load_extrinsics
 from adfa.data.images import crop_box
 from adfa.data.traverse import Traverse
-from adfa.fileio import atomic_path, read_json, write_json
+from adfa.fileio import atomic_path, read_json, sweep_temporaries, write_json
+from adfa.locks import locked
 from adfa.se3 import G_CAMERA_IMAGE
 
 
 def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str = "depth", poses: str = "vo",
               window_us: float = 1e7, size: tuple[int, int] | None = None, crop: str | None = None,
               extrinsics_dir: str | Path | None = None, pixel_rule: str = "nearest", visibility=None,
-              max_vantage_m: float | None = None, compare_depth: bool = False, progress: bool = True) -> dict:
+              max_vantage_m: float | None = None, compare_depth: bool = False, progress: bool = True,
+              wait: bool = False) -> dict:
     """Write the ground truth of the frames `stamps` (default all) of `traverse` to `out`; return a summary
     (frames, size, mean and minimum share of pixels with ground truth, frames without any). The lidar source
     takes `pixel_rule`, `visibility` (an `adfa.data.laser.Visibility` or None) and `max_vantage_m` (see
     `laser.lidar_depth`). With `compare_depth`, also the shares of covered pixels within 2% and 5% of depth/
-    (the night town's exact depth; moving cars included: `adfa.data.gt_check` restricts it to static scenes)."""
+    (the night town's exact depth; moving cars included: `adfa.data.gt_check` restricts it to static scenes).
+    `out` is locked while it is written (`adfa.locks`; `wait` for another writer rather than stop)."""
+    out = Path(out)
+    with locked(out, folder=False, wait=wait):
+        return _export_gt(traverse, out, stamps, source, poses, window_us, size, crop, extrinsics_dir, pixel_rule,
+                          visibility, max_vantage_m, compare_depth, progress)
+
+
+def _export_gt(traverse: Traverse, out: Path, stamps, source: str, poses: str, window_us: float, size, crop,
+               extrinsics_dir, pixel_rule: str, visibility, max_vantage_m, compare_depth: bool,
+               progress: bool) -> dict:
     from tqdm import tqdm
 
-    out = Path(out)
     indices = np.arange(len(traverse)) if stamps is None else traverse.index(stamps)
     top, bottom, left, right = crop_box(crop, *traverse.image_size)
     size = tuple(size) if size is not None else (bottom - top, right - left)
@@ -68,6 +79,7 @@ def _parts_folder(out: Path, settings: dict) -> Path:
     """The resume folder of `out`; emptied when it belongs to other settings."""
     parts = out.with_name(out.name + ".partial")
     settings_path = parts / "settings.json"
+    sweep_temporaries(parts)
     if parts.exists() and (not settings_path.exists() or read_json(settings_path) != settings):
         print(f"{parts}: left by an export with other settings; starting over")
         shutil.rmtree(parts)

@@ -13,11 +13,12 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
 def list_images(images_dir: str | os.PathLike) -> list[Path]:
-    """The image files of a folder, sorted by name."""
+    """The image files of a folder, sorted by name; hidden files (a killed writer's temporaries) left out."""
     images_dir = Path(images_dir)
     if not images_dir.is_dir():
         raise UserError(f"{images_dir}: not a folder")
-    found = sorted(p for p in images_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
+    found = sorted(p for p in images_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")
+                   and p.is_file())
     if not found:
         raise UserError(f"{images_dir}: no images ({', '.join(IMAGE_SUFFIXES)})")
     return found

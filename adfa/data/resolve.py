@@ -24,5 +24,5 @@ def resolve_traverse(name_or_path: str | Path, profile: str = "demo") -> Path:
     town = default_town_dir(profile)
     if not (town / name / "stereo.timestamps").exists():
         print(f"making the {profile} night town in {town} (first use)")
-        make_town(town, profile=profile, day_twins=name in DAY_TWIN_NAMES)
+        make_town(town, profile=profile, day_twins=name in DAY_TWIN_NAMES, wait=True)  # another may be making it
     return town / name

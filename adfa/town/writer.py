@@ -22,6 +22,7 @@ from threadpoolctl import threadpool_limits  # installed with scikit-learn
 
 from adfa.cli_tools import UserError
 from adfa.fileio import atomic_path, read_json, write_bytes, write_json, write_text
+from adfa.locks import locked
 from adfa.paths import default_town_dir
 from adfa.se3 import se3_to_xyzrpy
 from adfa.town.camera import CAMERA_HEIGHT, UTM_ORIGIN, UTM_ZONE, ins_pose_ned
@@ -104,14 +105,21 @@ def _claim(out: Path, identity: dict, overwrite: bool) -> bool:
 
 def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: bool = False,
               overwrite: bool = False, preview: bool = False, progress: bool = True, lidar: bool = False,
-              day_twins: bool = False) -> Path:
+              day_twins: bool = False, wait: bool = False) -> Path:
     """Render the whole town (seven traverses) into `out` (default: the data folder's town-<profile>); with
     `lidar`, also simulated lms_front scans (`adfa.town.lidar.add_lidar`); with `day_twins`, also each night
-    traverse by day (`DAY_TWIN_NAMES`, added to a complete town too)."""
+    traverse by day (`DAY_TWIN_NAMES`, added to a complete town too). `out` is locked while it is written
+    (`adfa.locks`; `wait` for another writer rather than stop)."""
     config = town_config(profile, size)
     out = Path(out) if out is not None else default_town_dir(profile)
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: exists and is not a folder")
+    with locked(out, wait=wait):
+        return _make_town(out, config, profile, seed, bayer, overwrite, preview, progress, lidar, day_twins)
+
+
+def _make_town(out: Path, config: TownConfig, profile: str, seed: int, bayer: bool, overwrite: bool, preview: bool,
+               progress: bool, lidar: bool, day_twins: bool) -> Path:
     identity = _identity(config, profile, seed, bayer)
     complete = (out / "town.json").exists() and _same(read_json(out / "town.json"), identity)
     twins = [t for t in DAY_TWINS if day_twins and not (out / t.name / "traverse.json").exists()]

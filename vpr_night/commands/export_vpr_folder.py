@@ -9,6 +9,7 @@ HELP = "write a traverse's GPS-sampled frames as a VPR-dataset folder (@UTM_east
 
 def configure(parser) -> None:
     from adfa.cli_tools import number
+    from adfa.locks import add_wait_flag
     from vpr_night.options import add_source
 
     add_source(parser)
@@ -16,15 +17,18 @@ def configure(parser) -> None:
                         help="the dataset folder to write: database (references) or queries")
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="the VPR dataset folder")
     parser.add_argument("--quality", type=number(int, 1, 100), default=95, help="JPEG quality, 1-100")
+    add_wait_flag(parser)
 
 
 def run(args) -> None:
     from adfa.cli_tools import UserError
+    from adfa.locks import locked
     from vpr_night.options import frames_for, sampling_config
     from vpr_night.vpr_folder import export_vpr_folder
 
     if args.dataset == "vpr-folder":
         raise UserError("export-vpr-folder writes a VPR dataset; read it from --traverse or --images --gps")
     frames = frames_for(args, args.role, sampling_config(args))
-    folder = export_vpr_folder(frames, args.out, args.role, args.quality)
+    with locked(args.out, wait=args.wait):
+        folder = export_vpr_folder(frames, args.out, args.role, args.quality)
     print(f"{len(frames)} frames of {frames.source} (every ~{sampling_config(args).spacing_m:g} m) -> {folder}")

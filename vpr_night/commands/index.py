@@ -21,6 +21,13 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
+    from adfa.locks import locked
+
+    with locked(args.workdir, wait=args.wait):
+        _run(args)
+
+
+def _run(args) -> None:
     from vpr_night.confs import make_extractor
     from vpr_night.describe import describe, save_descriptors
     from vpr_night.index import IndexParams

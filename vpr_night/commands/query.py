@@ -23,6 +23,13 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
+    from adfa.locks import locked
+
+    with locked(args.workdir, wait=args.wait):
+        _run(args)
+
+
+def _run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.fileio import atomic_path, write_json
     from vpr_night.confs import make_extractor

@@ -1,0 +1,88 @@
+"""Ownership of outputs: one writer per output folder or file, through an exclusive `fcntl.flock`.
+
+A folder's lock is `<folder>/.lock`, a file's `.<name>.lock` beside it; the lock file names the holder's pid
+and command. The kernel drops the lock when its holder exits, however it exits, so a killed writer never
+blocks the next one. Having taken the lock, a writer sweeps the atomic-write temporaries a killed predecessor
+left (`adfa.fileio.sweep_temporaries`): no other process may be writing them. Locks are re-entrant within a
+process and held until released or the process exits.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+from adfa.cli_tools import UserError
+from adfa.fileio import sweep_temporaries
+
+LOCK_NAME = ".lock"
+WAIT_HELP = "wait for another process writing the same output to finish, instead of stopping"
+_HELD: dict[Path, int] = {}
+
+
+def add_wait_flag(parser) -> None:
+    parser.add_argument("--wait", action="store_true", help=WAIT_HELP)
+
+
+def lock_path(output: str | os.PathLike, folder: bool = True) -> Path:
+    output = Path(output)
+    return output / LOCK_NAME if folder else output.with_name(f".{output.name}.lock")
+
+
+def acquire(output: str | os.PathLike, folder: bool = True, wait: bool = False) -> Path:
+    """Take the lock of `output` (a folder, or with `folder=False` a file) and sweep its temporaries; a
+    UserError names the output and the holder when another process has it (unless `wait`)."""
+    path = lock_path(output, folder).resolve()
+    if path in _HELD:
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        _lock(fd, Path(output), wait)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()} ({' '.join(sys.argv) or 'python'})\n".encode(), 0)
+    except BaseException:
+        os.close(fd)
+        raise
+    _HELD[path] = fd
+    sweep_temporaries(path.parent, "*" if folder else Path(output).name)
+    return path
+
+
+def _lock(fd: int, output: Path, wait: bool) -> None:
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return
+    except BlockingIOError:
+        holder = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "pid unknown"
+    if not wait:
+        raise UserError(f"{output}: in use by another process, {holder}; wait for it to finish (or pass --wait "
+                        "where the command has it), or choose another output") from None
+    print(f"{output}: waiting for {holder}", file=sys.stderr)
+    started = time.monotonic()
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    print(f"{output}: free after {time.monotonic() - started:.0f} s", file=sys.stderr)
+
+
+def release(path: Path) -> None:
+    fd = _HELD.pop(path, None)
+    if fd is not None:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def locked(output: str | os.PathLike, folder: bool = True, wait: bool = False) -> Iterator[None]:
+    """`acquire` for the duration of a block (a lock this process already held stays held)."""
+    path = lock_path(output, folder).resolve()
+    held = path in _HELD
+    acquire(output, folder, wait)
+    try:
+        yield
+    finally:
+        if not held:
+            release(path)

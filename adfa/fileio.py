@@ -9,6 +9,7 @@ plus JSON metadata and load with `torch.load(weights_only=True)`.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import tempfile
@@ -96,11 +97,51 @@ def read_json(path: str | os.PathLike) -> Any:
         raise UserError(f"{path}: not valid JSON ({err})") from None
 
 
-def save_checkpoint(path: str | os.PathLike, kind: str, state: dict[str, Any], meta: dict[str, Any]) -> None:
-    """Save `state` (name -> state_dict or tensor) with `meta` (JSON-able) under a model `kind` tag."""
+def file_sha256(path: str | os.PathLike, chunk: int = 1 << 22) -> str:
+    """sha256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def state_digest(state: Any) -> str:
+    """sha256 of a state (nested dicts, lists, tensors and plain values): every tensor's dtype, shape and bytes."""
+    digest = hashlib.sha256()
+    _feed(digest, state)
+    return digest.hexdigest()
+
+
+def _feed(digest, obj: Any) -> None:
     import torch
 
-    payload = {"kind": kind, "meta_json": json.dumps(meta, sort_keys=True), "state": state}
+    if isinstance(obj, torch.Tensor):
+        tensor = obj.detach().cpu().contiguous().reshape(-1)
+        digest.update(f"tensor {tensor.dtype} {tuple(obj.shape)}:".encode())
+        digest.update(tensor.view(torch.uint8).numpy().tobytes())
+    elif isinstance(obj, dict):
+        digest.update(b"{")
+        for key in sorted(obj, key=repr):
+            digest.update(f"{key!r}:".encode())
+            _feed(digest, obj[key])
+        digest.update(b"}")
+    elif isinstance(obj, list | tuple):
+        digest.update(b"[")
+        for item in obj:
+            _feed(digest, item)
+        digest.update(b"]")
+    else:
+        digest.update(f"{obj!r};".encode())
+
+
+def save_checkpoint(path: str | os.PathLike, kind: str, state: dict[str, Any], meta: dict[str, Any]) -> None:
+    """Save `state` (name -> state_dict or tensor) with `meta` (JSON-able) under a model `kind` tag and the
+    sha256 of both (`state_digest`), which `load_checkpoint` verifies."""
+    import torch
+
+    meta_json = json.dumps(meta, sort_keys=True)
+    payload = {"kind": kind, "meta_json": meta_json, "state": state, "sha256": state_digest([kind, meta_json, state])}
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
 
@@ -119,11 +160,16 @@ def read_torch_file(path: Path, missing: str, what: str = "checkpoint", map_loca
 
 
 def load_checkpoint(path: str | os.PathLike, kind: str, map_location: str = "cpu") -> tuple[dict, dict]:
-    """Load a checkpoint written by `save_checkpoint`; refuse files of another `kind` by name."""
+    """Load a checkpoint written by `save_checkpoint`; refuse files of another `kind` and damaged ones (whose
+    contents disagree with their recorded digest; files of versions that recorded none are trusted) by name."""
     path = Path(path)
     payload = read_torch_file(path, "checkpoint not found", map_location=map_location)
     if not isinstance(payload, dict) or "kind" not in payload:
         raise UserError(f"{path}: not a vpr-night checkpoint (no 'kind' tag)")
     if payload["kind"] != kind:
         raise UserError(f"{path}: checkpoint holds a {payload['kind']!r} model, expected {kind!r}")
+    recorded = payload.get("sha256")
+    if recorded is not None and state_digest([payload["kind"], payload["meta_json"], payload["state"]]) != recorded:
+        raise UserError(f"{path}: damaged checkpoint (its contents disagree with the sha256 recorded when it was "
+                        "saved); restore it or resume from an earlier one")
     return payload["state"], json.loads(payload["meta_json"])

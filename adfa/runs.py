@@ -83,6 +83,15 @@ class RunDir:
                                     "code_version": code_version(),
                                     "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
 
+    def require_kind(self, flag: str, kinds: dict[str, str]) -> dict[str, Any]:
+        """run.json's content when the run is of one of `kinds` (kind -> the command that makes such runs),
+        else a UserError saying what `flag` got and what it needs."""
+        info = self.info()
+        if info.get("kind") not in kinds:
+            needs = " or ".join(f"a {kind!r} run ({command})" for kind, command in kinds.items())
+            raise UserError(f"{flag} {self.path}: holds a {info.get('kind')!r} run; {needs} is needed")
+        return info
+
     def started(self) -> bool:
         """Whether the run logged a step or wrote a checkpoint."""
         return bool(self.read_log()) or self.latest_checkpoint() is not None

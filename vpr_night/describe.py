@@ -23,6 +23,14 @@ def write_frames_csv(path: Path, frames) -> None:
         table.to_csv(tmp, index=False)
 
 
+def read_frames_csv(path: Path):
+    """A frames.csv written by `write_frames_csv`, type-checked (timestamp, northing, easting)."""
+    from adfa.data.csv_table import read_typed_csv
+
+    return read_typed_csv(path, {"timestamp": "int", "northing": "float", "easting": "float"},
+                          "frames table missing", "frames")
+
+
 def save_descriptors(path: Path, descriptors: np.ndarray) -> None:
     """The descriptors as one float32 .npy, rows in frames.csv's order (VPR-methods-evaluation's
     `--save_descriptors` files)."""

@@ -1,5 +1,6 @@
-"""The index of one method's reference descriptors on disk: `index.faiss` + `index.json`, rebuilt only when
-the descriptors or the index settings change."""
+"""The index of one method's reference descriptors on disk: `index.faiss` + `index.json` (which records the
+sha256 of index.faiss) + `frames.csv`, rebuilt only when the descriptors or the index settings change, and
+checked for presence and agreement before use."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
-from adfa.fileio import read_json, write_json
+from adfa.fileio import file_sha256, read_json, write_json
+from vpr_night.describe import read_frames_csv
 from vpr_night.index import IndexParams, build_index, load_index, save_index
 
 
@@ -23,7 +25,8 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
             return old
     index, details = build_index(descriptors, params, progress=True)
     save_index(index, index_path)
-    info = {**details, "params": settings, "descriptors_key": meta["key"], "method": meta["method"],
+    info = {**details, "index_sha256": file_sha256(index_path),
+            "params": settings, "descriptors_key": meta["key"], "method": meta["method"],
             "label": meta["label"], "weights": meta["weights"], "dim": meta["dim"], "count": meta["count"],
             "traverse": meta["traverse"], "model": meta["parts"]["model"],
             "preprocessing": meta["parts"]["preprocessing"]}
@@ -33,11 +36,17 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
 
 def open_method_index(folder: Path, nprobe: int | None = None):
     """(index, index.json, reference frames table) of an index folder, checked for consistency."""
-    import pandas as pd
-
     info = read_json(folder / "index.json")
-    index = load_index(folder / "index.faiss", nprobe)
-    refs = pd.read_csv(folder / "frames.csv")
+    index_path, frames_path = folder / "index.faiss", folder / "frames.csv"
+    if not frames_path.is_file():
+        raise UserError(f"{frames_path}: missing (index.json refers to it); rerun `vpr-night index`")
+    index = load_index(index_path, nprobe)
+    if "index_sha256" in info and file_sha256(index_path) != info["index_sha256"]:
+        raise UserError(f"{index_path}: damaged (its sha256 disagrees with index.json's); rerun `vpr-night index`")
+    if index.d != info["dim"]:
+        raise UserError(f"{index_path}: holds {index.d}-dimensional vectors, but index.json says {info['dim']}; "
+                        "rerun `vpr-night index`")
+    refs = read_frames_csv(frames_path)
     if index.ntotal != len(refs) or info["count"] != len(refs):
         raise UserError(f"{folder}: index holds {index.ntotal} references but frames.csv lists {len(refs)}; "
                         "rerun `vpr-night index`")

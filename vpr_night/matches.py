@@ -37,54 +37,19 @@ def matches_table(query_timestamps: np.ndarray, query_positions: np.ndarray, ref
     }, columns=list(COLUMNS))
 
 
-INT_COLUMNS = ("query_timestamp", "rank", "ref_timestamp")
-NONNEGATIVE_COLUMNS = ("distance", "gps_error_m")
+TYPES = {name: "int" if name in ("query_timestamp", "rank", "ref_timestamp") else
+         "nonnegative" if name in ("distance", "gps_error_m") else "float" for name in COLUMNS}
 
 
 def read_matches(path: str | Path):
     """Read a matches CSV, type-checking its columns and ranks (integers; each query ranked 1, 2, ... once;
     distances finite and non-negative); a UserError names the file, the line and the problem."""
-    import io
-
-    import pandas as pd
-
-    from adfa.fileio import read_text
+    from adfa.data.csv_table import read_typed_csv
 
     path = Path(path)
-    text = read_text(path, "matches file not found (run `vpr-night query` first)")
-    try:
-        table = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, skip_blank_lines=False)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError) as err:
-        raise UserError(f"{path}: not a readable CSV ({err})") from None
-    missing = [c for c in COLUMNS if c not in table.columns]
-    if missing:
-        raise UserError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}")
-    if table.empty:
-        raise UserError(f"{path}: holds no matches")
-    typed = pd.DataFrame({name: _typed_column(path, table[name], name) for name in COLUMNS})
-    _check_ranks(path, typed)
-    return typed
-
-
-def _typed_column(path: Path, column, name: str) -> np.ndarray:
-    """`column` (text) as int64 or float64, or a UserError naming the first line that is not."""
-    import pandas as pd
-
-    text = column.str.strip()
-    values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
-    bad = ~np.isfinite(values)
-    if name in INT_COLUMNS:
-        bad |= values != np.round(values)
-        kind = "an integer"
-    else:
-        kind = "a finite number"
-    if name in NONNEGATIVE_COLUMNS:
-        bad |= values < 0
-        kind = "a finite number >= 0"
-    if bad.any():
-        row = int(np.flatnonzero(bad)[0])
-        raise UserError(f"{path}: line {row + 2}: {name} must be {kind}, got {text.iloc[row]!r}")
-    return values.astype(np.int64) if name in INT_COLUMNS else values
+    table = read_typed_csv(path, TYPES, "matches file not found (run `vpr-night query` first)", "matches")
+    _check_ranks(path, table)
+    return table
 
 
 def _check_ranks(path: Path, table) -> None:

@@ -22,6 +22,40 @@ def open_csv(path: Path, missing: str = "file not found") -> TextIO:
     return io.StringIO(read_text(path, missing), newline="")
 
 
+KINDS = {"int": "an integer", "float": "a finite number", "nonnegative": "a finite number >= 0"}
+
+
+def read_typed_csv(path: Path, types: dict[str, str], missing: str = "file not found", what: str = "rows"):
+    """A CSV file with (at least) the columns of `types` (name -> "int", "float" or "nonnegative"), as a
+    DataFrame of those columns (int64 / float64); a UserError names the file, and the line and column of
+    the first bad value."""
+    path = Path(path)
+    try:
+        table = pd.read_csv(open_csv(path, missing), dtype=str, keep_default_na=False, skip_blank_lines=False)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as err:
+        raise UserError(f"{path}: not a readable CSV ({err})") from None
+    absent = [c for c in types if c not in table.columns]
+    if absent:
+        raise UserError(f"{path}: missing column(s) {', '.join(absent)}; expected {', '.join(types)}")
+    if table.empty:
+        raise UserError(f"{path}: holds no {what}")
+    return pd.DataFrame({name: _typed_column(path, table[name], name, kind) for name, kind in types.items()})
+
+
+def _typed_column(path: Path, column: pd.Series, name: str, kind: str) -> np.ndarray:
+    text = column.str.strip()
+    values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+    bad = ~np.isfinite(values)
+    if kind == "int":
+        bad |= values != np.round(values)
+    if kind == "nonnegative":
+        bad |= values < 0
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise UserError(f"{path}: line {row + 2}: {name} must be {KINDS[kind]}, got {text.iloc[row]!r}")
+    return values.astype(np.int64) if kind == "int" else values
+
+
 def read_table(path: Path, columns: tuple[str, ...], problems: Problems, *, int_columns: tuple[str, ...],
                text_columns: tuple[str, ...] = (), what: str) -> tuple[pd.DataFrame, np.ndarray]:
     """(rows, their 1-based line numbers) of a CSV file whose header must be exactly `columns`; the first

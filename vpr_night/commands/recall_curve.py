@@ -56,12 +56,12 @@ def _sources(args) -> dict[str, tuple[Path, dict]]:
 def _reference_positions(side: dict):
     """(positions, traverse name) of the references a method was queried against, from its index's
     frames.csv, or None when the matches file does not say where its index is."""
-    import pandas as pd
+    from vpr_night.describe import read_frames_csv
 
     frames = Path(side.get("index_dir", "")) / "frames.csv"
     if "index_dir" not in side or not frames.is_file():
         return None
-    table = pd.read_csv(frames)
+    table = read_frames_csv(frames)
     return table[["northing", "easting"]].to_numpy(), Path(side.get("reference_traverse", "references")).name
 
 

@@ -17,6 +17,9 @@ from adfa.cli_tools import UserError
 from adfa.runs import RunDir
 from vpr_night.extractors import BaseExtractor, file_fingerprint
 
+NIGHT_KINDS = {"night-encoder": "adfa train-night"}
+DAY_KINDS = {"day-depth": "adfa train-day", "monodepth2": "adfa import-monodepth2"}
+
 
 def _run_id(run_dir: Path) -> str:
     run = RunDir(run_dir)
@@ -38,13 +41,16 @@ class Extractor(BaseExtractor):
             if ctx.night_model is None:
                 raise UserError(f"{conf['method']} needs F_n: pass --night-model RUN (an `adfa train-night` run)")
             runs["night"] = Path(ctx.night_model)
+            RunDir(ctx.night_model).require_kind("--night-model", NIGHT_KINDS)
         if "day" in needs:
-            day = ctx.day_model
+            day, flag = ctx.day_model, "--day-model"
             if day is None and ctx.night_model is not None:
-                day = RunDir(ctx.night_model).info()["config"].get("day_model")
+                night = RunDir(ctx.night_model).require_kind("--night-model", NIGHT_KINDS)
+                day, flag = night["config"].get("day_model"), f"the day model of --night-model {ctx.night_model}:"
             if day is None:
                 raise UserError(f"{conf['method']} needs F_d: pass --day-model RUN (an `adfa train-day` run)")
             runs["day"] = Path(day)
+            RunDir(day).require_kind(flag, DAY_KINDS)
         self.encoders = {which: load_predictor(run, ctx.device).encoder.eval() for which, run in runs.items()}
         self.ids = {which: _run_id(run) for which, run in runs.items()}
         self.weights = ", ".join(f"{'F_n' if w == 'night' else 'F_d'} from {runs[w]}" for w in sorted(runs))

@@ -1,0 +1,112 @@
+"""Fault suite, damaged files and wrong kinds: a checkpoint or index whose bytes changed, an index whose files
+disagree, and a run of the wrong kind given to a descriptor method are clear errors naming the file or flag."""
+
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from adfa.cli_tools import UserError
+from adfa.fileio import file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
+from adfa.runs import RunDir
+from vpr_night.confs import make_extractor
+from vpr_night.extractors import Context
+from vpr_night.index import IndexParams, build_index, save_index
+from vpr_night.indexing import build_method_index, open_method_index
+
+PATTERN = torch.full((64,), 1234.5)
+
+
+def _flip_tensor_bytes(path):
+    """Overwrite bytes of the tensor PATTERN inside the file, keeping its size."""
+    data = bytearray(path.read_bytes())
+    at = data.find(PATTERN.numpy().tobytes())
+    assert at >= 0
+    data[at:at + 4] = np.float32(-1.0).tobytes()
+    path.write_bytes(bytes(data))
+
+
+def test_a_checkpoint_with_overwritten_tensor_bytes_is_refused(tmp_path):
+    path = tmp_path / "step.pt"
+    save_checkpoint(path, "day-depth", {"net": {"w": PATTERN.clone()}, "optimizer": {"state": {0: {"step": 3}}}},
+                    {"step": 3})
+    state, meta = load_checkpoint(path, "day-depth")
+    assert torch.equal(state["net"]["w"], PATTERN) and meta == {"step": 3}
+    size = path.stat().st_size
+    _flip_tensor_bytes(path)
+    assert path.stat().st_size == size
+    with pytest.raises(UserError, match="step.pt: damaged checkpoint"):
+        load_checkpoint(path, "day-depth")
+
+
+def test_a_checkpoint_of_a_version_without_digests_still_loads(tmp_path):
+    torch.save({"kind": "day-depth", "meta_json": "{}", "state": {"w": PATTERN}}, tmp_path / "old.pt")
+    assert torch.equal(load_checkpoint(tmp_path / "old.pt", "day-depth")[0]["w"], PATTERN)
+
+
+@pytest.fixture
+def index_folder(tmp_path):
+    descriptors = np.random.default_rng(0).normal(size=(12, 16)).astype(np.float32)
+    meta = {"key": "k", "method": "obj-c5", "label": "Obj-C5", "weights": "w", "dim": 16, "count": 12,
+            "traverse": "day", "parts": {"model": {}, "preprocessing": {}}}
+    folder = tmp_path / "index"
+    folder.mkdir()
+    build_method_index(folder, descriptors, meta, IndexParams())
+    (folder / "frames.csv").write_text("timestamp,northing,easting\n"
+                                       + "".join(f"{t},{t}.0,0.0\n" for t in range(12)))
+    assert open_method_index(folder)[0].ntotal == 12
+    return folder
+
+
+def test_an_index_without_its_frames_table_is_named(index_folder):
+    (index_folder / "frames.csv").unlink()
+    with pytest.raises(UserError, match="frames.csv: missing .index.json refers to it"):
+        open_method_index(index_folder)
+
+
+def test_an_index_whose_frames_table_is_not_numeric_is_named(index_folder):
+    (index_folder / "frames.csv").write_text("timestamp,northing,easting\n1,2.0,0\n2,north,0\n")
+    with pytest.raises(UserError, match="frames.csv: line 3: northing must be a finite number"):
+        open_method_index(index_folder)
+
+
+def test_a_damaged_index_file_is_named(index_folder):
+    path = index_folder / "index.faiss"
+    data = bytearray(path.read_bytes())
+    data[-5] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(UserError, match="index.faiss: damaged"):
+        open_method_index(index_folder)
+
+
+def test_an_index_of_another_dimension_than_index_json_is_named(index_folder):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        other, _ = build_index(np.zeros((12, 8), dtype=np.float32))
+    save_index(other, index_folder / "index.faiss")
+    info = read_json(index_folder / "index.json")
+    write_json(index_folder / "index.json", {**info, "index_sha256": file_sha256(index_folder / "index.faiss")})
+    with pytest.raises(UserError, match="holds 8-dimensional vectors, but index.json says 16"):
+        open_method_index(index_folder)
+
+
+@pytest.fixture
+def runs(tmp_path):
+    for kind in ("day-depth", "night-encoder"):
+        run = RunDir(tmp_path / kind)
+        run.create(kind, {"day_model": str(tmp_path / "night-encoder")}, "tiny", 0, resume=False)
+    return tmp_path
+
+
+@pytest.mark.parametrize(("method", "ctx", "message"), [
+    ("md2-c5", {"day_model": "night-encoder"},
+     "--day-model .*night-encoder: holds a 'night-encoder' run; a 'day-depth' run"),
+    ("ours-c5-fn", {"night_model": "day-depth"},
+     "--night-model .*day-depth: holds a 'day-depth' run; a 'night-encoder' run .adfa train-night. is needed"),
+    ("ours-c5", {"night_model": "night-encoder"},   # its day_model points at a night run
+     "the day model of --night-model .*: .*night-encoder: holds a 'night-encoder' run"),
+])
+def test_a_run_of_the_wrong_kind_is_refused_by_the_descriptor_methods(runs, method, ctx, message):
+    with pytest.raises(UserError, match=message):
+        make_extractor(method, Context(**{k: runs / v for k, v in ctx.items()}))

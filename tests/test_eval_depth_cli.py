@@ -40,7 +40,8 @@ def test_saved_predictions_give_the_table_and_json(tmp_path, capsys):
     assert result["gt_depths"].endswith("gt.npz") and result["pred_depths"] == pred and result["model"] is None
     printed = capsys.readouterr().out
     assert "**Max depth 40 m**" in printed and "| preds.npy | 0.5312 |" in printed
-    assert "40 m: 1 frames evaluated, 0 without GT skipped, 4 pixels; scale ratio median 1.500" in printed
+    assert ("40 m: 1 frames evaluated, 0 without GT and 0 with too few valid predictions skipped, 4 pixels; "
+            "scale ratio median 1.500") in printed
 
 
 def test_protocol_switch_changes_the_numbers(tmp_path):

@@ -39,12 +39,14 @@ def summary_lines(result: dict) -> list[str]:
     """Counts and scale-ratio statistics per cap, under the table."""
     counts = result["counts"]
     lines = [f"frames {counts['frames']}, excluded by the protocol {counts['excluded']}; invalid pixels: "
-             f"GT {counts['gt_nonfinite_pixels']}, predictions {counts['pred_invalid_pixels']}"
+             f"GT {counts['gt_nonfinite_pixels']} non-finite and {counts['gt_negative_pixels']} negative, "
+             f"predictions {counts['pred_invalid_pixels']}"
              + ("; raw RobotCar GT cropped" if counts["gt_cropped"] else "")]
     for key, per_cap in counts["per_cap"].items():
         ratios = result["scale_ratios"][key]
         lines.append(f"{key} m: {per_cap['evaluated']} frames evaluated, {per_cap['skipped_no_gt']} without GT "
-                     f"skipped, {per_cap['pixels']} pixels; scale ratio median {ratios['median']:.3f}, "
+                     f"and {per_cap['skipped_bad_predictions']} with too few valid predictions skipped, "
+                     f"{per_cap['pixels']} pixels; scale ratio median {ratios['median']:.3f}, "
                      f"std/median {ratios['std_rel']:.3f}")
     return lines
 

@@ -51,7 +51,7 @@ def static_laser_copy(town: Path, name: str, scratch: Path) -> Path:
     for entry in source.iterdir():
         if not entry.name.startswith("lms_front"):
             os.symlink(entry.resolve(), folder / entry.name)
-    stamps, chunks = read_timestamps(source / "stereo.timestamps", Problems(False))
+    stamps, chunks = read_timestamps(source / "stereo.timestamps", Problems(None))
     simulate_traverse(load_scene(town, name), folder, stamps, chunks, progress=False, moving=False)
     return folder
 
@@ -127,7 +127,7 @@ def check_traverse(town: Path, name: str, scratch: Path, ahead_s: float = 1.5, v
 
     folder = static_laser_copy(town, name, scratch)
     traverse = Traverse(folder)
-    laser_stamps, _ = read_timestamps(folder / "lms_front.timestamps", Problems(False))
+    laser_stamps, _ = read_timestamps(folder / "lms_front.timestamps", Problems(None))
     frames = check_frames(traverse, laser_stamps, ahead_s)
     scene = load_scene(town, name)
     depth = np.stack([traverse.depth(int(i)) for i in frames])

@@ -48,6 +48,13 @@ def png_problem(path: Path) -> str | None:
     return None
 
 
+def png_size(path: Path) -> tuple[int, int]:
+    """(H, W) from the IHDR chunk of a PNG that passed `png_problem`."""
+    with open(path, "rb") as f:
+        header = f.read(24)
+    return int.from_bytes(header[20:24], "big"), int.from_bytes(header[16:20], "big")
+
+
 def read_png(path: Path) -> np.ndarray:
     """The PNG at `path` as stored: HxW (grey or raw Bayer) or HxWx3 RGB, uint8 or uint16."""
     problem = png_problem(path)

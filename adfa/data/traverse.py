@@ -19,7 +19,7 @@ from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
 from adfa.data.camera_model import DEFAULT_INTRINSICS, MODEL_NAMES, camera_model_for, pinhole
 from adfa.data.extrinsics import load_extrinsics
-from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_problem, read_png
+from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_problem, png_size, read_png
 from adfa.data.ins import read_ins, read_vo
 from adfa.data.poses import chain_vo, ins_poses, interpolate_poses
 from adfa.data.timestamps import read_timestamps
@@ -36,7 +36,7 @@ ENU_FROM_NED = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]
 class Traverse:
     """A traverse folder; frames are indexed 0..N-1 in timestamp order."""
 
-    def __init__(self, path: str | Path, camera_models: str | Path | None = None, skip_bad: bool = False, *,
+    def __init__(self, path: str | Path, camera_models: str | Path | None = None, skip_bad: bool | None = None, *,
                  camera: str = "stereo/left", ins_tolerance_us: int = DEFAULT_INS_TOLERANCE_US):
         self.path = Path(path)
         if not self.path.is_dir():
@@ -52,9 +52,15 @@ class Traverse:
         sensor = camera.split("/")[0]
         stamps, chunks = read_timestamps(self.path / f"{sensor}.timestamps", problems)
         whole = np.ones(len(stamps), dtype=bool)
+        declared = tuple(self.info["size"]) if self.info and "size" in self.info else None
         for i, stamp in enumerate(stamps):
             image = self.image_path(stamp)
             problem = png_problem(image)
+            if problem is None:
+                declared = declared or png_size(image)
+                if png_size(image) != declared:
+                    problem = (f"{'x'.join(map(str, png_size(image)))} image; the traverse's images are "
+                               f"{'x'.join(map(str, declared))} (H x W)")
             if problem:
                 problems.report(stamp, f"{image}: {problem}")
                 whole[i] = False
@@ -94,10 +100,8 @@ class Traverse:
 
     @cached_property
     def image_size(self) -> tuple[int, int]:
-        """(H, W) of the stored images, read from the first PNG's header."""
-        with open(self.image_path(self.timestamps[0]), "rb") as f:
-            header = f.read(24)
-        return int.from_bytes(header[20:24], "big"), int.from_bytes(header[16:20], "big")
+        """(H, W) of the stored images (every one has it: checked on opening), from the first PNG's header."""
+        return png_size(self.image_path(self.timestamps[0]))
 
     def load_image(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None,
                    resize: str = "area") -> np.ndarray:

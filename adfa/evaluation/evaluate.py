@@ -36,6 +36,7 @@ class CapResult:
     per_frame: dict[str, np.ndarray]
     ratios: np.ndarray
     pixels: np.ndarray
+    bad_prediction: np.ndarray  # frames skipped although their GT sufficed: too few valid predicted pixels
 
     @property
     def evaluated(self) -> np.ndarray:
@@ -55,6 +56,7 @@ class Evaluation:
     timestamps: np.ndarray | None
     excluded: np.ndarray
     gt_nonfinite_pixels: int
+    gt_negative_pixels: int
     pred_invalid_pixels: int
     gt_cropped: bool
 
@@ -72,7 +74,9 @@ class Evaluation:
         per_cap = {}
         for key, res in self.caps.items():
             skipped = ~res.evaluated & ~self.excluded
-            per_cap[key] = {"evaluated": int(res.evaluated.sum()), "skipped_no_gt": int(skipped.sum()),
+            no_gt = skipped & ~res.bad_prediction
+            per_cap[key] = {"evaluated": int(res.evaluated.sum()), "skipped_no_gt": int(no_gt.sum()),
+                            "skipped_bad_predictions": int(res.bad_prediction.sum()),
                             "skipped_frames": self.frame_ids(skipped), "pixels": int(res.pixels.sum())}
         return {
             "protocol": self.protocol.name,
@@ -83,6 +87,7 @@ class Evaluation:
             "counts": {"frames": self.frames, "excluded": int(self.excluded.sum()),
                        "excluded_frames": self.frame_ids(self.excluded),
                        "gt_nonfinite_pixels": self.gt_nonfinite_pixels,
+                       "gt_negative_pixels": self.gt_negative_pixels,
                        "pred_invalid_pixels": self.pred_invalid_pixels, "gt_cropped": self.gt_cropped,
                        "per_cap": per_cap},
         }
@@ -148,9 +153,10 @@ def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Pr
     excluded = (np.isin(timestamps, protocol.exclude_timestamps) if timestamps is not None
                 else np.zeros(n, dtype=bool))
     results = {cap_key(c): CapResult(float(c), {m: np.full(n, np.nan) for m in METRIC_NAMES},
-                                     np.full(n, np.nan), np.zeros(n, dtype=np.int64)) for c in caps}
+                                     np.full(n, np.nan), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool))
+               for c in caps}
     window = crop_window(gt_depths.shape[1:], protocol)
-    gt_bad = pred_bad = 0
+    gt_bad = gt_negative = pred_bad = 0
     for i in tqdm(range(n), desc="evaluate", unit="frame", disable=not progress):
         if excluded[i]:
             continue
@@ -158,18 +164,24 @@ def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Pr
         pred = resize_depth(np.asarray(pred_depths[i]), gt.shape, protocol.resize)
         pred_ok = np.isfinite(pred) & (pred > 0)
         gt_bad += int((~np.isfinite(gt)).sum())
+        gt_negative += int((gt < 0).sum())
         pred_bad += int((~pred_ok).sum())
         pred = np.where(pred_ok, pred, np.float32(np.nan))
         for res in results.values():
             scored = score_frame(gt, pred, protocol, res.cap)
             if scored is None:
+                res.bad_prediction[i] = score_frame(gt, np.ones_like(gt), protocol, res.cap) is not None
                 continue
             errors, res.ratios[i], res.pixels[i] = scored
             for name, value in errors.items():
                 res.per_frame[name][i] = value
     for key, res in results.items():
+        if not res.evaluated.any() and res.bad_prediction.any():
+            raise UserError(f"{what}: no frame has enough valid predicted depth under the {key} m cap: "
+                            f"{int(res.bad_prediction.sum())} frames with ground truth have too few finite, "
+                            f"positive predictions ({pred_bad} invalid predicted pixels in all)")
         if not res.evaluated.any():
             raise UserError(f"{what}: no frame has valid ground truth under the {key} m cap "
                             f"({protocol.describe(res.cap)})")
     return Evaluation(protocol, results, None if timestamps is None else np.asarray(timestamps), excluded,
-                      gt_bad, pred_bad, window is not None)
+                      gt_bad, gt_negative, pred_bad, window is not None)

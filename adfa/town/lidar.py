@@ -122,9 +122,9 @@ def add_lidar(town_dir: str | Path, progress: bool = True) -> dict[str, int]:
         raise UserError(f"{town_dir}: no night-town traverses here (run adfa make-town first)")
     counts = {}
     for folder in folders:
-        stamps, chunks = read_timestamps(folder / "stereo.timestamps", Problems(skip_bad=False))
+        stamps, chunks = read_timestamps(folder / "stereo.timestamps", Problems(skip_bad=None))
         if (folder / "lms_front.timestamps").exists():
-            counts[folder.name] = len(read_timestamps(folder / "lms_front.timestamps", Problems(skip_bad=False))[0])
+            counts[folder.name] = len(read_timestamps(folder / "lms_front.timestamps", Problems(skip_bad=None))[0])
             continue
         counts[folder.name] = simulate_traverse(load_scene(town_dir, folder.name), folder, stamps, chunks, progress)
     return counts

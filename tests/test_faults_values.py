@@ -1,0 +1,71 @@
+"""Fault suite, bad values blamed on the right thing: invalid predictions are not missing ground truth, negative
+GT is counted, an image of another size is an error naming it, and --skip-bad is suggested only where it exists."""
+
+import cv2
+import numpy as np
+import pytest
+from test_data_fixtures import write_traverse
+
+from adfa.cli import main as adfa_main
+from adfa.cli_tools import UserError
+from adfa.data import Traverse
+from adfa.evaluation.evaluate import evaluate_depths
+from adfa.evaluation.protocols import get_protocol
+
+GT = np.array([[[2, 4, 8, 16, 30, 0, -5]]], dtype=np.float32)
+PRED = np.array([[[1, 2, 6, 10, 20, 3, 3]]], dtype=np.float32)
+
+
+def test_all_nan_predictions_are_blamed_on_the_predictions():
+    with pytest.raises(UserError, match="run: no frame has enough valid predicted depth under the 40 m cap"):
+        evaluate_depths(GT, np.full_like(PRED, np.nan), get_protocol("monodepth2"), (40,), what="run")
+    with pytest.raises(UserError, match="no frame has valid ground truth"):
+        evaluate_depths(np.zeros_like(GT), PRED, get_protocol("monodepth2"), (40,))
+
+
+def test_frames_skipped_for_their_predictions_are_counted_apart_from_missing_gt():
+    gt, pred = np.concatenate([GT, GT, np.zeros_like(GT)]), np.concatenate([PRED, -PRED, PRED])
+    counts = evaluate_depths(gt, pred, get_protocol("monodepth2"), (40,)).to_dict()["counts"]
+    assert counts["per_cap"]["40"]["skipped_bad_predictions"] == 1 and counts["per_cap"]["40"]["skipped_no_gt"] == 1
+
+
+def test_negative_ground_truth_is_counted_as_invalid():
+    evaluation = evaluate_depths(GT, PRED, get_protocol("monodepth2"), (40,))
+    assert evaluation.gt_negative_pixels == 1 and evaluation.to_dict()["counts"]["gt_negative_pixels"] == 1
+
+
+@pytest.fixture
+def odd_sized(tmp_path):
+    """A traverse (24x32, declared in traverse.json) whose third image is 30x40."""
+    folder, stamps, *_ = write_traverse(tmp_path / "t", n=5, size=(24, 32), scene_boxes=True)
+    odd = folder / "stereo" / "left" / f"{stamps[2]}.png"
+    cv2.imwrite(str(odd), np.zeros((30, 40, 3), dtype=np.uint8))
+    return folder, stamps, odd
+
+
+def test_an_image_of_another_size_is_an_error_naming_it(odd_sized):
+    folder, stamps, odd = odd_sized
+    with pytest.raises(UserError, match=f"{odd}: 30x40 image; the traverse's images are 24x32"):
+        Traverse(folder)
+    skipping = Traverse(folder, skip_bad=True)
+    assert stamps[2] not in skipping.timestamps and skipping.skipped[0][0] == stamps[2]
+
+
+def test_export_gt_checks_every_images_size_and_reports_what_it_skipped(odd_sized, tmp_path, capsys):
+    folder, stamps, odd = odd_sized
+    out = tmp_path / "gt.npz"
+    assert adfa_main(["export-gt", "--traverse", str(folder), "--out", str(out)]) == 2
+    assert f"{odd}: 30x40 image" in capsys.readouterr().err and not out.exists()
+    assert adfa_main(["export-gt", "--traverse", str(folder), "--out", str(out), "--skip-bad"]) == 0
+    assert "skipped 1 bad frames" in capsys.readouterr().out
+    assert len(np.load(out)["timestamps"]) == 4
+
+
+def test_skip_bad_is_suggested_only_where_the_command_has_it(tmp_path):
+    folder, stamps, *_ = write_traverse(tmp_path / "t", n=4)
+    (folder / "stereo" / "left" / f"{stamps[1]}.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    with pytest.raises(UserError, match="truncated PNG") as without_flag:
+        Traverse(folder)
+    assert "--skip-bad" not in str(without_flag.value)
+    with pytest.raises(UserError, match="pass --skip-bad"):
+        Traverse(folder, skip_bad=False)

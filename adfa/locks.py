@@ -77,12 +77,20 @@ def release(path: Path) -> None:
 
 @contextlib.contextmanager
 def locked(output: str | os.PathLike, folder: bool = True, wait: bool = False) -> Iterator[None]:
-    """`acquire` for the duration of a block (a lock this process already held stays held)."""
+    """`acquire` for the duration of a block (a lock this process already held stays held). A folder the lock
+    created is removed again when the block fails and leaves it empty: a failed start leaves no trace."""
     path = lock_path(output, folder).resolve()
-    held = path in _HELD
+    held, created = path in _HELD, not path.parent.exists()
     acquire(output, folder, wait)
     try:
         yield
+    except BaseException:
+        if created and not held:
+            release(path)
+            path.unlink(missing_ok=True)
+            with contextlib.suppress(OSError):
+                path.parent.rmdir()
+        raise
     finally:
         if not held:
             release(path)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from adfa.cli_tools import UserError
+from adfa.locks import LOCK_NAME
 from adfa.se3 import build_se3_transform
 from adfa.town import SEMANTIC_CLASSES, TRAVERSE_NAMES, load_scene, make_town
 from adfa.town.camera import UTM_ORIGIN, ins_pose_ned, intrinsics
@@ -49,7 +50,7 @@ def test_layout_is_complete_and_consistent(town):
     info = json.loads((town / "town.json").read_text())
     assert (info["seed"], info["profile"], info["size"]) == (0, "tiny", [64, 128])
     assert sorted(info["traverses"]) == sorted(TRAVERSE_NAMES)
-    assert not list(town.glob(".*")), "no partial folders or manifest left behind"
+    assert [p.name for p in town.glob(".*")] == [LOCK_NAME], "no partial folders or manifest left behind"
     for name in TRAVERSE_NAMES:
         t = town / name
         stamps = [int(line.split()[0]) for line in (t / "stereo.timestamps").read_text().splitlines()]
@@ -262,7 +263,7 @@ def test_other_seed_gives_other_town():
 def test_refuses_another_town_and_bad_input(town, tmp_path):
     with pytest.raises(UserError, match="holds another town.*seed 0.*overwrite"):
         make_town(town, profile="tiny", seed=1, progress=False)
-    assert not list(town.glob(".*"))
+    assert [p.name for p in town.glob(".*")] == [LOCK_NAME]
     assert make_town(town, profile="tiny", seed=0, progress=False) == town  # already complete: nothing to do
     with pytest.raises(UserError, match="unknown profile 'huge'"):
         make_town(tmp_path / "x", profile="huge")

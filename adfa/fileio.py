@@ -1,13 +1,15 @@
 """Atomic file writes and safe checkpoints.
 
 Every file is written to a temporary name in the same folder and renamed into place, so a killed
-process never leaves a half-written file under the real name. Checkpoints are plain state_dicts
+process never leaves a half-written file under the real name; the next writer sweeps such temporaries
+(`sweep_temporaries`, under the output's lock). Checkpoints are plain state_dicts
 plus JSON metadata and load with `torch.load(weights_only=True)`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import tempfile
@@ -17,6 +19,7 @@ from typing import Any
 
 from adfa.cli_tools import UserError
 
+TEMP_MARK = ".tmp-"   # atomic_path's temporaries: .<name>.tmp-<random><suffix>
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
@@ -29,7 +32,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix if suffix is None else suffix,
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}", suffix=path.suffix if suffix is None else suffix,
                                dir=path.parent)
     os.close(fd)
     tmp = Path(tmp)
@@ -39,6 +42,19 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def sweep_temporaries(folder: str | os.PathLike, name: str = "*") -> list[Path]:
+    """Remove the temporaries `atomic_path` left under `folder` (of files called `name`) when its process was
+    killed; only safe while holding the output's lock (`adfa.locks`). Returns what it removed."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    pattern = f".{name}{TEMP_MARK}*"
+    found = [p for p in (folder.rglob(pattern) if name == "*" else folder.glob(pattern)) if p.is_file()]
+    for path in found:
+        path.unlink(missing_ok=True)
+    return found
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -54,21 +70,78 @@ def write_json(path: str | os.PathLike, obj: Any) -> None:
     write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
 
 
+def read_text(path: str | os.PathLike, missing: str = "file not found") -> str:
+    """The UTF-8 text of `path`; a UserError naming the file (and line) when it is missing, binary or not UTF-8."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise UserError(f"{path}: {missing}") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: a folder, expected a file") from None
+    if b"\0" in data:
+        line = data.count(b"\n", 0, data.index(b"\0")) + 1
+        raise UserError(f"{path}: line {line}: binary content (a NUL byte), expected text")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        raise UserError(f"{path}: line {line}: not UTF-8 text (byte 0x{data[err.start]:02x})") from None
+
+
 def read_json(path: str | os.PathLike) -> Any:
     path = Path(path)
     try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: file not found") from None
+        return json.loads(read_text(path))
     except json.JSONDecodeError as err:
         raise UserError(f"{path}: not valid JSON ({err})") from None
 
 
-def save_checkpoint(path: str | os.PathLike, kind: str, state: dict[str, Any], meta: dict[str, Any]) -> None:
-    """Save `state` (name -> state_dict or tensor) with `meta` (JSON-able) under a model `kind` tag."""
+def file_sha256(path: str | os.PathLike, chunk: int = 1 << 22) -> str:
+    """sha256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def state_digest(state: Any) -> str:
+    """sha256 of a state (nested dicts, lists, tensors and plain values): every tensor's dtype, shape and bytes."""
+    digest = hashlib.sha256()
+    _feed(digest, state)
+    return digest.hexdigest()
+
+
+def _feed(digest, obj: Any) -> None:
     import torch
 
-    payload = {"kind": kind, "meta_json": json.dumps(meta, sort_keys=True), "state": state}
+    if isinstance(obj, torch.Tensor):
+        tensor = obj.detach().cpu().contiguous().reshape(-1)
+        digest.update(f"tensor {tensor.dtype} {tuple(obj.shape)}:".encode())
+        digest.update(tensor.view(torch.uint8).numpy().tobytes())
+    elif isinstance(obj, dict):
+        digest.update(b"{")
+        for key in sorted(obj, key=repr):
+            digest.update(f"{key!r}:".encode())
+            _feed(digest, obj[key])
+        digest.update(b"}")
+    elif isinstance(obj, list | tuple):
+        digest.update(b"[")
+        for item in obj:
+            _feed(digest, item)
+        digest.update(b"]")
+    else:
+        digest.update(f"{obj!r};".encode())
+
+
+def save_checkpoint(path: str | os.PathLike, kind: str, state: dict[str, Any], meta: dict[str, Any]) -> None:
+    """Save `state` (name -> state_dict or tensor) with `meta` (JSON-able) under a model `kind` tag and the
+    sha256 of both (`state_digest`), which `load_checkpoint` verifies."""
+    import torch
+
+    meta_json = json.dumps(meta, sort_keys=True)
+    payload = {"kind": kind, "meta_json": meta_json, "state": state, "sha256": state_digest([kind, meta_json, state])}
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
 
@@ -87,11 +160,16 @@ def read_torch_file(path: Path, missing: str, what: str = "checkpoint", map_loca
 
 
 def load_checkpoint(path: str | os.PathLike, kind: str, map_location: str = "cpu") -> tuple[dict, dict]:
-    """Load a checkpoint written by `save_checkpoint`; refuse files of another `kind` by name."""
+    """Load a checkpoint written by `save_checkpoint`; refuse files of another `kind` and damaged ones (whose
+    contents disagree with their recorded digest; files of versions that recorded none are trusted) by name."""
     path = Path(path)
     payload = read_torch_file(path, "checkpoint not found", map_location=map_location)
     if not isinstance(payload, dict) or "kind" not in payload:
         raise UserError(f"{path}: not a vpr-night checkpoint (no 'kind' tag)")
     if payload["kind"] != kind:
         raise UserError(f"{path}: checkpoint holds a {payload['kind']!r} model, expected {kind!r}")
+    recorded = payload.get("sha256")
+    if recorded is not None and state_digest([payload["kind"], payload["meta_json"], payload["state"]]) != recorded:
+        raise UserError(f"{path}: damaged checkpoint (its contents disagree with the sha256 recorded when it was "
+                        "saved); restore it or resume from an earlier one")
     return payload["state"], json.loads(payload["meta_json"])

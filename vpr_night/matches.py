@@ -37,27 +37,37 @@ def matches_table(query_timestamps: np.ndarray, query_positions: np.ndarray, ref
     }, columns=list(COLUMNS))
 
 
+TYPES = {name: "int" if name in ("query_timestamp", "rank", "ref_timestamp") else
+         "nonnegative" if name in ("distance", "gps_error_m") else "float" for name in COLUMNS}
+
+
 def read_matches(path: str | Path):
-    """Read a matches CSV, checking its columns and ranks; a UserError names the file and the problem."""
-    import pandas as pd
+    """Read a matches CSV, type-checking its columns and ranks (integers; each query ranked 1, 2, ... once;
+    distances finite and non-negative); a UserError names the file, the line and the problem."""
+    from adfa.data.csv_table import read_typed_csv
 
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: matches file not found (run `vpr-night query` first)")
-    try:
-        table = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise UserError(f"{path}: not a readable CSV ({err})") from None
-    missing = [c for c in COLUMNS if c not in table.columns]
-    if missing:
-        raise UserError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}")
-    if table.empty:
-        raise UserError(f"{path}: holds no matches")
-    if table[list(COLUMNS)].isna().any().any():
-        raise UserError(f"{path}: has empty cells")
-    if (table["rank"] < 1).any():
-        raise UserError(f"{path}: ranks start at 1")
+    table = read_typed_csv(path, TYPES, "matches file not found (run `vpr-night query` first)", "matches")
+    _check_ranks(path, table)
     return table
+
+
+def _check_ranks(path: Path, table) -> None:
+    """Every query ranked 1, 2, ..., k: no rank below 1, repeated or missing."""
+    if (table["rank"] < 1).any():
+        row = int(np.flatnonzero(table["rank"].to_numpy() < 1)[0])
+        raise UserError(f"{path}: line {row + 2}: ranks start at 1, got {table['rank'].iloc[row]}")
+    repeated = table.duplicated(["query_timestamp", "rank"])
+    if repeated.any():
+        row = int(np.flatnonzero(repeated.to_numpy())[0])
+        raise UserError(f"{path}: line {row + 2}: query {table['query_timestamp'].iloc[row]} has rank "
+                        f"{table['rank'].iloc[row]} twice")
+    ranks = table.groupby("query_timestamp", sort=False)["rank"].agg(["min", "max", "count"])
+    gaps = ranks[(ranks["min"] != 1) | (ranks["max"] != ranks["count"])]
+    if len(gaps):
+        low, high = int(gaps["min"].iloc[0]), int(gaps["max"].iloc[0])
+        lacks = "rank 1" if low != 1 else f"a rank between 1 and {high}"
+        raise UserError(f"{path}: query {gaps.index[0]} lacks {lacks} (ranks must run 1, 2, ... without gaps)")
 
 
 def query_timestamps(table) -> np.ndarray:

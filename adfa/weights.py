@@ -6,9 +6,9 @@
 states; the discriminators dropped), floating tensors in float16 and loaded back into float32 networks.
 `write_manifest` records each file's sha256 beside what made it; `verify_manifest` checks them.
 
-Format (pinned by tests/test_weights.py): checkpoints as `adfa.fileio.save_checkpoint` writes them, loadable
-with `torch.load(weights_only=True)`; day-depth state keys `day_encoder`, `depth_decoder`; night-encoder
-state key `night_encoder`.
+Format (pinned by tests/test_weights.py): checkpoints as `adfa.fileio.save_checkpoint` writes them (with the
+sha256 of their content, verified on load), loadable with `torch.load(weights_only=True)`; day-depth state
+keys `day_encoder`, `depth_decoder`; night-encoder state key `night_encoder`.
 """
 
 from __future__ import annotations

@@ -49,7 +49,7 @@ def test_format_is_plain_float16_state_dicts(shipped):
     _, _, weights = shipped
     (day_ckpt,) = (weights / "md2-day" / "checkpoints").glob("step-*.pt")
     payload = torch.load(day_ckpt, weights_only=True)
-    assert set(payload) == {"kind", "meta_json", "state"} and payload["kind"] == "day-depth"
+    assert set(payload) == {"kind", "meta_json", "state", "sha256"} and payload["kind"] == "day-depth"
     assert set(payload["state"]) == {"day_encoder", "depth_decoder"}  # no optimiser, schedule or RNG
     floats = [v for net in payload["state"].values() for v in net.values() if v.is_floating_point()]
     assert floats and all(v.dtype == torch.float16 for v in floats)

@@ -45,7 +45,8 @@ PROFILES = {
     # a narrow generator at 64x128, ~2.6 steps/s on the 2-core CPU: 400 steps (~2.6 min) keep the demo within
     # its 20 minutes (600 steps took 3.8 min)
     "demo": CycleGANConfig(steps=400, ngf=16, ndf=16, n_blocks=6),
-    "reference": CycleGANConfig(steps=4000, ngf=32, ndf=32, n_blocks=6, log_every=50, checkpoint_every=500),
+    # the demo's networks three times longer (~10 min): a wider generator costs 4x per step
+    "reference": CycleGANConfig(steps=1200, ngf=16, ndf=16, n_blocks=6, log_every=50, checkpoint_every=300),
     # the CycleGAN paper's networks: 9 blocks, width 64; 200 epochs are far more than 60k steps at batch 1
     "paper": CycleGANConfig(steps=60_000, ngf=64, ndf=64, n_blocks=9, log_every=100, checkpoint_every=5000,
                             num_workers=4),

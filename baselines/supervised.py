@@ -65,7 +65,7 @@ def train_supervised(run: RunDir, task: Task, config: SupervisedConfig, sources:
         return final
     seed_everything(config.seed)
     model = task.model.to(device)
-    optimiser = torch.optim.Adam(model.parameters(), lr=config.lr)
+    optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
     state, start = resume_point(run, task.kind, True, device)
     if state is not None:
         model.load_state_dict(state["model"])

@@ -33,9 +33,15 @@ _ESTIMATES = {
 SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
 # steps between held-out validations of the depth trainers
 VALIDATE_EVERY = {"tiny": 2, "demo": 100, "reference": 1000}
-# shorter runs where the reference study's budget asks for them (docs/results/reference.md)
-OTHER_TOWN_STEPS: dict[str, tuple[str, ...]] = {}
-ABLATION_STEPS: dict[str, tuple[str, ...]] = {}
+# Shorter runs where the reference study's 4-hour budget asks for them (docs/results/reference-settings.md): the
+# other town is the demo-size town of seed 1, its day model and its ADFA run half as long as the main ones (the
+# paper's KITTI row also came from another, smaller dataset); the night-train day model, Table 2's four adaptations and the paired
+# reference train for fewer steps than the main ADFA run.
+OTHER_TOWN_PROFILE = {"reference": "demo"}
+OTHER_TOWN_STEPS = {"reference": ("--steps", "2000")}
+NIGHT_DAY_MODEL_STEPS = {"reference": ("--steps", "2500")}
+ABLATION_STEPS = {"reference": ("--steps", "800")}
+PAIRED_STEPS = {"reference": ("--steps", "1500")}
 PROFILES = tuple(_ESTIMATES)
 
 
@@ -88,6 +94,7 @@ def _training_stages(profile: str, est: dict[str, float], runs: Path, gt: Path) 
             ["train-day", "--traverse", "day-train", *p], "day-test", gt / "day-test.npz", every)),
             est["train"]),
         Stage("md2-night", "adfa", _train(runs / "md2-night", ["train-day", "--traverse", "night-train", *p,
+                                                               *NIGHT_DAY_MODEL_STEPS.get(profile, ()),
                                                                *night_val]), est["train"]),
         Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p,
                                                      *night_val]), est["adapt"]),
@@ -110,20 +117,21 @@ def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path,
     p = ["--profile", profile]
     other_town = workdir / "town-seed1"
     return [
-        Stage("town-seed1", "adfa", ("make-town", *p, "--seed", "1", "--out", str(other_town)), est["town"]),
+        Stage("town-seed1", "adfa", ("make-town", "--profile", OTHER_TOWN_PROFILE.get(profile, profile), "--seed", "1",
+                                     "--out", str(other_town)), est["town"]),
         Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
             "train-day", "--traverse", str(other_town / "day-train"), *p, *OTHER_TOWN_STEPS.get(profile, ())]),
             est["train"]),
         # the paper's ADFA-with-KITTI row: F_d, G_d and the D_i's day features from the other town
         Stage("adfa-other", "adfa", _train(runs / "adfa-other", [
             "train-night", "--day-model", str(runs / "md2-day-seed1"), "--day", str(other_town / "day-train"),
-            *p]), est["adapt"]),
+            *p, *OTHER_TOWN_STEPS.get(profile, ())]), est["adapt"]),
         Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
                                         *ABLATION_STEPS.get(profile, ()), "--gt-depths", str(gt / "night-test.npz"),
                                         "--out", str(depth / "ablation")), 4 * est["adapt"]),
         Stage("paired", "adfa", _train(runs / "paired", [
             "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
-            "night-train-by-day", *p]), est["adapt"]),
+            "night-train-by-day", *p, *PAIRED_STEPS.get(profile, ())]), est["adapt"]),
     ]
 
 

@@ -35,8 +35,8 @@ SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
 VALIDATE_EVERY = {"tiny": 2, "demo": 100, "reference": 1000}
 # Shorter runs where the reference study's 4-hour budget asks for them (docs/results/reference-settings.md): the
 # other town is the demo-size town of seed 1, its day model and its ADFA run half as long as the main ones (the
-# paper's KITTI row also came from another, smaller dataset); the night-train day model, Table 2's four adaptations and the paired
-# reference train for fewer steps than the main ADFA run.
+# paper's KITTI row also came from another, smaller dataset); the night-train day model, Table 2's four
+# adaptations and the paired reference train for fewer steps than the main runs.
 OTHER_TOWN_PROFILE = {"reference": "demo"}
 OTHER_TOWN_STEPS = {"reference": ("--steps", "2000")}
 NIGHT_DAY_MODEL_STEPS = {"reference": ("--steps", "2500")}

@@ -135,7 +135,7 @@ PROFILES = {
     "tiny": (ObjectCropsConfig(crop_size=32, min_area=8, max_frames=20, val_frames=10),
              SupervisedConfig(steps=3, batch_size=4, val_every=2, log_every=1, checkpoint_every=2)),
     "demo": (ObjectCropsConfig(max_frames=1000, val_frames=200),
-             SupervisedConfig(steps=300, batch_size=16, val_every=100, checkpoint_every=100)),
+             SupervisedConfig(steps=150, batch_size=16, val_every=50, checkpoint_every=50)),
     "reference": (ObjectCropsConfig(), SupervisedConfig(steps=1500, batch_size=16, val_every=250)),
     "paper": (ObjectCropsConfig(crop_size=128, max_frames=20_000), SupervisedConfig(steps=30_000, batch_size=64,
                                                                                       val_every=1000)),

@@ -116,7 +116,7 @@ PROFILES = {
     "tiny": (SegmentationConfig(max_frames=16, val_frames=8, width=16),
              SupervisedConfig(steps=3, batch_size=2, val_every=2, log_every=1, checkpoint_every=2)),
     "demo": (SegmentationConfig(max_frames=1000, val_frames=100),
-             SupervisedConfig(steps=200, batch_size=8, val_every=100, checkpoint_every=100)),
+             SupervisedConfig(steps=100, batch_size=8, val_every=50, checkpoint_every=50)),
     "reference": (SegmentationConfig(), SupervisedConfig(steps=600, batch_size=16, val_every=150)),
     "paper": (SegmentationConfig(size=(256, 512), max_frames=20_000),
               SupervisedConfig(steps=40_000, batch_size=8, val_every=2000)),

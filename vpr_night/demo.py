@@ -26,7 +26,7 @@ UNTRAINED_CONTROLS = ("obj-c5-untrained", "sem-c5-untrained")
 _ESTIMATES = {
     "tiny": {"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "baseline": 5, "eval": 10, "vpr": 20},
     "demo": {"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "baseline": 60, "eval": 30, "vpr": 150},
-    "reference": {"town": 700, "train": 3000, "adapt": 1500, "cyclegan": 900, "baseline": 500, "eval": 120,
+    "reference": {"town": 550, "train": 2100, "adapt": 1200, "cyclegan": 600, "baseline": 400, "eval": 120,
                   "vpr": 600},
 }
 # the reference study's weights, shipped in the repository (issue 13)

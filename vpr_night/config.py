@@ -1,4 +1,5 @@
-"""Place-recognition settings and their profiles (tiny: tests, demo: the 2-core CPU, paper: Sec. 4.1)."""
+"""Place-recognition settings and their profiles (tiny: tests, demo: the 2-core CPU, reference: the reference
+study, paper: Sec. 4.1)."""
 
 from __future__ import annotations
 

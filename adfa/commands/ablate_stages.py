@@ -22,7 +22,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--test", default="night-test", help="test traverse: a night-town name or a folder")
     parser.add_argument("--gt-depths", metavar="NPZ",
                         help="GT from `adfa export-gt` (default: exported from the traverse's depth/ into --out)")
-    parser.add_argument("--profile", default="demo", help="tiny, demo or paper (training settings and night town)")
+    parser.add_argument("--profile", default="demo",
+                        help="tiny, demo, reference or paper (training settings and night town)")
     parser.add_argument("--steps", type=positive_int, help="override the profile's steps of each training")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="monodepth2")
     parser.add_argument("--max-depth", type=positive_float, nargs="+", default=[40.0], metavar="M")

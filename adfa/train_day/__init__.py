@@ -1,6 +1,6 @@
 """`adfa train-day`: the day depth model F_d, G_d with the pose network, trained the Monodepth2 way (Sec. 3.1).
 
-config       TrainDayConfig and its profiles (tiny, demo, paper)
+config       TrainDayConfig and its profiles (tiny, demo, reference, paper)
 networks     DayDepthModel: F_d, G_d, pose encoder and decoder in one module (what DDP wraps)
 step         view synthesis and the photometric + smoothness loss of one batch
 sampling     the resumable, rank-sharded order of training samples

@@ -1,4 +1,4 @@
-"""Settings of the day depth training and their named profiles (tiny, demo, paper)."""
+"""Settings of the day depth training and their named profiles (tiny, demo, reference, paper)."""
 
 from __future__ import annotations
 

@@ -11,7 +11,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.train_night.sources import add_source_arguments
 
     add_source_arguments(parser, "the day-depth run that turns translated images into depth (sets the image size)")
-    parser.add_argument("--profile", default="demo", help="tiny, demo or paper (settings and night town)")
+    parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
     parser.add_argument("--steps", type=int, help="override the profile's number of steps")
     parser.add_argument("--seed", type=int)
     parser.add_argument("--out", required=True, metavar="RUN", help="the cyclegan run folder to write")

@@ -28,7 +28,8 @@ def plot_curves(records: Sequence[dict], panels: dict[str, Sequence[str]], path:
         ax.set_title(panel)
         ax.set_xlabel("step")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        if ax.lines:
+            ax.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     with atomic_path(path) as tmp:

@@ -26,12 +26,21 @@ def parse(module, *argv):
     return parser.parse_args([str(a) for a in argv])
 
 
+def _export_gt(town, name, folder):
+    out = folder / f"{name}.npz"
+    export_gt.run(parse(export_gt, "--traverse", town / name, "--split", town / "splits" / f"{name}.txt",
+                        "--out", out))
+    return out
+
+
 @pytest.fixture(scope="module")
 def day_test_gt(tiny_town, tmp_path_factory):
-    out = tmp_path_factory.mktemp("gt") / "day-test.npz"
-    export_gt.run(parse(export_gt, "--traverse", tiny_town / "day-test", "--split",
-                        tiny_town / "splits" / "day-test.txt", "--out", out))
-    return out
+    return _export_gt(tiny_town, "day-test", tmp_path_factory.mktemp("gt"))
+
+
+@pytest.fixture(scope="module")
+def night_test_gt(tiny_town, tmp_path_factory):
+    return _export_gt(tiny_town, "night-test", tmp_path_factory.mktemp("gt"))
 
 
 def test_train_day_logs_held_out_error(tiny_town, day_test_gt, tmp_path):
@@ -71,14 +80,6 @@ def test_bad_validation_settings_are_named(tmp_path):
         ValidationSpec("day-test", str(tmp_path / "missing.npz"), every=10).check()
     with pytest.raises(UserError, match="must be positive"):
         ValidationSpec("day-test", str(tmp_path / "x.npz"), every=0).check()
-
-
-@pytest.fixture(scope="module")
-def night_test_gt(tiny_town, tmp_path_factory):
-    out = tmp_path_factory.mktemp("gt") / "night-test.npz"
-    export_gt.run(parse(export_gt, "--traverse", tiny_town / "night-test", "--split",
-                        tiny_town / "splits" / "night-test.txt", "--out", out))
-    return out
 
 
 def test_train_night_logs_held_out_error_through_the_frozen_decoder(tiny_town, night_test_gt, tmp_path):

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from torch import nn
 from torch.utils.data import Dataset
 from tqdm import tqdm
 
@@ -20,16 +21,31 @@ from adfa.train_night.monitor import RunningMeans
 from adfa.training.batches import endless_batches
 from adfa.training.checkpoints import json_config, resume_point, save_latest, step_records
 from adfa.training.curves import plot_curves
+from adfa.training.validation import FrozenDecoderValidation
 from baselines.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep, linear_decay_factor
 
 KIND = "cyclegan"
 CURVE_FILE = "curves.png"
 
 
+class TranslatedEncoder(nn.Module):
+    """F_d(G_A(I_n)): the cascade's encoder, which held-out validation reads through the frozen G_d."""
+
+    def __init__(self, model: CycleGAN, day_encoder: nn.Module):
+        super().__init__()
+        self.model, self.day_encoder = model, day_encoder
+
+    def forward(self, images: torch.Tensor) -> list[torch.Tensor]:
+        return self.day_encoder(self.model.night_to_day(images))
+
+
 def train_cyclegan(run: RunDir, day_images: Dataset, night_images: Dataset, config: CycleGANConfig,
                    sources: dict[str, Any], profile: str, resume: bool = False, device: str = "cpu",
-                   progress: bool = True) -> CycleGAN:
-    """Train G_A: night -> day and G_B: day -> night on unpaired images; resumable from the newest checkpoint."""
+                   progress: bool = True, validation: FrozenDecoderValidation | None = None,
+                   day_encoder: nn.Module | None = None) -> CycleGAN:
+    """Train G_A: night -> day and G_B: day -> night on unpaired images; resumable from the newest checkpoint.
+    With `validation` (and the day model's `day_encoder`), the cascade's held-out Abs Rel is logged at step 0,
+    every `validation.every` steps and at the end."""
     run.create(KIND, json_config(sources, config), profile, config.seed, resume)
     seed_everything(config.seed)
     model = CycleGAN(config).to(device)
@@ -45,7 +61,17 @@ def train_cyclegan(run: RunDir, day_images: Dataset, night_images: Dataset, conf
     night_batches = endless_batches(night_images, config.batch_size, config.seed + 1_000_003, "night images", start,
                                     config.num_workers, device)
     means = RunningMeans()
+    cascade = None if validation is None else TranslatedEncoder(model, day_encoder)
+
+    def validate(done: int) -> None:
+        if cascade is not None:
+            record = validation.record(cascade, done, done * config.batch_size)
+            run.log(record)
+            tqdm.write(f"step {done}: {validation.held_out.name} Abs Rel {record['val_abs_rel']:.4f}")
+
     model.train()
+    if start == 0:
+        validate(0)
     bar = tqdm(range(start, config.steps), initial=start, total=config.steps, desc="train-cyclegan", unit="step",
                dynamic_ncols=True, disable=not progress)
     for step in bar:
@@ -58,6 +84,8 @@ def train_cyclegan(run: RunDir, day_images: Dataset, night_images: Dataset, conf
             run.log(record)
             bar.set_postfix_str(f"G={record['loss_g']:.3f} cyc={record['loss_cycle']:.3f} "
                                 f"D_day={record['loss_d_day']:.3f} D_night={record['loss_d_night']:.3f}")
+        if validation is not None and (done % validation.every == 0 or done == config.steps):
+            validate(done)
         if done % config.checkpoint_every == 0 or done == config.steps:
             save_latest(run, KIND, done, update.state(), {"total_steps": config.steps})
             write_curves(run)
@@ -67,9 +95,12 @@ def train_cyclegan(run: RunDir, day_images: Dataset, night_images: Dataset, conf
 def write_curves(run: RunDir) -> None:
     records = step_records(run, "loss_g")
     if records:
-        plot_curves(records, {"generators": ["loss_g_gan", "loss_cycle", "loss_identity"],
-                              "discriminators (LSGAN)": ["loss_d_day", "loss_d_night"]},
-                    run.path / CURVE_FILE, f"train-cyclegan: {run.path.name}")
+        panels = {"generators": ["loss_g_gan", "loss_cycle", "loss_identity"],
+                  "discriminators (LSGAN)": ["loss_d_day", "loss_d_night"]}
+        held_out = step_records(run, "val_abs_rel")
+        if held_out:
+            panels["held-out Abs Rel"] = ["val_abs_rel"]
+        plot_curves(records + held_out, panels, run.path / CURVE_FILE, f"train-cyclegan: {run.path.name}")
 
 
 def load_translator(run_dir: str | Path, device: str | torch.device = "cpu") -> CycleGAN:

@@ -16,6 +16,7 @@ from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES
 from adfa.training.validation import HeldOutDepth, ValidationSpec, _frame_subset
+from baselines.commands import train_cyclegan
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -98,3 +99,14 @@ def test_train_night_logs_held_out_error_through_the_frozen_decoder(tiny_town, n
     assert held_out.score(day.encoder, day.decoder, day.disparity, day.depth_unit_m)["val_abs_rel"] == \
         pytest.approx(val[0]["val_abs_rel"], rel=1e-5)
     assert val[-1]["val_abs_rel"] != val[0]["val_abs_rel"]
+
+
+def test_train_cyclegan_logs_the_cascades_held_out_error(tiny_town, night_test_gt, tmp_path):
+    day_run = make_day_run(tmp_path / "day", PROFILES["tiny"])
+    out = tmp_path / "cyclegan"
+    train_cyclegan.run(parse(train_cyclegan, "--day-model", day_run, "--day", tiny_town / "day-train", "--night",
+                             tiny_town / "night-train", "--profile", "tiny", "--steps", 3, "--val-traverse",
+                             tiny_town / "night-test", "--val-gt", night_test_gt, "--val-every", 2, "--out", out))
+    val = [r for r in RunDir(out).read_log() if "val_abs_rel" in r]
+    assert [r["step"] for r in val] == [0, 2, 3] and all(0 < r["val_abs_rel"] < 5 for r in val)
+    assert (out / "curves.png").exists()

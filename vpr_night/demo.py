@@ -98,9 +98,8 @@ def _training_stages(profile: str, est: dict[str, float], runs: Path, gt: Path) 
                                                                *night_val]), est["train"]),
         Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p,
                                                      *night_val]), est["adapt"]),
-        Stage("cyclegan", "adfa", _train(runs / "cyclegan",
-                                         ["train-cyclegan", "--day-model", str(runs / "md2-day"), *p]),
-              est["cyclegan"]),
+        Stage("cyclegan", "adfa", _train(runs / "cyclegan", ["train-cyclegan", "--day-model", str(runs / "md2-day"),
+                                                             *p, *night_val]), est["cyclegan"]),
     ]
 
 

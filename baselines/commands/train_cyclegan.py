@@ -9,6 +9,7 @@ HELP = "train the CycleGAN night->day translator (baseline); the run predicts de
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.train_night.sources import add_source_arguments
+    from adfa.training.validation import add_validation_arguments
 
     add_source_arguments(parser, "the day-depth run that turns translated images into depth (sets the image size)")
     parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
@@ -17,6 +18,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="RUN", help="the cyclegan run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_validation_arguments(parser, "night-test")
 
 
 def run(args: argparse.Namespace) -> None:
@@ -24,6 +26,7 @@ def run(args: argparse.Namespace) -> None:
     from adfa.config import override, select_profile
     from adfa.runs import RunDir
     from adfa.train_night.sources import open_sources
+    from adfa.training.validation import FrozenDecoderValidation, validation_from_args
     from baselines.cyclegan import PROFILES
     from baselines.cyclegan_train import CURVE_FILE, train_cyclegan
 
@@ -35,6 +38,9 @@ def run(args: argparse.Namespace) -> None:
     if height % 4 or width % 4:
         raise UserError(f"{args.day_model}: input size {height}x{width}; the CycleGAN generator needs multiples of 4")
     run_dir = RunDir(args.out)
+    held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size)
+    validation = None if held_out is None else FrozenDecoderValidation(held_out, sources.day_predictor)
     train_cyclegan(run_dir, sources.day_images, sources.night_images, config, sources.record, args.profile,
-                   resume=args.resume, device=args.device)
+                   resume=args.resume, device=args.device, validation=validation,
+                   day_encoder=sources.day_predictor.encoder)
     print(f"cyclegan: {run_dir.path}; training curve {run_dir.path / CURVE_FILE}")

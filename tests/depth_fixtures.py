@@ -8,6 +8,7 @@ import torch
 from adfa.config import config_to_dict
 from adfa.data import Traverse
 from adfa.fileio import save_checkpoint
+from adfa.model import load_predictor
 from adfa.runs import RunDir
 from adfa.train_day.config import KIND
 from adfa.train_day.networks import DayDepthModel
@@ -44,3 +45,18 @@ def write_day_night(root, night_size=(40, 60)):
         image[5:9, 10:14] = 255
         night_images[2000 + t] = image
     return day, write_image_traverse(root / "night-train", night_images)
+
+
+def make_night_run(path, day_run):
+    """A night-encoder run whose F_n is F_d with every weight nudged."""
+    encoder = load_predictor(day_run).encoder
+    torch.manual_seed(1)
+    state = {k: v + 0.01 * torch.randn_like(v) if v.is_floating_point() else v
+             for k, v in encoder.state_dict().items()}
+    run = RunDir(path)
+    run.create("night-encoder", {"day_model": str(day_run), "input_size": [64, 64], "train": {"steps": 2}},
+               "tiny", 0, resume=False)
+    save_checkpoint(run.checkpoint_path(2), "night-encoder",
+                    {"night_encoder": state, "discriminators": {"x": torch.zeros(3)}},
+                    {"step": 2, "total_steps": 2, "adapt_stages": [3, 4, 5]})
+    return path

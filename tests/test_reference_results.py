@@ -1,12 +1,16 @@
 """docs/results/reference.json from a reference demo's files: the issue's schema, row names and targets."""
 
 import argparse
+import dataclasses
 import json
 
 import pytest
+from depth_fixtures import make_day_run, make_night_run
 
 from adfa.cli_tools import UserError
 from adfa.evaluation.metrics import METRIC_NAMES
+from adfa.model import load_predictor
+from adfa.train_day.config import PROFILES
 from vpr_night.commands import reference_results
 
 
@@ -79,6 +83,18 @@ def test_an_incomplete_workdir_is_named(workdir, tmp_path):
     (workdir / "depth" / "prior.json").unlink()
     with pytest.raises(UserError, match="prior.json: file not found"):
         run("--workdir", workdir, "--out", tmp_path / "docs")
+
+
+def test_weights_are_shipped_with_a_manifest_of_the_run(workdir, tmp_path):
+    day = make_day_run(workdir / "runs" / "md2-day", dataclasses.replace(PROFILES["tiny"], poses="vo"))
+    make_night_run(workdir / "runs" / "adfa", day)
+    run("--workdir", workdir, "--out", tmp_path / "docs", "--weights-out", tmp_path / "weights")
+    manifest = json.loads((tmp_path / "weights" / "manifest.json").read_text())
+    assert manifest["town"] == {"profile": "reference", "seed": 0}
+    assert manifest["metrics_40m_abs_rel"] == {"md2-day on day-test": 0.11, "md2-day on night-test": 0.30,
+                                               "adfa on night-test": 0.17}
+    assert "adfa/run.json" in manifest["files"] and manifest["command"].startswith("vpr-night reference-results")
+    assert load_predictor(tmp_path / "weights" / "adfa").input_size == (64, 64)
 
 
 def test_missed_targets_are_recorded_as_missed():

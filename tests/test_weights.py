@@ -7,10 +7,10 @@ import shutil
 
 import pytest
 import torch
-from depth_fixtures import make_day_run
+from depth_fixtures import make_day_run, make_night_run
 
 from adfa.cli_tools import UserError
-from adfa.fileio import save_checkpoint, write_json
+from adfa.fileio import write_json
 from adfa.model import load_predictor
 from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
@@ -18,26 +18,11 @@ from adfa.train_day.config import PROFILES
 from adfa.weights import export_weights, verify_manifest, write_manifest
 
 
-def _night_run(path, day_run):
-    """A night-encoder run whose F_n is F_d with every weight nudged."""
-    encoder = load_predictor(day_run).encoder
-    torch.manual_seed(1)
-    state = {k: v + 0.01 * torch.randn_like(v) if v.is_floating_point() else v
-             for k, v in encoder.state_dict().items()}
-    run = RunDir(path)
-    run.create("night-encoder", {"day_model": str(day_run), "input_size": [64, 64], "train": {"steps": 2}},
-               "tiny", 0, resume=False)
-    save_checkpoint(run.checkpoint_path(2), "night-encoder",
-                    {"night_encoder": state, "discriminators": {"x": torch.zeros(3)}},
-                    {"step": 2, "total_steps": 2, "adapt_stages": [3, 4, 5]})
-    return path
-
-
 @pytest.fixture(scope="module")
 def shipped(tmp_path_factory):
     root = tmp_path_factory.mktemp("w")
     day_run = make_day_run(root / "runs" / "md2-day", dataclasses.replace(PROFILES["tiny"], poses="vo"))
-    night_run = _night_run(root / "runs" / "adfa", day_run)
+    night_run = make_night_run(root / "runs" / "adfa", day_run)
     weights = root / "weights"
     export_weights(day_run, weights / "md2-day")
     export_weights(night_run, weights / "adfa", day_model="../md2-day")

@@ -131,6 +131,15 @@ def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path,
         Stage("paired", "adfa", _train(runs / "paired", [
             "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
             "night-train-by-day", *p, *PAIRED_STEPS.get(profile, ())]), est["adapt"]),
+        # the main day model and ADFA on the other town's night-test, which neither was trained on
+        Stage("gt-night-test-seed1", "adfa", (
+            "export-gt", "--traverse", str(other_town / "night-test"), "--split",
+            str(other_town / "splits" / "night-test.txt"), "--out", str(gt / "night-test-seed1.npz")),
+            est["eval"] / 4),
+        *[Stage(f"seed1-{name}", "adfa", (
+            "eval-depth", "--model", str(runs / name), "--traverse", str(other_town / "night-test"), "--gt-depths",
+            str(gt / "night-test-seed1.npz"), "--name", row, "--json", str(depth / f"seed1-{name}.json")),
+            est["eval"] / 2) for name, row in (("md2-day", "Monodepth2 (Day)"), ("adfa", "ADFA"))],
     ]
 
 

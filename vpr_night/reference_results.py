@@ -80,15 +80,26 @@ def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, An
     return [{"target": name, "value": round(float(value), 4), "met": bool(met)} for name, value, met in out]
 
 
+def _other_seed(workdir: Path) -> dict[str, float] | None:
+    """Night-test Abs Rel at 40 m of the day model and ADFA on the other town (the demo's seed1-*.json)."""
+    depth = workdir / "depth"
+    files = {"Monodepth2 (Day)": depth / "seed1-md2-day.json", "ADFA": depth / "seed1-adfa.json"}
+    if not all(path.exists() for path in files.values()):
+        return None
+    return {row: read_json(path)["results"]["40"]["abs_rel"] for row, path in files.items()}
+
+
 def build_reference_results(workdir: str | Path, seed: int = 0, other_seed: dict[str, Any] | None = None
                             ) -> dict[str, Any]:
-    """reference.json's content from a finished reference demo in `workdir`; `other_seed` holds the shipped
-    weights' night-test Abs Rel at 40 m on a town of another seed ({"ADFA": x, "Monodepth2 (Day)": y})."""
+    """reference.json's content from a finished reference demo in `workdir`; `other_seed` holds the trained
+    models' night-test Abs Rel at 40 m on a town of another seed ({"ADFA": x, "Monodepth2 (Day)": y}), by
+    default read from the demo's evaluation on its other town."""
     workdir = Path(workdir)
     try:
         depth, vpr = _depth(workdir), _vpr(workdir)
     except KeyError as err:
         raise UserError(f"{workdir}: the demo's results lack {err}: is the reference demo complete?") from None
+    other_seed = other_seed if other_seed is not None else _other_seed(workdir)
     result = {"town": {"profile": "reference", "seed": seed}, "depth": depth, "vpr": vpr, "weights": WEIGHTS}
     if other_seed is not None:
         result["other_seed"] = other_seed
@@ -143,3 +154,22 @@ def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figu
     lines += [f"| {name} | {seconds / 60:.1f} |" for name, seconds in timings.items()]
     lines += [f"| total | {sum(timings.values()) / 60:.1f} |", ""]
     return "\n".join(lines)
+
+
+def ship_weights(workdir: Path, out: Path, result: dict[str, Any], command: str) -> dict[str, Any]:
+    """Export the demo's md2-day and adfa runs into `out` (weights/reference) with a manifest recording the
+    files' sha256, the command and code version, the town and the metrics measured at export."""
+    from adfa.runs import RunDir, code_version
+    from adfa.weights import export_weights, verify_manifest, write_manifest
+
+    runs = Path(workdir) / "runs"
+    export_weights(runs / "md2-day", out / "md2-day")
+    export_weights(runs / "adfa", out / "adfa", day_model="../md2-day")
+    night, day = result["depth"]["night-test"], result["depth"]["day-test"]
+    record = {"command": command, "code_version": code_version(), "town": result["town"],
+              "trained_by": {name: RunDir(runs / name).info().get("code_version") for name in ("md2-day", "adfa")},
+              "metrics_40m_abs_rel": {"md2-day on day-test": day["Monodepth2 (Day)"]["40"]["abs_rel"],
+                                      "md2-day on night-test": night["Monodepth2 (Day)"]["40"]["abs_rel"],
+                                      "adfa on night-test": night["ADFA"]["40"]["abs_rel"]}}
+    write_manifest(out, ["md2-day", "adfa"], record)
+    return verify_manifest(out)

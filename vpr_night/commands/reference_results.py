@@ -14,8 +14,11 @@ def configure(parser) -> None:
                         help="receives reference.json, reference.md and reference-figures/")
     parser.add_argument("--seed", type=int, default=0, help="the reference town's seed")
     parser.add_argument("--other-seed", type=Path, metavar="JSON",
-                        help='the shipped weights on a town of another seed: {"ADFA": x, "Monodepth2 (Day)": y}, '
-                             "night-test Abs Rel at 40 m")
+                        help='the models on a town of another seed: {"ADFA": x, "Monodepth2 (Day)": y}, night-test '
+                             "Abs Rel at 40 m (default: the demo's depth/seed1-*.json)")
+    parser.add_argument("--weights-out", type=Path, metavar="DIR",
+                        help="also export the day model and ADFA as float16 weights with a manifest (e.g. "
+                             "weights/reference)")
 
 
 def run(args) -> None:
@@ -35,6 +38,11 @@ def run(args) -> None:
             shutil.copyfile(path, figures_dir / path.name)
             figures[source] = f"reference-figures/{path.name}"
     command = f"vpr-night reference-results --workdir {args.workdir} --out {args.out}"
+    if args.weights_out:
+        from vpr_night.reference_results import ship_weights
+
+        manifest = ship_weights(args.workdir, args.weights_out, result, command)
+        print(f"weights -> {args.weights_out} ({sum(f['bytes'] for f in manifest['files'].values()) / 1e6:.1f} MB)")
     write_json(args.out / "reference.json", result)
     write_text(args.out / "reference.md", reference_markdown(result, args.workdir, command, figures))
     for target in result["targets"]:

@@ -1,12 +1,11 @@
-"""Place recognition core: recall definitions, the matches table, faiss indices and the descriptor cache."""
+"""Place recognition core: recall definitions, the matches table and the descriptor cache (indices:
+test_vpr_index.py)."""
 
-import warnings
 
 import numpy as np
 import pytest
 
 from adfa.cli_tools import UserError
-from vpr_night.index import IndexParams, build_index, load_index, memory_bytes, resolve, save_index, search
 from vpr_night.matches import COLUMNS, error_matrix, matches_table, read_matches
 from vpr_night.recall import recall_at_n, recall_curve
 from vpr_night.store import compute_cached, load_descriptors
@@ -44,53 +43,6 @@ def test_matches_table_roundtrip_and_errors(tmp_path):
     table.drop(columns=["gps_error_m"]).to_csv(path, index=False)
     with pytest.raises(UserError, match="m.csv: missing column.*gps_error_m"):
         read_matches(path)
-
-
-def _clustered(n=400, d=256, seed=0):
-    rng = np.random.default_rng(seed)
-    base = rng.normal(size=(n, d)).astype(np.float32)
-    base /= np.linalg.norm(base, axis=1, keepdims=True)
-    queries = base + 0.2 / np.sqrt(d) * rng.normal(size=base.shape).astype(np.float32)
-    return base, queries
-
-
-@pytest.mark.parametrize("kind", ["flat", "pca-flat", "ivfpq"])
-def test_indices_find_the_perturbed_reference(kind, tmp_path):
-    base, queries = _clustered()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        index, info = build_index(base.astype(np.float16), IndexParams(kind=kind, pca_dim=64, pq_m=32))
-    save_index(index, tmp_path / "i.faiss")
-    index = load_index(tmp_path / "i.faiss")
-    dist, idx = search(index, queries, 3)
-    assert idx.shape == (400, 3) and (idx >= 0).all()
-    assert (idx[:, 0] == np.arange(400)).mean() > 0.95
-    assert np.all(np.diff(dist, axis=1) >= -1e-5)
-    if kind == "flat":
-        exact = np.linalg.norm(queries - base.astype(np.float16).astype(np.float32), axis=1)
-        assert dist[:, 0] == pytest.approx(exact, rel=1e-3)
-    assert info["memory_bytes"]["per_descriptor"] == {"flat": 4 * 256, "pca-flat": 4 * 64, "ivfpq": 32 + 8}[kind]
-
-
-def test_top_k_beyond_database_is_clamped_with_warning():
-    base, queries = _clustered(n=5, d=16)
-    index, _ = build_index(base)
-    with pytest.warns(UserWarning, match="--top-k 20 exceeds the 5 references"):
-        dist, idx = search(index, queries, 20)
-    assert idx.shape == (5, 5) and sorted(idx[0]) == [0, 1, 2, 3, 4]
-
-
-def test_compressed_settings_are_clamped_to_small_databases():
-    with pytest.warns(UserWarning, match="6-bit codes"):
-        res = resolve(IndexParams(kind="ivfpq", pq_m=64), n=100, dim=65536)
-    assert res.pq_bits == 6 and res.nlist == 2 and 65536 % res.pq_m == 0
-    assert memory_bytes(res, 1000)["per_descriptor"] == 48 + 8
-    with pytest.warns(UserWarning, match="pca-flat: 50 components"):
-        assert resolve(IndexParams(kind="pca-flat"), n=50, dim=1000).pca_dim == 50
-    with pytest.raises(UserError, match="unknown index 'hnsw'"):
-        resolve(IndexParams(kind="hnsw"), 10, 10)
-    with pytest.raises(UserError, match="index.faiss: index not found"):
-        load_index("/nonexistent/index.faiss")
 
 
 def test_descriptor_cache_reuses_recomputes_and_resumes(tmp_path):

@@ -1,20 +1,13 @@
-"""faiss indices over reference descriptors: exact `flat`, compressed `ivfpq` and `pca-flat`.
+"""faiss indices over reference descriptors: trained from a bounded sample, filled in row ranges, searched with
+per-query nprobe / efSearch and optional exact re-ranking (`vpr_night.index_spec` says which index).
 
-Memory per reference descriptor of dimension d (float32 in RAM; see `memory_bytes`):
-- flat      IndexFlatL2, exact (the convention of every VPR toolkit): 4 d bytes (65,536-d conv5: 256 KiB).
-- pca-flat  PCA to `pca_dim` (default 256) then IndexFlatL2: 4 pca_dim bytes (1 KiB), plus the d x pca_dim
-            projection once (64 MiB for conv5).
-- ivfpq     IVF with `nlist` lists (default 4 sqrt(N)) and residual product quantisation with `pq_m` codes of
-            `pq_bits` bits (default 64 x 8 bits): pq_m bytes + an 8-byte id (72 B), plus the coarse centroids
-            (4 nlist d) and the PQ codebooks (4 d 2^bits) once.
-Distances are squared L2 inside faiss; `search` returns Euclidean distances (their square roots).
-Training uses at most `max_train` references (and at most 1 GiB of them), sampled evenly.
+Distances are squared L2 inside faiss; `search` returns Euclidean distances (their square roots). Saved indices
+are memory-mapped when read: IVF lists with faiss's IO_FLAG_MMAP, flat codes with IO_FLAG_MMAP_IFC.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
+import re
 import warnings
 from pathlib import Path
 
@@ -22,88 +15,15 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.fileio import atomic_path
+from vpr_night.index_spec import IndexParams, Resolved, resolve
 
-INDEX_KINDS = ("flat", "ivfpq", "pca-flat")
-_TRAIN_BYTES = 1 << 30
-_ADD_BATCH_BYTES = 256 << 20
-
-
-@dataclasses.dataclass(frozen=True)
-class IndexParams:
-    kind: str = "flat"
-    pca_dim: int = 256
-    pq_m: int = 64
-    pq_bits: int = 8
-    nlist: int | None = None
-    nprobe: int = 32
-    max_train: int = 10_000
+ADD_BATCH_BYTES = 256 << 20
 
 
-@dataclasses.dataclass(frozen=True)
-class Resolved:
-    """The settings an index of `n` references of dimension `dim` actually uses (clamped to the data)."""
-    kind: str
-    dim: int
-    n_train: int
-    pca_dim: int = 0
-    pq_m: int = 0
-    pq_bits: int = 0
-    nlist: int = 0
-    nprobe: int = 0
-
-
-def _largest_divisor_at_most(n: int, limit: int) -> int:
-    return max(m for m in range(1, min(n, limit) + 1) if n % m == 0)
-
-
-def resolve(params: IndexParams, n: int, dim: int) -> Resolved:
-    """Clamp `params` to `n` references of dimension `dim`; warn where a requested value cannot be used."""
-    if params.kind not in INDEX_KINDS:
-        raise UserError(f"unknown index {params.kind!r}; choose one of {', '.join(INDEX_KINDS)}")
-    n_train = min(n, params.max_train, max(1, _TRAIN_BYTES // (4 * dim)))
-    if params.kind == "flat":
-        return Resolved("flat", dim, 0)
-    if params.kind == "pca-flat":
-        pca_dim = min(params.pca_dim, dim, n_train)
-        if pca_dim < params.pca_dim:
-            warnings.warn(f"pca-flat: {pca_dim} components instead of {params.pca_dim} "
-                          f"({n_train} training descriptors of dimension {dim})", stacklevel=2)
-        return Resolved("pca-flat", dim, n_train, pca_dim=pca_dim)
-    pq_m = _largest_divisor_at_most(dim, params.pq_m)
-    pq_bits = min(params.pq_bits, int(math.log2(n_train))) if n_train > 1 else 1
-    # faiss asks for >= 39 training points per centroid; fewer lists for small databases.
-    nlist = params.nlist or round(4 * math.sqrt(n))
-    nlist = int(max(1, min(nlist, n_train // 39 or 1)))
-    if pq_bits < params.pq_bits:
-        warnings.warn(f"ivfpq: {pq_bits}-bit codes instead of {params.pq_bits} ({n_train} training descriptors)",
-                      stacklevel=2)
-    elif n_train < 39 * 2**pq_bits:
-        warnings.warn(f"ivfpq: {n_train} training descriptors for {2**pq_bits} PQ centroids (faiss advises "
-                      f"{39 * 2**pq_bits}); codes may lose recall", stacklevel=2)
-    return Resolved("ivfpq", dim, n_train, pq_m=pq_m, pq_bits=pq_bits, nlist=nlist,
-                    nprobe=min(params.nprobe, nlist))
-
-
-def memory_bytes(res: Resolved, n: int) -> dict[str, int]:
-    """Bytes the index holds: per reference and fixed (trained parameters)."""
-    if res.kind == "flat":
-        per, fixed = 4 * res.dim, 0
-    elif res.kind == "pca-flat":
-        per, fixed = 4 * res.pca_dim, 4 * res.dim * (res.pca_dim + 1)
-    else:
-        per = math.ceil(res.pq_m * res.pq_bits / 8) + 8
-        fixed = 4 * res.dim * (res.nlist + 2**res.pq_bits)
-    return {"per_descriptor": per, "fixed": fixed, "total": per * n + fixed}
-
-
-def _batches(descriptors: np.ndarray, rows: int):
-    for start in range(0, len(descriptors), rows):
-        yield np.ascontiguousarray(descriptors[start:start + rows], dtype=np.float32)
-
-
-def fit_pca(sample: np.ndarray, k: int):
-    """A trained faiss.PCAMatrix (no whitening) from `sample` (n x d), through the n x n Gram matrix when
-    n < d: faiss's own training takes ~1 minute for 1,024 conv5 vectors, this a second."""
+def fit_pca(sample: np.ndarray, k: int, whiten: bool = False, rotate: bool = False):
+    """A trained faiss.PCAMatrix from `sample` (n x d), through the n x n Gram matrix when n < d: faiss's own
+    training takes ~1 minute for 1,024 conv5 vectors, this a second. `whiten` scales each component to unit
+    variance (PCAW), `rotate` applies a random rotation after the projection (PCAR)."""
     import faiss
 
     mean = sample.mean(axis=0, dtype=np.float64)
@@ -117,48 +37,133 @@ def fit_pca(sample: np.ndarray, k: int):
         lam, v = np.linalg.eigh((x.T @ x).astype(np.float64))
         order = np.argsort(lam)[::-1][:k]
         lam, components = lam[order], v[:, order].T
-    pca = faiss.PCAMatrix(x.shape[1], k)
+    # a floor keeps whitening finite along directions the sample does not span
+    variance = np.maximum(lam, 1e-6 * max(lam[0], 1e-12)) / max(1, len(x) - 1)
+    pca = faiss.PCAMatrix(x.shape[1], k, -0.5 if whiten else 0.0, rotate)
     faiss.copy_array_to_vector(mean.astype(np.float32), pca.mean)
-    faiss.copy_array_to_vector((lam / max(1, len(x) - 1)).astype(np.float32), pca.eigenvalues)
+    faiss.copy_array_to_vector(variance.astype(np.float32), pca.eigenvalues)
     faiss.copy_array_to_vector(components.astype(np.float32).ravel(), pca.PCAMat)
     pca.prepare_Ab()
     pca.is_trained = True
     return pca
 
 
-def build_index(descriptors: np.ndarray, params: IndexParams = IndexParams(), progress: bool = False):
-    """Train (where needed) and fill an index over `descriptors` (N x d, float32/16, memory-mapped is fine).
+def _rows(descriptors, index: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(descriptors[index], dtype=np.float32)
 
-    Returns (index, info) where info holds the resolved settings and memory use (JSON-able)."""
+
+def _even_sample(descriptors, count: int) -> np.ndarray:
+    return _rows(descriptors, np.linspace(0, len(descriptors) - 1, count).round().astype(np.int64))
+
+
+def _inner(index):
     import faiss
-    from tqdm import tqdm
+
+    index = faiss.downcast_index(index)
+    return faiss.downcast_index(index.index) if isinstance(index, faiss.IndexPreTransform) else index
+
+
+def _quiet_training(index, res: Resolved) -> list:
+    """Let every product quantiser train on fewer than 39 points per centroid without faiss printing one line per
+    sub-quantiser (`resolve` warns once). Returns the OPQ quantisers made here, to keep alive while training."""
+    import faiss
+
+    kept = []
+    index = faiss.downcast_index(index)
+    if isinstance(index, faiss.IndexPreTransform):
+        for i in range(index.chain.size()):
+            opq = faiss.downcast_VectorTransform(index.chain.at(i))
+            if isinstance(opq, faiss.OPQMatrix):
+                pq = faiss.ProductQuantizer(opq.d_out, opq.M, res.pq_bits)
+                pq.cp.min_points_per_centroid = 1
+                opq.pq = pq
+                kept.append((opq, pq))
+    inner = _inner(index)
+    if hasattr(inner, "pq"):
+        inner.pq.cp.min_points_per_centroid = 1
+    return kept
+
+
+def _transformed_sample(descriptors, count: int, pca) -> np.ndarray:
+    """`count` evenly spaced references through `pca` (when given), read in batches of bounded size."""
+    picks = np.linspace(0, len(descriptors) - 1, count).round().astype(np.int64)
+    if pca is None:
+        return _rows(descriptors, picks)
+    step = max(1, ADD_BATCH_BYTES // (4 * descriptors.shape[1]))
+    return np.concatenate([pca.apply(_rows(descriptors, picks[i:i + step])) for i in range(0, count, step)])
+
+
+def train_index(descriptors, params: IndexParams):
+    """(empty trained index, Resolved) for `descriptors` (N x d, float32/16, memory-mapped is fine)."""
+    import faiss
 
     n, dim = descriptors.shape
     if n == 0:
         raise UserError("no reference descriptors to index")
     res = resolve(params, n, dim)
-    if res.kind == "flat":
-        index = faiss.IndexFlatL2(dim)
-    else:
-        sample = np.ascontiguousarray(descriptors[np.linspace(0, n - 1, res.n_train).round().astype(np.int64)],
-                                      dtype=np.float32)
-        if res.kind == "pca-flat":
-            index = faiss.IndexPreTransform(fit_pca(sample, res.pca_dim), faiss.IndexFlatL2(res.pca_dim))
+    pca = fit_pca(_even_sample(descriptors, res.n_train_pca), res.pca_dim, res.whiten, res.rotate) \
+        if res.pca_dim else None
+    try:
+        index = faiss.index_factory(res.pca_dim or dim, res.factory)
+    except RuntimeError as err:
+        reason = re.split(r"\.cpp:\d+: ", str(err).splitlines()[0])[-1]
+        raise UserError(f"--index {params.kind!r}: faiss cannot build {res.factory!r} ({reason})") from None
+    if not (faiss.try_extract_index_ivf(index) or isinstance(_inner(index), faiss.IndexFlatCodes)):
+        raise UserError(f"--index {params.kind!r}: only flat-code and IVF indices can be built in shards "
+                        f"({type(_inner(index)).__name__} cannot); for a graph, use IVF<n>_HNSW<m>")
+    if not index.is_trained:
+        kept = _quiet_training(index, res)
+        index.train(_transformed_sample(descriptors, res.n_train, pca))
+        for opq, _pq in kept:
+            opq.pq = None
+    if pca is not None:
+        chain = faiss.downcast_index(index)   # a view: `index` keeps owning the object
+        if isinstance(chain, faiss.IndexPreTransform):
+            chain.prepend_transform(pca)
+            pca.this.disown()                 # the chain (own_fields) deletes it
         else:
-            index = faiss.IndexIVFPQ(faiss.IndexFlatL2(dim), dim, res.nlist, res.pq_m, res.pq_bits)
-            index.nprobe = res.nprobe
-            # faiss prints one line per sub-quantizer when a codebook has < 39 points per centroid;
-            # `resolve` warns once instead.
-            index.pq.cp.min_points_per_centroid = 1
-        index.train(sample)   # pca-flat: only the flat part, already trained
-        del sample
-    rows = max(1, _ADD_BATCH_BYTES // (4 * dim))
-    for batch in tqdm(_batches(descriptors, rows), total=math.ceil(n / rows), desc=f"index {res.kind}",
-                      unit="batch", disable=not progress):
-        index.add(batch)
-    info = {"kind": res.kind, **dataclasses.asdict(res), "ntotal": int(index.ntotal),
-            "memory_bytes": memory_bytes(res, n)}
-    return index, info
+            index = faiss.IndexPreTransform(pca, index)
+    set_search_params(index, params.nprobe, params.ef_search, strict=False)
+    return index, res
+
+
+def add_rows(index, descriptors, start: int, stop: int) -> None:
+    """Encode references `start`..`stop` into `index` in batches of bounded size, with their row numbers as ids."""
+    import faiss
+
+    ivf = faiss.try_extract_index_ivf(index) is not None
+    step = max(1, ADD_BATCH_BYTES // (4 * descriptors.shape[1]))
+    for lo in range(start, stop, step):
+        hi = min(stop, lo + step)
+        batch = np.ascontiguousarray(descriptors[lo:hi], dtype=np.float32)
+        if ivf:
+            index.add_with_ids(batch, np.arange(lo, hi, dtype=np.int64))
+        else:
+            index.add(batch)
+
+
+def memory_bytes(index, n: int) -> dict[str, int]:
+    """Bytes the index holds: per reference (code, plus the id in IVF lists) and fixed (its trained parts)."""
+    import faiss
+
+    ivf = faiss.try_extract_index_ivf(index)
+    per = ivf.code_size + 8 if ivf is not None else _inner(index).code_size
+    fixed = faiss.serialize_index(index).size - per * index.ntotal
+    return {"per_descriptor": int(per), "fixed": int(fixed), "total": int(per * n + fixed)}
+
+
+def index_info(res: Resolved, index, n: int) -> dict:
+    """The JSON-able description of an index of `n` references."""
+    return {"kind": res.kind, "factory": res.factory_full, "ivf": res.ivf, "dim": res.dim, "pca_dim": res.pca_dim,
+            "n_train_pca": res.n_train_pca, "n_train": res.n_train, "rerank": res.rerank, "ntotal": n,
+            "memory_bytes": memory_bytes(index, n)}
+
+
+def build_index(descriptors, params: IndexParams):
+    """(index, info) of `descriptors` in RAM (`vpr_night.shards` builds large ones on disk)."""
+    index, res = train_index(descriptors, params)
+    add_rows(index, descriptors, 0, len(descriptors))
+    return index, index_info(res, index, len(descriptors))
 
 
 def save_index(index, path: str | Path) -> None:
@@ -168,27 +173,35 @@ def save_index(index, path: str | Path) -> None:
         faiss.write_index(index, str(tmp))
 
 
-def load_index(path: str | Path, nprobe: int | None = None):
+def read_index(path: str | Path, ivf: bool):
+    """A saved index, memory-mapped (IVF lists or flat codes stay on disk until touched)."""
     import faiss
 
     path = Path(path)
     if not path.is_file():
         raise UserError(f"{path}: index not found (run `vpr-night index` first)")
     try:
-        index = faiss.read_index(str(path))
+        return faiss.read_index(str(path), faiss.IO_FLAG_MMAP if ivf else faiss.IO_FLAG_MMAP_IFC)
     except RuntimeError as err:
         raise UserError(f"{path}: not a readable faiss index ({str(err).splitlines()[0]})") from None
-    if nprobe is not None:
-        _set_nprobe(index, nprobe)
-    return index
 
 
-def _set_nprobe(index, nprobe: int) -> None:
+def set_search_params(index, nprobe: int | None = None, ef_search: int | None = None, strict: bool = True) -> None:
+    """Set IVF lists probed and HNSW search depth; with `strict`, a value the index has no use for is an error."""
     import faiss
 
     ivf = faiss.try_extract_index_ivf(index)
-    if ivf is not None:
-        ivf.nprobe = min(nprobe, ivf.nlist)
+    graph = _inner(index) if ivf is None else faiss.downcast_index(ivf.quantizer)
+    if nprobe is not None:
+        if ivf is not None:
+            ivf.nprobe = max(1, min(nprobe, ivf.nlist))
+        elif strict:
+            raise UserError(f"--nprobe {nprobe}: the index has no inverted lists")
+    if ef_search is not None:
+        if hasattr(graph, "hnsw"):
+            graph.hnsw.efSearch = ef_search
+        elif strict:
+            raise UserError(f"--ef-search {ef_search}: the index has no HNSW graph")
 
 
 def clamp_k(k: int, ntotal: int) -> int:
@@ -196,20 +209,15 @@ def clamp_k(k: int, ntotal: int) -> int:
     if k < 1:
         raise UserError(f"--top-k must be at least 1, got {k}")
     if k > ntotal:
-        warnings.warn(f"--top-k {k} exceeds the {ntotal} references in the index; using {ntotal}", stacklevel=2)
+        warnings.warn(f"--top-k {k} exceeds the {ntotal} references in the index; using {ntotal}", stacklevel=3)
         return ntotal
     return k
 
 
-def search(index, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """(Euclidean distances, reference indices), each queries x k, nearest first; k is clamped to the index.
-
-    Queries for which an IVF index's probed lists hold fewer than k references are searched again over
-    all lists, so every row is complete."""
+def _candidates(index, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """faiss's top k; queries whose probed IVF lists hold fewer than k references are searched again over all."""
     import faiss
 
-    k = clamp_k(k, index.ntotal)
-    queries = np.ascontiguousarray(queries, dtype=np.float32)
     dist, idx = index.search(queries, k)
     incomplete = np.flatnonzero((idx < 0).any(axis=1))
     ivf = faiss.try_extract_index_ivf(index)
@@ -218,4 +226,26 @@ def search(index, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         ivf.nprobe = ivf.nlist
         dist[incomplete], idx[incomplete] = index.search(queries[incomplete], k)
         ivf.nprobe = nprobe
+    return dist, idx
+
+
+def search(index, queries: np.ndarray, k: int, rerank: int = 0, store=None) -> tuple[np.ndarray, np.ndarray]:
+    """(Euclidean distances, reference indices), each queries x k, nearest first; k is clamped to the index.
+
+    With `rerank` R > 0, the index's top max(R, k) are re-ordered by exact distances to `store` (the
+    references' float descriptors, N x d, memory-mapped) and the first k kept."""
+    from vpr_night.exact import check_store, rerank_exact
+
+    k = clamp_k(k, index.ntotal)
+    queries = np.ascontiguousarray(queries, dtype=np.float32)
+    if queries.ndim != 2 or queries.shape[1] != index.d:
+        raise UserError(f"queries of shape {queries.shape} for an index of dimension {index.d}")
+    if rerank < 0:
+        raise UserError(f"--rerank must be 0 (off) or positive, got {rerank}")
+    if rerank:
+        check_store(store, index.ntotal, index.d)
+    dist, idx = _candidates(index, queries, max(k, min(rerank, index.ntotal)) if rerank else k)
+    if rerank:
+        dist, idx = rerank_exact(store, queries, idx, k)
     return np.sqrt(np.maximum(dist, 0.0)), idx
+

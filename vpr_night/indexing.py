@@ -1,5 +1,6 @@
-"""The index of one method's reference descriptors on disk: `index.faiss` + `index.json`, rebuilt only when
-the descriptors or the index settings change."""
+"""The index of one method's reference descriptors on disk: `index.faiss` + `index.json` beside the descriptors
+(`descriptors.npy`, the exact store re-ranking reads), rebuilt only when the descriptors or the index settings
+change; built in resumable shards (`vpr_night.shards`) and memory-mapped when opened."""
 
 from __future__ import annotations
 
@@ -10,10 +11,13 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.fileio import read_json, write_json
-from vpr_night.index import IndexParams, build_index, load_index, save_index
+from vpr_night.index import IndexParams, read_index, set_search_params
+from vpr_night.shards import build_sharded
+from vpr_night.store import load_descriptors
 
 
-def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params: IndexParams) -> dict:
+def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params: IndexParams,
+                       shard_rows: int | None = None) -> dict:
     """Index `descriptors` (described by `meta`) into `folder`; returns index.json's content."""
     info_path, index_path = folder / "index.json", folder / "index.faiss"
     settings = dataclasses.asdict(params)
@@ -21,8 +25,8 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
         old = read_json(info_path)
         if old.get("descriptors_key") == meta["key"] and old.get("params") == settings:
             return old
-    index, details = build_index(descriptors, params, progress=True)
-    save_index(index, index_path)
+    info_path.unlink(missing_ok=True)
+    _, details = build_sharded(index_path, descriptors, params, meta["key"], shard_rows, progress=True)
     info = {**details, "params": settings, "descriptors_key": meta["key"], "method": meta["method"],
             "label": meta["label"], "weights": meta["weights"], "dim": meta["dim"], "count": meta["count"],
             "traverse": meta["traverse"], "model": meta["parts"]["model"],
@@ -31,17 +35,22 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
     return info
 
 
-def open_method_index(folder: Path, nprobe: int | None = None):
-    """(index, index.json, reference frames table) of an index folder, checked for consistency."""
+def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | None = None):
+    """(memory-mapped index, index.json, reference frames table, memory-mapped descriptor store) of an index
+    folder, checked for consistency; `nprobe` / `ef_search` set for the queries to come."""
     import pandas as pd
 
     info = read_json(folder / "index.json")
-    index = load_index(folder / "index.faiss", nprobe)
+    if "factory" not in info:
+        raise UserError(f"{folder}: index built by an older vpr-night; rerun `vpr-night index`")
+    index = read_index(folder / "index.faiss", info["ivf"])
+    set_search_params(index, nprobe, ef_search)
     refs = pd.read_csv(folder / "frames.csv")
-    if index.ntotal != len(refs) or info["count"] != len(refs):
-        raise UserError(f"{folder}: index holds {index.ntotal} references but frames.csv lists {len(refs)}; "
-                        "rerun `vpr-night index`")
-    return index, info, refs
+    store, _ = load_descriptors(folder, mmap=True)
+    if not index.ntotal == info["count"] == len(refs) == len(store):
+        raise UserError(f"{folder}: index holds {index.ntotal} references, index.json {info['count']}, frames.csv "
+                        f"{len(refs)}, descriptors.npy {len(store)}; rerun `vpr-night index`")
+    return index, info, refs, store
 
 
 def check_compatible(index_info: dict, folder: Path, method: str, model: dict, weights: str,

@@ -43,3 +43,11 @@ def recall_at_n(errors_m: np.ndarray, n_values: tuple[int, ...] = RECALL_VALUES,
                 radius_m: float = POSITIVE_RADIUS_M) -> dict[int, float]:
     """recall@N: the share of queries that `hits_at_n` counts, for each N."""
     return {n: float(np.mean(hits)) for n, hits in hits_at_n(errors_m, n_values, radius_m).items()}
+
+
+def top1_recall(query_positions: np.ndarray, ref_positions: np.ndarray, neighbours: np.ndarray,
+                radius_m: float = POSITIVE_RADIUS_M) -> float:
+    """recall@1 at `radius_m` of ranked `neighbours` (queries x k indices into `ref_positions`; a reference at a
+    NaN position, such as a distractor from another town, is never within range)."""
+    errors = np.linalg.norm(ref_positions[neighbours[:, :1]] - query_positions[:, None], axis=2)
+    return recall_at_n(errors, (1,), radius_m)[1]

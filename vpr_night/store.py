@@ -38,15 +38,16 @@ def file_digest(path: str | Path, chunk: int = 1 << 22) -> str:
     return h.hexdigest()
 
 
-def load_descriptors(folder: str | Path) -> tuple[np.ndarray, dict]:
-    """(descriptors, meta) from `folder`; memory-mapped when larger than 256 MiB."""
+def load_descriptors(folder: str | Path, mmap: bool | None = None) -> tuple[np.ndarray, dict]:
+    """(descriptors, meta) from `folder`; memory-mapped when `mmap`, or by default when larger than 256 MiB."""
     folder = Path(folder)
     meta = read_json(folder / "descriptors.json")
     path = folder / "descriptors.npy"
     if not path.is_file():
         raise UserError(f"{path}: descriptors missing (rerun the command that made {folder})")
     try:
-        array = np.load(path, mmap_mode="r" if path.stat().st_size > MMAP_BYTES else None)
+        mmap = path.stat().st_size > MMAP_BYTES if mmap is None else mmap
+        array = np.load(path, mmap_mode="r" if mmap else None)
     except ValueError as err:
         raise UserError(f"{path}: not a readable .npy file ({err})") from None
     if list(array.shape) != [meta["count"], meta["dim"]]:

@@ -6,16 +6,22 @@ HELP = "describe a reference (day) traverse and build its faiss index, per metho
 
 
 def configure(parser) -> None:
+    from vpr_night.index_spec import PRESETS, IndexParams
     from vpr_night.options import add_common
 
     add_common(parser)
-    parser.add_argument("--index", choices=("flat", "ivfpq", "pca-flat"), default="flat",
-                        help="flat: exact IndexFlatL2, 4d bytes/descriptor; pca-flat: PCA to --pca-dim then "
-                             "flat, 4*pca_dim bytes; ivfpq: IVF + PQ, --pq-m bytes (+8 for the id)")
-    parser.add_argument("--pca-dim", type=int, default=256)
-    parser.add_argument("--pq-m", type=int, default=64, help="PQ sub-quantisers (bytes per code at 8 bits)")
-    parser.add_argument("--nlist", type=int, help="IVF lists (default 4 sqrt(N), fewer for small databases)")
-    parser.add_argument("--nprobe", type=int, default=32)
+    defaults = IndexParams()
+    presets = "; ".join(f"{name}: {factory}" for name, (factory, _) in PRESETS.items())
+    parser.add_argument("--index", default=defaults.kind, metavar="KIND",
+                        help=f"a preset ({presets}; {{nlist}} = 4 sqrt(N)) or any faiss factory string, "
+                             "e.g. 'OPQ64,IVF4096_HNSW32,PQ64'")
+    parser.add_argument("--max-train", type=int, default=defaults.max_train,
+                        help="training references per stage (and at most 1 GiB of them)")
+    parser.add_argument("--shard-size", type=int, metavar="N",
+                        help="references per shard of the resumable build (default: 1 GiB of descriptors)")
+    parser.add_argument("--nprobe", type=int, default=defaults.nprobe, help="IVF lists searched (query default)")
+    parser.add_argument("--ef-search", type=int, default=defaults.ef_search,
+                        help="HNSW search depth (query default)")
     parser.add_argument("--float16", action="store_true", help="store descriptors as float16 (half the disk)")
 
 
@@ -29,8 +35,7 @@ def run(args) -> None:
     config = vpr_config(args)
     frames = frames_for(args, args.traverse, config)
     ctx = context(args, config)
-    params = IndexParams(kind=args.index, pca_dim=args.pca_dim, pq_m=args.pq_m, nlist=args.nlist,
-                         nprobe=args.nprobe)
+    params = IndexParams(kind=args.index, max_train=args.max_train, nprobe=args.nprobe, ef_search=args.ef_search)
     print(f"references: {len(frames)} frames of {frames.source} (every ~{config.spacing_m:g} m)")
     for method in args.method:
         folder = args.workdir / method / "index"
@@ -38,7 +43,7 @@ def run(args) -> None:
         descriptors, meta = describe(frames, extractor, "day", folder, ctx.size, config.batch_size,
                                      "float16" if args.float16 else "float32")
         with warnings_to_stderr("vpr-night index"):
-            info = build_method_index(folder, descriptors, meta, params)
+            info = build_method_index(folder, descriptors, meta, params, args.shard_size)
         mem = info["memory_bytes"]
-        print(f"{method}: {meta['count']} x {meta['dim']} descriptors ({meta['weights']}); {info['kind']} index, "
-              f"{mem['per_descriptor']} B/descriptor + {mem['fixed']} B -> {folder}")
+        print(f"{method}: {meta['count']} x {meta['dim']} descriptors ({meta['weights']}); {info['kind']} index "
+              f"{info['factory']}, {mem['per_descriptor']} B/descriptor + {mem['fixed']} B -> {folder}")

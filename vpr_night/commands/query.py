@@ -14,7 +14,13 @@ def configure(parser) -> None:
     parser.add_argument("--top-k", type=int, help="references per query (profile: 20, for recall@20)")
     parser.add_argument("--index-dir", type=Path, help="an index folder (default <workdir>/<method>/index); "
                                                        "needs a single --method")
-    parser.add_argument("--nprobe", type=int, help="IVF lists searched (ivfpq indices)")
+    parser.add_argument("--nprobe", type=int, help="IVF lists searched (default: the index's)")
+    parser.add_argument("--ef-search", type=int, help="HNSW search depth (default: the index's)")
+    parser.add_argument("--rerank", type=int, metavar="K",
+                        help="re-rank the index's top K exactly from the memory-mapped reference descriptors "
+                             "(default: the preset's, e.g. 100 for city; 0: off)")
+    parser.add_argument("--skip-exact", action="store_true",
+                        help="do not search exactly to print the recall a compressed index loses")
     parser.add_argument("--save-matches", type=int, default=0, metavar="N",
                         help="draw N queries with their ground truth and each method's top match "
                              "(<workdir>/matches.png, green within 25 m, red beyond)")
@@ -26,11 +32,12 @@ def run(args) -> None:
     from adfa.fileio import atomic_path, write_json
     from vpr_night.confs import make_extractor
     from vpr_night.describe import describe, preprocessing
+    from vpr_night.exact import exact_search
     from vpr_night.index import search
     from vpr_night.indexing import check_compatible, check_dimensions, open_method_index
     from vpr_night.matches import matches_table
     from vpr_night.options import context, frames_for, vpr_config, warnings_to_stderr
-    from vpr_night.recall import POSITIVE_RADIUS_M, recall_at_n
+    from vpr_night.recall import top1_recall
 
     if args.index_dir is not None and len(args.method) != 1:
         raise UserError("--index-dir names one index; pass a single --method")
@@ -41,7 +48,7 @@ def run(args) -> None:
     results = {}
     for method in args.method:
         folder = args.index_dir or args.workdir / method / "index"
-        index, info, refs = open_method_index(folder, args.nprobe)
+        index, info, refs, store = open_method_index(folder, args.nprobe, args.ef_search)
         extractor = make_extractor(method, ctx)
         check_compatible(info, folder, method, extractor.fingerprint(), extractor.weights,
                          preprocessing(extractor, "night", ctx.size))
@@ -49,7 +56,8 @@ def run(args) -> None:
                                      config.batch_size, "float16" if args.float16 else "float32")
         check_dimensions(folder, info, meta)
         with warnings_to_stderr("vpr-night query"):
-            distances, neighbours = search(index, descriptors, args.top_k or config.top_k)
+            rerank = info["rerank"] if args.rerank is None else args.rerank
+            distances, neighbours = search(index, descriptors, args.top_k or config.top_k, rerank, store)
         table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
                               refs[["northing", "easting"]].to_numpy(), neighbours, distances)
         out = args.workdir / method / "matches.csv"
@@ -57,12 +65,16 @@ def run(args) -> None:
             table.to_csv(tmp, index=False)
         write_json(out.with_suffix(".json"), {
             "method": method, "label": info["label"], "weights": info["weights"], "index": info["kind"],
-            "index_dir": str(folder), "database_size": int(index.ntotal), "top_k": int(neighbours.shape[1]),
+            "index_dir": str(folder), "factory": info["factory"], "rerank": rerank,
+            "database_size": int(index.ntotal), "top_k": int(neighbours.shape[1]),
             "queries": len(frames), "query_traverse": frames.source, "reference_traverse": info["traverse"]})
-        errors = table["gps_error_m"].to_numpy().reshape(len(frames), -1)
-        r1 = recall_at_n(errors, (1,), POSITIVE_RADIUS_M)[1]
-        print(f"{method}: {len(frames)} queries x {neighbours.shape[1]} references -> {out} "
-              f"(recall@1 at 25 m: {100 * r1:.1f}%)")
+        ref_pos = refs[["northing", "easting"]].to_numpy()
+        r1 = top1_recall(frames.positions, ref_pos, neighbours)
+        note = f"recall@1 at 25 m: {100 * r1:.1f}% with {info['kind']}" + (f", rerank {rerank}" if rerank else "")
+        if info["factory"] != "Flat" and not args.skip_exact:
+            exact = top1_recall(frames.positions, ref_pos, exact_search(store, descriptors, 1)[1])
+            note += f"; exact: {100 * exact:.1f}%, lost {100 * (exact - r1):.1f} points"
+        print(f"{method}: {len(frames)} queries x {neighbours.shape[1]} references -> {out} ({note})")
         results[method] = (info, refs, neighbours[:, 0])
     if args.save_matches:
         from vpr_night.plots import match_grid

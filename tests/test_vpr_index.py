@@ -1,0 +1,159 @@
+"""faiss indices: presets and factory strings, the PCA stage, re-ranking, search parameters, exact search and the
+resumable sharded build, on tiny generated descriptors."""
+
+import warnings
+
+import faiss
+import numpy as np
+import pytest
+
+import vpr_night.shards as shards
+from adfa.cli_tools import UserError
+from vpr_night.exact import exact_search
+from vpr_night.index import IndexParams, build_index, read_index, save_index, search, set_search_params, train_index
+from vpr_night.index_spec import resolve
+
+
+def _clustered(n=400, d=256, seed=0):
+    """Unit references and queries near them (well separated: each query's nearest reference is its own)."""
+    rng = np.random.default_rng(seed)
+    base = rng.normal(size=(n, d)).astype(np.float32)
+    base /= np.linalg.norm(base, axis=1, keepdims=True)
+    queries = base + 0.2 / np.sqrt(d) * rng.normal(size=base.shape).astype(np.float32)
+    return base, queries
+
+
+def _quiet_build(descriptors, kind, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return build_index(descriptors, IndexParams(kind=kind, **kw))
+
+
+@pytest.mark.parametrize("kind, per_descriptor", [
+    ("exact", 4 * 256), ("PCA64,Flat", 4 * 64), ("PCAW64,Flat", 4 * 64), ("IVF{nlist},PQ32", 32 + 8),
+    ("OPQ8_32,IVF{nlist}_HNSW16,PQ8", 8 + 8), ("city", 56 + 8), ("compact", 64)])
+def test_indices_find_the_perturbed_reference(kind, per_descriptor, tmp_path):
+    base, queries = _clustered()
+    index, info = _quiet_build(base.astype(np.float16), kind)
+    save_index(index, tmp_path / "i.faiss")
+    index = read_index(tmp_path / "i.faiss", info["ivf"])      # memory-mapped
+    dist, idx = search(index, queries, 3, rerank=info["rerank"], store=base)
+    exact_dist, exact_idx = exact_search(base, queries, 3)
+    assert idx.shape == (400, 3) and (idx >= 0).all()
+    assert (idx[:, 0] == exact_idx[:, 0]).mean() > 0.95 and (exact_idx[:, 0] == np.arange(400)).all()
+    assert np.all(np.diff(dist, axis=1) >= -1e-5)
+    assert info["memory_bytes"]["per_descriptor"] == per_descriptor
+    if kind in ("exact", "city"):   # exact distances: the flat index, or re-ranked from the float store
+        assert dist[:, 0] == pytest.approx(exact_dist[:, 0], rel=1e-3)
+
+
+def test_reranking_restores_the_exact_order_of_a_coarse_index():
+    base, queries = _clustered(n=300, d=64, seed=1)
+    index, _ = _quiet_build(base, "PQ2x2")               # 4-bit codes: a poor first ranking
+    _, coarse = search(index, queries, 1)
+    dist, idx = search(index, queries, 5, rerank=100, store=base)
+    exact_idx = exact_search(base, queries, 5)[1]
+    assert (coarse[:, 0] == exact_idx[:, 0]).mean() < 0.9
+    assert (idx[:, 0] == exact_idx[:, 0]).mean() > 0.98
+    assert dist == pytest.approx(np.linalg.norm(queries[:, None] - base[idx], axis=2), rel=1e-4)  # exact
+    with pytest.raises(UserError, match=r"holds \(299, 64\) descriptors, the index 300 x 64"):
+        search(index, queries, 5, rerank=10, store=base[:-1])
+    with pytest.raises(UserError, match="re-ranking needs the references' descriptors"):
+        search(index, queries, 5, rerank=10)
+
+
+def test_bad_queries_and_k_are_clear_errors():
+    base, queries = _clustered(n=5, d=16)
+    index, _ = build_index(base, IndexParams())
+    with pytest.warns(UserWarning, match="--top-k 20 exceeds the 5 references"):
+        dist, idx = search(index, queries, 20)
+    assert idx.shape == (5, 5) and sorted(idx[0]) == [0, 1, 2, 3, 4]
+    with pytest.raises(UserError, match="--top-k must be at least 1"):
+        search(index, queries, 0)
+    with pytest.raises(UserError, match=r"queries of shape \(5, 8\) for an index of dimension 16"):
+        search(index, queries[:, :8], 1)
+    with pytest.raises(UserError, match="queries of dimension 8 for references of dimension 16"):
+        exact_search(base, queries[:, :8], 1)
+    with pytest.raises(UserError, match="index.faiss: index not found"):
+        read_index("/nonexistent/index.faiss", ivf=False)
+
+
+def test_search_parameters_are_set_per_query_and_refused_where_meaningless():
+    base, _ = _clustered(n=2000, d=32)
+    index, res = train_index(base, IndexParams(kind="IVF32_HNSW8,Flat", nprobe=4, ef_search=40))
+    ivf = faiss.extract_index_ivf(index)
+    assert (ivf.nprobe, faiss.downcast_index(ivf.quantizer).hnsw.efSearch) == (4, 40)
+    set_search_params(index, nprobe=1000, ef_search=7)
+    assert (ivf.nprobe, faiss.downcast_index(ivf.quantizer).hnsw.efSearch) == (32, 7)   # nprobe <= nlist
+    flat, _ = build_index(base, IndexParams())
+    with pytest.raises(UserError, match="--nprobe 8: the index has no inverted lists"):
+        set_search_params(flat, nprobe=8)
+    with pytest.raises(UserError, match="--ef-search 8: the index has no HNSW graph"):
+        set_search_params(flat, ef_search=8)
+
+
+def test_settings_are_clamped_to_small_databases_and_bad_strings_refused():
+    with pytest.warns(UserWarning) as caught:
+        res = resolve(IndexParams(kind="ivfpq"), n=100, dim=65536)
+    assert {str(w.message).split(":")[0] for w in caught} == {"PQ bits", "IVF lists"}
+    assert res.factory == "IVF2,PQ64x6np" and res.ivf and res.n_train == 100
+    with pytest.warns(UserWarning, match="PCA components: 50 instead of 256"):
+        res = resolve(IndexParams(kind="PCAW256,Flat"), n=50, dim=1000)
+    assert (res.pca_dim, res.whiten, res.factory_full) == (50, True, "PCAW50,Flat")
+    with pytest.warns(UserWarning, match="PQ sub-quantisers: 50 instead of 64"):
+        assert resolve(IndexParams(kind="PQ64", max_train=10_000), n=10_000, dim=1000).factory == "PQ50x8np"
+    assert resolve(IndexParams(kind="PCA256,Flat", max_train=10**6), 10**6, 65536).n_train_pca == 4096  # 1 GiB
+    with pytest.raises(UserError, match="faiss cannot build 'Bogus12' .*could not parse"):
+        train_index(np.zeros((10, 8), np.float32), IndexParams(kind="Bogus12"))
+    with pytest.raises(UserError, match="only flat-code and IVF indices can be built in shards"):
+        train_index(np.zeros((10, 8), np.float32), IndexParams(kind="HNSW8"))
+    with pytest.raises(UserError, match="nothing after the PCA stage"), pytest.warns(UserWarning):
+        resolve(IndexParams(kind="PCA12"), 10, 64)
+    with pytest.raises(UserError, match="not a preset .* nor a faiss factory string"):
+        resolve(IndexParams(kind="IVF8,,Flat"), 10, 64)
+
+
+@pytest.mark.parametrize("kind", ["PCA16,OPQ4,IVF{nlist}_HNSW8,PQ4", "PCA16,PQ4"])
+def test_a_killed_sharded_build_resumes_and_equals_an_uninterrupted_one(kind, tmp_path, monkeypatch):
+    base, queries = _clustered(n=1000, d=32)
+    params = IndexParams(kind=kind)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        shards.build_sharded(tmp_path / "whole.faiss", base, params, "key", shard_rows=300)
+        added, add_rows = [], shards.add_rows
+
+        def killed_after_two(index, descriptors, start, stop):
+            if len(added) == 2:
+                raise KeyboardInterrupt
+            added.append(start)
+            add_rows(index, descriptors, start, stop)
+
+        monkeypatch.setattr(shards, "add_rows", killed_after_two)
+        with pytest.raises(KeyboardInterrupt):
+            shards.build_sharded(tmp_path / "resumed.faiss", base, params, "key", shard_rows=300)
+        assert not (tmp_path / "resumed.faiss").exists()
+        monkeypatch.setattr(shards, "train_index", None)     # resuming must not train again
+        added.clear()
+        logs = []
+        _, info = shards.build_sharded(tmp_path / "resumed.faiss", base, params, "key", shard_rows=300,
+                                       log=logs.append)
+    assert added == [600, 900] and "resuming the index build after 2 finished shard(s)" in logs[0]
+    assert (tmp_path / "resumed.faiss").read_bytes() == (tmp_path / "whole.faiss").read_bytes()
+    assert not (tmp_path / "resumed.faiss.build").exists() and info["ntotal"] == 1000
+    index = read_index(tmp_path / "resumed.faiss", info["ivf"])
+    assert (search(index, queries, 1)[1][:, 0] == np.arange(1000)).mean() > 0.9
+
+
+def test_a_build_of_other_settings_starts_over(tmp_path, monkeypatch):
+    base, _ = _clustered(n=100, d=16)
+    monkeypatch.setattr(shards, "save_index", lambda index, path: (_ for _ in ()).throw(KeyboardInterrupt)
+                        if "shard-00001" in str(path) else save_index(index, path))
+    with pytest.raises(KeyboardInterrupt):
+        shards.build_sharded(tmp_path / "i.faiss", base, IndexParams(kind="PCA8,Flat"), "key", shard_rows=40)
+    logs = []
+    monkeypatch.setattr(shards, "save_index", save_index)
+    _, info = shards.build_sharded(tmp_path / "i.faiss", base, IndexParams(kind="PCA4,Flat"), "key",
+                                   shard_rows=40, log=logs.append)
+    assert logs == [] and info["pca_dim"] == 4
+    with pytest.raises(UserError, match="--shard-size must be at least 1"):
+        shards.build_sharded(tmp_path / "j.faiss", base, IndexParams(), "key", shard_rows=0)

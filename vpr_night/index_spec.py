@@ -1,0 +1,129 @@
+"""Which index to build: a named preset or a faiss factory string, clamped to the database it indexes.
+
+Presets (d = descriptor dimension, N = references; bytes per reference as the index holds them):
+- exact / flat  `Flat`: IndexFlatL2, exact (the convention of every VPR toolkit), 4 d bytes.
+- pca-flat      `PCA256,Flat`: 1 KiB.
+- compact       `PCA256,PQ64`: 64-byte codes scanned exhaustively, 64 B.
+- ivfpq         `IVF{nlist},PQ64`: 64-byte codes + an 8-byte id in inverted lists, 72 B.
+- city          `PCA224,OPQ56,IVF{nlist}_HNSW32,PQ56`: OPQ-rotated 56-byte codes + id (64 B) in lists found through
+                an HNSW graph over the centroids; re-ranks its top 100 exactly by default.
+Any other `--index` is a faiss factory string (e.g. `OPQ64,IVF4096_HNSW32,PQ64`). `{nlist}` stands for
+4 sqrt(N). A leading `PCA<k>` / `PCAW<k>` (whitened) / `PCAR<k>` (rotated) stage is learnt by `fit_pca`.
+
+Training is bounded: the PCA sees at most `max_train` references and 1 GiB of them; the later stages at most
+`max_train` PCA-reduced ones (1 GiB). Numbers the data cannot support are lowered, with a warning: PCA
+components to the training size, IVF lists to 1 per 39 training vectors (faiss's minimum), PQ sub-quantisers to
+a divisor of the dimension, PQ bits to log2 of the training size. PQ stages skip faiss's polysemous training
+(`np`): it takes minutes and only serves Hamming-filtered search, which is not used here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import warnings
+
+from adfa.cli_tools import UserError
+
+PRESETS: dict[str, tuple[str, int]] = {   # name -> (factory string, default re-ranking depth)
+    "exact": ("Flat", 0),
+    "flat": ("Flat", 0),
+    "pca-flat": ("PCA256,Flat", 0),
+    "compact": ("PCA256,PQ64", 0),
+    "ivfpq": ("IVF{nlist},PQ64", 0),
+    "city": ("PCA224,OPQ56,IVF{nlist}_HNSW32,PQ56", 100),
+}
+TRAIN_BYTES = 1 << 30
+_PCA = re.compile(r"PCA(W?)(R?)(\d+)$")
+_OPQ = re.compile(r"OPQ(\d+)(?:_(\d+))?$")
+_PQ = re.compile(r"PQ(\d+)(?:x(\d+))?(?:np)?$")
+_IVF = re.compile(r"IVF(\d+|\{nlist\})(.*)$")
+
+
+@dataclasses.dataclass(frozen=True)
+class IndexParams:
+    kind: str = "flat"        # a preset name or a faiss factory string
+    max_train: int = 100_000  # training references per stage (and at most 1 GiB of them)
+    nprobe: int = 32          # IVF lists searched, stored in the index (a query may change it)
+    ef_search: int = 64       # HNSW search depth, likewise
+
+
+@dataclasses.dataclass(frozen=True)
+class Resolved:
+    """The index an `IndexParams` becomes for `n` references of dimension `dim`."""
+    kind: str            # the preset name, or the factory string as given
+    factory: str         # the factory string after the PCA stage, numbers clamped to the data
+    dim: int
+    pca_dim: int = 0     # 0: no PCA stage
+    whiten: bool = False
+    rotate: bool = False
+    n_train_pca: int = 0
+    n_train: int = 0     # training vectors for the stages after the PCA
+    pq_bits: int = 8     # bits per code of the (last) product quantiser
+    rerank: int = 0
+
+    @property
+    def ivf(self) -> bool:
+        return "IVF" in self.factory
+
+    @property
+    def factory_full(self) -> str:
+        pca = f"PCA{'W' * self.whiten}{'R' * self.rotate}{self.pca_dim}," if self.pca_dim else ""
+        return pca + self.factory
+
+
+def _train_rows(n: int, max_train: int, dim: int) -> int:
+    return max(1, min(n, max_train, TRAIN_BYTES // (4 * dim)))
+
+
+def _largest_divisor_at_most(n: int, limit: int) -> int:
+    return max(m for m in range(1, min(n, limit) + 1) if n % m == 0)
+
+
+def _lowered(what: str, got: int, wanted: int, why: str) -> int:
+    if got < wanted:
+        warnings.warn(f"{what}: {got} instead of {wanted} ({why})", stacklevel=4)
+    return got
+
+
+def resolve(params: IndexParams, n: int, dim: int) -> Resolved:
+    """Clamp the preset or factory string of `params` to `n` references of dimension `dim`."""
+    factory, rerank = PRESETS.get(params.kind, (params.kind, 0))
+    parts = [p.strip() for p in factory.split(",")]
+    if not factory.strip() or not all(parts):
+        raise UserError(f"--index {params.kind!r}: not a preset ({', '.join(PRESETS)}) nor a faiss factory string")
+    pca = dict(pca_dim=0, whiten=False, rotate=False, n_train_pca=0)
+    cur = dim
+    if match := _PCA.match(parts[0]):
+        n_pca = _train_rows(n, params.max_train, dim)
+        wanted = int(match[3])
+        cur = _lowered("PCA components", min(wanted, dim, n_pca), wanted,
+                       f"{n_pca} training descriptors of dimension {dim}")
+        pca = dict(pca_dim=cur, whiten=bool(match[1]), rotate=bool(match[2]), n_train_pca=n_pca)
+        parts = parts[1:]
+    n_train = _train_rows(n, params.max_train, cur)
+    out, pq_bits = [], 8
+    for part in parts:
+        if match := _OPQ.match(part):
+            d_out = min(int(match[2] or cur), cur)
+            m = _lowered("OPQ sub-quantisers", _largest_divisor_at_most(d_out, int(match[1])), int(match[1]),
+                         f"a divisor of dimension {d_out}")
+            part, cur = f"OPQ{m}_{d_out}", d_out
+        elif match := _PQ.match(part):
+            m = _lowered("PQ sub-quantisers", _largest_divisor_at_most(cur, int(match[1])), int(match[1]),
+                         f"a divisor of dimension {cur}")
+            wanted_bits = int(match[2] or 8)
+            bits = _lowered("PQ bits", min(wanted_bits, max(1, int(math.log2(n_train)))), wanted_bits,
+                            f"{n_train} training descriptors")
+            part, pq_bits = f"PQ{m}x{bits}np", bits   # np: no polysemous training (minutes; never searched)
+        elif match := _IVF.match(part):
+            wanted = round(4 * math.sqrt(n)) if match[1] == "{nlist}" else int(match[1])
+            nlist = _lowered("IVF lists", max(1, min(wanted, n_train // 39)), wanted,
+                             f"faiss needs 39 training descriptors per list, there are {n_train}")
+            part = f"IVF{nlist}{match[2]}"
+        out.append(part)
+    if not out:
+        raise UserError(f"--index {params.kind!r}: nothing after the PCA stage (add e.g. ',Flat')")
+    return Resolved(params.kind, ",".join(out), dim, **pca, n_train=n_train, pq_bits=pq_bits,
+                    rerank=rerank)

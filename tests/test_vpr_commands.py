@@ -65,6 +65,25 @@ def test_index_query_and_recall_curve(street, tmp_path, capsys):
     assert "stale" not in capsys.readouterr().out
 
 
+def test_city_index_and_query_print_the_recall_lost_against_exact(street, tmp_path, capsys):
+    work = ["--workdir", str(tmp_path)]
+    assert main(["index", "--traverse", str(street / "day"), *COMMON, *work, "--index", "city",
+                 "--shard-size", "7"]) == 0
+    out, err = capsys.readouterr()
+    info = json.loads((tmp_path / "obj-c5" / "index" / "index.json").read_text())
+    assert info["kind"] == "city" and info["factory"].startswith("PCA20,OPQ20_20,IVF1_HNSW32,PQ20x4")
+    assert "city index PCA20,OPQ20_20" in out and "vpr-night index: warning: IVF lists: 1 instead of 18" in err
+    assert not (tmp_path / "obj-c5" / "index" / "index.faiss.build").exists()
+    assert main(["query", "--traverse", str(street / "night"), *COMMON, *work, "--nprobe", "4"]) == 0
+    out = capsys.readouterr().out
+    # re-ranking the whole (20-reference) database exactly loses nothing
+    assert "with city, rerank 100; exact: " in out and "lost 0.0 points" in out
+    assert json.loads((tmp_path / "obj-c5" / "matches.json").read_text())["rerank"] == 100
+    assert main(["query", "--traverse", str(street / "night"), *COMMON, *work, "--rerank", "0",
+                 "--skip-exact"]) == 0
+    assert "with city)" in capsys.readouterr().out
+
+
 def test_bad_input_is_refused_with_clear_errors(street, tmp_path, capsys):
     work = ["--workdir", str(tmp_path)]
     assert main(["query", "--traverse", str(street / "night"), *COMMON, *work]) == 2
@@ -79,6 +98,8 @@ def test_bad_input_is_refused_with_clear_errors(street, tmp_path, capsys):
                  "--index-dir", str(tmp_path / "obj-c5" / "index"), "--method", "sem-c5"]) == 2
     assert "holds obj-c5 descriptors (8192 dimensions), but the queries are to be described with sem-c5" in \
         capsys.readouterr().err
+    assert main(["query", "--traverse", str(street / "night"), *COMMON, *work, "--ef-search", "8"]) == 2
+    assert "--ef-search 8: the index has no HNSW graph" in capsys.readouterr().err
     write_traverse(tmp_path / "nogps", 4, gps=False)
     assert main(["index", "--traverse", str(tmp_path / "nogps"), *COMMON, *work]) == 2
     assert "ins.csv: file not found" in capsys.readouterr().err

@@ -1,182 +1,212 @@
-"""Query latency and memory of the place-recognition indices against database size, for conv5-size
-descriptors (the paper's 512x8x16 = 65,536-d), and the recall@25 m the compressed indices lose.
+"""City-scale place-recognition index: query latency (median, p99), bytes per reference, build time, peak RSS
+and the recall@1 at 25 m each index kind loses against the exact one, at each database size, in one run.
 
-Peer: exact IndexFlatL2, what every VPR toolkit uses (../shared/facts/vpr-conventions.md). Ratios are taken
-within this one run. Where a database does not fit this machine (flat: 256 KiB per descriptor), the exact
-index is measured up to `--flat-max` references and extrapolated linearly (its search is a linear scan);
-such rows say so. The compressed indices are measured at every size: their trained parts (PCA from real
-vectors, PQ codebooks, IVF centroids) are real, but the databases beyond what can be encoded here are
-filled with random codes (random 256-d vectors for pca-flat; uniformly spread random PQ codes for ivfpq,
-i.e. balanced lists): the search cost depends on the number of codes, not on their values.
+Data (`benchmarks.city_data`): the real reference and query descriptors of a night town (`--workdir`, as
+`vpr-night index` and `query` left them), real distractors from towns of other seeds (`--distractors`), then
+perturbed copies of those up to each size; the output says how many of each. Every kind is built with the
+toolkit's own resumable sharded build in a fresh process (so its peak RSS is its own), then memory-mapped and
+queried one query at a time with `--threads` threads, re-ranking where its preset does. Peak RSS is the build
+and query process's maximum resident set, with its growth over the same process idle after its imports (the
+store is memory-mapped: pages of it read count while resident). The exact index is built
+up to `--exact-max` references; beyond, its latency is extrapolated linearly (a linear scan) and its recall
+comes from the blocked exact search every size uses as ground truth. Targets (issue 17) at 1e6 references:
+<= 10 ms/query median with 2 threads, <= 64 B/reference, <= 1 point of recall@1 lost.
 
-    python -m benchmarks bench_index            # or: python -m benchmarks.bench_index --workdir runs/vpr
+    python -m benchmarks.bench_index --workdir runs/vpr --distractors runs/vpr-seed1 runs/vpr-seed2 \\
+        --sizes 10000 100000 1000000
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import platform
+import shlex
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
-DIM = 65_536
-K = 20
-N_TRAIN = 1024   # real vectors for the PCA and the PQ codebooks (10 k-means iterations)
+KINDS = ("exact", "pca-flat", "compact", "ivfpq", "city")
+TARGET_MS, TARGET_BYTES, TARGET_LOSS = 10.0, 64, 1.0
 
 
-def _unit(rng, n, d):
-    x = rng.standard_normal((n, d), dtype=np.float32)
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    return x
-
-
-def _time_search(index, queries, repeats=3) -> float:
-    index.search(queries[:2], K)                  # warm-up
-    best = math.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        index.search(queries, K)
-        best = min(best, time.perf_counter() - start)
-    return best / len(queries) * 1e3             # ms per query
-
-
-def _pca_flat(rng, n, pca):
-    import faiss
-
-    flat = faiss.IndexFlatL2(pca.d_out)
-    for start in range(0, n, 100_000):
-        flat.add(rng.standard_normal((min(100_000, n - start), pca.d_out), dtype=np.float32))
-    index = faiss.IndexPreTransform(pca, flat)
-    return index, flat, 4 * pca.d_out * n + 4 * DIM * (pca.d_out + 1)
-
-
-def _trained_pq(train, pq_m=64):
-    import faiss
-
-    pq = faiss.ProductQuantizer(DIM, pq_m, 8)
-    pq.cp.min_points_per_centroid = 1
-    pq.cp.niter = 10
-    pq.train(train)
-    return faiss.vector_to_array(pq.centroids)
-
-
-def _ivfpq(rng, n, pq_centroids, pq_m=64, nprobe=32):
-    import faiss
-
-    nlist = max(1, round(4 * math.sqrt(n)))
-    quantizer = faiss.IndexFlatL2(DIM)
-    quantizer.add(_unit(rng, nlist, DIM))
-    index = faiss.IndexIVFPQ(quantizer, DIM, nlist, pq_m, 8)
-    faiss.copy_array_to_vector(pq_centroids, index.pq.centroids)
-    index.is_trained = True
-    index.precompute_table()
-    codes_per_list = np.bincount(rng.integers(0, nlist, n), minlength=nlist)
-    next_id = 0
-    for lst, count in enumerate(codes_per_list):
-        if count:
-            codes = rng.integers(0, 256, (count, index.code_size), dtype=np.uint8)
-            ids = np.arange(next_id, next_id + count, dtype=np.int64)
-            index.invlists.add_entries(lst, int(count), faiss.swig_ptr(ids), faiss.swig_ptr(codes))
-            next_id += count
-    index.ntotal = n
-    index.nprobe = min(nprobe, nlist)
-    return index, quantizer, (pq_m + 8) * n + 4 * DIM * (nlist + 256), nlist
-
-
-def latency_table(sizes, n_queries, flat_max, seed=0) -> list[str]:
-    import faiss
-
-    from vpr_night.index import fit_pca
-
-    rng = np.random.default_rng(seed)
-    queries = _unit(rng, n_queries, DIM)
-    train = _unit(rng, N_TRAIN, DIM)
-    pca, pq_centroids = fit_pca(train, 256), _trained_pq(train)
-    rows = ["| references | index | memory | ms / query | vs flat (time) | vs flat (memory) | how |",
-            "|---:|---|---:|---:|---:|---:|---|"]
-    flat_ms_per_ref = None
-    for n in sizes:
-        flat_bytes = 4 * DIM * n
-        if n <= flat_max:
-            flat = faiss.IndexFlatL2(DIM)
-            for start in range(0, n, 2000):
-                flat.add(_unit(rng, min(2000, n - start), DIM))
-            flat_ms = _time_search(flat, queries)
-            flat_ms_per_ref = flat_ms / n
-            how = "measured"
-            del flat
-        else:
-            flat_ms = flat_ms_per_ref * n
-            how = f"extrapolated from {flat_max:,} (does not fit in RAM)"
-        rows.append(f"| {n:,} | flat | {flat_bytes / 2**20:,.0f} MiB | {flat_ms:.2f} | 1.00 | 1.00 | {how} |")
-        index, _flat, pca_bytes = _pca_flat(rng, n, pca)
-        ms = _time_search(index, queries)
-        rows.append(f"| {n:,} | pca-flat 256 | {pca_bytes / 2**20:,.0f} MiB | {ms:.2f} | {flat_ms / ms:.1f}x "
-                    f"faster | {flat_bytes / pca_bytes:.0f}x smaller | PCA from {N_TRAIN:,} vectors, random codes |")
-        del index, _flat
-        ivf, _quantizer, ivf_bytes, nlist = _ivfpq(rng, n, pq_centroids)
-        ms = _time_search(ivf, queries)
-        rows.append(f"| {n:,} | ivfpq {nlist} lists, 64 B, nprobe {ivf.nprobe} | {ivf_bytes / 2**20:,.0f} MiB | "
-                    f"{ms:.2f} | {flat_ms / ms:.1f}x faster | {flat_bytes / ivf_bytes:.0f}x smaller | "
-                    "random codes, balanced lists |")
-        del ivf, _quantizer
-    return rows
-
-
-def recall_loss_table(workdir: Path) -> list[str]:
-    """recall@1/5/20 at 25 m of flat vs the default compressed indices, from cached town descriptors."""
+def measure(store_path: str, n: int, kind: str, out: str, queries: np.ndarray, threads: int) -> dict:
+    """Build `kind` over the first `n` rows of the store, then time each query alone (run in a fresh process)."""
+    import resource
     import warnings
 
-    import pandas as pd
+    import faiss
 
-    from vpr_night.index import IndexParams, build_index, search
-    from vpr_night.recall import recall_at_n
-    from vpr_night.store import load_descriptors
+    from vpr_night.index import IndexParams, read_index, search
+    from vpr_night.shards import build_sharded
 
-    rows = ["| method | refs x dim | index | R@1 | R@5 | R@20 | R@1 lost vs flat (points) |",
-            "|---|---|---|---:|---:|---:|---:|"]
-    found = sorted(p.parent.parent for p in workdir.glob("*/index/descriptors.npy")
-                   if (p.parent.parent / "query" / "descriptors.npy").exists())
-    for method_dir in found:
-        refs, meta = load_descriptors(method_dir / "index")
-        queries, _ = load_descriptors(method_dir / "query")
-        ref_pos = pd.read_csv(method_dir / "index" / "frames.csv")[["northing", "easting"]].to_numpy()
-        q_pos = pd.read_csv(method_dir / "query" / "frames.csv")[["northing", "easting"]].to_numpy()
-        exact = None
-        for kind in ("flat", "pca-flat", "ivfpq"):
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                index, info = build_index(refs, IndexParams(kind=kind))
-                _, idx = search(index, queries, K)
-            errors = np.linalg.norm(ref_pos[idx] - q_pos[:, None], axis=2)
-            r = recall_at_n(errors, (1, 5, 20), 25.0)
-            exact = r[1] if exact is None else exact
-            rows.append(f"| {method_dir.name} | {len(refs)} x {meta['dim']} | {kind} | {100 * r[1]:.1f} | "
-                        f"{100 * r[5]:.1f} | {100 * r[20]:.1f} | {100 * (exact - r[1]):.1f} |")
-    if not found:
-        rows.append(f"| (no descriptors in {workdir}: run `vpr-night index` and `query` first) | | | | | | |")
-    return rows
+    faiss.omp_set_num_threads(threads)
+    warnings.simplefilter("ignore")      # settings lowered for small databases show in the factory column
+    idle_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    store = np.load(store_path, mmap_mode="r")[:n]
+    start = time.perf_counter()
+    _, info = build_sharded(Path(out), store, IndexParams(kind=kind), f"{store_path}:{n}", log=lambda m: None)
+    build_s = time.perf_counter() - start
+    index = read_index(out, info["ivf"])
+    search(index, queries[:1], 1, info["rerank"], store)            # warm-up
+    times, top1 = [], []
+    for query in queries:
+        start = time.perf_counter()
+        top1.append(search(index, query[None], 1, info["rerank"], store)[1][0, 0])
+        times.append(time.perf_counter() - start)
+    Path(out).unlink()
+    return {"info": info, "build_s": build_s, "ms": 1e3 * np.array(times), "top1": np.array(top1),
+            "idle_rss": idle_rss, "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
+
+
+def _in_fresh_process(*args) -> dict:
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+        return pool.submit(measure, *args).result()
+
+
+def _row(n: int, kind: str, result: dict, recall: float, exact_recall: float, how: str) -> str:
+    info, ms = result["info"], result["ms"]
+    mem = info["memory_bytes"]
+    build = f"{result['build_s']:.1f}" if "build_s" in result else "-"
+    rss = f"{result['peak_rss'] / 2**20:,.0f} (+{(result['peak_rss'] - result['idle_rss']) / 2**20:,.0f})" \
+        if "peak_rss" in result else "-"
+    return (f"| {n:,} | {kind} | `{info['factory']}` | {info['rerank'] or '-'} | {mem['per_descriptor']:,} | "
+            f"{mem['fixed'] / 2**20:,.1f} | {build} | {rss} | {np.median(ms):.2f} | {np.percentile(ms, 99):.2f} | "
+            f"{100 * recall:.1f} | {100 * (exact_recall - recall):.1f} | {how} |")
+
+
+def _is_exact(kind: str) -> bool:
+    from vpr_night.index_spec import PRESETS
+
+    return PRESETS.get(kind, (kind, 0))[0] == "Flat"
+
+
+def _extrapolated_exact(measured: dict, n_measured: int, n: int, dim: int) -> dict:
+    return {"info": {**measured["info"], "memory_bytes": {"per_descriptor": 4 * dim, "fixed": 0}},
+            "ms": measured["ms"] * n / n_measured}
+
+
+def _targets(n: int, results: dict[str, tuple[dict, float]]) -> list[str]:
+    lines = [f"Targets at {n:,} references (issue 17: <= {TARGET_MS:g} ms median, <= {TARGET_BYTES} B/reference, "
+             f"<= {TARGET_LOSS:g} point of recall@1 lost):", ""]
+    for kind, (result, loss) in results.items():
+        ms, per = float(np.median(result["ms"])), result["info"]["memory_bytes"]["per_descriptor"]
+        checks = [(f"{ms:.2f} ms", ms <= TARGET_MS), (f"{per} B", per <= TARGET_BYTES),
+                  (f"{loss:.1f} points lost", loss <= TARGET_LOSS)]
+        lines.append(f"- {kind}: " + ", ".join(f"{text} ({'met' if ok else 'missed'})" for text, ok in checks))
+    return lines
+
+
+def _plot(points: list[tuple[str, int, float, float]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from adfa.fileio import atomic_path
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    sizes = sorted({n for _, n, _, _ in points})
+    markers = dict(zip(sizes, "os^Dv", strict=False))
+    for i, kind in enumerate(dict.fromkeys(k for k, _, _, _ in points)):
+        mine = [(n, ms, loss) for k, n, ms, loss in points if k == kind]
+        ax.plot([ms for _, ms, _ in mine], [loss for _, _, loss in mine], color=f"C{i}", lw=1, label=kind)
+        for n, ms, loss in mine:
+            ax.scatter(ms, loss, color=f"C{i}", marker=markers.get(n, "o"), zorder=3)
+    for n in sizes:
+        ax.scatter([], [], color="gray", marker=markers.get(n, "o"), label=f"{n:,} refs")
+    ax.axhline(TARGET_LOSS, color="gray", ls=":", lw=1)
+    ax.axvline(TARGET_MS, color="gray", ls=":", lw=1)
+    ax.set_xscale("log")
+    ax.set_xlabel("median query latency (ms, one query at a time)")
+    ax.set_ylabel("recall@1 at 25 m lost vs exact (points)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+
+
+def run(args) -> list[str]:
+    import faiss
+
+    from benchmarks.city_data import assemble, load_distractors, load_town
+    from vpr_night.exact import exact_search
+    from vpr_night.recall import top1_recall
+
+    town = load_town(args.workdir, args.method)
+    distractors = load_distractors(args.distractors, args.method, town.meta)
+    sizes = sorted(args.sizes)
+    args.scratch.mkdir(parents=True, exist_ok=True)
+    db = assemble(args.scratch, town, distractors, sizes[-1], args.seed)
+    queries, query_pos = town.queries[:args.queries], town.query_pos[:args.queries]
+    dim = queries.shape[1]
+    lines = [f"Machine: {platform.processor() or platform.machine()}, faiss {faiss.__version__}, {args.threads} "
+             f"thread(s); {len(queries)} real night queries of `{args.workdir}` ({args.method}, {dim}-d), k = 1; "
+             f"copies' noise norm {db.noise_norm:.3f} (half the median nearest-neighbour distance of their sources).",
+             "", "Databases (each a prefix of the next):", ""]
+    lines += [f"- {n:,}: {db.composition(n)}" for n in sizes]
+    lines += ["", "| references | index | factory | rerank | B/ref | fixed MiB | build s | peak RSS MiB (over idle) "
+                  "| median ms | p99 ms | R@1 % | lost vs exact (points) | how |",
+              "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    points, exact_run, last = [], None, {}
+    for n in sizes:
+        store = db.store(n)
+        exact_recall = top1_recall(query_pos, db.positions[:n], exact_search(store, queries, 1)[1])
+        for kind in args.kinds:
+            how = "measured"
+            if _is_exact(kind) and n > args.exact_max:
+                if exact_run is None:
+                    continue
+                result, how = _extrapolated_exact(exact_run[1], exact_run[0], n, dim), \
+                    f"extrapolated from {exact_run[0]:,}; recall from the blocked exact search"
+                recall = exact_recall
+            else:
+                result = _in_fresh_process(str(db.path), n, kind, str(args.scratch / f"{n}-{len(points)}.faiss"),
+                                           queries, args.threads)
+                recall = top1_recall(query_pos, db.positions[:n], result["top1"][:, None])
+                if _is_exact(kind):
+                    exact_run = (n, result)
+            loss = 100 * (exact_recall - recall)
+            lines.append(_row(n, kind, result, recall, exact_recall, how))
+            points.append((kind, n, float(np.median(result["ms"])), loss))
+            last[kind] = (result, loss)
+    lines += [""] + _targets(sizes[-1], last)
+    _plot(points, args.plot, f"{args.method} night-town descriptors + distractors; {args.threads} thread(s)")
+    lines += ["", f"Plot: `{args.plot}` (recall lost against median latency, per kind and size)."]
+    return lines
 
 
 def main(argv: list[str] | None = None) -> None:
     import faiss
 
+    from adfa.cli_tools import UserError
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1_000, 10_000, 100_000, 1_000_000])
-    parser.add_argument("--queries", type=int, default=100)
-    parser.add_argument("--flat-max", type=int, default=10_000, help="largest exact index built (RAM)")
-    parser.add_argument("--workdir", type=Path, default=Path("runs/vpr"), help="cached town descriptors")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    parser.add_argument("--kinds", nargs="+", default=list(KINDS), help="presets or faiss factory strings")
+    parser.add_argument("--workdir", type=Path, default=Path("runs/vpr"), help="the town's cached descriptors")
+    parser.add_argument("--method", default="ours-c5")
+    parser.add_argument("--distractors", type=Path, nargs="*", default=[],
+                        help="folders holding <method> descriptors of other towns' traverses")
+    parser.add_argument("--queries", type=int, help="use the first N queries (default: all)")
+    parser.add_argument("--exact-max", type=int, default=100_000, help="largest exact index built")
+    parser.add_argument("--threads", type=int, default=faiss.omp_get_max_threads())
+    parser.add_argument("--scratch", type=Path, default=Path("runs/bench-index"),
+                        help="the database store (4 d bytes per reference) and the indices being built")
+    parser.add_argument("--plot", type=Path, default=Path("docs/images/index-recall-latency.png"))
+    parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv or [])
-    print("## Index: query latency and memory vs database size (65,536-d conv5 descriptors)\n")
-    print(f"Command: `python -m benchmarks.bench_index --sizes {' '.join(map(str, args.sizes))}`; machine: "
-          f"{platform.processor() or platform.machine()}, faiss {faiss.__version__}, "
-          f"{faiss.omp_get_max_threads()} threads; {args.queries} queries, k = {K}; peer: exact IndexFlatL2.\n")
-    print("\n".join(latency_table(args.sizes, args.queries, args.flat_max)))
-    print(f"\n### Recall@25 m lost by the compressed indices (descriptors cached in `{args.workdir}`)\n")
-    print("\n".join(recall_loss_table(args.workdir)))
+    print("## Place-recognition index at city scale: latency, memory and recall lost vs exact\n")
+    command = " ".join(["python -m benchmarks.bench_index", *map(shlex.quote, argv or [])])
+    print(f"Command: `{command}` ({args.threads} thread(s))\n")
+    try:
+        print("\n".join(run(args)))
+    except UserError as err:
+        print(f"Not run: {err}")
     print()
 
 

@@ -52,10 +52,6 @@ def _rows(descriptors, index: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(descriptors[index], dtype=np.float32)
 
 
-def _even_sample(descriptors, count: int) -> np.ndarray:
-    return _rows(descriptors, np.linspace(0, len(descriptors) - 1, count).round().astype(np.int64))
-
-
 def _inner(index):
     import faiss
 
@@ -84,8 +80,8 @@ def _quiet_training(index, res: Resolved) -> list:
     return kept
 
 
-def _transformed_sample(descriptors, count: int, pca) -> np.ndarray:
-    """`count` evenly spaced references through `pca` (when given), read in batches of bounded size."""
+def _sample(descriptors, count: int, pca=None) -> np.ndarray:
+    """`count` evenly spaced references, through `pca` when given (read in batches of bounded size)."""
     picks = np.linspace(0, len(descriptors) - 1, count).round().astype(np.int64)
     if pca is None:
         return _rows(descriptors, picks)
@@ -101,7 +97,7 @@ def train_index(descriptors, params: IndexParams):
     if n == 0:
         raise UserError("no reference descriptors to index")
     res = resolve(params, n, dim)
-    pca = fit_pca(_even_sample(descriptors, res.n_train_pca), res.pca_dim, res.whiten, res.rotate) \
+    pca = fit_pca(_sample(descriptors, res.n_train_pca), res.pca_dim, res.whiten, res.rotate) \
         if res.pca_dim else None
     try:
         index = faiss.index_factory(res.pca_dim or dim, res.factory)
@@ -113,7 +109,7 @@ def train_index(descriptors, params: IndexParams):
                         f"({type(_inner(index)).__name__} cannot); for a graph, use IVF<n>_HNSW<m>")
     if not index.is_trained:
         kept = _quiet_training(index, res)
-        index.train(_transformed_sample(descriptors, res.n_train, pca))
+        index.train(_sample(descriptors, res.n_train, pca))
         for opq, _pq in kept:
             opq.pq = None
     if pca is not None:

@@ -1,7 +1,12 @@
 """faiss indices: presets and factory strings, the PCA stage, re-ranking, search parameters, exact search and the
 resumable sharded build, on tiny generated descriptors."""
 
+import os
+import signal
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import faiss
 import numpy as np
@@ -113,28 +118,51 @@ def test_settings_are_clamped_to_small_databases_and_bad_strings_refused():
         resolve(IndexParams(kind="IVF8,,Flat"), 10, 64)
 
 
+KILLED_BUILD = """
+import os, signal, sys, warnings
+from pathlib import Path
+import numpy as np
+import vpr_night.shards as shards
+from vpr_night.index import IndexParams
+
+warnings.simplefilter("ignore")
+added, add_rows = [], shards.add_rows
+
+def killed_after_two(index, descriptors, start, stop):
+    if len(added) == 2:
+        os.kill(os.getpid(), signal.SIGKILL)      # no cleanup, no finally: a real kill
+    added.append(start)
+    add_rows(index, descriptors, start, stop)
+
+shards.add_rows = killed_after_two
+base = np.load(sys.argv[1])
+shards.build_sharded(Path(sys.argv[2]), base, IndexParams(kind=sys.argv[3]), "key", shard_rows=300)
+"""
+
+
 @pytest.mark.parametrize("kind", ["PCA16,OPQ4,IVF{nlist}_HNSW8,PQ4", "PCA16,PQ4"])
 def test_a_killed_sharded_build_resumes_and_equals_an_uninterrupted_one(kind, tmp_path, monkeypatch):
     base, queries = _clustered(n=1000, d=32)
+    np.save(tmp_path / "base.npy", base)
     params = IndexParams(kind=kind)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[1]),
+                                                        os.environ.get("PYTHONPATH", "")])}
+    killed = subprocess.run([sys.executable, "-c", KILLED_BUILD, str(tmp_path / "base.npy"),
+                             str(tmp_path / "resumed.faiss"), kind], env=env, capture_output=True)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr.decode()
+    assert not (tmp_path / "resumed.faiss").exists() and (tmp_path / "resumed.faiss.build").is_dir()
+    added, add_rows = [], shards.add_rows
+
+    def counted(index, descriptors, start, stop):
+        added.append(start)
+        add_rows(index, descriptors, start, stop)
+
+    logs = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         shards.build_sharded(tmp_path / "whole.faiss", base, params, "key", shard_rows=300)
-        added, add_rows = [], shards.add_rows
-
-        def killed_after_two(index, descriptors, start, stop):
-            if len(added) == 2:
-                raise KeyboardInterrupt
-            added.append(start)
-            add_rows(index, descriptors, start, stop)
-
-        monkeypatch.setattr(shards, "add_rows", killed_after_two)
-        with pytest.raises(KeyboardInterrupt):
-            shards.build_sharded(tmp_path / "resumed.faiss", base, params, "key", shard_rows=300)
-        assert not (tmp_path / "resumed.faiss").exists()
+        monkeypatch.setattr(shards, "add_rows", counted)
         monkeypatch.setattr(shards, "train_index", None)     # resuming must not train again
-        added.clear()
-        logs = []
         _, info = shards.build_sharded(tmp_path / "resumed.faiss", base, params, "key", shard_rows=300,
                                        log=logs.append)
     assert added == [600, 900] and "resuming the index build after 2 finished shard(s)" in logs[0]

@@ -107,7 +107,10 @@ def test_settings_are_clamped_to_small_databases_and_bad_strings_refused():
     assert (res.pca_dim, res.whiten, res.factory_full) == (50, True, "PCAW50,Flat")
     with pytest.warns(UserWarning, match="PQ sub-quantisers: 50 instead of 64"):
         assert resolve(IndexParams(kind="PQ64", max_train=10_000), n=10_000, dim=1000).factory == "PQ50x8np"
-    assert resolve(IndexParams(kind="PCA256,Flat", max_train=10**6), 10**6, 65536).n_train_pca == 4096  # 1 GiB
+    big = IndexParams(kind="PCA1024,Flat", max_train=10**6)
+    assert resolve(big, 10**6, 65536).n_train_pca == 4096                      # 1 GiB of training vectors
+    assert resolve(IndexParams(kind="PCA64,IVF{nlist},PQ8", max_train=10**6), 10**6, 4096).n_train_pca == 1024
+    assert resolve(IndexParams(kind="IVF{nlist},PQ8"), 10**6, 64).n_train == 100_000   # max_train
     with pytest.raises(UserError, match="faiss cannot build 'Bogus12' .*could not parse"):
         train_index(np.zeros((10, 8), np.float32), IndexParams(kind="Bogus12"))
     with pytest.raises(UserError, match="only flat-code and IVF indices can be built in shards"):

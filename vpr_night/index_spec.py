@@ -10,8 +10,8 @@ Presets (d = descriptor dimension, N = references; bytes per reference as the in
 Any other `--index` is a faiss factory string (e.g. `OPQ64,IVF4096_HNSW32,PQ64`). `{nlist}` stands for
 4 sqrt(N). A leading `PCA<k>` / `PCAW<k>` (whitened) / `PCAR<k>` (rotated) stage is learnt by `fit_pca`.
 
-Training is bounded: the PCA sees at most `max_train` references and 1 GiB of them; the later stages at most
-`max_train` PCA-reduced ones (1 GiB). Numbers the data cannot support are lowered, with a warning: PCA
+Training is bounded: the PCA sees at most `max_train` references, 16 per component and 1 GiB of them; the later
+stages at most `max_train` PCA-reduced ones (1 GiB). Numbers the data cannot support are lowered, with a warning: PCA
 components to the training size, IVF lists to 1 per 39 training vectors (faiss's minimum), PQ sub-quantisers to
 a divisor of the dimension, PQ bits to log2 of the training size. PQ stages skip faiss's polysemous training
 (`np`): it takes minutes and only serves Hamming-filtered search, which is not used here.
@@ -35,6 +35,7 @@ PRESETS: dict[str, tuple[str, int]] = {   # name -> (factory string, default re-
     "city": ("PCA224,OPQ56,IVF{nlist}_HNSW32,PQ56", 100),
 }
 TRAIN_BYTES = 1 << 30
+PCA_SAMPLES_PER_COMPONENT = 16   # enough for the leading components; the eigensolver is cubic in the sample
 _PCA = re.compile(r"PCA(W?)(R?)(\d+)$")
 _OPQ = re.compile(r"OPQ(\d+)(?:_(\d+))?$")
 _PQ = re.compile(r"PQ(\d+)(?:x(\d+))?(?:np)?$")
@@ -96,8 +97,8 @@ def resolve(params: IndexParams, n: int, dim: int) -> Resolved:
     pca = dict(pca_dim=0, whiten=False, rotate=False, n_train_pca=0)
     cur = dim
     if match := _PCA.match(parts[0]):
-        n_pca = _train_rows(n, params.max_train, dim)
         wanted = int(match[3])
+        n_pca = _train_rows(n, min(params.max_train, PCA_SAMPLES_PER_COMPONENT * wanted), dim)
         cur = _lowered("PCA components", min(wanted, dim, n_pca), wanted,
                        f"{n_pca} training descriptors of dimension {dim}")
         pca = dict(pca_dim=cur, whiten=bool(match[1]), rotate=bool(match[2]), n_train_pca=n_pca)

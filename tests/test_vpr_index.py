@@ -110,7 +110,9 @@ def test_settings_are_clamped_to_small_databases_and_bad_strings_refused():
     big = IndexParams(kind="PCA1024,Flat", max_train=10**6)
     assert resolve(big, 10**6, 65536).n_train_pca == 4096                      # 1 GiB of training vectors
     assert resolve(IndexParams(kind="PCA64,IVF{nlist},PQ8", max_train=10**6), 10**6, 4096).n_train_pca == 1024
-    assert resolve(IndexParams(kind="IVF{nlist},PQ8"), 10**6, 64).n_train == 100_000   # max_train
+    assert resolve(IndexParams(kind="IVF{nlist},PQ8"), 10**6, 64).n_train == 160_000   # max_train: 4000 lists
+    with pytest.warns(UserWarning, match="IVF lists: 2564 instead of 4000"):
+        resolve(IndexParams(kind="IVF{nlist},PQ8", max_train=100_000), 10**6, 64)
     with pytest.raises(UserError, match="faiss cannot build 'Bogus12' .*could not parse"):
         train_index(np.zeros((10, 8), np.float32), IndexParams(kind="Bogus12"))
     with pytest.raises(UserError, match="only flat-code and IVF indices can be built in shards"):

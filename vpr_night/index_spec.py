@@ -45,7 +45,7 @@ _IVF = re.compile(r"IVF(\d+|\{nlist\})(.*)$")
 @dataclasses.dataclass(frozen=True)
 class IndexParams:
     kind: str = "flat"        # a preset name or a faiss factory string
-    max_train: int = 100_000  # training references per stage (and at most 1 GiB of them)
+    max_train: int = 160_000  # training references per stage (and at most 1 GiB of them): 4 sqrt(1e6) lists x 39
     nprobe: int = 32          # IVF lists searched, stored in the index (a query may change it)
     ef_search: int = 64       # HNSW search depth, likewise
 

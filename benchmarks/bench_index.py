@@ -32,9 +32,17 @@ KINDS = ("exact", "pca-flat", "compact", "ivfpq", "city")
 TARGET_MS, TARGET_BYTES, TARGET_LOSS = 10.0, 64, 1.0
 
 
+def peak_rss() -> int:
+    """Bytes: this process's peak resident set (Linux VmHWM; unlike ru_maxrss, not inherited from the parent
+    that spawned it)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024
+    raise RuntimeError("no VmHWM in /proc/self/status")
+
+
 def measure(store_path: str, n: int, kind: str, out: str, queries: np.ndarray, threads: int) -> dict:
     """Build `kind` over the first `n` rows of the store, then time each query alone (run in a fresh process)."""
-    import resource
     import warnings
 
     import faiss
@@ -44,7 +52,7 @@ def measure(store_path: str, n: int, kind: str, out: str, queries: np.ndarray, t
 
     faiss.omp_set_num_threads(threads)
     warnings.simplefilter("ignore")      # settings lowered for small databases show in the factory column
-    idle_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    idle_rss = peak_rss()
     store = np.load(store_path, mmap_mode="r")[:n]
     start = time.perf_counter()
     _, info = build_sharded(Path(out), store, IndexParams(kind=kind), f"{store_path}:{n}", log=lambda m: None)
@@ -58,7 +66,7 @@ def measure(store_path: str, n: int, kind: str, out: str, queries: np.ndarray, t
         times.append(time.perf_counter() - start)
     Path(out).unlink()
     return {"info": info, "build_s": build_s, "ms": 1e3 * np.array(times), "top1": np.array(top1),
-            "idle_rss": idle_rss, "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
+            "idle_rss": idle_rss, "peak_rss": peak_rss()}
 
 
 def _in_fresh_process(*args) -> dict:

@@ -30,6 +30,7 @@ import numpy as np
 
 KINDS = ("exact", "pca-flat", "compact", "ivfpq", "city")
 TARGET_MS, TARGET_BYTES, TARGET_LOSS = 10.0, 64, 1.0
+DEFAULT_DISTRACTORS = Path("runs/vpr-distractors")
 
 
 def peak_rss() -> int:
@@ -198,8 +199,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kinds", nargs="+", default=list(KINDS), help="presets or faiss factory strings")
     parser.add_argument("--workdir", type=Path, default=Path("runs/vpr"), help="the town's cached descriptors")
     parser.add_argument("--method", default="ours-c5")
-    parser.add_argument("--distractors", type=Path, nargs="*", default=[],
-                        help="folders holding <method> descriptors of other towns' traverses")
+    parser.add_argument("--distractors", type=Path, nargs="*",
+                        help="folders holding <method> descriptors of other towns' traverses (default: "
+                             f"{DEFAULT_DISTRACTORS} where it exists)")
     parser.add_argument("--queries", type=int, help="use the first N queries (default: all)")
     parser.add_argument("--exact-max", type=int, default=100_000, help="largest exact index built")
     parser.add_argument("--threads", type=int, default=faiss.omp_get_max_threads())
@@ -208,6 +210,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--plot", type=Path, default=Path("docs/images/index-recall-latency.png"))
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv or [])
+    if args.distractors is None:
+        args.distractors = [DEFAULT_DISTRACTORS] if DEFAULT_DISTRACTORS.is_dir() else []
     print("## Place-recognition index at city scale: latency, memory and recall lost vs exact\n")
     command = " ".join(["python -m benchmarks.bench_index", *map(shlex.quote, argv or [])])
     print(f"Command: `{command}` ({args.threads} thread(s))\n")

@@ -51,13 +51,16 @@ def load_town(workdir: Path, method: str) -> Town:
 
 
 def load_distractors(dirs: list[Path], method: str, meta: dict) -> list[tuple[Path, np.ndarray]]:
-    """Every `<dir>/**/<method>/*/descriptors.npy` (memory-mapped), checked to come from the town's model."""
+    """Every `<dir>/**/<method>/*/descriptors.npy` (memory-mapped), checked to come from the town's model and
+    preprocessing (a reference map's distractors are day images described as references are)."""
     found = []
     for path in sorted(p for d in dirs for p in Path(d).glob(f"**/{method}/*/descriptors.npy")):
         array, other = load_descriptors(path.parent, mmap=True)
-        if other["parts"]["model"] != meta["parts"]["model"] or other["dim"] != meta["dim"]:
-            raise UserError(f"{path}: {other['dim']}-d descriptors of model {other['parts']['model']}, but the "
-                            f"town's are {meta['dim']}-d of {meta['parts']['model']}; describe both alike")
+        theirs, mine = ((m["parts"]["model"], m["parts"]["preprocessing"], m["dim"]) for m in (other, meta))
+        if mine != theirs:
+            raise UserError(f"{path}: {other['dim']}-d descriptors of model {other['parts']['model']} "
+                            f"(preprocessing {other['parts']['preprocessing']}), but the town's are {meta['dim']}-d "
+                            f"of {meta['parts']['model']} ({meta['parts']['preprocessing']}); describe both alike")
         found.append((path, array))
     if dirs and not found:
         raise UserError(f"no {method} descriptors under {', '.join(map(str, dirs))}")

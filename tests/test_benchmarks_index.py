@@ -10,7 +10,8 @@ DIM = 32
 
 
 def _describe(folder, descriptors, positions, model="m1"):
-    compute_cached(folder, {"model": model, "images": str(folder)}, len(descriptors),
+    parts = {"model": model, "images": str(folder), "preprocessing": {"size": [64, 128]}}
+    compute_cached(folder, parts, len(descriptors),
                    lambda start: iter([descriptors[start:]]), {"method": "obj-c5"}, log=lambda m: None)
     pd.DataFrame({"northing": positions[:, 0], "easting": positions[:, 1]}).to_csv(folder / "frames.csv",
                                                                                    index=False)

@@ -14,6 +14,7 @@ from vpr_night.confs import make_extractor
 from vpr_night.extractors import Context
 from vpr_night.index import IndexParams, build_index, save_index
 from vpr_night.indexing import build_method_index, open_method_index
+from vpr_night.store import compute_cached
 
 PATTERN = torch.full((64,), 1234.5)
 
@@ -51,7 +52,7 @@ def index_folder(tmp_path):
     meta = {"key": "k", "method": "obj-c5", "label": "Obj-C5", "weights": "w", "dim": 16, "count": 12,
             "traverse": "day", "parts": {"model": {}, "preprocessing": {}}}
     folder = tmp_path / "index"
-    folder.mkdir()
+    compute_cached(folder, {"model": {}}, 12, lambda start: iter([descriptors[start:]]), {}, log=lambda _: None)
     build_method_index(folder, descriptors, meta, IndexParams())
     (folder / "frames.csv").write_text("timestamp,northing,easting\n"
                                        + "".join(f"{t},{t}.0,0.0\n" for t in range(12)))
@@ -83,7 +84,7 @@ def test_a_damaged_index_file_is_named(index_folder):
 def test_an_index_of_another_dimension_than_index_json_is_named(index_folder):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        other, _ = build_index(np.zeros((12, 8), dtype=np.float32))
+        other, _ = build_index(np.zeros((12, 8), dtype=np.float32), IndexParams())
     save_index(other, index_folder / "index.faiss")
     info = read_json(index_folder / "index.json")
     write_json(index_folder / "index.json", {**info, "index_sha256": file_sha256(index_folder / "index.faiss")})

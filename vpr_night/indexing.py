@@ -1,6 +1,7 @@
 """The index of one method's reference descriptors on disk: `index.faiss` + `index.json` (which records the
-sha256 of index.faiss) + `frames.csv`, rebuilt only when the descriptors or the index settings change, and
-checked for presence and agreement before use."""
+sha256 of index.faiss) beside the descriptors (`descriptors.npy`, the exact store re-ranking reads) and
+`frames.csv`; rebuilt only when the descriptors or the index settings change, built in resumable shards
+(`vpr_night.shards`), checked for presence and agreement and memory-mapped when opened."""
 
 from __future__ import annotations
 
@@ -12,10 +13,13 @@ import numpy as np
 from adfa.cli_tools import UserError
 from adfa.fileio import file_sha256, read_json, write_json
 from vpr_night.describe import read_frames_csv
-from vpr_night.index import IndexParams, build_index, load_index, save_index
+from vpr_night.index import IndexParams, read_index, set_search_params
+from vpr_night.shards import build_sharded
+from vpr_night.store import load_descriptors
 
 
-def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params: IndexParams) -> dict:
+def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params: IndexParams,
+                       shard_rows: int | None = None) -> dict:
     """Index `descriptors` (described by `meta`) into `folder`; returns index.json's content."""
     info_path, index_path = folder / "index.json", folder / "index.faiss"
     settings = dataclasses.asdict(params)
@@ -23,8 +27,8 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
         old = read_json(info_path)
         if old.get("descriptors_key") == meta["key"] and old.get("params") == settings:
             return old
-    index, details = build_index(descriptors, params, progress=True)
-    save_index(index, index_path)
+    info_path.unlink(missing_ok=True)
+    _, details = build_sharded(index_path, descriptors, params, meta["key"], shard_rows, progress=True)
     info = {**details, "index_sha256": file_sha256(index_path),
             "params": settings, "descriptors_key": meta["key"], "method": meta["method"],
             "label": meta["label"], "weights": meta["weights"], "dim": meta["dim"], "count": meta["count"],
@@ -34,23 +38,28 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
     return info
 
 
-def open_method_index(folder: Path, nprobe: int | None = None):
-    """(index, index.json, reference frames table) of an index folder, checked for consistency."""
+def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | None = None):
+    """(memory-mapped index, index.json, reference frames table, memory-mapped descriptor store) of an index
+    folder, checked for consistency; `nprobe` / `ef_search` set for the queries to come."""
     info = read_json(folder / "index.json")
+    if "factory" not in info:
+        raise UserError(f"{folder}: index built by an older vpr-night; rerun `vpr-night index`")
     index_path, frames_path = folder / "index.faiss", folder / "frames.csv"
     if not frames_path.is_file():
         raise UserError(f"{frames_path}: missing (index.json refers to it); rerun `vpr-night index`")
-    index = load_index(index_path, nprobe)
     if "index_sha256" in info and file_sha256(index_path) != info["index_sha256"]:
         raise UserError(f"{index_path}: damaged (its sha256 disagrees with index.json's); rerun `vpr-night index`")
+    index = read_index(index_path, info["ivf"])
     if index.d != info["dim"]:
         raise UserError(f"{index_path}: holds {index.d}-dimensional vectors, but index.json says {info['dim']}; "
                         "rerun `vpr-night index`")
+    set_search_params(index, nprobe, ef_search)
     refs = read_frames_csv(frames_path)
-    if index.ntotal != len(refs) or info["count"] != len(refs):
-        raise UserError(f"{folder}: index holds {index.ntotal} references but frames.csv lists {len(refs)}; "
-                        "rerun `vpr-night index`")
-    return index, info, refs
+    store, _ = load_descriptors(folder, mmap=True)
+    if not index.ntotal == info["count"] == len(refs) == len(store):
+        raise UserError(f"{folder}: index holds {index.ntotal} references, index.json {info['count']}, frames.csv "
+                        f"{len(refs)}, descriptors.npy {len(store)}; rerun `vpr-night index`")
+    return index, info, refs, store
 
 
 def check_compatible(index_info: dict, folder: Path, method: str, model: dict, weights: str,

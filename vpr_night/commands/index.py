@@ -7,16 +7,23 @@ HELP = "describe a reference (day) traverse and build its faiss index, per metho
 
 def configure(parser) -> None:
     from adfa.cli_tools import positive_int
+    from vpr_night.index_spec import PRESETS, IndexParams
     from vpr_night.options import add_common
 
     add_common(parser)
-    parser.add_argument("--index", choices=("flat", "ivfpq", "pca-flat"), default="flat",
-                        help="flat: exact IndexFlatL2, 4d bytes/descriptor; pca-flat: PCA to --pca-dim then "
-                             "flat, 4*pca_dim bytes; ivfpq: IVF + PQ, --pq-m bytes (+8 for the id)")
-    parser.add_argument("--pca-dim", type=positive_int, default=256)
-    parser.add_argument("--pq-m", type=positive_int, default=64, help="PQ sub-quantisers (bytes per code at 8 bits)")
-    parser.add_argument("--nlist", type=positive_int, help="IVF lists (default 4 sqrt(N), fewer for small databases)")
-    parser.add_argument("--nprobe", type=positive_int, default=32)
+    defaults = IndexParams()
+    presets = "; ".join(f"{name}: {factory}" for name, (factory, _) in PRESETS.items())
+    parser.add_argument("--index", default=defaults.kind, metavar="KIND",
+                        help=f"a preset ({presets}; {{nlist}} = 4 sqrt(N)) or any faiss factory string, "
+                             "e.g. 'OPQ64,IVF4096_HNSW32,PQ64'")
+    parser.add_argument("--max-train", type=positive_int, default=defaults.max_train,
+                        help="training references per stage (and at most 1 GiB of them)")
+    parser.add_argument("--shard-size", type=positive_int, metavar="N",
+                        help="references per shard of the resumable build (default: 1 GiB of descriptors)")
+    parser.add_argument("--nprobe", type=positive_int, default=defaults.nprobe,
+                        help="IVF lists searched (query default)")
+    parser.add_argument("--ef-search", type=positive_int, default=defaults.ef_search,
+                        help="HNSW search depth (query default)")
     parser.add_argument("--float16", action="store_true", help="store descriptors as float16 (half the disk)")
 
 
@@ -37,8 +44,7 @@ def _run(args) -> None:
     config = vpr_config(args)
     frames = frames_for(args, "database", config)
     ctx = context(args, config)
-    params = IndexParams(kind=args.index, pca_dim=args.pca_dim, pq_m=args.pq_m, nlist=args.nlist,
-                         nprobe=args.nprobe)
+    params = IndexParams(kind=args.index, max_train=args.max_train, nprobe=args.nprobe, ef_search=args.ef_search)
     sampled = "" if args.dataset == "vpr-folder" else f" (every ~{config.spacing_m:g} m)"
     print(f"references: {len(frames)} frames of {frames.source}{sampled}")
     for method in args.method:
@@ -49,7 +55,7 @@ def _run(args) -> None:
         if args.save_descriptors:
             save_descriptors(args.workdir / method / "database_descriptors.npy", descriptors)
         with warnings_to_stderr("vpr-night index"):
-            info = build_method_index(folder, descriptors, meta, params)
+            info = build_method_index(folder, descriptors, meta, params, args.shard_size)
         mem = info["memory_bytes"]
-        print(f"{method}: {meta['count']} x {meta['dim']} descriptors ({meta['weights']}); {info['kind']} index, "
-              f"{mem['per_descriptor']} B/descriptor + {mem['fixed']} B -> {folder}")
+        print(f"{method}: {meta['count']} x {meta['dim']} descriptors ({meta['weights']}); {info['kind']} index "
+              f"{info['factory']}, {mem['per_descriptor']} B/descriptor + {mem['fixed']} B -> {folder}")

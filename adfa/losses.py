@@ -9,39 +9,91 @@ unwarped sources (plus a 1e-5 Gaussian tie-breaker) compete in the same minimum;
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 
 SSIM_C1 = 0.01**2
 SSIM_C2 = 0.03**2
 
 
-def _local_means(x: torch.Tensor) -> torch.Tensor:
-    """3x3 box means with reflection padding, over the last two axes of (N, C, H, W).
+def _sum3(x: torch.Tensor, dim: int, transpose: bool = False) -> torch.Tensor:
+    """x[i-1] + x[i] + x[i+1] along `dim` with reflection at the ends (x[-1] = x[1], x[n] = x[n-2]); with
+    `transpose`, the adjoint of that linear map (the reflected terms fold back onto x[1] and x[n-2])."""
+    n = x.shape[dim]
+    out = torch.empty_like(x)
+    out.narrow(dim, 0, 1).copy_(x.narrow(dim, 0, 1))
+    torch.add(x.narrow(dim, 0, n - 1), x.narrow(dim, 1, n - 1), out=out.narrow(dim, 1, n - 1))
+    out.narrow(dim, 0, n - 1).add_(x.narrow(dim, 1, n - 1))
+    for to, source in ((0, 1), (n - 1, n - 2)):
+        if transpose:
+            to, source = source, to
+        out.narrow(dim, to, 1).add_(x.narrow(dim, source, 1))
+    return out
 
-    A depthwise convolution with weights 1/9: on CPU about 5x faster than `avg_pool2d`, forward and backward.
+
+def _local_means(x: torch.Tensor, transpose: bool = False) -> torch.Tensor:
+    """3x3 box means M x with reflection padding over the last two axes; M^T x with `transpose`.
+
+    Separable sums of shifted views: on CPU ~4x faster than the reflection-padded depthwise convolution,
+    whose backward was the largest kernel of the training step after the networks' convolutions.
     """
-    c = x.shape[1]
-    weight = torch.full((c, 1, 3, 3), 1 / 9, dtype=x.dtype, device=x.device)
-    return F.conv2d(F.pad(x, (1, 1, 1, 1), mode="reflect"), weight, groups=c)
+    return _sum3(_sum3(x, -2, transpose), -1, transpose).mul_(1 / 9)
+
+
+class _SSIMDissimilarity(torch.autograd.Function):
+    """(1 - SSIM) / 2 clamped to [0, 1], with the gradient written out: a few passes over memory forward and
+    backward instead of autograd's ~60 (the elementwise loss, not the networks, bounded the bf16 step).
+
+    With the local means a = mu_x, b = mu_y, p = E[x^2], q = E[y^2], r = E[xy] (Wang et al. 2004, eq. 13):
+    A1 = 2ab + C1, A2 = 2(r - ab) + C2, B1 = a^2 + b^2 + C1, B2 = (p - a^2) + (q - b^2) + C2,
+    S = A1 A2 / (B1 B2) and
+    dS/da = 2 [b (A2 - A1) + a S (B1 - B2)] / (B1 B2),  dS/dp = -S B1 / (B1 B2),  dS/dr = 2 A1 / (B1 B2),
+    dL/dx = M^T g_a + 2 x M^T g_p + y M^T g_r (M the box filter). The target y is a constant.
+    """
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        c = x.shape[2]
+        mu_y, yy = _local_means(torch.cat([y, y * y], dim=1)).split(c, dim=1)
+        stats = torch.empty(*x.shape[:2], 3 * c, *x.shape[3:], dtype=x.dtype, device=x.device)
+        mu_x, xx, xy = stats.split(c, dim=2)
+        mu_x.copy_(x)
+        torch.mul(x, x, out=xx)
+        torch.mul(x, y, out=xy)
+        mu_x, xx, xy = _local_means(stats).split(c, dim=2)
+        ab = mu_x * mu_y
+        a1 = ab.mul(2).add_(SSIM_C1)
+        a2 = xy.sub_(ab).mul_(2).add_(SSIM_C2)
+        aa = mu_x * mu_x
+        b1 = aa + (mu_y * mu_y + SSIM_C1)
+        b2 = xx.sub_(aa).add_(yy - mu_y * mu_y + SSIM_C2)
+        inv = (b1 * b2).reciprocal_()
+        s = (a1 * a2).mul_(inv)
+        d = (1 - s).mul_(0.5)
+        ctx.save_for_backward(x, y, mu_x, mu_y, a1, a2, b1, b2, inv, s, d)
+        return d.clamp(0, 1)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None]:
+        x, y, mu_x, mu_y, a1, a2, b1, b2, inv, s, d = ctx.saved_tensors
+        c = x.shape[2]
+        n = torch.where((d >= 0) & (d <= 1), grad, 0).mul_(inv).neg_()  # dL/dS / (B1 B2) * 2
+        grads = torch.empty(*x.shape[:2], 3 * c, *x.shape[3:], dtype=x.dtype, device=x.device)
+        g_a, g_p, g_r = grads.split(c, dim=2)
+        torch.sub(a2, a1, out=g_a).mul_(mu_y).addcmul_(torch.sub(b1, b2).mul_(mu_x), s).mul_(n)
+        torch.mul(n, s, out=g_p).mul_(b1).mul_(-0.5)
+        torch.mul(n, a1, out=g_r)
+        m_a, m_p, m_r = _local_means(grads, transpose=True).split(c, dim=2)
+        return torch.addcmul(m_a, x, m_p, value=2).addcmul_(m_r, y), None
 
 
 def ssim_dissimilarity(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """(1 - SSIM) / 2 clamped to [0, 1], per pixel and channel.
+    """(1 - SSIM) / 2 clamped to [0, 1], per pixel and channel, with gradients for x only.
 
-    x: (K, B, C, H, W), K candidate images per target; y: (B, C, H, W). The target's local statistics are
-    computed once for all K candidates, and all box filters run in one pooling call.
+    x: (K, B, C, H, W), K candidate images per target; y: (B, C, H, W), the target, whose local statistics are
+    computed once for all K candidates.
     """
-    k, b, c, h, w = x.shape
-    mu_y, yy = _local_means(torch.cat([y, y * y], dim=1)).split(c, dim=1)
-    yk = y.unsqueeze(0).expand_as(x)
-    x_stats = _local_means(torch.cat([x, x * x, x * yk], dim=2).view(k * b, 3 * c, h, w))
-    mu_x, xx, xy = x_stats.view(k, b, 3 * c, h, w).split(c, dim=2)  # split: one cat backward, not 3 zero-fills
-    sigma_x = xx - mu_x * mu_x
-    sigma_y = yy - mu_y * mu_y
-    sigma_xy = xy - mu_x * mu_y
-    num = (2 * mu_x * mu_y + SSIM_C1) * (2 * sigma_xy + SSIM_C2)
-    den = (mu_x * mu_x + mu_y * mu_y + SSIM_C1) * (sigma_x + sigma_y + SSIM_C2)
-    return ((1 - num / den) / 2).clamp(0, 1)
+    if y.requires_grad and torch.is_grad_enabled():
+        raise ValueError("ssim_dissimilarity: the target y is a constant; detach it")
+    return _SSIMDissimilarity.apply(x, y)
 
 
 def photometric_error(pred: torch.Tensor, target: torch.Tensor, alpha: float = 0.85) -> torch.Tensor:

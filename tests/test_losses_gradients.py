@@ -1,0 +1,64 @@
+"""The hand-written SSIM gradient (adfa.losses) against autograd through the textbook formula."""
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from adfa.losses import SSIM_C1, SSIM_C2, _local_means, photometric_error, ssim_dissimilarity
+
+
+def _autograd_ssim(x, y):
+    """(1 - SSIM) / 2 by autograd: five reflection-padded 3x3 average pools (Monodepth2's SSIM module)."""
+    k, b, c, h, w = x.shape
+    x, y = x.reshape(k * b, c, h, w), y.repeat(k, 1, 1, 1)
+
+    def mean(t):
+        return F.avg_pool2d(F.pad(t, (1, 1, 1, 1), mode="reflect"), 3, 1)
+
+    mu_x, mu_y = mean(x), mean(y)
+    sigma_x, sigma_y, sigma_xy = mean(x * x) - mu_x**2, mean(y * y) - mu_y**2, mean(x * y) - mu_x * mu_y
+    num = (2 * mu_x * mu_y + SSIM_C1) * (2 * sigma_xy + SSIM_C2)
+    den = (mu_x**2 + mu_y**2 + SSIM_C1) * (sigma_x + sigma_y + SSIM_C2)
+    return ((1 - num / den) / 2).clamp(0, 1).view(k, b, c, h, w)
+
+
+def _inputs(dtype, shape=(3, 2, 3, 6, 7)):
+    gen = torch.Generator().manual_seed(0)
+    x = torch.rand(shape, generator=gen, dtype=dtype)
+    y = torch.rand(shape[1:], generator=gen, dtype=dtype)
+    return x, y
+
+
+def test_ssim_gradient_passes_gradcheck():
+    x, y = _inputs(torch.float64)
+    assert torch.autograd.gradcheck(lambda x: ssim_dissimilarity(x, y), (x.requires_grad_(),))
+
+
+@pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-12), (torch.float32, 2e-5)])
+def test_ssim_value_and_gradient_match_autograd(dtype, tol):
+    x, y = _inputs(dtype, (4, 2, 3, 16, 24))
+    weights = torch.rand(x.shape[:2] + x.shape[3:], generator=torch.Generator().manual_seed(1), dtype=dtype)
+    results = []
+    for fn in (ssim_dissimilarity, _autograd_ssim):
+        leaf = x.clone().requires_grad_()
+        out = fn(leaf, y)
+        (out.mean(2) * weights).sum().backward()  # photometric_error's channel mean and a per-pixel weight
+        results.append((out, leaf.grad))
+    (got, got_grad), (want, want_grad) = results
+    torch.testing.assert_close(got, want, atol=tol, rtol=0)
+    torch.testing.assert_close(got_grad, want_grad, atol=tol, rtol=tol)
+
+
+def test_box_filter_transpose_is_the_adjoint():
+    gen = torch.Generator().manual_seed(2)
+    x, g = torch.rand(2, 2, 3, 5, 9, generator=gen, dtype=torch.float64)
+    assert torch.dot(_local_means(x).flatten(), g.flatten()).item() == pytest.approx(
+        torch.dot(x.flatten(), _local_means(g, transpose=True).flatten()).item(), rel=1e-12)
+
+
+def test_photometric_error_needs_a_constant_target():
+    x, y = _inputs(torch.float32)
+    with pytest.raises(ValueError, match="constant"):
+        photometric_error(x, y.requires_grad_())
+    with torch.no_grad():
+        assert photometric_error(x, y).shape == (3, 2, 6, 7)

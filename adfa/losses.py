@@ -16,16 +16,27 @@ SSIM_C2 = 0.03**2
 
 def _sum3(x: torch.Tensor, dim: int, transpose: bool = False) -> torch.Tensor:
     """x[i-1] + x[i] + x[i+1] along `dim` with reflection at the ends (x[-1] = x[1], x[n] = x[n-2]); with
-    `transpose`, the adjoint of that linear map (the reflected terms fold back onto x[1] and x[n-2])."""
-    n = x.shape[dim]
+    `transpose`, the adjoint of that linear map (the reflected terms fold back onto x[1] and x[n-2]).
+
+    The interior sums are two passes over the flat contiguous memory, shifted by the stride of `dim`; the
+    two ends, where the shifts wrap into the neighbouring row or image, are then overwritten.
+    """
+    x = x.contiguous()
+    n, shift = x.shape[dim], x.stride(dim)
     out = torch.empty_like(x)
-    out.narrow(dim, 0, 1).copy_(x.narrow(dim, 0, 1))
-    torch.add(x.narrow(dim, 0, n - 1), x.narrow(dim, 1, n - 1), out=out.narrow(dim, 1, n - 1))
-    out.narrow(dim, 0, n - 1).add_(x.narrow(dim, 1, n - 1))
-    for to, source in ((0, 1), (n - 1, n - 2)):
-        if transpose:
-            to, source = source, to
-        out.narrow(dim, to, 1).add_(x.narrow(dim, source, 1))
+    flat, out_flat = x.view(-1), out.view(-1)
+    torch.add(flat[:-shift], flat[shift:], out=out_flat[shift:])
+    out_flat[:shift] = flat[:shift]
+    out_flat[:-shift] += flat[shift:]
+    first, second, last, second_last = (x.narrow(dim, i, 1) for i in (0, 1, n - 1, n - 2))
+    if transpose:  # M^T: x[0] + x[1] and x[n-2] + x[n-1] at the ends, x[0] and x[n-1] once more inwards
+        torch.add(first, second, out=out.narrow(dim, 0, 1))
+        torch.add(last, second_last, out=out.narrow(dim, n - 1, 1))
+        out.narrow(dim, 1, 1).add_(first)
+        out.narrow(dim, n - 2, 1).add_(last)
+    else:  # M: x[0] + 2 x[1] and 2 x[n-2] + x[n-1] at the ends
+        torch.add(first, second, alpha=2, out=out.narrow(dim, 0, 1))
+        torch.add(last, second_last, alpha=2, out=out.narrow(dim, n - 1, 1))
     return out
 
 

@@ -72,7 +72,12 @@ class NetVLADModel(nn.Module):
         return self.encoder((images - self.mean) / self.std)
 
     def wpca(self, vlad: torch.Tensor) -> torch.Tensor:
-        return F.normalize(self.WPCA(vlad[:, :, None, None]).flatten(1), dim=1)
+        """The 1x1 WPCA convolution as the matrix product it is, in float32 even under autocast: torch's CPU
+        path for a 1x1 convolution on a 1x1 map was 8x slower, and autocast would re-cast its 134M weights to
+        bfloat16 on every batch (more time than VGG16's convolutions in bfloat16)."""
+        conv = self.WPCA[0]
+        with torch.autocast(vlad.device.type, enabled=False):
+            return F.normalize(F.linear(vlad.float(), conv.weight.flatten(1), conv.bias), dim=1)
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         vlad = self.pool(self.conv5(images))

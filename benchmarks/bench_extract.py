@@ -8,14 +8,16 @@ NetVLAD 64 + WPCA 4096 from baselines.netvlad) need trained run folders or weigh
 their networks are built directly and put on the same extractor classes. Image decoding and resizing
 (`Frames.batches`) are not timed.
 
-Peer: the same networks run the plain way, as hloc and Patch-NetVLAD extract (eval mode, NCHW fp32 eager
-under `torch.no_grad()`, flatten, L2). The toolkit's path differs from it only in `torch.inference_mode()`
-(no channels_last, no fusion, no lower precision), so a ratio of about 1.0x is the expected outcome.
+The toolkit's path runs twice, in fp32 and in bf16 (autocast of the networks where the CPU has native bf16;
+adfa.precision), each against the measured matrix-product peak of its precision. Peer: the same networks run
+the plain way, as hloc and Patch-NetVLAD extract (eval mode, NCHW fp32 eager under `torch.no_grad()`,
+flatten, L2); the toolkit's fp32 path differs from it in `torch.inference_mode()`, channels-last images and
+NetVLAD's WPCA as a matrix product.
 
     python -m benchmarks.bench_extract [--size 256 512] [--batch-size 8] [--batches 10] [--methods nv,obj-c5]
     python -m benchmarks.bench_extract --quick      # smoke run: 2 batches, ours-c5 and nv
 
-Batches are timed in turns (every method, toolkit and peer, then again) so that load from other processes
+Batches are timed in turns (every method, each variant, then again) so that load from other processes
 hits all alike. FLOPs (convolutions and matrix products) are counted by torch's FlopCounterMode. While
 another multi-threaded process runs, 2 threads can be tens of times slower than 1 (OpenMP threads waiting
 for a descheduled peer): check the load average in the output.
@@ -24,6 +26,7 @@ for a descheduled peer): check the load average in the output.
 from __future__ import annotations
 
 import argparse
+import copy
 import datetime
 import os
 import platform
@@ -34,10 +37,11 @@ import time
 import torch
 import torch.nn.functional as F
 
-from benchmarks.peak import peak_gflops
+from benchmarks.peak import describe, peaks
 from vpr_night.confs import DEFAULT_METHODS, method_conf
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
 
+VARIANTS = ("fp32", "bf16", "peer")
 DOMAIN = "night"    # query images: F_n for ours-c5; every method costs the same for either domain
 NETWORKS = {"encoder_c5": "ResNet18 layer4", "netvlad": "VGG16 conv5_3", "resnet_c5": "ResNet{depth} layer4"}
 
@@ -66,12 +70,18 @@ def _network(conf: dict) -> str:
     return name + " + NetVLAD 64 + WPCA" if conf.get("output") == "wpca" else name
 
 
-def _peer(extractor: BaseExtractor):
-    def run(images):
+def _variants(extractor: BaseExtractor) -> dict:
+    """{"fp32": the toolkit's path in fp32, "bf16": the same under bf16 autocast, "peer": the plain way}."""
+    def precision(name):
+        twin = copy.copy(extractor)
+        twin.conf = {**extractor.conf, "precision": name}
+        return lambda images: twin(images, DOMAIN)
+
+    def peer(images):
         with torch.no_grad():
             return F.normalize(extractor.features(images, DOMAIN).flatten(1), dim=1)
 
-    return run
+    return {"fp32": precision("fp32"), "bf16": precision("bf16"), "peer": peer}
 
 
 def _gflop(fn, images) -> float:
@@ -100,41 +110,42 @@ def main(argv: list[str] | None = None) -> None:
 
     runs, gflop, dims = {}, {}, {}
     for method in methods:
-        extractor = _extractor(method, size)
-        runs[method] = {"ours": lambda x, e=extractor: e(x, DOMAIN), "peer": _peer(extractor)}
-        dims[method] = runs[method]["ours"](images).shape[1]  # warm-up
-        runs[method]["peer"](images)
-        gflop[method] = _gflop(runs[method]["ours"], images)
-    wall = {(m, v): [] for m in methods for v in ("ours", "peer")}
+        runs[method] = _variants(_extractor(method, size))
+        dims[method] = runs[method]["fp32"](images).shape[1]  # warm-up
+        for variant in VARIANTS[1:]:
+            runs[method][variant](images)
+        gflop[method] = _gflop(runs[method]["fp32"], images)
+    wall = {(m, v): [] for m in methods for v in VARIANTS}
     load_before = os.getloadavg()[0]
     for i in range(batches):
         for method in methods:
-            for variant in ("ours", "peer") if i % 2 == 0 else ("peer", "ours"):
+            for variant in VARIANTS if i % 2 == 0 else VARIANTS[::-1]:
                 start = time.perf_counter()
                 runs[method][variant](images)
                 wall[method, variant].append(time.perf_counter() - start)
     load_after = os.getloadavg()[0]
-    peak = peak_gflops()
+    peak = peaks()
 
     h, w, b = *size, args.batch_size
     cmd = "python -m benchmarks.bench_extract " + " ".join(argv or [])
-    print(f"## Descriptor extraction throughput ({h}x{w}, batch {b}, random weights)\n")
+    print(f"## Descriptor extraction throughput, fp32 and bf16 ({h}x{w}, batch {b}, random weights)\n")
     print(f"`{cmd.strip()}` on {datetime.date.today()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, {args.threads} threads, torch {torch.__version__}; {batches} timed batches "
-          f"per method and variant after one warm-up; load average {load_before:.1f} -> {load_after:.1f} (other "
-          f"processes share the cores when it is above ~0). Peak {peak:.0f} GFLOP/s (a 4096^2 fp32 matrix product, "
-          f"this run); peer: the same network, "
-          "NCHW fp32 eager under no_grad (the toolkit adds only inference_mode).\n")
-    print("| method | network | descriptor dim | GFLOP/img | img/s median | img/s fastest | GFLOP/s (fastest) | "
-          "share of peak | img/s at peak | peer img/s median | peer img/s fastest | vs peer (fastest) |")
+          f"per method and variant after one warm-up, in turns; load average {load_before:.1f} -> {load_after:.1f} "
+          f"(other processes share the cores when it is above ~0). {describe(peak)}. Each share of peak is "
+          "against its own precision's peak; peer: the same network, NCHW fp32 eager under no_grad.\n")
+    print("| method | network | descriptor dim | GFLOP/img | fp32 img/s median | fp32 share of peak | "
+          "bf16 img/s median | bf16 img/s fastest | bf16 share of peak | bf16 vs fp32 (median) | "
+          "peer img/s median | fp32 vs peer (median) |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for method in methods:
-        ours, peer = wall[method, "ours"], wall[method, "peer"]
-        rate, g = b / min(ours), gflop[method]
+        median = {v: statistics.median(wall[method, v]) for v in VARIANTS}
+        g = gflop[method]
+        share = {v: f"{b / median[v] * g / peak[v]:.0%}" if peak[v] else "-" for v in ("fp32", "bf16")}
         print(f"| {method} | {_network(method_conf(method))} | {dims[method]:,} | {g:.2f} | "
-              f"{b / statistics.median(ours):.1f} | {rate:.1f} | {rate * g:.1f} | {rate * g / peak:.0%} | "
-              f"{peak / g:.1f} | {b / statistics.median(peer):.1f} | {b / min(peer):.1f} | "
-              f"{min(peer) / min(ours):.2f}x |")
+              f"{b / median['fp32']:.1f} | {share['fp32']} | {b / median['bf16']:.1f} | "
+              f"{b / min(wall[method, 'bf16']):.1f} | {share['bf16']} | {median['fp32'] / median['bf16']:.2f}x | "
+              f"{b / median['peer']:.1f} | {median['peer'] / median['fp32']:.2f}x |")
     print()
 
 

@@ -1,24 +1,29 @@
-"""Day-depth training throughput: `adfa train-day`'s step against a Monodepth2-pattern step, in one run.
+"""Day-depth training throughput: `adfa train-day`'s step in fp32 and bf16 against a Monodepth2-pattern step.
 
-Both train the same networks (ResNet18 depth encoder, separate ResNet18 pose encoder on frame pairs,
+All train the same networks (ResNet18 depth encoder, separate ResNet18 pose encoder on frame pairs,
 Monodepth2 depth and pose decoders) on frames 0, -1, 1 with four scales at 64x128, batch 8, on random
-images. The peer follows Monodepth2's `Trainer.process_batch`: pose pairs one at a time, warping and
-scoring scale by scale and source by source, identity errors recomputed per scale, SSIM with five
-separately padded box filters, torch's default (per-parameter) Adam, NCHW tensors. The reference number
-of Monodepth2 itself on this machine (../shared/facts/machine.md) is 5.3 samples/s at 1.52 s/step.
+images; the `known` variants train depth alone with the batch's poses (`--poses vo`/`ins`, the reference
+profile's setting). `-bf16` variants run the networks under bf16 autocast (adfa.precision: only where the
+CPU multiplies bf16 natively, else they are fp32); the loss and the disparity heads stay fp32. The peer
+follows Monodepth2's `Trainer.process_batch`: pose pairs one at a time, warping and scoring scale by scale
+and source by source, identity errors recomputed per scale, SSIM with five separately padded box filters,
+torch's default (per-parameter) Adam, NCHW tensors. The reference number of Monodepth2 itself on this machine
+(../shared/facts/machine.md) is 5.3 samples/s at 1.52 s/step.
 
-    python -m benchmarks.bench_train [--steps 5] [--threads 2] [--variants ours,peer]
+    python -m benchmarks.bench_train [--steps 5] [--threads 2] [--variants ours,ours-bf16,known,known-bf16,peer]
 
-Steps are timed in turns (ours, peer, ours, ...) so that load from other processes hits both alike; the
-table gives the fastest and the median step, and the CPU time of the fastest (all threads; under load the
-ratio of CPU times is the steadier comparison). FLOPs are counted by torch's FlopCounterMode (convolutions and
-matrix products, forward and backward).
+Steps are timed in turns (ours, ours-bf16, ..., peer, then again) so that load from other processes hits
+all alike; the table gives the fastest and the median step, and the CPU time of the fastest (all threads;
+under load the ratio of CPU times is the steadier comparison). FLOPs are counted by torch's FlopCounterMode
+(convolutions and matrix products, forward and backward); each row's share of peak is against the measured
+matrix-product peak of its own precision.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
 import os
 import platform
 import statistics
@@ -31,10 +36,11 @@ import torch.nn.functional as F
 from adfa.geometry import backproject, project, transformation_from_parameters
 from adfa.losses import SSIM_C1, SSIM_C2, smoothness_loss
 from adfa.nets.depth_decoder import disp_to_depth
+from adfa.precision import autocast
 from adfa.train_day.config import TrainDayConfig
 from adfa.train_day.networks import DayDepthModel
 from adfa.train_day.step import make_optimizer, train_step
-from benchmarks.peak import peak_gflops
+from benchmarks.peak import describe, peaks
 
 MONODEPTH2_SAMPLES_S = 5.3
 
@@ -44,15 +50,17 @@ def _batch(b: int, h: int, w: int) -> dict[str, torch.Tensor]:
     K = torch.tensor([[0.58 * w, 0, 0.5 * w, 0], [0, 1.92 * h, 0.5 * h, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
     K = K.expand(b, 4, 4).contiguous()
     color = torch.rand(b, 3, 3, h, w, generator=gen)
-    return {"color": color, "color_aug": color.clone(), "K": K, "inv_K": torch.linalg.inv(K)}
+    poses = torch.eye(4).repeat(b, 2, 1, 1)
+    poses[:, :, 0, 3] = torch.tensor([0.5, -0.5])  # metres sideways to frames t-1, t+1 (for `known`)
+    return {"color": color, "color_aug": color.clone(), "K": K, "inv_K": torch.linalg.inv(K), "poses": poses}
 
 
-def _ours(config):
+def _ours(config, bf16: bool = False):
     model = DayDepthModel(config)
     if config.channels_last:
         model = model.to(memory_format=torch.channels_last)
     optimizer = make_optimizer(model, config)
-    return model, lambda batch: train_step(model, optimizer, batch, config)
+    return model, lambda batch: train_step(model, optimizer, batch, config, autocast(bf16, "cpu"))
 
 
 def _peer_ssim(x, y):
@@ -120,50 +128,57 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--size", type=int, nargs=2, default=(64, 128), metavar=("H", "W"))
-    parser.add_argument("--variants", default="ours,ours-nchw,peer")
+    parser.add_argument("--variants", default="ours,ours-bf16,known,known-bf16,peer")
     args = parser.parse_args([] if argv is None else argv)  # the benchmarks runner calls main() with defaults
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     h, w = args.size
     base = TrainDayConfig(height=h, width=w, batch_size=args.batch_size)
-    makers = {"ours": lambda: _ours(base), "ours-nchw": lambda: _ours(dataclasses.replace(base, channels_last=False)),
-              "peer": lambda: _peer(base)}
+    known = dataclasses.replace(base, poses="vo")
+    makers = {"ours": lambda: _ours(base), "ours-bf16": lambda: _ours(base, True),
+              "known": lambda: _ours(known), "known-bf16": lambda: _ours(known, True),
+              "ours-nchw": lambda: _ours(dataclasses.replace(base, channels_last=False)), "peer": lambda: _peer(base)}
     names = args.variants.split(",")
     batch = _batch(args.batch_size, h, w)
-    steps = {}
+    steps, flops = {}, {}
     for name in names:
         steps[name] = makers[name]()[1]
         steps[name](batch)  # warm-up
-    flops = _gflop(steps[names[0]], batch)
+    for name in names:  # the same work in either precision: counted once per fp32 variant
+        flops[name] = flops.get(name.removesuffix("-bf16")) or _gflop(steps[name], batch)
     wall: dict[str, list[float]] = {n: [] for n in names}
     cpu: dict[str, list[float]] = {n: [] for n in names}
     load_before = os.getloadavg()[0]
-    for _ in range(args.steps):
-        for name in names:
+    for i in range(args.steps):
+        for name in names if i % 2 == 0 else names[::-1]:
             t0, c0 = time.perf_counter(), time.process_time()
             steps[name](batch)
             wall[name].append(time.perf_counter() - t0)
             cpu[name].append(time.process_time() - c0)
     load_after = os.getloadavg()[0]
-    peak = peak_gflops()
+    peak = peaks()
 
     cmd = "python -m benchmarks.bench_train " + " ".join(argv or [])
-    print(f"## Day-depth training throughput ({h}x{w}, batch {args.batch_size}, ResNet18 depth + pose, "
-          "frames 0,-1,1, 4 scales)\n")
-    print(f"`{cmd.strip()}` on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"{args.threads} threads, torch {torch.__version__}; load average {load_before:.1f} -> {load_after:.1f} "
-          f"(other processes share the cores when it is above ~0). {flops:.1f} GFLOP per step; peak {peak:.0f} "
-          "GFLOP/s (a 4096^2 fp32 matrix product, this run).\n")
-    print("| variant | fastest s/step | median s/step | CPU s/step (fastest) | samples/s (fastest) | GFLOP/s | "
-          "share of peak | vs peer | vs Monodepth2 5.3 samples/s |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    peer_best = min(wall["peer"]) if "peer" in wall else None
+    print(f"## Day-depth training throughput, fp32 and bf16 ({h}x{w}, batch {args.batch_size}, ResNet18 depth "
+          "+ pose or known poses, frames 0,-1,1, 4 scales)\n")
+    print(f"`{cmd.strip()}` on {datetime.date.today()}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, {args.threads} threads, torch {torch.__version__}; {args.steps} timed steps per "
+          f"variant after one warm-up, in turns; load average {load_before:.1f} -> {load_after:.1f} (other processes "
+          f"share the cores when it is above ~0). GFLOP per step: "
+          f"{', '.join(f'{n} {flops[n]:.1f}' for n in names if not n.endswith('-bf16'))}; {describe(peak)}.\n")
+    print("| variant | fastest s/step | median s/step | CPU s/step (fastest) | samples/s (median) | GFLOP/s (median) | "
+          "share of peak | bf16 vs fp32 (median) | vs peer (median) | vs Monodepth2 5.3 samples/s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    median = {n: statistics.median(wall[n]) for n in names}
     for name in names:
-        best, median = min(wall[name]), statistics.median(wall[name])
-        rate = args.batch_size / best
-        ratio = f"{peer_best / best:.2f}x" if peer_best else "-"
-        print(f"| {name} | {best:.3f} | {median:.3f} | {min(cpu[name]):.3f} | {rate:.2f} | {flops / best:.1f} | "
-              f"{flops / best / peak:.0%} | {ratio} | {rate / MONODEPTH2_SAMPLES_S:.2f}x |")
+        rate, precision = args.batch_size / median[name], "bf16" if name.endswith("-bf16") else "fp32"
+        share = f"{flops[name] / median[name] / peak[precision]:.0%}" if peak[precision] else "-"
+        twin = name.removesuffix("-bf16")
+        vs_fp32 = f"{median[twin] / median[name]:.2f}x" if precision == "bf16" and twin in median else "-"
+        vs_peer = f"{median['peer'] / median[name]:.2f}x" if "peer" in median and twin != "known" else "-"
+        print(f"| {name} | {min(wall[name]):.3f} | {median[name]:.3f} | {min(cpu[name]):.3f} | {rate:.2f} | "
+              f"{flops[name] / median[name]:.1f} | {share} | {vs_fp32} | {vs_peer} | "
+              f"{rate / MONODEPTH2_SAMPLES_S:.2f}x |")
     print()
 
 

@@ -1,9 +1,9 @@
 """The machine's limit, measured in the same run as the benchmark that quotes it.
 
-The peak fp32 rate is the fastest of `repeats` 4096 x 4096 matrix products (2 * 4096^3 FLOP each) at the
-benchmark's thread count: the best a dense kernel reaches here. ../shared/facts/machine.md recorded 80-85
-GFLOP/s on 2 threads; the same command gave ~200 GFLOP/s on the host of 2026-12-15, so a constant would
-misstate the share of peak by 2.4x.
+The peak rate is the fastest of `repeats` 4096 x 4096 matrix products (2 * 4096^3 FLOP each) at the
+benchmark's thread count: the best a dense kernel reaches here, in float32 or in bfloat16 (AMX where the CPU
+has it). ../shared/facts/machine.md recorded 80-85 GFLOP/s fp32 on 2 threads; the same command gave ~200-320
+GFLOP/s on the hosts of 2026-12-15, and bf16 5.7x fp32, so a constant would misstate the share of peak.
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ import torch
 SIDE = 4096
 
 
-def peak_gflops(repeats: int = 5) -> float:
-    """Fastest fp32 matrix-product rate in GFLOP/s at the current `torch.get_num_threads()`."""
+def peak_gflops(repeats: int = 5, dtype: torch.dtype = torch.float32) -> float:
+    """Fastest `dtype` matrix-product rate in GFLOP/s at the current `torch.get_num_threads()`."""
     gen = torch.Generator().manual_seed(0)
-    a, b = torch.randn(SIDE, SIDE, generator=gen), torch.randn(SIDE, SIDE, generator=gen)
+    a, b = (torch.randn(SIDE, SIDE, generator=gen).to(dtype) for _ in range(2))
     a @ b  # warm-up
     best = float("inf")
     for _ in range(repeats):
@@ -26,3 +26,19 @@ def peak_gflops(repeats: int = 5) -> float:
         a @ b
         best = min(best, time.perf_counter() - start)
     return 2 * SIDE**3 / best / 1e9
+
+
+def peaks() -> dict[str, float | None]:
+    """{"fp32": GFLOP/s, "bf16": GFLOP/s, or None where the CPU has no native bf16 (emulated: no peak)}."""
+    from adfa.precision import bf16_supported
+
+    return {"fp32": peak_gflops(), "bf16": peak_gflops(dtype=torch.bfloat16) if bf16_supported("cpu") else None}
+
+
+def describe(peak: dict[str, float | None]) -> str:
+    """The peaks and the CPU's bf16 flags, for a benchmark's header."""
+    from adfa.precision import cpu_bf16_flags
+
+    bf16 = (f"bf16 {peak['bf16']:,.0f} GFLOP/s ({', '.join(cpu_bf16_flags())})" if peak["bf16"] else
+            "no native bf16 on this CPU: bf16 autocast is off, its rows run fp32")
+    return f"peak fp32 {peak['fp32']:,.0f} GFLOP/s, {bf16} (4096^2 matrix products, this run)"

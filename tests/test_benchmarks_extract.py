@@ -15,8 +15,9 @@ def test_quick_run_prints_a_row_per_method_with_rates_under_peak(capsys):
     assert [row[0] for row in rows] == list(METHODS)
     for row in rows:
         cell = dict(zip(columns, row, strict=True))
-        assert float(cell["img/s median"]) > 0 and float(cell["peer img/s fastest"]) > 0
-        assert float(cell["img/s fastest"]) >= float(cell["img/s median"])
-        assert 0 < float(cell["share of peak"].rstrip("%")) < 100
-        assert float(cell["GFLOP/img"]) > 0 and cell["vs peer (fastest)"].endswith("x")
-    assert "torch " in out and "1 threads" in out
+        assert float(cell["fp32 img/s median"]) > 0 and float(cell["peer img/s median"]) > 0
+        assert float(cell["bf16 img/s fastest"]) >= float(cell["bf16 img/s median"]) > 0
+        assert 0 < float(cell["fp32 share of peak"].rstrip("%")) < 100
+        assert cell["bf16 share of peak"] == "-" or float(cell["bf16 share of peak"].rstrip("%")) > 0
+        assert float(cell["GFLOP/img"]) > 0 and cell["bf16 vs fp32 (median)"].endswith("x")
+    assert "torch " in out and "1 threads" in out and "peak fp32 " in out

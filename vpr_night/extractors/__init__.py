@@ -31,12 +31,19 @@ class Context:
 
 
 class BaseExtractor:
-    """Subclasses set `self.weights` and implement `features(images, domain)`."""
+    """Subclasses set `self.weights` and implement `features(images, domain)`.
+
+    The networks see channels-last images, under bfloat16 autocast where the device multiplies bf16 natively
+    (adfa.precision; `VPR_NIGHT_BF16=0` turns it off); descriptors are flattened and L2-normalised in float32.
+    The precision is part of the configuration, so cached descriptors of the other precision are not reused.
+    """
 
     weights: str = ""
 
     def __init__(self, conf: dict[str, Any], ctx: Context):
-        self.conf = conf
+        from adfa.precision import bf16_supported
+
+        self.conf = {**conf, "precision": "bf16" if bf16_supported(ctx.device) else "fp32"}
         self.ctx = ctx
 
     def fingerprint(self) -> dict[str, Any]:
@@ -49,10 +56,14 @@ class BaseExtractor:
         import torch
         import torch.nn.functional as F
 
+        from adfa.precision import autocast
+
         if domain not in DOMAINS:
             raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
         with torch.inference_mode():
-            out = self.features(images.to(self.ctx.device), domain).flatten(1).float()
+            with autocast(self.conf["precision"] == "bf16", self.ctx.device):
+                out = self.features(images.to(self.ctx.device, memory_format=torch.channels_last), domain)
+            out = out.flatten(1).float()
             if self.conf.get("normalize", "l2") == "l2":
                 out = F.normalize(out, dim=1)
         return out.cpu()

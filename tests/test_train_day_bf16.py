@@ -1,0 +1,62 @@
+"""bf16 autocast of the networks trains the day model to the same held-out depth error as fp32 (issue 13).
+
+The synthetic wall with known poses (tests/test_train_day_synthetic.py): four frames train, three frames at
+other distances are held out. 30 steps take Abs Rel (metres, no median scaling: known poses fix the scale)
+from 0.77 to ~0.13 in both precisions. VPR_NIGHT_BF16=1 forces bf16 so that the test means the same on
+every CPU (emulated, and slower, where the CPU has no bf16 instructions).
+"""
+
+import dataclasses
+
+import pytest
+import torch
+from test_train_day_synthetic import WallTriplets
+
+from adfa import precision
+from adfa.nets.depth_decoder import disp_to_depth
+from adfa.train_day.config import PROFILES
+from adfa.train_day.networks import DayDepthModel
+from adfa.train_day.step import make_optimizer, train_step
+from adfa.training.schedule import halving_factor
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+STEPS = 30
+CONFIG = dataclasses.replace(PROFILES["tiny"], batch_size=4, num_scales=1, learning_rate=2.5e-4, poses="vo",
+                             pose_unit_m=5.0)
+TRAIN, HELD_OUT = (0, 2, 4, 6), (1, 3, 5)  # WallTriplets items: item i is frame i + 1
+
+
+def _held_out_abs_rel(model, images, truth):
+    model.eval()
+    with torch.no_grad():
+        disp = model.depth_decoder(model.day_encoder(images))[0]
+    model.train()
+    depth = disp_to_depth(disp, CONFIG.disparity)[1] * CONFIG.pose_unit_m
+    return ((depth - truth).abs() / truth).mean().item()
+
+
+def _train(bf16: bool) -> tuple[float, float]:
+    """Held-out Abs Rel before and after STEPS steps from seed 0, with the loop's learning-rate halving."""
+    data = WallTriplets(length=8, with_poses=True)
+    torch.manual_seed(0)
+    batch = torch.utils.data.default_collate([data[i] for i in TRAIN])
+    images = torch.stack([data[i]["color"][0] for i in HELD_OUT])
+    truth = torch.tensor([data.depth(i + 1) for i in HELD_OUT]).view(-1, 1, 1, 1)
+    model = DayDepthModel(CONFIG).to(memory_format=torch.channels_last)
+    optimizer = make_optimizer(model, CONFIG)
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: halving_factor(step, STEPS))
+    before = _held_out_abs_rel(model, images, truth)
+    for _ in range(STEPS):
+        train_step(model, optimizer, batch, CONFIG, precision.autocast(bf16, "cpu"))
+        schedule.step()
+    return before, _held_out_abs_rel(model, images, truth)
+
+
+def test_bf16_and_fp32_runs_of_one_seed_reach_the_same_held_out_abs_rel(monkeypatch):
+    monkeypatch.setenv("VPR_NIGHT_BF16", "1")
+    assert isinstance(precision.autocast(True, "cpu"), torch.autocast)
+    (start, fp32), (start_bf16, bf16) = _train(False), _train(True)
+    assert start == start_bf16
+    assert start - fp32 > 0.3 and start - bf16 > 0.3  # training moves Abs Rel by far more than the tolerance
+    assert abs(bf16 - fp32) < 0.01

@@ -49,19 +49,21 @@ def _local_means(x: torch.Tensor, transpose: bool = False) -> torch.Tensor:
     return _sum3(_sum3(x, -2, transpose), -1, transpose).mul_(1 / 9)
 
 
-class _SSIMDissimilarity(torch.autograd.Function):
-    """(1 - SSIM) / 2 clamped to [0, 1], with the gradient written out: a few passes over memory forward and
-    backward instead of autograd's ~60 (the elementwise loss, not the networks, bounded the bf16 step).
+class _PhotometricError(torch.autograd.Function):
+    """pe per pixel and channel, alpha (1 - SSIM) / 2 + (1 - alpha) |x - y| with the SSIM term clamped to [0, 1],
+    and its gradient written out: a few passes over memory forward and backward instead of autograd's ~60
+    (the elementwise loss, not the networks, bounded the bf16 training step).
 
     With the local means a = mu_x, b = mu_y, p = E[x^2], q = E[y^2], r = E[xy] (Wang et al. 2004, eq. 13):
     A1 = 2ab + C1, A2 = 2(r - ab) + C2, B1 = a^2 + b^2 + C1, B2 = (p - a^2) + (q - b^2) + C2,
     S = A1 A2 / (B1 B2) and
     dS/da = 2 [b (A2 - A1) + a S (B1 - B2)] / (B1 B2),  dS/dp = -S B1 / (B1 B2),  dS/dr = 2 A1 / (B1 B2),
-    dL/dx = M^T g_a + 2 x M^T g_p + y M^T g_r (M the box filter). The target y is a constant.
+    dL/dx = M^T g_a + 2 x M^T g_p + y M^T g_r + (1 - alpha) sign(x - y) g  (M the box filter).
+    The target y is a constant.
     """
 
     @staticmethod
-    def forward(ctx, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    def forward(ctx, x: torch.Tensor, y: torch.Tensor, alpha: float) -> torch.Tensor:
         c = x.shape[2]
         mu_y, yy = _local_means(torch.cat([y, y * y], dim=1)).split(c, dim=1)
         stats = torch.empty(*x.shape[:2], 3 * c, *x.shape[3:], dtype=x.dtype, device=x.device)
@@ -79,21 +81,35 @@ class _SSIMDissimilarity(torch.autograd.Function):
         inv = (b1 * b2).reciprocal_()
         s = (a1 * a2).mul_(inv)
         d = (1 - s).mul_(0.5)
+        lo, hi = torch.aminmax(d)
+        ctx.alpha, ctx.clamped = alpha, bool(lo < 0 or hi > 1)  # (1 - S) / 2 leaves [0, 1] only by rounding
         ctx.save_for_backward(x, y, mu_x, mu_y, a1, a2, b1, b2, inv, s, d)
-        return d.clamp(0, 1)
+        pe = d.clamp(0, 1)
+        if alpha == 1:
+            return pe
+        return pe.mul_(alpha).add_(torch.sub(x, y).abs_(), alpha=1 - alpha)
 
     @staticmethod
-    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None]:
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None, None]:
         x, y, mu_x, mu_y, a1, a2, b1, b2, inv, s, d = ctx.saved_tensors
-        c = x.shape[2]
-        n = torch.where((d >= 0) & (d <= 1), grad, 0).mul_(inv).neg_()  # dL/dS / (B1 B2) * 2
+        c, alpha = x.shape[2], ctx.alpha
+        inside = torch.where((d >= 0) & (d <= 1), grad, 0) if ctx.clamped else grad
+        n = torch.mul(inside, inv).mul_(-alpha)  # 2 alpha dL/dS / (B1 B2)
         grads = torch.empty(*x.shape[:2], 3 * c, *x.shape[3:], dtype=x.dtype, device=x.device)
         g_a, g_p, g_r = grads.split(c, dim=2)
         torch.sub(a2, a1, out=g_a).mul_(mu_y).addcmul_(torch.sub(b1, b2).mul_(mu_x), s).mul_(n)
         torch.mul(n, s, out=g_p).mul_(b1).mul_(-0.5)
         torch.mul(n, a1, out=g_r)
         m_a, m_p, m_r = _local_means(grads, transpose=True).split(c, dim=2)
-        return torch.addcmul(m_a, x, m_p, value=2).addcmul_(m_r, y), None
+        dx = torch.addcmul(m_a, x, m_p, value=2).addcmul_(m_r, y)
+        if alpha != 1:
+            dx.addcmul_(torch.sub(x, y).sign_(), grad, value=1 - alpha)
+        return dx, None, None
+
+
+def _constant_target(y: torch.Tensor) -> None:
+    if y.requires_grad and torch.is_grad_enabled():
+        raise ValueError("the photometric target is a constant here (no gradient); detach it")
 
 
 def ssim_dissimilarity(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
@@ -102,17 +118,16 @@ def ssim_dissimilarity(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     x: (K, B, C, H, W), K candidate images per target; y: (B, C, H, W), the target, whose local statistics are
     computed once for all K candidates.
     """
-    if y.requires_grad and torch.is_grad_enabled():
-        raise ValueError("ssim_dissimilarity: the target y is a constant; detach it")
-    return _SSIMDissimilarity.apply(x, y)
+    _constant_target(y)
+    return _PhotometricError.apply(x, y, 1.0)
 
 
 def photometric_error(pred: torch.Tensor, target: torch.Tensor, alpha: float = 0.85) -> torch.Tensor:
-    """pe per pixel: pred (K, B, 3, H, W), target (B, 3, H, W) -> (K, B, H, W)."""
-    l1 = (pred - target.unsqueeze(0)).abs().mean(dim=2)
+    """pe per pixel: pred (K, B, 3, H, W), target (B, 3, H, W) -> (K, B, H, W); gradients for pred only."""
+    _constant_target(target)
     if alpha == 0:
-        return l1
-    return alpha * ssim_dissimilarity(pred, target).mean(dim=2) + (1 - alpha) * l1
+        return (pred - target).abs().mean(dim=2)
+    return _PhotometricError.apply(pred, target, alpha).mean(dim=2)
 
 
 def min_reprojection(reprojection: torch.Tensor, identity: torch.Tensor | None,

@@ -1,4 +1,5 @@
-"""The hand-written SSIM gradient (adfa.losses) against autograd through the textbook formula."""
+"""The hand-written gradient of SSIM and of the photometric error (adfa.losses) against autograd through the
+textbook formulas."""
 
 import pytest
 import torch
@@ -29,20 +30,30 @@ def _inputs(dtype, shape=(3, 2, 3, 6, 7)):
     return x, y
 
 
-def test_ssim_gradient_passes_gradcheck():
+def _autograd_pe(x, y):
+    """Monodepth2's pe: 0.85 SSIM term + 0.15 L1, channel means of each."""
+    return 0.85 * _autograd_ssim(x, y).mean(2) + 0.15 * (x - y).abs().mean(2)
+
+
+FUNCTIONS = [(ssim_dissimilarity, _autograd_ssim), (photometric_error, _autograd_pe)]
+
+
+@pytest.mark.parametrize("fn", [f for f, _ in FUNCTIONS], ids=["ssim", "pe"])
+def test_gradient_passes_gradcheck(fn):
     x, y = _inputs(torch.float64)
-    assert torch.autograd.gradcheck(lambda x: ssim_dissimilarity(x, y), (x.requires_grad_(),))
+    assert torch.autograd.gradcheck(lambda x: fn(x, y), (x.requires_grad_(),))
 
 
+@pytest.mark.parametrize("fn, reference", FUNCTIONS, ids=["ssim", "pe"])
 @pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-12), (torch.float32, 2e-5)])
-def test_ssim_value_and_gradient_match_autograd(dtype, tol):
+def test_value_and_gradient_match_autograd(fn, reference, dtype, tol):
     x, y = _inputs(dtype, (4, 2, 3, 16, 24))
     weights = torch.rand(x.shape[:2] + x.shape[3:], generator=torch.Generator().manual_seed(1), dtype=dtype)
     results = []
-    for fn in (ssim_dissimilarity, _autograd_ssim):
+    for f in (fn, reference):
         leaf = x.clone().requires_grad_()
-        out = fn(leaf, y)
-        (out.mean(2) * weights).sum().backward()  # photometric_error's channel mean and a per-pixel weight
+        out = f(leaf, y)
+        (out.view(*weights.shape[:2], -1, *weights.shape[2:]).mean(2) * weights).sum().backward()  # per-pixel
         results.append((out, leaf.grad))
     (got, got_grad), (want, want_grad) = results
     torch.testing.assert_close(got, want, atol=tol, rtol=0)
@@ -62,3 +73,12 @@ def test_photometric_error_needs_a_constant_target():
         photometric_error(x, y.requires_grad_())
     with torch.no_grad():
         assert photometric_error(x, y).shape == (3, 2, 6, 7)
+
+
+def test_identical_images_have_zero_error_and_gradient():
+    """SSIM is stationary at x = y, where rounding can push (1 - S) / 2 just below 0 (the clamped branch)."""
+    y = _inputs(torch.float32, (1, 2, 3, 32, 32))[0][0]
+    x = y.unsqueeze(0).clone().requires_grad_()
+    pe = photometric_error(x, y)
+    pe.sum().backward()
+    assert pe.abs().max() < 1e-6 and x.grad.abs().max() < 1e-4

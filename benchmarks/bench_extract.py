@@ -11,8 +11,8 @@ their networks are built directly and put on the same extractor classes. Image d
 The toolkit's path runs twice, in fp32 and in bf16 (autocast of the networks where the CPU has native bf16;
 adfa.precision), each against the measured matrix-product peak of its precision. Peer: the same networks run
 the plain way, as hloc and Patch-NetVLAD extract (eval mode, NCHW fp32 eager under `torch.no_grad()`,
-flatten, L2); the toolkit's fp32 path differs from it in `torch.inference_mode()`, channels-last images and
-NetVLAD's WPCA as a matrix product.
+flatten, L2); the toolkit's fp32 path differs from it only in `torch.inference_mode()` and NetVLAD's WPCA as
+a matrix product (its bf16 path also feeds channels-last images).
 
     python -m benchmarks.bench_extract [--size 256 512] [--batch-size 8] [--batches 10] [--methods nv,obj-c5]
     python -m benchmarks.bench_extract --quick      # smoke run: 2 batches, ours-c5 and nv

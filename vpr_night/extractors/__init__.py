@@ -33,8 +33,9 @@ class Context:
 class BaseExtractor:
     """Subclasses set `self.weights` and implement `features(images, domain)`.
 
-    The networks see channels-last images, under bfloat16 autocast where the device multiplies bf16 natively
-    (adfa.precision; `VPR_NIGHT_BF16=0` turns it off); descriptors are flattened and L2-normalised in float32.
+    The networks run under bfloat16 autocast where the device multiplies bf16 natively (adfa.precision;
+    `VPR_NIGHT_BF16=0` turns it off), on channels-last images (on CPU 1.2-1.4x faster in bf16, 1.3x slower in
+    fp32); descriptors are flattened and L2-normalised in float32.
     The precision is part of the configuration, so cached descriptors of the other precision are not reused.
     """
 
@@ -60,9 +61,11 @@ class BaseExtractor:
 
         if domain not in DOMAINS:
             raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
+        bf16 = self.conf["precision"] == "bf16"
+        layout = torch.channels_last if bf16 else torch.contiguous_format
         with torch.inference_mode():
-            with autocast(self.conf["precision"] == "bf16", self.ctx.device):
-                out = self.features(images.to(self.ctx.device, memory_format=torch.channels_last), domain)
+            with autocast(bf16, self.ctx.device):
+                out = self.features(images.to(self.ctx.device, memory_format=layout), domain)
             out = out.flatten(1).float()
             if self.conf.get("normalize", "l2") == "l2":
                 out = F.normalize(out, dim=1)

@@ -34,8 +34,8 @@ class BaseExtractor:
     """Subclasses set `self.weights` and implement `features(images, domain)`.
 
     The networks run under bfloat16 autocast where the device multiplies bf16 natively (adfa.precision;
-    `VPR_NIGHT_BF16=0` turns it off), on channels-last images (on CPU 1.2-1.4x faster in bf16, 1.3x slower in
-    fp32); descriptors are flattened and L2-normalised in float32.
+    `VPR_NIGHT_BF16=0` turns it off), and then on channels-last images (on CPU 1.2-1.4x faster in bf16, but
+    1.3x slower in fp32); descriptors are flattened and L2-normalised in float32.
     The precision is part of the configuration, so cached descriptors of the other precision are not reused.
     """
 

@@ -9,47 +9,125 @@ unwarped sources (plus a 1e-5 Gaussian tie-breaker) compete in the same minimum;
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 
 SSIM_C1 = 0.01**2
 SSIM_C2 = 0.03**2
 
 
-def _local_means(x: torch.Tensor) -> torch.Tensor:
-    """3x3 box means with reflection padding, over the last two axes of (N, C, H, W).
+def _sum3(x: torch.Tensor, dim: int, transpose: bool = False) -> torch.Tensor:
+    """x[i-1] + x[i] + x[i+1] along `dim` with reflection at the ends (x[-1] = x[1], x[n] = x[n-2]); with
+    `transpose`, the adjoint of that linear map (the reflected terms fold back onto x[1] and x[n-2]).
 
-    A depthwise convolution with weights 1/9: on CPU about 5x faster than `avg_pool2d`, forward and backward.
+    The interior sums are two passes over the flat contiguous memory, shifted by the stride of `dim`; the
+    two ends, where the shifts wrap into the neighbouring row or image, are then overwritten.
     """
-    c = x.shape[1]
-    weight = torch.full((c, 1, 3, 3), 1 / 9, dtype=x.dtype, device=x.device)
-    return F.conv2d(F.pad(x, (1, 1, 1, 1), mode="reflect"), weight, groups=c)
+    x = x.contiguous()
+    n, shift = x.shape[dim], x.stride(dim)
+    out = torch.empty_like(x)
+    flat, out_flat = x.view(-1), out.view(-1)
+    torch.add(flat[:-shift], flat[shift:], out=out_flat[shift:])
+    out_flat[:shift] = flat[:shift]
+    out_flat[:-shift] += flat[shift:]
+    first, second, last, second_last = (x.narrow(dim, i, 1) for i in (0, 1, n - 1, n - 2))
+    if transpose:  # M^T: x[0] + x[1] and x[n-2] + x[n-1] at the ends, x[0] and x[n-1] once more inwards
+        torch.add(first, second, out=out.narrow(dim, 0, 1))
+        torch.add(last, second_last, out=out.narrow(dim, n - 1, 1))
+        out.narrow(dim, 1, 1).add_(first)
+        out.narrow(dim, n - 2, 1).add_(last)
+    else:  # M: x[0] + 2 x[1] and 2 x[n-2] + x[n-1] at the ends
+        torch.add(first, second, alpha=2, out=out.narrow(dim, 0, 1))
+        torch.add(last, second_last, alpha=2, out=out.narrow(dim, n - 1, 1))
+    return out
+
+
+def _local_means(x: torch.Tensor, transpose: bool = False) -> torch.Tensor:
+    """3x3 box means M x with reflection padding over the last two axes; M^T x with `transpose`.
+
+    Separable sums of shifted views: on CPU ~4x faster than the reflection-padded depthwise convolution,
+    whose backward was the largest kernel of the training step after the networks' convolutions.
+    """
+    return _sum3(_sum3(x, -2, transpose), -1, transpose).mul_(1 / 9)
+
+
+class _PhotometricError(torch.autograd.Function):
+    """pe per pixel and channel, alpha (1 - SSIM) / 2 + (1 - alpha) |x - y| with the SSIM term clamped to [0, 1],
+    and its gradient written out: a few passes over memory forward and backward instead of autograd's ~60
+    (the elementwise loss, not the networks, bounded the bf16 training step).
+
+    With the local means a = mu_x, b = mu_y, p = E[x^2], q = E[y^2], r = E[xy] (Wang et al. 2004, eq. 13):
+    A1 = 2ab + C1, A2 = 2(r - ab) + C2, B1 = a^2 + b^2 + C1, B2 = (p - a^2) + (q - b^2) + C2,
+    S = A1 A2 / (B1 B2) and
+    dS/da = 2 [b (A2 - A1) + a S (B1 - B2)] / (B1 B2),  dS/dp = -S B1 / (B1 B2),  dS/dr = 2 A1 / (B1 B2),
+    dL/dx = M^T g_a + 2 x M^T g_p + y M^T g_r + (1 - alpha) sign(x - y) g  (M the box filter).
+    The target y is a constant.
+    """
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, y: torch.Tensor, alpha: float) -> torch.Tensor:
+        c = x.shape[2]
+        mu_y, yy = _local_means(torch.cat([y, y * y], dim=1)).split(c, dim=1)
+        stats = torch.empty(*x.shape[:2], 3 * c, *x.shape[3:], dtype=x.dtype, device=x.device)
+        mu_x, xx, xy = stats.split(c, dim=2)
+        mu_x.copy_(x)
+        torch.mul(x, x, out=xx)
+        torch.mul(x, y, out=xy)
+        mu_x, xx, xy = _local_means(stats).split(c, dim=2)
+        ab = mu_x * mu_y
+        a1 = ab.mul(2).add_(SSIM_C1)
+        a2 = xy.sub_(ab).mul_(2).add_(SSIM_C2)
+        aa = mu_x * mu_x
+        b1 = aa + (mu_y * mu_y + SSIM_C1)
+        b2 = xx.sub_(aa).add_(yy - mu_y * mu_y + SSIM_C2)
+        inv = (b1 * b2).reciprocal_()
+        s = (a1 * a2).mul_(inv)
+        d = (1 - s).mul_(0.5)
+        lo, hi = torch.aminmax(d)
+        ctx.alpha, ctx.clamped = alpha, bool(lo < 0 or hi > 1)  # (1 - S) / 2 leaves [0, 1] only by rounding
+        ctx.save_for_backward(x, y, mu_x, mu_y, a1, a2, b1, b2, inv, s, d)
+        pe = d.clamp(0, 1)
+        if alpha == 1:
+            return pe
+        return pe.mul_(alpha).add_(torch.sub(x, y).abs_(), alpha=1 - alpha)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None, None]:
+        x, y, mu_x, mu_y, a1, a2, b1, b2, inv, s, d = ctx.saved_tensors
+        c, alpha = x.shape[2], ctx.alpha
+        inside = torch.where((d >= 0) & (d <= 1), grad, 0) if ctx.clamped else grad
+        n = torch.mul(inside, inv).mul_(-alpha)  # 2 alpha dL/dS / (B1 B2)
+        grads = torch.empty(*x.shape[:2], 3 * c, *x.shape[3:], dtype=x.dtype, device=x.device)
+        g_a, g_p, g_r = grads.split(c, dim=2)
+        torch.sub(a2, a1, out=g_a).mul_(mu_y).addcmul_(torch.sub(b1, b2).mul_(mu_x), s).mul_(n)
+        torch.mul(n, s, out=g_p).mul_(b1).mul_(-0.5)
+        torch.mul(n, a1, out=g_r)
+        m_a, m_p, m_r = _local_means(grads, transpose=True).split(c, dim=2)
+        dx = torch.addcmul(m_a, x, m_p, value=2).addcmul_(m_r, y)
+        if alpha != 1:
+            dx.addcmul_(torch.sub(x, y).sign_(), grad, value=1 - alpha)
+        return dx, None, None
+
+
+def _constant_target(y: torch.Tensor) -> None:
+    if y.requires_grad and torch.is_grad_enabled():
+        raise ValueError("the photometric target is a constant here (no gradient); detach it")
 
 
 def ssim_dissimilarity(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """(1 - SSIM) / 2 clamped to [0, 1], per pixel and channel.
+    """(1 - SSIM) / 2 clamped to [0, 1], per pixel and channel, with gradients for x only.
 
-    x: (K, B, C, H, W), K candidate images per target; y: (B, C, H, W). The target's local statistics are
-    computed once for all K candidates, and all box filters run in one pooling call.
+    x: (K, B, C, H, W), K candidate images per target; y: (B, C, H, W), the target, whose local statistics are
+    computed once for all K candidates.
     """
-    k, b, c, h, w = x.shape
-    mu_y, yy = _local_means(torch.cat([y, y * y], dim=1)).split(c, dim=1)
-    yk = y.unsqueeze(0).expand_as(x)
-    x_stats = _local_means(torch.cat([x, x * x, x * yk], dim=2).view(k * b, 3 * c, h, w))
-    mu_x, xx, xy = x_stats.view(k, b, 3 * c, h, w).split(c, dim=2)  # split: one cat backward, not 3 zero-fills
-    sigma_x = xx - mu_x * mu_x
-    sigma_y = yy - mu_y * mu_y
-    sigma_xy = xy - mu_x * mu_y
-    num = (2 * mu_x * mu_y + SSIM_C1) * (2 * sigma_xy + SSIM_C2)
-    den = (mu_x * mu_x + mu_y * mu_y + SSIM_C1) * (sigma_x + sigma_y + SSIM_C2)
-    return ((1 - num / den) / 2).clamp(0, 1)
+    _constant_target(y)
+    return _PhotometricError.apply(x, y, 1.0)
 
 
 def photometric_error(pred: torch.Tensor, target: torch.Tensor, alpha: float = 0.85) -> torch.Tensor:
-    """pe per pixel: pred (K, B, 3, H, W), target (B, 3, H, W) -> (K, B, H, W)."""
-    l1 = (pred - target.unsqueeze(0)).abs().mean(dim=2)
+    """pe per pixel: pred (K, B, 3, H, W), target (B, 3, H, W) -> (K, B, H, W); gradients for pred only."""
+    _constant_target(target)
     if alpha == 0:
-        return l1
-    return alpha * ssim_dissimilarity(pred, target).mean(dim=2) + (1 - alpha) * l1
+        return (pred - target).abs().mean(dim=2)
+    return _PhotometricError.apply(pred, target, alpha).mean(dim=2)
 
 
 def min_reprojection(reprojection: torch.Tensor, identity: torch.Tensor | None,

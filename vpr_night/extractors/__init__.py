@@ -31,12 +31,20 @@ class Context:
 
 
 class BaseExtractor:
-    """Subclasses set `self.weights` and implement `features(images, domain)`."""
+    """Subclasses set `self.weights` and implement `features(images, domain)`.
+
+    The networks run under bfloat16 autocast where the device multiplies bf16 natively (adfa.precision;
+    `VPR_NIGHT_BF16=0` turns it off), and then on channels-last images (on CPU 1.2-1.4x faster in bf16, but
+    1.3x slower in fp32); descriptors are flattened and L2-normalised in float32.
+    The precision is part of the configuration, so cached descriptors of the other precision are not reused.
+    """
 
     weights: str = ""
 
     def __init__(self, conf: dict[str, Any], ctx: Context):
-        self.conf = conf
+        from adfa.precision import bf16_supported
+
+        self.conf = {**conf, "precision": "bf16" if bf16_supported(ctx.device) else "fp32"}
         self.ctx = ctx
 
     def fingerprint(self) -> dict[str, Any]:
@@ -49,10 +57,16 @@ class BaseExtractor:
         import torch
         import torch.nn.functional as F
 
+        from adfa.precision import autocast
+
         if domain not in DOMAINS:
             raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
+        bf16 = self.conf["precision"] == "bf16"
+        layout = torch.channels_last if bf16 else torch.contiguous_format
         with torch.inference_mode():
-            out = self.features(images.to(self.ctx.device), domain).flatten(1).float()
+            with autocast(bf16, self.ctx.device):
+                out = self.features(images.to(self.ctx.device, memory_format=layout), domain)
+            out = out.flatten(1).float()
             if self.conf.get("normalize", "l2") == "l2":
                 out = F.normalize(out, dim=1)
         return out.cpu()

@@ -119,3 +119,19 @@ def test_bad_vpr_folders_are_refused_naming_the_file(tmp_path, capsys):
     assert main(["index", *COMMON]) == 2
     assert "name the frames: --traverse NAME, --images DIR --gps CSV or --dataset vpr-folder" in \
         capsys.readouterr().err
+
+
+def test_a_night_town_run_gives_the_same_recall_through_a_vpr_folder(tiny_town, tmp_path):
+    """The issue's round trip on rendered night-town traverses: day-ref / night-query as the RobotCar layout,
+    and the same traverses exported as a VPR-dataset folder."""
+    common = ["--profile", "tiny", "--method", "obj-c5"]
+    direct, vpr, root = tmp_path / "direct", tmp_path / "vpr", tmp_path / "dataset"
+    for role, traverse in (("index", "day-ref"), ("query", "night-query")):
+        assert main([role, "--traverse", str(tiny_town / traverse), *common, "--workdir", str(direct)]) == 0
+    for traverse, role in (("day-ref", "database"), ("night-query", "queries")):
+        assert main(["export-vpr-folder", "--traverse", str(tiny_town / traverse), "--as", role,
+                     "--out", str(root), "--profile", "tiny", "--quality", "100"]) == 0
+    for role in ("index", "query"):
+        assert main([role, "--dataset", "vpr-folder", "--data-root", str(root), *common,
+                     "--workdir", str(vpr)]) == 0
+    assert recall_at_n(errors(direct)) == recall_at_n(errors(vpr))

@@ -52,6 +52,7 @@ def number(parse: type, low: float | None = None, high: float | None = None, *, 
 positive_int = number(int, 1)
 nonnegative_int = number(int, 0)
 positive_float = number(float, 0, low_open=True)
+nonnegative_float = number(float, 0)
 finite_float = number(float)
 
 

@@ -69,7 +69,7 @@ def test_train_night_command_and_night_predictor(town, capsys):
     assert "already trained for 2 steps" in capsys.readouterr().out
 
 
-def test_train_night_refuses_bad_input(town, tmp_path):
+def test_train_night_refuses_bad_input(town, tmp_path, capsys):
     root, day, night, day_run = town
     with pytest.raises(UserError, match="--adapt-stages '2,7'"):
         train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
@@ -82,15 +82,12 @@ def test_train_night_refuses_bad_input(town, tmp_path):
     with pytest.raises(UserError, match="no such traverse folder"):
         train_night.run(parse(train_night, "--day-model", day_run, "--night", tmp_path / "nowhere", "--day",
                               day.path, "--profile", "tiny", "--out", tmp_path / "z"))
-    with pytest.raises(UserError, match="--batch-size must be positive, got 0"):
-        train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
-                              "--profile", "tiny", "--batch-size", "0", "--out", tmp_path / "w"))
-    with pytest.raises(UserError, match="--learning-rate must be positive, got 0.0"):
-        train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
-                              "--profile", "tiny", "--learning-rate", "0", "--out", tmp_path / "v"))
-    with pytest.raises(UserError, match="--night-learning-rate must be positive, got -1.0"):
-        train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
-                              "--profile", "tiny", "--night-learning-rate", "-1", "--out", tmp_path / "u"))
+    for flag, value in (("--batch-size", "0"), ("--learning-rate", "0"), ("--night-learning-rate", "-1"),
+                        ("--steps", "nan")):
+        with pytest.raises(SystemExit) as exit_:
+            parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path, "--profile",
+                  "tiny", flag, value, "--out", tmp_path / "u")
+        assert exit_.value.code == 2 and f"argument {flag}: expected" in capsys.readouterr().err
     with pytest.raises(UserError, match=r"--betas must lie in \[0, 1\), got 0.5 1.0"):
         train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
                               "--profile", "tiny", "--betas", "0.5", "1", "--out", tmp_path / "t"))

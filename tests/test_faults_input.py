@@ -89,6 +89,13 @@ def test_matches_reader_round_trips_and_flags_any_corrupted_cell(tmp_path, seed)
      "--max-depth"),
     (adfa_main, ["export-gt", "--window-us", "-1"], "--window-us"),
     (adfa_main, ["predict", "--model", "m", "--images", "i", "--out", "o", "--batch-size", "0"], "--batch-size"),
+    (adfa_main, ["train-day", "--out", "r", "--batch-size", "0"], "--batch-size"),
+    (adfa_main, ["train-day", "--out", "r", "--learning-rate", "nan"], "--learning-rate"),
+    (adfa_main, ["train-day", "--out", "r", "--steps", "-3"], "--steps"),
+    (adfa_main, ["train-day", "--out", "r", "--val-every", "0"], "--val-every"),
+    (adfa_main, ["train-night", "--out", "r", "--night-learning-rate", "-1"], "--night-learning-rate"),
+    (adfa_main, ["train-cyclegan", "--out", "r", "--steps", "0"], "--steps"),
+    (vpr_main, ["train-baseline", "--method", "obj-c5", "--out", "r", "--steps", "0"], "--steps"),
 ])
 def test_numeric_arguments_out_of_range_exit_2_naming_the_flag(capsys, main, argv, flag):
     with pytest.raises(SystemExit) as exit_info:

@@ -9,6 +9,7 @@ HELP = ("train the day depth model (F_d, G_d and the pose network, or known pose
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.cli_tools import nonnegative_float, nonnegative_int, positive_float, positive_int
     from adfa.training.validation import add_validation_arguments
 
     parser.add_argument("--traverse", nargs="+", default=["day-train"], metavar="NAME",
@@ -16,21 +17,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", metavar="FILE", help="only the frames t listed in this split file")
     parser.add_argument("--crop", help="crop preset before resizing (adfa.data: centre, hood)")
     parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
-    parser.add_argument("--steps", type=int, help="override the profile's number of steps")
-    parser.add_argument("--size", type=int, nargs=2, metavar=("H", "W"),
+    parser.add_argument("--steps", type=positive_int, help="override the profile's number of steps")
+    parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"),
                         help="override the profile's network input size (multiples of 32)")
-    parser.add_argument("--batch-size", type=int, help="override the profile's batch size (all processes together)")
-    parser.add_argument("--learning-rate", type=float, help="override the profile's Adam learning rate")
-    parser.add_argument("--smoothness-weight", type=float,
+    parser.add_argument("--batch-size", type=positive_int,
+                        help="override the profile's batch size (all processes together)")
+    parser.add_argument("--learning-rate", type=positive_float, help="override the profile's Adam learning rate")
+    parser.add_argument("--smoothness-weight", type=nonnegative_float,
                         help="override the profile's edge-aware smoothness weight (Monodepth2: 1e-3)")
-    parser.add_argument("--pose-translation-scale", type=float,
+    parser.add_argument("--pose-translation-scale", type=positive_float,
                         help="override the profile's scale of the pose head's translation (Monodepth2: 0.01)")
     parser.add_argument("--pose-zero-init", action="store_true", default=None,
                         help="start the pose head's last layer at zero: training starts from no motion")
     parser.add_argument("--poses", choices=("posenet", "vo", "ins"),
                         help="the motion between frames: the pose network (Monodepth2, the paper; default except in "
                              "the demo profile) or the traverse's vo/vo.csv or gps/ins.csv (no pose network)")
-    parser.add_argument("--pose-unit", type=float, metavar="METRES", dest="pose_unit_m",
+    parser.add_argument("--pose-unit", type=positive_float, metavar="METRES", dest="pose_unit_m",
                         help="with known poses: metres per network depth unit (default 20)")
     parser.add_argument("--activation", choices=("elu", "leaky_relu"),
                         help="decoder activation: Monodepth2's elu (default) or the paper's leaky_relu")
@@ -38,8 +40,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="disparity range: Monodepth2's depths 0.1-100 (default) or the paper's 30%% of the width")
     parser.add_argument("--pretrained", metavar="FILE",
                         help="a local torchvision ResNet state_dict to start both encoders from")
-    parser.add_argument("--num-workers", type=int, help="data loading processes")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--num-workers", type=nonnegative_int, help="data loading processes")
+    parser.add_argument("--seed", type=nonnegative_int, default=0)
     parser.add_argument("--out", required=True, metavar="RUN", help="the day-depth run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     parser.add_argument("--device", default="cpu", help="cpu or cuda (under torchrun: each process its GPU)")

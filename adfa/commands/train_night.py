@@ -8,6 +8,7 @@ HELP = "train the night encoder F_n against per-stage PatchGAN discriminators (A
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.cli_tools import nonnegative_int, positive_float, positive_int
     from adfa.train_night.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
 
@@ -20,12 +21,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "F_n(night frame) to F_d(the same frame by day), with --day the night traverse's day "
                              "twin (adfa make-town --day-twins; e.g. --day night-train-by-day)")
     parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
-    parser.add_argument("--steps", type=int, help="override the profile's number of steps")
-    parser.add_argument("--batch-size", type=int, help="override the profile's batch size")
-    parser.add_argument("--learning-rate", type=float, dest="lr",
+    parser.add_argument("--steps", type=positive_int, help="override the profile's number of steps")
+    parser.add_argument("--batch-size", type=positive_int, help="override the profile's batch size")
+    parser.add_argument("--learning-rate", type=positive_float, dest="lr",
                         help="override Adam's rate for the discriminators, and for F_n unless "
                              "--night-learning-rate (paper: 1e-4)")
-    parser.add_argument("--night-learning-rate", type=float, dest="night_lr", metavar="LR",
+    parser.add_argument("--night-learning-rate", type=positive_float, dest="night_lr", metavar="LR",
                         help="override F_n's rate (default: the profile's, else --learning-rate)")
     parser.add_argument("--betas", type=float, nargs=2, metavar=("B1", "B2"),
                         help="override Adam's betas for F_n and the discriminators")
@@ -33,7 +34,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="mean (default) or the paper's sum of the losses over each D_i's patches")
     parser.add_argument("--adapt-bn", action="store_true",
                         help="F_n's BatchNorm follows the night batches (AdaBN-like); default: F_d's statistics")
-    parser.add_argument("--seed", type=int)
+    parser.add_argument("--seed", type=nonnegative_int)
     parser.add_argument("--out", required=True, metavar="RUN", help="the night-encoder run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -59,10 +60,6 @@ def run(args: argparse.Namespace) -> None:
                       night_lr=args.night_lr, betas=tuple(args.betas) if args.betas else None)
     if not all(0 <= b < 1 for b in config.betas):
         raise UserError(f"--betas must lie in [0, 1), got {' '.join(map(str, config.betas))}")
-    for name, flag in (("steps", "--steps"), ("batch_size", "--batch-size"), ("lr", "--learning-rate"),
-                       ("night_lr", "--night-learning-rate")):
-        if getattr(config, name) is not None and not getattr(config, name) > 0:
-            raise UserError(f"{flag} must be positive, got {getattr(config, name)}")
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
     run_dir = RunDir(args.out)
     held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size)

@@ -8,13 +8,14 @@ HELP = "train the CycleGAN night->day translator (baseline); the run predicts de
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.cli_tools import nonnegative_int, positive_int
     from adfa.train_night.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
 
     add_source_arguments(parser, "the day-depth run that turns translated images into depth (sets the image size)")
     parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
-    parser.add_argument("--steps", type=int, help="override the profile's number of steps")
-    parser.add_argument("--seed", type=int)
+    parser.add_argument("--steps", type=positive_int, help="override the profile's number of steps")
+    parser.add_argument("--seed", type=nonnegative_int)
     parser.add_argument("--out", required=True, metavar="RUN", help="the cyclegan run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -31,8 +32,6 @@ def run(args: argparse.Namespace) -> None:
     from baselines.cyclegan_train import CURVE_FILE, train_cyclegan
 
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, seed=args.seed)
-    if config.steps < 1:
-        raise UserError("--steps must be at least 1")
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
     height, width = sources.record["input_size"]
     if height % 4 or width % 4:

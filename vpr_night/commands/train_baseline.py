@@ -12,6 +12,7 @@ METHODS = ("nv", "obj-c5", "sem-c5")
 
 
 def configure(parser) -> None:
+    from adfa.cli_tools import positive_int
     from adfa.config import PROFILE_NAMES
 
     parser.add_argument("--method", required=True, choices=METHODS,
@@ -25,7 +26,7 @@ def configure(parser) -> None:
     parser.add_argument("--val-database", default="day-ref", metavar="NAME",
                         help="nv only: the held-out references the --val-traverse queries are matched against")
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
-    parser.add_argument("--steps", type=int, help="override the profile's steps (obj-c5, sem-c5)")
+    parser.add_argument("--steps", type=positive_int, help="override the profile's steps (obj-c5, sem-c5)")
     parser.add_argument("--vgg16", type=Path, help="nv: start from this torchvision VGG16 state_dict")
     parser.add_argument("--out", required=True, type=Path, help="the run folder (resumed when it exists)")
     parser.add_argument("--device", default="cpu")
@@ -82,9 +83,5 @@ def _train_supervised(args) -> Path:
 
 
 def run(args) -> None:
-    from adfa.cli_tools import UserError
-
-    if args.steps is not None and args.steps < 1:
-        raise UserError(f"--steps must be at least 1, got {args.steps}")
     path = _train_netvlad(args) if args.method == "nv" else _train_supervised(args)
     print(f"{args.method}: {path}\nuse it with: --weights {args.method}={path}")

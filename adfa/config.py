@@ -1,5 +1,5 @@
 """Named configuration profiles: `tiny` (tests, seconds), `demo` (a 2-core CPU, minutes), `reference` (a 2-core
-CPU, hours: trained until the networks learn, issue 13), `paper` (a GPU).
+CPU, hours: trained until the networks learn), `paper` (a GPU).
 
 Each concern defines a frozen dataclass and a dict of profiles; `select_profile` picks one with a clear
 error, `override` applies command-line values, `config_to_dict`/`config_from_dict` round-trip JSON.

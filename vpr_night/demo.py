@@ -29,7 +29,7 @@ _ESTIMATES = {
     "reference": {"town": 550, "train": 2100, "adapt": 1200, "cyclegan": 600, "baseline": 400, "eval": 120,
                   "vpr": 600},
 }
-# the reference study's weights, shipped in the repository (issue 13)
+# the reference study's weights, shipped in the repository
 SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
 # steps between held-out validations of the depth trainers
 VALIDATE_EVERY = {"tiny": 2, "demo": 100, "reference": 1000}

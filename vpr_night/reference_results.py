@@ -1,7 +1,7 @@
 """`docs/results/reference.json`: the reference study's numbers in one file the README, the report and checks
 read, built from a finished `vpr-night demo --profile reference` workdir.
 
-Schema (issue 13): town {profile, seed}; depth.night-test.ROW.{40,60}.{abs_rel, ...} for the rows of Table 1
+Schema: town {profile, seed}; depth.night-test.ROW.{40,60}.{abs_rel, ...} for the rows of Table 1
 (ROW one of DEPTH_ROWS) and depth.day-test."Monodepth2 (Day)"; vpr {radius_m, chance_r1, methods.METHOD
 {recall {1,5,10,20}, r1_ci95, r1_minus_md2_c5_ci95}} in percent; weights {md2-day, adfa}; and the targets
 with their values and whether each was met.
@@ -119,7 +119,7 @@ def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figu
     from adfa.evaluation.report import to_markdown
 
     night = result["depth"]["night-test"]
-    lines = ["# The reference study (issue 13)", "", f"Made by `{command}`; every number below is in "
+    lines = ["# The reference study", "", f"Made by `{command}`; every number below is in "
              "`reference.json` beside this file.", "", "## Targets", "", "| target | value | met |", "|---|---:|---|"]
     lines += [f"| {t['target']} | {t['value']} | {'yes' if t['met'] else 'no'} |" for t in result["targets"]]
     rows = [{"name": name, "results": caps, "reference": name in ("ceiling", "prior")} for name, caps in night.items()]

@@ -69,7 +69,7 @@ def _depth_section(workdir: Path) -> list[str]:
     shipped = [read_json(p) for p in sorted(depth.glob("shipped-*.json"))]
     if shipped:
         lines += ["### The shipped reference weights on this town", "",
-                  "Trained on the reference town (`weights/reference/`, issue 13), not on this one; beside the rows "
+                  "Trained on the reference town (`weights/reference/`), not on this one; beside the rows "
                   "above, which this demo trained from scratch in minutes:", "",
                   to_markdown([{**r, "name": f"{r['name']} on {r['traverse']}"} for r in shipped], bold_best=False)]
     ablation = depth / "ablation" / "table2.json"

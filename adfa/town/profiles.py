@@ -34,7 +34,7 @@ PROFILES: dict[str, TownConfig] = {
                        oncoming_interval_s=2.0),
     "demo": TownConfig(size=(128, 256), blocks=(9, 6), block_size=(60.0, 100.0), train_frames=1000,
                        test_frames=300, ref_frames=450, second_day_frames=500, night_test_split=200),
-    # issue 13's reference study, hours of the 2-core CPU: 8,000 training frames per domain on 8 x 11 junctions
+    # the reference study, hours of the 2-core CPU: 8,000 training frames per domain on 8 x 11 junctions
     # of the west half; 500 GT frames per test traverse and ~2.9 km of day-ref / night-query (>= 1,000 places
     # at 2 m) in the east half, which no training traverse enters
     "reference": TownConfig(size=(128, 256), blocks=(16, 10), block_size=(60.0, 100.0), train_frames=8000,

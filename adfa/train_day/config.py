@@ -93,7 +93,7 @@ PROFILES = {
     # motion) in units of 20 m: 0.19 on day-test; it also drops the Pose-Net's compute (docs/results/day-depth.md)
     "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, poses="vo", pose_unit_m=20.0,
                            log_every=10, checkpoint_every=50),
-    # the reference study (issue 13; docs/results/reference-settings.md has the measurements): 64x128 (a perfect
+    # the reference study (docs/results/reference-settings.md has the measurements): 64x128 (a perfect
     # depth map loses only 0.015 Abs Rel to this resolution), Adam 3e-4 (day-test 0.143 after 4,000 samples
     # against 0.174 at 1e-4 and 0.153 at 6e-4), 6,000 steps of 8 (48k samples, ~35 min on the 2-core CPU)
     "reference": TrainDayConfig(height=64, width=128, batch_size=8, steps=6000, learning_rate=3e-4, poses="vo",

@@ -13,7 +13,7 @@ def configure(parser) -> None:
 
     parser.add_argument("--profile", default="demo", choices=PROFILES,
                         help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models, 15 minutes; "
-                             "reference: the reference study (issue 13), hours, always --full")
+                             "reference: the reference study, hours, always --full")
     parser.add_argument("--workdir", type=Path, help="where runs, tables and pictures go (default: runs/<profile>)")
     parser.add_argument("--full", action="store_true",
                         help="also the stage ablation (Table 2) and the other-town ADFA row of Table 1")

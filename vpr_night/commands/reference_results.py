@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-HELP = "reference.json and reference.md (issue 13's tables, figures, targets) from a reference demo's workdir"
+HELP = "reference.json and reference.md (the reference study's tables, figures, targets) from its demo workdir"
 
 
 def configure(parser) -> None:

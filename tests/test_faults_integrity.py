@@ -14,7 +14,7 @@ from vpr_night.confs import make_extractor
 from vpr_night.extractors import Context
 from vpr_night.index import IndexParams, build_index, save_index
 from vpr_night.indexing import build_method_index, open_method_index
-from vpr_night.store import compute_cached
+from vpr_night.store import compute_cached, load_descriptors
 
 PATTERN = torch.full((64,), 1234.5)
 
@@ -45,6 +45,32 @@ def test_a_checkpoint_of_a_version_without_digests_still_loads(tmp_path):
     torch.save({"kind": "day-depth", "meta_json": "{}", "state": {"w": PATTERN}}, tmp_path / "old.pt")
     assert torch.equal(load_checkpoint(tmp_path / "old.pt", "day-depth")[0]["w"], PATTERN)
 
+
+@pytest.mark.parametrize("mmap", [False, True])
+def test_a_descriptor_cache_with_overwritten_bytes_is_refused(tmp_path, mmap):
+    descriptors = np.arange(24, dtype=np.float32).reshape(6, 4)
+    compute_cached(tmp_path, {"model": {}}, 6, lambda start: iter([descriptors[start:]]), {}, log=lambda _: None)
+    assert np.array_equal(load_descriptors(tmp_path, mmap=mmap)[0], descriptors)
+    path = tmp_path / "descriptors.npy"
+    data = bytearray(path.read_bytes())
+    data[-4:] = np.float32(-1.0).tobytes()  # same size, same header: only the digest tells
+    path.write_bytes(bytes(data))
+    with pytest.raises(UserError, match="descriptors.npy: damaged descriptors .*sha256 recorded in descriptors.json"):
+        load_descriptors(tmp_path, mmap=mmap)
+    calls = []
+    with pytest.raises(UserError, match="damaged descriptors"):  # the cache is not silently reused either
+        compute_cached(tmp_path, {"model": {}}, 6, lambda start: calls.append(start) or iter([]), {},
+                       log=lambda _: None)
+    assert calls == []
+
+
+def test_a_descriptor_cache_of_a_version_without_digests_still_loads(tmp_path):
+    descriptors = np.ones((3, 2), dtype=np.float32)
+    compute_cached(tmp_path, {"model": {}}, 3, lambda start: iter([descriptors[start:]]), {}, log=lambda _: None)
+    info = read_json(tmp_path / "descriptors.json")
+    del info["sha256"]
+    write_json(tmp_path / "descriptors.json", info)
+    assert np.array_equal(load_descriptors(tmp_path)[0], descriptors)
 
 @pytest.fixture
 def index_folder(tmp_path):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from adfa.cli_tools import UserError
+from adfa.fileio import read_json, write_json
 from vpr_night.matches import COLUMNS, error_matrix, matches_table, read_matches
 from vpr_night.recall import recall_at_n, recall_curve
 from vpr_night.store import compute_cached, load_descriptors
@@ -71,5 +72,10 @@ def test_descriptor_cache_reuses_recomputes_and_resumes(tmp_path):
     assert calls == [0, 2, 4] and out.dtype == np.float16 and "stale (model changed)" in logs[-1]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["descriptors.json", "descriptors.npy"]
     np.save(tmp_path / "descriptors.npy", data[:3])
+    with pytest.raises(UserError, match="descriptors.npy: damaged descriptors"):
+        load_descriptors(tmp_path)
+    info = read_json(tmp_path / "descriptors.json")
+    del info["sha256"]  # a cache of a version without digests: the shape check still names the file
+    write_json(tmp_path / "descriptors.json", info)
     with pytest.raises(UserError, match=r"descriptors.npy: holds \(3, 2\), but descriptors.json says 6 x 2"):
         load_descriptors(tmp_path)

@@ -3,7 +3,9 @@
 The key is a hash of everything the descriptors depend on: the method's configuration and weights, the
 images (content hashes) and the preprocessing. `compute_cached` reuses the file when the key matches,
 recomputes (saying why) when it does not, and resumes an interrupted extraction from its partial file.
-Large files are written and read memory-mapped, so a database need not fit in RAM.
+Large files are written and read memory-mapped, so a database need not fit in RAM. `descriptors.json`
+records the sha256 of `descriptors.npy`, verified on every load (caches made before it was recorded load
+unchecked).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from adfa.cli_tools import UserError
-from adfa.fileio import read_json, write_json
+from adfa.fileio import file_sha256, read_json, write_json
 
 MMAP_BYTES = 256 << 20
 DTYPES = {"float32": np.float32, "float16": np.float16}
@@ -45,6 +47,9 @@ def load_descriptors(folder: str | Path, mmap: bool | None = None) -> tuple[np.n
     path = folder / "descriptors.npy"
     if not path.is_file():
         raise UserError(f"{path}: descriptors missing (rerun the command that made {folder})")
+    if "sha256" in meta and file_sha256(path) != meta["sha256"]:
+        raise UserError(f"{path}: damaged descriptors (its contents disagree with the sha256 recorded in "
+                        f"descriptors.json; delete {folder} and rerun the command that made it)")
     try:
         mmap = path.stat().st_size > MMAP_BYTES if mmap is None else mmap
         array = np.load(path, mmap_mode="r" if mmap else None)
@@ -98,6 +103,7 @@ def compute_cached(folder: str | Path, parts: dict[str, Any], count: int,
     dim = out.shape[1]
     del out
     os.replace(partial, final)
-    write_json(info_path, {**meta, "parts": parts, "key": key, "dtype": dtype, "count": count, "dim": dim})
+    write_json(info_path, {**meta, "parts": parts, "key": key, "dtype": dtype, "count": count, "dim": dim,
+                           "sha256": file_sha256(final)})
     partial_info.unlink(missing_ok=True)
     return load_descriptors(folder)

@@ -6,6 +6,7 @@ from test_data_fixtures import UTM, Path2D, frame_colour, write_traverse
 
 from adfa.cli_tools import UserError
 from adfa.data import Traverse
+from adfa.data.bad_input import skip_summary
 from adfa.data.images import adjust_intrinsics, crop_box, demosaic
 from adfa.data.poses import interpolate_poses, se3_matrices
 from adfa.se3 import build_se3_transform
@@ -184,12 +185,19 @@ def test_bad_frames_are_named_or_skipped(tmp_path):
     assert list(trav.timestamps) == [stamps[0], *stamps[3:]]
     assert trav.skipped == [(stamps[1], f"{left / f'{stamps[1]}.png'}: image listed but missing"),
                             (stamps[2], f"{left / f'{stamps[2]}.png'}: truncated PNG (no IEND chunk)")]
-    # Whole-looking but corrupt inside: found when decoded.
-    data = bytearray((left / f"{stamps[3]}.png").read_bytes())
+    assert skip_summary([trav.problems]) == "skipped 2 frames: 1 image listed but missing, 1 truncated PNG"
+    # Whole-looking but corrupt inside: found when loaded, or on opening under skip_bad (which decodes all)
+    folder, stamps, _, _ = write_traverse(tmp_path / "u", n=3)
+    corrupt = folder / "stereo" / "left" / f"{stamps[1]}.png"
+    data = bytearray(corrupt.read_bytes())
     data[40:60] = b"\x00" * 20
-    (left / f"{stamps[3]}.png").write_bytes(bytes(data))
-    with pytest.raises(UserError, match=f"{stamps[3]}.png: corrupt PNG"):
-        Traverse(folder, skip_bad=True).load_image(1)
+    corrupt.write_bytes(bytes(data))
+    with pytest.raises(UserError, match=f"{corrupt}: corrupt PNG .could not be decoded. .pass --skip-bad"):
+        Traverse(folder, skip_bad=False).load_image(1)
+    trav = Traverse(folder, skip_bad=True)
+    assert list(trav.timestamps) == [stamps[0], stamps[2]]
+    assert trav.skipped == [(stamps[1], f"{corrupt}: corrupt PNG (could not be decoded)")]
+    assert skip_summary([trav.problems]) == "skipped 1 frame: 1 undecodable PNG"
 
 
 def test_bad_timestamps_file(tmp_path):

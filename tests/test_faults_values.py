@@ -9,6 +9,7 @@ from test_data_fixtures import write_traverse
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError
 from adfa.data import Traverse
+from adfa.data.bad_input import skip_summary
 from adfa.evaluation.evaluate import evaluate_depths
 from adfa.evaluation.protocols import get_protocol
 
@@ -49,6 +50,15 @@ def test_an_image_of_another_size_is_an_error_naming_it(odd_sized):
         Traverse(folder)
     skipping = Traverse(folder, skip_bad=True)
     assert stamps[2] not in skipping.timestamps and skipping.skipped[0][0] == stamps[2]
+    assert skip_summary([skipping.problems]) == "skipped 1 frame: 1 of another size"
+
+
+def test_an_image_of_another_size_is_resized_only_when_asked(odd_sized):
+    folder, stamps, odd = odd_sized
+    resizing = Traverse(folder, resize_odd_frames=True)
+    assert len(resizing) == 5 and resizing.image_size == (24, 32)
+    assert resizing.load_image(2).shape == (24, 32, 3) and resizing.load_image(1).shape == (24, 32, 3)
+    assert resizing.load_image(2, size=(12, 16)).shape == (12, 16, 3)
 
 
 def test_export_gt_checks_every_images_size_and_reports_what_it_skipped(odd_sized, tmp_path, capsys):
@@ -57,8 +67,10 @@ def test_export_gt_checks_every_images_size_and_reports_what_it_skipped(odd_size
     assert adfa_main(["export-gt", "--traverse", str(folder), "--out", str(out)]) == 2
     assert f"{odd}: 30x40 image" in capsys.readouterr().err and not out.exists()
     assert adfa_main(["export-gt", "--traverse", str(folder), "--out", str(out), "--skip-bad"]) == 0
-    assert "skipped 1 bad frames" in capsys.readouterr().out
+    assert capsys.readouterr().out.rstrip().endswith("skipped 1 frame: 1 of another size")
     assert len(np.load(out)["timestamps"]) == 4
+    assert adfa_main(["export-gt", "--traverse", str(folder), "--out", str(out), "--resize-odd-frames"]) == 0
+    assert len(np.load(out)["timestamps"]) == 5
 
 
 def test_skip_bad_is_suggested_only_where_the_command_has_it(tmp_path):

@@ -9,6 +9,7 @@ HELP = "export ground-truth depth (depth/ or accumulated lms_front scans) to an 
 
 def configure(parser) -> None:
     from adfa.cli_tools import positive_float, positive_int
+    from adfa.data.bad_input import add_frame_flags
     from adfa.locks import add_wait_flag
     parser.add_argument("--traverse", default="night-test",
                         help="traverse folder, or a night-town traverse name (made on first use)")
@@ -43,7 +44,7 @@ def configure(parser) -> None:
                         help="report how well the exported GT agrees with depth/ (night town)")
     parser.add_argument("--camera-models", help="RobotCar SDK models folder (intrinsics, undistortion)")
     parser.add_argument("--extrinsics", help="RobotCar SDK extrinsics folder; default the RobotCar values")
-    parser.add_argument("--skip-bad", action="store_true", help="skip bad frames and report them")
+    add_frame_flags(parser)
     parser.add_argument("--out", default="gt_depths.npz", help="output .npz")
     add_wait_flag(parser)
 
@@ -51,6 +52,7 @@ def configure(parser) -> None:
 def run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.data import Traverse, read_split, resolve_traverse
+    from adfa.data.bad_input import skip_summary
     from adfa.data.ground_truth import export_gt
 
     visibility = None
@@ -62,11 +64,9 @@ def run(args) -> None:
     elif hasattr(args, "visibility_kernel") or hasattr(args, "visibility_margin"):
         raise UserError("--visibility-kernel and --visibility-margin need --visibility-filter")
     traverse = Traverse(resolve_traverse(args.traverse, args.profile), camera_models=args.camera_models,
-                        skip_bad=args.skip_bad)
+                        skip_bad=args.skip_bad, resize_odd_frames=args.resize_odd_frames)
     for stamp, reason in traverse.skipped:
         print(f"skipped {stamp}: {reason}")
-    if traverse.skipped:
-        print(f"skipped {len(traverse.skipped)} bad frames or rows")
     stamps = None
     if args.split:
         stamps = read_split(args.split)
@@ -90,3 +90,5 @@ def run(args) -> None:
     if args.compare_depth:
         print(f"agreement with depth/: {100 * summary['within_2pct']:.1f}% of covered pixels within 2%, "
               f"{100 * summary['within_5pct']:.1f}% within 5%")
+    if args.skip_bad:
+        print(skip_summary([traverse.problems]))

@@ -2,9 +2,11 @@
 
     stereo.timestamps, stereo/left/<ts>.png, gps/ins.csv, [vo/vo.csv, traverse.json, depth/<ts>.npy]
 
-Frames whose image is missing or truncated, or which lie outside the INS coverage or in a gap between INS
-rows longer than `ins_tolerance_us`, are errors naming the file and line, or, with `skip_bad`, left out and
-listed in `.skipped`.
+Frames whose image is missing, truncated or of another size than the traverse's (`traverse.json`'s, else the
+first image's; with `resize_odd_frames` such images are resized to it on loading), or which lie outside the
+INS coverage or in a gap between INS rows longer than `ins_tolerance_us`, are errors naming the file and line,
+or, with `skip_bad`, left out and listed in `.skipped` (counted by kind in `.problems`). Under `skip_bad` every
+image is also decoded on opening, so that an undecodable one is left out too rather than failing a later load.
 """
 
 from __future__ import annotations
@@ -37,32 +39,29 @@ class Traverse:
     """A traverse folder; frames are indexed 0..N-1 in timestamp order."""
 
     def __init__(self, path: str | Path, camera_models: str | Path | None = None, skip_bad: bool | None = None, *,
-                 camera: str = "stereo/left", ins_tolerance_us: int = DEFAULT_INS_TOLERANCE_US):
+                 camera: str = "stereo/left", ins_tolerance_us: int = DEFAULT_INS_TOLERANCE_US,
+                 resize_odd_frames: bool = False):
         self.path = Path(path)
         if not self.path.is_dir():
             raise UserError(f"{self.path}: traverse folder not found")
         self.name = self.path.name
         self.camera = camera
         self.skip_bad = skip_bad
+        self.resize_odd_frames = resize_odd_frames
         self.bayer_pattern = "gbrg" if camera.startswith("stereo") else "rggb"
         self.camera_model = camera_model_for(camera_models or camera_models_dir(), camera)
         info_path = self.path / "traverse.json"
         self.info = read_json(info_path) if info_path.exists() else None
-        problems = Problems(skip_bad)
+        self.problems = problems = Problems(skip_bad)
         sensor = camera.split("/")[0]
         stamps, chunks = read_timestamps(self.path / f"{sensor}.timestamps", problems)
         whole = np.ones(len(stamps), dtype=bool)
+        paths = [self.image_path(stamp) for stamp in stamps]
         declared = tuple(self.info["size"]) if self.info and "size" in self.info else None
-        for i, stamp in enumerate(stamps):
-            image = self.image_path(stamp)
-            problem = png_problem(image)
-            if problem is None:
-                declared = declared or png_size(image)
-                if png_size(image) != declared:
-                    problem = (f"{'x'.join(map(str, png_size(image)))} image; the traverse's images are "
-                               f"{'x'.join(map(str, declared))} (H x W)")
-            if problem:
-                problems.report(stamp, f"{image}: {problem}")
+        self.image_size = declared or next((png_size(p) for p in paths if png_problem(p) is None), None)
+        for i, (stamp, image) in enumerate(zip(stamps, paths, strict=True)):
+            if problem := self._image_problem(image):
+                problems.report(stamp, *problem)
                 whole[i] = False
         stamps, chunks = stamps[whole], chunks[whole]
         ins_path = self.path / "gps" / "ins.csv"
@@ -98,21 +97,40 @@ class Traverse:
                             f"({len(missing)} such)")
         return found
 
-    @cached_property
-    def image_size(self) -> tuple[int, int]:
-        """(H, W) of the stored images (every one has it: checked on opening), from the first PNG's header."""
-        return png_size(self.image_path(self.timestamps[0]))
+    def _image_problem(self, path: Path) -> tuple[str, str] | None:
+        """(reason, kind) of what is wrong with the image at `path`, or None; decodes it under `skip_bad`."""
+        if problem := png_problem(path):
+            return f"{path}: {problem}", problem.split(" (")[0]
+        if png_size(path) != self.image_size and not self.resize_odd_frames:
+            return (f"{path}: {'x'.join(map(str, png_size(path)))} image; the traverse's images are "
+                    f"{'x'.join(map(str, self.image_size))} (H x W; --resize-odd-frames resizes such frames)",
+                    "of another size")
+        if self.skip_bad:
+            try:
+                self._read(path)
+            except UserError as err:
+                return str(err), "undecodable PNG"
+        return None
+
+    def _read(self, path: Path) -> np.ndarray:
+        image = read_png(path)
+        if image.dtype != np.uint8:
+            raise UserError(f"{path}: {image.dtype} PNG; expected 8-bit")
+        return image
 
     def load_image(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None,
                    resize: str = "area") -> np.ndarray:
         """Frame i as uint8 HxWx3 RGB: demosaiced if Bayer, undistorted if a camera model was given, then
         cropped (`crop` preset of `images.CROPS`) and resized to `size` (H, W) with the `resize` filter."""
         path = self.image_path(self.timestamps[i])
-        image = read_png(path)
-        if image.dtype != np.uint8:
-            raise UserError(f"{path}: {image.dtype} PNG; expected 8-bit")
+        try:
+            image = self._read(path)
+        except UserError as err:  # suggests --skip-bad where the command has it and it was not given
+            Problems(None if self.skip_bad else self.skip_bad).report(-1, str(err))
         if image.ndim == 2:
             image = demosaic(image, self.bayer_pattern)
+        if image.shape[:2] != self.image_size:  # only with resize_odd_frames: checked on opening
+            image = crop_and_resize(image, (0, image.shape[0], 0, image.shape[1]), self.image_size, resize)
         if self.camera_model is not None:
             image = self.camera_model.undistort(image)
         image = np.clip(image, 0, 255).astype(np.uint8)  # the SDK's astype(uint8) truncates the same way
@@ -189,12 +207,13 @@ class Traverse:
         for i, stamp in enumerate(stamps):
             if stamp < ins_stamps[0] or stamp > ins_stamps[-1]:
                 problems.report(stamp, f"{ins_path}: frame {stamp} lies outside the INS coverage "
-                                       f"{ins_stamps[0]}..{ins_stamps[-1]}")
+                                       f"{ins_stamps[0]}..{ins_stamps[-1]}", "outside the INS coverage")
                 covered[i] = False
             elif ins_stamps[upper[i]] != stamp and ins_stamps[upper[i]] - ins_stamps[upper[i] - 1] > tolerance_us:
                 gap = (ins_stamps[upper[i]] - ins_stamps[upper[i] - 1]) / 1e6
                 problems.report(stamp, f"{ins_path}: line {self._ins_lines[upper[i]]}: frame {stamp} falls in a "
-                                       f"{gap:.3f} s gap between INS rows (tolerance {tolerance_us / 1e6:g} s)")
+                                       f"{gap:.3f} s gap between INS rows (tolerance {tolerance_us / 1e6:g} s)",
+                                "in an INS gap")
                 covered[i] = False
         return covered
 

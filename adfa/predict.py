@@ -79,15 +79,6 @@ def predict_traverse(predictor: Any, traverse: Any, timestamps: Sequence[int] | 
     return out
 
 
-def predict_run(run: str | os.PathLike, traverse: str, timestamps: Sequence[int] | None = None,
-                profile: str | None = None, device: str = "cpu", batch_size: int = 8,
-                progress: bool = True) -> np.ndarray:
-    """`predict_traverse` of the run folder `run` on the traverse named `traverse` (a night-town name of
-    `profile`, default the run's own profile, or a folder)."""
-    traverse_ = open_traverse(traverse, profile or run_profile(run))
-    return predict_traverse(load_model(run, device), traverse_, timestamps, batch_size, progress)
-
-
 def colorize_depth(depth: np.ndarray) -> np.ndarray:
     """H x W x 3 uint8 RGB of the disparity 1 / depth in magma, normalised from its minimum to its 95th
     percentile (Monodepth2's test_simple.py), so near is bright and far is dark."""
@@ -152,11 +143,12 @@ def load_model(run: str | os.PathLike, device: str) -> Any:
     return load_predictor(Path(run), device)
 
 
-def open_traverse(name: str, profile: str) -> Any:
-    """The traverse called `name` (a night-town traverse name or a folder) for `profile`."""
+def open_traverse(name: str, profile: str, **options: Any) -> Any:
+    """The traverse called `name` (a night-town traverse name or a folder) for `profile`, opened with the
+    `Traverse` keywords `options` (`adfa.data.bad_input.frame_options`)."""
     from adfa.data import Traverse, resolve_traverse
 
-    return Traverse(resolve_traverse(name, profile))
+    return Traverse(resolve_traverse(name, profile), **options)
 
 
 def run_profile(run: str | os.PathLike) -> str:

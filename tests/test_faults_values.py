@@ -12,6 +12,7 @@ from adfa.data import Traverse
 from adfa.data.bad_input import skip_summary
 from adfa.evaluation.evaluate import evaluate_depths
 from adfa.evaluation.protocols import get_protocol
+from vpr_night.cli import main as vpr_main
 
 GT = np.array([[[2, 4, 8, 16, 30, 0, -5]]], dtype=np.float32)
 PRED = np.array([[[1, 2, 6, 10, 20, 3, 3]]], dtype=np.float32)
@@ -81,3 +82,15 @@ def test_skip_bad_is_suggested_only_where_the_command_has_it(tmp_path):
     assert "--skip-bad" not in str(without_flag.value)
     with pytest.raises(UserError, match="pass --skip-bad"):
         Traverse(folder, skip_bad=False)
+
+
+@pytest.mark.parametrize(("main", "command"), [
+    (adfa_main, "export-gt"), (adfa_main, "predict"), (adfa_main, "eval-depth"), (adfa_main, "train-day"),
+    (adfa_main, "train-night"), (adfa_main, "ablate-stages"), (vpr_main, "index"), (vpr_main, "query"),
+    (vpr_main, "export-vpr-folder"), (adfa_main, "train-cyclegan"),
+])
+def test_every_command_reading_traverses_has_the_frame_flags(main, command, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--skip-bad" in text and "--resize-odd-frames" in text

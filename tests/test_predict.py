@@ -79,7 +79,7 @@ def test_colour_map_shows_near_as_bright():
 
 def _args(**values):
     defaults = dict(batch_size=2, device="cpu", profile=None, overwrite=False, images=None, gps=None, traverse=None,
-                    wait=False)
+                    wait=False, skip_bad=False, resize_odd_frames=False)
     return argparse.Namespace(**{**defaults, **values})
 
 
@@ -120,6 +120,20 @@ def test_predict_command_on_a_traverse_names_files_by_timestamp(tmp_path, monkey
     assert depth.shape == (8, 16)  # the traverse's image size, not the network's
     np.testing.assert_allclose(depth, expected_depth(2), rtol=1e-5)
 
+
+
+def test_predict_on_a_traverse_skips_an_undecodable_image_with_skip_bad(tmp_path, monkeypatch, grey_traverse, capsys):
+    monkeypatch.setattr(p, "load_model", lambda run, device: FakePredictor())
+    corrupt = grey_traverse.path / "stereo" / "left" / "200.png"
+    data = bytearray(corrupt.read_bytes())
+    data[40:60] = b"\x00" * 20  # signature and IEND intact: only decoding finds it
+    corrupt.write_bytes(bytes(data))
+    out = tmp_path / "out"
+    with pytest.raises(UserError, match="200.png: corrupt PNG .could not be decoded. .pass --skip-bad"):
+        predict_cmd.run(_args(model="run", traverse=str(grey_traverse.path), out=str(out), profile="tiny"))
+    predict_cmd.run(_args(model="run", traverse=str(grey_traverse.path), out=str(out), profile="tiny", skip_bad=True))
+    assert sorted(f.name for f in out.glob("*.npy")) == ["100.npy", "300.npy"]
+    assert capsys.readouterr().out.rstrip().endswith("skipped 1 frame: 1 undecodable PNG")
 
 def test_predict_refuses_bad_folders(tmp_path, monkeypatch):
     monkeypatch.setattr(p, "load_model", lambda run, device: FakePredictor())

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.data.bad_input import Problems
 
 ALIASES = {
     "nighttown": {"day": "day-ref", "night": "night-query"},
@@ -28,7 +29,7 @@ class Frames:
     """N frames: timestamps (us), positions (N, 2: UTM northing, easting, metres), and an image loader
     `load(i, (H, W) or None for the stored size) -> uint8 HxWx3` for frame i of this set. `source` says where
     they come from; `zone` is the UTM zone of the positions ("30U") and `images` the frames' image files,
-    where known."""
+    where known; `problems` what the traverse left out under --skip-bad."""
 
     name: str
     source: str
@@ -38,6 +39,7 @@ class Frames:
     digest: Callable[[], str]
     zone: str | None = None
     images: list[str] | None = None
+    problems: Problems | None = None
 
     def __post_init__(self):
         if len(self.timestamps) == 0:
@@ -92,11 +94,12 @@ def traverse_folder(traverse: str, dataset: str = "nighttown", data_root: str | 
 
 
 def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | None = None,
-                    skip_bad: bool = False, camera_models: str | Path | None = None) -> Frames:
+                    skip_bad: bool = False, camera_models: str | Path | None = None,
+                    resize_odd_frames: bool = False) -> Frames:
     """Frames of a RobotCar-layout traverse, sampled about every `spacing_m` metres (of the first N)."""
     from adfa.data import Traverse, sample_by_distance
 
-    traverse = Traverse(folder, camera_models=camera_models, skip_bad=skip_bad)
+    traverse = Traverse(folder, camera_models=camera_models, skip_bad=skip_bad, resize_odd_frames=resize_odd_frames)
     positions = traverse.gps_positions()
     keep = sample_by_distance(positions, spacing_m=spacing_m, first_n=first_n)
     stamps = traverse.timestamps[keep]
@@ -108,7 +111,7 @@ def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | N
 
     return Frames(traverse.name, str(traverse.path), stamps, positions[keep], load,
                   lambda: files_digest(paths, str(camera_models)), zone=str(traverse.ins["utm_zone"].iloc[0]),
-                  images=[str(p.relative_to(traverse.path)) for p in paths])
+                  images=[str(p.relative_to(traverse.path)) for p in paths], problems=traverse.problems)
 
 
 def image_folder_frames(images: str | Path, gps: str | Path, spacing_m: float = 2.0,

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from adfa.cli_tools import UserError, positive_float, positive_int
 from adfa.config import PROFILE_NAMES, override, select_profile
+from adfa.data.bad_input import add_frame_flags, skip_summary
 from adfa.locks import add_wait_flag
 from vpr_night.config import PROFILES, VPRConfig
 from vpr_night.confs import confs
@@ -32,7 +33,7 @@ def add_source(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gps", type=Path, metavar="CSV",
                         help="the image folder's GPS table: image,latitude,longitude[,timestamp]")
     parser.add_argument("--camera-models", type=Path, help="RobotCar SDK camera models, to undistort")
-    parser.add_argument("--skip-bad", action="store_true", help="skip bad frames instead of stopping")
+    add_frame_flags(parser)
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
     parser.add_argument("--spacing", type=positive_float, help="GPS sampling distance in metres (profile: 2; not for "
                                                       "vpr-folder, whose images are all kept)")
@@ -113,7 +114,14 @@ def traverse_frames_for(args, traverse: str, config: VPRConfig):
 
     dataset, root = (args.dataset, args.data_root) if args.dataset in ALIASES else ("nighttown", None)
     folder = traverse_folder(traverse, dataset, root, args.profile)
-    return traverse_frames(folder, config.spacing_m, config.first_n, args.skip_bad, args.camera_models)
+    return traverse_frames(folder, config.spacing_m, config.first_n, args.skip_bad, args.camera_models,
+                           args.resize_odd_frames)
+
+
+def report_skipped(args, frames) -> None:
+    """With --skip-bad, the one-line summary of what the frames' traverse left out."""
+    if args.skip_bad and frames.problems is not None:
+        print(skip_summary([frames.problems]))
 
 
 def context(args, config: VPRConfig):

@@ -39,6 +39,7 @@ def run(args: argparse.Namespace) -> None:
 
     from adfa.cli_tools import UserError
     from adfa.config import override, select_profile
+    from adfa.data.bad_input import frame_options, skip_summary
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import to_markdown
     from adfa.runs import RunDir
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     test = open_test_set(args.test, args.profile, args.gt_depths, out)  # fail early on a bad test set
-    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
+    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
     protocol = get_protocol(args.protocol)
     rows = []
     for name, folder, stages in VARIANTS:
@@ -70,3 +71,5 @@ def run(args: argparse.Namespace) -> None:
     written = write_tables(rows, out, "table2")
     print(to_markdown(rows))
     print("wrote " + ", ".join(str(p) for p in written))
+    if args.skip_bad:
+        print(skip_summary(sources.problems))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ HELP = "evaluate depth against ground truth (abs_rel ... a3, median scaling, per
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import positive_float, positive_int
+    from adfa.data.bad_input import add_frame_flags
     from adfa.evaluation.protocols import PROTOCOLS
 
     source = parser.add_mutually_exclusive_group(required=True)
@@ -33,6 +35,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-size", type=positive_int, default=8)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
     parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
+    add_frame_flags(parser)  # for the traverse of --model: GT frames it leaves out are not evaluated
 
 
 def summary_lines(result: dict) -> list[str]:
@@ -61,11 +64,16 @@ def run(args: argparse.Namespace) -> None:
 
     gt = load_gt_depths(args.gt_depths)
     if args.model:
-        from adfa.predict import predict_run
+        from adfa.data.bad_input import frame_options, skip_summary
+        from adfa.predict import load_model, open_traverse, predict_traverse, run_profile
 
         if not args.traverse:
             raise UserError("--model needs --traverse (the traverse the GT frames come from)")
-        pred = predict_run(args.model, args.traverse, gt.timestamps, args.profile, args.device, args.batch_size)
+        traverse = open_traverse(args.traverse, args.profile or run_profile(args.model), **frame_options(args))
+        if args.skip_bad:
+            keep = np.isin(gt.timestamps, traverse.timestamps)
+            gt = dataclasses.replace(gt, depth=gt.depth[keep], timestamps=gt.timestamps[keep])
+        pred = predict_traverse(load_model(args.model, args.device), traverse, gt.timestamps, args.batch_size)
         what = f"{args.model} on {args.traverse} vs {gt.path}"
     elif args.prior:
         from adfa.evaluation.prior import median_depth_prior
@@ -87,3 +95,5 @@ def run(args: argparse.Namespace) -> None:
     print("\n".join(summary_lines(result)))
     if args.json:
         write_json(args.json, result)
+    if args.model and args.skip_bad:
+        print(skip_summary([traverse.problems]))

@@ -10,6 +10,7 @@ HELP = "predict depth (.npy metres + magma PNG per image, at the image's size) w
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import positive_int
+    from adfa.data.bad_input import add_frame_flags
     from adfa.locks import add_wait_flag
 
     parser.add_argument("--model", required=True, metavar="RUN", help="a depth run folder (day, ADFA or CycleGAN)")
@@ -24,6 +25,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
     parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
     parser.add_argument("--overwrite", action="store_true", help="predict again images already in --out")
+    add_frame_flags(parser)  # for --traverse
     add_wait_flag(parser)
 
 
@@ -44,6 +46,7 @@ def image_folder(images: str, gps: str | None) -> tuple[list[Path], list[str]]:
 def run(args: argparse.Namespace) -> None:
     import adfa.predict as p
     from adfa.cli_tools import UserError
+    from adfa.data.bad_input import frame_options, skip_summary
     from adfa.data.image_files import read_image
     from adfa.locks import locked
 
@@ -58,7 +61,7 @@ def run(args: argparse.Namespace) -> None:
         def load(i):
             return read_image(paths[i], size, resize)
     else:
-        traverse = p.open_traverse(args.traverse, args.profile or p.run_profile(args.model))
+        traverse = p.open_traverse(args.traverse, args.profile or p.run_profile(args.model), **frame_options(args))
         stems = [str(int(t)) for t in traverse.timestamps]
         source = str(getattr(traverse, "path", args.traverse))
 
@@ -69,3 +72,5 @@ def run(args: argparse.Namespace) -> None:
                                        "input_size": list(size)}, args.overwrite)
         done = p.predict_to_folder(predictor, stems, load, args.out, args.batch_size, args.overwrite)
     print(f"adfa predict: {done} images predicted, {len(stems) - done} already in {args.out}")
+    if args.traverse and args.skip_bad:
+        print(skip_summary([traverse.problems]))

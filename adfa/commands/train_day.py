@@ -10,6 +10,7 @@ HELP = ("train the day depth model (F_d, G_d and the pose network, or known pose
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import nonnegative_float, nonnegative_int, positive_float, positive_int
+    from adfa.data.bad_input import add_frame_flags
     from adfa.training.validation import add_validation_arguments
 
     parser.add_argument("--traverse", nargs="+", default=["day-train"], metavar="NAME",
@@ -46,11 +47,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     parser.add_argument("--device", default="cpu", help="cpu or cuda (under torchrun: each process its GPU)")
     add_validation_arguments(parser, "day-test")
+    add_frame_flags(parser)
 
 
 def run(args: argparse.Namespace) -> None:
     from adfa.config import override, select_profile
-    from adfa.data import TripletDataset, read_split, resolve_traverse
+    from adfa.data import Traverse, TripletDataset, read_split, resolve_traverse
+    from adfa.data.bad_input import frame_options, skip_summary
     from adfa.runs import RunDir
     from adfa.train_day.config import PROFILES
     from adfa.train_day.distributed import on_main, setup, teardown
@@ -70,7 +73,8 @@ def run(args: argparse.Namespace) -> None:
         # rank 0 first: a night-town name makes the town on first use, once
         folders = on_main(ctx, lambda: [resolve_traverse(t, args.profile) for t in args.traverse])
         stamps = read_split(args.split) if args.split else None
-        dataset = TripletDataset(folders, (config.height, config.width), augment=config.augment, crop=args.crop,
+        traverses = [Traverse(folder, **frame_options(args)) for folder in folders]
+        dataset = TripletDataset(traverses, (config.height, config.width), augment=config.augment, crop=args.crop,
                                  timestamps=stamps, pose_source=config.poses if config.known_poses else None)
         if ctx.is_main:
             print(f"train-day: {len(dataset)} samples from {', '.join(map(str, folders))} "
@@ -82,5 +86,7 @@ def run(args: argparse.Namespace) -> None:
         if ctx.is_main:
             print(f"day model: {run_dir.path} (step {result.step}, loss {result.record.get('loss', float('nan')):.4f});"
                   f" loss curve {run_dir.path / LOSS_CURVE}")
+            if args.skip_bad:
+                print(skip_summary([t.problems for t in traverses]))
     finally:
         teardown(ctx)

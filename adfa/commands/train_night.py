@@ -44,6 +44,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> None:
     from adfa.cli_tools import UserError
     from adfa.config import override, select_profile
+    from adfa.data.bad_input import frame_options, skip_summary
     from adfa.runs import RunDir
     from adfa.train_night.config import PROFILES
     from adfa.train_night.loop import CURVE_FILE, train_night
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> None:
                       night_lr=args.night_lr, betas=tuple(args.betas) if args.betas else None)
     if not all(0 <= b < 1 for b in config.betas):
         raise UserError(f"--betas must lie in [0, 1), got {' '.join(map(str, config.betas))}")
-    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
+    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
     run_dir = RunDir(args.out)
     held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size)
     validation = None if held_out is None else FrozenDecoderValidation(held_out, sources.day_predictor)
@@ -69,3 +70,5 @@ def run(args: argparse.Namespace) -> None:
     stages_text = ",".join(map(str, config.adapt_stages))
     print(f"night encoder ({config.objective}): {run_dir.path} (adapted stages {stages_text}); training curve "
           f"{run_dir.path / CURVE_FILE}")
+    if args.skip_bad:
+        print(skip_summary(sources.problems))

@@ -44,6 +44,11 @@ def add_frame_flags(parser: argparse.ArgumentParser) -> None:
                         help="resize frames of another size than the traverse's to its size (an error otherwise)")
 
 
+def frame_options(args: argparse.Namespace) -> dict[str, bool]:
+    """The `Traverse` keywords of `add_frame_flags`' flags."""
+    return {"skip_bad": args.skip_bad, "resize_odd_frames": args.resize_odd_frames}
+
+
 def skip_summary(problems: list[Problems]) -> str:
     """One line: how many frames or lines were skipped, by kind (e.g. "skipped 3 frames: 2 undecodable PNG,
     1 of another size")."""

@@ -20,20 +20,25 @@ class Sources:
     day_images: Any  # adfa.data.ImageDataset
     night_images: Any
     record: dict[str, Any]  # what run.json keeps: day_model, day, night, input_size
+    problems: list[Any]  # adfa.data.bad_input.Problems of the day and night traverses (what --skip-bad left out)
 
 
 def add_source_arguments(parser, day_model_help: str = "a day-depth run (adfa train-day, import-monodepth2)") -> None:
     """The command-line arguments `open_sources` takes: --day-model, --day, --night (train-night,
-    ablate-stages and train-cyclegan share them)."""
+    ablate-stages and train-cyclegan share them), and `add_frame_flags`' for both traverses."""
+    from adfa.data.bad_input import add_frame_flags
+
     parser.add_argument("--day-model", required=True, metavar="RUN", help=day_model_help)
     parser.add_argument("--day", default="day-train", help="day traverse: a night-town name or a folder")
     parser.add_argument("--night", default="night-train", help="night traverse: a night-town name or a folder")
+    add_frame_flags(parser)
 
 
-def open_sources(day_model: str | Path, day: str, night: str, profile: str, device: str = "cpu") -> Sources:
+def open_sources(day_model: str | Path, day: str, night: str, profile: str, device: str = "cpu",
+                 **options: bool) -> Sources:
     """The day run (a "day-depth" or "monodepth2" run) and both traverses (names of the `profile` night town, or
-    folders). Traverses whose images differ in size from each other are both resized to the day model's
-    input size, with a warning."""
+    folders), opened with the `Traverse` keywords `options` (`adfa.data.bad_input.frame_options`). Traverses
+    whose images differ in size from each other are both resized to the day model's input size, with a warning."""
     from adfa.data import ImageDataset, Traverse, resolve_traverse
     from adfa.model import load_predictor
 
@@ -43,12 +48,13 @@ def open_sources(day_model: str | Path, day: str, night: str, profile: str, devi
                         f"adfa import-monodepth2), not {kind!r}")
     predictor = load_predictor(day_model, device)
     size = tuple(predictor.input_size)
-    day_traverse = Traverse(resolve_traverse(day, profile))
-    night_traverse = Traverse(resolve_traverse(night, profile))
+    day_traverse = Traverse(resolve_traverse(day, profile), **options)
+    night_traverse = Traverse(resolve_traverse(night, profile), **options)
     if day_traverse.image_size != night_traverse.image_size:
         print(f"warning: day images ({day_traverse.path}) are {'x'.join(map(str, day_traverse.image_size))}, night "
               f"images ({night_traverse.path}) {'x'.join(map(str, night_traverse.image_size))}; both are resized "
               f"to the day model's input size {size[0]}x{size[1]}", file=sys.stderr)
     record = {"day_model": str(Path(day_model).resolve()), "day": str(day_traverse.path.resolve()),
               "night": str(night_traverse.path.resolve()), "input_size": list(size)}
-    return Sources(predictor, ImageDataset([day_traverse], size), ImageDataset([night_traverse], size), record)
+    return Sources(predictor, ImageDataset([day_traverse], size), ImageDataset([night_traverse], size), record,
+                   [day_traverse.problems, night_traverse.problems])

@@ -25,6 +25,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> None:
     from adfa.cli_tools import UserError
     from adfa.config import override, select_profile
+    from adfa.data.bad_input import frame_options, skip_summary
     from adfa.runs import RunDir
     from adfa.train_night.sources import open_sources
     from adfa.training.validation import FrozenDecoderValidation, validation_from_args
@@ -32,7 +33,7 @@ def run(args: argparse.Namespace) -> None:
     from baselines.cyclegan_train import CURVE_FILE, train_cyclegan
 
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, seed=args.seed)
-    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device)
+    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
     height, width = sources.record["input_size"]
     if height % 4 or width % 4:
         raise UserError(f"{args.day_model}: input size {height}x{width}; the CycleGAN generator needs multiples of 4")
@@ -43,3 +44,5 @@ def run(args: argparse.Namespace) -> None:
                    resume=args.resume, device=args.device, validation=validation,
                    day_encoder=sources.day_predictor.encoder)
     print(f"cyclegan: {run_dir.path}; training curve {run_dir.path / CURVE_FILE}")
+    if args.skip_bad:
+        print(skip_summary(sources.problems))

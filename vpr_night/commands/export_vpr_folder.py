@@ -23,7 +23,7 @@ def configure(parser) -> None:
 def run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.locks import locked
-    from vpr_night.options import frames_for, sampling_config
+    from vpr_night.options import frames_for, report_skipped, sampling_config
     from vpr_night.vpr_folder import export_vpr_folder
 
     if args.dataset == "vpr-folder":
@@ -32,3 +32,4 @@ def run(args) -> None:
     with locked(args.out, wait=args.wait):
         folder = export_vpr_folder(frames, args.out, args.role, args.quality)
     print(f"{len(frames)} frames of {frames.source} (every ~{sampling_config(args).spacing_m:g} m) -> {folder}")
+    report_skipped(args, frames)

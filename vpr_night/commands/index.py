@@ -39,7 +39,7 @@ def _run(args) -> None:
     from vpr_night.describe import describe, save_descriptors
     from vpr_night.index import IndexParams
     from vpr_night.indexing import build_method_index
-    from vpr_night.options import context, frames_for, vpr_config, warnings_to_stderr
+    from vpr_night.options import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
 
     config = vpr_config(args)
     frames = frames_for(args, "database", config)
@@ -59,3 +59,4 @@ def _run(args) -> None:
         mem = info["memory_bytes"]
         print(f"{method}: {meta['count']} x {meta['dim']} descriptors ({meta['weights']}); {info['kind']} index "
               f"{info['factory']}, {mem['per_descriptor']} B/descriptor + {mem['fixed']} B -> {folder}")
+    report_skipped(args, frames)

@@ -44,7 +44,7 @@ def _run(args) -> None:
     from vpr_night.index import search
     from vpr_night.indexing import check_compatible, check_dimensions, open_method_index
     from vpr_night.matches import matches_table
-    from vpr_night.options import context, frames_for, vpr_config, warnings_to_stderr
+    from vpr_night.options import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
     from vpr_night.recall import top1_recall
 
     if args.index_dir is not None and len(args.method) != 1:
@@ -92,3 +92,4 @@ def _run(args) -> None:
 
         path = match_grid(frames, results, args.save_matches, ctx.size, args.workdir / "matches.png")
         print(f"match grid -> {path}")
+    report_skipped(args, frames)

@@ -4,11 +4,17 @@ in a clear error (exit 2, the file or flag named), never a traceback or a silent
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from test_data_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError
 from adfa.data import Traverse
+from adfa.data.bad_input import Problems
+from adfa.data.csv_table import read_typed_csv
+from adfa.data.ins import INS_COLUMNS, read_ins
 from vpr_night.cli import main as vpr_main
 from vpr_night.matches import COLUMNS, matches_table, read_matches
 
@@ -59,20 +65,105 @@ def test_binary_matches_file_is_named(tmp_path):
         read_matches(tmp_path / "m.csv")
 
 
-@pytest.mark.parametrize("seed", range(12))
-def test_matches_reader_round_trips_and_flags_any_corrupted_cell(tmp_path, seed):
-    """Property test over random tables: a written table reads back equal; one corrupted cell is an error
-    naming its line and column."""
-    rng = np.random.default_rng(seed)
-    table, path = _matches(tmp_path, n_query=int(rng.integers(1, 6)), k=int(rng.integers(1, 4)), seed=seed)
+PROPERTY = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+TEXT_CELL = st.text(st.characters(blacklist_categories=("Cc", "Cs", "Zl", "Zp")), max_size=6)  # text, one line
+NOT_A_NUMBER = st.sampled_from(["x", "inf", "-inf", "nan", "1e", "-", "--3", "1,5", "0x10", ""])
+
+
+@st.composite
+def matches_tables(draw):
+    """A matches table of 1-5 queries with 1-3 ranks each, positions and distances drawn by hypothesis."""
+    n_query, k = draw(st.integers(1, 5)), draw(st.integers(1, 3))
+    coordinate = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
+    positions = draw(arrays(np.float64, (n_query + 10, 2), elements=coordinate))
+    neighbours = draw(arrays(np.int64, (n_query, k), elements=st.integers(0, 9)))
+    distances = draw(arrays(np.float64, (n_query, k), elements=st.floats(0, 1e6)))
+    return matches_table(np.arange(n_query) + 100, positions[:n_query], np.arange(10), positions[n_query:],
+                         neighbours, distances)
+
+
+@PROPERTY
+@given(table=matches_tables(), data=st.data())
+def test_matches_reader_round_trips_and_flags_any_corrupted_cell(tmp_path, table, data):
+    """A written table reads back equal; one cell made non-numeric or non-finite is an error naming its line
+    and column."""
+    path = tmp_path / "m.csv"
     table.to_csv(path, index=False)
     pd.testing.assert_frame_equal(read_matches(path), table, check_dtype=False)
-    row, column = int(rng.integers(len(table))), str(rng.choice(COLUMNS))
+    row, column = data.draw(st.integers(0, len(table) - 1)), data.draw(st.sampled_from(COLUMNS))
     bad = table.astype(str)
-    bad.loc[row, column] = str(rng.choice(["x", "inf", "1e", "-", "--3"]))
+    bad.loc[row, column] = data.draw(NOT_A_NUMBER)
     bad.to_csv(path, index=False)
-    with pytest.raises(UserError, match=f"line {row + 2}: {column} must be"):
+    with pytest.raises(UserError, match=f"m.csv: line {row + 2}: {column} must be"):
         read_matches(path)
+
+
+@PROPERTY
+@given(table=matches_tables(), data=st.data())
+def test_matches_reader_refuses_any_broken_ranking(tmp_path, table, data):
+    """A rank moved below 1, onto another rank of its query or past the last one is an error naming the query."""
+    row = data.draw(st.integers(0, len(table) - 1))
+    query, k = table["query_timestamp"].iloc[row], int(table["rank"].max())
+    table.loc[row, "rank"] = data.draw(st.sampled_from([0, -3, k + 1, k + 5] + [r for r in range(1, k + 1)
+                                                                                if r != table["rank"].iloc[row]]))
+    table.to_csv(tmp_path / "m.csv", index=False)
+    with pytest.raises(UserError, match=f"m.csv: (line {row + 2}: ranks start at 1|.*query {query} (has rank|lacks))"):
+        read_matches(tmp_path / "m.csv")
+
+
+@PROPERTY
+@given(content=st.binary(max_size=300) | st.text(max_size=300).map(str.encode))
+def test_any_bytes_as_a_csv_input_end_in_a_clear_error_or_a_table(tmp_path, content):
+    """Whatever the bytes, the matches reader and the INS reader (with and without skipping) raise only
+    UserErrors naming the file."""
+    path = tmp_path / "t.csv"
+    path.write_bytes(content)
+    for read in (read_matches, lambda p: read_ins(p, Problems(False)), lambda p: read_ins(p, Problems(True))):
+        try:
+            read(path)
+        except UserError as err:
+            assert str(err).startswith(str(path))
+
+
+@PROPERTY
+@given(values=st.lists(st.floats(allow_nan=False, allow_infinity=False) | st.integers(-2**53, 2**53)
+                       | NOT_A_NUMBER | TEXT_CELL, min_size=1,
+                       max_size=8))
+def test_typed_csv_columns_read_exactly_the_finite_numbers(tmp_path, values):
+    """A "float" column reads back the numbers written, or names the line of the first cell that is none."""
+    path = tmp_path / "t.csv"
+    pd.DataFrame({"x": [str(v) for v in values]}).to_csv(path, index=False)
+    cells = pd.read_csv(path, dtype=str, keep_default_na=False)["x"].str.strip()
+    numbers = pd.to_numeric(cells, errors="coerce").to_numpy(dtype=np.float64)
+    finite = np.isfinite(numbers)
+    if finite.all():
+        np.testing.assert_array_equal(read_typed_csv(path, {"x": "float"})["x"].to_numpy(), numbers)
+    else:
+        with pytest.raises(UserError, match=f"t.csv: line {int(np.argmin(finite)) + 2}: x must be a finite number"):
+            read_typed_csv(path, {"x": "float"})
+
+
+@PROPERTY
+@given(n_rows=st.integers(2, 8), data=st.data())
+def test_ins_rows_with_a_bad_field_are_skipped_by_line_or_named(tmp_path, n_rows, data):
+    """An ins.csv row whose numeric field is not a finite number is named with its line, or with skipping
+    left out while every other row reads back."""
+    rows = [[str(1000 * (i + 1)), *["1.5"] * (len(INS_COLUMNS) - 1)] for i in range(n_rows)]
+    for row in rows:
+        row[INS_COLUMNS.index("ins_status")], row[INS_COLUMNS.index("utm_zone")] = "INS_SOLUTION_GOOD", "30U"
+    bad_row = data.draw(st.integers(0, n_rows - 1))
+    numeric = [c for c in INS_COLUMNS[1:] if c not in ("ins_status", "utm_zone")]
+    column = data.draw(st.sampled_from(numeric))
+    rows[bad_row][INS_COLUMNS.index(column)] = data.draw(NOT_A_NUMBER)
+    path = tmp_path / "ins.csv"
+    path.write_text(",".join(INS_COLUMNS) + "\n" + "".join(",".join(r) + "\n" for r in rows))
+    with pytest.raises(UserError, match=f"ins.csv: line {bad_row + 2}: ({column} is not|expected 15 fields)"):
+        read_ins(path, Problems(False))
+    problems = Problems(True)
+    table, lines = read_ins(path, problems)
+    assert list(lines) == [i + 2 for i in range(n_rows) if i != bad_row]
+    assert len(problems.items) == 1 and problems.items[0][1].startswith(f"{path}: line {bad_row + 2}: ")
+    assert len(table) == n_rows - 1
 
 
 @pytest.mark.parametrize(("main", "argv", "flag"), [

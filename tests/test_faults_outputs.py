@@ -161,3 +161,38 @@ def test_a_run_that_never_started_does_not_block_a_rerun(tmp_path, capsys):
     run.log({"step": 1})
     with pytest.raises(UserError, match="already holds a run"):
         run.create("day-depth", {"steps": 3}, "tiny", 0, resume=False)
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name != ".lock"}
+
+
+@pytest.mark.parametrize("kill_at", [1, 100, 300])
+def test_make_town_killed_mid_png_then_rerun_equals_a_clean_render(tmp_path, tiny_town, kill_at):
+    """SIGKILL half-way through the kill_at-th PNG write of the tiny town's 344 (first traverse, a middle one,
+    the last ones); the rerun's files equal a clean render's, byte for byte, with no litter."""
+    out = tmp_path / "tiny"
+    proc = _python(f"""
+        import os, signal
+        from adfa.fileio import atomic_path
+        from adfa.town import writer
+        writes, real = [0], writer.write_bytes
+
+        def dying(path, data):
+            writes[0] += 1
+            if writes[0] == {kill_at}:
+                with atomic_path(path) as tmp:
+                    tmp.write_bytes(data[:len(data) // 2])
+                    os.kill(os.getpid(), signal.SIGKILL)
+            real(path, data)
+
+        writer.write_bytes = dying
+        writer.make_town({str(out)!r}, profile="tiny", seed=0, progress=False)
+    """)
+    assert proc.wait() == -signal.SIGKILL, proc.stderr.read()
+    assert not (out / "town.json").exists() and any(TEMP_MARK in p.name for p in out.rglob(".*"))
+    assert adfa_main(["make-town", "--profile", "tiny", "--seed", "0", "--out", str(out)]) == 0
+    clean, rerun = _files(tiny_town), _files(out)
+    assert sorted(rerun) == sorted(clean)
+    assert [name for name in clean if clean[name] != rerun[name]] == []

@@ -128,6 +128,43 @@ def test_sigkill_loses_only_steps_since_the_checkpoint_and_resume_is_exact(tmp_p
         assert torch.equal(tensor, reference[name]), name
 
 
+
+@pytest.mark.parametrize("kill_at", [2, 3])
+def test_sigkill_mid_checkpoint_write_then_resume_equals_an_unbroken_run(tmp_path, reference_run, kill_at):
+    """SIGKILL half-way through writing the checkpoint of step kill_at (3: the last): the half-written file
+    is never taken for a checkpoint, and resuming ends with the unbroken run's weights."""
+    out = tmp_path / "run"
+    code = f"""
+import io, os, signal, sys
+import torch
+sys.path[:0] = [{str(ROOT)!r}, {str(ROOT / "tests")!r}]
+from test_train_day_synthetic import main
+saves, real = [0], torch.save
+
+def dying(obj, path, *args, **kwargs):
+    saves[0] += 1
+    if saves[0] == {kill_at}:
+        buffer = io.BytesIO()
+        real(obj, buffer)
+        open(path, "wb").write(buffer.getvalue()[:len(buffer.getvalue()) // 2])
+        os.kill(os.getpid(), signal.SIGKILL)
+    real(obj, path, *args, **kwargs)
+
+torch.save = dying
+main(["--out", {str(out)!r}])
+"""
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert proc.wait() == -signal.SIGKILL, proc.stderr.read()
+    run = RunDir(out)
+    assert run.latest_checkpoint().name == f"step-{kill_at - 1:08d}.pt"
+    result = train_day(run, TINY, WallTriplets(), setup("cpu"), profile="tiny", resume=True)
+    assert result.step == 3 and [r["step"] for r in run.read_log()] == [1, 2, 3]
+    assert sorted(p.name for p in run.checkpoint_dir.iterdir()) == ["step-00000002.pt", "step-00000003.pt"]
+    reference = reference_run[1].model.state_dict()
+    for name, tensor in result.model.state_dict().items():
+        assert torch.equal(tensor, reference[name]), name
+
 class _CtrlCAt(WallTriplets):
     """Sends this process SIGINT (Ctrl-C) while loading sample number `at`."""
 

@@ -87,7 +87,7 @@ def test_skip_bad_is_suggested_only_where_the_command_has_it(tmp_path):
 @pytest.mark.parametrize(("main", "command"), [
     (adfa_main, "export-gt"), (adfa_main, "predict"), (adfa_main, "eval-depth"), (adfa_main, "train-day"),
     (adfa_main, "train-night"), (adfa_main, "ablate-stages"), (vpr_main, "index"), (vpr_main, "query"),
-    (vpr_main, "export-vpr-folder"), (adfa_main, "train-cyclegan"),
+    (vpr_main, "export-vpr-folder"), (vpr_main, "train-baseline"), (adfa_main, "train-cyclegan"),
 ])
 def test_every_command_reading_traverses_has_the_frame_flags(main, command, capsys):
     with pytest.raises(SystemExit):

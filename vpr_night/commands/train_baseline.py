@@ -14,6 +14,7 @@ METHODS = ("nv", "obj-c5", "sem-c5")
 def configure(parser) -> None:
     from adfa.cli_tools import positive_int
     from adfa.config import PROFILE_NAMES
+    from adfa.data.bad_input import add_frame_flags
 
     parser.add_argument("--method", required=True, choices=METHODS,
                         help="nv: NetVLAD (for nv and nv-c5); obj-c5: ResNet50 classifier; sem-c5: ResNet101 "
@@ -30,15 +31,20 @@ def configure(parser) -> None:
     parser.add_argument("--vgg16", type=Path, help="nv: start from this torchvision VGG16 state_dict")
     parser.add_argument("--out", required=True, type=Path, help="the run folder (resumed when it exists)")
     parser.add_argument("--device", default="cpu")
+    add_frame_flags(parser)
 
 
-def _traverses(names, profile: str):
+def _traverses(names, args, problems: list):
+    """The traverses `names`, opened with the frame flags; what each leaves out is added to `problems`."""
     from adfa.data import Traverse, resolve_traverse
+    from adfa.data.bad_input import frame_options
 
-    return [Traverse(resolve_traverse(name, profile)) for name in names]
+    traverses = [Traverse(resolve_traverse(name, args.profile), **frame_options(args)) for name in names]
+    problems.extend(t.problems for t in traverses)
+    return traverses
 
 
-def _train_netvlad(args) -> Path:
+def _train_netvlad(args, problems: list) -> Path:
     from baselines.netvlad_train import PROFILES, train_netvlad
     from vpr_night.config import PROFILES as VPR_PROFILES
     from vpr_night.frames import traverse_folder, traverse_frames
@@ -46,21 +52,24 @@ def _train_netvlad(args) -> Path:
     vpr = VPR_PROFILES[args.profile]
 
     def frames(name):
-        return traverse_frames(traverse_folder(name, profile=args.profile), vpr.spacing_m)
+        chosen = traverse_frames(traverse_folder(name, profile=args.profile), vpr.spacing_m, skip_bad=args.skip_bad,
+                                 resize_odd_frames=args.resize_odd_frames)
+        problems.append(chosen.problems)
+        return chosen
 
     validation = (frames(args.val_traverse), frames(args.val_database))
     return train_netvlad([frames(t) for t in args.traverse], args.out, (vpr.height, vpr.width),
                          PROFILES[args.profile], args.profile, args.vgg16, args.device, validation=validation)
 
 
-def _train_supervised(args) -> Path:
+def _train_supervised(args, problems: list) -> Path:
     import dataclasses
 
     from adfa.config import select_profile
     from adfa.runs import RunDir
     from baselines.supervised import train_supervised
 
-    train, held_out = _traverses(args.traverse, args.profile), _traverses([args.val_traverse], args.profile)
+    train, held_out = _traverses(args.traverse, args, problems), _traverses([args.val_traverse], args, problems)
     if args.method == "obj-c5":
         from baselines.obj_c5_train import PROFILES, collect_crops, object_task
 
@@ -83,5 +92,10 @@ def _train_supervised(args) -> Path:
 
 
 def run(args) -> None:
-    path = _train_netvlad(args) if args.method == "nv" else _train_supervised(args)
+    from adfa.data.bad_input import skip_summary
+
+    problems = []
+    path = (_train_netvlad if args.method == "nv" else _train_supervised)(args, problems)
     print(f"{args.method}: {path}\nuse it with: --weights {args.method}={path}")
+    if args.skip_bad:
+        print(skip_summary(problems))

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from adfa.config import config_to_dict
+from adfa.data.sampling import spread_indices
 from adfa.fileio import atomic_path, load_checkpoint, save_checkpoint, write_json
 from adfa.runs import RunDir, seed_everything
 from baselines.netvlad import NetVLADModel, load_patchnetvlad
@@ -231,7 +232,7 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
                         {"epoch": epoch, "tuples": tuples})
     net.eval()
     count = len(conv4)
-    keep = np.linspace(0, count - 1, min(count, cfg.max_pca_frames)).round().astype(np.int64)
+    keep = spread_indices(count, cfg.max_pca_frames)
     num_pcs = model.set_wpca(_vlads(net, conv4[keep], device).numpy(), cfg.num_pcs)
     log(f"netvlad: whitening PCA to {num_pcs} dimensions on {len(keep)} frames")
     with atomic_path(final) as tmp:

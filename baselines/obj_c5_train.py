@@ -22,7 +22,9 @@ from torch import nn
 from tqdm import tqdm
 
 from adfa.cli_tools import UserError
+from adfa.data.sampling import spread_indices
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
+from adfa.predict import images_to_batch
 from adfa.town.classes import SEMANTIC_CLASSES
 from baselines.supervised import SupervisedConfig, Task
 
@@ -70,7 +72,7 @@ def frame_crops(image: np.ndarray, labels: np.ndarray, cfg: ObjectCropsConfig) -
 def collect_crops(traverses, max_frames: int, cfg: ObjectCropsConfig, desc: str) -> Crops:
     """Object crops of up to `max_frames` frames spread over `traverses` (adfa.data.Traverse, stored size)."""
     frames = [(t, i) for t in traverses for i in range(len(t))]
-    picks = np.unique(np.linspace(0, len(frames) - 1, min(max_frames, len(frames))).round().astype(int))
+    picks = spread_indices(len(frames), max_frames)
     images, labels = [], []
     for k in tqdm(picks, desc=desc, unit="frame"):
         traverse, i = frames[k]
@@ -97,17 +99,13 @@ class _Classify(nn.Module):
         return self.net.classify(images)
 
 
-def _to_tensor(images: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
-
-
 def balanced_batch(crops: Crops, step: int, batch_size: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Batch `step`: classes drawn uniformly (among those present), then a crop of each; flips and jitter."""
     rng = np.random.default_rng([seed, step])
     present = np.unique(crops.labels)
     classes = rng.choice(present, batch_size)
     picks = np.array([rng.choice(np.flatnonzero(crops.labels == c)) for c in classes])
-    images = _to_tensor(crops.images[picks])
+    images = images_to_batch(crops.images[picks])
     flip = torch.from_numpy(rng.random(batch_size) < 0.5)
     images[flip] = images[flip].flip(-1)
     gain = torch.from_numpy(rng.uniform(0.7, 1.3, (batch_size, 1, 1, 1)).astype(np.float32))
@@ -117,7 +115,7 @@ def balanced_batch(crops: Crops, step: int, batch_size: int, seed: int) -> tuple
 def accuracy(model: nn.Module, crops: Crops, batch: int = 64) -> dict[str, float]:
     """Held-out top-1 accuracy over all crops and its mean over the classes present."""
     device = next(model.parameters()).device
-    predicted = torch.cat([model(_to_tensor(crops.images[i:i + batch]).to(device)).argmax(1).cpu()
+    predicted = torch.cat([model(images_to_batch(crops.images[i:i + batch]).to(device)).argmax(1).cpu()
                            for i in range(0, len(crops), batch)]).numpy()
     right = predicted == crops.labels
     per_class = [right[crops.labels == c].mean() for c in np.unique(crops.labels)]

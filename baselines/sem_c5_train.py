@@ -19,7 +19,9 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm import tqdm
 
+from adfa.data.sampling import spread_indices
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
+from adfa.predict import images_to_batch
 from adfa.town.classes import NO_CLASS, SEMANTIC_CLASSES
 from baselines.supervised import SupervisedConfig, Task
 
@@ -63,7 +65,7 @@ class LabelledFrames:
 def collect_frames(traverses, max_frames: int, size: tuple[int, int], desc: str) -> LabelledFrames:
     """Images and semantic maps of up to `max_frames` frames spread over `traverses`, at `size`."""
     frames = [(t, i) for t in traverses for i in range(len(t))]
-    picks = np.unique(np.linspace(0, len(frames) - 1, min(max_frames, len(frames))).round().astype(int))
+    picks = spread_indices(len(frames), max_frames)
     images, labels = [], []
     for k in tqdm(picks, desc=desc, unit="frame"):
         traverse, i = frames[k]
@@ -72,15 +74,11 @@ def collect_frames(traverses, max_frames: int, size: tuple[int, int], desc: str)
     return LabelledFrames(np.stack(images), np.stack(labels))
 
 
-def _to_tensor(images: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
-
-
 def frame_batch(data: LabelledFrames, step: int, batch_size: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Batch `step`: random frames, flipped together with their labels half of the time."""
     rng = np.random.default_rng([seed, step])
     picks = rng.choice(len(data.labels), batch_size)
-    images, labels = _to_tensor(data.images[picks]), torch.from_numpy(data.labels[picks]).long()
+    images, labels = images_to_batch(data.images[picks]), torch.from_numpy(data.labels[picks]).long()
     flip = torch.from_numpy(rng.random(batch_size) < 0.5)
     images[flip], labels[flip] = images[flip].flip(-1), labels[flip].flip(-1)
     return images, labels
@@ -95,7 +93,7 @@ def mean_iou(model: nn.Module, data: LabelledFrames, batch: int = 16) -> dict[st
     device = next(model.parameters()).device
     confusion = np.zeros((NUM_CLASSES, NUM_CLASSES), np.int64)
     for i in range(0, len(data.labels), batch):
-        predicted = model(_to_tensor(data.images[i:i + batch]).to(device)).argmax(1).cpu().numpy()
+        predicted = model(images_to_batch(data.images[i:i + batch]).to(device)).argmax(1).cpu().numpy()
         truth = data.labels[i:i + batch]
         known = truth != NO_CLASS
         confusion += np.bincount(truth[known].astype(np.int64) * NUM_CLASSES + predicted[known],

@@ -9,13 +9,14 @@ from depth_fixtures import make_day_run
 
 from adfa.cli_tools import UserError
 from adfa.commands import export_gt, train_day, train_night
+from adfa.data.sampling import spread_indices
 from adfa.evaluation.depth_files import load_gt_depths
 from adfa.model import load_predictor
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES
-from adfa.training.validation import HeldOutDepth, ValidationSpec, _frame_subset
+from adfa.training.validation import HeldOutDepth, ValidationSpec
 from baselines.commands import train_cyclegan
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -72,8 +73,8 @@ def test_validation_restores_each_module_mode(tiny_town, day_test_gt):
 
 
 def test_frame_subset_spreads_over_the_split():
-    assert list(_frame_subset(10, 3)) == [0, 4, 9]
-    assert list(_frame_subset(4, 10)) == [0, 1, 2, 3]
+    assert list(spread_indices(10, 3)) == [0, 4, 9]
+    assert list(spread_indices(4, 10)) == [0, 1, 2, 3]
 
 
 def test_bad_validation_settings_are_named(tmp_path):

@@ -1,4 +1,5 @@
-"""GPS-uniform frame sampling for place recognition (paper, Sec. 4.1: first 6000 frames, one every ~2 m)."""
+"""Frame sampling: GPS-uniform for place recognition (paper, Sec. 4.1: first 6000 frames, one every ~2 m), and
+evenly spread over an index range."""
 
 from __future__ import annotations
 
@@ -28,3 +29,8 @@ def sample_by_distance(positions: np.ndarray, spacing_m: float = 2.0, first_n: i
             kept.append(i)
             last = point
     return np.array(kept, dtype=np.int64)
+
+
+def spread_indices(count: int, limit: int) -> np.ndarray:
+    """Up to `limit` indices spread evenly over range(count), first and last included (all when count <= limit)."""
+    return np.unique(np.linspace(0, count - 1, min(count, limit)).round().astype(np.int64))

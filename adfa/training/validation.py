@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from adfa.cli_tools import UserError
+from adfa.data.sampling import spread_indices
 
 VAL_KEYS = {"abs_rel": "val_abs_rel", "rmse": "val_rmse", "a1": "val_a1"}
 
@@ -41,11 +42,6 @@ class ValidationSpec:
         return self
 
 
-def _frame_subset(count: int, limit: int) -> np.ndarray:
-    """Up to `limit` indices spread evenly over `count` frames (all of them when there are fewer)."""
-    return np.unique(np.linspace(0, count - 1, min(count, limit)).round().astype(int))
-
-
 class HeldOutDepth:
     """The held-out frames of a ValidationSpec, loaded at `size` (H, W), and their scoring."""
 
@@ -55,7 +51,7 @@ class HeldOutDepth:
 
         self.spec = spec.check()
         gt = load_gt_depths(spec.gt_depths)
-        keep = _frame_subset(len(gt.timestamps), spec.max_frames)
+        keep = spread_indices(len(gt.timestamps), spec.max_frames)
         self.gt, self.timestamps = gt.depth[keep], gt.timestamps[keep]
         traverse = open_traverse(spec.traverse, profile)
         indices = traverse.index(self.timestamps)

@@ -18,7 +18,7 @@ CURVES = (("md2-day", "val_abs_rel", "Monodepth2 (Day): day-test Abs Rel", True)
           ("md2-night", "val_abs_rel", "Monodepth2 (Night): night-test Abs Rel", True),
           ("adfa", "val_abs_rel", "ADFA: night-test Abs Rel of G_d(F_n)", True),
           ("cyclegan", "val_abs_rel", "CycleGAN: night-test Abs Rel of G_d(F_d(G_A))", True),
-          ("baseline-nv", "val_r1", "NetVLAD: day-test R@1 at 25 m vs day-ref", False),
+          ("baseline-nv", "val_r1", "NetVLAD: R@1 at 25 m, night-query-by-day vs day-ref", False),
           ("baseline-obj-c5", "val_class_accuracy", "Obj-C5: day-test class accuracy", False),
           ("baseline-sem-c5", "val_miou", "Sem-C5: day-test mean IoU", False))
 

@@ -22,8 +22,9 @@ def configure(parser) -> None:
     parser.add_argument("--traverse", nargs="+", default=["day-train", "day-train-2"], metavar="NAME",
                         help="day training traverses (night-town names or folders); nv needs two of the same "
                              "streets for its cross-traverse positives")
-    parser.add_argument("--val-traverse", default="day-test", metavar="NAME",
-                        help="held-out traverse scored during training (nv: its queries)")
+    parser.add_argument("--val-traverse", metavar="NAME",
+                        help="held-out traverse scored during training (default: day-test; nv: its queries, "
+                             "default night-query-by-day, which drives day-ref's streets by day)")
     parser.add_argument("--val-database", default="day-ref", metavar="NAME",
                         help="nv only: the held-out references the --val-traverse queries are matched against")
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
@@ -57,7 +58,7 @@ def _train_netvlad(args, problems: list) -> Path:
         problems.append(chosen.problems)
         return chosen
 
-    validation = (frames(args.val_traverse), frames(args.val_database))
+    validation = (frames(args.val_traverse or "night-query-by-day"), frames(args.val_database))
     return train_netvlad([frames(t) for t in args.traverse], args.out, (vpr.height, vpr.width),
                          PROFILES[args.profile], args.profile, args.vgg16, args.device, validation=validation)
 
@@ -69,7 +70,8 @@ def _train_supervised(args, problems: list) -> Path:
     from adfa.runs import RunDir
     from baselines.supervised import train_supervised
 
-    train, held_out = _traverses(args.traverse, args, problems), _traverses([args.val_traverse], args, problems)
+    train = _traverses(args.traverse, args, problems)
+    held_out = _traverses([args.val_traverse or "day-test"], args, problems)
     if args.method == "obj-c5":
         from baselines.obj_c5_train import PROFILES, collect_crops, object_task
 

@@ -26,7 +26,7 @@ UNTRAINED_CONTROLS = ("obj-c5-untrained", "sem-c5-untrained")
 _ESTIMATES = {
     "tiny": {"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "baseline": 5, "eval": 10, "vpr": 20},
     "demo": {"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "baseline": 60, "eval": 30, "vpr": 150},
-    "reference": {"town": 550, "train": 2100, "adapt": 1200, "cyclegan": 600, "baseline": 400, "eval": 120,
+    "reference": {"town": 550, "train": 1500, "adapt": 1500, "cyclegan": 600, "baseline": 400, "eval": 120,
                   "vpr": 600},
 }
 # the reference study's weights, shipped in the repository
@@ -85,7 +85,8 @@ def _town_stages(profile: str, est: dict[str, float], gt: Path) -> list[Stage]:
 
 
 def _training_stages(profile: str, est: dict[str, float], runs: Path, gt: Path) -> list[Stage]:
-    """The day models (day-train, night-train), ADFA and CycleGAN, each validated on held-out GT."""
+    """The day model, ADFA (the shipped pair, first), the night-train day model and CycleGAN, each validated on
+    held-out GT."""
     p = ["--profile", profile]
     every = VALIDATE_EVERY[profile]
     night_val = _validated([], "night-test", gt / "night-test.npz", every)
@@ -93,11 +94,11 @@ def _training_stages(profile: str, est: dict[str, float], runs: Path, gt: Path) 
         Stage("md2-day", "adfa", _train(runs / "md2-day", _validated(
             ["train-day", "--traverse", "day-train", *p], "day-test", gt / "day-test.npz", every)),
             est["train"]),
+        Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p,
+                                                     *night_val]), est["adapt"]),
         Stage("md2-night", "adfa", _train(runs / "md2-night", ["train-day", "--traverse", "night-train", *p,
                                                                *NIGHT_DAY_MODEL_STEPS.get(profile, ()),
                                                                *night_val]), est["train"]),
-        Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p,
-                                                     *night_val]), est["adapt"]),
         Stage("cyclegan", "adfa", _train(runs / "cyclegan", ["train-cyclegan", "--day-model", str(runs / "md2-day"),
                                                              *p, *night_val]), est["cyclegan"]),
     ]
@@ -169,10 +170,6 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     p = ["--profile", profile]
     stages = [*_town_stages(profile, est, gt), *_training_stages(profile, est, runs, gt),
               *_baseline_stages(profile, est, runs)]
-    other: list[str] = []
-    if full:
-        stages += _full_stages(profile, est, workdir, runs, gt, depth)
-        other = ["--adfa-other", str(runs / "adfa-other"), "--paired", str(runs / "paired")]
     stages += [
         Stage("eval-day-test", "adfa", ("eval-depth", "--model", str(runs / "md2-day"), "--traverse", "day-test",
                                         *p, "--gt-depths", str(gt / "day-test.npz"), "--name", "Monodepth2 (Day)",
@@ -180,14 +177,7 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
         Stage("eval-prior", "adfa", ("eval-depth", "--prior", str(gt / "day-train.npz"), "--gt-depths",
                                      str(gt / "night-test.npz"), "--name", "prior",
                                      "--json", str(depth / "prior.json")), est["eval"] / 4),
-        Stage("compare", "adfa", ("compare", "--md2-day", str(runs / "md2-day"), "--md2-night",
-                                  str(runs / "md2-night"), "--cyclegan", str(runs / "cyclegan"), "--adfa",
-                                  str(runs / "adfa"), *other, "--day-twin", "night-test-by-day", *p,
-                                  "--gt-depths", str(gt / "night-test.npz"),
-                                  "--out", str(depth)), est["eval"]),
     ]
-    if profile != "reference":
-        stages += _shipped_weight_stages(profile, est, gt, depth)
     weights = [f"--weights={m}={runs / f'baseline-{m}' / f}" for m, f in
                (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
     models = ("--method", *VPR_METHODS, *UNTRAINED_CONTROLS, "--day-model", str(runs / "md2-day"), "--night-model",
@@ -198,6 +188,19 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
               est["vpr"] / 2),
         Stage("recall-curve", "vpr-night", ("recall-curve", "--workdir", str(vpr)), est["vpr"] / 10),
     ]
+    # the optional rows last, so that a run cut short still has the day model, ADFA and place recognition
+    other: list[str] = []
+    if full:
+        stages += _full_stages(profile, est, workdir, runs, gt, depth)
+        other = ["--adfa-other", str(runs / "adfa-other"), "--paired", str(runs / "paired")]
+    stages.append(
+        Stage("compare", "adfa", ("compare", "--md2-day", str(runs / "md2-day"), "--md2-night",
+                                  str(runs / "md2-night"), "--cyclegan", str(runs / "cyclegan"), "--adfa",
+                                  str(runs / "adfa"), *other, "--day-twin", "night-test-by-day", *p,
+                                  "--gt-depths", str(gt / "night-test.npz"),
+                                  "--out", str(depth)), est["eval"]))
+    if profile != "reference":
+        stages += _shipped_weight_stages(profile, est, gt, depth)
     return stages
 
 

@@ -48,9 +48,9 @@ PROFILES = {
                         collapse_patience=1),
     # a few minutes of the 2-core CPU at 64x128
     "demo": NightConfig(steps=400, batch_size=8, log_every=10, checkpoint_every=100),
-    # the demo's game, 10x longer: 4,000 steps of 8 (~20 min); night-test Abs Rel still fell after 3,600 samples
-    # from a 600-step day model (docs/results/reference-settings.md)
-    "reference": NightConfig(steps=4000, batch_size=8, log_every=50, checkpoint_every=500),
+    # the demo's game, 20x longer: 8,000 steps of 8 (~25 min); a 4,000-step run's night-test Abs Rel still fell
+    # at its end, 0.2418 (the day model) -> 0.1918 (step 2,000) -> 0.1789 (docs/results/reference-settings.md)
+    "reference": NightConfig(steps=8000, batch_size=8, log_every=50, checkpoint_every=500),
     # 40 epochs of ~20k night images (Sec. 4.1-4.2) at Monodepth2's batch size 12
     "paper": NightConfig(steps=66_000, batch_size=12, log_every=50, checkpoint_every=2000, num_workers=4),
 }

@@ -113,12 +113,22 @@ def _baseline_stages(profile: str, est: dict[str, float], runs: Path) -> list[St
 
 def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path, gt: Path,
                  depth: Path) -> list[Stage]:
-    """Table 2, the other-town ADFA row and the paired-feature reference."""
+    """The shipped pair on another town's night-test (quick, first), the other-town ADFA row, Table 2 and the
+    paired-feature reference."""
     p = ["--profile", profile]
     other_town = workdir / "town-seed1"
     return [
         Stage("town-seed1", "adfa", ("make-town", "--profile", OTHER_TOWN_PROFILE.get(profile, profile), "--seed", "1",
                                      "--out", str(other_town)), est["town"]),
+        # the main day model and ADFA on the other town's night-test, which neither was trained on
+        Stage("gt-night-test-seed1", "adfa", (
+            "export-gt", "--traverse", str(other_town / "night-test"), "--split",
+            str(other_town / "splits" / "night-test.txt"), "--out", str(gt / "night-test-seed1.npz")),
+            est["eval"] / 4),
+        *[Stage(f"seed1-{name}", "adfa", (
+            "eval-depth", "--model", str(runs / name), "--traverse", str(other_town / "night-test"), "--gt-depths",
+            str(gt / "night-test-seed1.npz"), "--name", row, "--json", str(depth / f"seed1-{name}.json")),
+            est["eval"] / 2) for name, row in (("md2-day", "Monodepth2 (Day)"), ("adfa", "ADFA"))],
         Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
             "train-day", "--traverse", str(other_town / "day-train"), *p, *OTHER_TOWN_STEPS.get(profile, ())]),
             est["train"]),
@@ -132,15 +142,6 @@ def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path,
         Stage("paired", "adfa", _train(runs / "paired", [
             "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
             "night-train-by-day", *p, *PAIRED_STEPS.get(profile, ())]), est["adapt"]),
-        # the main day model and ADFA on the other town's night-test, which neither was trained on
-        Stage("gt-night-test-seed1", "adfa", (
-            "export-gt", "--traverse", str(other_town / "night-test"), "--split",
-            str(other_town / "splits" / "night-test.txt"), "--out", str(gt / "night-test-seed1.npz")),
-            est["eval"] / 4),
-        *[Stage(f"seed1-{name}", "adfa", (
-            "eval-depth", "--model", str(runs / name), "--traverse", str(other_town / "night-test"), "--gt-depths",
-            str(gt / "night-test-seed1.npz"), "--name", row, "--json", str(depth / f"seed1-{name}.json")),
-            est["eval"] / 2) for name, row in (("md2-day", "Monodepth2 (Day)"), ("adfa", "ADFA"))],
     ]
 
 

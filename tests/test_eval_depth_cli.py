@@ -137,3 +137,28 @@ def test_median_prior_predicts_the_per_pixel_median_for_every_frame(tmp_path, ca
     assert result["name"] == "median prior (train)" and result["prior"].endswith("train.npz")
     with pytest.raises(UserError, match="no valid ground-truth depth"):
         median_depth_prior(np.zeros((2, 1, 3), np.float32), "empty.npz")
+
+
+def test_resolution_floor_scores_the_ground_truth_reduced_to_a_network_size(tmp_path, capsys):
+    from adfa.evaluation.resolution import reduced_ground_truth
+
+    depth = np.array([[2.0, 2.0, 8.0, 8.0], [2.0, 2.0, 0.0, 0.0]], dtype=np.float32)  # 0: sky, infinitely far
+    # each 2x2 block's mean disparity: (1/2 * 4) / 4 and (1/8 + 1/8 + 0 + 0) / 4
+    assert reduced_ground_truth(depth[None], (1, 2))[0].tolist() == [[2.0, 16.0]]
+    assert np.isinf(reduced_ground_truth(np.zeros((1, 2, 2), np.float32), (1, 1))).all()
+    rng = np.random.default_rng(0)
+    gt = rng.uniform(2, 30, (3, 16, 32)).astype(np.float32)
+    gt[:, :4] = 0  # a band of sky
+    np.savez(tmp_path / "gt.npz", depth=gt, timestamps=np.arange(3))
+    abs_rel = {}
+    for size in ((16, 32), (8, 16), (4, 8)):
+        out = tmp_path / f"{size[0]}.json"
+        eval_depth.run(parse("--gt-at", *map(str, size), "--gt-depths", str(tmp_path / "gt.npz"),
+                             "--max-depth", "40", "--json", str(out)))
+        result = json.loads(out.read_text())
+        assert result["gt_at"] == list(size) and result["name"] == f"ground truth at {size[0]}x{size[1]}"
+        abs_rel[size] = result["results"]["40"]["abs_rel"]
+    assert abs_rel[(16, 32)] == pytest.approx(0.0, abs=1e-6)  # at full size it is the ground truth
+    assert 0 < abs_rel[(8, 16)] < abs_rel[(4, 8)]  # coarser outputs lose more
+    with pytest.raises(UserError, match="within the ground truth's 16x32"):
+        eval_depth.run(parse("--gt-at", "32", "64", "--gt-depths", str(tmp_path / "gt.npz")))

@@ -24,6 +24,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--prior", metavar="NPZ",
                         help="the median-depth prior: every frame predicted as the per-pixel median of this GT file "
                              "(e.g. `adfa export-gt` of day-train), a baseline that ignores the image")
+    source.add_argument("--gt-at", type=positive_int, nargs=2, metavar=("H", "W"),
+                        help="the resolution floor: --gt-depths itself reduced to H x W (disparity area-averaged, "
+                             "as a network predicts): what that output size alone costs")
     parser.add_argument("--traverse", metavar="NAME", help="traverse of the GT frames (with --model), e.g. night-test")
     parser.add_argument("--gt-depths", required=True, metavar="NPZ", help="GT from `adfa export-gt`")
     parser.add_argument("--max-depth", type=positive_float, nargs="+", default=[40.0, 60.0], metavar="M",
@@ -81,14 +84,21 @@ def run(args: argparse.Namespace) -> None:
         prior = median_depth_prior(load_gt_depths(args.prior).depth, args.prior)
         pred = np.broadcast_to(prior, (len(gt.depth), *prior.shape))
         what = f"the median prior of {args.prior} vs {gt.path}"
+    elif args.gt_at:
+        from adfa.evaluation.resolution import reduced_ground_truth
+
+        pred = reduced_ground_truth(gt.depth, tuple(args.gt_at))
+        what = f"{gt.path} reduced to {args.gt_at[0]}x{args.gt_at[1]}"
     else:
         pred = load_pred_depths(args.pred_depths, gt.timestamps)
         what = f"{args.pred_depths} vs {gt.path}"
     protocol = get_protocol(args.protocol)
     evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True)
     name = args.name or (f"median prior ({Path(args.prior).stem})" if args.prior
+                         else f"ground truth at {args.gt_at[0]}x{args.gt_at[1]}" if args.gt_at
                          else Path(args.model or args.pred_depths).name)
     result = result_row(name, evaluation, model=args.model, pred_depths=args.pred_depths, prior=args.prior,
+                        gt_at=args.gt_at,
                         traverse=args.traverse, gt_depths=str(gt.path))
     print(f"protocol {protocol.name} ({protocol.source})")
     print(to_markdown([result]))

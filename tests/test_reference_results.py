@@ -109,3 +109,23 @@ def test_missed_targets_are_recorded_as_missed():
     found = {t["target"]: (t["value"], t["met"]) for t in targets(depth, vpr)}
     assert not any(met for _, met in found.values())
     assert found["day-test Abs Rel <= 0.12"] == (0.25, False) and found["ADFA / ceiling <= 1.3"] == (2.9, False)
+
+
+def test_readme_block_is_rewritten_from_reference_json_and_nothing_else(workdir, tmp_path):
+    from vpr_night.reference_results import README_END, README_START
+
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\nintro\n\n{README_START}\nstale numbers\n{README_END}\n\n## next\n")
+    run("--workdir", workdir, "--out", tmp_path / "docs", "--readme", readme)
+    text = readme.read_text()
+    assert text.startswith("# title\n\nintro\n\n" + README_START) and text.endswith(README_END + "\n\n## next\n")
+    assert "stale numbers" not in text and "**Max depth 60 m**" not in text  # the README shows 40 m only
+    assert "| ours-c5 | 40.0 | 50.0 | 60.0 | 70.0 | [35.0, 45.0] | [+5.0, +15.0] |" in text
+    assert "| *ceiling* | 0.1400 |" in text and "| day-test Abs Rel <= 0.12 | 0.11 | yes |" in text
+    again = readme.read_text()
+    run("--workdir", workdir, "--out", tmp_path / "docs", "--readme", readme)
+    assert readme.read_text() == again  # idempotent
+    readme.write_text("# no block\n")
+    with pytest.raises(UserError, match="needs exactly one reference-results block"):
+        run("--workdir", workdir, "--out", tmp_path / "docs", "--readme", readme)
+    assert readme.read_text() == "# no block\n"  # left as it was

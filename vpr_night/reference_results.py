@@ -112,36 +112,69 @@ FIGURES = (("depth/fig4_qualitative.png", "Night input, every Table 1 row's dept
            ("learning-curves.png", "Held-out scores of every trainer against the samples it had seen"))
 
 
-def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figures: dict[str, str]) -> str:
-    """docs/results/reference.md: the targets, Table 1, day-test, Table 2, place recognition, the figures and
-    the budgets, from `result` (reference.json) and the demo's workdir; `figures` maps a workdir file to the
-    path the document shows it under."""
+def _targets_table(result: dict[str, Any]) -> list[str]:
+    return ["| target | value | met |", "|---|---:|---|",
+            *[f"| {t['target']} | {t['value']} | {'yes' if t['met'] else 'no'} |" for t in result["targets"]]]
+
+
+def _depth_table(result: dict[str, Any], caps: tuple[str, ...] | None = None) -> list[str]:
+    """Table 1 (night-test) per cap, then day-test's row at 40 m."""
     from adfa.evaluation.report import to_markdown
 
-    night = result["depth"]["night-test"]
-    lines = ["# The reference study", "", f"Made by `{command}`; every number below is in "
-             "`reference.json` beside this file.", "", "## Targets", "", "| target | value | met |", "|---|---:|---|"]
-    lines += [f"| {t['target']} | {t['value']} | {'yes' if t['met'] else 'no'} |" for t in result["targets"]]
-    rows = [{"name": name, "results": caps, "reference": name in ("ceiling", "prior")} for name, caps in night.items()]
-    lines += ["", "## Night-time depth: Table 1 (night-test, Monodepth2 protocol, median scaling)", "",
-              to_markdown(rows), "",
-              "Day-test: " + ", ".join(f"{k} {v:.4f}" for k, v in
-                                       result["depth"]["day-test"]["Monodepth2 (Day)"]["40"].items()) + " (40 m).",
-              ""]
-    table2 = workdir / "depth" / "ablation" / "table2.md"
-    if table2.exists():
-        lines += ["## Table 2: which stages to adapt", "", table2.read_text().strip(), ""]
+    rows = [{"name": name, "results": caps_, "reference": name in ("ceiling", "prior")}
+            for name, caps_ in result["depth"]["night-test"].items()]
+    day = result["depth"]["day-test"]["Monodepth2 (Day)"]["40"]
+    return [to_markdown(rows, caps), "", "Day-test, Monodepth2 (Day), 40 m: "
+            + ", ".join(f"{k} {v:.4f}" for k, v in day.items()) + "."]
+
+
+def _vpr_table(result: dict[str, Any]) -> list[str]:
     vpr = result["vpr"]
-    lines += ["## Place recognition (night-query against day-ref)", "",
-              f"Recall@N at {vpr['radius_m']:g} m in percent, the 95% bootstrap interval of R@1 and R@1 minus "
-              f"md2-c5's on the same queries (paired bootstrap); random retrieval: {vpr['chance_r1']}%.", "",
-              "| method | R@1 | R@5 | R@10 | R@20 | R@1 95% | minus md2-c5 95% |", "|---|---:|---:|---:|---:|---|---|"]
+    lines = [f"Recall@N at {vpr['radius_m']:g} m in percent, the 95% bootstrap interval of R@1 and R@1 minus "
+             f"md2-c5's on the same queries (paired bootstrap); random retrieval: {vpr['chance_r1']}%.", "",
+             "| method | R@1 | R@5 | R@10 | R@20 | R@1 95% | minus md2-c5 95% |", "|---|---:|---:|---:|---:|---|---|"]
     for name, m in vpr["methods"].items():
         versus = m.get("r1_minus_md2_c5_ci95")
         lines.append(f"| {name} | " + " | ".join(f"{m['recall'][k]:.1f}" for k in ("1", "5", "10", "20"))
                      + f" | [{m['r1_ci95'][0]:.1f}, {m['r1_ci95'][1]:.1f}] | "
                      + (f"[{versus[0]:+.1f}, {versus[1]:+.1f}]" if versus else "") + " |")
-    lines.append("")
+    return lines
+
+
+README_START = "<!-- reference-results: made by `vpr-night reference-results --readme`; do not edit -->"
+README_END = "<!-- reference-results end -->"
+
+
+def readme_block(result: dict[str, Any]) -> str:
+    """The README's headline tables, from reference.json alone: Table 1 at 40 m, day-test, place
+    recognition and the targets, between README_START and README_END."""
+    return "\n".join([README_START, "", "Night-test depth, Monodepth2 protocol, median scaling:", "",
+                      *_depth_table(result, ("40",)), "", "Place recognition, night-query against day-ref:", "",
+                      *_vpr_table(result), "", "The study's targets:", "", *_targets_table(result), "",
+                      README_END])
+
+
+def replace_readme_block(text: str, block: str, what: str = "README") -> str:
+    """`text` with its reference-results block replaced by `block`."""
+    if text.count(README_START) != 1 or text.count(README_END) != 1:
+        raise UserError(f"{what}: needs exactly one reference-results block, the lines {README_START!r} and "
+                        f"{README_END!r}")
+    head, rest = text.split(README_START)
+    return head + block + rest.split(README_END, 1)[1]
+
+
+def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figures: dict[str, str]) -> str:
+    """docs/results/reference.md: the targets, Table 1, day-test, Table 2, place recognition, the figures and
+    the budgets, from `result` (reference.json) and the demo's workdir; `figures` maps a workdir file to the
+    path the document shows it under."""
+    lines = ["# The reference study", "", f"Made by `{command}`; every number below is in "
+             "`reference.json` beside this file.", "", "## Targets", "", *_targets_table(result), "",
+             "## Night-time depth: Table 1 (night-test, Monodepth2 protocol, median scaling)", "",
+             *_depth_table(result), ""]
+    table2 = workdir / "depth" / "ablation" / "table2.md"
+    if table2.exists():
+        lines += ["## Table 2: which stages to adapt", "", table2.read_text().strip(), ""]
+    lines += ["## Place recognition (night-query against day-ref)", "", *_vpr_table(result), ""]
     for source, caption in FIGURES:
         if source in figures:
             lines += [f"![{caption}]({figures[source]})", "", f"*{caption}*", ""]

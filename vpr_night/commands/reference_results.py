@@ -19,6 +19,9 @@ def configure(parser) -> None:
     parser.add_argument("--weights-out", type=Path, metavar="DIR",
                         help="also export the day model and ADFA as float16 weights with a manifest (e.g. "
                              "weights/reference)")
+    parser.add_argument("--readme", type=Path, metavar="FILE",
+                        help="also rewrite the headline tables in this README's reference-results block "
+                             "(e.g. README.md)")
 
 
 def run(args) -> None:
@@ -45,6 +48,10 @@ def run(args) -> None:
         print(f"weights -> {args.weights_out} ({sum(f['bytes'] for f in manifest['files'].values()) / 1e6:.1f} MB)")
     write_json(args.out / "reference.json", result)
     write_text(args.out / "reference.md", reference_markdown(result, args.workdir, command, figures))
+    if args.readme:
+        from vpr_night.reference_results import readme_block, replace_readme_block
+
+        write_text(args.readme, replace_readme_block(args.readme.read_text(), readme_block(result), str(args.readme)))
     for target in result["targets"]:
         print(f"{'met ' if target['met'] else 'MISS'} {target['target']}: {target['value']}")
     print(json.dumps({k: result[k] for k in ("town", "weights")}), f"-> {args.out / 'reference.json'}")

@@ -1,12 +1,12 @@
 """Helpers shared by the depth tests: image traverses from arrays, a day-depth run folder with untrained
 weights, and a day/night pair of traverses."""
 
-import cv2
 import numpy as np
 import torch
 
 from adfa.config import config_to_dict
 from adfa.data import Traverse
+from adfa.data.layout import TraverseWriter
 from adfa.fileio import save_checkpoint
 from adfa.model import load_predictor
 from adfa.runs import RunDir
@@ -15,11 +15,11 @@ from adfa.train_day.networks import DayDepthModel
 
 
 def write_image_traverse(root, images):
-    """A traverse folder in the RobotCar layout (stereo.timestamps, stereo/left/<ts>.png): {timestamp: RGB}."""
-    (root / "stereo" / "left").mkdir(parents=True)
-    (root / "stereo.timestamps").write_text("".join(f"{t} 0\n" for t in sorted(images)))
+    """A traverse folder of images only (stereo.timestamps, stereo/left/<ts>.png): {timestamp: RGB}."""
+    writer = TraverseWriter(root)
     for stamp, rgb in images.items():
-        cv2.imwrite(str(root / "stereo" / "left" / f"{stamp}.png"), np.ascontiguousarray(rgb[:, :, ::-1]))
+        writer.write_image(stamp, rgb)
+    writer.write_timestamps(sorted(images))
     return Traverse(root)
 
 

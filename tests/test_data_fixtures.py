@@ -7,17 +7,14 @@ vo/vo.csv, traverse.json and, with a `BoxScene`, exact depth/<ts>.npy rendered b
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from adfa.data.ins import INS_COLUMNS, VO_COLUMNS
+from adfa.data.layout import ENU_NED, INS_RATE_HZ, TraverseWriter
 from adfa.se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, build_se3_transform, euler_to_so3, se3_to_xyzrpy
 
 T0 = 1418757354000000
-NED_FROM_ENU = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]], dtype=np.float64)
 UTM = (5734500.0, 619400.0)
 HEIGHT = 1.45
 
@@ -46,7 +43,7 @@ class Path2D:
         else:
             north, east = np.sin(k * s) / k, (np.cos(k * s) - 1) / k
         pose = np.eye(4)
-        pose[:3, :3] = NED_FROM_ENU[:3, :3].T @ euler_to_so3(0.0, 0.0, yaw)
+        pose[:3, :3] = ENU_NED[:3, :3].T @ euler_to_so3(0.0, 0.0, yaw)
         pose[:3, 3] = (east, north, HEIGHT)
         return pose
 
@@ -128,19 +125,12 @@ def bayer_gbrg(rgb):
     return raw
 
 
-def ins_rows(path: Path2D, start_us, end_us, rate_hz=50):
-    rows = []
-    for stamp in range(start_us, end_us + 1, int(1e6 / rate_hz)):
-        ins = NED_FROM_ENU @ path.vehicle_pose(stamp) @ build_se3_transform(INS_EXTRINSICS)
-        n, e, d, roll, pitch, yaw = se3_to_xyzrpy(ins)
-        rows.append([stamp, "INS_SOLUTION_GOOD", 51.76 + n / 1.11e5, -1.26 + e / 6.9e4, -d, UTM[0] + n, UTM[1] + e,
-                     d, "30U", 0.0, 0.0, 0.0, roll, pitch, yaw])
-    return rows
-
-
-def write_csv(path: Path, header, rows):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(",".join(header) + "\n" + "".join(",".join(str(v) for v in row) + "\n" for row in rows))
+def ins_track(path: Path2D, start_us, end_us):
+    """(stamps, ned, rpy) of the INS along `path` at 50 Hz: UTM north-east-down metres, radians."""
+    stamps = np.arange(start_us, end_us + 1, int(1e6 / INS_RATE_HZ), dtype=np.int64)
+    xyzrpy = np.array([se3_to_xyzrpy(ENU_NED @ path.vehicle_pose(s) @ build_se3_transform(INS_EXTRINSICS))
+                       for s in stamps])
+    return stamps, xyzrpy[:, :3] + [UTM[0], UTM[1], 0.0], xyzrpy[:, 3:]
 
 
 def write_traverse(root: Path, n=12, size=(24, 32), fps=10, path: Path2D | None = None, bayer=False,
@@ -148,29 +138,21 @@ def write_traverse(root: Path, n=12, size=(24, 32), fps=10, path: Path2D | None 
     """Write a traverse folder; returns (folder, timestamps, path, scene or None)."""
     path = path or Path2D()
     stamps = T0 + np.arange(n, dtype=np.int64) * int(1e6 / fps)
-    root.mkdir(parents=True, exist_ok=True)
-    (root / "stereo.timestamps").write_text("".join(f"{s} {1 + i // 5}\n" for i, s in enumerate(stamps)))
-    left = root / "stereo" / "left"
-    left.mkdir(parents=True)
+    writer = TraverseWriter(root)
+    writer.write_timestamps(stamps, 1 + np.arange(n) // 5)
     for i, stamp in enumerate(stamps):
         rgb = np.broadcast_to(frame_colour(i), (*size, 3)).copy()
         rgb[: size[0] // 2, : size[1] // 2] = 255 - frame_colour(i)  # a second colour in one quadrant
-        cv2.imwrite(str(left / f"{stamp}.png"), bayer_gbrg(rgb) if bayer else rgb[:, :, ::-1])
-    write_csv(root / "gps" / "ins.csv", INS_COLUMNS, ins_rows(path, int(stamps[0]) - 100_000,
-                                                              int(stamps[-1]) + 100_000))
+        writer.write_image(stamp, bayer_gbrg(rgb) if bayer else rgb)
+    writer.write_ins(*ins_track(path, int(stamps[0]) - 100_000, int(stamps[-1]) + 100_000))
     if vo:
-        rows = []
-        for a, b in zip(stamps[:-1], stamps[1:], strict=True):
-            rel = np.linalg.solve(path.vehicle_pose(a), path.vehicle_pose(b))
-            rows.append([b, a, *se3_to_xyzrpy(rel)])
-        write_csv(root / "vo" / "vo.csv", VO_COLUMNS, rows)
+        writer.write_vo(stamps, [path.vehicle_pose(s) for s in stamps])
     k = k_matrix(size)
     if traverse_json:
-        (root / "traverse.json").write_text(json.dumps({"K": k.tolist(), "size": list(size)}))
+        writer.write_info({"K": k.tolist(), "size": list(size)})
     scene = None
     if scene_boxes:
         scene = BoxScene(path, stamps)
-        (root / "depth").mkdir()
         for stamp in stamps:
-            np.save(root / "depth" / f"{stamp}.npy", scene.depth(stamp, k, size))
+            writer.write_depth(stamp, scene.depth(stamp, k, size))
     return root, stamps, path, scene

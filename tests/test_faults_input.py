@@ -14,7 +14,8 @@ from adfa.cli_tools import UserError
 from adfa.data import Traverse
 from adfa.data.bad_input import Problems
 from adfa.data.csv_table import read_typed_csv
-from adfa.data.ins import INS_COLUMNS, read_ins
+from adfa.data.ins import read_ins
+from adfa.data.layout import INS_COLUMNS
 from vpr_night.cli import main as vpr_main
 from vpr_night.matches import COLUMNS, matches_table, read_matches
 

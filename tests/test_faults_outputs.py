@@ -176,8 +176,9 @@ def test_make_town_killed_mid_png_then_rerun_equals_a_clean_render(tmp_path, tin
     proc = _python(f"""
         import os, signal
         from adfa.fileio import atomic_path
+        from adfa.data import layout
         from adfa.town import writer
-        writes, real = [0], writer.write_bytes
+        writes, real = [0], layout.write_bytes
 
         def dying(path, data):
             writes[0] += 1
@@ -187,7 +188,7 @@ def test_make_town_killed_mid_png_then_rerun_equals_a_clean_render(tmp_path, tin
                     os.kill(os.getpid(), signal.SIGKILL)
             real(path, data)
 
-        writer.write_bytes = dying
+        layout.write_bytes = dying
         writer.make_town({str(out)!r}, profile="tiny", seed=0, progress=False)
     """)
     assert proc.wait() == -signal.SIGKILL, proc.stderr.read()

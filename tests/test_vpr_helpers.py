@@ -5,6 +5,7 @@ same pattern, night darker and noisier, so a descriptor that matches by content 
 
 import numpy as np
 
+from adfa.data.layout import TraverseWriter
 from vpr_night.frames import Frames
 
 STREET_SEED = 7
@@ -34,28 +35,19 @@ def synthetic_frames(n: int, spacing_m: float = 2.0, night: bool = False, offset
                   digest=lambda: f"{name}-{n}-{spacing_m}-{night}-{offset_m}")
 
 
-INS_HEADER = ("timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,velocity_north,"
-              "velocity_east,velocity_down,roll,pitch,yaw")
-
-
 def write_traverse(folder, n: int, spacing_m: float = 2.0, night: bool = False, offset_m: float = 0.0,
                    size=(48, 64), gps: bool = True):
-    """A RobotCar-layout traverse of the street: stereo.timestamps, stereo/left/<ts>.png, gps/ins.csv."""
-    import cv2
-
+    """A RobotCar-layout traverse of the street: stereo.timestamps, stereo/left/<ts>.png, gps/ins.csv (heading
+    north, 100 m up)."""
     frames = synthetic_frames(n, spacing_m, night, offset_m)
-    (folder / "stereo" / "left").mkdir(parents=True)
-    (folder / "stereo.timestamps").write_text("".join(f"{t} 1\n" for t in frames.timestamps))
+    writer = TraverseWriter(folder)
     for i, t in enumerate(frames.timestamps):
-        cv2.imwrite(str(folder / "stereo" / "left" / f"{t}.png"), frames.load(i, size)[:, :, ::-1])
+        writer.write_image(t, frames.load(i, size))
+    writer.write_timestamps(frames.timestamps)
     if gps:
-        (folder / "gps").mkdir()
-        rows = [INS_HEADER]
         stamps = np.concatenate([[frames.timestamps[0] - 50_000], frames.timestamps, [frames.timestamps[-1] + 50_000]])
         north = np.interp(stamps, frames.timestamps, frames.positions[:, 0], left=frames.positions[0, 0] - 0.5,
                           right=frames.positions[-1, 0] + 0.5)
-        for t, y in zip(stamps, north, strict=True):
-            rows.append(f"{t},INS_SOLUTION_GOOD,51.7,-1.2,100.0,{y:.3f},{frames.positions[0, 1]:.3f},-100.0,30U,"
-                        "10.0,0.0,0.0,0.0,0.0,0.0")
-        (folder / "gps" / "ins.csv").write_text("\n".join(rows) + "\n")
+        ned = np.stack([north, np.full(len(stamps), frames.positions[0, 1]), np.full(len(stamps), -100.0)], axis=1)
+        writer.write_ins(stamps, ned, np.zeros((len(stamps), 3)))
     return frames

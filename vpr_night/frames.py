@@ -17,6 +17,7 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
+from adfa.data.layout import timestamps_file
 
 ALIASES = {
     "nighttown": {"day": "day-ref", "night": "night-query"},
@@ -88,8 +89,8 @@ def traverse_folder(traverse: str, dataset: str = "nighttown", data_root: str | 
     if data_root is None:
         return resolve_traverse(name, profile)
     folder = Path(data_root) / name
-    if not (folder / "stereo.timestamps").exists():
-        raise UserError(f"traverse {traverse!r}: {folder} is not a traverse folder (no stereo.timestamps)")
+    if not (folder / timestamps_file("stereo")).exists():
+        raise UserError(f"traverse {traverse!r}: {folder} is not a traverse folder (no {timestamps_file('stereo')})")
     return folder
 
 

@@ -41,6 +41,7 @@ def methods(vantage_m: float) -> dict[str, dict]:
 def static_laser_copy(town: Path, name: str, scratch: Path) -> Path:
     """`scratch/name`: the traverse's files linked, plus lms_front scans of the scene without oncoming cars."""
     from adfa.data.bad_input import Problems
+    from adfa.data.layout import LASER, timestamps_file
     from adfa.data.timestamps import read_timestamps
     from adfa.town import load_scene
     from adfa.town.lidar import simulate_traverse
@@ -49,9 +50,9 @@ def static_laser_copy(town: Path, name: str, scratch: Path) -> Path:
     folder = scratch / name
     folder.mkdir(parents=True)
     for entry in source.iterdir():
-        if not entry.name.startswith("lms_front"):
+        if not entry.name.startswith(LASER):
             os.symlink(entry.resolve(), folder / entry.name)
-    stamps, chunks = read_timestamps(source / "stereo.timestamps", Problems(None))
+    stamps, chunks = read_timestamps(source / timestamps_file("stereo"), Problems(None))
     simulate_traverse(load_scene(town, name), folder, stamps, chunks, progress=False, moving=False)
     return folder
 

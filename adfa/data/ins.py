@@ -9,10 +9,7 @@ import pandas as pd
 
 from adfa.data.bad_input import Problems
 from adfa.data.csv_table import read_table
-
-INS_COLUMNS = ("timestamp", "ins_status", "latitude", "longitude", "altitude", "northing", "easting", "down",
-               "utm_zone", "velocity_north", "velocity_east", "velocity_down", "roll", "pitch", "yaw")
-VO_COLUMNS = ("source_timestamp", "destination_timestamp", "x", "y", "z", "roll", "pitch", "yaw")
+from adfa.data.layout import INS_COLUMNS, VO_COLUMNS
 
 
 def read_ins(path: Path, problems: Problems) -> tuple[pd.DataFrame, np.ndarray]:

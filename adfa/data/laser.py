@@ -27,6 +27,7 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
+from adfa.data.layout import LASER, frame_file, timestamps_file
 from adfa.data.poses import interpolate_poses
 from adfa.data.timestamps import read_timestamps
 from adfa.data.traverse import Traverse
@@ -60,13 +61,14 @@ class LaserCloud:
     Scans outside the coverage of the pose table are left out (the SDK refuses them).
     """
 
-    def __init__(self, traverse: Traverse, source: str, extrinsics: dict[str, np.ndarray], sensor: str = "lms_front"):
-        self.folder = traverse.path / sensor
-        stamps, _ = read_timestamps(traverse.path / f"{sensor}.timestamps", Problems(traverse.skip_bad))
+    def __init__(self, traverse: Traverse, source: str, extrinsics: dict[str, np.ndarray], sensor: str = LASER):
+        self.root, self.sensor = traverse.path, sensor
+        stamps_path = traverse.path / timestamps_file(sensor)
+        stamps, _ = read_timestamps(stamps_path, Problems(traverse.skip_bad))
         table_stamps, table, _ = traverse.pose_table(source)
         stamps = stamps[(stamps >= table_stamps[0]) & (stamps <= table_stamps[-1])]
         if not len(stamps):
-            raise UserError(f"{traverse.path / f'{sensor}.timestamps'}: no scan lies within the {source} poses")
+            raise UserError(f"{stamps_path}: no scan lies within the {source} poses")
         self.stamps = stamps
         _, g_p_laser = pose_source_transforms(source, extrinsics)
         self._scan_to_world = interpolate_poses(table_stamps, table, stamps) @ g_p_laser
@@ -75,7 +77,7 @@ class LaserCloud:
     def _world_points(self, k: int) -> np.ndarray:
         """(4, N) homogeneous points of scan k in the pose-source world frame."""
         if k not in self._cache:
-            scan = read_scan(self.folder / f"{self.stamps[k]}.bin")
+            scan = read_scan(frame_file(self.root, self.sensor, self.stamps[k], ".bin"))
             local = np.stack([scan[:, 0], scan[:, 1], np.zeros(len(scan)), np.ones(len(scan))])
             self._cache[k] = self._scan_to_world[k] @ local
         return self._cache[k]

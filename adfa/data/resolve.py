@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from adfa.cli_tools import UserError
+from adfa.data.layout import timestamps_file
 from adfa.paths import default_town_dir
 
 
@@ -22,7 +23,7 @@ def resolve_traverse(name_or_path: str | Path, profile: str = "demo") -> Path:
         raise UserError(f"{name}: no such traverse folder, and not a night-town traverse "
                         f"({', '.join(TRAVERSE_NAMES + DAY_TWIN_NAMES)})")
     town = default_town_dir(profile)
-    if not (town / name / "stereo.timestamps").exists():
+    if not (town / name / timestamps_file("stereo")).exists():
         print(f"making the {profile} night town in {town} (first use)")
         make_town(town, profile=profile, day_twins=name in DAY_TWIN_NAMES, wait=True)  # another may be making it
     return town / name

@@ -1,6 +1,5 @@
-"""One traverse in the Oxford RobotCar layout: a real RobotCar folder or a night-town traverse.
-
-    stereo.timestamps, stereo/left/<ts>.png, gps/ins.csv, [vo/vo.csv, traverse.json, depth/<ts>.npy]
+"""One traverse in the Oxford RobotCar layout (`adfa.data.layout`): a real RobotCar folder or a night-town
+traverse.
 
 Frames whose image is missing, truncated or of another size than the traverse's (`traverse.json`'s, else the
 first image's; with `resize_odd_frames` such images are resized to it on loading), or which lie outside the
@@ -23,6 +22,7 @@ from adfa.data.camera_model import DEFAULT_INTRINSICS, MODEL_NAMES, camera_model
 from adfa.data.extrinsics import load_extrinsics
 from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_problem, png_size, read_png
 from adfa.data.ins import read_ins, read_vo
+from adfa.data.layout import DEPTH, ENU_NED, INFO_FILE, INS_FILE, SEMANTIC, VO_FILE, frame_file, timestamps_file
 from adfa.data.poses import chain_vo, ins_poses, interpolate_poses
 from adfa.data.timestamps import read_timestamps
 from adfa.fileio import read_json
@@ -31,8 +31,6 @@ from adfa.se3 import G_CAMERA_IMAGE
 
 DEFAULT_INS_TOLERANCE_US = 1_000_000  # RobotCar's INS runs at 50 Hz; a longer gap means lost coverage
 ROBOTCAR_SIZE = (960, 1280)
-# World frame of `poses()`: x east, y north, z up, from the INS north-east-down frame.
-ENU_FROM_NED = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
 class Traverse:
@@ -50,11 +48,11 @@ class Traverse:
         self.resize_odd_frames = resize_odd_frames
         self.bayer_pattern = "gbrg" if camera.startswith("stereo") else "rggb"
         self.camera_model = camera_model_for(camera_models or camera_models_dir(), camera)
-        info_path = self.path / "traverse.json"
+        info_path = self.path / INFO_FILE
         self.info = read_json(info_path) if info_path.exists() else None
         self.problems = problems = Problems(skip_bad)
         sensor = camera.split("/")[0]
-        stamps, chunks = read_timestamps(self.path / f"{sensor}.timestamps", problems)
+        stamps, chunks = read_timestamps(self.path / timestamps_file(sensor), problems)
         whole = np.ones(len(stamps), dtype=bool)
         paths = [self.image_path(stamp) for stamp in stamps]
         declared = tuple(self.info["size"]) if self.info and "size" in self.info else None
@@ -64,7 +62,7 @@ class Traverse:
                 problems.report(stamp, *problem)
                 whole[i] = False
         stamps, chunks = stamps[whole], chunks[whole]
-        ins_path = self.path / "gps" / "ins.csv"
+        ins_path = self.path / INS_FILE
         self._ins, self._ins_lines = read_ins(ins_path, problems) if ins_path.exists() else (None, None)
         if self._ins is not None:
             covered = self._ins_covered(stamps, ins_path, ins_tolerance_us, problems)
@@ -84,7 +82,7 @@ class Traverse:
     # ---- frames and images ---------------------------------------------------------------------------
 
     def image_path(self, stamp: int) -> Path:
-        return self.path / self.camera / f"{int(stamp)}.png"
+        return frame_file(self.path, self.camera, stamp)
 
     def index(self, stamps) -> np.ndarray:
         """Frame indices of the given timestamps; an unknown one is an error."""
@@ -140,7 +138,7 @@ class Traverse:
         """float32 HxW depth in metres (camera z, 0 where unknown) from depth/<ts>.npy, nearest-resized."""
         import cv2
 
-        path = self.path / "depth" / f"{int(self.timestamps[i])}.npy"
+        path = frame_file(self.path, DEPTH, self.timestamps[i], ".npy")
         try:
             depth = np.load(path, allow_pickle=False)
         except FileNotFoundError:
@@ -159,7 +157,7 @@ class Traverse:
         """uint8 HxW class ids (adfa.town.classes; 255: none) from semantic/<ts>.png, nearest-resized."""
         import cv2
 
-        path = self.path / "semantic" / f"{int(self.timestamps[i])}.png"
+        path = frame_file(self.path, SEMANTIC, self.timestamps[i])
         if not path.exists():
             raise UserError(f"{path}: semantic label file not found (the night town writes semantic/)")
         labels = read_png(path)
@@ -179,7 +177,7 @@ class Traverse:
         if self.info is not None and "K" in self.info:
             k = np.array(self.info["K"], dtype=np.float64)
             if k.shape != (3, 3):
-                raise UserError(f"{self.path / 'traverse.json'}: K must be 3x3, got shape {k.shape}")
+                raise UserError(f"{self.path / INFO_FILE}: K must be 3x3, got shape {k.shape}")
         elif self.camera_model is not None:
             k = self.camera_model.K
         else:
@@ -197,7 +195,7 @@ class Traverse:
     def ins(self) -> pd.DataFrame:
         """The rows of gps/ins.csv (the 15 RobotCar columns)."""
         if self._ins is None:
-            raise UserError(f"{self.path / 'gps' / 'ins.csv'}: file not found")
+            raise UserError(f"{self.path / INS_FILE}: file not found")
         return self._ins
 
     def _ins_covered(self, stamps, ins_path, tolerance_us, problems: Problems) -> np.ndarray:
@@ -228,14 +226,14 @@ class Traverse:
         north-east-down (pose source frame: the INS), "vo" = vo.csv chained from its first row (pose source
         frame: the vehicle, i.e. the stereo camera)."""
         if source == "ins":
-            return self.ins["timestamp"].to_numpy(), ins_poses(self.ins), self.path / "gps" / "ins.csv"
+            return self.ins["timestamp"].to_numpy(), ins_poses(self.ins), self.path / INS_FILE
         if source == "vo":
-            return (*self._vo_table, self.path / "vo" / "vo.csv")
+            return (*self._vo_table, self.path / VO_FILE)
         raise UserError(f"unknown pose source {source!r}; choose ins or vo")
 
     @cached_property
     def _vo_table(self) -> tuple[np.ndarray, np.ndarray]:
-        frame, _ = read_vo(self.path / "vo" / "vo.csv", Problems(self.skip_bad))
+        frame, _ = read_vo(self.path / VO_FILE, Problems(self.skip_bad))
         return chain_vo(frame)
 
     def vehicle_poses(self, source: str = "ins", stamps=None) -> np.ndarray:
@@ -257,5 +255,5 @@ class Traverse:
         extrinsics = extrinsics or load_extrinsics()
         poses = self.vehicle_poses(source)
         if source == "ins":
-            return ENU_FROM_NED @ poses @ np.linalg.inv(extrinsics["ins"]) @ G_CAMERA_IMAGE
+            return ENU_NED @ poses @ np.linalg.inv(extrinsics["ins"]) @ G_CAMERA_IMAGE
         return poses @ G_CAMERA_IMAGE

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from adfa.data.layout import ENU_NED
 from adfa.se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, build_se3_transform
 
 # stereo_wide_left at 1280x960 and the paper's centre crop (cols 64:1216, rows 160:800).
@@ -20,8 +21,6 @@ CAMERA_HEIGHT = 1.45   # metres above the road (a roof-mounted RobotCar-like ste
 UTM_ZONE = "30U"
 UTM_ORIGIN = (5734500.0, 619400.0)  # (northing, easting) of the scene origin, central Oxford
 
-# ENU world -> NED world (the INS frame): (e, n, u) -> (n, e, -u)
-ENU_TO_NED = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]], dtype=np.float64)
 T_VEHICLE_INS = build_se3_transform(INS_EXTRINSICS)
 
 
@@ -40,7 +39,7 @@ def vehicle_rotation(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> np.nd
     from adfa.se3 import euler_to_so3
 
     # In NED the vehicle attitude is Rz(yaw) Ry(pitch) Rx(roll); ENU differs by the axis swap.
-    return ENU_TO_NED[:3, :3].T @ euler_to_so3(roll, pitch, yaw)
+    return ENU_NED[:3, :3].T @ euler_to_so3(roll, pitch, yaw)
 
 
 def vehicle_pose(position, yaw: float, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
@@ -62,4 +61,4 @@ def vehicle_from_camera(t_world_camera: np.ndarray) -> np.ndarray:
 
 def ins_pose_ned(t_world_vehicle: np.ndarray) -> np.ndarray:
     """T_nedworld_ins relative to the UTM origin: T_world_vehicle @ SE3(INS_EXTRINSICS), in NED axes."""
-    return ENU_TO_NED @ t_world_vehicle @ T_VEHICLE_INS
+    return ENU_NED @ t_world_vehicle @ T_VEHICLE_INS

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.data.timestamps import write_timestamps
+from adfa.data.layout import LASER, TraverseWriter, timestamps_file
 from adfa.se3 import G_CAMERA_IMAGE, LMS_FRONT_EXTRINSICS, build_se3_transform
 
 SCAN_PERIOD_US = 20_000                                # 50 Hz
@@ -80,30 +80,22 @@ def simulate_traverse(scene, folder: str | Path, frame_stamps: np.ndarray, frame
     """
     from tqdm import tqdm
 
-    folder = Path(folder)
+    writer = TraverseWriter(folder)
     frame_stamps = np.asarray(frame_stamps, dtype=np.int64)
     stamps = scan_stamps(frame_stamps)
-    scans = folder / "lms_front"
-    scans.mkdir(parents=True, exist_ok=True)
-    todo = np.array([not (scans / f"{t}.bin").exists() for t in stamps], dtype=bool)
+    todo = np.array([not writer.scan_path(t).exists() for t in stamps], dtype=bool)
     poses = laser_poses(scene, stamps[todo]) if todo.any() else np.zeros((0, 4, 4))
     with tqdm(total=int(todo.sum()), desc=f"lidar {folder.name}", unit="scan", disable=not progress) as bar:
         for start in range(0, len(poses), SCANS_PER_BATCH):
             batch = stamps[todo][start:start + SCANS_PER_BATCH]
             ranges_batch = cast_scans(scene, poses[start:start + SCANS_PER_BATCH], batch, moving)
             for stamp, ranges in zip(batch, ranges_batch, strict=True):
-                _write_scan(scans / f"{stamp}.bin", scan_points(ranges))
+                writer.write_scan(stamp, scan_points(ranges))
             bar.update(len(batch))
     chunks = np.ones(len(frame_stamps), dtype=np.int64) if frame_chunks is None else np.asarray(frame_chunks)
     previous_frame = np.searchsorted(frame_stamps, stamps, side="right") - 1
-    write_timestamps(folder / "lms_front.timestamps", stamps, chunks[previous_frame])
+    writer.write_timestamps(stamps, chunks[previous_frame], sensor=LASER)
     return len(stamps)
-
-
-def _write_scan(path: Path, points: np.ndarray) -> None:
-    from adfa.fileio import write_bytes
-
-    write_bytes(path, np.ascontiguousarray(points, dtype=np.float64).tobytes())
 
 
 def add_lidar(town_dir: str | Path, progress: bool = True) -> dict[str, int]:
@@ -117,14 +109,16 @@ def add_lidar(town_dir: str | Path, progress: bool = True) -> dict[str, int]:
     from adfa.town import load_scene
 
     town_dir = Path(town_dir)
-    folders = sorted(p for p in town_dir.iterdir() if (p / "stereo.timestamps").exists()) if town_dir.is_dir() else []
+    found = town_dir.iterdir() if town_dir.is_dir() else []
+    folders = sorted(p for p in found if (p / timestamps_file("stereo")).exists())
     if not folders:
         raise UserError(f"{town_dir}: no night-town traverses here (run adfa make-town first)")
     counts = {}
     for folder in folders:
-        stamps, chunks = read_timestamps(folder / "stereo.timestamps", Problems(skip_bad=None))
-        if (folder / "lms_front.timestamps").exists():
-            counts[folder.name] = len(read_timestamps(folder / "lms_front.timestamps", Problems(skip_bad=None))[0])
+        stamps, chunks = read_timestamps(folder / timestamps_file("stereo"), Problems(skip_bad=None))
+        laser_stamps = folder / timestamps_file(LASER)
+        if laser_stamps.exists():
+            counts[folder.name] = len(read_timestamps(laser_stamps, Problems(skip_bad=None))[0])
             continue
         counts[folder.name] = simulate_traverse(load_scene(town_dir, folder.name), folder, stamps, chunks, progress)
     return counts

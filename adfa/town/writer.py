@@ -16,12 +16,12 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import cv2
 import numpy as np
 from threadpoolctl import threadpool_limits  # installed with scikit-learn
 
 from adfa.cli_tools import UserError
-from adfa.fileio import atomic_path, read_json, write_bytes, write_json, write_text
+from adfa.data.layout import INS_RATE_HZ, TraverseWriter
+from adfa.fileio import read_json, write_json, write_text
 from adfa.locks import locked
 from adfa.paths import default_town_dir
 from adfa.se3 import se3_to_xyzrpy
@@ -42,19 +42,11 @@ from adfa.town.profiles import (
 from adfa.town.scene import Scene, build_scene
 from adfa.town.sensor import SensorModel, bayer_gbrg
 from adfa.town.summary import frame_stats, summarise
-from adfa.utm import utm_to_latlon
 
 MANIFEST = ".town-partial.json"
-INS_COLUMNS = ("timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"
-               "velocity_north,velocity_east,velocity_down,roll,pitch,yaw")
-VO_COLUMNS = "source_timestamp,destination_timestamp,x,y,z,roll,pitch,yaw"
-INS_RATE_HZ = 50.0
 STATIC_STEP_M = 0.05   # frames that moved less than this since the previous frame are static
 PREVIEW_FILES = ("preview.png", "route-map.png")
 MAX_PENDING = 2        # rendered frames waiting for the sensor/writer thread
-# Lossless and fast: Huffman coding only (LZ77 matching finds little in sensor noise), cheap adaptive filters.
-PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
-              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FAST_FILTERS]
 
 
 def _identity(config: TownConfig, profile: str, seed: int, bayer: bool) -> dict:
@@ -173,29 +165,24 @@ def _write_traverses(out: Path, config: TownConfig, seed: int, specs, renderer, 
     return scenes
 
 
-def _write_frame(shot: Shot, model: SensorModel, rng, blur: bool, bayer: bool, files: tuple[Path, ...]) -> dict:
+def _write_frame(shot: Shot, model: SensorModel, rng, blur: bool, bayer: bool, writer: TraverseWriter) -> dict:
     """The sensor part of a frame and its files (numpy, OpenCV and I/O only: runs beside the renderer)."""
     frame = develop(shot, model, rng, blur)
-    image = bayer_gbrg(frame.rgb) if bayer else cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR)
-    for path, data in ((files[0], _png(image)), (files[2], _png(frame.semantic))):
-        write_bytes(path, data)
-    with atomic_path(files[1]) as p:
-        np.save(p, frame.depth.astype(np.float32))
-    return {"timestamp": shot.timestamp_us, "exposure_s": frame.exposure_s, "gain": frame.gain,
+    stamp = shot.timestamp_us
+    writer.write_image(stamp, bayer_gbrg(frame.rgb) if bayer else frame.rgb)
+    writer.write_semantic(stamp, frame.semantic)
+    writer.write_depth(stamp, frame.depth)
+    return {"timestamp": stamp, "exposure_s": frame.exposure_s, "gain": frame.gain,
             **frame_stats(frame.rgb, frame.clean)}
 
 
-def _png(image: np.ndarray) -> bytes:
-    ok, buf = cv2.imencode(".png", image, PNG_PARAMS)
-    if not ok:
-        raise RuntimeError(f"PNG encoding failed for an image of shape {image.shape}")
-    return buf.tobytes()
+def _frame_files(writer: TraverseWriter, stamp: int) -> tuple[Path, ...]:
+    return writer.image_path(stamp), writer.depth_path(stamp), writer.semantic_path(stamp)
 
 
 def _write_traverse(out: Path, scene: Scene, renderer, bayer: bool, bar) -> dict:
     tmp = out / f".{scene.traverse}.partial"
-    for sub in ("stereo/left", "depth", "semantic", "gps", "vo"):
-        (tmp / sub).mkdir(parents=True, exist_ok=True)
+    writer = TraverseWriter(tmp)
     renderer.set_geometry(scene.static)
     sky = sky_for(scene.seed, scene.traverse, scene.night)
     model = SensorModel()
@@ -224,28 +211,26 @@ def _write_traverse(out: Path, scene: Scene, renderer, bayer: bool, bar) -> dict
         try:
             for ts in scene.timestamps:
                 ts = int(ts)
-                files = (tmp / "stereo/left" / f"{ts}.png", tmp / "depth" / f"{ts}.npy",
-                         tmp / "semantic" / f"{ts}.png")
-                if ts in done and all(f.exists() for f in files):
+                if ts in done and all(f.exists() for f in _frame_files(writer, ts)):
                     stats[ts] = done[ts]
                     bar.update(1)
                     continue
                 shot = expose(renderer, scene, ts, sky)
                 pending.append(pool.submit(_write_frame, shot, model, frame_rng(scene.seed, scene.traverse, ts),
-                                           scene.config.motion_blur, bayer, files))
+                                           scene.config.motion_blur, bayer, writer))
                 while len(pending) > MAX_PENDING:
                     finish()
         finally:  # frames already rendered are written and logged, also when interrupted
             while pending:
                 finish()
     stats = [stats[int(t)] for t in scene.timestamps]
-    write_text(tmp / "stereo.timestamps", "".join(f"{int(t)} 1\n" for t in scene.timestamps))
-    write_text(tmp / "gps" / "ins.csv", ins_csv(scene))
-    write_text(tmp / "vo" / "vo.csv", vo_csv(scene))
+    writer.write_timestamps(scene.timestamps, chunks=1)
+    writer.write_ins(*ins_track(scene), utm_zone=UTM_ZONE)
+    writer.write_vo(scene.timestamps, [scene.vehicle_pose(t) for t in scene.timestamps])
     pos = np.array([scene.camera_pose(t)[:3, 3] for t in scene.timestamps])
     steps = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     summary = summarise(stats, float(steps.sum()), int((steps < STATIC_STEP_M).sum()), scene.night)
-    write_json(tmp / "traverse.json", {
+    writer.write_info({
         "traverse": scene.traverse, "K": scene.K.tolist(), "size": list(scene.config.size), "seed": scene.seed,
         "version": GENERATOR_VERSION, "time_of_day": "night" if scene.night else "day", "fps": scene.config.fps,
         "bayer": "gbrg" if bayer else None, "camera_height_m": CAMERA_HEIGHT, "semantic_classes": SEMANTIC_CLASSES,
@@ -269,37 +254,17 @@ def gps_offset(scene: Scene, t: np.ndarray) -> np.ndarray:
     return bias[None] + amp[None] * wander
 
 
-def ins_csv(scene: Scene) -> str:
-    """gps/ins.csv at 50 Hz from the first frame to 1 s after the last: INS pose = vehicle pose x
-    SE3(INS_EXTRINSICS), in NED UTM zone 30U, with GPS noise on the position."""
+def ins_track(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(stamps, ned, rpy, velocity) of gps/ins.csv at 50 Hz from the first frame to 1 s after the last: INS pose
+    = vehicle pose x SE3(INS_EXTRINSICS), in NED UTM zone 30U, with GPS noise on the position."""
     ts0, ts1 = int(scene.timestamps[0]), int(scene.timestamps[-1]) + 1_000_000
     stamps = np.arange(ts0, ts1 + 1, int(1e6 / INS_RATE_HZ), dtype=np.int64)
     poses = np.array([ins_pose_ned(scene.vehicle_pose(t)) for t in stamps])
     noise = gps_offset(scene, scene.trajectory.seconds(stamps))
     ned = poses[:, :3, 3] + noise + np.array([UTM_ORIGIN[0], UTM_ORIGIN[1], 0.0])
-    dt = 1.0 / INS_RATE_HZ
-    vel = np.gradient(poses[:, :3, 3], dt, axis=0)
-    lat, lon = utm_to_latlon(ned[:, 0], ned[:, 1], int(UTM_ZONE[:-1]))
-    lines = [INS_COLUMNS]
-    for k, ts in enumerate(stamps):
-        roll, pitch, yaw = se3_to_xyzrpy(poses[k])[3:]
-        lines.append(f"{ts},INS_SOLUTION_GOOD,{lat[k]:.9f},{lon[k]:.9f},{-ned[k, 2]:.4f},{ned[k, 0]:.4f},"
-                     f"{ned[k, 1]:.4f},{ned[k, 2]:.4f},{UTM_ZONE},{vel[k, 0]:.5f},{vel[k, 1]:.5f},{vel[k, 2]:.5f},"
-                     f"{roll:.7f},{pitch:.7f},{yaw:.7f}")
-    return "\n".join(lines) + "\n"
-
-
-def vo_csv(scene: Scene) -> str:
-    """vo/vo.csv: exact relative vehicle poses; row k chains frame k to k+1 (source = later frame), as the SDK's
-    interpolate_vo_poses composes them (abs_{k+1} = abs_k @ SE3(row))."""
-    poses = [scene.vehicle_pose(t) for t in scene.timestamps]
-    lines = [VO_COLUMNS]
-    for k in range(len(poses) - 1):
-        rel = np.linalg.solve(poses[k], poses[k + 1])
-        x, y, z, r, p, w = se3_to_xyzrpy(rel)
-        lines.append(f"{int(scene.timestamps[k + 1])},{int(scene.timestamps[k])},{x:.7f},{y:.7f},{z:.7f},"
-                     f"{r:.9f},{p:.9f},{w:.9f}")
-    return "\n".join(lines) + "\n"
+    velocity = np.gradient(poses[:, :3, 3], 1.0 / INS_RATE_HZ, axis=0)
+    rpy = np.array([se3_to_xyzrpy(pose)[3:] for pose in poses])
+    return stamps, ned, rpy, velocity
 
 
 def _split(scene: Scene, name: str) -> np.ndarray:

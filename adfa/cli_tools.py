@@ -56,6 +56,20 @@ nonnegative_float = number(float, 0)
 finite_float = number(float)
 
 
+def add_size_flag(parser: argparse.ArgumentParser, help: str, default: tuple[int, int] | None = None) -> None:
+    """`--size H W`: an image size, spelled and parsed the same way by every command."""
+    parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"), default=default, help=help)
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each flag's default, except None and False: such a flag's help says what happens without it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def _command_modules(prog: str, package: ModuleType) -> dict[str, str]:
     modules = {
         info.name.replace("_", "-"): f"{package.__name__}.{info.name}"
@@ -73,7 +87,7 @@ def build_parser(prog: str, description: str, package: ModuleType) -> argparse.A
     for name, module_name in sorted(_command_modules(prog, package).items()):
         module = importlib.import_module(module_name)
         cmd = sub.add_parser(name, help=module.HELP, description=module.HELP,
-                             formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                             formatter_class=HelpFormatter)
         module.configure(cmd)
         cmd.set_defaults(_run=module.run)
     return parser

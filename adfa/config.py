@@ -33,6 +33,11 @@ def override(config: C, **values: Any) -> C:
     return dataclasses.replace(config, **{k: v for k, v in values.items() if v is not None})
 
 
+def by_profile(profiles: dict[str, Any], field: str) -> str:
+    """A setting's value in each profile, for a flag's help: "tiny 4, demo 300, ..."."""
+    return ", ".join(f"{name} {getattr(config, field)}" for name, config in profiles.items())
+
+
 def config_to_dict(config: Any) -> dict[str, Any]:
     return dataclasses.asdict(config)
 

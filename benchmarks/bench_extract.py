@@ -37,6 +37,7 @@ import time
 import torch
 import torch.nn.functional as F
 
+from adfa.cli_tools import add_size_flag
 from benchmarks.peak import describe, peaks
 from vpr_night.confs import DEFAULT_METHODS, method_conf
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
@@ -94,7 +95,7 @@ def _gflop(fn, images) -> float:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_extract", description=__doc__.splitlines()[0])
-    parser.add_argument("--size", type=int, nargs=2, default=(64, 128), metavar=("H", "W"))
+    add_size_flag(parser, "image size", default=(64, 128))
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--batches", type=int, help="timed batches per method and variant (default 10, --quick 2)")
     parser.add_argument("--methods", help=f"comma-separated (default {','.join(DEFAULT_METHODS)}; --quick ours-c5,nv)")

@@ -28,7 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-KINDS = ("exact", "pca-flat", "compact", "ivfpq", "city")
+from vpr_night.index_spec import PRESETS
+
+KINDS = tuple(name for name in PRESETS if name != "flat")  # every preset once ("flat" is "exact")
 TARGET_MS, TARGET_BYTES, TARGET_LOSS = 10.0, 64, 1.0
 DEFAULT_DISTRACTORS = Path("runs/vpr-distractors")
 
@@ -87,8 +89,6 @@ def _row(n: int, kind: str, result: dict, recall: float, exact_recall: float, ho
 
 
 def _is_exact(kind: str) -> bool:
-    from vpr_night.index_spec import PRESETS
-
     return PRESETS.get(kind, (kind, 0))[0] == "Flat"
 
 

@@ -33,6 +33,7 @@ import time
 import torch
 import torch.nn.functional as F
 
+from adfa.cli_tools import add_size_flag
 from adfa.geometry import backproject, project, transformation_from_parameters
 from adfa.losses import SSIM_C1, SSIM_C2, smoothness_loss
 from adfa.nets.depth_decoder import disp_to_depth
@@ -127,7 +128,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=5, help="timed steps per variant (after one warm-up)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--batch-size", type=int, default=8)
-    parser.add_argument("--size", type=int, nargs=2, default=(64, 128), metavar=("H", "W"))
+    add_size_flag(parser, "image size", default=(64, 128))
     parser.add_argument("--variants", default="ours,ours-bf16,known,known-bf16,peer")
     args = parser.parse_args([] if argv is None else argv)  # the benchmarks runner calls main() with defaults
     torch.set_num_threads(args.threads)

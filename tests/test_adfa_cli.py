@@ -41,14 +41,15 @@ def test_train_night_command_and_night_predictor(town, capsys):
     out = root / "adfa"
     train_night.run(parse(train_night, "--day-model", day_run, "--day", day.path, "--night", night.path,
                           "--profile", "tiny", "--adapt-stages", "4,5", "--steps", 2, "--night-learning-rate", "2e-5",
-                          "--betas", "0.5", "0.99", "--out", out))
+                          "--learning-rate", "2e-4", "--betas", "0.5", "0.99", "--out", out))
     captured = capsys.readouterr()
     assert "both are resized to the day model's input size 64x64" in captured.err
     assert digest(day_run) == before  # the day run (F_d, G_d) is read, never written
     info = RunDir(out).info()
     assert info["kind"] == "night-encoder" and info["config"]["day_model"] == str(day_run.resolve())
     assert info["config"]["train"]["adapt_stages"] == [4, 5] and info["config"]["input_size"] == [64, 64]
-    assert (info["config"]["train"]["night_lr"], info["config"]["train"]["betas"]) == (2e-5, [0.5, 0.99])
+    train = info["config"]["train"]
+    assert (train["lr"], train["night_lr"], train["betas"]) == (2e-4, 2e-5, [0.5, 0.99])
 
     day_pred, night_pred = load_predictor(day_run), load_predictor(out)
     assert night_pred.decoder.state_dict().keys() == day_pred.decoder.state_dict().keys()
@@ -65,7 +66,7 @@ def test_train_night_command_and_night_predictor(town, capsys):
                               "--profile", "tiny", "--out", out))
     train_night.run(parse(train_night, "--day-model", day_run, "--day", day.path, "--night", night.path,
                           "--profile", "tiny", "--adapt-stages", "4,5", "--steps", 2, "--night-learning-rate", "2e-5",
-                          "--betas", "0.5", "0.99", "--out", out, "--resume"))
+                          "--learning-rate", "2e-4", "--betas", "0.5", "0.99", "--out", out, "--resume"))
     assert "already trained for 2 steps" in capsys.readouterr().out
 
 

@@ -321,7 +321,7 @@ def test_killed_traverse_is_not_whole_and_resumes(tmp_path, renderer, monkeypatc
 def test_cli_errors_are_clear(tmp_path, capsys):
     from adfa.cli import main
 
-    assert main(["make-town", "--profile", "tiny", "--size", "60x128", "--out", str(tmp_path / "a")]) == 2
+    assert main(["make-town", "--profile", "tiny", "--size", "60", "128", "--out", str(tmp_path / "a")]) == 2
     assert "multiples of 32" in capsys.readouterr().err
     assert main(["make-town", "--profile", "huge", "--out", str(tmp_path / "b")]) == 2
     assert "unknown profile" in capsys.readouterr().err

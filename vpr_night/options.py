@@ -8,8 +8,8 @@ import sys
 import warnings
 from pathlib import Path
 
-from adfa.cli_tools import UserError, positive_float, positive_int
-from adfa.config import PROFILE_NAMES, override, select_profile
+from adfa.cli_tools import UserError, add_size_flag, positive_float, positive_int
+from adfa.config import PROFILE_NAMES, by_profile, override, select_profile
 from adfa.data.bad_input import add_frame_flags, skip_summary
 from adfa.locks import add_wait_flag
 from vpr_night.config import PROFILES, VPRConfig
@@ -35,8 +35,9 @@ def add_source(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera-models", type=Path, help="RobotCar SDK camera models, to undistort")
     add_frame_flags(parser)
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
-    parser.add_argument("--spacing", type=positive_float, help="GPS sampling distance in metres (profile: 2; not for "
-                                                      "vpr-folder, whose images are all kept)")
+    parser.add_argument("--spacing", type=positive_float,
+                        help=f"GPS sampling distance in metres ({by_profile(PROFILES, 'spacing_m')}; not for "
+                             "vpr-folder, whose images are all kept)")
     parser.add_argument("--first-n", type=positive_int, help="keep the first N frames before sampling (paper: 6000)")
 
 
@@ -44,8 +45,9 @@ def add_common(parser: argparse.ArgumentParser, methods_default: tuple[str, ...]
     add_source(parser)
     parser.add_argument("--method", nargs="+", default=list(methods_default), choices=list(confs), metavar="M",
                         help=f"descriptor methods: {', '.join(confs)}")
-    parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"), help="image size (profile's default)")
-    parser.add_argument("--batch-size", type=positive_int)
+    add_size_flag(parser, "image size (default: the profile's)")
+    parser.add_argument("--batch-size", type=positive_int,
+                        help=f"images per batch (default: the profile's, {by_profile(PROFILES, 'batch_size')})")
     parser.add_argument("--workdir", type=Path, default=DEFAULT_WORKDIR,
                         help="descriptors, indices and matches (one writer at a time)")
     add_wait_flag(parser)

@@ -8,21 +8,25 @@ HELP = "export ground-truth depth (depth/ or accumulated lms_front scans) to an 
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import positive_float, positive_int
+    from adfa.cli_tools import add_size_flag, positive_float, positive_int
     from adfa.data.bad_input import add_frame_flags
+    from adfa.data.ground_truth import GT_SOURCES
+    from adfa.data.images import CROPS
+    from adfa.data.laser import PIXEL_RULES, Visibility
+    from adfa.data.poses import POSE_TABLES
     from adfa.locks import add_wait_flag
+
     parser.add_argument("--traverse", default="night-test",
                         help="traverse folder, or a night-town traverse name (made on first use)")
     parser.add_argument("--profile", default="demo", help="night-town profile for a traverse name")
     parser.add_argument("--split", help="file of timestamps to export (one per line); default all frames")
-    parser.add_argument("--source", choices=("depth", "lidar"),
+    parser.add_argument("--source", choices=GT_SOURCES,
                         help="depth/<ts>.npy, or lms_front scans; default depth where the folder exists")
-    parser.add_argument("--poses", choices=("ins", "vo"), default="vo", help="poses for the lidar source")
+    parser.add_argument("--poses", choices=POSE_TABLES, default="vo", help="poses for the lidar source")
     parser.add_argument("--window-us", type=positive_float, default=1e7, help="scans within +- this of each image")
-    parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"),
-                        help="output size; default the image's")
-    parser.add_argument("--crop", choices=("centre", "hood"), help="crop preset applied before resizing")
-    parser.add_argument("--pixel-rule", choices=("nearest", "centre"), default="nearest",
+    add_size_flag(parser, "output size; default the image's")
+    parser.add_argument("--crop", choices=sorted(CROPS), help="crop preset applied before resizing")
+    parser.add_argument("--pixel-rule", choices=PIXEL_RULES, default="nearest",
                         help="lidar points sharing a pixel: the nearest (default: the SDK's rule), or the "
                              "front-surface point closest to the pixel centre (exact depth at the pixel centre "
                              "on slanted surfaces such as the far road)")
@@ -34,9 +38,9 @@ def configure(parser) -> None:
                              "night town it lifts agreement with the exact depth to >= 95%% within 2%% "
                              "(docs/results/gt_agreement.md)")
     parser.add_argument("--visibility-kernel", type=positive_int, default=argparse.SUPPRESS,
-                        help="neighbourhood side in pixels of --visibility-filter (odd; default 11)")
+                        help=f"neighbourhood side in pixels of --visibility-filter (odd; default {Visibility.kernel})")
     parser.add_argument("--visibility-margin", type=positive_float, default=argparse.SUPPRESS,
-                        help="relative depth margin of --visibility-filter (default 0.1)")
+                        help=f"relative depth margin of --visibility-filter (default {Visibility.margin:g})")
     parser.add_argument("--max-vantage-m", type=positive_float,
                         help="keep only scans taken within this many metres of the camera (default: every scan "
                              "in the window, as the SDK does); fewer hidden points, less coverage")

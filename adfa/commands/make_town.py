@@ -6,13 +6,13 @@ HELP = "render the embedded night town (day and night traverses with depth, sema
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import nonnegative_int
+    from adfa.cli_tools import add_size_flag, nonnegative_int
     from adfa.config import PROFILE_NAMES
     from adfa.locks import add_wait_flag
 
     parser.add_argument("--profile", default="demo", help=f"town size: {', '.join(PROFILE_NAMES)}")
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="one town per seed")
-    parser.add_argument("--size", default=None, help="HxW image size, multiples of 32 (default: the profile's)")
+    add_size_flag(parser, "image size, multiples of 32 (default: the profile's)")
     parser.add_argument("--out", default=None, help="output folder (default: the data folder's town-<profile>)")
     parser.add_argument("--preview", action="store_true", help="also write a contact sheet and a route map")
     parser.add_argument("--bayer", action="store_true", help="write raw Bayer GBRG images like RobotCar")
@@ -25,11 +25,9 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from adfa.town.profiles import parse_size
     from adfa.town.writer import make_town
 
-    size = parse_size(args.size) if args.size else None
-    out = make_town(args.out, profile=args.profile, seed=args.seed, size=size, bayer=args.bayer,
+    out = make_town(args.out, profile=args.profile, seed=args.seed, size=args.size, bayer=args.bayer,
                     overwrite=args.overwrite, preview=args.preview, lidar=args.lidar,
                     day_twins=args.day_twins, wait=args.wait)
     print(out)

@@ -9,36 +9,47 @@ HELP = ("train the day depth model (F_d, G_d and the pose network, or known pose
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import nonnegative_float, nonnegative_int, positive_float, positive_int
+    from adfa.cli_tools import add_size_flag, nonnegative_float, nonnegative_int, positive_float, positive_int
+    from adfa.config import PROFILE_NAMES, by_profile
     from adfa.data.bad_input import add_frame_flags
+    from adfa.data.images import CROPS
+    from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
+    from adfa.train_day.config import POSE_SOURCES, PROFILES, TrainDayConfig
     from adfa.training.validation import add_validation_arguments
+
+    defaults = TrainDayConfig()
 
     parser.add_argument("--traverse", nargs="+", default=["day-train"], metavar="NAME",
                         help="training traverses: night-town names or folders")
     parser.add_argument("--split", metavar="FILE", help="only the frames t listed in this split file")
-    parser.add_argument("--crop", help="crop preset before resizing (adfa.data: centre, hood)")
-    parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
-    parser.add_argument("--steps", type=positive_int, help="override the profile's number of steps")
-    parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"),
-                        help="override the profile's network input size (multiples of 32)")
+    parser.add_argument("--crop", choices=sorted(CROPS), help="crop preset before resizing (adfa.data.images.CROPS)")
+    parser.add_argument("--profile", default="demo", help=f"{', '.join(PROFILE_NAMES)} (settings and night town)")
+    parser.add_argument("--steps", type=positive_int,
+                        help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')}; 0: "
+                             "`epochs` passes over the training set)")
+    add_size_flag(parser, "override the profile's network input size (multiples of 32)")
     parser.add_argument("--batch-size", type=positive_int,
-                        help="override the profile's batch size (all processes together)")
-    parser.add_argument("--learning-rate", type=positive_float, help="override the profile's Adam learning rate")
+                        help=f"override the profile's batch size, all processes together "
+                             f"({by_profile(PROFILES, 'batch_size')})")
+    parser.add_argument("--learning-rate", type=positive_float, metavar="LR",
+                        help=f"override the profile's Adam learning rate ({by_profile(PROFILES, 'learning_rate')})")
     parser.add_argument("--smoothness-weight", type=nonnegative_float,
                         help="override the profile's edge-aware smoothness weight (Monodepth2: 1e-3)")
     parser.add_argument("--pose-translation-scale", type=positive_float,
                         help="override the profile's scale of the pose head's translation (Monodepth2: 0.01)")
     parser.add_argument("--pose-zero-init", action="store_true", default=None,
                         help="start the pose head's last layer at zero: training starts from no motion")
-    parser.add_argument("--poses", choices=("posenet", "vo", "ins"),
-                        help="the motion between frames: the pose network (Monodepth2, the paper; default except in "
-                             "the demo profile) or the traverse's vo/vo.csv or gps/ins.csv (no pose network)")
+    parser.add_argument("--poses", choices=POSE_SOURCES,
+                        help="the motion between frames: the pose network (Monodepth2, the paper) or the traverse's "
+                             f"vo/vo.csv or gps/ins.csv, no pose network (profiles: {by_profile(PROFILES, 'poses')})")
     parser.add_argument("--pose-unit", type=positive_float, metavar="METRES", dest="pose_unit_m",
-                        help="with known poses: metres per network depth unit (default 20)")
-    parser.add_argument("--activation", choices=("elu", "leaky_relu"),
-                        help="decoder activation: Monodepth2's elu (default) or the paper's leaky_relu")
-    parser.add_argument("--disparity", choices=("monodepth2", "width30"),
-                        help="disparity range: Monodepth2's depths 0.1-100 (default) or the paper's 30%% of the width")
+                        help=f"with known poses: metres per network depth unit (default {defaults.pose_unit_m:g})")
+    parser.add_argument("--activation", choices=tuple(ACTIVATIONS),
+                        help="decoder activation: Monodepth2's elu or the paper's leaky_relu "
+                             f"(default {defaults.activation})")
+    parser.add_argument("--disparity", choices=tuple(DISPARITY_RANGES),
+                        help="disparity range: Monodepth2's depths 0.1-100 (monodepth2) or the paper's 30%% of the "
+                             f"width (width30; default {defaults.disparity})")
     parser.add_argument("--pretrained", metavar="FILE",
                         help="a local torchvision ResNet state_dict to start both encoders from")
     parser.add_argument("--num-workers", type=nonnegative_int, help="data loading processes")

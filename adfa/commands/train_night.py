@@ -8,30 +8,39 @@ HELP = "train the night encoder F_n against per-stage PatchGAN discriminators (A
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from adfa.adversarial import PATCH_REDUCTIONS
     from adfa.cli_tools import nonnegative_int, positive_float, positive_int
+    from adfa.config import PROFILE_NAMES, by_profile
+    from adfa.train_night.config import OBJECTIVES, PROFILES, NightConfig, night_rate
     from adfa.train_night.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
+
+    defaults = NightConfig()
 
     add_source_arguments(parser)
     parser.add_argument("--adapt-stages", metavar="LIST",
                         help="encoder stages cnv-i with a discriminator, e.g. 3,4,5 (default: the profile's; "
                              "--objective paired matches all five)")
-    parser.add_argument("--objective", choices=("adversarial", "paired"), default="adversarial",
+    parser.add_argument("--objective", choices=OBJECTIVES, default=defaults.objective,
                         help="adversarial: ADFA (paper eq. 3); paired: a reference, not ADFA, that matches "
                              "F_n(night frame) to F_d(the same frame by day), with --day the night traverse's day "
                              "twin (adfa make-town --day-twins; e.g. --day night-train-by-day)")
-    parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
-    parser.add_argument("--steps", type=positive_int, help="override the profile's number of steps")
-    parser.add_argument("--batch-size", type=positive_int, help="override the profile's batch size")
-    parser.add_argument("--learning-rate", type=positive_float, dest="lr",
-                        help="override Adam's rate for the discriminators, and for F_n unless "
-                             "--night-learning-rate (paper: 1e-4)")
-    parser.add_argument("--night-learning-rate", type=positive_float, dest="night_lr", metavar="LR",
-                        help="override F_n's rate (default: the profile's, else --learning-rate)")
+    parser.add_argument("--profile", default="demo", help=f"{', '.join(PROFILE_NAMES)} (settings and night town)")
+    parser.add_argument("--steps", type=positive_int,
+                        help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')})")
+    parser.add_argument("--batch-size", type=positive_int,
+                        help=f"override the profile's batch size ({by_profile(PROFILES, 'batch_size')})")
+    parser.add_argument("--learning-rate", type=positive_float, metavar="LR",
+                        help="override Adam's rate for the discriminators, and for F_n unless --night-learning-rate "
+                             f"(default {defaults.lr:g}; paper: 1e-4)")
+    parser.add_argument("--night-learning-rate", type=positive_float, metavar="LR",
+                        help=f"override F_n's rate (default {night_rate(defaults):g})")
     parser.add_argument("--betas", type=float, nargs=2, metavar=("B1", "B2"),
-                        help="override Adam's betas for F_n and the discriminators")
-    parser.add_argument("--patch-reduction", choices=("mean", "sum"),
-                        help="mean (default) or the paper's sum of the losses over each D_i's patches")
+                        help="override Adam's betas for F_n and the discriminators "
+                             f"(default {' '.join(map(str, defaults.betas))})")
+    parser.add_argument("--patch-reduction", choices=PATCH_REDUCTIONS,
+                        help=f"{defaults.patch_reduction} (default) or the paper's sum of the losses over each D_i's "
+                             "patches")
     parser.add_argument("--adapt-bn", action="store_true",
                         help="F_n's BatchNorm follows the night batches (AdaBN-like); default: F_d's statistics")
     parser.add_argument("--seed", type=nonnegative_int)
@@ -57,8 +66,9 @@ def run(args: argparse.Namespace) -> None:
         stages = (1, 2, 3, 4, 5)  # the decoder reads all five through its skips
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       adapt_stages=stages, patch_reduction=args.patch_reduction, seed=args.seed,
-                      adapt_bn=True if args.adapt_bn else None, lr=args.lr, objective=args.objective,
-                      night_lr=args.night_lr, betas=tuple(args.betas) if args.betas else None)
+                      adapt_bn=True if args.adapt_bn else None, lr=args.learning_rate,
+                      night_lr=args.night_learning_rate, objective=args.objective,
+                      betas=tuple(args.betas) if args.betas else None)
     if not all(0 <= b < 1 for b in config.betas):
         raise UserError(f"--betas must lie in [0, 1), got {' '.join(map(str, config.betas))}")
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))

@@ -21,6 +21,8 @@ from adfa.fileio import atomic_path, read_json, sweep_temporaries, write_json
 from adfa.locks import locked
 from adfa.se3 import G_CAMERA_IMAGE
 
+GT_SOURCES = ("depth", "lidar")
+
 
 def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str = "depth", poses: str = "vo",
               window_us: float = 1e7, size: tuple[int, int] | None = None, crop: str | None = None,
@@ -96,7 +98,7 @@ def _depth_source(traverse: Traverse, source: str, poses: str, window_us: float,
             raise UserError(f"{traverse.path / 'depth'}: no depth folder; use --source lidar")
         return lambda i: traverse.depth(i, size, crop)
     if source != "lidar":
-        raise UserError(f"unknown ground-truth source {source!r}; choose depth or lidar")
+        raise UserError(f"unknown ground-truth source {source!r}; choose one of {', '.join(GT_SOURCES)}")
     from adfa.data.laser import LaserCloud, lidar_depth
 
     extrinsics = load_extrinsics(extrinsics_dir)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+POSE_TABLES = ("ins", "vo")   # a traverse's pose sources: gps/ins.csv, vo/vo.csv
+
 
 def se3_matrices(xyzrpy: np.ndarray) -> np.ndarray:
     """(N, 4, 4) matrices of (N, 6) poses [x, y, z, roll, pitch, yaw]; vectorised `se3.build_se3_transform`."""

@@ -23,7 +23,7 @@ from adfa.data.extrinsics import load_extrinsics
 from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_problem, png_size, read_png
 from adfa.data.ins import read_ins, read_vo
 from adfa.data.layout import DEPTH, ENU_NED, INFO_FILE, INS_FILE, SEMANTIC, VO_FILE, frame_file, timestamps_file
-from adfa.data.poses import chain_vo, ins_poses, interpolate_poses
+from adfa.data.poses import POSE_TABLES, chain_vo, ins_poses, interpolate_poses
 from adfa.data.timestamps import read_timestamps
 from adfa.fileio import read_json
 from adfa.paths import camera_models_dir
@@ -229,7 +229,7 @@ class Traverse:
             return self.ins["timestamp"].to_numpy(), ins_poses(self.ins), self.path / INS_FILE
         if source == "vo":
             return (*self._vo_table, self.path / VO_FILE)
-        raise UserError(f"unknown pose source {source!r}; choose ins or vo")
+        raise UserError(f"unknown pose source {source!r}; choose one of {', '.join(POSE_TABLES)}")
 
     @cached_property
     def _vo_table(self) -> tuple[np.ndarray, np.ndarray]:

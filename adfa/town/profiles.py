@@ -91,15 +91,6 @@ def traverse_spec(name: str) -> TraverseSpec:
                     f"(and with --day-twins {', '.join(DAY_TWIN_NAMES)})")
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """'HxW' -> (H, W), both positive multiples of 32."""
-    try:
-        h, w = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise UserError(f"--size {text!r}: expected HxW, e.g. 128x256") from None
-    return check_size((h, w))
-
-
 def check_size(size) -> tuple[int, int]:
     h, w = (int(v) for v in size)
     if h <= 0 or w <= 0 or h % 32 or w % 32:

@@ -109,11 +109,11 @@ def add_validation_arguments(parser, example: str) -> None:
     from adfa.cli_tools import positive_int
 
     parser.add_argument("--val-traverse", metavar="NAME", default=example,
-                        help=f"held-out traverse scored during training (default {example}; needs --val-gt)")
+                        help="held-out traverse scored during training (needs --val-gt)")
     parser.add_argument("--val-gt", metavar="NPZ", help="its GT (adfa export-gt): turns held-out validation on")
     parser.add_argument("--val-every", type=positive_int, default=500, metavar="STEPS",
                         help="steps between validations")
-    parser.add_argument("--val-frames", type=positive_int, default=500, metavar="N",
+    parser.add_argument("--val-frames", type=positive_int, default=ValidationSpec.max_frames, metavar="N",
                         help="at most this many GT frames, spread over the split")
 
 

@@ -9,12 +9,15 @@ HELP = "train the CycleGAN night->day translator (baseline); the run predicts de
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import nonnegative_int, positive_int
+    from adfa.config import PROFILE_NAMES, by_profile
     from adfa.train_night.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
+    from baselines.cyclegan import PROFILES
 
     add_source_arguments(parser, "the day-depth run that turns translated images into depth (sets the image size)")
-    parser.add_argument("--profile", default="demo", help="tiny, demo, reference or paper (settings and night town)")
-    parser.add_argument("--steps", type=positive_int, help="override the profile's number of steps")
+    parser.add_argument("--profile", default="demo", help=f"{', '.join(PROFILE_NAMES)} (settings and night town)")
+    parser.add_argument("--steps", type=positive_int,
+                        help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')})")
     parser.add_argument("--seed", type=nonnegative_int)
     parser.add_argument("--out", required=True, metavar="RUN", help="the cyclegan run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")

@@ -9,7 +9,7 @@ queried one query at a time with `--threads` threads, re-ranking where its prese
 and query process's maximum resident set, with its growth over the same process idle after its imports (the
 store is memory-mapped: pages of it read count while resident). The exact index is built
 up to `--exact-max` references; beyond, its latency is extrapolated linearly (a linear scan) and its recall
-comes from the blocked exact search every size uses as ground truth. Targets (issue 17) at 1e6 references:
+comes from the blocked exact search every size uses as ground truth. Targets at 1e6 references:
 <= 10 ms/query median with 2 threads, <= 64 B/reference, <= 1 point of recall@1 lost.
 
     python -m benchmarks.bench_index --workdir runs/vpr --distractors runs/vpr-seed1 runs/vpr-seed2 \\
@@ -98,7 +98,7 @@ def _extrapolated_exact(measured: dict, n_measured: int, n: int, dim: int) -> di
 
 
 def _targets(n: int, results: dict[str, tuple[dict, float]]) -> list[str]:
-    lines = [f"Targets at {n:,} references (issue 17: <= {TARGET_MS:g} ms median, <= {TARGET_BYTES} B/reference, "
+    lines = [f"Targets at {n:,} references (<= {TARGET_MS:g} ms median, <= {TARGET_BYTES} B/reference, "
              f"<= {TARGET_LOSS:g} point of recall@1 lost):", ""]
     for kind, (result, loss) in results.items():
         ms, per = float(np.median(result["ms"])), result["info"]["memory_bytes"]["per_descriptor"]

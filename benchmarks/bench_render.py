@@ -1,5 +1,5 @@
 """Night-town throughput at 128x256 (the demo profile): rendering, sensor model and writing together, as
-`make_town` runs them, against the issue's target of 20 frames per second on this 2-core machine.
+`make_town` runs them, against a target of 20 frames per second on this 2-core machine.
 
 The cores are shared with other work, so wall time alone says little: the process CPU time (all threads,
 llvmpipe's included) is reported beside it, with the load average during the run. frames per CPU-second is
@@ -52,7 +52,7 @@ def main() -> None:
     print(f"Command: `{COMMAND}`  ")
     print(f"Machine: {platform.machine()}, {os.cpu_count()} CPU cores (shared), Mesa llvmpipe via EGL, 128x256, "
           f"{FRAMES} frames per traverse written as make_town writes them (PNG, depth .npy, semantic PNG)  ")
-    print(f"Peer: the issue's target of {TARGET_FPS:.0f} frames per second (rendering, sensor model and writing)\n")
+    print(f"Peer: the target of {TARGET_FPS:.0f} frames per second (rendering, sensor model and writing)\n")
     print("| traverse | load avg (1 min) | wall s | CPU s | frames/s (wall) | frames per CPU-second | "
           "wall vs target | CPU-second rate vs target |")
     print("|---|---|---|---|---|---|---|---|")

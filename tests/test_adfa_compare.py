@@ -1,5 +1,5 @@
-"""`adfa compare` (Table 1, targets, Fig. 4 and failure figures) and `adfa ablate-stages` (Table 2) on tiny
-runs, and the figure helpers."""
+"""`adfa compare` (Table 1, the day-twin bound, Fig. 4 and failure figures) and `adfa ablate-stages`
+(Table 2) on tiny runs, and the figure helpers."""
 
 import argparse
 import csv
@@ -13,7 +13,7 @@ from adfa.cli_tools import UserError
 from adfa.commands import ablate_stages, compare, train_night
 from adfa.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
 from adfa.train_day.config import PROFILES as DAY_PROFILES
-from adfa.train_night.comparison import paper_targets
+from adfa.train_night.comparison import ceiling_bounds
 from adfa.train_night.tables import open_test_set
 from baselines.commands import train_cyclegan
 
@@ -49,7 +49,7 @@ def runs(tmp_path_factory):
     return root, day, night, test, day_run
 
 
-def test_compare_writes_table1_targets_and_figures(runs):
+def test_compare_writes_table1_bounds_and_figures(runs):
     root, _, _, test, day_run = runs
     out = root / "compare"
     compare.run(parse(compare, "--md2-day", day_run, "--md2-night", day_run, "--cyclegan", root / "cyclegan",
@@ -73,10 +73,7 @@ def test_compare_writes_table1_targets_and_figures(runs):
     md = (out / "table1.md").read_text()
     assert "**Max depth 40 m**" in md and "| ADFA |" in md
     assert f"- ADFA: `{root / 'adfa'}` (night-encoder, step-00000001.pt)" in md
-    targets = json.loads((out / "targets.json").read_text())
-    ratio = adfa_row["results"]["40"]["abs_rel"] / day_row["results"]["40"]["abs_rel"]
-    assert targets["checks"][0]["met"] == (ratio <= 0.6)
-    assert len(targets["checks"]) == 5
+    assert json.loads((out / "bounds.json").read_text()) == {"cap": "40", "bounds": []}  # no day twin here
     assert (out / "gt_depths.npz").exists()
     for name in ("fig4_qualitative.png", "failure_cases.png"):
         assert (out / name).read_bytes()[:8] == PNG
@@ -113,7 +110,7 @@ def test_compare_adds_the_paired_reference_and_the_day_twin_ceiling(runs, tmp_pa
     assert (ceiling["run"], ceiling["traverse"]) == (str(day_run), str(twin.path))
     assert ceiling["results"]["40"]["abs_rel"] != day_row["results"]["40"]["abs_rel"]  # other images, same GT
     ratio = ceiling["results"]["40"]["abs_rel"] / day_row["results"]["40"]["abs_rel"]
-    bounds = json.loads((out / "targets.json").read_text())["bounds"]
+    bounds = json.loads((out / "bounds.json").read_text())["bounds"]
     assert len(bounds) == 1 and f"goes below {ratio:.3f} x Monodepth2 (Day)" in bounds[0]
     with pytest.raises(UserError, match="needs a train-night run with --objective adversarial, this one is paired"):
         compare.run(parse(compare, "--adfa", tmp_path / "paired", *common))
@@ -159,18 +156,15 @@ def test_gt_is_exported_once_per_test_traverse(tmp_path):
     assert again.gt.timestamps.tolist() == [7, 8, 9] and (again.gt.depth == 9).all()
 
 
-def test_paper_targets():
-    def row(name, abs_rel, rmse):
-        return {"name": name, "results": {"40": {"abs_rel": abs_rel, "rmse": rmse}}}
+def test_ceiling_bounds():
+    def row(name, abs_rel):
+        return {"name": name, "results": {"40": {"abs_rel": abs_rel, "rmse": 9.0}}}
 
-    rows = [row("Monodepth2 (Day)", 0.5, 9.0), row("Monodepth2 (Night)", 0.3, 8.0), row("ADFA", 0.25, 8.5)]
-    checks = paper_targets(rows)["checks"]
-    assert [(c["target"], c["met"]) for c in checks] == [
-        ("ADFA Abs Rel <= 0.6 x Monodepth2 (Day) Abs Rel", True),
-        ("ADFA abs_rel < Monodepth2 (Night) abs_rel", True),
-        ("ADFA rmse < Monodepth2 (Night) rmse", False)]
-    assert paper_targets(rows)["all_met"] is False
-    assert paper_targets(rows[:2]) == {"cap": "40", "checks": [], "all_met": None, "bounds": []}
+    rows = [row("Monodepth2 (Day)", 0.5), row("ADFA", 0.25), row("Monodepth2 (Day) on the day twin (ceiling)", 0.2)]
+    assert ceiling_bounds(rows) == {"cap": "40", "bounds": [
+        "the day twin gives Abs Rel 0.2000: no adaptation of the night encoder alone goes below 0.400 x "
+        "Monodepth2 (Day) here"]}
+    assert ceiling_bounds(rows[:2]) == {"cap": "40", "bounds": []}
 
 
 def test_abs_rel_map_and_figure_helpers(tmp_path):

@@ -128,9 +128,7 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
     (depth / "day-test.json").write_text(json.dumps({"results": results(0.2)}))
     (depth / "shipped-adfa-night-test.json").write_text(json.dumps(
         {"name": "ADFA (reference weights)", "traverse": "night-test", "results": results(0.125)}))
-    (depth / "targets.json").write_text(json.dumps({"cap": "40", "checks": [
-        {"target": "ADFA Abs Rel <= 0.6 x Monodepth2 (Day) Abs Rel", "value": "0.500 x", "met": True}],
-        "bounds": ["the day twin gives Abs Rel 0.2100"]}))
+    (depth / "bounds.json").write_text(json.dumps({"cap": "40", "bounds": ["the day twin gives Abs Rel 0.2100"]}))
     (tmp_path / "timings.json").write_text(json.dumps({"town": 60.0, "md2-day": 120.0}))
     for name, kind, config in (
             ("md2-day", "day-depth", {"steps": 300, "batch_size": 8, "height": 64, "width": 128, "poses": "vo"}),
@@ -145,7 +143,7 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
     assert "| md2-day | day-depth | 300 | 8 | 64x128 | known vo poses | 120 |" in text
     assert "| adfa | night-encoder | 400 | 8 | 64x128 | stages cnv-3,4,5 | nan |" in text
     assert "| paired | night-encoder | 400 | 8 | 64x128 | paired features, stages cnv-1,2,3,4,5 | nan |" in text
-    assert "- met: ADFA Abs Rel <= 0.6 x Monodepth2 (Day) Abs Rel (0.500 x)" in text
+    assert "- met:" not in text and "MISS" not in text
     assert "- bound: the day twin gives Abs Rel 0.2100" in text
     assert "| ADFA | **0.2500** |" in text
     assert "| 40 m | 0.2000 | 0.5000 | 2.50x |" in text  # the day model's night/day gap

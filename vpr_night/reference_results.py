@@ -56,7 +56,7 @@ def _vpr(workdir: Path) -> dict[str, Any]:
 
 
 def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, Any] | None = None) -> list[dict]:
-    """Issue 13's targets at 40 m, each with its value and whether it was met."""
+    """The reference study's targets at 40 m, each with its value and whether it was met."""
     night = {row: m["40"]["abs_rel"] for row, m in depth["night-test"].items()}
     day = depth["day-test"]["Monodepth2 (Day)"]["40"]["abs_rel"]
     out = [("day-test Abs Rel <= 0.12", day, day <= 0.12),

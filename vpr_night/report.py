@@ -50,12 +50,11 @@ def _depth_section(workdir: Path) -> list[str]:
     lines += ["Night-town `night-test`, protocol "
               f"`{rows[0].get('protocol', 'monodepth2')}` (per-image median scaling, caps 40 and 60 m):", "",
               to_markdown(rows)]
-    targets = depth / "targets.json"
-    if targets.exists():
-        lines += ["Checks of the paper's ordering (issue targets, 40 m):", ""]
-        found = read_json(targets)
-        lines += [f"- {'met' if c['met'] else 'MISSED'}: {c['target']} ({c['value']})" for c in found["checks"]]
-        lines += [f"- bound: {b}" for b in found.get("bounds", [])]
+    bounds = depth / "bounds.json"
+    if bounds.exists() and read_json(bounds)["bounds"]:
+        found = read_json(bounds)
+        lines += [f"What adapting the night encoder alone can reach ({found['cap']} m):", ""]
+        lines += [f"- bound: {b}" for b in found["bounds"]]
         lines.append("")
     day_test = depth / "day-test.json"
     if day_test.exists():

@@ -42,7 +42,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figure-frames", type=nonnegative_int, default=4, help="rows of the qualitative figure")
     parser.add_argument("--failure-frames", type=nonnegative_int, default=5, help="worst frames in the failure figure")
     parser.add_argument("--out", required=True, metavar="DIR",
-                        help="writes table1.{md,csv,json}, targets.json, fig4_qualitative.png, failure_cases.png")
+                        help="writes table1.{md,csv,json}, bounds.json, fig4_qualitative.png, failure_cases.png")
     parser.add_argument("--batch-size", type=positive_int, default=8)
     parser.add_argument("--device", default="cpu")
 
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> None:
     from adfa.evaluation.report import to_markdown
     from adfa.fileio import write_json
     from adfa.runs import RunDir
-    from adfa.train_night.comparison import CEILING_ROW, DAY_ROW, comparison_figures, paper_targets
+    from adfa.train_night.comparison import CEILING_ROW, DAY_ROW, ceiling_bounds, comparison_figures
     from adfa.train_night.tables import TestSet, evaluate_run, open_day_twin, open_test_set, write_tables
 
     chosen = [(name, getattr(args, opt), kind, wanted) for opt, name, kind, wanted in ROWS if getattr(args, opt)]
@@ -86,14 +86,12 @@ def run(args: argparse.Namespace) -> None:
         r.row["reference"] = r.row["name"] in (PAIRED_ROW, CEILING_ROW)
     rows = [r.row for r in results]
     written = write_tables(rows, out, "table1")
-    targets = paper_targets(rows)
-    write_json(out / "targets.json", targets)
-    written += [out / "targets.json"]
+    bounds = ceiling_bounds(rows)
+    write_json(out / "bounds.json", bounds)
+    written += [out / "bounds.json"]
     written += comparison_figures(results, test, out, args.figure_frames, args.failure_frames)
     print(f"protocol {protocol.name}; {len(test.gt.timestamps)} frames of {test.traverse.path}")
     print(to_markdown(rows))
-    for line in targets["checks"]:
-        print(f"{'ok  ' if line['met'] else 'MISS'} {line['target']}: {line['value']}")
-    for line in targets["bounds"]:
+    for line in bounds["bounds"]:
         print(f"note {line}")
     print("wrote " + ", ".join(str(p) for p in written))

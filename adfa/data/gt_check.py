@@ -1,9 +1,9 @@
-"""The check of issue 3 section 3: laser ground truth of night-town traverses against the rendered depth.
+"""Laser ground truth of night-town traverses against the rendered depth (docs/results/gt_agreement.md).
 
     python -m adfa.data.gt_check --town DIR [--traverses night-train,night-test] [--report FILE]
 
 For each traverse the simulated LMS-151 is run again without the oncoming cars (a static scene: accumulated
-scans smear anything that moves, and the issue's criterion is on static scenes) into a scratch copy of the
+scans smear anything that moves, so the agreement is measured on static scenes) into a scratch copy of the
 traverse; its scans are exported with `export_gt` under each ground-truth method and both pose sources, and
 compared with depth/ at the pixels the laser covers where no oncoming car stands in front of the rendered
 surface. Reported: share of covered pixels within 2% and 5% relative error, coverage (share of all pixels

@@ -3,8 +3,8 @@
 Conventions are the RobotCar SDK's (`interpolate_poses.py`): an INS pose is
 SE3(northing, easting, down, roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll); VO rows are relative
 poses chained from the first row's destination frame; between two poses the position is interpolated
-linearly and the rotation by SLERP. Unlike the SDK, the interpolation fraction is a true fraction (SDK
-issue #33) and the caller's timestamp list is never modified (SDK PR #13).
+linearly and the rotation by SLERP. Unlike the SDK, the interpolation fraction is a true fraction (the
+SDK's GitHub issue #33) and the caller's timestamp list is never modified (its pull request #13).
 """
 
 from __future__ import annotations

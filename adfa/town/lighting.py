@@ -15,7 +15,7 @@ from adfa.town.camera import CAMERA_HEIGHT
 from adfa.town.cars import HEADLIGHT, HEADLIGHT_EXPONENT, HEADLIGHT_HEIGHT, HEADLIGHT_INTENSITY
 
 MAX_LIGHTS = 16        # point lights per frame (uniform arrays of the main shader)
-NIGHT_AMBIENT = 0.0005  # share of the day's sky light left at night (the issue asks for at most 5%)
+NIGHT_AMBIENT = 0.0005  # share of the day's sky light left at night (at most 5%: night frames stay dark)
 LAMP_SHAPE = (1.5, 0.05)
 LAMP_GLARE_SHAPE = (1.5, 0.35)  # seen from the side, a lamp's diffuser outshines the light it sheds
 LAMP_RANGE = 50.0       # lamps farther than this from the camera do not light the frame (faded in 15 m)

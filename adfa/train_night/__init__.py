@@ -9,7 +9,7 @@ sources     the day run and the unpaired day/night image sets at its input size 
 loop        the resumable training loop writing a "night-encoder" run folder
 predictor   night depth G_d(F_n(I_n)) from a "night-encoder" run
 tables      runs -> night-test rows of Table 1 / Table 2 in Markdown, CSV and JSON
-comparison  the issue's targets (the paper's ordering) and the Fig. 4 / failure-case figures of `adfa compare`
+comparison  the day twin's bound and the Fig. 4 / failure-case figures of `adfa compare`
 
 The learning-rate schedule, unpaired batches, checkpoints and curves are shared with the other trainers
 in adfa.training.

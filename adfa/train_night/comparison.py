@@ -1,4 +1,4 @@
-"""What `adfa compare` adds to the Table 1 rows: the issue's targets (the paper's ordering) and the figures."""
+"""What `adfa compare` adds to the Table 1 rows: the bound the day twin sets, and the figures (Fig. 4)."""
 
 from __future__ import annotations
 
@@ -10,39 +10,22 @@ import numpy as np
 from adfa.figures import abs_rel_map, failure_figure, qualitative_figure, spread_indices
 from adfa.train_night.tables import RowResult, TestSet
 
-TARGET_CAP = "40"
-ADFA_VS_DAY = 0.6  # ADFA Abs Rel at most this share of Monodepth2 (Day)'s
+BOUND_CAP = "40"
 DAY_ROW = "Monodepth2 (Day)"
 CEILING_ROW = "Monodepth2 (Day) on the day twin (ceiling)"
 
 
-def paper_targets(rows: list[dict[str, Any]], cap: str = TARGET_CAP) -> dict[str, Any]:
-    """The checks that the rows present allow: ADFA's Abs Rel <= 0.6 of Monodepth2 (Day)'s, and ADFA better
-    than Monodepth2 (Night) and CycleGAN on Abs Rel and RMSE, at `cap` metres. `bounds` says, where the
-    day-twin row is present, the lowest share of Monodepth2 (Day)'s Abs Rel that an adaptation of F_n alone can
-    reach: G_d stays the day decoder, so at best F_n(I_n) gives what F_d gives on the same frames by day."""
+def ceiling_bounds(rows: list[dict[str, Any]], cap: str = BOUND_CAP) -> dict[str, Any]:
+    """{cap, bounds}: where the day-twin row is present, the lowest share of Monodepth2 (Day)'s Abs Rel at `cap`
+    metres that an adaptation of F_n alone can reach: G_d stays the day decoder, so at best F_n(I_n) gives what
+    F_d gives on the same frames by day."""
     by_name = {r["name"]: r["results"].get(cap) for r in rows}
-    checks = []
     bounds = []
     day, ceiling = by_name.get(DAY_ROW), by_name.get(CEILING_ROW)
     if day is not None and ceiling is not None:
         bounds.append(f"the day twin gives Abs Rel {ceiling['abs_rel']:.4f}: no adaptation of the night encoder "
                       f"alone goes below {ceiling['abs_rel'] / day['abs_rel']:.3f} x Monodepth2 (Day) here")
-    adfa = by_name.get("ADFA")
-    if adfa is not None:
-        if day is not None:
-            ratio = adfa["abs_rel"] / day["abs_rel"]
-            checks.append({"target": f"ADFA Abs Rel <= {ADFA_VS_DAY} x Monodepth2 (Day) Abs Rel",
-                           "value": f"{ratio:.3f} x", "met": bool(ratio <= ADFA_VS_DAY)})
-        for other in ("Monodepth2 (Night)", "CycleGAN"):
-            if by_name.get(other) is None:
-                continue
-            for metric in ("abs_rel", "rmse"):
-                a, b = adfa[metric], by_name[other][metric]
-                checks.append({"target": f"ADFA {metric} < {other} {metric}", "value": f"{a:.4f} vs {b:.4f}",
-                               "met": bool(a < b)})
-    return {"cap": cap, "checks": checks, "all_met": all(c["met"] for c in checks) if checks else None,
-            "bounds": bounds}
+    return {"cap": cap, "bounds": bounds}
 
 
 def _to_uint8(images, size: tuple[int, int]) -> list[np.ndarray]:

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_data_fixtures import UTM, Path2D, frame_colour, write_traverse
+from data_fixtures import UTM, Path2D, frame_colour, write_traverse
 
 from adfa.cli_tools import UserError
 from adfa.data import Traverse

@@ -5,7 +5,7 @@ import colorsys
 import numpy as np
 import pytest
 import torch
-from test_data_fixtures import Path2D, frame_colour, write_traverse
+from data_fixtures import Path2D, frame_colour, write_traverse
 
 from adfa.cli_tools import UserError
 from adfa.data import (

@@ -4,10 +4,10 @@ in a clear error (exit 2, the file or flag named), never a traceback or a silent
 import numpy as np
 import pandas as pd
 import pytest
+from data_fixtures import write_traverse
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from test_data_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_data_fixtures import write_traverse
+from data_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError

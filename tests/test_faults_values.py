@@ -4,7 +4,7 @@ GT is counted, an image of another size is an error naming it, and --skip-bad is
 import cv2
 import numpy as np
 import pytest
-from test_data_fixtures import write_traverse
+from data_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_data_fixtures import Path2D, write_traverse
+from data_fixtures import Path2D, write_traverse
 
 from adfa.cli import main
 from adfa.cli_tools import UserError

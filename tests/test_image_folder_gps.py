@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 import torch
 from test_predict import FakePredictor
-from test_vpr_helpers import street_image
+from vpr_fixtures import street_image
 
 import adfa.predict as p
 from adfa.cli import main as adfa_main

@@ -132,7 +132,7 @@ def test_imported_model_predicts_what_monodepth2_predicts(tmp_path, use_stereo):
 
 def test_an_imported_model_serves_as_day_model_and_pretrained_encoder(tmp_path):
     from depth_fixtures import write_day_night
-    from test_vpr_helpers import write_traverse
+    from vpr_fixtures import write_traverse
 
     from adfa.nets.resnet import ResNetEncoder, load_torchvision_weights
     from adfa.train_night.sources import open_sources

@@ -1,7 +1,7 @@
 """`adfa train-day` on a RobotCar-format traverse folder, and its errors."""
 
 import torch
-from test_data_fixtures import write_traverse
+from data_fixtures import write_traverse
 
 from adfa.cli import main
 from adfa.model import load_predictor

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from test_vpr_helpers import write_traverse
+from vpr_fixtures import write_traverse
 
 from vpr_night.cli import main
 from vpr_night.matches import COLUMNS

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 import torch
-from test_vpr_helpers import synthetic_frames
+from vpr_fixtures import synthetic_frames
 
 from adfa.cli_tools import UserError
 from baselines.netvlad import load_patchnetvlad

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from test_vpr_helpers import street_image, write_traverse
+from vpr_fixtures import street_image, write_traverse
 
 from vpr_night.cli import main
 from vpr_night.recall import recall_at_n

@@ -1,4 +1,4 @@
-"""Generated place-recognition fixtures (imported by the tests/test_vpr_*.py files; holds no tests).
+"""Generated place-recognition fixtures (imported by the place-recognition tests).
 
 A straight street with a landmark pattern that changes every few metres: day and night passes see the
 same pattern, night darker and noisier, so a descriptor that matches by content finds the right place."""

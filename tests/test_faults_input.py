@@ -4,17 +4,18 @@ in a clear error (exit 2, the file or flag named), never a traceback or a silent
 import numpy as np
 import pandas as pd
 import pytest
+from data_fixtures import write_traverse
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from test_data_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError
 from adfa.data import Traverse
 from adfa.data.bad_input import Problems
 from adfa.data.csv_table import read_typed_csv
-from adfa.data.ins import INS_COLUMNS, read_ins
+from adfa.data.ins import read_ins
+from adfa.data.layout import INS_COLUMNS
 from vpr_night.cli import main as vpr_main
 from vpr_night.matches import COLUMNS, matches_table, read_matches
 

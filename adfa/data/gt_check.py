@@ -1,9 +1,9 @@
-"""The check of issue 3 section 3: laser ground truth of night-town traverses against the rendered depth.
+"""Laser ground truth of night-town traverses against the rendered depth (docs/results/gt_agreement.md).
 
     python -m adfa.data.gt_check --town DIR [--traverses night-train,night-test] [--report FILE]
 
 For each traverse the simulated LMS-151 is run again without the oncoming cars (a static scene: accumulated
-scans smear anything that moves, and the issue's criterion is on static scenes) into a scratch copy of the
+scans smear anything that moves, so the agreement is measured on static scenes) into a scratch copy of the
 traverse; its scans are exported with `export_gt` under each ground-truth method and both pose sources, and
 compared with depth/ at the pixels the laser covers where no oncoming car stands in front of the rendered
 surface. Reported: share of covered pixels within 2% and 5% relative error, coverage (share of all pixels
@@ -41,6 +41,7 @@ def methods(vantage_m: float) -> dict[str, dict]:
 def static_laser_copy(town: Path, name: str, scratch: Path) -> Path:
     """`scratch/name`: the traverse's files linked, plus lms_front scans of the scene without oncoming cars."""
     from adfa.data.bad_input import Problems
+    from adfa.data.layout import LASER, timestamps_file
     from adfa.data.timestamps import read_timestamps
     from adfa.town import load_scene
     from adfa.town.lidar import simulate_traverse
@@ -49,9 +50,9 @@ def static_laser_copy(town: Path, name: str, scratch: Path) -> Path:
     folder = scratch / name
     folder.mkdir(parents=True)
     for entry in source.iterdir():
-        if not entry.name.startswith("lms_front"):
+        if not entry.name.startswith(LASER):
             os.symlink(entry.resolve(), folder / entry.name)
-    stamps, chunks = read_timestamps(source / "stereo.timestamps", Problems(None))
+    stamps, chunks = read_timestamps(source / timestamps_file("stereo"), Problems(None))
     simulate_traverse(load_scene(town, name), folder, stamps, chunks, progress=False, moving=False)
     return folder
 

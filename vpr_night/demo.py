@@ -34,14 +34,14 @@ SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
 # steps between held-out validations of the depth trainers
 VALIDATE_EVERY = {"tiny": 2, "demo": 100, "reference": 1000}
 # Shorter runs where the reference study's 4-hour budget asks for them (docs/results/reference-settings.md): the
-# other town is the demo-size town of seed 1, its day model and its ADFA run half as long as the main ones (the
+# other town is the demo-size town of seed 1, its day model and its ADFA run shorter than the main ones (the
 # paper's KITTI row also came from another, smaller dataset); the night-train day model, Table 2's four
 # adaptations and the paired reference train for fewer steps than the main runs.
 OTHER_TOWN_PROFILE = {"reference": "demo"}
-OTHER_TOWN_STEPS = {"reference": ("--steps", "2000")}
-NIGHT_DAY_MODEL_STEPS = {"reference": ("--steps", "2500")}
-ABLATION_STEPS = {"reference": ("--steps", "800")}
-PAIRED_STEPS = {"reference": ("--steps", "1500")}
+OTHER_TOWN_STEPS = {"reference": ("--steps", "1000")}
+NIGHT_DAY_MODEL_STEPS = {"reference": ("--steps", "1200")}
+ABLATION_STEPS = {"reference": ("--steps", "500")}
+PAIRED_STEPS = {"reference": ("--steps", "800")}
 PROFILES = tuple(_ESTIMATES)
 
 
@@ -111,16 +111,13 @@ def _baseline_stages(profile: str, est: dict[str, float], runs: Path) -> list[St
             for method in ("nv", "obj-c5", "sem-c5")]
 
 
-def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path, gt: Path,
-                 depth: Path) -> list[Stage]:
-    """The shipped pair on another town's night-test (quick, first), the other-town ADFA row, Table 2 and the
-    paired-feature reference."""
-    p = ["--profile", profile]
+def _other_town_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path, gt: Path,
+                       depth: Path) -> list[Stage]:
+    """A town of another seed and the main day model and ADFA on its night-test, which neither was trained on."""
     other_town = workdir / "town-seed1"
     return [
         Stage("town-seed1", "adfa", ("make-town", "--profile", OTHER_TOWN_PROFILE.get(profile, profile), "--seed", "1",
                                      "--out", str(other_town)), est["town"]),
-        # the main day model and ADFA on the other town's night-test, which neither was trained on
         Stage("gt-night-test-seed1", "adfa", (
             "export-gt", "--traverse", str(other_town / "night-test"), "--split",
             str(other_town / "splits" / "night-test.txt"), "--out", str(gt / "night-test-seed1.npz")),
@@ -129,6 +126,15 @@ def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path,
             "eval-depth", "--model", str(runs / name), "--traverse", str(other_town / "night-test"), "--gt-depths",
             str(gt / "night-test-seed1.npz"), "--name", row, "--json", str(depth / f"seed1-{name}.json")),
             est["eval"] / 2) for name, row in (("md2-day", "Monodepth2 (Day)"), ("adfa", "ADFA"))],
+    ]
+
+
+def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path, gt: Path,
+                 depth: Path) -> list[Stage]:
+    """The other-town ADFA row, Table 2 and the paired-feature reference."""
+    p = ["--profile", profile]
+    other_town = workdir / "town-seed1"
+    return [
         Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
             "train-day", "--traverse", str(other_town / "day-train"), *p, *OTHER_TOWN_STEPS.get(profile, ())]),
             est["train"]),
@@ -179,6 +185,8 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
                                      str(gt / "night-test.npz"), "--name", "prior",
                                      "--json", str(depth / "prior.json")), est["eval"] / 4),
     ]
+    if full:
+        stages += _other_town_stages(profile, est, workdir, runs, gt, depth)
     weights = [f"--weights={m}={runs / f'baseline-{m}' / f}" for m, f in
                (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
     models = ("--method", *VPR_METHODS, *UNTRAINED_CONTROLS, "--day-model", str(runs / "md2-day"), "--night-model",
@@ -189,7 +197,7 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
               est["vpr"] / 2),
         Stage("recall-curve", "vpr-night", ("recall-curve", "--workdir", str(vpr)), est["vpr"] / 10),
     ]
-    # the optional rows last, so that a run cut short still has the day model, ADFA and place recognition
+    # the extra trainings last, so that a run cut short still has the day model, ADFA and place recognition
     other: list[str] = []
     if full:
         stages += _full_stages(profile, est, workdir, runs, gt, depth)

@@ -94,7 +94,7 @@ PROFILES = {
     "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, poses="vo", pose_unit_m=20.0,
                            log_every=10, checkpoint_every=50),
     # the reference study (docs/results/reference-settings.md has the measurements): 64x128 (a perfect
-    # depth map loses only 0.015 Abs Rel to this resolution), Adam 3e-4 (day-test 0.143 after 4,000 samples
+    # depth map loses only 0.014 Abs Rel to this resolution), Adam 3e-4 (day-test 0.143 after 4,000 samples
     # against 0.174 at 1e-4 and 0.153 at 6e-4), 4,000 steps of 8 (32k samples, 4 passes over day-train, ~25 min
     # on the 2-core CPU): a 6,000-step run's held-out Abs Rel rose from 0.103 at step 4,000 to 0.121 at 6,000
     "reference": TrainDayConfig(height=64, width=128, batch_size=8, steps=4000, learning_rate=3e-4, poses="vo",

@@ -3,7 +3,8 @@
 `python_child` starts a Python snippet with the repository and tests/ importable. In the child,
 `die_mid_write` wraps one file-writing function so that its n-th call (counting only files whose name holds
 `match`) leaves the file it wrote at half its size and the process SIGKILLs itself: no cleanup, no `finally`,
-as after a real kill. `run_killed` runs one `adfa` or `vpr-night` command line that way.
+as after a real kill. `run_killed` runs one `adfa` or `vpr-night` command line that way; `output_files`
+gives what an output folder holds, to compare a rerun with a clean run.
 """
 
 import importlib
@@ -57,3 +58,10 @@ def run_killed(prog: str, argv: list, writer: tuple[str, str], at: int, path_arg
     """)
     out, err = proc.communicate()
     assert proc.returncode == -signal.SIGKILL, f"not killed at write {at} (exit {proc.returncode}): {err[-2000:]}"
+
+
+def output_files(folder: Path) -> dict[str, bytes]:
+    """{relative path: bytes} of every file under `folder` but its lock, the folder's own path in them (where
+    a file records it) replaced by "<folder>"."""
+    return {str(p.relative_to(folder)): p.read_bytes().replace(os.fsencode(folder), b"<folder>")
+            for p in sorted(folder.rglob("*")) if p.is_file() and p.name != ".lock"}

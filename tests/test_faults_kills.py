@@ -2,15 +2,19 @@
 SIGKILLed half-way through one of its file writes in a real child process, then run again: the rerun (or the
 resumed run) ends with the files of a run that was never killed, and no temporaries."""
 
+import shutil
+
 import pytest
 import torch
 from depth_fixtures import make_day_run, write_day_night
-from kill_fixtures import run_killed
+from kill_fixtures import output_files, run_killed
+from test_vpr_helpers import write_traverse
 
 from adfa.cli import main as adfa_main
 from adfa.fileio import TEMP_MARK, load_checkpoint, state_digest
 from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES as DAY_PROFILES
+from vpr_night.cli import main as vpr_main
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -46,3 +50,62 @@ def test_train_night_killed_mid_checkpoint_resumes_to_the_unbroken_runs_weights(
                                         for r in (out, clean))
     assert meta == want_meta and state_digest(state) == state_digest(want)
     assert torch.equal(state["night_encoder"]["conv1.weight"], want["night_encoder"]["conv1.weight"])
+
+
+@pytest.fixture(scope="module")
+def street(tmp_path_factory):
+    """Day and night street traverses, and the workdirs of an unbroken `vpr-night index` and then `query`."""
+    root = tmp_path_factory.mktemp("street")
+    write_traverse(root / "day", 20, spacing_m=2.0)
+    write_traverse(root / "night", 8, spacing_m=4.0, night=True, offset_m=1.0)
+    common = ["--profile", "tiny", "--size", "64", "64", "--method", "obj-c5", "--batch-size", "4"]
+    index = ["index", "--traverse", str(root / "day"), *common]
+    query = ["query", "--traverse", str(root / "night"), *common]
+    assert vpr_main([*index, "--workdir", str(root / "indexed")]) == 0
+    shutil.copytree(root / "indexed", root / "queried")
+    assert vpr_main([*query, "--workdir", str(root / "queried")]) == 0
+    return index, query, root
+
+
+JSON_WRITE = ("pathlib", "Path.write_bytes")   # write_json's bytes, into atomic_path's temporary
+CSV_WRITE = ("pandas", "DataFrame.to_csv")
+
+
+@pytest.mark.parametrize(("writer", "path_arg", "match", "at"), [
+    (JSON_WRITE, 0, "descriptors.partial.json", 2),   # mid extraction: two of five batches done
+    (JSON_WRITE, 0, "descriptors.json", 1),           # descriptors.npy in place, its record not yet
+    (CSV_WRITE, 1, "frames.csv", 1),
+    (("faiss", "write_index"), 1, "index.faiss", 1),
+    (JSON_WRITE, 0, "index.json", 1),
+])
+def test_vpr_index_killed_mid_write_then_rerun_equals_a_clean_run(tmp_path, street, writer, path_arg, match, at):
+    index, _, root = street
+    work = ["--workdir", str(tmp_path / "w")]
+    run_killed("vpr_night", [*index, *work], writer, at, path_arg, match)
+    assert _litter(tmp_path / "w")
+    assert vpr_main([*index, *work]) == 0
+    assert output_files(tmp_path / "w") == output_files(root / "indexed")
+
+
+@pytest.mark.parametrize(("writer", "path_arg", "match"), [
+    (JSON_WRITE, 0, "descriptors.partial.json"), (CSV_WRITE, 1, "matches.csv"), (JSON_WRITE, 0, "matches.json")])
+def test_vpr_query_killed_mid_write_then_rerun_equals_a_clean_run(tmp_path, street, writer, path_arg, match):
+    _, query, root = street
+    shutil.copytree(root / "indexed", tmp_path / "w")
+    work = ["--workdir", str(tmp_path / "w")]
+    run_killed("vpr_night", [*query, *work], writer, 1, path_arg, match)
+    assert _litter(tmp_path / "w")
+    assert vpr_main([*query, *work]) == 0
+    assert output_files(tmp_path / "w") == output_files(root / "queried")
+
+
+def test_an_index_killed_while_replacing_an_older_cache_does_not_poison_it(tmp_path, street):
+    """Killed between moving new descriptors into place and recording them, over a cache of other frames:
+    a rerun for the older frames recomputes them instead of finding a cache that disagrees with its record."""
+    index, _, root = street
+    work = ["--workdir", str(tmp_path / "w")]
+    assert vpr_main([*index, *work, "--first-n", "12"]) == 0
+    first = output_files(tmp_path / "w")
+    run_killed("vpr_night", [*index, *work], JSON_WRITE, 1, 0, "descriptors.json")
+    assert vpr_main([*index, *work, "--first-n", "12"]) == 0
+    assert output_files(tmp_path / "w") == first

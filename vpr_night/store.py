@@ -102,6 +102,7 @@ def compute_cached(folder: str | Path, parts: dict[str, Any], count: int,
         raise RuntimeError(f"descriptor extraction produced {done} of {count} rows")
     dim = out.shape[1]
     del out
+    info_path.unlink(missing_ok=True)  # a kill before the new record must not leave the old one vouching for it
     os.replace(partial, final)
     write_json(info_path, {**meta, "parts": parts, "key": key, "dtype": dtype, "count": count, "dim": dim,
                            "sha256": file_sha256(final)})

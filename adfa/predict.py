@@ -45,13 +45,18 @@ def predict_batch(predictor: Any, images: Sequence[np.ndarray]) -> np.ndarray:
     return depth[:, 0].float().cpu().numpy()
 
 
+def _check_batch_size(batch_size: int) -> int:
+    if batch_size < 1:
+        raise UserError(f"--batch-size must be at least 1, got {batch_size}")
+    return batch_size
+
+
 def _batches(predictor: Any, count: int, load: Callable[[int], np.ndarray], batch_size: int,
              progress: bool, desc: str) -> Iterator[tuple[int, np.ndarray]]:
     """(i, depth) for i in range(count), predicted `batch_size` images at a time under a tqdm bar."""
     from tqdm import tqdm
 
-    if batch_size < 1:
-        raise UserError(f"--batch-size must be at least 1, got {batch_size}")
+    _check_batch_size(batch_size)
     with tqdm(total=count, desc=desc, unit="img", disable=not progress) as bar:
         for start in range(0, count, batch_size):
             indices = range(start, min(start + batch_size, count))
@@ -118,13 +123,18 @@ def predict_to_folder(predictor: Any, stems: Sequence[str], load: Callable[[int]
                       progress: bool = True) -> int:
     """Predict and write every item not yet done; `load(i)` gives (image at input size, output size (H, W)).
 
-    Returns how many images were predicted (the rest were already there).
+    A resumed run predicts the whole batches of an unbroken run that hold an unfinished image (writing only
+    those), so that its depths equal the unbroken run's bit for bit: a network's output can change in the
+    last bit with the batch it is computed in. Returns how many images were predicted (the rest were already
+    there).
     """
     out_dir = Path(out_dir)
     repeated = sorted(stem for stem, n in Counter(stems).items() if n > 1)
     if repeated:
         raise UserError(f"several images would write the same output name: {', '.join(repeated[:5])}")
-    todo = [i for i, stem in enumerate(stems) if overwrite or not (out_dir / f"{stem}.png").exists()]
+    done = [not overwrite and (out_dir / f"{stem}.png").exists() for stem in stems]
+    unfinished = {i // _check_batch_size(batch_size) for i, finished in enumerate(done) if not finished}
+    todo = [i for i in range(len(stems)) if i // batch_size in unfinished]
     sizes: dict[int, tuple] = {}
 
     def load_todo(k: int) -> np.ndarray:
@@ -132,8 +142,10 @@ def predict_to_folder(predictor: Any, stems: Sequence[str], load: Callable[[int]
         return image
 
     for k, depth in _batches(predictor, len(todo), load_todo, batch_size, progress, "predict"):
-        write_prediction(out_dir, stems[todo[k]], resize_depth(depth, sizes.pop(k)))
-    return len(todo)
+        size = sizes.pop(k)
+        if not done[todo[k]]:
+            write_prediction(out_dir, stems[todo[k]], resize_depth(depth, size))
+    return done.count(False)
 
 
 def load_model(run: str | os.PathLike, device: str) -> Any:

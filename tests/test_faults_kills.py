@@ -25,20 +25,26 @@ def _litter(folder):
 
 @pytest.fixture(scope="module")
 def day_night(tmp_path_factory):
-    """A day run (untrained tiny weights), day and night traverses and an unbroken tiny train-night run."""
+    """A day run (untrained tiny weights) and day and night traverses."""
     root = tmp_path_factory.mktemp("night")
     day, night = write_day_night(root)
-    day_run = make_day_run(root / "day-run", DAY_PROFILES["tiny"])
-    argv = ["train-night", "--day-model", day_run, "--day", day.path, "--night", night.path, "--profile", "tiny"]
-    argv = [str(a) for a in argv]
+    return root, day.path, night.path, make_day_run(root / "day-run", DAY_PROFILES["tiny"])
+
+
+@pytest.fixture(scope="module")
+def night_run(day_night):
+    """The argv of a tiny train-night run and its unbroken run folder."""
+    root, day, night, day_run = day_night
+    argv = [str(a) for a in ["train-night", "--day-model", day_run, "--day", day, "--night", night, "--profile",
+                             "tiny"]]
     assert adfa_main([*argv, "--out", str(root / "clean")]) == 0
     return argv, root / "clean"
 
 
 @pytest.mark.parametrize("kill_at", [1, 2])
-def test_train_night_killed_mid_checkpoint_resumes_to_the_unbroken_runs_weights(tmp_path, day_night, kill_at):
+def test_train_night_killed_mid_checkpoint_resumes_to_the_unbroken_runs_weights(tmp_path, night_run, kill_at):
     """The tiny profile checkpoints at steps 2 and 4 (the last): SIGKILL half-way through writing either."""
-    argv, clean = day_night
+    argv, clean = night_run
     out = tmp_path / "run"
     run_killed("adfa", [*argv, "--out", out], ("torch", "save"), kill_at, path_arg=1)
     run = RunDir(out)
@@ -109,3 +115,27 @@ def test_an_index_killed_while_replacing_an_older_cache_does_not_poison_it(tmp_p
     run_killed("vpr_night", [*index, *work], JSON_WRITE, 1, 0, "descriptors.json")
     assert vpr_main([*index, *work, "--first-n", "12"]) == 0
     assert output_files(tmp_path / "w") == first
+
+
+@pytest.fixture(scope="module")
+def predicted(day_night):
+    """The argv of `adfa predict` on the night traverse (four images) and its unbroken output folder."""
+    root, _, night, day_run = day_night
+    argv = ["predict", "--model", str(day_run), "--traverse", str(night), "--batch-size", "2"]
+    assert adfa_main([*argv, "--out", str(root / "predicted")]) == 0
+    return argv, root / "predicted"
+
+
+@pytest.mark.parametrize(("writer", "path_arg", "match", "at"), [
+    (JSON_WRITE, 0, "predict.json", 1),
+    (("numpy", "save"), 0, ".npy", 2),          # the second image's depth
+    (("cv2", "imwrite"), 0, ".png", 1),         # the first image's PNG, which marks it done
+    (("cv2", "imwrite"), 0, ".png", 4),         # the last one
+])
+def test_predict_killed_mid_write_then_rerun_equals_a_clean_run(tmp_path, predicted, writer, path_arg, match, at):
+    argv, clean = predicted
+    out = ["--out", str(tmp_path / "out")]
+    run_killed("adfa", [*argv, *out], writer, at, path_arg, match)
+    assert _litter(tmp_path / "out")
+    assert adfa_main([*argv, *out]) == 0
+    assert output_files(tmp_path / "out") == output_files(clean)

@@ -103,8 +103,10 @@ def test_predict_command_writes_depth_and_png_per_image_and_resumes(tmp_path, mo
     assert "2 images predicted, 0 already" in capsys.readouterr().out
 
     (out / "b.png").unlink()  # as if stopped before b was finished
+    a_file = (out / "a.npy").stat().st_ino
     predict_cmd.run(_args(model=str(tmp_path / "run"), images=str(images), out=str(out)))
     assert "1 images predicted, 1 already" in capsys.readouterr().out
+    assert predictor.batches[-1] == 2 and (out / "a.npy").stat().st_ino == a_file  # b in a's batch, a kept
     with pytest.raises(UserError, match="holds predictions of another model"):
         predict_cmd.run(_args(model=str(tmp_path / "other"), images=str(images), out=str(out)))
     predict_cmd.run(_args(model=str(tmp_path / "other"), images=str(images), out=str(out), overwrite=True))

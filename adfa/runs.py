@@ -9,6 +9,7 @@ Layout of a run folder:
 from __future__ import annotations
 
 import json
+import os
 import random
 import subprocess
 import time
@@ -102,12 +103,18 @@ class RunDir:
         return read_json(self.info_path)
 
     def log(self, record: dict[str, Any]) -> None:
-        with open(self.log_path, "a") as f:
-            f.write(json.dumps(record) + "\n")
+        """Append `record` as one line, on a line of its own after a line that was cut short."""
+        with open(self.log_path, "a+b") as f:
+            start = b""
+            if f.tell():  # opened at the end
+                f.seek(-1, os.SEEK_END)
+                start = b"" if f.read(1) == b"\n" else b"\n"
+            f.write(start + json.dumps(record).encode() + b"\n")
             f.flush()
 
     def read_log(self) -> list[dict[str, Any]]:
-        """Logged records; a last line cut short by a kill is ignored."""
+        """Logged records; a line cut short (by a full disk or a crash; a resumed run logs on after it) is
+        skipped."""
         if not self.log_path.exists():
             return []
         records = []
@@ -115,7 +122,7 @@ class RunDir:
             try:
                 records.append(json.loads(line))
             except json.JSONDecodeError:
-                break
+                continue
         return records
 
     def day_model(self) -> Path:

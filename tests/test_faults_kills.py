@@ -3,17 +3,19 @@ SIGKILLed half-way through one of its file writes in a real child process, then 
 resumed run) ends with the files of a run that was never killed, and no temporaries."""
 
 import shutil
+import signal
 
 import pytest
 import torch
 from depth_fixtures import make_day_run, write_day_night
-from kill_fixtures import output_files, run_killed
+from kill_fixtures import output_files, python_child, run_killed
 from test_vpr_helpers import write_traverse
 
 from adfa.cli import main as adfa_main
 from adfa.fileio import TEMP_MARK, load_checkpoint, state_digest
 from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES as DAY_PROFILES
+from adfa.training.checkpoints import step_records
 from vpr_night.cli import main as vpr_main
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -56,6 +58,34 @@ def test_train_night_killed_mid_checkpoint_resumes_to_the_unbroken_runs_weights(
                                         for r in (out, clean))
     assert meta == want_meta and state_digest(state) == state_digest(want)
     assert torch.equal(state["night_encoder"]["conv1.weight"], want["night_encoder"]["conv1.weight"])
+
+
+def test_train_night_killed_mid_log_line_resumes_with_every_step_logged(tmp_path, night_run):
+    """A log line cut short (step 4's: a full disk, a crash) is skipped, and the steps logged after it on
+    resuming are read."""
+    argv, clean = night_run
+    out = tmp_path / "run"
+    proc = python_child(f"""
+        import json, os, signal
+        from adfa.cli import main
+        from adfa.runs import RunDir
+        real = RunDir.log
+
+        def dying(self, record):
+            if record["step"] == 4:
+                with open(self.log_path, "a") as f:
+                    f.write(json.dumps(record)[:20])
+                os.kill(os.getpid(), signal.SIGKILL)
+            real(self, record)
+
+        RunDir.log = dying
+        main({[*argv, "--out", str(out)]!r})
+    """)
+    assert proc.wait() == -signal.SIGKILL, proc.stderr.read()
+    assert not (out / "log.jsonl").read_text().endswith("\n")
+    assert adfa_main([*argv, "--out", str(out), "--resume"]) == 0
+    assert step_records(RunDir(out), "loss_d") == step_records(RunDir(clean), "loss_d")
+    assert [r["step"] for r in step_records(RunDir(out), "loss_d")] == [2, 4]
 
 
 @pytest.fixture(scope="module")

@@ -2,16 +2,14 @@
 a SIGKILLed writer's litter is swept on the next start and the rerun equals a clean run, and a run folder
 whose run never started does not block a rerun."""
 
-import os
 import signal
 import subprocess
-import sys
-import textwrap
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from kill_fixtures import output_files, python_child
 from test_data_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
@@ -24,14 +22,6 @@ from adfa.locks import locked
 from adfa.runs import RunDir
 from vpr_night.cli import main as vpr_main
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _python(code: str) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{ROOT / 'tests'}", "OMP_NUM_THREADS": "1"}
-    return subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-
 
 @pytest.fixture
 def holder():
@@ -39,7 +29,7 @@ def holder():
     started = []
 
     def hold(output: Path, folder: bool = True, seconds: float = 60) -> subprocess.Popen:
-        proc = _python(f"""
+        proc = python_child(f"""
             import time
             from adfa.locks import acquire
             acquire({str(output)!r}, folder={folder})
@@ -89,7 +79,7 @@ def test_wait_takes_the_output_once_the_holder_exits(tmp_path, holder, capsys):
 
 
 def _kill_inside_atomic_write(target: Path) -> None:
-    proc = _python(f"""
+    proc = python_child(f"""
         import os, signal
         from adfa.fileio import atomic_path
         with atomic_path({str(target)!r}) as tmp:
@@ -124,7 +114,7 @@ def test_export_gt_killed_at_any_write_then_rerun_equals_a_clean_run(tmp_path, k
     folder, *_ = write_traverse(tmp_path / "t", n=4, size=(24, 32), scene_boxes=True)
     export_gt(Traverse(folder), tmp_path / "clean.npz", progress=False)
     out = tmp_path / "gt.npz"
-    proc = _python(f"""
+    proc = python_child(f"""
         import os, signal
         import numpy as np
         from adfa.data import Traverse
@@ -163,17 +153,12 @@ def test_a_run_that_never_started_does_not_block_a_rerun(tmp_path, capsys):
         run.create("day-depth", {"steps": 3}, "tiny", 0, resume=False)
 
 
-def _files(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
-            if p.is_file() and p.name != ".lock"}
-
-
 @pytest.mark.parametrize("kill_at", [1, 100, 300])
 def test_make_town_killed_mid_png_then_rerun_equals_a_clean_render(tmp_path, tiny_town, kill_at):
     """SIGKILL half-way through the kill_at-th PNG write of the tiny town's 344 (first traverse, a middle one,
     the last ones); the rerun's files equal a clean render's, byte for byte, with no litter."""
     out = tmp_path / "tiny"
-    proc = _python(f"""
+    proc = python_child(f"""
         import os, signal
         from adfa.fileio import atomic_path
         from adfa.town import writer
@@ -193,6 +178,6 @@ def test_make_town_killed_mid_png_then_rerun_equals_a_clean_render(tmp_path, tin
     assert proc.wait() == -signal.SIGKILL, proc.stderr.read()
     assert not (out / "town.json").exists() and any(TEMP_MARK in p.name for p in out.rglob(".*"))
     assert adfa_main(["make-town", "--profile", "tiny", "--seed", "0", "--out", str(out)]) == 0
-    clean, rerun = _files(tiny_town), _files(out)
+    clean, rerun = output_files(tiny_town), output_files(out)
     assert sorted(rerun) == sorted(clean)
     assert [name for name in clean if clean[name] != rerun[name]] == []

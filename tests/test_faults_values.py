@@ -1,5 +1,6 @@
 """Fault suite, bad values blamed on the right thing: invalid predictions are not missing ground truth, negative
-GT is counted, an image of another size is an error naming it, and --skip-bad is suggested only where it exists."""
+GT is counted, an image of another size or PNG format is an error naming it, and --skip-bad is suggested only where
+it exists."""
 
 import cv2
 import numpy as np
@@ -52,6 +53,31 @@ def test_an_image_of_another_size_is_an_error_naming_it(odd_sized):
     skipping = Traverse(folder, skip_bad=True)
     assert stamps[2] not in skipping.timestamps and skipping.skipped[0][0] == stamps[2]
     assert skip_summary([skipping.problems]) == "skipped 1 frame: 1 of another size"
+
+
+@pytest.mark.parametrize(("bayer", "odd", "message", "kind"), [
+    (False, lambda bgr: bgr[:, :, 0], r"a single-channel \(raw Bayer\) PNG; the traverse's images are colour",
+     "of another channel count"),
+    (True, lambda raw: cv2.merge([raw] * 3), r"a colour PNG; the traverse's images are single-channel",
+     "of another channel count"),
+    (False, lambda bgr: bgr.astype(np.uint16) * 257, "16-bit PNG; expected 8-bit", "of another bit depth"),
+    (False, lambda bgr: cv2.merge([*cv2.split(bgr), np.full(bgr.shape[:2], 255, np.uint8)]), None, None),  # RGBA
+])
+def test_a_frame_of_another_png_format_is_an_error_naming_it(tmp_path, bayer, odd, message, kind):
+    """A grey frame among colour ones would be demosaiced as raw Bayer, a 16-bit one cut to 8 bits: both are
+    found on opening; an alpha channel is dropped."""
+    folder, stamps, *_ = write_traverse(tmp_path / "t", n=4, bayer=bayer)
+    path = folder / "stereo" / "left" / f"{stamps[1]}.png"
+    before = Traverse(folder).load_image(1)
+    cv2.imwrite(str(path), odd(cv2.imread(str(path), cv2.IMREAD_UNCHANGED)))
+    if message is None:
+        assert np.array_equal(Traverse(folder).load_image(1), before)
+        return
+    with pytest.raises(UserError, match=f"{path}: {message}"):
+        Traverse(folder)
+    skipping = Traverse(folder, skip_bad=True)
+    assert list(skipping.timestamps) == [stamps[0], *stamps[2:]]
+    assert skip_summary([skipping.problems]) == f"skipped 1 frame: 1 {kind}"
 
 
 def test_an_image_of_another_size_is_resized_only_when_asked(odd_sized):

@@ -48,11 +48,12 @@ def png_problem(path: Path) -> str | None:
     return None
 
 
-def png_size(path: Path) -> tuple[int, int]:
-    """(H, W) from the IHDR chunk of a PNG that passed `png_problem`."""
+def png_header(path: Path) -> tuple[int, int, int, bool]:
+    """(H, W, bits per channel, whether it has a single channel: grey or raw Bayer) from the IHDR chunk of a PNG
+    that passed `png_problem`; palette and alpha images decode to colour."""
     with open(path, "rb") as f:
-        header = f.read(24)
-    return int.from_bytes(header[20:24], "big"), int.from_bytes(header[16:20], "big")
+        header = f.read(26)
+    return int.from_bytes(header[20:24], "big"), int.from_bytes(header[16:20], "big"), header[24], header[25] == 0
 
 
 def read_png(path: Path) -> np.ndarray:

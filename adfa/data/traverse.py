@@ -2,7 +2,8 @@
 
     stereo.timestamps, stereo/left/<ts>.png, gps/ins.csv, [vo/vo.csv, traverse.json, depth/<ts>.npy]
 
-Frames whose image is missing, truncated or of another size than the traverse's (`traverse.json`'s, else the
+Frames whose image is missing, truncated, not 8-bit, single-channel (raw Bayer) among colour ones or the
+other way round (the first image's decides), or of another size than the traverse's (`traverse.json`'s, else the
 first image's; with `resize_odd_frames` such images are resized to it on loading), or which lie outside the
 INS coverage or in a gap between INS rows longer than `ins_tolerance_us`, are errors naming the file and line,
 or, with `skip_bad`, left out and listed in `.skipped` (counted by kind in `.problems`). Under `skip_bad` every
@@ -21,7 +22,7 @@ from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
 from adfa.data.camera_model import DEFAULT_INTRINSICS, MODEL_NAMES, camera_model_for, pinhole
 from adfa.data.extrinsics import load_extrinsics
-from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_problem, png_size, read_png
+from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_header, png_problem, read_png
 from adfa.data.ins import read_ins, read_vo
 from adfa.data.poses import chain_vo, ins_poses, interpolate_poses
 from adfa.data.timestamps import read_timestamps
@@ -58,7 +59,9 @@ class Traverse:
         whole = np.ones(len(stamps), dtype=bool)
         paths = [self.image_path(stamp) for stamp in stamps]
         declared = tuple(self.info["size"]) if self.info and "size" in self.info else None
-        self.image_size = declared or next((png_size(p) for p in paths if png_problem(p) is None), None)
+        first = next((png_header(p) for p in paths if png_problem(p) is None), None)  # (H, W, bits, single)
+        self.image_size = declared or (first[:2] if first else None)
+        self._single_channel = bool(first and first[3])  # raw Bayer (or grey) frames
         for i, (stamp, image) in enumerate(zip(stamps, paths, strict=True)):
             if problem := self._image_problem(image):
                 problems.report(stamp, *problem)
@@ -101,10 +104,17 @@ class Traverse:
         """(reason, kind) of what is wrong with the image at `path`, or None; decodes it under `skip_bad`."""
         if problem := png_problem(path):
             return f"{path}: {problem}", problem.split(" (")[0]
-        if png_size(path) != self.image_size and not self.resize_odd_frames:
-            return (f"{path}: {'x'.join(map(str, png_size(path)))} image; the traverse's images are "
+        height, width, bits, single = png_header(path)
+        if (height, width) != self.image_size and not self.resize_odd_frames:
+            return (f"{path}: {height}x{width} image; the traverse's images are "
                     f"{'x'.join(map(str, self.image_size))} (H x W; --resize-odd-frames resizes such frames)",
                     "of another size")
+        if bits != 8:
+            return f"{path}: {bits}-bit PNG; expected 8-bit", "of another bit depth"
+        if single != self._single_channel:
+            kinds = {True: "single-channel (raw Bayer)", False: "colour"}
+            return (f"{path}: a {kinds[single]} PNG; the traverse's images are {kinds[self._single_channel]}",
+                    "of another channel count")
         if self.skip_bad:
             try:
                 self._read(path)

@@ -17,11 +17,25 @@ import pkgutil
 import sys
 from collections.abc import Callable
 from importlib.metadata import entry_points
+from pathlib import Path
 from types import ModuleType
 
 
 class UserError(Exception):
     """An error caused by the user's input; printed without a traceback."""
+
+
+def os_error_text(err: OSError) -> str:
+    """"<file>: <reason>" of an OSError (permissions, a full disk, a symlink loop, a file where a folder should
+    be), as the command line prints it."""
+    if err.filename is None:
+        return err.strerror or str(err)
+    if isinstance(err, FileExistsError | NotADirectoryError):  # making a folder: the file in the way
+        path = Path(err.filename)
+        file = next((p for p in (path, *path.parents) if p.is_file()), None)
+        if file is not None:
+            return f"{file}: a file, where a folder is needed"
+    return f"{err.filename}: {err.strerror or err}"
 
 
 def number(parse: type, low: float | None = None, high: float | None = None, *, low_open: bool = False,
@@ -85,6 +99,9 @@ def run_cli(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> i
         return int(args._run(args) or 0)
     except UserError as err:
         print(f"{parser.prog} {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a file the system refused to read or write
+        print(f"{parser.prog} {args.command}: error: {os_error_text(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{parser.prog} {args.command}: interrupted; rerun the same command to resume", file=sys.stderr)

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from adfa.cli_tools import UserError
+from adfa.cli_tools import UserError, os_error_text
 
 TEMP_MARK = ".tmp-"   # atomic_path's temporaries: .<name>.tmp-<random><suffix>
 _UMASK = os.umask(0)
@@ -31,17 +31,32 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     `suffix` defaults to the target's own suffix, so writers that infer a format from it still work.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}", suffix=path.suffix if suffix is None else suffix,
-                               dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}",
+                                   suffix=path.suffix if suffix is None else suffix, dir=path.parent)
+    except OSError as err:
+        raise UserError(f"{path}: cannot be written ({os_error_text(err)})") from None
     os.close(fd)
     tmp = Path(tmp)
     try:
         yield tmp
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the permissions open() would
         os.replace(tmp, path)
+    except OSError as err:
+        raise write_failed(path, err) from None
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def write_failed(path: str | os.PathLike, err: Exception) -> UserError:
+    """The UserError of a write of `path` that failed with `err` (an OSError, or the RuntimeError of a library
+    that writes by itself): a full disk, a file over the size limit."""
+    if isinstance(err, OSError) and err.strerror:
+        reason = err.strerror
+    else:  # the library's own words, e.g. numpy's "2400 requested and 1218 written"
+        reason = f"{(str(err).strip() or type(err).__name__).splitlines()[0]}; is the disk full?"
+    return UserError(f"{path}: could not be written ({reason})")
 
 
 def sweep_temporaries(folder: str | os.PathLike, name: str = "*") -> list[Path]:
@@ -142,8 +157,11 @@ def save_checkpoint(path: str | os.PathLike, kind: str, state: dict[str, Any], m
 
     meta_json = json.dumps(meta, sort_keys=True)
     payload = {"kind": kind, "meta_json": meta_json, "state": state, "sha256": state_digest([kind, meta_json, state])}
-    with atomic_path(path) as tmp:
-        torch.save(payload, tmp)
+    try:
+        with atomic_path(path) as tmp:
+            torch.save(payload, tmp)
+    except RuntimeError as err:  # torch's writer failed: a full disk
+        raise write_failed(path, err) from None
 
 
 def read_torch_file(path: Path, missing: str, what: str = "checkpoint", map_location: str = "cpu") -> Any:

@@ -17,7 +17,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from adfa.cli_tools import UserError
+from adfa.cli_tools import UserError, os_error_text
 from adfa.fileio import sweep_temporaries
 
 LOCK_NAME = ".lock"
@@ -30,18 +30,27 @@ def add_wait_flag(parser) -> None:
 
 
 def lock_path(output: str | os.PathLike, folder: bool = True) -> Path:
+    """The absolute path of the lock file of `output`."""
     output = Path(output)
-    return output / LOCK_NAME if folder else output.with_name(f".{output.name}.lock")
+    path = output / LOCK_NAME if folder else output.with_name(f".{output.name}.lock")
+    try:
+        return path.resolve()
+    except RuntimeError:  # pathlib's word for a symlink loop
+        raise UserError(f"{output}: a symbolic link that leads back to itself (a loop)") from None
 
 
 def acquire(output: str | os.PathLike, folder: bool = True, wait: bool = False) -> Path:
     """Take the lock of `output` (a folder, or with `folder=False` a file) and sweep its temporaries; a
     UserError names the output and the holder when another process has it (unless `wait`)."""
-    path = lock_path(output, folder).resolve()
+    path = lock_path(output, folder)
     if path in _HELD:
         return path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError as err:
+        raise UserError(f"{output}: cannot be written as an output {'folder' if folder else 'file'} "
+                        f"({os_error_text(err)})") from None
     try:
         _lock(fd, Path(output), wait)
         os.ftruncate(fd, 0)
@@ -79,7 +88,7 @@ def release(path: Path) -> None:
 def locked(output: str | os.PathLike, folder: bool = True, wait: bool = False) -> Iterator[None]:
     """`acquire` for the duration of a block (a lock this process already held stays held). A folder the lock
     created is removed again when the block fails and leaves it empty: a failed start leaves no trace."""
-    path = lock_path(output, folder).resolve()
+    path = lock_path(output, folder)
     held, created = path in _HELD, not path.parent.exists()
     acquire(output, folder, wait)
     try:

@@ -3,8 +3,9 @@
 `python_child` starts a Python snippet with the repository and tests/ importable. In the child,
 `die_mid_write` wraps one file-writing function so that its n-th call (counting only files whose name holds
 `match`) leaves the file it wrote at half its size and the process SIGKILLs itself: no cleanup, no `finally`,
-as after a real kill. `run_killed` runs one `adfa` or `vpr-night` command line that way; `output_files`
-gives what an output folder holds, to compare a rerun with a clean run.
+as after a real kill. `run_killed` runs one `adfa` or `vpr-night` command line that way, `run_out_of_space`
+one whose files may not grow past a size (as on a full disk); `output_files` gives what an output folder
+holds, to compare a rerun with a clean run.
 """
 
 import importlib
@@ -58,6 +59,22 @@ def run_killed(prog: str, argv: list, writer: tuple[str, str], at: int, path_arg
     """)
     out, err = proc.communicate()
     assert proc.returncode == -signal.SIGKILL, f"not killed at write {at} (exit {proc.returncode}): {err[-2000:]}"
+
+
+def run_out_of_space(prog: str, argv: list, max_bytes: int) -> str:
+    """Run `prog`'s command line `argv` in a child that may write no file past `max_bytes` (RLIMIT_FSIZE: the
+    kernel refuses the write, with EFBIG where a full disk says ENOSPC); asserts that it exits 2 without a
+    traceback and returns what it printed on stderr."""
+    proc = python_child(f"""
+        import resource, signal
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails instead of the process being killed
+        resource.setrlimit(resource.RLIMIT_FSIZE, ({max_bytes}, {max_bytes}))
+        from {prog}.cli import main
+        raise SystemExit(main({[str(a) for a in argv]!r}))
+    """)
+    err = proc.communicate()[1]
+    assert proc.returncode == 2 and "Traceback" not in err, err[-3000:]
+    return err
 
 
 def output_files(folder: Path) -> dict[str, bytes]:

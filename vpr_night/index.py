@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
-from adfa.fileio import atomic_path
+from adfa.fileio import atomic_path, write_failed
 from vpr_night.index_spec import IndexParams, Resolved, resolve
 
 ADD_BATCH_BYTES = 256 << 20
@@ -165,8 +165,11 @@ def build_index(descriptors, params: IndexParams):
 def save_index(index, path: str | Path) -> None:
     import faiss
 
-    with atomic_path(path) as tmp:
-        faiss.write_index(index, str(tmp))
+    try:
+        with atomic_path(path) as tmp:
+            faiss.write_index(index, str(tmp))
+    except RuntimeError as err:  # faiss's writer failed: a full disk
+        raise write_failed(path, err) from None
 
 
 def read_index(path: str | Path, ivf: bool):

@@ -11,11 +11,15 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
-from adfa.fileio import file_sha256, read_json, write_json
+from adfa.fileio import file_sha256, write_json
 from vpr_night.describe import read_frames_csv
 from vpr_night.index import IndexParams, read_index, set_search_params
 from vpr_night.shards import build_sharded
-from vpr_night.store import load_descriptors
+from vpr_night.store import FORMAT, cache_record, load_descriptors, read_record
+
+INDEX_FIELDS = ("factory", "ivf", "dim", "count", "kind", "rerank", "method", "label", "weights", "traverse",
+                "model", "preprocessing")   # what queries read (an index.json of before "factory" lacks them all)
+REBUILD = "rerun `vpr-night index`"
 
 
 def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params: IndexParams,
@@ -24,12 +28,12 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
     info_path, index_path = folder / "index.json", folder / "index.faiss"
     settings = dataclasses.asdict(params)
     if info_path.exists() and index_path.exists():
-        old = read_json(info_path)
+        old = cache_record(info_path)
         if old.get("descriptors_key") == meta["key"] and old.get("params") == settings:
             return old
     info_path.unlink(missing_ok=True)
     _, details = build_sharded(index_path, descriptors, params, meta["key"], shard_rows, progress=True)
-    info = {**details, "index_sha256": file_sha256(index_path),
+    info = {**details, "format": FORMAT, "index_sha256": file_sha256(index_path),
             "params": settings, "descriptors_key": meta["key"], "method": meta["method"],
             "label": meta["label"], "weights": meta["weights"], "dim": meta["dim"], "count": meta["count"],
             "traverse": meta["traverse"], "model": meta["parts"]["model"],
@@ -41,9 +45,7 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
 def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | None = None):
     """(memory-mapped index, index.json, reference frames table, memory-mapped descriptor store) of an index
     folder, checked for consistency; `nprobe` / `ef_search` set for the queries to come."""
-    info = read_json(folder / "index.json")
-    if "factory" not in info:
-        raise UserError(f"{folder}: index built by an older vpr-night; rerun `vpr-night index`")
+    info = read_record(folder / "index.json", INDEX_FIELDS, REBUILD)
     index_path, frames_path = folder / "index.faiss", folder / "frames.csv"
     if not frames_path.is_file():
         raise UserError(f"{frames_path}: missing (index.json refers to it); rerun `vpr-night index`")

@@ -20,10 +20,33 @@ from typing import Any
 import numpy as np
 
 from adfa.cli_tools import UserError
-from adfa.fileio import file_sha256, read_json, write_json
+from adfa.fileio import file_sha256, read_json, write_failed, write_json
 
 MMAP_BYTES = 256 << 20
 DTYPES = {"float32": np.float32, "float16": np.float16}
+FORMAT = 1  # of descriptors.json and index.json ("format"; records without one are of format 1)
+
+
+def read_record(path: Path, required: tuple[str, ...], remedy: str) -> dict[str, Any]:
+    """A JSON record this package writes (descriptors.json, index.json), refused by name when another version
+    wrote it in a newer format or it lacks one of the `required` fields (`remedy` says what to do)."""
+    info = read_json(path)
+    if not isinstance(info, dict):
+        raise UserError(f"{path}: not a JSON object; {remedy}")
+    found = info.get("format", 1)
+    if not isinstance(found, int) or found > FORMAT:
+        raise UserError(f"{path}: format {found!r}, written by a newer vpr-night (this one reads format {FORMAT}); "
+                        f"upgrade vpr-night, or {remedy}")
+    missing = [name for name in required if name not in info]
+    if missing:
+        raise UserError(f"{path}: lacks {', '.join(missing)}; {remedy}")
+    return info
+
+
+def cache_record(path: Path) -> dict[str, Any]:
+    """The JSON object describing a cache at `path`; {} (a stale cache, made again) when it is none."""
+    info = read_json(path)
+    return info if isinstance(info, dict) else {}
 
 
 def hash_key(obj: Any) -> str:
@@ -43,7 +66,8 @@ def file_digest(path: str | Path, chunk: int = 1 << 22) -> str:
 def load_descriptors(folder: str | Path, mmap: bool | None = None) -> tuple[np.ndarray, dict]:
     """(descriptors, meta) from `folder`; memory-mapped when `mmap`, or by default when larger than 256 MiB."""
     folder = Path(folder)
-    meta = read_json(folder / "descriptors.json")
+    meta = read_record(folder / "descriptors.json", ("count", "dim"), f"delete {folder} and rerun the command "
+                       "that made it")
     path = folder / "descriptors.npy"
     if not path.is_file():
         raise UserError(f"{path}: descriptors missing (rerun the command that made {folder})")
@@ -77,7 +101,7 @@ def compute_cached(folder: str | Path, parts: dict[str, Any], count: int,
     final, info_path = folder / "descriptors.npy", folder / "descriptors.json"
     partial, partial_info = folder / "descriptors.partial.npy", folder / "descriptors.partial.json"
     if info_path.exists() and final.exists():
-        old = read_json(info_path)
+        old = cache_record(info_path)
         if old.get("key") == key and old.get("dtype") == dtype:
             return load_descriptors(folder)
         old_parts = old.get("parts", {})
@@ -85,18 +109,22 @@ def compute_cached(folder: str | Path, parts: dict[str, Any], count: int,
         log(f"{folder}: cached descriptors are stale ({', '.join(changed) or 'dtype'} changed); recomputing")
     done, out = 0, None
     if partial_info.exists() and partial.exists():
-        state = read_json(partial_info)
+        state = cache_record(partial_info)
         if state.get("key") == key and state.get("dtype") == dtype and state.get("count") == count:
             out = np.load(partial, mmap_mode="r+")
             done = int(state["done"])
             log(f"{folder}: resuming descriptor extraction at {done}/{count}")
     for batch in batches(done):
         batch = np.asarray(batch)
-        if out is None:
-            out = np.lib.format.open_memmap(partial, mode="w+", dtype=DTYPES[dtype], shape=(count, batch.shape[1]))
-        out[done:done + len(batch)] = batch
+        try:
+            if out is None:
+                out = np.lib.format.open_memmap(partial, mode="w+", dtype=DTYPES[dtype],
+                                                shape=(count, batch.shape[1]))
+            out[done:done + len(batch)] = batch
+            out.flush()
+        except OSError as err:
+            raise write_failed(partial, err) from None
         done += len(batch)
-        out.flush()
         write_json(partial_info, {"key": key, "dtype": dtype, "count": count, "done": done})
     if out is None or done != count:
         raise RuntimeError(f"descriptor extraction produced {done} of {count} rows")
@@ -105,6 +133,6 @@ def compute_cached(folder: str | Path, parts: dict[str, Any], count: int,
     info_path.unlink(missing_ok=True)  # a kill before the new record must not leave the old one vouching for it
     os.replace(partial, final)
     write_json(info_path, {**meta, "parts": parts, "key": key, "dtype": dtype, "count": count, "dim": dim,
-                           "sha256": file_sha256(final)})
+                           "sha256": file_sha256(final), "format": FORMAT})
     partial_info.unlink(missing_ok=True)
     return load_descriptors(folder)

@@ -41,6 +41,8 @@ def png_problem(path: Path) -> str | None:
             tail = f.read()
     except FileNotFoundError:
         return "image listed but missing"
+    except OSError as err:  # a symlink loop, a folder of the image's name, no permission
+        return f"unreadable image ({err.strerror})"
     if head != PNG_SIGNATURE:
         return "not a PNG file"
     if tail != PNG_END:

@@ -21,7 +21,8 @@ from typing import Any
 import torch
 
 from adfa.cli_tools import UserError
-from adfa.fileio import load_checkpoint, read_json, save_checkpoint, write_json
+from adfa.fileio import TEMP_MARK, load_checkpoint, read_json, save_checkpoint, write_json
+from adfa.locks import LOCK_NAME
 from adfa.runs import RunDir, code_version
 
 MANIFEST = "manifest.json"
@@ -77,11 +78,12 @@ def file_sha256(path: Path) -> str:
 
 
 def write_manifest(root: str | os.PathLike, folders: list[str], record: dict[str, Any]) -> Path:
-    """`root/manifest.json`: the sha256 and size of every file in the weight folders, plus `record` (the
-    command, commit, town and metrics that made them)."""
+    """`root/manifest.json`: the sha256 and size of every file in the weight folders (not their locks nor a
+    killed writer's temporaries), plus `record` (the command, commit, town and metrics that made them)."""
     root = Path(root)
     files = {str(p.relative_to(root)): {"sha256": file_sha256(p), "bytes": p.stat().st_size}
-             for name in folders for p in sorted((root / name).rglob("*")) if p.is_file()}
+             for name in folders for p in sorted((root / name).rglob("*"))
+             if p.is_file() and p.name != LOCK_NAME and TEMP_MARK not in p.name}
     path = root / MANIFEST
     write_json(path, {**record, "files": files})
     return path

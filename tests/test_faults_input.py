@@ -30,6 +30,52 @@ def test_binary_or_mis_encoded_text_files_are_named(tmp_path, name, content):
         Traverse(folder).pose_table("vo")
 
 
+
+@pytest.mark.parametrize(("edit", "message", "frames_skipping"), [
+    (lambda lines: [], "stereo.timestamps: no timestamps", None),
+    (lambda lines: lines[:2] + lines[1:], "stereo.timestamps: line 3: duplicated timestamp", 3),
+])
+def test_an_empty_or_repeating_timestamps_file_is_named(tmp_path, capsys, edit, message, frames_skipping):
+    folder, *_ = write_traverse(tmp_path / "t", n=4, scene_boxes=True)
+    path, out = folder / "stereo.timestamps", tmp_path / "gt.npz"
+    path.write_text("".join(edit(path.read_text().splitlines(keepends=True))))
+    argv = ["export-gt", "--traverse", str(folder), "--out", str(out)]
+    assert adfa_main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and not out.exists()
+    assert adfa_main([*argv, "--skip-bad"]) == (2 if frames_skipping is None else 0)
+    if frames_skipping is not None:  # the repeated line is left out, its frame kept once
+        assert len(np.load(out)["timestamps"]) == 4 and "1 unreadable line" in capsys.readouterr().out
+
+
+def test_a_gps_table_with_nan_or_out_of_range_positions_is_named(tmp_path, capsys):
+    images = tmp_path / "images"
+    images.mkdir()
+    for name in "abc":
+        (images / f"{name}.png").write_bytes(b"")  # the table is read before any image
+    for latitude, longitude, message in (("nan", "-1.2", "line 3: latitude nan lies outside the WGS84 range"),
+                                         ("51.7", "-200", "line 3: longitude -200 lies outside the WGS84 range"),
+                                         ("51.7", "", "line 3: longitude is not a number: ''")):
+        (tmp_path / "gps.csv").write_text(f"image,latitude,longitude\na.png,51.7,-1.2\nb.png,{latitude},{longitude}"
+                                          "\nc.png,51.7,-1.2\n")
+        assert vpr_main(["index", "--images", str(images), "--gps", str(tmp_path / "gps.csv"), "--workdir",
+                         str(tmp_path / "w"), "--profile", "tiny", "--method", "obj-c5"]) == 2
+        err = capsys.readouterr().err
+        assert f"gps.csv: {message}" in err and "Traceback" not in err
+
+
+def test_matches_of_other_queries_are_not_compared(tmp_path, capsys):
+    """Two methods' matches of as many queries but other ones (other timestamps) are no paired comparison."""
+    for name, first in (("md2-c5", 100), ("ours", 200)):
+        table, _ = _matches(tmp_path)
+        table["query_timestamp"] += first - 100
+        table.to_csv(tmp_path / f"{name}.csv", index=False)
+    assert vpr_main(["recall-curve", "--matches", str(tmp_path / "md2-c5.csv"), str(tmp_path / "ours.csv"),
+                     "--out", str(tmp_path / "out"), "--bootstrap", "100"]) == 2
+    err = capsys.readouterr().err
+    assert "ours.csv and" in err and "md2-c5.csv hold other queries (3 and 3, 0 shared)" in err
+    assert not (tmp_path / "out" / "recall_curve.json").exists()
+
 def _matches(tmp_path, n_query=3, k=2, seed=0):
     rng = np.random.default_rng(seed)
     table = matches_table(np.arange(n_query) + 100, rng.uniform(0, 50, (n_query, 2)), np.arange(10),

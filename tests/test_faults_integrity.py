@@ -9,7 +9,9 @@ import torch
 
 from adfa.cli_tools import UserError
 from adfa.fileio import file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
+from adfa.model import load_predictor
 from adfa.runs import RunDir
+from adfa.weights import verify_manifest, write_manifest
 from vpr_night.confs import make_extractor
 from vpr_night.extractors import Context
 from vpr_night.index import IndexParams, build_index, save_index
@@ -117,6 +119,46 @@ def test_an_index_of_another_dimension_than_index_json_is_named(index_folder):
     with pytest.raises(UserError, match="holds 8-dimensional vectors, but index.json says 16"):
         open_method_index(index_folder)
 
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda info: {**info, "format": 2}, "index.json: format 2, written by a newer vpr-night .this one reads format 1"),
+    (lambda info: {**info, "format": "2b"}, "index.json: format '2b', written by a newer vpr-night"),
+    (lambda info: {k: v for k, v in info.items() if k not in ("ivf", "rerank")}, "index.json: lacks ivf, rerank"),
+    (lambda info: [info], "index.json: not a JSON object"),
+])
+def test_an_index_json_of_a_newer_format_or_lacking_fields_is_named(index_folder, edit, message):
+    info = read_json(index_folder / "index.json")
+    assert info["format"] == 1
+    write_json(index_folder / "index.json", edit(info))
+    with pytest.raises(UserError, match=f"{message}.*; (upgrade vpr-night, or )?rerun `vpr-night index`"):
+        open_method_index(index_folder)
+
+
+def test_a_descriptor_cache_of_a_newer_format_is_named_and_not_reused(index_folder):
+    info = read_json(index_folder / "descriptors.json")
+    write_json(index_folder / "descriptors.json", {**info, "format": 7})
+    with pytest.raises(UserError, match="descriptors.json: format 7, written by a newer vpr-night"):
+        load_descriptors(index_folder)
+    write_json(index_folder / "descriptors.json", [info])   # not a record at all: the cache is made again
+    calls = []
+    compute_cached(index_folder, {"model": {}}, 12, lambda start: calls.append(start) or iter([np.ones((12, 2))]),
+                   {}, log=lambda _: None)
+    assert calls == [0] and load_descriptors(index_folder)[0].shape == (12, 2)
+
+
+def test_shipped_weights_missing_a_file_are_named(tmp_path):
+    day = RunDir(tmp_path / "weights" / "md2-day")
+    day.create("day-depth", {}, "tiny", 0, resume=False)
+    save_checkpoint(day.checkpoint_path(3), "day-depth", {"day_encoder": {"w": PATTERN}}, {"step": 3})
+    write_manifest(tmp_path / "weights", ["md2-day"], {"command": "test"})
+    assert set(verify_manifest(tmp_path / "weights")["files"]) == {"md2-day/run.json",
+                                                                   "md2-day/checkpoints/step-00000003.pt"}
+    day.checkpoint_path(3).unlink()
+    with pytest.raises(UserError, match="step-00000003.pt: listed in .*manifest.json but missing"):
+        verify_manifest(tmp_path / "weights")
+    with pytest.raises(UserError, match="md2-day: the day-depth run has no checkpoint"):
+        load_predictor(day.path)
 
 @pytest.fixture
 def runs(tmp_path):

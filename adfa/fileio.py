@@ -12,6 +12,7 @@ import contextlib
 import hashlib
 import json
 import os
+import pickle
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -173,8 +174,12 @@ def read_torch_file(path: Path, missing: str, what: str = "checkpoint", map_loca
         raise UserError(f"{path}: {missing}")
     try:
         return torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError:  # torch's message advises weights_only=False, which would run the file's code
+        raise UserError(f"{path}: not a readable {what} (not a file of tensors that loads without running code: "
+                        "damaged, of another format, or holding other objects)") from None
     except Exception as err:  # torch raises several types for corrupt or foreign files
-        raise UserError(f"{path}: not a readable {what} ({type(err).__name__}: {err})") from None
+        reason = (str(err).strip() or "unreadable").splitlines()[0]
+        raise UserError(f"{path}: not a readable {what} ({type(err).__name__}: {reason})") from None
 
 
 def load_checkpoint(path: str | os.PathLike, kind: str, map_location: str = "cpu") -> tuple[dict, dict]:

@@ -48,6 +48,14 @@ def test_a_checkpoint_of_a_version_without_digests_still_loads(tmp_path):
     assert torch.equal(load_checkpoint(tmp_path / "old.pt", "day-depth")[0]["w"], PATTERN)
 
 
+
+def test_a_file_that_would_run_code_is_refused_without_advice_to_load_it_unsafely(tmp_path):
+    torch.save({"state": {"w": PATTERN}, "hook": print}, tmp_path / "crafted.pt")   # a pickled function
+    with pytest.raises(UserError, match="crafted.pt: not a readable checkpoint .not a file of tensors that loads "
+                                        "without running code") as refused:
+        load_checkpoint(tmp_path / "crafted.pt", "day-depth")
+    assert "weights_only" not in str(refused.value)
+
 @pytest.mark.parametrize("mmap", [False, True])
 def test_a_descriptor_cache_with_overwritten_bytes_is_refused(tmp_path, mmap):
     descriptors = np.arange(24, dtype=np.float32).reshape(6, 4)

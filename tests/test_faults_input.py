@@ -76,6 +76,21 @@ def test_matches_of_other_queries_are_not_compared(tmp_path, capsys):
     assert "ours.csv and" in err and "md2-c5.csv hold other queries (3 and 3, 0 shared)" in err
     assert not (tmp_path / "out" / "recall_curve.json").exists()
 
+
+@pytest.mark.parametrize(("sidecar", "message"), [
+    ("[1, 2]", "m.json: not a JSON object"),
+    ('{"index_dir": 5}', "m.json: index_dir must be text, got 5"),
+    ('{"database_size": "20"}', "m.json: database_size must be an integer, got '20'"),
+    ('{"weights": ', "m.json: not valid JSON"),
+])
+def test_a_malformed_record_beside_a_matches_file_is_named(tmp_path, capsys, sidecar, message):
+    table, path = _matches(tmp_path)
+    table.to_csv(path, index=False)
+    path.with_suffix(".json").write_text(sidecar)
+    assert vpr_main(["recall-curve", "--matches", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
 def _matches(tmp_path, n_query=3, k=2, seed=0):
     rng = np.random.default_rng(seed)
     table = matches_table(np.arange(n_query) + 100, rng.uniform(0, 50, (n_query, 2)), np.arange(10),

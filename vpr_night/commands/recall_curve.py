@@ -33,7 +33,6 @@ def configure(parser) -> None:
 
 def _sources(args) -> dict[str, tuple[Path, dict]]:
     from adfa.cli_tools import UserError
-    from adfa.fileio import read_json
 
     methods = args.methods
     if not methods and not args.matches:
@@ -43,14 +42,33 @@ def _sources(args) -> dict[str, tuple[Path, dict]]:
     sources = {}
     for method in methods:
         path = args.workdir / method / "matches.csv"
-        sidecar = path.with_suffix(".json")
-        sources[method] = (path, read_json(sidecar) if sidecar.exists() else {})
+        sources[method] = (path, _sidecar(path))
     for path in args.matches:
         if path.stem in sources:
             raise UserError(f"{path}: method name {path.stem!r} given twice")
-        sidecar = path.with_suffix(".json")
-        sources[path.stem] = (path, read_json(sidecar) if sidecar.exists() else {})
+        sources[path.stem] = (path, _sidecar(path))
     return sources
+
+
+SIDECAR_FIELDS = {"index_dir": str, "reference_traverse": str, "weights": str, "label": str, "database_size": int}
+
+
+def _sidecar(matches: Path) -> dict:
+    """The .json `vpr-night query` writes beside a matches file ({} where there is none), its fields read here
+    type-checked."""
+    from adfa.cli_tools import UserError
+    from adfa.fileio import read_json
+
+    path = matches.with_suffix(".json")
+    if not path.exists():
+        return {}
+    side = read_json(path)
+    if not isinstance(side, dict):
+        raise UserError(f"{path}: not a JSON object (the record `vpr-night query` writes beside {matches.name})")
+    for name, kind in SIDECAR_FIELDS.items():
+        if name in side and (not isinstance(side[name], kind) or isinstance(side[name], bool)):
+            raise UserError(f"{path}: {name} must be {'an integer' if kind is int else 'text'}, got {side[name]!r}")
+    return side
 
 
 def _reference_positions(side: dict):

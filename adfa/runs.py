@@ -69,7 +69,7 @@ class RunDir:
             print(f"{self.path}: replacing the run.json of a run that never started")
             self.info_path.unlink()
         if self.info_path.exists():
-            info = read_json(self.info_path)
+            info = self.info()
             if not resume:
                 raise UserError(f"{self.path}: already holds a run; pass --resume to continue it or choose "
                                 "another --out")
@@ -98,9 +98,14 @@ class RunDir:
         return bool(self.read_log()) or self.latest_checkpoint() is not None
 
     def info(self) -> dict[str, Any]:
+        """run.json's content, checked to hold the run's kind and config."""
         if not self.info_path.exists():
             raise UserError(f"{self.path}: not a run folder (no run.json)")
-        return read_json(self.info_path)
+        info = read_json(self.info_path)
+        if not (isinstance(info, dict) and isinstance(info.get("kind"), str) and isinstance(info.get("config"), dict)):
+            raise UserError(f"{self.info_path}: not a run record (a JSON object with the run's \"kind\" and "
+                            "\"config\")")
+        return info
 
     def log(self, record: dict[str, Any]) -> None:
         """Append `record` as one line, on a line of its own after a line that was cut short."""

@@ -187,3 +187,14 @@ def runs(tmp_path):
 def test_a_run_of_the_wrong_kind_is_refused_by_the_descriptor_methods(runs, method, ctx, message):
     with pytest.raises(UserError, match=message):
         make_extractor(method, Context(**{k: runs / v for k, v in ctx.items()}))
+
+
+@pytest.mark.parametrize("content", ["[]", '{"kind": "day-depth"}', '{"kind": "day-depth", "config": []}',
+                                     '{"kind": 5, "config": {}}'])
+def test_a_run_json_without_a_kind_and_config_is_named(tmp_path, content):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "run.json").write_text(content)
+    RunDir(tmp_path / "run").log({"step": 1})  # a run that started (a run.json of one that did not is replaced)
+    for use in (load_predictor, lambda run: RunDir(run).create("day-depth", {}, "tiny", 0, resume=True)):
+        with pytest.raises(UserError, match="run.json: not a run record .a JSON object with the run's \"kind\""):
+            use(tmp_path / "run")

@@ -80,6 +80,20 @@ def test_a_frame_of_another_png_format_is_an_error_naming_it(tmp_path, bayer, od
     assert skip_summary([skipping.problems]) == f"skipped 1 frame: 1 {kind}"
 
 
+@pytest.mark.parametrize(("content", "message"), [
+    ("[]", "not a JSON object"),
+    ('{"size": [0, -5]}', r"size must be two positive integers \(H, W\), got \[0, -5\]"),
+    ('{"size": "24x32"}', "size must be two positive integers"),
+    ('{"K": "x"}', "K must be a 3x3 matrix of finite numbers, got 'x'"),
+    ('{"K": [[1, 0, 0], [0, 1, 0], [0, 0, NaN]]}', "K must be a 3x3 matrix of finite numbers"),
+])
+def test_a_malformed_traverse_json_is_named_on_opening(tmp_path, content, message):
+    folder, *_ = write_traverse(tmp_path / "t", n=2)
+    (folder / "traverse.json").write_text(content)
+    with pytest.raises(UserError, match=f"traverse.json: {message}"):
+        Traverse(folder)
+
+
 def test_an_image_of_another_size_is_resized_only_when_asked(odd_sized):
     folder, stamps, odd = odd_sized
     resizing = Traverse(folder, resize_odd_frames=True)

@@ -36,6 +36,28 @@ ROBOTCAR_SIZE = (960, 1280)
 ENU_FROM_NED = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
+def _traverse_info(path: Path) -> dict | None:
+    """traverse.json (None where there is none), checked: a JSON object whose "size" is two positive integers
+    (H, W) and "K" a 3x3 matrix of finite numbers, where given."""
+    if not path.exists():
+        return None
+    info = read_json(path)
+    if not isinstance(info, dict):
+        raise UserError(f"{path}: not a JSON object")
+    size = info.get("size")
+    if size is not None and not (isinstance(size, list) and len(size) == 2
+                                 and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
+        raise UserError(f"{path}: size must be two positive integers (H, W), got {size!r}")
+    if "K" in info:
+        try:
+            k = np.array(info["K"], dtype=np.float64)
+        except (TypeError, ValueError):
+            k = np.empty(0)
+        if k.shape != (3, 3) or not np.isfinite(k).all():
+            raise UserError(f"{path}: K must be a 3x3 matrix of finite numbers, got {info['K']!r}")
+    return info
+
+
 class Traverse:
     """A traverse folder; frames are indexed 0..N-1 in timestamp order."""
 
@@ -51,8 +73,7 @@ class Traverse:
         self.resize_odd_frames = resize_odd_frames
         self.bayer_pattern = "gbrg" if camera.startswith("stereo") else "rggb"
         self.camera_model = camera_model_for(camera_models or camera_models_dir(), camera)
-        info_path = self.path / "traverse.json"
-        self.info = read_json(info_path) if info_path.exists() else None
+        self.info = _traverse_info(self.path / "traverse.json")
         self.problems = problems = Problems(skip_bad)
         sensor = camera.split("/")[0]
         stamps, chunks = read_timestamps(self.path / f"{sensor}.timestamps", problems)
@@ -188,8 +209,6 @@ class Traverse:
         """
         if self.info is not None and "K" in self.info:
             k = np.array(self.info["K"], dtype=np.float64)
-            if k.shape != (3, 3):
-                raise UserError(f"{self.path / 'traverse.json'}: K must be 3x3, got shape {k.shape}")
         elif self.camera_model is not None:
             k = self.camera_model.K
         else:

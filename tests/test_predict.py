@@ -141,6 +141,10 @@ def test_predict_refuses_bad_folders(tmp_path, monkeypatch):
     monkeypatch.setattr(p, "load_model", lambda run, device: FakePredictor())
     with pytest.raises(UserError, match="no images"):
         predict_cmd.run(_args(model="run", images=str(tmp_path), out=str(tmp_path / "o")))
+    (tmp_path / "notes.txt").write_text("a file")
+    with pytest.raises(UserError, match="notes.txt: not a folder"):
+        predict_cmd.run(_args(model="run", images=str(tmp_path / "notes.txt"), out=str(tmp_path / "o")))
+    (tmp_path / "notes.txt").unlink()
     (tmp_path / "x.png").write_bytes(b"garbage")
     with pytest.raises(UserError, match="x.png: not a readable image"):
         predict_cmd.run(_args(model="run", images=str(tmp_path), out=str(tmp_path / "o")))

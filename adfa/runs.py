@@ -9,6 +9,7 @@ Layout of a run folder:
 from __future__ import annotations
 
 import json
+import os
 import random
 import subprocess
 import time
@@ -68,7 +69,7 @@ class RunDir:
             print(f"{self.path}: replacing the run.json of a run that never started")
             self.info_path.unlink()
         if self.info_path.exists():
-            info = read_json(self.info_path)
+            info = self.info()
             if not resume:
                 raise UserError(f"{self.path}: already holds a run; pass --resume to continue it or choose "
                                 "another --out")
@@ -97,17 +98,28 @@ class RunDir:
         return bool(self.read_log()) or self.latest_checkpoint() is not None
 
     def info(self) -> dict[str, Any]:
+        """run.json's content, checked to hold the run's kind and config."""
         if not self.info_path.exists():
             raise UserError(f"{self.path}: not a run folder (no run.json)")
-        return read_json(self.info_path)
+        info = read_json(self.info_path)
+        if not (isinstance(info, dict) and isinstance(info.get("kind"), str) and isinstance(info.get("config"), dict)):
+            raise UserError(f"{self.info_path}: not a run record (a JSON object with the run's \"kind\" and "
+                            "\"config\")")
+        return info
 
     def log(self, record: dict[str, Any]) -> None:
-        with open(self.log_path, "a") as f:
-            f.write(json.dumps(record) + "\n")
+        """Append `record` as one line, on a line of its own after a line that was cut short."""
+        with open(self.log_path, "a+b") as f:
+            start = b""
+            if f.tell():  # opened at the end
+                f.seek(-1, os.SEEK_END)
+                start = b"" if f.read(1) == b"\n" else b"\n"
+            f.write(start + json.dumps(record).encode() + b"\n")
             f.flush()
 
     def read_log(self) -> list[dict[str, Any]]:
-        """Logged records; a last line cut short by a kill is ignored."""
+        """Logged records; a line cut short (by a full disk or a crash; a resumed run logs on after it) is
+        skipped."""
         if not self.log_path.exists():
             return []
         records = []
@@ -115,7 +127,7 @@ class RunDir:
             try:
                 records.append(json.loads(line))
             except json.JSONDecodeError:
-                break
+                continue
         return records
 
     def day_model(self) -> Path:

@@ -103,8 +103,10 @@ def test_predict_command_writes_depth_and_png_per_image_and_resumes(tmp_path, mo
     assert "2 images predicted, 0 already" in capsys.readouterr().out
 
     (out / "b.png").unlink()  # as if stopped before b was finished
+    a_file = (out / "a.npy").stat().st_ino
     predict_cmd.run(_args(model=str(tmp_path / "run"), images=str(images), out=str(out)))
     assert "1 images predicted, 1 already" in capsys.readouterr().out
+    assert predictor.batches[-1] == 2 and (out / "a.npy").stat().st_ino == a_file  # b in a's batch, a kept
     with pytest.raises(UserError, match="holds predictions of another model"):
         predict_cmd.run(_args(model=str(tmp_path / "other"), images=str(images), out=str(out)))
     predict_cmd.run(_args(model=str(tmp_path / "other"), images=str(images), out=str(out), overwrite=True))
@@ -139,6 +141,10 @@ def test_predict_refuses_bad_folders(tmp_path, monkeypatch):
     monkeypatch.setattr(p, "load_model", lambda run, device: FakePredictor())
     with pytest.raises(UserError, match="no images"):
         predict_cmd.run(_args(model="run", images=str(tmp_path), out=str(tmp_path / "o")))
+    (tmp_path / "notes.txt").write_text("a file")
+    with pytest.raises(UserError, match="notes.txt: not a folder"):
+        predict_cmd.run(_args(model="run", images=str(tmp_path / "notes.txt"), out=str(tmp_path / "o")))
+    (tmp_path / "notes.txt").unlink()
     (tmp_path / "x.png").write_bytes(b"garbage")
     with pytest.raises(UserError, match="x.png: not a readable image"):
         predict_cmd.run(_args(model="run", images=str(tmp_path), out=str(tmp_path / "o")))

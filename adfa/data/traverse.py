@@ -1,7 +1,8 @@
 """One traverse in the Oxford RobotCar layout (`adfa.data.layout`): a real RobotCar folder or a night-town
 traverse.
 
-Frames whose image is missing, truncated or of another size than the traverse's (`traverse.json`'s, else the
+Frames whose image is missing, truncated, not 8-bit, single-channel (raw Bayer) among colour ones or the
+other way round (the first image's decides), or of another size than the traverse's (`traverse.json`'s, else the
 first image's; with `resize_odd_frames` such images are resized to it on loading), or which lie outside the
 INS coverage or in a gap between INS rows longer than `ins_tolerance_us`, are errors naming the file and line,
 or, with `skip_bad`, left out and listed in `.skipped` (counted by kind in `.problems`). Under `skip_bad` every
@@ -20,7 +21,7 @@ from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
 from adfa.data.camera_model import DEFAULT_INTRINSICS, MODEL_NAMES, camera_model_for, pinhole
 from adfa.data.extrinsics import load_extrinsics
-from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_problem, png_size, read_png
+from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_header, png_problem, read_png
 from adfa.data.ins import read_ins, read_vo
 from adfa.data.layout import DEPTH, ENU_NED, INFO_FILE, INS_FILE, SEMANTIC, VO_FILE, frame_file, timestamps_file
 from adfa.data.poses import POSE_TABLES, chain_vo, ins_poses, interpolate_poses
@@ -31,6 +32,28 @@ from adfa.se3 import G_CAMERA_IMAGE
 
 DEFAULT_INS_TOLERANCE_US = 1_000_000  # RobotCar's INS runs at 50 Hz; a longer gap means lost coverage
 ROBOTCAR_SIZE = (960, 1280)
+
+
+def _traverse_info(path: Path) -> dict | None:
+    """traverse.json (None where there is none), checked: a JSON object whose "size" is two positive integers
+    (H, W) and "K" a 3x3 matrix of finite numbers, where given."""
+    if not path.exists():
+        return None
+    info = read_json(path)
+    if not isinstance(info, dict):
+        raise UserError(f"{path}: not a JSON object")
+    size = info.get("size")
+    if size is not None and not (isinstance(size, list) and len(size) == 2
+                                 and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
+        raise UserError(f"{path}: size must be two positive integers (H, W), got {size!r}")
+    if "K" in info:
+        try:
+            k = np.array(info["K"], dtype=np.float64)
+        except (TypeError, ValueError):
+            k = np.empty(0)
+        if k.shape != (3, 3) or not np.isfinite(k).all():
+            raise UserError(f"{path}: K must be a 3x3 matrix of finite numbers, got {info['K']!r}")
+    return info
 
 
 class Traverse:
@@ -48,15 +71,16 @@ class Traverse:
         self.resize_odd_frames = resize_odd_frames
         self.bayer_pattern = "gbrg" if camera.startswith("stereo") else "rggb"
         self.camera_model = camera_model_for(camera_models or camera_models_dir(), camera)
-        info_path = self.path / INFO_FILE
-        self.info = read_json(info_path) if info_path.exists() else None
+        self.info = _traverse_info(self.path / INFO_FILE)
         self.problems = problems = Problems(skip_bad)
         sensor = camera.split("/")[0]
         stamps, chunks = read_timestamps(self.path / timestamps_file(sensor), problems)
         whole = np.ones(len(stamps), dtype=bool)
         paths = [self.image_path(stamp) for stamp in stamps]
         declared = tuple(self.info["size"]) if self.info and "size" in self.info else None
-        self.image_size = declared or next((png_size(p) for p in paths if png_problem(p) is None), None)
+        first = next((png_header(p) for p in paths if png_problem(p) is None), None)  # (H, W, bits, single)
+        self.image_size = declared or (first[:2] if first else None)
+        self._single_channel = bool(first and first[3])  # raw Bayer (or grey) frames
         for i, (stamp, image) in enumerate(zip(stamps, paths, strict=True)):
             if problem := self._image_problem(image):
                 problems.report(stamp, *problem)
@@ -99,10 +123,17 @@ class Traverse:
         """(reason, kind) of what is wrong with the image at `path`, or None; decodes it under `skip_bad`."""
         if problem := png_problem(path):
             return f"{path}: {problem}", problem.split(" (")[0]
-        if png_size(path) != self.image_size and not self.resize_odd_frames:
-            return (f"{path}: {'x'.join(map(str, png_size(path)))} image; the traverse's images are "
+        height, width, bits, single = png_header(path)
+        if (height, width) != self.image_size and not self.resize_odd_frames:
+            return (f"{path}: {height}x{width} image; the traverse's images are "
                     f"{'x'.join(map(str, self.image_size))} (H x W; --resize-odd-frames resizes such frames)",
                     "of another size")
+        if bits != 8:
+            return f"{path}: {bits}-bit PNG; expected 8-bit", "of another bit depth"
+        if single != self._single_channel:
+            kinds = {True: "single-channel (raw Bayer)", False: "colour"}
+            return (f"{path}: a {kinds[single]} PNG; the traverse's images are {kinds[self._single_channel]}",
+                    "of another channel count")
         if self.skip_bad:
             try:
                 self._read(path)
@@ -176,8 +207,6 @@ class Traverse:
         """
         if self.info is not None and "K" in self.info:
             k = np.array(self.info["K"], dtype=np.float64)
-            if k.shape != (3, 3):
-                raise UserError(f"{self.path / INFO_FILE}: K must be 3x3, got shape {k.shape}")
         elif self.camera_model is not None:
             k = self.camera_model.K
         else:

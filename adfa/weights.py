@@ -13,7 +13,6 @@ keys `day_encoder`, `depth_decoder`; night-encoder state key `night_encoder`.
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ from typing import Any
 import torch
 
 from adfa.cli_tools import UserError
-from adfa.fileio import TEMP_MARK, load_checkpoint, read_json, save_checkpoint, write_json
+from adfa.fileio import TEMP_MARK, file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
 from adfa.locks import LOCK_NAME
 from adfa.runs import RunDir, code_version
 
@@ -67,14 +66,6 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
     save_checkpoint(path, kind, {n: _half(state[n]) for n in NETWORKS[kind] if n in state},
                     {k: v for k, v in meta.items() if k in ("step", "config", "total_steps", "adapt_stages")})
     return path
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def write_manifest(root: str | os.PathLike, folders: list[str], record: dict[str, Any]) -> Path:

@@ -110,26 +110,43 @@ def _init_clusters(net: _Trainable, conv4: torch.Tensor, cfg: NetVLADTrainConfig
     net.pool.init_from_clusters(kmeans.centroids, descs)
 
 
+# queries whose descriptor distances to every frame are computed at once: one matrix product per block
+MINING_BLOCK = 512
+
+
 def mine_triplets(positions: np.ndarray, vlads: np.ndarray, cfg: NetVLADTrainConfig,
                   rng: np.random.Generator, groups: np.ndarray | None = None) -> list[tuple[int, int, np.ndarray]]:
     """(query, best positive, hardest negatives) for every frame that has positives and enough negatives
     and whose negatives violate the margin (the others give no gradient). With `groups` (the traverse of each
     frame), positives come from another traverse only: the same place under other cars and sun."""
     triplets = []
-    for q in rng.permutation(len(positions)):
-        gps = np.linalg.norm(positions - positions[q], axis=1)
-        other = np.arange(len(positions)) != q if groups is None else groups != groups[q]
-        pos = np.flatnonzero((gps <= cfg.pos_radius_m) & other)
-        neg = np.flatnonzero(gps > cfg.neg_radius_m)
-        if not len(pos) or len(neg) < cfg.n_neg:
-            continue
-        feat = ((vlads - vlads[q]) ** 2).sum(axis=1)
-        best_pos = pos[np.argmin(feat[pos])]
-        pool = rng.choice(neg, max(cfg.n_neg, min(cfg.neg_pool, len(neg))), replace=False)
-        hard = pool[np.argsort(feat[pool])[:cfg.n_neg]]
-        if (feat[hard] < feat[best_pos] + cfg.margin).any():
-            triplets.append((int(q), int(best_pos), hard))
+    order = rng.permutation(len(positions))
+    for block in range(0, len(order), MINING_BLOCK):
+        queries = order[block:block + MINING_BLOCK]
+        for q, feat in zip(queries, squared_distances(vlads[queries], vlads), strict=True):
+            triplets += _triplet(int(q), feat, positions, cfg, rng, groups)
     return triplets
+
+
+def squared_distances(queries: np.ndarray, database: np.ndarray) -> np.ndarray:
+    """(Q, N) squared Euclidean distances, as |q|^2 - 2 q.d + |d|^2 by one matrix product."""
+    q, d = torch.from_numpy(np.ascontiguousarray(queries)), torch.from_numpy(np.ascontiguousarray(database))
+    return ((q * q).sum(1)[:, None] - 2 * q @ d.T + (d * d).sum(1)[None]).numpy()
+
+
+def _triplet(q: int, feat: np.ndarray, positions: np.ndarray, cfg: NetVLADTrainConfig, rng: np.random.Generator,
+             groups: np.ndarray | None) -> list[tuple[int, int, np.ndarray]]:
+    """Query q's (query, best positive, hardest negatives), or none; `feat` holds its descriptor distances."""
+    gps = np.linalg.norm(positions - positions[q], axis=1)
+    other = np.arange(len(positions)) != q if groups is None else groups != groups[q]
+    pos = np.flatnonzero((gps <= cfg.pos_radius_m) & other)
+    neg = np.flatnonzero(gps > cfg.neg_radius_m)
+    if not len(pos) or len(neg) < cfg.n_neg:
+        return []
+    best_pos = pos[np.argmin(feat[pos])]
+    pool = rng.choice(neg, max(cfg.n_neg, min(cfg.neg_pool, len(neg))), replace=False)
+    hard = pool[np.argsort(feat[pool])[:cfg.n_neg]]
+    return [(q, int(best_pos), hard)] if (feat[hard] < feat[best_pos] + cfg.margin).any() else []
 
 
 def triplet_loss(q: torch.Tensor, p: torch.Tensor, n: torch.Tensor, margin: float) -> torch.Tensor:
@@ -144,7 +161,7 @@ def held_out_recall(net: _Trainable, queries: torch.Tensor, database: torch.Tens
     """R@1 at `radius_m` of held-out queries against a held-out database (cached conv4 maps of each), by
     nearest NetVLAD descriptor: the share of queries whose best match lies within the radius."""
     q, d = _vlads(net, queries, device).numpy(), _vlads(net, database, device).numpy()
-    best = np.argmin(((q ** 2).sum(1)[:, None] - 2 * q @ d.T + (d ** 2).sum(1)[None]), axis=1)
+    best = np.argmin(squared_distances(q, d), axis=1)
     return float(np.mean(np.linalg.norm(query_xy - database_xy[best], axis=1) <= radius_m))
 
 

@@ -94,3 +94,18 @@ def test_netvlad_logs_held_out_recall(tiny_town, tmp_path):
     val = [r for r in RunDir(out).read_log() if "val_r1" in r]
     assert [r["epoch"] for r in val] == [0, 1] and all(0 <= r["val_r1"] <= 1 for r in val)
     assert (out / "netvlad_wpca.pth.tar").exists()
+
+
+def test_mining_distances_are_the_squared_euclidean_ones_in_blocks(monkeypatch):
+    import baselines.netvlad_train as nt
+
+    rng = np.random.default_rng(3)
+    vlads = rng.normal(size=(50, 16)).astype(np.float32)
+    brute = ((vlads[:7, None] - vlads[None]) ** 2).sum(-1)
+    assert np.allclose(nt.squared_distances(vlads[:7], vlads), brute, atol=1e-4)
+    positions = np.stack([np.arange(50.0) * 3, np.zeros(50)], 1)
+    cfg = NetVLADTrainConfig(n_neg=2, neg_pool=10)
+    whole = mine_triplets(positions, vlads, cfg, np.random.default_rng(0))
+    monkeypatch.setattr(nt, "MINING_BLOCK", 3)  # many blocks: the same triplets
+    blocked = mine_triplets(positions, vlads, cfg, np.random.default_rng(0))
+    assert whole and [(q, p, n.tolist()) for q, p, n in whole] == [(q, p, n.tolist()) for q, p, n in blocked]

@@ -88,10 +88,10 @@ def test_reference_profile_is_always_full_and_validates_its_trainers(tmp_path):
 def test_shipped_weights_are_evaluated_where_they_exist(tmp_path, monkeypatch):
     import vpr_night.demo
 
+    monkeypatch.setattr(vpr_night.demo, "SHIPPED_WEIGHTS", tmp_path / "weights")
     assert not any(s.name.startswith("shipped-") for s in build_stages("tiny", tmp_path))
     (tmp_path / "weights").mkdir()
     (tmp_path / "weights" / "manifest.json").write_text("{}")
-    monkeypatch.setattr(vpr_night.demo, "SHIPPED_WEIGHTS", tmp_path / "weights")
     stages = {s.name: s.argv for s in build_stages("tiny", tmp_path)}
     argv = stages["shipped-adfa-night-test"]
     assert argv[argv.index("--model") + 1] == str(tmp_path / "weights" / "adfa")

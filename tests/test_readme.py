@@ -76,3 +76,15 @@ def test_the_tiny_scale_examples_run(tiny_town, tmp_path, monkeypatch):
             parser = build_parser(program, program, PROGRAMS[program])
             assert run_cli(parser, argv) == 0, f"README line failed: {line}"
     assert (tmp_path / "results" / "recall_curve.json").exists()
+
+
+def test_the_headline_tables_are_those_of_reference_json():
+    """The README's reference-results block is exactly what `vpr-night reference-results --readme` makes from
+    docs/results/reference.json, so no headline number is typed by hand."""
+    import json
+
+    from vpr_night.reference_results import readme_block, replace_readme_block
+
+    result = json.loads((README.parent / "docs" / "results" / "reference.json").read_text())
+    text = README.read_text()
+    assert replace_readme_block(text, readme_block(result)) == text

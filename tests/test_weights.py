@@ -4,6 +4,7 @@ manifest of sha256 digests; the format is pinned here so that later refactors ke
 import dataclasses
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 import torch
@@ -83,3 +84,34 @@ def test_export_refuses_other_runs(tmp_path, shipped):
     write_json(empty.info_path, {"kind": "day-depth", "config": {}})
     with pytest.raises(UserError, match="no checkpoint yet"):
         export_weights(empty.path, tmp_path / "c")
+
+
+SHIPPED = Path(__file__).resolve().parent.parent / "weights" / "reference"
+# The shipped files' sha256, pinned: a change to any of them (re-export, retraining, another format) fails
+# here, since every binary stays in the history and they are committed once.
+PINNED = {
+    "adfa/checkpoints/step-00008000.pt": "2cd9f0e00564acfc9912a73cfffc0f69387ed9e428ae11bcc745a0a1bb4725f2",
+    "adfa/run.json": "35705623b20c13d2f378a2949ac2e6944958ba0cf93853369fec965ed16f6840",
+    "md2-day/checkpoints/step-00004000.pt": "b6b2db376c6370518206181a3a947a372631198f86bde942f0b105f19aeca580",
+    "md2-day/run.json": "9802385234b01ab48fa5d1a3f415d8fee95e0871993bd667b35a886220766157",
+}
+
+
+def test_the_shipped_reference_weights_are_pinned_and_load_as_runs():
+    manifest = verify_manifest(SHIPPED)  # every file present with its recorded sha256
+    assert {name: entry["sha256"] for name, entry in manifest["files"].items()} == PINNED
+    assert sum(entry["bytes"] for entry in manifest["files"].values()) <= 60e6
+    assert manifest["town"] == {"profile": "reference", "seed": 0}
+    images = torch.rand(1, 3, 64, 128)
+    depths = {}
+    for name, kind in (("md2-day", "day-depth"), ("adfa", "night-encoder")):
+        (ckpt,) = (SHIPPED / name / "checkpoints").glob("step-*.pt")
+        payload = torch.load(ckpt, weights_only=True)
+        assert payload["kind"] == kind
+        assert all(v.dtype == torch.float16 for net in payload["state"].values() for v in net.values()
+                   if v.is_floating_point())
+        predictor = load_predictor(SHIPPED / name)
+        assert predictor.input_size == (64, 128)
+        depths[name] = predictor.predict_depth(images)
+        assert torch.isfinite(depths[name]).all() and (depths[name] > 0).all()
+    assert not torch.allclose(depths["md2-day"], depths["adfa"])  # F_n is not F_d

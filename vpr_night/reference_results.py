@@ -121,11 +121,12 @@ def _depth_table(result: dict[str, Any], caps: tuple[str, ...] | None = None) ->
     """Table 1 (night-test) per cap, then day-test's row at 40 m."""
     from adfa.evaluation.report import to_markdown
 
-    rows = [{"name": name, "results": caps_, "reference": name in ("ceiling", "prior")}
-            for name, caps_ in result["depth"]["night-test"].items()]
+    night = result["depth"]["night-test"]
+    rows = [{"name": name, "results": night[name], "reference": name in ("ceiling", "prior")}
+            for name in DEPTH_ROWS.values() if name in night]  # Table 1's order, whatever the JSON's
     day = result["depth"]["day-test"]["Monodepth2 (Day)"]["40"]
     return [to_markdown(rows, caps), "", "Day-test, Monodepth2 (Day), 40 m: "
-            + ", ".join(f"{k} {v:.4f}" for k, v in day.items()) + "."]
+            + ", ".join(f"{m} {day[m]:.4f}" for m in METRIC_NAMES) + "."]
 
 
 def _vpr_table(result: dict[str, Any]) -> list[str]:
@@ -133,7 +134,7 @@ def _vpr_table(result: dict[str, Any]) -> list[str]:
     lines = [f"Recall@N at {vpr['radius_m']:g} m in percent, the 95% bootstrap interval of R@1 and R@1 minus "
              f"md2-c5's on the same queries (paired bootstrap); random retrieval: {vpr['chance_r1']}%.", "",
              "| method | R@1 | R@5 | R@10 | R@20 | R@1 95% | minus md2-c5 95% |", "|---|---:|---:|---:|---:|---|---|"]
-    for name, m in vpr["methods"].items():
+    for name, m in sorted(vpr["methods"].items()):
         versus = m.get("r1_minus_md2_c5_ci95")
         lines.append(f"| {name} | " + " | ".join(f"{m['recall'][k]:.1f}" for k in ("1", "5", "10", "20"))
                      + f" | [{m['r1_ci95'][0]:.1f}, {m['r1_ci95'][1]:.1f}] | "

@@ -77,6 +77,7 @@ def test_reference_json_has_the_issue_schema(workdir, tmp_path):
     text = (tmp_path / "docs" / "reference.md").read_text()
     assert "| ours-c5 | 40.0 | 50.0 | 60.0 | 70.0 | [35.0, 45.0] | [+5.0, +15.0] |" in text
     assert "| total | 60.0 |" in text
+    assert "- Paired features (reference): Abs Rel 0.1500 at 40 m, 0.1500 at 60 m" in text  # not in the JSON
 
 
 def test_an_incomplete_workdir_is_named(workdir, tmp_path):

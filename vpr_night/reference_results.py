@@ -164,6 +164,19 @@ def replace_readme_block(text: str, block: str, what: str = "README") -> str:
     return head + block + rest.split(README_END, 1)[1]
 
 
+def _other_rows(workdir: Path) -> list[str]:
+    """Table 1's rows outside reference.json's schema (the paired-supervision reference), as bullet lines."""
+    rows = [r for r in read_json(workdir / "depth" / "table1.json")["rows"] if r["name"] not in DEPTH_ROWS]
+    if not rows:
+        return []
+    lines = ["Also in the demo's Table 1, outside reference.json's rows (a reference, not a method):", ""]
+    for row in rows:
+        caps = ", ".join(f"{row['results'][cap]['abs_rel']:.4f} at {cap} m" for cap in ("40", "60")
+                         if cap in row["results"])
+        lines.append(f"- {row['name']}: Abs Rel {caps}")
+    return [*lines, ""]
+
+
 def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figures: dict[str, str]) -> str:
     """docs/results/reference.md: the targets, Table 1, day-test, Table 2, place recognition, the figures and
     the budgets, from `result` (reference.json) and the demo's workdir; `figures` maps a workdir file to the
@@ -172,6 +185,7 @@ def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figu
              "`reference.json` beside this file.", "", "## Targets", "", *_targets_table(result), "",
              "## Night-time depth: Table 1 (night-test, Monodepth2 protocol, median scaling)", "",
              *_depth_table(result), ""]
+    lines += _other_rows(workdir)
     table2 = workdir / "depth" / "ablation" / "table2.md"
     if table2.exists():
         lines += ["## Table 2: which stages to adapt", "", table2.read_text().strip(), ""]

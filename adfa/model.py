@@ -70,11 +70,8 @@ def _load_day_depth(run: RunDir, info: dict, device: str | torch.device) -> Dept
         config = dataclasses.replace(config_from_dict(TrainDayConfig, info["config"]), pretrained="").validate()
     except (UserError, TypeError) as err:
         raise UserError(f"{run.info_path}: the run's config does not fit this version: {err}") from None
-    latest = run.latest_checkpoint()
-    if latest is None:
-        raise UserError(f"{run.path}: the day-depth run has no checkpoint yet")
     model = DayDepthModel(config)
-    state.load_networks(latest, model, map_location=str(device))
+    state.load_networks(run.require_checkpoint(), model, map_location=str(device))
     return DepthPredictor(model.day_encoder, model.depth_decoder, (config.height, config.width),
                           config.disparity, device, config.depth_unit_m)
 

@@ -21,16 +21,15 @@ from pathlib import Path
 import torch
 
 from adfa.cli_tools import UserError
-from adfa.fileio import load_checkpoint, read_torch_file, save_checkpoint
+from adfa.fileio import read_torch_file
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.resnet import ARCHS, ResNetEncoder, unwrap_monodepth2_encoder
+from adfa.preprocessing import Preprocessing
 from adfa.runs import RunDir
 
 KIND = "monodepth2"
 STEREO_SCALE_FACTOR = 5.4
 META_KEYS = ("height", "width", "use_stereo")
-PREPROCESSING = {"resize": "lanczos", "input_range": [0, 1], "normalisation": "(x - 0.45) / 0.225 in the encoder",
-                 "disparity": "scale 0, resized bilinearly", "depth": "disp_to_depth(0.1, 100)"}
 
 
 def _tensors(path: Path, what: str) -> dict:
@@ -88,12 +87,12 @@ def import_monodepth2(folder: str | Path, out: str | Path) -> RunDir:
     state, meta = read_encoder(folder / "encoder.pth")
     decoder_state = _tensors(folder / "depth.pth", "depth.pth")
     encoder, decoder = build_networks(state, decoder_state, folder / "encoder.pth", folder / "depth.pth")
-    config = {**meta, "encoder_layers": encoder.depth, "source": str(folder.resolve()),
-              "depth_unit_m": STEREO_SCALE_FACTOR if meta["use_stereo"] else 1.0, "preprocessing": PREPROCESSING}
+    config = {**meta, "encoder_layers": encoder.depth,
+              "depth_unit_m": STEREO_SCALE_FACTOR if meta["use_stereo"] else 1.0}
     run = RunDir(out)
-    run.create(KIND, config, profile="paper", seed=0, resume=False)
-    save_checkpoint(run.checkpoint_path(0), KIND, {"day_encoder": encoder.state_dict(),
-                                                   "depth_decoder": decoder.state_dict()}, {"step": 0, **meta})
+    run.start(KIND, {"source": str(folder.resolve())}, config, 0, resume=False,
+              preprocessing=Preprocessing((meta["height"], meta["width"]), resize="lanczos").to_dict(), profile="paper")
+    run.save(0, {"day_encoder": encoder.state_dict(), "depth_decoder": decoder.state_dict()}, keep=1, meta=meta)
     return run
 
 
@@ -101,11 +100,9 @@ def load_monodepth2_run(run: RunDir, info: dict, device: str | torch.device = "c
     """The DepthPredictor of an imported Monodepth2 run (test_simple.py's preprocessing)."""
     from adfa.model import DepthPredictor
 
-    config = info["config"]
-    latest = run.latest_checkpoint()
-    if latest is None:
-        raise UserError(f"{run.path}: the monodepth2 run has no checkpoint (rerun `adfa import-monodepth2`)")
-    state, _ = load_checkpoint(latest, KIND, map_location=str(device))
+    latest = run.require_checkpoint()
+    state, _ = run.load(latest, device)
     encoder, decoder = build_networks(state["day_encoder"], state["depth_decoder"], latest, latest)
-    return DepthPredictor(encoder, decoder, (config["height"], config["width"]), "monodepth2", device,
-                          config["depth_unit_m"], resize=config["preprocessing"]["resize"])
+    preprocessing = Preprocessing.from_dict(info["preprocessing"])
+    return DepthPredictor(encoder, decoder, preprocessing.size, "monodepth2", device, info["config"]["depth_unit_m"],
+                          resize=preprocessing.resize)

@@ -1,13 +1,25 @@
-"""Run folders: the resolved config, code version and seed, a JSONL log and atomic checkpoints.
+"""Run folders: the one protocol every trainer follows (train-day, train-night, train-cyclegan, NetVLAD and the
+supervised baselines), and what every reader of a run relies on.
 
 Layout of a run folder:
-    run.json            {"kind", "config", "profile", "seed", "code_version", "created"}
-    log.jsonl           one JSON object per logged step (appended, flushed)
-    checkpoints/step-<n>.pt   written atomically; the newest one is what `--resume` continues from
+    run.json            {"kind", "inputs", "config", "preprocessing", "seed", "profile", "code_version", "created"}
+    log.jsonl           one JSON object per logged step, each with its "step" (appended, flushed)
+    checkpoints/step-<n>.pt   written atomically; the newest `keep` are kept
+
+A trainer calls, in this order:
+    run.start(kind, inputs, config, seed, resume, preprocessing=..., profile=...)
+    seed_everything(seed)                  # then builds its networks
+    state, step = run.resume()             # the newest checkpoint, or (None, 0); log.jsonl cut back to `step`
+    ... run.log({"step": k, ...}) ... run.save(k, state, keep)
+Without `resume` a folder that holds a run is refused; with it the run continues from its newest checkpoint
+(or from the start when it has none), and a finished run is left as it is. Records logged after the checkpoint
+belong to steps that run again, so `resume` removes them: the log holds each step once. Readers take
+`info()` (run.json in this schema, whatever version wrote it: `upgrade_info`) and `require_checkpoint()`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import random
@@ -18,7 +30,7 @@ from typing import Any
 
 from adfa import __version__
 from adfa.cli_tools import UserError
-from adfa.fileio import read_json, write_json
+from adfa.fileio import load_checkpoint, read_json, save_checkpoint, write_json, write_text
 from adfa.locks import acquire
 
 
@@ -42,6 +54,45 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+# The parts of run.json that define a run: a resumed run must match them.
+DEFINING = ("inputs", "config", "preprocessing", "seed")
+# Keys of an earlier version's run.json "config" that name what the run read (now under "inputs").
+_LEGACY_INPUTS = ("day_model", "day", "night", "frames", "validation", "vgg_weights", "source", "traverses",
+                  "val_traverse")
+
+
+def upgrade_info(info: dict[str, Any]) -> dict[str, Any]:
+    """run.json in this version's schema. Earlier versions kept everything in "config": a day-depth or
+    monodepth2 run its settings, a night-encoder, CycleGAN or supervised run its inputs and `input_size` beside
+    the settings under "train", NetVLAD its inputs and `size` beside the settings; the seed sat in the settings
+    too, and no crop was recorded (none was applied after training)."""
+    if "inputs" in info:
+        return info
+    old = dict(info["config"])
+    inputs = {k: old.pop(k) for k in _LEGACY_INPUTS if k in old}
+    size = old.pop("input_size", None) or old.pop("size", None)
+    described = old.pop("preprocessing", {})  # monodepth2: test_simple.py's steps, in words
+    config = {**old.pop("train", {}), **old}
+    config.pop("seed", None)
+    if size is None and "height" in config:
+        size = [config["height"], config["width"]]
+    preprocessing = {"crop": None, "size": size, "resize": described.get("resize", "area"),
+                     "normalisation": "monodepth2"}
+    return {**info, "inputs": inputs, "config": config, "preprocessing": preprocessing}
+
+
+def _as_json(value: Any) -> Any:
+    """`value` as run.json reads it back (dataclasses as dicts, tuples as lists), so a resumed run compares equal."""
+    return json.loads(json.dumps(value, default=dataclasses.asdict))
+
+
+def _changed(part: str, old: Any, new: Any) -> list[str]:
+    """What differs between two values of one of the DEFINING parts: their keys, or the part itself."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        return sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+    return [] if old == new else [part]
+
+
 class RunDir:
     """A run folder of one `kind` ("day-depth", "night-encoder", "cyclegan", ...)."""
 
@@ -60,29 +111,66 @@ class RunDir:
     def checkpoint_dir(self) -> Path:
         return self.path / "checkpoints"
 
-    def create(self, kind: str, config: dict[str, Any], profile: str, seed: int, resume: bool) -> None:
-        """Start a run, or with `resume` check that the folder holds the same kind and config. The folder is
-        locked until the process ends (`adfa.locks`: one writer per run); a run.json whose run never logged
-        a step nor wrote a checkpoint (it failed to start) is replaced."""
+    def start(self, kind: str, inputs: dict[str, Any], config: Any, seed: int, resume: bool, *,
+              preprocessing: dict[str, Any] | None, profile: str) -> None:
+        """Start a run, or with `resume` check that the folder holds the same kind, inputs, config (a dataclass
+        or a dict), preprocessing and seed. The folder is locked until the process ends (`adfa.locks`: one
+        writer per run); a run.json whose run never logged a step nor wrote a checkpoint (it failed to start) is
+        replaced."""
         acquire(self.path)
+        record = _as_json({"kind": kind, "inputs": inputs, "config": config, "preprocessing": preprocessing,
+                           "seed": seed})
         if self.info_path.exists() and not self.started():
             print(f"{self.path}: replacing the run.json of a run that never started")
             self.info_path.unlink()
-        if self.info_path.exists():
-            info = self.info()
-            if not resume:
-                raise UserError(f"{self.path}: already holds a run; pass --resume to continue it or choose "
-                                "another --out")
-            if info["kind"] != kind:
-                raise UserError(f"{self.path}: holds a {info['kind']!r} run, not {kind!r}")
-            if info["config"] != config:
-                changed = sorted(k for k in set(info["config"]) | set(config)
-                                 if info["config"].get(k) != config.get(k))
-                raise UserError(f"{self.path}: --resume with another config (changed: {', '.join(changed)})")
+        if not self.info_path.exists():
+            write_json(self.info_path, {**record, "profile": profile, "code_version": code_version(),
+                                        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             return
-        write_json(self.info_path, {"kind": kind, "config": config, "profile": profile, "seed": seed,
-                                    "code_version": code_version(),
-                                    "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        if not resume:
+            raise UserError(f"{self.path}: already holds a run; pass --resume to continue it or choose another --out")
+        if "inputs" not in read_json(self.info_path):
+            raise UserError(f"{self.info_path}: written by an earlier version (no \"inputs\"); the run loads for "
+                            "prediction and evaluation but cannot be resumed: train into another --out")
+        info = self.info()
+        if info["kind"] != kind:
+            raise UserError(f"{self.path}: holds a {info['kind']!r} run, not {kind!r}")
+        for part in DEFINING:
+            changed = _changed(part, info[part], record[part])
+            if changed:
+                raise UserError(f"{self.path}: --resume with another {part} (changed: {', '.join(changed)})")
+
+    def resume(self, map_location: str | Any = "cpu") -> tuple[dict[str, Any] | None, int]:
+        """(state, step) of the newest checkpoint, or (None, 0) without one; log.jsonl keeps only the records up
+        to that step (the steps after it run again)."""
+        latest = self.latest_checkpoint()
+        state, step = (None, 0) if latest is None else self.load(latest, map_location)
+        if self.log_path.exists():
+            kept = [r for r in self.read_log() if latest is not None and r.get("step", 0) <= step]
+            write_text(self.log_path, "".join(f"{json.dumps(r)}\n" for r in kept))
+        return state, step
+
+    def save(self, step: int, state: dict[str, Any], keep: int, meta: dict[str, Any] | None = None) -> Path:
+        """Write checkpoints/step-N.pt atomically (state: names -> state_dicts, tensors, numbers), then remove all
+        but the newest `keep` (a kill in between keeps more)."""
+        path = self.checkpoint_path(step)
+        save_checkpoint(path, self.info()["kind"], state, {"step": step, **(meta or {})})
+        for old in sorted(self.checkpoint_dir.glob("step-*.pt"))[:-keep]:
+            old.unlink()
+        return path
+
+    def load(self, path: Path, map_location: str | Any = "cpu") -> tuple[dict[str, Any], int]:
+        """(state, step) of one of the run's checkpoints."""
+        state, meta = load_checkpoint(path, self.info()["kind"], map_location=str(map_location))
+        return state, int(meta["step"])
+
+    def require_checkpoint(self) -> Path:
+        """The newest checkpoint; a UserError when the run has none yet."""
+        latest = self.latest_checkpoint()
+        if latest is None:
+            raise UserError(f"{self.path}: the {self.info()['kind']} run has no checkpoint yet (train it, or "
+                            "continue it with --resume)")
+        return latest
 
     def require_kind(self, flag: str, kinds: dict[str, str]) -> dict[str, Any]:
         """run.json's content when the run is of one of `kinds` (kind -> the command that makes such runs),
@@ -98,14 +186,15 @@ class RunDir:
         return bool(self.read_log()) or self.latest_checkpoint() is not None
 
     def info(self) -> dict[str, Any]:
-        """run.json's content, checked to hold the run's kind and config."""
+        """run.json's content in this version's schema (`upgrade_info`), checked to hold the run's kind and
+        config."""
         if not self.info_path.exists():
             raise UserError(f"{self.path}: not a run folder (no run.json)")
         info = read_json(self.info_path)
         if not (isinstance(info, dict) and isinstance(info.get("kind"), str) and isinstance(info.get("config"), dict)):
             raise UserError(f"{self.info_path}: not a run record (a JSON object with the run's \"kind\" and "
                             "\"config\")")
-        return info
+        return upgrade_info(info)
 
     def log(self, record: dict[str, Any]) -> None:
         """Append `record` as one line, on a line of its own after a line that was cut short."""
@@ -130,12 +219,16 @@ class RunDir:
                 continue
         return records
 
+    def records(self, key: str) -> list[dict[str, Any]]:
+        """The logged records holding `key`, in the order logged."""
+        return [r for r in self.read_log() if key in r]
+
     def day_model(self) -> Path:
-        """The day-depth run a night-encoder or CycleGAN run was trained from (`config.day_model`); a relative
+        """The day-depth run a night-encoder or CycleGAN run was trained from (`inputs.day_model`); a relative
         path is relative to this folder (as in shipped weights, `weights/reference/adfa` -> `../md2-day`)."""
-        day = self.info()["config"].get("day_model")
+        day = self.info()["inputs"].get("day_model")
         if not day:
-            raise UserError(f"{self.info_path}: names no day model (config.day_model)")
+            raise UserError(f"{self.info_path}: names no day model (inputs.day_model)")
         return Path(day) if Path(day).is_absolute() else self.path / day
 
     def checkpoint_path(self, step: int) -> Path:

@@ -1,7 +1,7 @@
 """Shipped weights: a trained run reduced to what prediction needs, in float16, with a manifest.
 
 `export_weights(run, out)` writes `out/` as a run folder that every command taking a run reads unchanged:
-`run.json` (the run's kind, config, profile and seed; a night-encoder run's `day_model` rewritten relative to
+`run.json` (the run's record, `adfa.runs`; a night-encoder run's `inputs.day_model` rewritten relative to
 `out`, e.g. `../md2-day`) and `checkpoints/step-N.pt`, the networks alone (no optimiser, schedule or RNG
 states; the discriminators dropped), floating tensors in float16 and loaded back into float32 networks.
 `write_manifest` records each file's sha256 beside what made it; `verify_manifest` checks them.
@@ -44,23 +44,21 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
     kind = info["kind"]
     if kind not in NETWORKS:
         raise UserError(f"{run.path}: a {kind!r} run; shipped weights are made of {', '.join(NETWORKS)} runs")
-    latest = run.latest_checkpoint()
-    if latest is None:
-        raise UserError(f"{run.path}: the {kind} run has no checkpoint yet")
+    latest = run.require_checkpoint()
     state, meta = load_checkpoint(latest, kind)
     missing = [n for n in REQUIRED[kind] if n not in state]
     if missing:
         raise UserError(f"{latest}: holds no {', '.join(missing)} weights")
-    config = dict(info["config"])
+    inputs = dict(info["inputs"])
     if day_model is not None:
-        config["day_model"] = day_model
+        inputs["day_model"] = day_model
     elif kind == "night-encoder":
         raise UserError("a night-encoder run's weights need `day_model`: the shipped day model's folder, relative "
                         "to the output (e.g. ../md2-day)")
     out.path.mkdir(parents=True, exist_ok=True)
     for old in out.checkpoint_dir.glob("step-*.pt"):
         old.unlink()
-    write_json(out.info_path, {**info, "config": config, "exported_from": str(run.path.resolve()),
+    write_json(out.info_path, {**info, "inputs": inputs, "exported_from": str(run.path.resolve()),
                                "exported_by": code_version()})
     path = out.checkpoint_path(int(meta["step"]))
     save_checkpoint(path, kind, {n: _half(state[n]) for n in NETWORKS[kind] if n in state},

@@ -36,8 +36,8 @@ class CycleGANConfig:
     amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.precision)
     log_every: int = 10
     checkpoint_every: int = 100
+    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.runs)
     num_workers: int = 0
-    seed: int = 0
 
 
 PROFILES = {
@@ -130,22 +130,25 @@ class CycleGAN(nn.Module):
 class CycleGANStep:
     """One CycleGAN update: both generators on GAN + cycle + identity losses, then both discriminators."""
 
-    def __init__(self, model: CycleGAN, config: CycleGANConfig):
+    def __init__(self, model: CycleGAN, config: CycleGANConfig, seed: int = 0):
         self.model = model
         self.config = config
         gens = list(model.gen_a.parameters()) + list(model.gen_b.parameters())
         discs = list(model.disc_a.parameters()) + list(model.disc_b.parameters())
         self.opt_gen = torch.optim.Adam(gens, lr=config.lr, betas=config.betas)
         self.opt_disc = torch.optim.Adam(discs, lr=config.lr, betas=config.betas)
-        self.pool_a = ImagePool(config.pool_size, config.seed + 1)  # generated day images
-        self.pool_b = ImagePool(config.pool_size, config.seed + 2)  # generated night images
+        self.pool_a = ImagePool(config.pool_size, seed + 1)  # generated day images
+        self.pool_b = ImagePool(config.pool_size, seed + 2)  # generated night images
 
     def set_lr(self, lr: float) -> None:
         for opt in (self.opt_gen, self.opt_disc):
             for group in opt.param_groups:
                 group["lr"] = lr
 
-    def __call__(self, night01: Tensor, day01: Tensor) -> dict[str, float]:
+    def train_mode(self) -> None:
+        self.model.train()
+
+    def __call__(self, day01: Tensor, night01: Tensor) -> dict[str, float]:
         m, c = self.model, self.config
         real_a, real_b = to_gan(night01), to_gan(day01)
         discs = (m.disc_a, m.disc_b)

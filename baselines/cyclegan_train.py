@@ -11,15 +11,11 @@ from typing import Any
 import torch
 from torch import nn
 from torch.utils.data import Dataset
-from tqdm import tqdm
 
 from adfa.cli_tools import UserError
 from adfa.config import config_from_dict
-from adfa.fileio import load_checkpoint
 from adfa.runs import RunDir, seed_everything
-from adfa.train_night.monitor import RunningMeans
-from adfa.training.batches import endless_batches
-from adfa.training.checkpoints import json_config, resume_point, save_latest, step_records
+from adfa.training.adversarial_loop import run_adversarial
 from adfa.training.curves import plot_curves
 from adfa.training.validation import FrozenDecoderValidation
 from baselines.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep, linear_decay_factor
@@ -40,64 +36,42 @@ class TranslatedEncoder(nn.Module):
 
 
 def train_cyclegan(run: RunDir, day_images: Dataset, night_images: Dataset, config: CycleGANConfig,
-                   sources: dict[str, Any], profile: str, resume: bool = False, device: str = "cpu",
-                   progress: bool = True, validation: FrozenDecoderValidation | None = None,
+                   inputs: dict[str, Any], preprocessing: dict[str, Any] | None, profile: str, seed: int = 0,
+                   resume: bool = False, device: str = "cpu", progress: bool = True,
+                   validation: FrozenDecoderValidation | None = None,
                    day_encoder: nn.Module | None = None) -> CycleGAN:
     """Train G_A: night -> day and G_B: day -> night on unpaired images; resumable from the newest checkpoint.
+    run.json records `inputs` (the day run `day_model`, the traverses) and the day model's `preprocessing`.
     With `validation` (and the day model's `day_encoder`), the cascade's held-out Abs Rel is logged at step 0,
     every `validation.every` steps and at the end."""
-    run.create(KIND, json_config(sources, config), profile, config.seed, resume)
-    seed_everything(config.seed)
+    run.start(KIND, inputs, config, seed, resume, preprocessing=preprocessing, profile=profile)
+    seed_everything(seed)
     model = CycleGAN(config).to(device)
-    update = CycleGANStep(model, config)
-    state, start = resume_point(run, KIND, resume, device)
-    if state is not None:
-        update.load_state(state)
-    if start >= config.steps:
-        tqdm.write(f"{run.path}: already trained for {start} steps")
-        return model.eval()
-    day_batches = endless_batches(day_images, config.batch_size, config.seed, "day images", start,
-                                  config.num_workers, device)
-    night_batches = endless_batches(night_images, config.batch_size, config.seed + 1_000_003, "night images", start,
-                                    config.num_workers, device)
-    means = RunningMeans()
-    cascade = None if validation is None else TranslatedEncoder(model, day_encoder)
+    update = CycleGANStep(model, config, seed)
 
-    def validate(done: int) -> None:
-        if cascade is not None:
-            record = validation.record(cascade, done, done * config.batch_size)
-            run.log(record)
-            tqdm.write(f"step {done}: {validation.held_out.name} Abs Rel {record['val_abs_rel']:.4f}")
-
-    model.train()
-    if start == 0:
-        validate(0)
-    bar = tqdm(range(start, config.steps), initial=start, total=config.steps, desc="train-cyclegan", unit="step",
-               dynamic_ncols=True, disable=not progress)
-    for step in bar:
+    def schedule(step: int) -> dict[str, float]:
         lr = config.lr * linear_decay_factor(step, config.steps)
         update.set_lr(lr)
-        means.add(update(next(night_batches), next(day_batches)))
-        done = step + 1
-        if done % config.log_every == 0 or done == config.steps:
-            record = {"step": done, "lr": lr, **means.pop()}
-            run.log(record)
-            bar.set_postfix_str(f"G={record['loss_g']:.3f} cyc={record['loss_cycle']:.3f} "
-                                f"D_day={record['loss_d_day']:.3f} D_night={record['loss_d_night']:.3f}")
-        if validation is not None and (done % validation.every == 0 or done == config.steps):
-            validate(done)
-        if done % config.checkpoint_every == 0 or done == config.steps:
-            save_latest(run, KIND, done, update.state(), {"total_steps": config.steps})
-            write_curves(run)
+        return {"lr": lr}
+
+    run_adversarial(run, update, day_images, night_images, config, seed, name="train-cyclegan", schedule=schedule,
+                    postfix=_postfix, curves=write_curves, meta={}, validation=validation,
+                    encoder=None if validation is None else TranslatedEncoder(model, day_encoder), device=device,
+                    progress=progress)
     return model.eval()
 
 
+def _postfix(record: dict[str, float]) -> str:
+    return (f"G={record['loss_g']:.3f} cyc={record['loss_cycle']:.3f} D_day={record['loss_d_day']:.3f} "
+            f"D_night={record['loss_d_night']:.3f}")
+
+
 def write_curves(run: RunDir) -> None:
-    records = step_records(run, "loss_g")
+    records = run.records("loss_g")
     if records:
         panels = {"generators": ["loss_g_gan", "loss_cycle", "loss_identity"],
                   "discriminators (LSGAN)": ["loss_d_day", "loss_d_night"]}
-        held_out = step_records(run, "val_abs_rel")
+        held_out = run.records("val_abs_rel")
         if held_out:
             panels["held-out Abs Rel"] = ["val_abs_rel"]
         plot_curves(records + held_out, panels, run.path / CURVE_FILE, f"train-cyclegan: {run.path.name}")
@@ -109,11 +83,8 @@ def load_translator(run_dir: str | Path, device: str | torch.device = "cpu") -> 
     info = run.info()
     if info["kind"] != KIND:
         raise UserError(f"{run.path}: holds a {info['kind']!r} run, not a {KIND!r} one")
-    latest = run.latest_checkpoint()
-    if latest is None:
-        raise UserError(f"{run.path}: the cyclegan run has no checkpoint yet")
-    state, _ = load_checkpoint(latest, KIND, map_location=str(device))
-    model = CycleGAN(config_from_dict(CycleGANConfig, info["config"]["train"]))
+    state, _ = run.load(run.require_checkpoint(), device)
+    model = CycleGAN(config_from_dict(CycleGANConfig, info["config"]))
     model.load_state_dict(state["model"])
     return model.to(device).eval()
 

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from adfa.config import config_to_dict
 from adfa.data.sampling import spread_indices
-from adfa.fileio import atomic_path, load_checkpoint, save_checkpoint, write_json
+from adfa.fileio import atomic_path, write_json
+from adfa.preprocessing import Preprocessing
 from adfa.runs import RunDir, seed_everything
 from baselines.netvlad import NetVLADModel, load_patchnetvlad
 from baselines.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
@@ -50,7 +50,7 @@ class NetVLADTrainConfig:
     momentum: float = 0.9
     weight_decay: float = 1e-3
     max_pca_frames: int = 10_000      # add_pca.py's nFeatures
-    seed: int = 0
+    keep_checkpoints: int = 1         # the newest (epoch) checkpoints kept (adfa.runs)
 
 
 PROFILES = {
@@ -92,10 +92,10 @@ def _vlads(net: _Trainable, conv4: torch.Tensor, device, batch: int = 32) -> tor
         return torch.cat([net(conv4[i:i + batch].to(device)).cpu() for i in range(0, len(conv4), batch)])
 
 
-def _init_clusters(net: _Trainable, conv4: torch.Tensor, cfg: NetVLADTrainConfig, device) -> None:
+def _init_clusters(net: _Trainable, conv4: torch.Tensor, cfg: NetVLADTrainConfig, seed: int, device) -> None:
     import faiss
 
-    rng = np.random.default_rng(cfg.seed)
+    rng = np.random.default_rng(seed)
     per_image = max(1, min(cfg.kmeans_per_image, cfg.kmeans_descriptors // len(conv4)))
     samples = []
     with torch.inference_mode():
@@ -105,7 +105,7 @@ def _init_clusters(net: _Trainable, conv4: torch.Tensor, cfg: NetVLADTrainConfig
             samples.append(local[rng.choice(len(local), min(per_image, len(local)), replace=False)])
     descs = np.ascontiguousarray(np.concatenate(samples), dtype=np.float32)
     k = min(cfg.num_clusters, len(descs))
-    kmeans = faiss.Kmeans(descs.shape[1], k, niter=cfg.kmeans_iters, seed=cfg.seed, verbose=False)
+    kmeans = faiss.Kmeans(descs.shape[1], k, niter=cfg.kmeans_iters, seed=seed, verbose=False)
     kmeans.train(descs)
     net.pool.init_from_clusters(kmeans.centroids, descs)
 
@@ -167,23 +167,24 @@ def held_out_recall(net: _Trainable, queries: torch.Tensor, database: torch.Tens
 
 def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTrainConfig, profile: str,
                   vgg_weights: str | Path | None = None, device: str = "cpu",
-                  log: Callable[[str], None] = print, validation=None) -> Path:
-    """Train (or resume, or reuse) NetVLAD on `frames` (one vpr_night Frames set, or several traverses of the
-    same streets: then each query's positives come from the other traverses) in run folder `out`; returns
-    the Patch-NetVLAD-format checkpoint. `validation` = (queries, database) Frames of held-out streets: their
-    R@1 at 25 m is logged before training and after every epoch (`val_r1`)."""
+                  log: Callable[[str], None] = print, validation=None, seed: int = 0, resume: bool = False) -> Path:
+    """Train NetVLAD on `frames` (one vpr_night Frames set, or several traverses of the same streets: then each
+    query's positives come from the other traverses) in run folder `out` (with `resume`: continue it, or reuse
+    it when finished); returns the Patch-NetVLAD-format checkpoint. `validation` = (queries, database) Frames
+    of held-out streets: their R@1 at 25 m is logged before training and after every epoch (`val_r1`). A
+    checkpoint's step is its epoch (0: the k-means centroids)."""
     from tqdm import tqdm
 
     sets = list(frames) if isinstance(frames, (list, tuple)) else [frames]
     run = RunDir(out)
     final = run.path / FINAL
-    config = {**config_to_dict(cfg), "size": list(size), "frames": [f.source for f in sets],
-              "validation": [f.source for f in validation] if validation else None,
+    inputs = {"frames": [f.source for f in sets], "validation": [f.source for f in validation] if validation else None,
               "vgg_weights": str(vgg_weights) if vgg_weights else None}
-    run.create(KIND, config, profile, cfg.seed, resume=True)
+    run.start(KIND, inputs, cfg, seed, resume, preprocessing=Preprocessing(size, normalisation="imagenet").to_dict(),
+              profile=profile)
     if final.exists():
         return final
-    seed_everything(cfg.seed)
+    seed_everything(seed)
     vgg = VGG16Conv5()
     if vgg_weights:
         load_vgg16_weights(vgg, vgg_weights)
@@ -203,25 +204,24 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
     def validate(epoch: int, tuples: int) -> None:
         if validation:
             r1 = held_out_recall(net, *val_maps, validation[0].positions, validation[1].positions, device)
-            run.log({"epoch": epoch, "samples": tuples, "val_r1": r1})
+            run.log({"step": epoch, "epoch": epoch, "samples": tuples, "val_r1": r1})
             log(f"netvlad epoch {epoch}: held-out R@1 at 25 m {100 * r1:.1f}% ({validation[0].name} against "
                 f"{validation[1].name})")
 
-    latest = run.latest_checkpoint()
-    if latest is None:
+    state, done = run.resume(device)
+    if state is None:
         log("netvlad: centroids by faiss k-means")
-        _init_clusters(net, conv4, cfg, device)
-        done, tuples = 0, 0
-        save_checkpoint(run.checkpoint_path(0), KIND, {"model": model.state_dict()}, {"epoch": 0, "tuples": 0})
+        _init_clusters(net, conv4, cfg, seed, device)
+        tuples = 0
+        run.save(0, {"model": model.state_dict(), "tuples": 0}, cfg.keep_checkpoints)
         validate(0, 0)
     else:
-        state, meta = load_checkpoint(latest, KIND, map_location=device)
         model.load_state_dict(state["model"])
         if "optimiser" in state:
             optimiser.load_state_dict(state["optimiser"])
-        done, tuples = meta["epoch"], meta.get("tuples", 0)
-        log(f"netvlad: resuming after epoch {done} ({latest.name})")
-    rng = np.random.default_rng(cfg.seed + done)
+        tuples = state["tuples"]
+        log(f"netvlad: resuming after epoch {done}")
+    rng = np.random.default_rng(seed + done)
     for epoch in range(done + 1, cfg.epochs + 1):
         net.train()
         triplets = mine_triplets(positions, _vlads(net, conv4, device).numpy(), cfg, rng, groups)
@@ -239,14 +239,13 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
             losses.append(loss.item())
             bar.set_postfix(loss=f"{loss.item():.4f}")
         tuples += len(triplets)
-        record = {"epoch": epoch, "samples": tuples, "triplets": len(triplets),
+        record = {"step": epoch, "epoch": epoch, "samples": tuples, "triplets": len(triplets),
                   "loss": float(np.mean(losses)) if losses else None}
         run.log(record)
         net.eval()
         validate(epoch, tuples)
-        save_checkpoint(run.checkpoint_path(epoch), KIND, {"model": model.state_dict(),
-                                                           "optimiser": optimiser.state_dict()},
-                        {"epoch": epoch, "tuples": tuples})
+        run.save(epoch, {"model": model.state_dict(), "optimiser": optimiser.state_dict(), "tuples": tuples},
+                 cfg.keep_checkpoints)
     net.eval()
     count = len(conv4)
     keep = spread_indices(count, cfg.max_pca_frames)

@@ -122,9 +122,9 @@ def accuracy(model: nn.Module, crops: Crops, batch: int = 64) -> dict[str, float
     return {"val_accuracy": float(right.mean()), "val_class_accuracy": float(np.mean(per_class))}
 
 
-def object_task(train: Crops, held_out: Crops, config: SupervisedConfig) -> Task:
+def object_task(train: Crops, held_out: Crops, config: SupervisedConfig, seed: int = 0) -> Task:
     model = _Classify(classifier())
-    return Task(KIND, model, lambda step: balanced_batch(train, step, config.batch_size, config.seed),
+    return Task(KIND, model, lambda step: balanced_batch(train, step, config.batch_size, seed),
                 F.cross_entropy, lambda m: accuracy(m, held_out), lambda m: m.net.state_dict(),
                 "val_class_accuracy")
 

@@ -105,8 +105,8 @@ def mean_iou(model: nn.Module, data: LabelledFrames, batch: int = 16) -> dict[st
 
 
 def segmentation_task(train: LabelledFrames, held_out: LabelledFrames, seg: SegmentationConfig,
-                      config: SupervisedConfig) -> Task:
-    return Task(KIND, Segmenter(seg.width), lambda step: frame_batch(train, step, config.batch_size, config.seed),
+                      config: SupervisedConfig, seed: int = 0) -> Task:
+    return Task(KIND, Segmenter(seg.width), lambda step: frame_batch(train, step, config.batch_size, seed),
                 segmentation_loss, lambda m: mean_iou(m, held_out), lambda m: m.encoder.state_dict(), "val_miou")
 
 

@@ -1,5 +1,5 @@
 """The resumable loop of the baselines trained for their own task here (Obj-C5, Sem-C5): a "<kind>" run
-folder with run.json, log.jsonl, one checkpoint kept, held-out validation and the final encoder weights.
+folder with run.json, log.jsonl, the newest checkpoints kept, held-out validation and the final encoder weights.
 
 Adam on the paper's schedule (adfa.training.schedule: halved at 3/5 and 4/5), bf16 autocast of the network
 where the hardware has it (adfa.precision), the loss in float32. Batch k of a run depends only on (seed, k), so a
@@ -22,7 +22,6 @@ from tqdm import tqdm
 from adfa.fileio import atomic_path
 from adfa.precision import autocast
 from adfa.runs import RunDir, seed_everything
-from adfa.training.checkpoints import json_config, resume_point, save_latest, step_records
 from adfa.training.curves import plot_curves
 from adfa.training.schedule import halving_factor, set_lr
 
@@ -38,8 +37,8 @@ class SupervisedConfig:
     val_every: int = 250
     log_every: int = 10
     checkpoint_every: int = 250
+    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.runs)
     amp: bool = True
-    seed: int = 0
 
 
 @dataclasses.dataclass
@@ -56,17 +55,20 @@ class Task:
     curve_key: str  # the validation metric plotted in curves.png
 
 
-def train_supervised(run: RunDir, task: Task, config: SupervisedConfig, sources: dict[str, Any], profile: str,
-                     device: str = "cpu", progress: bool = True) -> Path:
-    """Train (or resume, or reuse when finished) `task` in `run`; returns the encoder weights file."""
+def train_supervised(run: RunDir, task: Task, config: SupervisedConfig, inputs: dict[str, Any],
+                     data: dict[str, Any], preprocessing: dict[str, Any], profile: str, seed: int = 0,
+                     resume: bool = False, device: str = "cpu", progress: bool = True) -> Path:
+    """Train `task` in `run` (with `resume`: continue it, or reuse it when finished); returns the encoder weights
+    file. run.json records `inputs` (the traverses) and the config with the task's `data` settings."""
     final = run.path / WEIGHTS_FILE
-    run.create(task.kind, json_config(sources, config), profile, config.seed, resume=True)
+    run.start(task.kind, inputs, {**dataclasses.asdict(config), **data}, seed, resume, preprocessing=preprocessing,
+              profile=profile)
     if final.exists():
         return final
-    seed_everything(config.seed)
+    seed_everything(seed)
     model = task.model.to(device)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
-    state, start = resume_point(run, task.kind, True, device)
+    state, start = run.resume(device)
     if state is not None:
         model.load_state_dict(state["model"])
         optimiser.load_state_dict(state["optimiser"])
@@ -103,9 +105,9 @@ def train_supervised(run: RunDir, task: Task, config: SupervisedConfig, sources:
         if done % config.val_every == 0 or done == config.steps:
             validate(done)
         if done % config.checkpoint_every == 0 or done == config.steps:
-            save_latest(run, task.kind, done, {"model": model.state_dict(), "optimiser": optimiser.state_dict()},
-                        {"total_steps": config.steps})
-            plot_curves(step_records(run, "loss") + step_records(run, task.curve_key),
+            run.save(done, {"model": model.state_dict(), "optimiser": optimiser.state_dict()},
+                     config.keep_checkpoints, {"total_steps": config.steps})
+            plot_curves(run.records("loss") + run.records(task.curve_key),
                         {"training loss": ["loss"], "held-out": [task.curve_key]}, run.path / CURVE_FILE,
                         f"{task.kind}: {run.path.name}")
     with atomic_path(final) as tmp:

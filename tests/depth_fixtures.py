@@ -9,6 +9,7 @@ from adfa.data import Traverse
 from adfa.data.layout import TraverseWriter
 from adfa.fileio import save_checkpoint
 from adfa.model import load_predictor
+from adfa.preprocessing import Preprocessing
 from adfa.runs import RunDir
 from adfa.train_day.config import KIND
 from adfa.train_day.networks import DayDepthModel
@@ -28,7 +29,8 @@ def make_day_run(path, config):
     torch.manual_seed(0)
     model = DayDepthModel(config)
     run = RunDir(path)
-    run.create(KIND, config_to_dict(config), "tiny", 0, resume=False)
+    run.start(KIND, {}, config, 0, False, preprocessing=Preprocessing((config.height, config.width)).to_dict(),
+              profile="tiny")
     save_checkpoint(run.checkpoint_path(1), KIND, {n: getattr(model, n).state_dict() for n in model.network_names},
                     {"step": 1, "config": config_to_dict(config), "world_size": 1})
     return path
@@ -54,8 +56,8 @@ def make_night_run(path, day_run):
     state = {k: v + 0.01 * torch.randn_like(v) if v.is_floating_point() else v
              for k, v in encoder.state_dict().items()}
     run = RunDir(path)
-    run.create("night-encoder", {"day_model": str(day_run), "input_size": [64, 64], "train": {"steps": 2}},
-               "tiny", 0, resume=False)
+    run.start("night-encoder", {"day_model": str(day_run)}, {"steps": 2}, 0, False,
+              preprocessing=RunDir(day_run).info()["preprocessing"], profile="tiny")
     save_checkpoint(run.checkpoint_path(2), "night-encoder",
                     {"night_encoder": state, "discriminators": {"x": torch.zeros(3)}},
                     {"step": 2, "total_steps": 2, "adapt_stages": [3, 4, 5]})

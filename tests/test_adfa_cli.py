@@ -76,7 +76,7 @@ def test_train_night_refuses_bad_input(town, tmp_path, capsys):
         train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
                               "--adapt-stages", "2,7", "--profile", "tiny", "--out", tmp_path / "x"))
     other = RunDir(tmp_path / "not-day")
-    other.create("night-encoder", {}, "tiny", 0, resume=False)
+    other.start("night-encoder", {}, {}, 0, False, preprocessing=None, profile="tiny")
     with pytest.raises(UserError, match="must be a 'day-depth' or 'monodepth2' run"):
         train_night.run(parse(train_night, "--day-model", other.path, "--night", night.path, "--day", day.path,
                               "--profile", "tiny", "--out", tmp_path / "y"))

@@ -73,7 +73,7 @@ def _state(module):
 def _run(tmp_path, name, config, resume=False, encoder=None):
     run = RunDir(tmp_path / name)
     nets = train_night(run, encoder or _encoder(), Images(6, False, 1), Images(6, True, 2), config,
-                       {"day_model": "runs/day", "night": "night-train"}, "tiny", resume=resume, progress=False)
+                       {"day_model": "runs/day", "night": "night-train"}, None, "tiny", resume=resume, progress=False)
     return run, nets
 
 
@@ -159,8 +159,8 @@ def test_train_night_freezes_day_encoder_and_writes_the_run(tmp_path):
     night_state = nets.night_encoder.state_dict()
     assert any(not torch.equal(v, night_state[k]) for k, v in day_before.items())
     info = run.info()
-    assert info["kind"] == KIND and info["config"]["day_model"] == "runs/day"
-    assert info["config"]["train"]["adapt_stages"] == [3, 4, 5]
+    assert info["kind"] == KIND and info["inputs"]["day_model"] == "runs/day"
+    assert info["config"]["adapt_stages"] == [3, 4, 5] and info["seed"] == 0
     log = run.read_log()
     steps = [r for r in log if "loss_d" in r]
     assert [r["step"] for r in steps] == [2, 4]
@@ -194,10 +194,10 @@ def test_resume_continues_to_the_same_weights(tmp_path, monkeypatch):
     run, resumed = _run(tmp_path, "broken", config, resume=True)
     for k, v in whole.night_encoder.state_dict().items():
         assert torch.allclose(v.float(), resumed.night_encoder.state_dict()[k].float(), atol=1e-6), k
-    with pytest.raises(UserError, match="changed: train"):
+    with pytest.raises(UserError, match="another config .changed: adapt_stages"):
         train_night(run, _encoder(), Images(6, False, 1), Images(6, True, 2),
                     dataclasses.replace(config, adapt_stages=(4,)), {"day_model": "runs/day", "night": "night-train"},
-                    "tiny", resume=True, progress=False)
+                    None, "tiny", resume=True, progress=False)
 
 
 def test_collapse_monitor():
@@ -269,7 +269,7 @@ def test_paired_objective_matches_night_features_to_the_day_twin(tmp_path):
                                  batch_size=4, lr=1e-2, log_every=10, checkpoint_every=30)
     day, night = Twins(False), Twins(True)
     run = RunDir(tmp_path / "paired")
-    nets = train_night(run, encoder, day, night, config, {"day_model": "runs/day"}, "tiny", progress=False)
+    nets = train_night(run, encoder, day, night, config, {"day_model": "runs/day"}, None, "tiny", progress=False)
     assert all(torch.equal(v, encoder.state_dict()[k]) for k, v in day_before.items())
     assert len(nets.discriminators) == 0
 
@@ -283,11 +283,11 @@ def test_paired_objective_matches_night_features_to_the_day_twin(tmp_path):
     log = [r for r in run.read_log() if "loss_paired" in r]
     assert [r["step"] for r in log] == [10, 20, 30] and {"loss_cnv1", "loss_cnv5"} <= set(log[0])
     state, _ = load_checkpoint(run.latest_checkpoint(), KIND)
-    assert sorted(state) == ["night_encoder", "opt_night"] and run.info()["config"]["train"]["objective"] == "paired"
+    assert sorted(state) == ["night_encoder", "opt_night"] and run.info()["config"]["objective"] == "paired"
     assert (run.path / CURVE_FILE).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(UserError, match="day twin"):
-        train_night(RunDir(tmp_path / "bad"), _encoder(), Twins(False), Twins(True, range(3, 11)), config, {}, "tiny",
-                    progress=False)
+        train_night(RunDir(tmp_path / "bad"), _encoder(), Twins(False), Twins(True, range(3, 11)), config, {}, None,
+                    "tiny", progress=False)
     assert not (tmp_path / "bad").exists()
 
 

@@ -77,7 +77,7 @@ def test_step_weighs_the_losses_and_learns():
     update = CycleGANStep(model, config)
     night, day = Images(1, True, 1).images, Images(1, False, 2).images
     disc_before = [p.clone() for p in model.disc_a.parameters()]
-    history = [update(night, day) for _ in range(8)]
+    history = [update(day, night) for _ in range(8)]
     m = history[0]
     assert m["loss_g"] == pytest.approx(m["loss_g_gan"] + 10 * m["loss_cycle"] + 5 * m["loss_identity"], rel=1e-5)
     assert any(not torch.equal(a, b) for a, b in zip(disc_before, model.disc_a.parameters(), strict=True))
@@ -86,15 +86,16 @@ def test_step_weighs_the_losses_and_learns():
 
 def test_train_cyclegan_writes_resumes_and_loads(tmp_path, monkeypatch):
     config = dataclasses.replace(TINY, steps=4, checkpoint_every=2)
-    sources = {"day_model": "runs/day", "day": "day-train", "night": "night-train", "input_size": [H, W]}
+    inputs = {"day_model": "runs/day", "day": "day-train", "night": "night-train"}
+    preprocessing = {"crop": None, "size": [H, W], "resize": "area", "normalisation": "monodepth2"}
 
     def train(name, resume=False):
-        return train_cyclegan(RunDir(tmp_path / name), Images(3, False, 1), Images(3, True, 2), config, sources,
-                              "tiny", resume=resume, progress=False)
+        return train_cyclegan(RunDir(tmp_path / name), Images(3, False, 1), Images(3, True, 2), config, inputs,
+                              preprocessing, "tiny", resume=resume, progress=False)
 
     whole = train("whole")
     run = RunDir(tmp_path / "whole")
-    assert run.info()["kind"] == KIND and run.info()["config"]["day_model"] == "runs/day"
+    assert run.info()["kind"] == KIND and run.info()["inputs"]["day_model"] == "runs/day"
     assert [r["step"] for r in run.read_log() if "loss_g" in r] == [2, 4]
     assert [p.name for p in run.checkpoint_dir.iterdir()] == ["step-00000004.pt"]
     assert (run.path / CURVE_FILE).read_bytes()[:4] == b"\x89PNG"
@@ -102,11 +103,11 @@ def test_train_cyclegan_writes_resumes_and_loads(tmp_path, monkeypatch):
     calls = {"n": 0}
     original = CycleGANStep.__call__
 
-    def dies_on_third(self, night, day):
+    def dies_on_third(self, day, night):
         calls["n"] += 1
         if calls["n"] == 3:
             raise KeyboardInterrupt
-        return original(self, night, day)
+        return original(self, day, night)
 
     monkeypatch.setattr(CycleGANStep, "__call__", dies_on_third)
     with pytest.raises(KeyboardInterrupt):
@@ -120,7 +121,7 @@ def test_train_cyclegan_writes_resumes_and_loads(tmp_path, monkeypatch):
     night = Images(2, True, 5).images
     assert torch.allclose(loaded.night_to_day(night), whole.night_to_day(night), atol=1e-6)
     with pytest.raises(UserError, match="not a 'cyclegan' one"):
-        RunDir(tmp_path / "other").create("day-depth", {}, "tiny", 0, False)
+        RunDir(tmp_path / "other").start("day-depth", {}, {}, 0, False, preprocessing=None, profile="tiny")
         load_translator(tmp_path / "other")
 
 

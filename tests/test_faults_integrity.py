@@ -157,7 +157,7 @@ def test_a_descriptor_cache_of_a_newer_format_is_named_and_not_reused(index_fold
 
 def test_shipped_weights_missing_a_file_are_named(tmp_path):
     day = RunDir(tmp_path / "weights" / "md2-day")
-    day.create("day-depth", {}, "tiny", 0, resume=False)
+    day.start("day-depth", {}, {}, 0, False, preprocessing=None, profile="tiny")
     save_checkpoint(day.checkpoint_path(3), "day-depth", {"day_encoder": {"w": PATTERN}}, {"step": 3})
     write_manifest(tmp_path / "weights", ["md2-day"], {"command": "test"})
     assert set(verify_manifest(tmp_path / "weights")["files"]) == {"md2-day/run.json",
@@ -172,7 +172,8 @@ def test_shipped_weights_missing_a_file_are_named(tmp_path):
 def runs(tmp_path):
     for kind in ("day-depth", "night-encoder"):
         run = RunDir(tmp_path / kind)
-        run.create(kind, {"day_model": str(tmp_path / "night-encoder")}, "tiny", 0, resume=False)
+        run.start(kind, {"day_model": str(tmp_path / "night-encoder")}, {}, 0, False, preprocessing=None,
+                  profile="tiny")
     return tmp_path
 
 
@@ -195,6 +196,7 @@ def test_a_run_json_without_a_kind_and_config_is_named(tmp_path, content):
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "run.json").write_text(content)
     RunDir(tmp_path / "run").log({"step": 1})  # a run that started (a run.json of one that did not is replaced)
-    for use in (load_predictor, lambda run: RunDir(run).create("day-depth", {}, "tiny", 0, resume=True)):
+    for use in (load_predictor,
+                lambda run: RunDir(run).start("day-depth", {}, {}, 0, True, preprocessing=None, profile="tiny")):
         with pytest.raises(UserError, match="run.json: not a run record .a JSON object with the run's \"kind\""):
             use(tmp_path / "run")

@@ -17,7 +17,6 @@ from adfa.cli import main as adfa_main
 from adfa.fileio import TEMP_MARK, load_checkpoint, state_digest
 from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES as DAY_PROFILES
-from adfa.training.checkpoints import step_records
 from vpr_night.cli import main as vpr_main
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -90,7 +89,7 @@ def test_train_night_killed_mid_checkpoint_resumes_to_the_unbroken_runs_weights(
     assert [p.name for p in RunDir(out).checkpoint_dir.iterdir()] == ["step-00000004.pt"]
     assert torch.equal(*(load_checkpoint(RunDir(r).latest_checkpoint(), "night-encoder")[0]["night_encoder"]
                          ["conv1.weight"] for r in (out, night_run.clean)))
-    assert [r["step"] for r in step_records(RunDir(out), "loss_d")] == [2, 4]
+    assert [r["step"] for r in RunDir(out).records("loss_d")] == [2, 4]
 
 
 def test_train_night_killed_mid_log_line_resumes_with_every_step_logged(tmp_path, night_run):
@@ -116,8 +115,8 @@ def test_train_night_killed_mid_log_line_resumes_with_every_step_logged(tmp_path
     assert proc.wait() == -signal.SIGKILL, proc.stderr.read()
     assert not (out / "log.jsonl").read_text().endswith("\n")
     assert night_run.run(out, "--resume") == 0
-    assert step_records(RunDir(out), "loss_d") == step_records(RunDir(night_run.clean), "loss_d")
-    assert [r["step"] for r in step_records(RunDir(out), "loss_d")] == [2, 4]
+    assert RunDir(out).records("loss_d") == RunDir(night_run.clean).records("loss_d")
+    assert [r["step"] for r in RunDir(out).records("loss_d")] == [2, 4]
 
 
 @pytest.fixture(scope="module")

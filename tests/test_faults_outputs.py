@@ -66,7 +66,7 @@ def test_a_second_writer_stops_naming_the_output_and_the_holder(tmp_path, capsys
 def test_a_run_folder_has_one_writer(tmp_path, holder):
     proc = holder(tmp_path / "run")
     with pytest.raises(UserError, match=f"run: in use by another process, pid {proc.pid}"):
-        RunDir(tmp_path / "run").create("day-depth", {}, "tiny", 0, resume=False)
+        RunDir(tmp_path / "run").start("day-depth", {}, {}, 0, False, preprocessing=None, profile="tiny")
     assert not (tmp_path / "run" / "run.json").exists()
 
 
@@ -145,12 +145,12 @@ def test_export_gt_killed_at_any_write_then_rerun_equals_a_clean_run(tmp_path, k
 
 def test_a_run_that_never_started_does_not_block_a_rerun(tmp_path, capsys):
     run = RunDir(tmp_path / "run")
-    run.create("day-depth", {"steps": 3}, "tiny", 0, resume=False)   # then failed (a bad --pretrained)
-    run.create("day-depth", {"steps": 3}, "tiny", 0, resume=False)
+    run.start("day-depth", {}, {"steps": 3}, 0, False, preprocessing=None, profile="tiny")  # then failed
+    run.start("day-depth", {}, {"steps": 3}, 0, False, preprocessing=None, profile="tiny")
     assert "never started" in capsys.readouterr().out
     run.log({"step": 1})
     with pytest.raises(UserError, match="already holds a run"):
-        run.create("day-depth", {"steps": 3}, "tiny", 0, resume=False)
+        run.start("day-depth", {}, {"steps": 3}, 0, False, preprocessing=None, profile="tiny")
 
 
 @pytest.mark.parametrize("kill_at", [1, 100, 300])

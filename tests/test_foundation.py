@@ -76,13 +76,13 @@ def test_run_dir_resume_rules(tmp_path):
     from adfa.runs import RunDir
 
     run = RunDir(tmp_path / "run")
-    run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=False)
+    run.start("day-depth", {}, {"lr": 1e-4}, 0, False, preprocessing=None, profile="tiny")
     run.log({"step": 1, "loss": 0.5})  # a started run (one that never logged a step is replaced)
     with pytest.raises(UserError, match="pass --resume"):
-        run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=False)
+        run.start("day-depth", {}, {"lr": 1e-4}, 0, False, preprocessing=None, profile="tiny")
     with pytest.raises(UserError, match="changed: lr"):
-        run.create("day-depth", {"lr": 1e-3}, "tiny", 0, resume=True)
-    run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=True)
+        run.start("day-depth", {}, {"lr": 1e-3}, 0, True, preprocessing=None, profile="tiny")
+    run.start("day-depth", {}, {"lr": 1e-4}, 0, True, preprocessing=None, profile="tiny")
     with open(run.log_path, "a") as f:
         f.write('{"step": 2, "lo')  # a kill mid-line
     assert run.read_log() == [{"step": 1, "loss": 0.5}]

@@ -135,7 +135,7 @@ def test_an_imported_model_serves_as_day_model_and_pretrained_encoder(tmp_path):
     from vpr_fixtures import write_traverse
 
     from adfa.nets.resnet import ResNetEncoder, load_torchvision_weights
-    from adfa.train_night.sources import open_sources
+    from adfa.training.sources import open_sources
     from vpr_night.cli import main as vpr_main
 
     enc, _ = monodepth2_files(tmp_path / "md2", use_stereo=False)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from adfa.cli_tools import UserError
 from adfa.runs import RunDir
 from adfa.town.classes import SEMANTIC_CLASSES
 from baselines.netvlad_train import NetVLADTrainConfig, mine_triplets
@@ -82,7 +83,9 @@ def test_trained_weights_load_with_weights_flag(tiny_town, tmp_path, capsys, met
     untrained, _ = load(None)
     assert any(not torch.equal(v, untrained.state_dict()[k]) for k, v in trained.state_dict().items())
     before = path.stat().st_mtime_ns
-    train_baseline.run(parse(*argv))  # finished: reused, not retrained
+    with pytest.raises(UserError, match="already holds a run; pass --resume"):
+        train_baseline.run(parse(*argv))
+    train_baseline.run(parse(*argv, "--resume"))  # finished: reused, not retrained
     assert path.stat().st_mtime_ns == before
 
 

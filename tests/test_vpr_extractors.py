@@ -9,6 +9,7 @@ import torch
 from vpr_fixtures import synthetic_frames
 
 from adfa.cli_tools import UserError
+from adfa.runs import RunDir
 from baselines.netvlad import load_patchnetvlad
 from baselines.netvlad_train import PROFILES, mine_triplets, train_netvlad, triplet_loss
 from vpr_night.confs import confs, make_extractor, method_conf
@@ -64,24 +65,24 @@ def test_triplet_loss_is_zero_beyond_the_margin():
 
 
 def test_netvlad_trains_on_a_day_traverse_resumes_and_saves_a_patchnetvlad_checkpoint(tmp_path, monkeypatch):
-    import baselines.netvlad_train as nt
-
     frames = synthetic_frames(24, spacing_m=3.0)
     cfg = dataclasses.replace(PROFILES["tiny"], epochs=2)
-    real_save = nt.save_checkpoint
+    real_save = RunDir.save
 
-    def save_then_stop(path, kind, state, meta):
-        real_save(path, kind, state, meta)
-        if meta["epoch"] == 1:
+    def save_then_stop(self, step, state, keep, meta=None):
+        real_save(self, step, state, keep, meta)
+        if step == 1:
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(nt, "save_checkpoint", save_then_stop)
+    monkeypatch.setattr(RunDir, "save", save_then_stop)
     logs = []
     with pytest.raises(KeyboardInterrupt):
         train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append)
     assert any("k-means" in m for m in logs)
-    monkeypatch.setattr(nt, "save_checkpoint", real_save)
-    path = train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append)
+    monkeypatch.setattr(RunDir, "save", real_save)
+    with pytest.raises(UserError, match="pass --resume"):
+        train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append)
+    path = train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append, resume=True)
     assert path.name == "netvlad_wpca.pth.tar" and "netvlad: resuming after epoch 1" in " ".join(logs)
     model = load_patchnetvlad(path)
     assert model.pool.centroids.shape == (8, 512)
@@ -89,7 +90,8 @@ def test_netvlad_trains_on_a_day_traverse_resumes_and_saves_a_patchnetvlad_check
     epochs = [json.loads(line)["epoch"] for line in (tmp_path / "netvlad-train" / "log.jsonl").open()]
     assert epochs == [1, 2]
     logs.clear()
-    assert train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append) == path
+    assert train_netvlad(frames, tmp_path / "netvlad-train", (32, 64), cfg, "tiny", log=logs.append,
+                         resume=True) == path
     assert logs == []                                            # reused, not retrained
     monkeypatch.setitem(PROFILES, "tiny", cfg)
     ctx = Context(size=(32, 64), workdir=tmp_path, profile="tiny", train_frames=lambda: [frames])

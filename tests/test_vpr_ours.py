@@ -20,8 +20,8 @@ def runs(tmp_path, monkeypatch):
     encoders = {}
     for kind, seed in (("day-depth", 1), ("night-encoder", 2)):
         run = RunDir(tmp_path / kind)
-        config = {"day_model": str(tmp_path / "day-depth")} if kind == "night-encoder" else {}
-        run.create(kind, config, "tiny", seed, resume=False)
+        inputs = {"day_model": str(tmp_path / "day-depth")} if kind == "night-encoder" else {}
+        run.start(kind, inputs, {}, seed, False, preprocessing=None, profile="tiny")
         run.checkpoint_dir.mkdir()
         run.checkpoint_path(1).write_bytes(bytes([seed]) * 10)
         torch.manual_seed(seed)

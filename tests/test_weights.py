@@ -77,7 +77,7 @@ def test_export_refuses_other_runs(tmp_path, shipped):
     with pytest.raises(UserError, match="need `day_model`"):
         export_weights(night_run, tmp_path / "a")
     run = RunDir(tmp_path / "cg")
-    run.create("cyclegan", {}, "tiny", 0, resume=False)
+    run.start("cyclegan", {}, {}, 0, False, preprocessing=None, profile="tiny")
     with pytest.raises(UserError, match="a 'cyclegan' run"):
         export_weights(run.path, tmp_path / "b")
     empty = RunDir(tmp_path / "empty")

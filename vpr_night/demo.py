@@ -106,8 +106,8 @@ def _training_stages(profile: str, est: dict[str, float], runs: Path, gt: Path) 
 
 def _baseline_stages(profile: str, est: dict[str, float], runs: Path) -> list[Stage]:
     """NetVLAD, Obj-C5 and Sem-C5 trained for their own task on the day traverses (vpr-night train-baseline)."""
-    return [Stage(f"train-{method}", "vpr-night", ("train-baseline", "--method", method, "--profile", profile,
-                                                   "--out", str(runs / f"baseline-{method}")), est["baseline"])
+    return [Stage(f"train-{method}", "vpr-night", _train(runs / f"baseline-{method}", [
+                "train-baseline", "--method", method, "--profile", profile]), est["baseline"])
             for method in ("nv", "obj-c5", "sem-c5")]
 
 

@@ -24,11 +24,10 @@ CURVES = (("md2-day", "val_abs_rel", "Monodepth2 (Day): day-test Abs Rel", True)
 
 
 def read_curve(run: Path, key: str) -> list[tuple[int, float]]:
-    """(samples seen, score) of a run's held-out records, one per sample count (a resumed run's last wins)."""
+    """(samples seen, score) of a run's held-out records, in step order (a resumed run's log holds each step once)."""
     if not (run / "log.jsonl").exists():
         return []
-    points = {r["samples"]: float(r[key]) for r in RunDir(run).read_log() if key in r and "samples" in r}
-    return sorted(points.items())
+    return [(r["samples"], float(r[key])) for r in RunDir(run).records(key) if "samples" in r]
 
 
 def late_change(points: list[tuple[int, float]]) -> float | None:

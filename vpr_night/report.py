@@ -15,7 +15,7 @@ from adfa.evaluation.published import ADFA_TABLE1, ADFA_TABLE2_40M
 from adfa.evaluation.report import to_markdown
 from adfa.fileio import read_json, write_text
 from adfa.paths import default_town_dir
-from adfa.runs import code_version
+from adfa.runs import RunDir, code_version
 from vpr_night.learning_curves import curves_section
 from vpr_night.significance import percent, points, verdict
 
@@ -122,18 +122,17 @@ def _vpr_section(workdir: Path) -> list[str]:
 
 
 def _budget(info: dict[str, Any]) -> tuple[Any, Any, str, str]:
-    """(steps, batch size, input size, what else bounds it) of a run.json: a day-depth run keeps its settings
-    at the top of `config`; the night-encoder and CycleGAN runs under `train`, beside their day model's size."""
-    config = info["config"]
-    if "train" not in config:
-        motion = "pose network" if config.get("poses", "posenet") == "posenet" else f"known {config['poses']} poses"
-        return config.get("steps"), config.get("batch_size"), f"{config.get('height')}x{config.get('width')}", motion
-    train, (h, w) = config["train"], config.get("input_size", ("?", "?"))
-    extra = (f"stages cnv-{','.join(map(str, train['adapt_stages']))}" if "adapt_stages" in train
-             else f"ResNet generator {train.get('n_blocks')} blocks, width {train.get('ngf')}")
-    if train.get("objective") == "paired":
-        extra = f"paired features, {extra}"
-    return train.get("steps"), train.get("batch_size"), f"{h}x{w}", extra
+    """(steps, batch size, input size, what else bounds it) of a run.json."""
+    config, (h, w) = info["config"], info["preprocessing"].get("size") or ("?", "?")
+    if info["kind"] == "day-depth":
+        extra = "pose network" if config.get("poses", "posenet") == "posenet" else f"known {config['poses']} poses"
+    elif "adapt_stages" in config:
+        extra = f"stages cnv-{','.join(map(str, config['adapt_stages']))}"
+        if config.get("objective") == "paired":
+            extra = f"paired features, {extra}"
+    else:
+        extra = f"ResNet generator {config.get('n_blocks')} blocks, width {config.get('ngf')}"
+    return config.get("steps"), config.get("batch_size"), f"{h}x{w}", extra
 
 
 def _runs_section(workdir: Path, timings: dict[str, float]) -> list[str]:
@@ -144,7 +143,7 @@ def _runs_section(workdir: Path, timings: dict[str, float]) -> list[str]:
         info_path = workdir / "runs" / name / "run.json"
         if not info_path.exists():
             continue
-        info = read_json(info_path)
+        info = RunDir(info_path.parent).info()
         steps, batch, size, extra = _budget(info)
         lines.append(f"| {name} | {info['kind']} | {steps} | {batch} | {size} | {extra} | "
                      f"{timings.get(name, float('nan')):.0f} |")

@@ -16,7 +16,7 @@ VARIANTS = (("Full conv layers", "all-stages", (1, 2, 3, 4, 5)),
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import positive_float, positive_int
     from adfa.evaluation.protocols import PROTOCOLS
-    from adfa.train_night.sources import add_source_arguments
+    from adfa.training.sources import add_source_arguments
 
     add_source_arguments(parser)
     parser.add_argument("--test", default="night-test", help="test traverse: a night-town name or a folder")
@@ -45,8 +45,8 @@ def run(args: argparse.Namespace) -> None:
     from adfa.runs import RunDir
     from adfa.train_night.config import PROFILES
     from adfa.train_night.loop import train_night
-    from adfa.train_night.sources import open_sources
     from adfa.train_night.tables import evaluate_run, open_test_set, write_tables
+    from adfa.training.sources import open_sources
 
     base = override(select_profile(PROFILES, args.profile), steps=args.steps)
     if base.steps < 1:
@@ -61,8 +61,8 @@ def run(args: argparse.Namespace) -> None:
         print(f"{name}: adapting cnv-{','.join(map(str, stages))} -> {out / folder}")
         run_dir = RunDir(out / folder)
         nets = train_night(run_dir, sources.day_predictor.encoder, sources.day_images, sources.night_images,
-                           override(base, adapt_stages=stages), sources.record, args.profile, resume=True,
-                           device=args.device)
+                           override(base, adapt_stages=stages), sources.inputs, sources.preprocessing,
+                           args.profile, resume=True, device=args.device)
         # G_d(F_n): the day predictor with the F_n just trained (what load_predictor would rebuild from the run)
         predictor = copy.copy(sources.day_predictor)
         predictor.encoder = nets.night_encoder.eval()

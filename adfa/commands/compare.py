@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> None:
         info = RunDir(run_dir).info()
         if info["kind"] != kind:
             raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {info['kind']!r} run")
-        objective = info["config"]["train"].get("objective", "adversarial") if wanted else None
+        objective = info["config"].get("objective", "adversarial") if wanted else None
         if objective != wanted:
             raise UserError(f"{run_dir}: the {name} row needs a train-night run with --objective {wanted}, "
                             f"this one is {objective}")

@@ -62,9 +62,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
+    from pathlib import Path
+
     from adfa.config import override, select_profile
     from adfa.data import Traverse, TripletDataset, read_split, resolve_traverse
     from adfa.data.bad_input import frame_options, skip_summary
+    from adfa.preprocessing import Preprocessing
     from adfa.runs import RunDir
     from adfa.train_day.config import PROFILES
     from adfa.train_day.distributed import on_main, setup, teardown
@@ -92,8 +95,11 @@ def run(args: argparse.Namespace) -> None:
                   f"({dataset.dropped_static} static frames left out); {describe_run(config, len(dataset))}")
         run_dir = RunDir(args.out)
         validation = on_main(ctx, lambda: validation_from_args(args, args.profile, (config.height, config.width)))
-        result = train_day(run_dir, config, dataset, ctx, profile=args.profile, seed=args.seed, resume=args.resume,
-                           validation=validation)
+        inputs = {"traverses": [str(f.resolve()) for f in folders],
+                  "split": str(Path(args.split).resolve()) if args.split else None}
+        preprocessing = Preprocessing((config.height, config.width), args.crop).to_dict()
+        result = train_day(run_dir, config, dataset, ctx, inputs, preprocessing, profile=args.profile, seed=args.seed,
+                           resume=args.resume, validation=validation)
         if ctx.is_main:
             print(f"day model: {run_dir.path} (step {result.step}, loss {result.record.get('loss', float('nan')):.4f});"
                   f" loss curve {run_dir.path / LOSS_CURVE}")

@@ -12,7 +12,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import nonnegative_int, positive_float, positive_int
     from adfa.config import PROFILE_NAMES, by_profile
     from adfa.train_night.config import OBJECTIVES, PROFILES, NightConfig, night_rate
-    from adfa.train_night.sources import add_source_arguments
+    from adfa.training.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
 
     defaults = NightConfig()
@@ -43,7 +43,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "patches")
     parser.add_argument("--adapt-bn", action="store_true",
                         help="F_n's BatchNorm follows the night batches (AdaBN-like); default: F_d's statistics")
-    parser.add_argument("--seed", type=nonnegative_int)
+    parser.add_argument("--seed", type=nonnegative_int, default=0)
     parser.add_argument("--out", required=True, metavar="RUN", help="the night-encoder run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -58,14 +58,14 @@ def run(args: argparse.Namespace) -> None:
     from adfa.train_night.config import PROFILES
     from adfa.train_night.loop import CURVE_FILE, train_night
     from adfa.train_night.networks import parse_stages
-    from adfa.train_night.sources import open_sources
+    from adfa.training.sources import open_sources
     from adfa.training.validation import FrozenDecoderValidation, validation_from_args
 
     stages = parse_stages(args.adapt_stages) if args.adapt_stages else None
     if stages is None and args.objective == "paired":
         stages = (1, 2, 3, 4, 5)  # the decoder reads all five through its skips
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
-                      adapt_stages=stages, patch_reduction=args.patch_reduction, seed=args.seed,
+                      adapt_stages=stages, patch_reduction=args.patch_reduction,
                       adapt_bn=True if args.adapt_bn else None, lr=args.learning_rate,
                       night_lr=args.night_learning_rate, objective=args.objective,
                       betas=tuple(args.betas) if args.betas else None)
@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> None:
     held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size)
     validation = None if held_out is None else FrozenDecoderValidation(held_out, sources.day_predictor)
     train_night(run_dir, sources.day_predictor.encoder, sources.day_images, sources.night_images, config,
-                sources.record, args.profile, resume=args.resume, device=args.device, validation=validation)
+                sources.inputs, sources.preprocessing, args.profile, seed=args.seed, resume=args.resume,
+                device=args.device, validation=validation)
     stages_text = ",".join(map(str, config.adapt_stages))
     print(f"night encoder ({config.objective}): {run_dir.path} (adapted stages {stages_text}); training curve "
           f"{run_dir.path / CURVE_FILE}")

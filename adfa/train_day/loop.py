@@ -10,7 +10,6 @@ schedule and RNG states.
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import signal
 import sys
@@ -26,7 +25,7 @@ from tqdm import tqdm
 from adfa import precision
 from adfa.cli_tools import UserError
 from adfa.config import config_to_dict
-from adfa.fileio import write_text
+from adfa.preprocessing import Preprocessing
 from adfa.runs import RunDir, seed_everything
 from adfa.train_day import state as ckpt
 from adfa.train_day.config import KIND, TrainDayConfig
@@ -54,15 +53,13 @@ def total_steps(config: TrainDayConfig, num_samples: int) -> int:
     return config.steps or config.epochs * (num_samples // config.batch_size)
 
 
-def _start_run(run: RunDir, config: TrainDayConfig, profile: str, seed: int, resume: bool) -> str | None:
-    """Create or reopen the folder (rank 0); the newest checkpoint to resume from, with the log cut back to it."""
-    run.create(KIND, config_to_dict(config), profile, seed, resume)
-    latest = run.latest_checkpoint() if resume else None
-    if resume:  # records after the checkpoint belong to steps that will run again
-        step = int(latest.stem.split("-")[1]) if latest is not None else 0
-        kept = [r for r in run.read_log() if r.get("step", 0) <= step]
-        write_text(run.log_path, "".join(f"{json.dumps(r)}\n" for r in kept))
-    return None if latest is None else str(latest)
+def _open_run(run: RunDir, config: TrainDayConfig, inputs: dict[str, Any], preprocessing: dict[str, Any],
+              profile: str, seed: int, resume: bool, device: str, opened: dict[str, Any]) -> int:
+    """Start or reopen the folder (rank 0): the step of the newest checkpoint to continue from (its state goes
+    into `opened`), 0 for a new run."""
+    run.start(KIND, inputs, config, seed, resume, preprocessing=preprocessing, profile=profile)
+    opened["state"], step = run.resume(device)
+    return step
 
 
 @contextlib.contextmanager
@@ -83,14 +80,21 @@ def _to_device(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str
     return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
 
 
-def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Context, profile: str = "custom",
-              seed: int = 0, resume: bool = False, validation: HeldOutDepth | None = None) -> TrainResult:
-    """Train F_d, G_d and the pose network on `dataset` (TripletDataset samples); with `validation`, log the
-    held-out depth error of F_d, G_d every `validation.spec.every` steps and at the end (rank 0)."""
+def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Context, inputs: dict[str, Any] | None = None,
+              preprocessing: dict[str, Any] | None = None, profile: str = "custom", seed: int = 0,
+              resume: bool = False, validation: HeldOutDepth | None = None) -> TrainResult:
+    """Train F_d, G_d and the pose network on `dataset` (TripletDataset samples, made with `preprocessing`:
+    default, uncropped at the config's size), recording `inputs` (the traverses) in run.json; with
+    `validation`, log the held-out depth error of F_d, G_d every `validation.spec.every` steps and at the end
+    (rank 0)."""
     config.validate()
+    inputs = inputs or {}
+    preprocessing = preprocessing or Preprocessing((config.height, config.width)).to_dict()
     StepBatches.check(len(dataset), config.batch_size, ctx.world_size)  # before the run folder is made
     total = total_steps(config, len(dataset))
-    latest = on_main(ctx, lambda: _start_run(run, config, profile, seed, resume))
+    opened: dict[str, Any] = {}
+    start = on_main(ctx, lambda: _open_run(run, config, inputs, preprocessing, profile, seed, resume,
+                                           str(ctx.device), opened))
 
     seed_everything(seed)  # the same initial weights on every rank
     model = DayDepthModel(config).to(ctx.device)
@@ -99,9 +103,10 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
     optimizer = make_optimizer(model, config)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: halving_factor(step, total))
     seed_everything(seed * 1000 + ctx.rank)  # each rank its own noise and augmentation
-    start = 0
-    if latest is not None:
-        start = ckpt.restore(latest, model, optimizer, scheduler, ctx.rank, ctx.world_size, str(ctx.device))
+    if start:
+        state = opened["state"] if ctx.is_main else run.load(run.checkpoint_path(start), ctx.device)[0]
+        ckpt.restore(state, start, run.checkpoint_path(start), model, optimizer, scheduler, ctx.rank,
+                     ctx.world_size)
     if start >= total:
         if ctx.is_main:
             print(f"{run.path}: already trained for {start} of {total} steps", file=sys.stderr)
@@ -123,7 +128,8 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
     def checkpoint(step: int) -> None:
         rngs = gather(ctx, ckpt.rng_state())
         if ctx.is_main:
-            ckpt.save(run, step, model, optimizer, scheduler, rngs, config_dict, config.keep_checkpoints)
+            run.save(step, ckpt.checkpoint_state(model, optimizer, scheduler, rngs), config.keep_checkpoints,
+                     {"config": config_dict, "world_size": len(rngs)})
             plot_curves(run.read_log(), CURVE_PANELS, run.path / LOSS_CURVE, f"day depth: {run.path.name}")
 
     def validate(step: int) -> None:

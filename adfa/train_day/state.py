@@ -16,8 +16,7 @@ import torch
 from torch import nn
 
 from adfa.cli_tools import UserError
-from adfa.fileio import load_checkpoint, save_checkpoint
-from adfa.runs import RunDir
+from adfa.fileio import load_checkpoint
 from adfa.train_day.config import KIND
 
 
@@ -41,39 +40,38 @@ def set_rng_state(state: dict[str, Any]) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
-def save(run: RunDir, step: int, model: nn.Module, optimizer: torch.optim.Optimizer, scheduler: Any,
-         rng_states: list[dict[str, Any]], config: dict[str, Any], keep: int) -> Path:
-    """Write checkpoints/step-N.pt atomically and delete all but the newest `keep`."""
+def checkpoint_state(model: nn.Module, optimizer: torch.optim.Optimizer, scheduler: Any,
+                     rng_states: list[dict[str, Any]]) -> dict[str, Any]:
+    """What a day-depth checkpoint holds: the networks, Adam, the schedule and every rank's RNG states."""
     state = {name: getattr(model, name).state_dict() for name in model.network_names}
     state.update(optimizer=optimizer.state_dict(), scheduler=scheduler.state_dict(), rng=rng_states)
-    path = run.checkpoint_path(step)
-    save_checkpoint(path, KIND, state, {"step": step, "config": config, "world_size": len(rng_states)})
-    for old in sorted(run.checkpoint_dir.glob("step-*.pt"))[:-keep]:
-        old.unlink()
-    return path
+    return state
 
 
-def load_networks(path: Path, model: nn.Module, map_location: str = "cpu") -> tuple[dict[str, Any], dict[str, Any]]:
-    """Load the model's networks from a checkpoint (strict); UserError naming what does not fit."""
-    state, meta = load_checkpoint(path, KIND, map_location=map_location)
+def fit_networks(state: dict[str, Any], model: nn.Module, where: Path) -> None:
+    """Load the model's networks from a checkpoint's `state` (strict); UserError naming what does not fit."""
     for name in model.network_names:
         if name not in state:
-            raise UserError(f"{path}: checkpoint has no {name!r} weights")
+            raise UserError(f"{where}: checkpoint has no {name!r} weights")
         try:
             getattr(model, name).load_state_dict(state[name], strict=True)
         except RuntimeError as err:
-            raise UserError(f"{path}: the {name} weights do not fit the configured architecture: {err}") from None
-    return state, meta
+            raise UserError(f"{where}: the {name} weights do not fit the configured architecture: {err}") from None
 
 
-def restore(path: Path, model: nn.Module, optimizer: torch.optim.Optimizer, scheduler: Any, rank: int,
-            world_size: int, map_location: str = "cpu") -> int:
-    """Continue from a checkpoint: networks, optimiser, schedule and this rank's RNG; returns its step."""
-    state, meta = load_networks(path, model, map_location)
+def load_networks(path: Path, model: nn.Module, map_location: str = "cpu") -> None:
+    """Load the model's networks from the checkpoint file `path`."""
+    state, _ = load_checkpoint(path, KIND, map_location=map_location)
+    fit_networks(state, model, path)
+
+
+def restore(state: dict[str, Any], step: int, where: Path, model: nn.Module, optimizer: torch.optim.Optimizer,
+            scheduler: Any, rank: int, world_size: int) -> None:
+    """Continue from a checkpoint's `state` of `step`: networks, optimiser, schedule and this rank's RNG."""
+    fit_networks(state, model, where)
     optimizer.load_state_dict(state["optimizer"])
     scheduler.load_state_dict(state["scheduler"])
     if len(state["rng"]) == world_size:
         set_rng_state(state["rng"][rank])
     else:  # another number of processes: no state to take over, so a fresh deterministic one
-        torch.manual_seed(int(meta["step"]) * 1000 + rank)
-    return int(meta["step"])
+        torch.manual_seed(step * 1000 + rank)

@@ -32,10 +32,10 @@ class NightConfig:
     amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.precision)
     log_every: int = 10
     checkpoint_every: int = 100
+    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.runs)
     collapse_accuracy: float = 0.99  # a D_i this accurate ...
     collapse_patience: int = 3  # ... for this many log intervals in a row has collapsed F_n's gradient
     num_workers: int = 0
-    seed: int = 0
 
 
 def night_rate(config: NightConfig) -> float:

@@ -1,4 +1,4 @@
-"""Running means of the step metrics between log lines, and discriminator-collapse detection.
+"""Discriminator-collapse detection.
 
 A D_i has collapsed, for the adaptation, in either of two ways:
 - "separates": it tells day from night features (almost) perfectly for several log intervals in a row, so
@@ -9,28 +9,7 @@ Each onset is reported once; a D_i that recovers may be reported again later.
 
 from __future__ import annotations
 
-from collections import defaultdict
-
 CONSTANT_LOGIT_STD = 1e-4
-
-
-class RunningMeans:
-    """Sums metric dicts until `pop` returns their means and starts over."""
-
-    def __init__(self):
-        self._sums: dict[str, float] = defaultdict(float)
-        self._count = 0
-
-    def add(self, metrics: dict[str, float]) -> None:
-        for k, v in metrics.items():
-            self._sums[k] += v
-        self._count += 1
-
-    def pop(self) -> dict[str, float]:
-        means = {k: v / max(self._count, 1) for k, v in self._sums.items()}
-        self._sums.clear()
-        self._count = 0
-        return means
 
 
 class CollapseMonitor:

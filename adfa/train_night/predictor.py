@@ -9,17 +9,14 @@ import torch
 from torch import nn
 
 from adfa.cli_tools import UserError
-from adfa.fileio import load_checkpoint
 from adfa.runs import RunDir
 from adfa.train_night.loop import KIND
 
 
 def load_night_encoder(run: RunDir, day_encoder: nn.Module, device: str | torch.device = "cpu") -> nn.Module:
     """F_n of a night-encoder run: `day_encoder`'s architecture with the newest checkpoint's weights, eval mode."""
-    latest = run.latest_checkpoint()
-    if latest is None:
-        raise UserError(f"{run.path}: the night-encoder run has no checkpoint yet")
-    state, _ = load_checkpoint(latest, KIND, map_location=str(device))
+    latest = run.require_checkpoint()
+    state, _ = run.load(latest, device)
     night_encoder = copy.deepcopy(day_encoder)
     try:
         night_encoder.load_state_dict(state["night_encoder"])

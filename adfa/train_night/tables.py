@@ -74,9 +74,7 @@ def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, c
 
     run = RunDir(run_dir)
     info = run.info()
-    latest = run.latest_checkpoint()
-    if latest is None:
-        raise UserError(f"{run.path}: the {info['kind']} run has no checkpoint yet")
+    latest = run.require_checkpoint()
     if predictor is None:
         predictor = load_predictor(run.path, device)
     depths = predict_traverse(predictor, test.traverse, test.gt.timestamps, batch_size)

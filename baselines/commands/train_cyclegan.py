@@ -10,7 +10,7 @@ HELP = "train the CycleGAN night->day translator (baseline); the run predicts de
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import nonnegative_int, positive_int
     from adfa.config import PROFILE_NAMES, by_profile
-    from adfa.train_night.sources import add_source_arguments
+    from adfa.training.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
     from baselines.cyclegan import PROFILES
 
@@ -18,7 +18,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", default="demo", help=f"{', '.join(PROFILE_NAMES)} (settings and night town)")
     parser.add_argument("--steps", type=positive_int,
                         help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')})")
-    parser.add_argument("--seed", type=nonnegative_int)
+    parser.add_argument("--seed", type=nonnegative_int, default=0)
     parser.add_argument("--out", required=True, metavar="RUN", help="the cyclegan run folder to write")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -30,21 +30,22 @@ def run(args: argparse.Namespace) -> None:
     from adfa.config import override, select_profile
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.runs import RunDir
-    from adfa.train_night.sources import open_sources
+    from adfa.training.sources import open_sources
     from adfa.training.validation import FrozenDecoderValidation, validation_from_args
     from baselines.cyclegan import PROFILES
     from baselines.cyclegan_train import CURVE_FILE, train_cyclegan
 
-    config = override(select_profile(PROFILES, args.profile), steps=args.steps, seed=args.seed)
+    config = override(select_profile(PROFILES, args.profile), steps=args.steps)
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
-    height, width = sources.record["input_size"]
+    height, width = sources.day_predictor.input_size
     if height % 4 or width % 4:
         raise UserError(f"{args.day_model}: input size {height}x{width}; the CycleGAN generator needs multiples of 4")
     run_dir = RunDir(args.out)
     held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size)
     validation = None if held_out is None else FrozenDecoderValidation(held_out, sources.day_predictor)
-    train_cyclegan(run_dir, sources.day_images, sources.night_images, config, sources.record, args.profile,
-                   resume=args.resume, device=args.device, validation=validation,
+    train_cyclegan(run_dir, sources.day_images, sources.night_images, config, sources.inputs,
+                   sources.preprocessing, args.profile, seed=args.seed, resume=args.resume, device=args.device,
+                   validation=validation,
                    day_encoder=sources.day_predictor.encoder)
     print(f"cyclegan: {run_dir.path}; training curve {run_dir.path / CURVE_FILE}")
     if args.skip_bad:

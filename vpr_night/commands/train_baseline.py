@@ -12,7 +12,7 @@ METHODS = ("nv", "obj-c5", "sem-c5")
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import positive_int
+    from adfa.cli_tools import nonnegative_int, positive_int
     from adfa.config import PROFILE_NAMES
     from adfa.data.bad_input import add_frame_flags
 
@@ -30,7 +30,9 @@ def configure(parser) -> None:
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
     parser.add_argument("--steps", type=positive_int, help="override the profile's steps (obj-c5, sem-c5)")
     parser.add_argument("--vgg16", type=Path, help="nv: start from this torchvision VGG16 state_dict")
-    parser.add_argument("--out", required=True, type=Path, help="the run folder (resumed when it exists)")
+    parser.add_argument("--seed", type=nonnegative_int, default=0)
+    parser.add_argument("--out", required=True, type=Path, help="the run folder to write")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out (a finished one is reused)")
     parser.add_argument("--device", default="cpu")
     add_frame_flags(parser)
 
@@ -60,13 +62,15 @@ def _train_netvlad(args, problems: list) -> Path:
 
     validation = (frames(args.val_traverse or "night-query-by-day"), frames(args.val_database))
     return train_netvlad([frames(t) for t in args.traverse], args.out, (vpr.height, vpr.width),
-                         PROFILES[args.profile], args.profile, args.vgg16, args.device, validation=validation)
+                         PROFILES[args.profile], args.profile, args.vgg16, args.device, validation=validation,
+                         seed=args.seed, resume=args.resume)
 
 
 def _train_supervised(args, problems: list) -> Path:
     import dataclasses
 
     from adfa.config import select_profile
+    from adfa.preprocessing import Preprocessing
     from adfa.runs import RunDir
     from baselines.supervised import train_supervised
 
@@ -78,8 +82,8 @@ def _train_supervised(args, problems: list) -> Path:
         data, config = select_profile(PROFILES, args.profile)
         config = dataclasses.replace(config, steps=args.steps or config.steps)
         task = object_task(collect_crops(train, data.max_frames, data, "object crops"),
-                           collect_crops(held_out, data.val_frames, data, "held-out crops"), config)
-        sources = {"crops": dataclasses.asdict(data)}
+                           collect_crops(held_out, data.val_frames, data, "held-out crops"), config, args.seed)
+        settings, size = {"crops": dataclasses.asdict(data)}, (data.crop_size, data.crop_size)
     else:
         from baselines.sem_c5_train import PROFILES, collect_frames, segmentation_task
 
@@ -87,10 +91,12 @@ def _train_supervised(args, problems: list) -> Path:
         config = dataclasses.replace(config, steps=args.steps or config.steps)
         task = segmentation_task(collect_frames(train, data.max_frames, data.size, "labelled frames"),
                                  collect_frames(held_out, data.val_frames, data.size, "held-out frames"), data,
-                                 config)
-        sources = {"segmentation": dataclasses.asdict(data)}
-    sources.update(traverses=[str(t.path) for t in train], val_traverse=str(held_out[0].path))
-    return train_supervised(RunDir(args.out), task, config, sources, args.profile, args.device)
+                                 config, args.seed)
+        settings, size = {"segmentation": dataclasses.asdict(data)}, data.size
+    inputs = {"traverses": [str(t.path) for t in train], "val_traverse": str(held_out[0].path)}
+    preprocessing = Preprocessing(size, normalisation="imagenet").to_dict()
+    return train_supervised(RunDir(args.out), task, config, inputs, settings, preprocessing, args.profile,
+                            seed=args.seed, resume=args.resume, device=args.device)
 
 
 def run(args) -> None:

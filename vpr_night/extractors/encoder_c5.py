@@ -23,11 +23,7 @@ DAY_KINDS = {"day-depth": "adfa train-day", "monodepth2": "adfa import-monodepth
 
 def _run_id(run_dir: Path) -> str:
     run = RunDir(run_dir)
-    info = run.info()
-    latest = run.latest_checkpoint()
-    if latest is None:
-        raise UserError(f"{run.path}: the {info['kind']} run has no checkpoint yet")
-    return f"{info['kind']} {file_fingerprint(latest)}"
+    return f"{run.info()['kind']} {file_fingerprint(run.require_checkpoint())}"
 
 
 class Extractor(BaseExtractor):

@@ -39,7 +39,8 @@ class Extractor(BaseExtractor):
         vgg = self.ctx.weights.get("vgg16")
         cfg = PROFILES[self.ctx.profile]
         run_dir = self.ctx.workdir / "netvlad-train"
-        path = train_netvlad(frames, run_dir, self.ctx.size, cfg, self.ctx.profile, vgg, self.ctx.device)
+        path = train_netvlad(frames, run_dir, self.ctx.size, cfg, self.ctx.profile, vgg, self.ctx.device,
+                             resume=True)  # the workdir's own NetVLAD: continued or reused
         trained = read_json(run_dir / "trained.json")
         init = f"ImageNet VGG16 {vgg.name}" if vgg else "random-init VGG16"
         names = " + ".join(f.name for f in frames)

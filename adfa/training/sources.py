@@ -19,7 +19,8 @@ class Sources:
     day_predictor: Any  # adfa.model.DepthPredictor of the day run: .encoder is F_d, .decoder G_d
     day_images: Any  # adfa.data.ImageDataset
     night_images: Any
-    record: dict[str, Any]  # what run.json keeps: day_model, day, night, input_size
+    inputs: dict[str, Any]  # what run.json keeps as the run's inputs: day_model, day, night
+    preprocessing: dict[str, Any]  # the day model's (run.json "preprocessing"), which the adapted run keeps
     problems: list[Any]  # adfa.data.bad_input.Problems of the day and night traverses (what --skip-bad left out)
 
 
@@ -42,7 +43,8 @@ def open_sources(day_model: str | Path, day: str, night: str, profile: str, devi
     from adfa.data import ImageDataset, Traverse, resolve_traverse
     from adfa.model import load_predictor
 
-    kind = RunDir(day_model).info()["kind"]
+    day_info = RunDir(day_model).info()
+    kind = day_info["kind"]
     if kind not in DAY_KINDS:
         raise UserError(f"{day_model}: --day-model must be a 'day-depth' or 'monodepth2' run (adfa train-day, "
                         f"adfa import-monodepth2), not {kind!r}")
@@ -54,7 +56,7 @@ def open_sources(day_model: str | Path, day: str, night: str, profile: str, devi
         print(f"warning: day images ({day_traverse.path}) are {'x'.join(map(str, day_traverse.image_size))}, night "
               f"images ({night_traverse.path}) {'x'.join(map(str, night_traverse.image_size))}; both are resized "
               f"to the day model's input size {size[0]}x{size[1]}", file=sys.stderr)
-    record = {"day_model": str(Path(day_model).resolve()), "day": str(day_traverse.path.resolve()),
-              "night": str(night_traverse.path.resolve()), "input_size": list(size)}
-    return Sources(predictor, ImageDataset([day_traverse], size), ImageDataset([night_traverse], size), record,
-                   [day_traverse.problems, night_traverse.problems])
+    inputs = {"day_model": str(Path(day_model).resolve()), "day": str(day_traverse.path.resolve()),
+              "night": str(night_traverse.path.resolve())}
+    return Sources(predictor, ImageDataset([day_traverse], size), ImageDataset([night_traverse], size), inputs,
+                   day_info["preprocessing"], [day_traverse.problems, night_traverse.problems])

@@ -1,0 +1,93 @@
+"""The run protocol (`adfa.runs`): start / resume / save / require_checkpoint, and run folders of earlier versions."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+
+from adfa.cli_tools import UserError
+from adfa.runs import RunDir, upgrade_info
+
+WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
+PRE = {"crop": None, "size": [64, 64], "resize": "area", "normalisation": "monodepth2"}
+
+
+def _start(run, resume=False, **changes):
+    parts = {"inputs": {"day": "day-train"}, "config": {"steps": 4}, "seed": 0, "preprocessing": PRE, **changes}
+    run.start("night-encoder", parts["inputs"], parts["config"], parts["seed"], resume,
+              preprocessing=parts["preprocessing"], profile="tiny")
+
+
+def test_resume_trims_the_log_to_the_checkpoint_and_save_keeps_the_newest(tmp_path):
+    run = RunDir(tmp_path / "run")
+    _start(run)
+    for step in (1, 2, 3):
+        run.log({"step": step, "loss": step})
+        if step < 3:
+            run.save(step, {"w": torch.full((2,), float(step))}, keep=1)
+    assert [p.name for p in run.checkpoint_dir.iterdir()] == ["step-00000002.pt"]
+    with pytest.raises(UserError, match="pass --resume"):
+        _start(run)
+    for part, change, message in (("seed", 1, "another seed .changed: seed"),
+                                  ("config", {"steps": 5}, "another config .changed: steps"),
+                                  ("inputs", {"day": "other"}, "another inputs .changed: day"),
+                                  ("preprocessing", {**PRE, "crop": "centre"}, "another preprocessing .changed: crop")):
+        with pytest.raises(UserError, match=message):
+            _start(run, resume=True, **{part: change})
+    _start(run, resume=True)
+    state, step = run.resume()
+    assert step == 2 and torch.equal(state["w"], torch.full((2,), 2.0))
+    assert [r["step"] for r in run.read_log()] == [1, 2]  # step 3 runs again
+
+
+def test_resume_without_a_checkpoint_starts_over_and_require_checkpoint_says_so(tmp_path):
+    run = RunDir(tmp_path / "run")
+    _start(run)
+    run.log({"step": 0, "val_abs_rel": 0.5})
+    with pytest.raises(UserError, match="run: the night-encoder run has no checkpoint yet"):
+        run.require_checkpoint()
+    _start(run, resume=True)
+    assert run.resume() == (None, 0) and run.read_log() == []
+
+
+def test_the_shipped_weights_read_in_this_schema():
+    day, night = RunDir(WEIGHTS / "md2-day").info(), RunDir(WEIGHTS / "adfa").info()
+    assert day["config"]["steps"] == 4000 and day["inputs"] == {}
+    assert day["preprocessing"] == {"crop": None, "size": [64, 128], "resize": "area", "normalisation": "monodepth2"}
+    assert night["inputs"]["day_model"] == "../md2-day" and night["config"]["adapt_stages"] == [3, 4, 5]
+    assert "seed" not in night["config"] and night["seed"] == 0 and night["preprocessing"]["size"] == [64, 128]
+    assert RunDir(WEIGHTS / "adfa").day_model() == WEIGHTS / "adfa" / "../md2-day"
+
+
+@pytest.mark.parametrize(("old", "inputs", "config", "size", "resize"), [
+    ({"kind": "cyclegan", "config": {"day_model": "d", "day": "a", "night": "b", "input_size": [32, 64],
+                                     "train": {"steps": 4, "seed": 3}}},
+     {"day_model": "d", "day": "a", "night": "b"}, {"steps": 4}, [32, 64], "area"),
+    ({"kind": "netvlad", "config": {"epochs": 1, "seed": 0, "size": [32, 64], "frames": ["f"], "validation": None,
+                                    "vgg_weights": None}},
+     {"frames": ["f"], "validation": None, "vgg_weights": None}, {"epochs": 1}, [32, 64], "area"),
+    ({"kind": "monodepth2", "config": {"height": 96, "width": 320, "use_stereo": False, "encoder_layers": 18,
+                                       "source": "/m", "depth_unit_m": 1.0, "preprocessing": {"resize": "lanczos"}}},
+     {"source": "/m"}, {"height": 96, "width": 320, "use_stereo": False, "encoder_layers": 18, "depth_unit_m": 1.0},
+     [96, 320], "lanczos"),
+    ({"kind": "obj-c5-classifier", "config": {"crops": {"crop_size": 32}, "traverses": ["t"], "val_traverse": "v",
+                                              "train": {"steps": 3, "seed": 0}}},
+     {"traverses": ["t"], "val_traverse": "v"}, {"steps": 3, "crops": {"crop_size": 32}}, None, "area"),
+])
+def test_earlier_run_records_are_upgraded(old, inputs, config, size, resize):
+    new = upgrade_info({**old, "seed": 0, "profile": "tiny"})
+    assert (new["inputs"], new["config"], new["preprocessing"]["size"]) == (inputs, config, size)
+    assert new["preprocessing"]["crop"] is None and new["preprocessing"]["resize"] == resize
+    assert upgrade_info(new) == new
+
+
+def test_a_run_of_an_earlier_version_loads_but_is_not_resumed(tmp_path):
+    shutil.copytree(WEIGHTS / "adfa", tmp_path / "adfa")
+    run = RunDir(tmp_path / "adfa")
+    info = json.loads(run.info_path.read_text())
+    with pytest.raises(UserError, match="written by an earlier version.*train into another --out"):
+        run.start(info["kind"], {}, {}, 0, True, preprocessing=None, profile="reference")
+    state, step = run.load(run.require_checkpoint())
+    assert step == 8000 and "night_encoder" in state

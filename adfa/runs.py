@@ -129,10 +129,10 @@ class RunDir:
             return
         if not resume:
             raise UserError(f"{self.path}: already holds a run; pass --resume to continue it or choose another --out")
+        info = self.info()
         if "inputs" not in read_json(self.info_path):
             raise UserError(f"{self.info_path}: written by an earlier version (no \"inputs\"); the run loads for "
                             "prediction and evaluation but cannot be resumed: train into another --out")
-        info = self.info()
         if info["kind"] != kind:
             raise UserError(f"{self.path}: holds a {info['kind']!r} run, not {kind!r}")
         for part in DEFINING:

@@ -46,9 +46,10 @@ def test_train_night_command_and_night_predictor(town, capsys):
     assert "both are resized to the day model's input size 64x64" in captured.err
     assert digest(day_run) == before  # the day run (F_d, G_d) is read, never written
     info = RunDir(out).info()
-    assert info["kind"] == "night-encoder" and info["config"]["day_model"] == str(day_run.resolve())
-    assert info["config"]["train"]["adapt_stages"] == [4, 5] and info["config"]["input_size"] == [64, 64]
-    train = info["config"]["train"]
+    assert info["kind"] == "night-encoder" and info["inputs"]["day_model"] == str(day_run.resolve())
+    assert info["config"]["adapt_stages"] == [4, 5] and info["preprocessing"]["size"] == [64, 64]
+    assert info["preprocessing"] == RunDir(day_run).info()["preprocessing"]  # the day model's
+    train = info["config"]
     assert (train["lr"], train["night_lr"], train["betas"]) == (2e-4, 2e-5, [0.5, 0.99])
 
     day_pred, night_pred = load_predictor(day_run), load_predictor(out)

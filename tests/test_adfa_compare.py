@@ -132,7 +132,7 @@ def test_ablate_stages_trains_the_four_variants(runs):
     assert table["caps"] == ["40"]
     assert [r["name"] for r in table["rows"]] == ["Full conv layers", "without cnv-1", "without cnv-1,2",
                                                    "without cnv-1,2,3"]
-    stages = [json.loads((out / folder / "run.json").read_text())["config"]["train"]["adapt_stages"]
+    stages = [json.loads((out / folder / "run.json").read_text())["config"]["adapt_stages"]
               for _, folder, _ in ablate_stages.VARIANTS]
     assert stages == [[1, 2, 3, 4, 5], [2, 3, 4, 5], [3, 4, 5], [4, 5]]
     assert len({r["results"]["40"]["abs_rel"] for r in table["rows"]}) == 4  # four different encoders

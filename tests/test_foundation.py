@@ -100,19 +100,21 @@ def test_atomic_files_get_ordinary_permissions(tmp_path):
 
 
 def test_dependencies_point_one_way():
-    """vpr_night -> baselines -> adfa: adfa imports neither, baselines does not import vpr_night."""
+    """vpr_night -> baselines -> adfa: adfa imports neither, baselines does not import vpr_night nor the ADFA and
+    day-model trainers' internals (adfa.train_night, adfa.train_day): shared plumbing lives in adfa.training."""
     import ast
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    forbidden = {"adfa": {"baselines", "vpr_night"}, "baselines": {"vpr_night"}}
+    forbidden = {"adfa": {"baselines", "vpr_night"}, "baselines": {"vpr_night", "adfa.train_night", "adfa.train_day"}}
     offences = []
     for package, banned in forbidden.items():
         for path in (root / package).rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text())):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-                offences += [f"{path.relative_to(root)} imports {n}" for n in names if n.split(".")[0] in banned]
+                offences += [f"{path.relative_to(root)} imports {n}" for n in names
+                             if {n.split(".")[0], ".".join(n.split(".")[:2])} & banned]
     assert not offences, offences
 
 

@@ -126,8 +126,10 @@ def test_imported_model_predicts_what_monodepth2_predicts(tmp_path, use_stereo):
     assert ours.shape == expected.shape == (90, 150)
     assert expected.std() / expected.mean() > 0.05          # the random weights give a depth map, not a constant
     np.testing.assert_allclose(ours, expected, rtol=2e-4)
-    config = json.loads((tmp_path / "run" / "run.json").read_text())["config"]
-    assert config["preprocessing"]["resize"] == "lanczos" and config["depth_unit_m"] == (5.4 if use_stereo else 1.0)
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert info["preprocessing"] == {"crop": None, "size": [HEIGHT, WIDTH], "resize": "lanczos",
+                                     "normalisation": "monodepth2"}
+    assert info["config"]["depth_unit_m"] == (5.4 if use_stereo else 1.0)
 
 
 def test_an_imported_model_serves_as_day_model_and_pretrained_encoder(tmp_path):

@@ -43,7 +43,7 @@ def test_format_is_plain_float16_state_dicts(shipped):
     night = torch.load(night_ckpt, weights_only=True)
     assert set(night["state"]) == {"night_encoder"}  # the discriminators are not shipped
     info = json.loads((weights / "adfa" / "run.json").read_text())
-    assert info["kind"] == "night-encoder" and info["config"]["day_model"] == "../md2-day"
+    assert info["kind"] == "night-encoder" and info["inputs"]["day_model"] == "../md2-day"
 
 
 def test_shipped_weights_predict_as_the_runs_do(shipped):

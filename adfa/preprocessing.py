@@ -11,9 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-NORMALISATIONS = ("monodepth2", "imagenet")
-
-
 @dataclass(frozen=True)
 class Preprocessing:
     size: tuple[int, int]

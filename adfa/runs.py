@@ -127,9 +127,9 @@ class RunDir:
             write_json(self.info_path, {**record, "profile": profile, "code_version": code_version(),
                                         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             return
+        info = self.info()
         if not resume:
             raise UserError(f"{self.path}: already holds a run; pass --resume to continue it or choose another --out")
-        info = self.info()
         if "inputs" not in read_json(self.info_path):
             raise UserError(f"{self.info_path}: written by an earlier version (no \"inputs\"); the run loads for "
                             "prediction and evaluation but cannot be resumed: train into another --out")

@@ -91,3 +91,24 @@ def test_a_run_of_an_earlier_version_loads_but_is_not_resumed(tmp_path):
         run.start(info["kind"], {}, {}, 0, True, preprocessing=None, profile="reference")
     state, step = run.load(run.require_checkpoint())
     assert step == 8000 and "night_encoder" in state
+
+
+def test_the_shipped_weights_serve_the_commands_that_take_a_run(tmp_path):
+    import cv2
+    import numpy as np
+    from vpr_fixtures import write_traverse
+
+    from adfa.cli import main as adfa_main
+    from vpr_night.cli import main as vpr_main
+
+    images = tmp_path / "images"
+    images.mkdir()
+    cv2.imwrite(str(images / "frame.png"), np.random.default_rng(0).integers(0, 256, (48, 96, 3), dtype=np.uint8))
+    assert adfa_main(["predict", "--model", str(WEIGHTS / "adfa"), "--images", str(images), "--out",
+                      str(tmp_path / "depth")]) == 0
+    assert np.load(tmp_path / "depth" / "frame.npy").shape == (48, 96)
+    write_traverse(tmp_path / "day", 6)
+    assert vpr_main(["index", "--traverse", str(tmp_path / "day"), "--method", "ours-c5", "--day-model",
+                     str(WEIGHTS / "md2-day"), "--night-model", str(WEIGHTS / "adfa"), "--profile", "tiny",
+                     "--workdir", str(tmp_path / "vpr")]) == 0
+    assert (tmp_path / "vpr" / "ours-c5" / "index" / "index.faiss").is_file()

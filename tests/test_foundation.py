@@ -76,13 +76,13 @@ def test_run_dir_resume_rules(tmp_path):
     from adfa.runs import RunDir
 
     run = RunDir(tmp_path / "run")
-    run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=False)
+    run.start("day-depth", {}, {"lr": 1e-4}, 0, False, preprocessing=None, profile="tiny")
     run.log({"step": 1, "loss": 0.5})  # a started run (one that never logged a step is replaced)
     with pytest.raises(UserError, match="pass --resume"):
-        run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=False)
+        run.start("day-depth", {}, {"lr": 1e-4}, 0, False, preprocessing=None, profile="tiny")
     with pytest.raises(UserError, match="changed: lr"):
-        run.create("day-depth", {"lr": 1e-3}, "tiny", 0, resume=True)
-    run.create("day-depth", {"lr": 1e-4}, "tiny", 0, resume=True)
+        run.start("day-depth", {}, {"lr": 1e-3}, 0, True, preprocessing=None, profile="tiny")
+    run.start("day-depth", {}, {"lr": 1e-4}, 0, True, preprocessing=None, profile="tiny")
     with open(run.log_path, "a") as f:
         f.write('{"step": 2, "lo')  # a kill mid-line
     assert run.read_log() == [{"step": 1, "loss": 0.5}]
@@ -100,19 +100,21 @@ def test_atomic_files_get_ordinary_permissions(tmp_path):
 
 
 def test_dependencies_point_one_way():
-    """vpr_night -> baselines -> adfa: adfa imports neither, baselines does not import vpr_night."""
+    """vpr_night -> baselines -> adfa: adfa imports neither, baselines does not import vpr_night nor the ADFA and
+    day-model trainers' internals (adfa.train_night, adfa.train_day): shared plumbing lives in adfa.training."""
     import ast
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    forbidden = {"adfa": {"baselines", "vpr_night"}, "baselines": {"vpr_night"}}
+    forbidden = {"adfa": {"baselines", "vpr_night"}, "baselines": {"vpr_night", "adfa.train_night", "adfa.train_day"}}
     offences = []
     for package, banned in forbidden.items():
         for path in (root / package).rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text())):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-                offences += [f"{path.relative_to(root)} imports {n}" for n in names if n.split(".")[0] in banned]
+                offences += [f"{path.relative_to(root)} imports {n}" for n in names
+                             if {n.split(".")[0], ".".join(n.split(".")[:2])} & banned]
     assert not offences, offences
 
 

@@ -43,7 +43,7 @@ def test_format_is_plain_float16_state_dicts(shipped):
     night = torch.load(night_ckpt, weights_only=True)
     assert set(night["state"]) == {"night_encoder"}  # the discriminators are not shipped
     info = json.loads((weights / "adfa" / "run.json").read_text())
-    assert info["kind"] == "night-encoder" and info["config"]["day_model"] == "../md2-day"
+    assert info["kind"] == "night-encoder" and info["inputs"]["day_model"] == "../md2-day"
 
 
 def test_shipped_weights_predict_as_the_runs_do(shipped):
@@ -77,7 +77,7 @@ def test_export_refuses_other_runs(tmp_path, shipped):
     with pytest.raises(UserError, match="need `day_model`"):
         export_weights(night_run, tmp_path / "a")
     run = RunDir(tmp_path / "cg")
-    run.create("cyclegan", {}, "tiny", 0, resume=False)
+    run.start("cyclegan", {}, {}, 0, False, preprocessing=None, profile="tiny")
     with pytest.raises(UserError, match="a 'cyclegan' run"):
         export_weights(run.path, tmp_path / "b")
     empty = RunDir(tmp_path / "empty")

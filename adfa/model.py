@@ -111,11 +111,17 @@ def _loader(kind: str):
 
 
 def load_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
-    """The depth predictor of the run in `run_dir`, on `device`, in eval mode."""
+    """The depth predictor of the run in `run_dir`, on `device`, in eval mode, with the run's `preprocessing`
+    (`adfa.preprocessing.Preprocessing`: the crop every consumer cuts from a frame before resizing it)."""
+    from adfa.preprocessing import Preprocessing
+
     run = RunDir(run_dir)
     info = run.info()
     try:
         loader = _loader(info.get("kind"))
     except UserError as err:
         raise UserError(f"{run.info_path}: {err}") from None
-    return loader(run, info, device)
+    predictor = loader(run, info, device)
+    recorded = info["preprocessing"]
+    predictor.preprocessing = Preprocessing.from_dict(recorded) if recorded else Preprocessing(predictor.input_size)
+    return predictor

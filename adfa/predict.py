@@ -70,15 +70,30 @@ def input_resize(predictor: Any) -> str:
     return getattr(predictor, "resize", "area")
 
 
+def input_preprocessing(predictor: Any) -> Any:
+    """The `adfa.preprocessing.Preprocessing` of the predictor's model (set by `adfa.model.load_predictor`; for a
+    predictor built otherwise, whole frames at its input size)."""
+    from adfa.preprocessing import Preprocessing
+
+    recorded = getattr(predictor, "preprocessing", None)
+    return recorded or Preprocessing(tuple(predictor.input_size), resize=input_resize(predictor))
+
+
+def input_crop(predictor: Any) -> str | None:
+    """The crop preset the predictor's model was trained on, which its inputs are cut to before resizing; None:
+    whole frames."""
+    return input_preprocessing(predictor).crop
+
+
 def predict_traverse(predictor: Any, traverse: Any, timestamps: Sequence[int] | None = None,
                      batch_size: int = 8, progress: bool = True) -> np.ndarray:
     """(N, H, W) float32 depths in metres of an `adfa.data.Traverse`'s frames (those of `timestamps`, in that
-    order; an unknown timestamp is an error)."""
+    order; an unknown timestamp is an error), each cut to the model's crop first."""
     indices = range(len(traverse)) if timestamps is None else traverse.index(timestamps)
-    size, resize = tuple(predictor.input_size), input_resize(predictor)
+    size, resize, crop = tuple(predictor.input_size), input_resize(predictor), input_crop(predictor)
     out = np.empty((len(indices), *size), dtype=np.float32)
     for i, depth in _batches(predictor, len(indices),
-                             lambda i: traverse.load_image(indices[i], size=size, resize=resize),
+                             lambda i: traverse.load_image(indices[i], size=size, crop=crop, resize=resize),
                              batch_size, progress, "predict"):
         out[i] = depth
     return out
@@ -116,6 +131,15 @@ def open_output(out_dir: Path, manifest: dict[str, Any], overwrite: bool) -> Non
         raise UserError(f"{out_dir}: holds predictions of another model or input ({read_json(path)}); pass "
                         "--overwrite or choose another --out")
     write_json(path, manifest)
+
+
+def folder_crop(path: Path) -> str | None:
+    """The crop preset the depth maps of an `adfa predict` folder cover (its model's, in predict.json); None for
+    whole frames, and for a predictions file or a folder that does not say."""
+    manifest = path / MANIFEST
+    if not manifest.is_file():
+        return None
+    return (read_json(manifest).get("preprocessing") or {}).get("crop")
 
 
 def predict_to_folder(predictor: Any, stems: Sequence[str], load: Callable[[int], tuple[np.ndarray, tuple]],

@@ -223,6 +223,10 @@ class RunDir:
         """The logged records holding `key`, in the order logged."""
         return [r for r in self.read_log() if key in r]
 
+    def crop(self) -> str | None:
+        """The crop preset the run's model sees (run.json's `preprocessing.crop`); None: whole frames."""
+        return (self.info()["preprocessing"] or {}).get("crop")
+
     def day_model(self) -> Path:
         """The day-depth run a night-encoder or CycleGAN run was trained from (`inputs.day_model`); a relative
         path is relative to this folder (as in shipped weights, `weights/reference/adfa` -> `../md2-day`)."""

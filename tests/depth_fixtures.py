@@ -24,12 +24,13 @@ def write_image_traverse(root, images):
     return Traverse(root)
 
 
-def make_day_run(path, config):
-    """A day-depth run folder whose one checkpoint holds the seed-0 untrained networks of `config`."""
+def make_day_run(path, config, crop=None):
+    """A day-depth run folder whose one checkpoint holds the seed-0 untrained networks of `config`, trained (its
+    run.json says) on the `crop` preset of its frames."""
     torch.manual_seed(0)
     model = DayDepthModel(config)
     run = RunDir(path)
-    run.start(KIND, {}, config, 0, False, preprocessing=Preprocessing((config.height, config.width)).to_dict(),
+    run.start(KIND, {}, config, 0, False, preprocessing=Preprocessing((config.height, config.width), crop).to_dict(),
               profile="tiny")
     save_checkpoint(run.checkpoint_path(1), KIND, {n: getattr(model, n).state_dict() for n in model.network_names},
                     {"step": 1, "config": config_to_dict(config), "world_size": 1})

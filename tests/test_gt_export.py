@@ -42,7 +42,7 @@ def _export(folder, tmp_path, name, **kwargs):
 def test_depth_source_copies_depth_files(tmp_path):
     folder, stamps, _, _ = write_traverse(tmp_path / "t", n=5, size=(24, 32), scene_boxes=True)
     trav, summary, data = _export(folder, tmp_path, "gt.npz", stamps=stamps[[3, 1]])
-    assert sorted(data.files) == ["depth", "timestamps"]
+    assert sorted(data.files) == ["crop", "depth", "timestamps"] and str(data["crop"]) == ""
     assert data["depth"].dtype == np.float32 and data["depth"].shape == (2, 24, 32)
     assert data["timestamps"].dtype == np.int64 and list(data["timestamps"]) == [stamps[3], stamps[1]]
     assert np.array_equal(data["depth"][0], np.load(folder / "depth" / f"{stamps[3]}.npy"))
@@ -50,6 +50,8 @@ def test_depth_source_copies_depth_files(tmp_path):
     assert not (tmp_path / "gt.npz.partial").exists()
     _, _, half = _export(folder, tmp_path, "half.npz", size=(12, 16))
     assert half["depth"].shape == (5, 12, 16)
+    _, _, cropped = _export(folder, tmp_path, "centre.npz", crop="centre")
+    assert str(cropped["crop"]) == "centre" and cropped["depth"].shape == (5, 16, 28)
 
 
 def test_lidar_gt_agrees_with_exact_depth(scanned, tmp_path):

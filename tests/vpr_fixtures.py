@@ -30,8 +30,12 @@ def synthetic_frames(n: int, spacing_m: float = 2.0, night: bool = False, offset
     along = offset_m + spacing_m * np.arange(n)
     positions = np.stack([5_735_000 + along, np.full(n, 620_000.0)], axis=1)
     stamps = 1_418_000_000_000_000 + np.arange(n, dtype=np.int64) * 100_000
-    return Frames(name, f"memory:{name}", stamps, positions,
-                  load=lambda i, size: street_image(along[i], size, night),
+
+    def load(i, size, crop=None):
+        assert crop is None, "memory frames are whole frames"
+        return street_image(along[i], size, night)
+
+    return Frames(name, f"memory:{name}", stamps, positions, load=load,
                   digest=lambda: f"{name}-{n}-{spacing_m}-{night}-{offset_m}")
 
 

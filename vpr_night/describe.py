@@ -40,8 +40,9 @@ def save_descriptors(path: Path, descriptors: np.ndarray) -> None:
 
 
 def preprocessing(extractor, domain: str, size: tuple[int, int]) -> dict:
-    """What the descriptors depend on besides the model and the images."""
-    return {"size": list(size), "normalize": extractor.conf["normalize"], "domain": domain, "conf": extractor.conf}
+    """What the descriptors depend on besides the model and the images: the model's crop among them."""
+    return {"crop": extractor.crop, "size": list(size), "normalize": extractor.conf["normalize"], "domain": domain,
+            "conf": extractor.conf}
 
 
 def describe(frames, extractor, domain: str, folder: str | Path, size: tuple[int, int], batch_size: int,
@@ -60,7 +61,7 @@ def describe(frames, extractor, domain: str, folder: str | Path, size: tuple[int
 
     def batches(start: int):
         bar = tqdm(total=len(frames), initial=start, desc=f"{conf['method']} {frames.name}", unit="img")
-        for images in frames.batches(size, batch_size, start):
+        for images in frames.batches(size, batch_size, start, extractor.crop):
             yield extractor(torch.from_numpy(images), domain).numpy()
             bar.update(len(images))
         bar.close()

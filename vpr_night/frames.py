@@ -28,15 +28,15 @@ ALIASES = {
 @dataclasses.dataclass
 class Frames:
     """N frames: timestamps (us), positions (N, 2: UTM northing, easting, metres), and an image loader
-    `load(i, (H, W) or None for the stored size) -> uint8 HxWx3` for frame i of this set. `source` says where
-    they come from; `zone` is the UTM zone of the positions ("30U") and `images` the frames' image files,
-    where known; `problems` what the traverse left out under --skip-bad."""
+    `load(i, (H, W) or None for the stored size, crop preset or None) -> uint8 HxWx3` for frame i of this set.
+    `source` says where they come from; `zone` is the UTM zone of the positions ("30U") and `images` the frames'
+    image files, where known; `problems` what the traverse left out under --skip-bad."""
 
     name: str
     source: str
     timestamps: np.ndarray
     positions: np.ndarray
-    load: Callable[[int, tuple[int, int] | None], np.ndarray]
+    load: Callable[..., np.ndarray]
     digest: Callable[[], str]
     zone: str | None = None
     images: list[str] | None = None
@@ -56,10 +56,11 @@ class Frames:
     def __len__(self) -> int:
         return len(self.timestamps)
 
-    def batches(self, size: tuple[int, int], batch_size: int, start: int = 0) -> Iterator[np.ndarray]:
-        """float32 (B, 3, H, W) in [0, 1] from frame `start` on."""
+    def batches(self, size: tuple[int, int], batch_size: int, start: int = 0,
+                crop: str | None = None) -> Iterator[np.ndarray]:
+        """float32 (B, 3, H, W) in [0, 1] from frame `start` on, each cut to `crop` (adfa.data.images.CROPS)."""
         for first in range(start, len(self), batch_size):
-            stack = np.stack([self.load(i, size) for i in range(first, min(first + batch_size, len(self)))])
+            stack = np.stack([self.load(i, size, crop) for i in range(first, min(first + batch_size, len(self)))])
             yield stack.transpose(0, 3, 1, 2).astype(np.float32) / 255.0
 
 
@@ -107,8 +108,8 @@ def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | N
 
     paths = [traverse.image_path(stamp) for stamp in stamps]
 
-    def load(i: int, size: tuple[int, int] | None) -> np.ndarray:
-        return traverse.load_image(int(keep[i]), size=size)
+    def load(i: int, size: tuple[int, int] | None, crop: str | None = None) -> np.ndarray:
+        return traverse.load_image(int(keep[i]), size=size, crop=crop)
 
     return Frames(traverse.name, str(traverse.path), stamps, positions[keep], load,
                   lambda: files_digest(paths, str(camera_models)), zone=str(traverse.ins["utm_zone"].iloc[0]),
@@ -128,8 +129,8 @@ def image_folder_frames(images: str | Path, gps: str | Path, spacing_m: float = 
     paths = [table.paths[k] for k in keep]
     number, band = table.zone
 
-    def load(i: int, size: tuple[int, int] | None) -> np.ndarray:
-        return read_image(paths[i], size)[0]
+    def load(i: int, size: tuple[int, int] | None, crop: str | None = None) -> np.ndarray:
+        return read_image(paths[i], size, crop=crop)[0]
 
     return Frames(table.folder.name, str(table.folder), table.timestamps[keep], positions[keep], load,
                   lambda: files_digest(paths), zone=f"{number}{band}",

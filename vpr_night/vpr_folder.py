@@ -89,8 +89,8 @@ def vpr_folder_frames(root: str | Path, role: str) -> Frames:
     fields = [parse_name(p) for p in paths]
     positions = np.array([[float(f["utm_north"]), float(f["utm_east"])] for f in fields])
 
-    def load(i: int, size: tuple[int, int] | None) -> np.ndarray:
-        return read_image(paths[i], size)[0]
+    def load(i: int, size: tuple[int, int] | None, crop: str | None = None) -> np.ndarray:
+        return read_image(paths[i], size, crop=crop)[0]
 
     return Frames(f"{Path(root).name}-{role}", str(folder), _timestamps(fields), positions, load,
                   lambda: files_digest(paths), zone=_zone(folder, paths, fields),

@@ -42,6 +42,7 @@ def run(args: argparse.Namespace) -> None:
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import to_markdown
+    from adfa.predict import input_crop
     from adfa.runs import RunDir
     from adfa.train_night.config import PROFILES
     from adfa.train_night.loop import train_night
@@ -53,9 +54,10 @@ def run(args: argparse.Namespace) -> None:
         raise UserError("--steps must be at least 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    test = open_test_set(args.test, args.profile, args.gt_depths, out)  # fail early on a bad test set
-    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
     protocol = get_protocol(args.protocol)
+    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
+    test = open_test_set(args.test, args.profile, args.gt_depths, out).cut(  # fail early on a bad test set
+        input_crop(sources.day_predictor), protocol, args.day_model)
     rows = []
     for name, folder, stages in VARIANTS:
         print(f"{name}: adapting cnv-{','.join(map(str, stages))} -> {out / folder}")

@@ -73,8 +73,13 @@ def run(args: argparse.Namespace) -> None:
                             f"this one is {objective}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    test = open_test_set(args.test, args.profile, args.gt_depths, out)
     protocol = get_protocol(args.protocol)
+    crops = {run_dir: RunDir(run_dir).crop() for _, run_dir, _, _ in chosen}
+    if len(set(crops.values())) > 1:
+        seen = ", ".join(f"{run}: {crop or 'none'}" for run, crop in crops.items())
+        raise UserError(f"the rows' runs see different crops ({seen}); compare models trained on one crop")
+    test = open_test_set(args.test, args.profile, args.gt_depths, out).cut(next(iter(crops.values())), protocol,
+                                                                           "the compared runs")
     results = [evaluate_run(name, run_dir, test, protocol, args.max_depth, args.batch_size, args.device)
                for name, run_dir, _, _ in chosen]
     if args.day_twin:

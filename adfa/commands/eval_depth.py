@@ -61,22 +61,26 @@ def run(args: argparse.Namespace) -> None:
     from adfa.cli_tools import UserError
     from adfa.evaluation.depth_files import load_gt_depths, load_pred_depths
     from adfa.evaluation.evaluate import evaluate_depths
+    from adfa.evaluation.gt_crop import gt_for_crop
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import result_row, to_markdown
     from adfa.fileio import write_json
 
     gt = load_gt_depths(args.gt_depths)
+    protocol = get_protocol(args.protocol)
     if args.model:
         from adfa.data.bad_input import frame_options, skip_summary
-        from adfa.predict import load_model, open_traverse, predict_traverse, run_profile
+        from adfa.predict import input_crop, load_model, open_traverse, predict_traverse, run_profile
 
         if not args.traverse:
             raise UserError("--model needs --traverse (the traverse the GT frames come from)")
+        predictor = load_model(args.model, args.device)
+        gt = gt_for_crop(gt, input_crop(predictor), protocol, args.model)
         traverse = open_traverse(args.traverse, args.profile or run_profile(args.model), **frame_options(args))
         if args.skip_bad:
             keep = np.isin(gt.timestamps, traverse.timestamps)
             gt = dataclasses.replace(gt, depth=gt.depth[keep], timestamps=gt.timestamps[keep])
-        pred = predict_traverse(load_model(args.model, args.device), traverse, gt.timestamps, args.batch_size)
+        pred = predict_traverse(predictor, traverse, gt.timestamps, args.batch_size)
         what = f"{args.model} on {args.traverse} vs {gt.path}"
     elif args.prior:
         from adfa.evaluation.prior import median_depth_prior
@@ -90,9 +94,11 @@ def run(args: argparse.Namespace) -> None:
         pred = reduced_ground_truth(gt.depth, tuple(args.gt_at))
         what = f"{gt.path} reduced to {args.gt_at[0]}x{args.gt_at[1]}"
     else:
+        from adfa.predict import folder_crop
+
+        gt = gt_for_crop(gt, folder_crop(Path(args.pred_depths)), protocol, args.pred_depths)
         pred = load_pred_depths(args.pred_depths, gt.timestamps)
         what = f"{args.pred_depths} vs {gt.path}"
-    protocol = get_protocol(args.protocol)
     evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True)
     name = args.name or (f"median prior ({Path(args.prior).stem})" if args.prior
                          else f"ground truth at {args.gt_at[0]}x{args.gt_at[1]}" if args.gt_at

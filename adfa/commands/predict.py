@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-HELP = "predict depth (.npy metres + magma PNG per image, at the image's size) with a depth run"
+HELP = "predict depth (.npy metres + magma PNG per image, at the image's size, of the model's crop) with a depth run"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -48,28 +48,32 @@ def run(args: argparse.Namespace) -> None:
     from adfa.cli_tools import UserError
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.data.image_files import read_image
+    from adfa.data.images import crop_box
     from adfa.locks import locked
 
     if args.gps and not args.images:
         raise UserError("--gps goes with --images (a traverse brings its own gps/ins.csv)")
     predictor = p.load_model(args.model, args.device)
-    size, resize = tuple(predictor.input_size), p.input_resize(predictor)
+    size, resize, crop = tuple(predictor.input_size), p.input_resize(predictor), p.input_crop(predictor)
     if args.images:
         paths, stems = image_folder(args.images, args.gps)
         source = str(Path(args.images).resolve())
 
         def load(i):
-            return read_image(paths[i], size, resize)
+            return read_image(paths[i], size, resize, crop)
     else:
         traverse = p.open_traverse(args.traverse, args.profile or p.run_profile(args.model), **frame_options(args))
         stems = [str(int(t)) for t in traverse.timestamps]
         source = str(getattr(traverse, "path", args.traverse))
 
+        top, bottom, left, right = crop_box(crop, *traverse.image_size, str(traverse.path))
+
         def load(i):
-            return traverse.load_image(i, size=size, resize=resize), traverse.image_size
+            return traverse.load_image(i, size=size, crop=crop, resize=resize), (bottom - top, right - left)
     with locked(args.out, wait=args.wait):
         p.open_output(Path(args.out), {"model": str(Path(args.model).resolve()), "source": source,
-                                       "input_size": list(size)}, args.overwrite)
+                                       "input_size": list(size),
+                                       "preprocessing": p.input_preprocessing(predictor).to_dict()}, args.overwrite)
         done = p.predict_to_folder(predictor, stems, load, args.out, args.batch_size, args.overwrite)
     print(f"adfa predict: {done} images predicted, {len(stems) - done} already in {args.out}")
     if args.traverse and args.skip_bad:

@@ -88,16 +88,17 @@ def run(args: argparse.Namespace) -> None:
         folders = on_main(ctx, lambda: [resolve_traverse(t, args.profile) for t in args.traverse])
         stamps = read_split(args.split) if args.split else None
         traverses = [Traverse(folder, **frame_options(args)) for folder in folders]
-        dataset = TripletDataset(traverses, (config.height, config.width), augment=config.augment, crop=args.crop,
+        size = (config.height, config.width)
+        dataset = TripletDataset(traverses, size, augment=config.augment, crop=args.crop,
                                  timestamps=stamps, pose_source=config.poses if config.known_poses else None)
         if ctx.is_main:
             print(f"train-day: {len(dataset)} samples from {', '.join(map(str, folders))} "
                   f"({dataset.dropped_static} static frames left out); {describe_run(config, len(dataset))}")
         run_dir = RunDir(args.out)
-        validation = on_main(ctx, lambda: validation_from_args(args, args.profile, (config.height, config.width)))
+        validation = on_main(ctx, lambda: validation_from_args(args, args.profile, size, args.crop))
         inputs = {"traverses": [str(f.resolve()) for f in folders],
                   "split": str(Path(args.split).resolve()) if args.split else None}
-        preprocessing = Preprocessing((config.height, config.width), args.crop).to_dict()
+        preprocessing = Preprocessing(size, args.crop).to_dict()
         result = train_day(run_dir, config, dataset, ctx, inputs, preprocessing, profile=args.profile, seed=args.seed,
                            resume=args.resume, validation=validation)
         if ctx.is_main:

@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> None:
         raise UserError(f"--betas must lie in [0, 1), got {' '.join(map(str, config.betas))}")
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
     run_dir = RunDir(args.out)
-    held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size)
+    held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size, sources.crop)
     validation = None if held_out is None else FrozenDecoderValidation(held_out, sources.day_predictor)
     train_night(run_dir, sources.day_predictor.encoder, sources.day_images, sources.night_images, config,
                 sources.inputs, sources.preprocessing, args.profile, seed=args.seed, resume=args.resume,

@@ -1,4 +1,5 @@
-"""Ground-truth depth export: `gt_depths.npz` with `depth` (N, H, W float32 metres, 0 = none) and `timestamps`.
+"""Ground-truth depth export: `gt_depths.npz` with `depth` (N, H, W float32 metres, 0 = none), `timestamps` and
+`crop` (the crop preset the frames were cut to, "" for none: what `adfa.evaluation.gt_crop` matches to a model).
 
 Sources: "depth" reads depth/<ts>.npy (the night town's exact depth); "lidar" accumulates lms_front scans
 with INS or VO poses, the SDK's method (`laser.py`). Frames are written one by one to `<out>.partial/`, so an
@@ -47,7 +48,7 @@ def _export_gt(traverse: Traverse, out: Path, stamps, source: str, poses: str, w
     from tqdm import tqdm
 
     indices = np.arange(len(traverse)) if stamps is None else traverse.index(stamps)
-    top, bottom, left, right = crop_box(crop, *traverse.image_size)
+    top, bottom, left, right = crop_box(crop, *traverse.image_size, str(traverse.path))
     size = tuple(size) if size is not None else (bottom - top, right - left)
     settings = {"traverse": str(traverse.path.resolve()), "source": source, "poses": poses, "window_us": window_us,
                 "size": list(size), "crop": crop, "extrinsics": str(extrinsics_dir), "pixel_rule": pixel_rule,
@@ -64,7 +65,8 @@ def _export_gt(traverse: Traverse, out: Path, stamps, source: str, poses: str, w
                 np.save(tmp, frame_depth(int(indices[j])))
     depth = np.stack([np.load(parts / f"{traverse.timestamps[i]}.npy") for i in indices])
     with atomic_path(out) as tmp:
-        np.savez_compressed(tmp, depth=depth, timestamps=traverse.timestamps[indices].astype(np.int64))
+        np.savez_compressed(tmp, depth=depth, timestamps=traverse.timestamps[indices].astype(np.int64),
+                            crop=np.array(crop or ""))
     shutil.rmtree(parts)
     coverage = (depth > 0).mean(axis=(1, 2))
     summary = {"frames": len(indices), "size": list(size), "coverage_mean": float(coverage.mean()),

@@ -24,15 +24,18 @@ def list_images(images_dir: str | os.PathLike) -> list[Path]:
     return found
 
 
-def read_image(path: Path, size: tuple[int, int] | None, resize: str = "area") -> tuple[np.ndarray, tuple[int, int]]:
-    """An image file as RGB uint8 resized to `size` the way `Traverse.load_image` resizes (with the `resize`
-    filter of `adfa.data.images.crop_and_resize`), and its own size (H, W)."""
+def read_image(path: Path, size: tuple[int, int] | None, resize: str = "area",
+               crop: str | None = None) -> tuple[np.ndarray, tuple[int, int]]:
+    """An image file as RGB uint8 cut to `crop` (a preset of `adfa.data.images.CROPS`) and resized to `size` the
+    way `Traverse.load_image` does it (with the `resize` filter of `adfa.data.images.crop_and_resize`), and the
+    size (H, W) of what it shows: the crop at the file's resolution."""
     import cv2
 
-    from adfa.data.images import crop_and_resize
+    from adfa.data.images import crop_and_resize, crop_box
 
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise UserError(f"{path}: not a readable image")
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-    return crop_and_resize(rgb, (0, rgb.shape[0], 0, rgb.shape[1]), size, resize), rgb.shape[:2]
+    top, bottom, left, right = box = crop_box(crop, *rgb.shape[:2], str(path))
+    return crop_and_resize(rgb, box, size, resize), (bottom - top, right - left)

@@ -18,15 +18,18 @@ from adfa.cli_tools import UserError
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
 
-# Crops as (top, bottom, left, right) fractions of the full image, exact on RobotCar's 1280x960:
+# The one definition of the crops: (top, bottom, left, right) pixel rows/columns of RobotCar's full stereo frame
+# (RAW_ROBOTCAR_SIZE), taken in proportion from a full frame of another resolution:
 # "centre" is the RNW / ADFA-GT 1152x640 centre crop (rows 160:800, columns 64:1216);
 # "hood" drops the car bonnet at the bottom and keeps the 2:1 aspect of the paper's 256x512 input
 # (rows 160:800, all columns; the crop ADDS uses for the same split).
 RESIZE_FILTERS = ("area", "lanczos")
+RAW_ROBOTCAR_SIZE = (960, 1280)
 CROPS = {
-    "centre": (160 / 960, 800 / 960, 64 / 1280, 1216 / 1280),
-    "hood": (160 / 960, 800 / 960, 0.0, 1.0),
+    "centre": (160, 800, 64, 1216),
+    "hood": (160, 800, 0, 1280),
 }
+ASPECT_TOLERANCE = 0.01  # a frame whose W/H is within 1% of RobotCar's 4:3 is a full frame a crop can cut
 
 
 def png_problem(path: Path) -> str | None:
@@ -93,14 +96,21 @@ def demosaic(raw: np.ndarray, pattern: str) -> np.ndarray:
     return np.stack(planes, axis=-1)
 
 
-def crop_box(crop: str | None, height: int, width: int) -> tuple[int, int, int, int]:
-    """(top, bottom, left, right) pixel rows/columns of a named crop preset on an image of this size."""
+def crop_box(crop: str | None, height: int, width: int, source: str = "image") -> tuple[int, int, int, int]:
+    """(top, bottom, left, right) pixel rows/columns of a named crop preset on an image of this size; a
+    UserError naming `source` when the image is not a full RobotCar frame (4:3) at some resolution, on which
+    the crop would cut the wrong rows and columns."""
     if crop is None:
         return 0, height, 0, width
     if crop not in CROPS:
         raise UserError(f"unknown crop {crop!r}; choose one of {', '.join(sorted(CROPS))} or none")
+    raw_h, raw_w = RAW_ROBOTCAR_SIZE
+    if abs(width * raw_h / (height * raw_w) - 1) > ASPECT_TOLERANCE:
+        raise UserError(f"{source}: {height}x{width} is not a full RobotCar frame ({raw_h}x{raw_w}, 4:3), so the "
+                        f"crop {crop!r} cannot apply to it (already cropped, or another camera)")
     top, bottom, left, right = CROPS[crop]
-    return round(top * height), round(bottom * height), round(left * width), round(right * width)
+    return (round(top * height / raw_h), round(bottom * height / raw_h), round(left * width / raw_w),
+            round(right * width / raw_w))
 
 
 def crop_and_resize(image: np.ndarray, box: tuple[int, int, int, int], size: tuple[int, int] | None,

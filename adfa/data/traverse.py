@@ -21,7 +21,16 @@ from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
 from adfa.data.camera_model import DEFAULT_INTRINSICS, MODEL_NAMES, camera_model_for, pinhole
 from adfa.data.extrinsics import load_extrinsics
-from adfa.data.images import adjust_intrinsics, crop_and_resize, crop_box, demosaic, png_header, png_problem, read_png
+from adfa.data.images import (
+    RAW_ROBOTCAR_SIZE,
+    adjust_intrinsics,
+    crop_and_resize,
+    crop_box,
+    demosaic,
+    png_header,
+    png_problem,
+    read_png,
+)
 from adfa.data.ins import read_ins, read_vo
 from adfa.data.layout import DEPTH, ENU_NED, INFO_FILE, INS_FILE, SEMANTIC, VO_FILE, frame_file, timestamps_file
 from adfa.data.poses import POSE_TABLES, chain_vo, ins_poses, interpolate_poses
@@ -31,7 +40,6 @@ from adfa.paths import camera_models_dir
 from adfa.se3 import G_CAMERA_IMAGE
 
 DEFAULT_INS_TOLERANCE_US = 1_000_000  # RobotCar's INS runs at 50 Hz; a longer gap means lost coverage
-ROBOTCAR_SIZE = (960, 1280)
 
 
 def _traverse_info(path: Path) -> dict | None:
@@ -163,7 +171,7 @@ class Traverse:
         if self.camera_model is not None:
             image = self.camera_model.undistort(image)
         image = np.clip(image, 0, 255).astype(np.uint8)  # the SDK's astype(uint8) truncates the same way
-        return crop_and_resize(image, crop_box(crop, *image.shape[:2]), size, resize)
+        return crop_and_resize(image, crop_box(crop, *image.shape[:2], str(path)), size, resize)
 
     def depth(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None) -> np.ndarray:
         """float32 HxW depth in metres (camera z, 0 where unknown) from depth/<ts>.npy, nearest-resized."""
@@ -178,7 +186,7 @@ class Traverse:
             raise UserError(f"{path}: not a depth array ({err})") from None
         if depth.ndim != 2:
             raise UserError(f"{path}: depth must be HxW, got shape {depth.shape}")
-        top, bottom, left, right = crop_box(crop, *depth.shape)
+        top, bottom, left, right = crop_box(crop, *depth.shape, str(path))
         depth = depth[top:bottom, left:right].astype(np.float32)
         if size is not None and tuple(size) != depth.shape:
             depth = cv2.resize(depth, (size[1], size[0]), interpolation=cv2.INTER_NEAREST_EXACT)
@@ -214,9 +222,9 @@ class Traverse:
             if model not in DEFAULT_INTRINSICS:
                 raise UserError(f"{self.path}: no intrinsics known for {self.camera}; pass --camera-models")
             k = pinhole(*DEFAULT_INTRINSICS[model])
-            if self.image_size != ROBOTCAR_SIZE:
-                k = adjust_intrinsics(k, (0, ROBOTCAR_SIZE[0], 0, ROBOTCAR_SIZE[1]), self.image_size)
-        return adjust_intrinsics(k, crop_box(crop, *self.image_size), size)
+            if self.image_size != RAW_ROBOTCAR_SIZE:
+                k = adjust_intrinsics(k, (0, RAW_ROBOTCAR_SIZE[0], 0, RAW_ROBOTCAR_SIZE[1]), self.image_size)
+        return adjust_intrinsics(k, crop_box(crop, *self.image_size, str(self.path)), size)
 
     # ---- GPS and poses -------------------------------------------------------------------------------
 

@@ -1,9 +1,11 @@
 """Reading the evaluation inputs: a GT file from `adfa export-gt` and a predictions array.
 
-GT: an .npz with `depth` (N, H, W) float32 metres, 0 where there is none, and `timestamps` (N,) int64,
-loaded with allow_pickle=False. Predictions: an .npy (N, h, w) of depths in metres in the GT's order,
-memory-mapped so that a large split is not read at once, or a folder of `<timestamp>.npy` depth maps as
-`adfa predict` writes them (of a traverse, or of an image folder whose GPS table has timestamps).
+GT: an .npz with `depth` (N, H, W) float32 metres, 0 where there is none, `timestamps` (N,) int64 and `crop`
+(the `adfa.data.images.CROPS` preset its frames were cut to, "" for whole frames; absent in files of earlier
+versions, which are whole frames), loaded with allow_pickle=False. Predictions: an .npy (N, h, w) of depths in
+metres in the GT's order, memory-mapped so that a large split is not read at once, or a folder of
+`<timestamp>.npy` depth maps as `adfa predict` writes them (of a traverse, or of an image folder whose GPS table
+has timestamps).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.data.images import CROPS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,6 +25,7 @@ class GroundTruth:
     path: Path
     depth: np.ndarray
     timestamps: np.ndarray
+    crop: str | None = None  # the crop preset the depth maps cover (None: whole frames)
 
 
 def load_gt_depths(path: str | Path) -> GroundTruth:
@@ -35,6 +39,7 @@ def load_gt_depths(path: str | Path) -> GroundTruth:
             if missing:
                 raise UserError(f"{path}: no {' or '.join(sorted(missing))} array (has {sorted(npz.files)})")
             depth, timestamps = npz["depth"], npz["timestamps"]
+            crop = str(npz["crop"]) if "crop" in npz.files else ""
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
         raise UserError(f"{path}: not a readable ground-truth .npz ({type(err).__name__}: {err})") from None
     if depth.ndim != 3 or not np.issubdtype(depth.dtype, np.floating):
@@ -44,7 +49,9 @@ def load_gt_depths(path: str | Path) -> GroundTruth:
                         f"{timestamps.dtype} {timestamps.shape}")
     if len(depth) == 0:
         raise UserError(f"{path}: the split is empty (no ground-truth frames)")
-    return GroundTruth(path, depth, timestamps.astype(np.int64))
+    if crop and crop not in CROPS:
+        raise UserError(f"{path}: cut to an unknown crop {crop!r} (known: {', '.join(sorted(CROPS))})")
+    return GroundTruth(path, depth, timestamps.astype(np.int64), crop or None)
 
 
 def load_pred_folder(folder: Path, timestamps: np.ndarray) -> np.ndarray:

@@ -17,8 +17,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.data.images import CROPS, RAW_ROBOTCAR_SIZE
 from adfa.evaluation.metrics import METRIC_NAMES, compute_errors
-from adfa.evaluation.protocols import RAW_ROBOTCAR_SIZE, Protocol
+from adfa.evaluation.protocols import Protocol
 from adfa.evaluation.resize import resize_depth
 from adfa.evaluation.scaling import median_ratio, ratio_stats
 
@@ -124,7 +125,7 @@ def crop_window(size: tuple[int, int], protocol: Protocol) -> tuple[slice, slice
     """The protocol's crop of raw-resolution RobotCar GT of `size` (H, W); None for other sizes."""
     if protocol.raw_crop is None or tuple(size) != RAW_ROBOTCAR_SIZE:
         return None
-    r0, r1, c0, c1 = protocol.raw_crop
+    r0, r1, c0, c1 = CROPS[protocol.raw_crop]
     return slice(r0, r1), slice(c0, c1)
 
 

@@ -25,8 +25,7 @@ import dataclasses
 import math
 
 from adfa.cli_tools import UserError
-
-RAW_ROBOTCAR_SIZE = (960, 1280)
+from adfa.data.images import CROPS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,7 +37,8 @@ class Protocol:
     clamp_before_scaling: clamp, then scale (and never clamp again); otherwise scale, then clamp.
     cap_after_scaling: the evaluated pixels are the scale pixels with gt <= c (else all scale pixels).
     resize: how predictions reach the GT size (resize.RESIZE_MODES).
-    raw_crop: (row0, row1, col0, col1) cut from GT of RAW_ROBOTCAR_SIZE before anything else.
+    raw_crop: the crop (adfa.data.images.CROPS) the protocol scores: cut from GT of the raw RobotCar size
+              before anything else, and the crop a model's inputs must have been cut to, if any.
     min_points: frames with fewer scale pixels are skipped (and counted); at least 1.
     exclude_timestamps: frames the reference code leaves out.
     """
@@ -52,7 +52,7 @@ class Protocol:
     clamp_before_scaling: bool = False
     cap_after_scaling: bool = False
     resize: str = "bilinear-disparity"
-    raw_crop: tuple[int, int, int, int] | None = None
+    raw_crop: str | None = None
     min_points: int = 1
     exclude_timestamps: tuple[int, ...] = ()
 
@@ -67,8 +67,8 @@ class Protocol:
         order = "clamp then scale" if self.clamp_before_scaling else "scale then clamp"
         scale_px = f"{self.gt_min:g} < gt < {self.scale_upper(cap):g}"
         evaluated = f"; evaluated gt <= {cap:g}" if self.cap_after_scaling else ""
-        crop = f"; raw RobotCar GT cropped to rows {self.raw_crop[0]}:{self.raw_crop[1]}, cols " \
-               f"{self.raw_crop[2]}:{self.raw_crop[3]}" if self.raw_crop else ""
+        box = CROPS.get(self.raw_crop)
+        crop = f"; raw RobotCar GT cropped to rows {box[0]}:{box[1]}, cols {box[2]}:{box[3]}" if box else ""
         return (f"{self.name}: scale pixels {scale_px}; {order}, clamp [{self.pred_min:g}, "
                 f"{self.clamp_upper(cap):g}]{evaluated}; resize {self.resize}{crop}")
 
@@ -83,9 +83,9 @@ PROTOCOLS: dict[str, Protocol] = {
                  exclude_timestamps=(1418757429014730,)),
         # ADDS derives from Monodepth2's evaluation: its disparity is resized bilinearly the same way.
         Protocol("adds", "ADDS (Liu et al., ICCV 2021) evaluation", gt_min=0.0, pred_min=1e-3,
-                 scale_max=math.inf, clamp_max=80.0, cap_after_scaling=True, raw_crop=(160, 800, 0, 1280)),
+                 scale_max=math.inf, clamp_max=80.0, cap_after_scaling=True, raw_crop="hood"),
         Protocol("rnw", "RNW (Wang et al., ICCV 2021) evaluation", gt_min=1e-5, pred_min=1e-5,
-                 resize="nearest", raw_crop=(160, 800, 64, 1216)),
+                 resize="nearest", raw_crop="centre"),
     )
 }
 

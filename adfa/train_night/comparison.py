@@ -38,7 +38,7 @@ def _to_uint8(images, size: tuple[int, int]) -> list[np.ndarray]:
 
 def _inputs(test: TestSet, frames: list[int], size: tuple[int, int]) -> list[np.ndarray]:
     indices = test.traverse.index(test.gt.timestamps[frames])
-    return [test.traverse.load_image(int(i), size=size) for i in indices]
+    return [test.traverse.load_image(int(i), size=size, crop=test.gt.crop) for i in indices]
 
 
 def _depths(result: RowResult, frames: list[int], size: tuple[int, int]) -> list[np.ndarray]:

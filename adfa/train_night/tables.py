@@ -19,7 +19,13 @@ GT_FILE = "gt_depths.npz"
 @dataclass
 class TestSet:
     traverse: Any  # adfa.data.Traverse
-    gt: Any  # adfa.evaluation.depth_files.GroundTruth
+    gt: Any  # adfa.evaluation.depth_files.GroundTruth, of the crop its rows' models see (`cut`)
+
+    def cut(self, crop: str | None, protocol: Any, model: str) -> TestSet:
+        """The test set with its GT cut to `crop`, the crop `model` sees (`adfa.evaluation.gt_crop`)."""
+        from adfa.evaluation.gt_crop import gt_for_crop
+
+        return TestSet(self.traverse, gt_for_crop(self.gt, crop, protocol, model))
 
 
 @dataclass
@@ -66,17 +72,18 @@ def open_day_twin(name: str, profile: str):
 def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, caps: list[float],
                  batch_size: int = 8, device: str = "cpu", predictor: Any = None) -> RowResult:
     """Predict the GT frames of the test traverse with the run's depth predictor (`adfa.model.load_predictor`,
-    unless the caller holds it already as `predictor`) and score them."""
+    unless the caller holds it already as `predictor`), cut to its crop, and score them."""
     from adfa.evaluation.evaluate import evaluate_depths
     from adfa.evaluation.report import result_row
     from adfa.model import load_predictor
-    from adfa.predict import predict_traverse
+    from adfa.predict import input_crop, predict_traverse
 
     run = RunDir(run_dir)
     info = run.info()
     latest = run.require_checkpoint()
     if predictor is None:
         predictor = load_predictor(run.path, device)
+    test = test.cut(input_crop(predictor), protocol, f"{name} ({run.path})")
     depths = predict_traverse(predictor, test.traverse, test.gt.timestamps, batch_size)
     evaluation = evaluate_depths(test.gt.depth, depths, protocol, caps, test.gt.timestamps,
                                  f"{name} ({run.path}) vs {test.gt.path}")

@@ -1,5 +1,5 @@
-"""What an adversarial training run reads: the day model, and the unpaired day and night image sets at the
-day model's input size (train-night and train-cyclegan)."""
+"""What an adversarial training run reads: the day model, and the unpaired day and night image sets cut to the
+day model's crop and resized to its input size (train-night and train-cyclegan)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from adfa.cli_tools import UserError
+from adfa.data.images import crop_box
 from adfa.runs import RunDir
 
 DAY_KINDS = ("day-depth", "monodepth2")  # adfa train-day, adfa import-monodepth2
@@ -22,6 +23,11 @@ class Sources:
     inputs: dict[str, Any]  # what run.json keeps as the run's inputs: day_model, day, night
     preprocessing: dict[str, Any]  # the day model's (run.json "preprocessing"), which the adapted run keeps
     problems: list[Any]  # adfa.data.bad_input.Problems of the day and night traverses (what --skip-bad left out)
+
+    @property
+    def crop(self) -> str | None:
+        """The day model's crop, which both image sets are cut to (None: whole frames)."""
+        return self.day_images.crop
 
 
 def add_source_arguments(parser, day_model_help: str = "a day-depth run (adfa train-day, import-monodepth2)") -> None:
@@ -39,9 +45,11 @@ def open_sources(day_model: str | Path, day: str, night: str, profile: str, devi
                  **options: bool) -> Sources:
     """The day run (a "day-depth" or "monodepth2" run) and both traverses (names of the `profile` night town, or
     folders), opened with the `Traverse` keywords `options` (`adfa.data.bad_input.frame_options`). Traverses
-    whose images differ in size from each other are both resized to the day model's input size, with a warning."""
+    whose images differ in size from each other are both resized to the day model's input size, with a warning.
+    Both are cut to the day model's crop first (a traverse it cannot apply to is refused)."""
     from adfa.data import ImageDataset, Traverse, resolve_traverse
     from adfa.model import load_predictor
+    from adfa.predict import input_crop
 
     day_info = RunDir(day_model).info()
     kind = day_info["kind"]
@@ -49,14 +57,16 @@ def open_sources(day_model: str | Path, day: str, night: str, profile: str, devi
         raise UserError(f"{day_model}: --day-model must be a 'day-depth' or 'monodepth2' run (adfa train-day, "
                         f"adfa import-monodepth2), not {kind!r}")
     predictor = load_predictor(day_model, device)
-    size = tuple(predictor.input_size)
+    size, crop = tuple(predictor.input_size), input_crop(predictor)
     day_traverse = Traverse(resolve_traverse(day, profile), **options)
     night_traverse = Traverse(resolve_traverse(night, profile), **options)
+    for traverse in (day_traverse, night_traverse):
+        crop_box(crop, *traverse.image_size, f"{traverse.path} (read with the crop of --day-model {day_model})")
     if day_traverse.image_size != night_traverse.image_size:
         print(f"warning: day images ({day_traverse.path}) are {'x'.join(map(str, day_traverse.image_size))}, night "
               f"images ({night_traverse.path}) {'x'.join(map(str, night_traverse.image_size))}; both are resized "
               f"to the day model's input size {size[0]}x{size[1]}", file=sys.stderr)
     inputs = {"day_model": str(Path(day_model).resolve()), "day": str(day_traverse.path.resolve()),
               "night": str(night_traverse.path.resolve())}
-    return Sources(predictor, ImageDataset([day_traverse], size), ImageDataset([night_traverse], size), inputs,
-                   day_info["preprocessing"], [day_traverse.problems, night_traverse.problems])
+    return Sources(predictor, ImageDataset([day_traverse], size, crop), ImageDataset([night_traverse], size, crop),
+                   inputs, day_info["preprocessing"], [day_traverse.problems, night_traverse.problems])

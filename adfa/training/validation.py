@@ -3,8 +3,9 @@
 Every `every` steps a trainer scores its current networks on the GT frames of a held-out traverse (train-day on
 day-test, train-night on night-test) with the Monodepth2 protocol at one cap (per-image median scaling), and
 logs `val_abs_rel`, `val_rmse` and `val_a1` with the step and the number of samples seen. The images are read
-once, at the network's input size; the networks are put in eval mode for the pass and every submodule's mode
-is restored after it (F_n keeps BatchNorm in eval mode while it trains, adfa.train_night.config).
+once, cut to the model's crop and resized to the network's input size, and the GT is cut to the same crop; the
+networks are put in eval mode for the pass and every submodule's mode is restored after it (F_n keeps BatchNorm
+in eval mode while it trains, adfa.train_night.config).
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ from torch import nn
 
 from adfa.cli_tools import UserError
 from adfa.data.sampling import spread_indices
+from adfa.evaluation.protocols import PROTOCOLS
 
 VAL_KEYS = {"abs_rel": "val_abs_rel", "rmse": "val_rmse", "a1": "val_a1"}
+PROTOCOL = PROTOCOLS["monodepth2"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,19 +46,21 @@ class ValidationSpec:
 
 
 class HeldOutDepth:
-    """The held-out frames of a ValidationSpec, loaded at `size` (H, W), and their scoring."""
+    """The held-out frames of a ValidationSpec, cut to `crop` (the model's) and loaded at `size` (H, W), and
+    their scoring."""
 
-    def __init__(self, spec: ValidationSpec, profile: str, size: tuple[int, int]):
+    def __init__(self, spec: ValidationSpec, profile: str, size: tuple[int, int], crop: str | None = None):
         from adfa.evaluation.depth_files import load_gt_depths
+        from adfa.evaluation.gt_crop import gt_for_crop
         from adfa.predict import open_traverse
 
         self.spec = spec.check()
-        gt = load_gt_depths(spec.gt_depths)
+        gt = gt_for_crop(load_gt_depths(spec.gt_depths), crop, PROTOCOL, f"the model validated on {spec.traverse}")
         keep = spread_indices(len(gt.timestamps), spec.max_frames)
         self.gt, self.timestamps = gt.depth[keep], gt.timestamps[keep]
         traverse = open_traverse(spec.traverse, profile)
         indices = traverse.index(self.timestamps)
-        self.images = np.stack([traverse.load_image(i, size=tuple(size)) for i in indices])
+        self.images = np.stack([traverse.load_image(i, size=tuple(size), crop=crop) for i in indices])
 
     @property
     def name(self) -> str:
@@ -65,7 +70,6 @@ class HeldOutDepth:
               device: str | torch.device = "cpu", batch_size: int = 16) -> dict[str, float]:
         """{val_abs_rel, val_rmse, val_a1} of G(E(I)) on the held-out frames; modes restored afterwards."""
         from adfa.evaluation.evaluate import cap_key, evaluate_depths
-        from adfa.evaluation.protocols import get_protocol
         from adfa.model import DepthPredictor
         from adfa.predict import predict_batch
 
@@ -77,7 +81,7 @@ class HeldOutDepth:
         finally:
             for module, training in modes:
                 module.training = training
-        evaluation = evaluate_depths(self.gt, pred, get_protocol("monodepth2"), [self.spec.cap], self.timestamps,
+        evaluation = evaluate_depths(self.gt, pred, PROTOCOL, [self.spec.cap], self.timestamps,
                                      f"validation on {self.spec.traverse} vs {self.spec.gt_depths}")
         metrics = evaluation.caps[cap_key(self.spec.cap)].metrics
         return {key: metrics[name] for name, key in VAL_KEYS.items()}
@@ -117,9 +121,9 @@ def add_validation_arguments(parser, example: str) -> None:
                         help="at most this many GT frames, spread over the split")
 
 
-def validation_from_args(args, profile: str, size: tuple[int, int]) -> HeldOutDepth | None:
-    """The HeldOutDepth the --val-* flags ask for, loaded at `size`, or None without --val-gt."""
+def validation_from_args(args, profile: str, size: tuple[int, int], crop: str | None) -> HeldOutDepth | None:
+    """The HeldOutDepth the --val-* flags ask for, cut to `crop` and loaded at `size`, or None without --val-gt."""
     if not args.val_gt:
         return None
     spec = ValidationSpec(args.val_traverse, args.val_gt, args.val_every, args.val_frames)
-    return HeldOutDepth(spec, profile, size)
+    return HeldOutDepth(spec, profile, size, crop)

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> None:
     if height % 4 or width % 4:
         raise UserError(f"{args.day_model}: input size {height}x{width}; the CycleGAN generator needs multiples of 4")
     run_dir = RunDir(args.out)
-    held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size)
+    held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size, sources.crop)
     validation = None if held_out is None else FrozenDecoderValidation(held_out, sources.day_predictor)
     train_cyclegan(run_dir, sources.day_images, sources.night_images, config, sources.inputs,
                    sources.preprocessing, args.profile, seed=args.seed, resume=args.resume, device=args.device,

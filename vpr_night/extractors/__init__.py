@@ -1,8 +1,9 @@
 """Descriptor extractors, found by name (hloc's way): `vpr_night.extractors.<name>.Extractor`.
 
 An extractor maps images (B, 3, H, W) in [0, 1] of one domain ("day" references or "night" queries) to
-descriptors (B, D); `weights` says where its weights came from (every table and legend shows it) and
-`fingerprint()` identifies them for the descriptor cache.
+descriptors (B, D); `weights` says where its weights came from (every table and legend shows it),
+`fingerprint()` identifies them for the descriptor cache and `crop` is the crop preset its model was trained on
+(frames are cut to it before they are resized; None: whole frames).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class BaseExtractor:
     """
 
     weights: str = ""
+    crop: str | None = None
 
     def __init__(self, conf: dict[str, Any], ctx: Context):
         from adfa.precision import bf16_supported

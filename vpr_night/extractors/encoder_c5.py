@@ -6,7 +6,7 @@ Descriptor size 512 (H/32) (W/32) for ResNet18: 65,536 at 256x512 (the paper's 5
 L2-normalised.
 
 F_n comes from a night-encoder run (`--night-model`), F_d from a day-depth run (`--day-model`, defaulting to
-the day model the night run was trained from).
+the day model the night run was trained from); frames are cut to the runs' crop (one crop for both) first.
 """
 
 from __future__ import annotations
@@ -48,6 +48,11 @@ class Extractor(BaseExtractor):
                 raise UserError(f"{conf['method']} needs F_d: pass --day-model RUN (an `adfa train-day` run)")
             runs["day"] = Path(day)
             RunDir(day).require_kind(flag, DAY_KINDS)
+        crops = {which: RunDir(run).crop() for which, run in runs.items()}
+        if len(set(crops.values())) > 1:
+            raise UserError(f"{conf['method']}: F_d ({runs['day']}) sees the crop {crops['day']}, F_n "
+                            f"({runs['night']}) the crop {crops['night']}; pass a --day-model of F_n's crop")
+        self.crop = next(iter(crops.values()))
         self.encoders = {which: load_predictor(run, ctx.device).encoder.eval() for which, run in runs.items()}
         self.ids = {which: _run_id(run) for which, run in runs.items()}
         self.weights = ", ".join(f"{'F_n' if w == 'night' else 'F_d'} from {runs[w]}" for w in sorted(runs))

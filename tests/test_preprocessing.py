@@ -11,7 +11,7 @@ from data_fixtures import write_traverse
 from depth_fixtures import make_day_run, make_night_run
 
 from adfa.cli_tools import UserError
-from adfa.commands import eval_depth, predict, train_night
+from adfa.commands import compare, eval_depth, predict, train_night
 from adfa.data import Traverse
 from adfa.data.ground_truth import export_gt
 from adfa.data.images import CROPS, crop_box
@@ -33,6 +33,12 @@ pytestmark = pytest.mark.usefixtures("one_thread")
 
 SIZE = (48, 64)  # a full 4:3 frame at 1/20 of RobotCar's 960x1280
 CENTRE = (slice(8, 40), slice(3, 61))  # the centre crop (rows 160:800, cols 64:1216 of 960x1280) of SIZE
+
+
+def scored_in_crop(gt_path) -> int:
+    """The pixels of a whole-frame GT file that the Monodepth2 protocol scores at 40 m inside the centre crop."""
+    inside = np.load(gt_path)["depth"][:, CENTRE[0], CENTRE[1]]
+    return int(((inside > 1e-3) & (inside < 40)).sum())
 
 
 def parse(module, *argv):
@@ -82,6 +88,10 @@ def test_predict_writes_depth_of_the_crop_and_records_the_preprocessing(data, tm
     predict.run(parse(predict, "--model", data["centre_run"], "--traverse", data["frames"], "--out", out))
     assert np.load(out / f"{data['stamps'][0]}.npy").shape == (32, 58)  # the crop at the frame's resolution
     assert read_json(out / "predict.json")["preprocessing"]["crop"] == "centre"
+    images = tmp_path / "images"
+    predict.run(parse(predict, "--model", data["centre_run"], "--images", data["frames"] / "stereo" / "left",
+                      "--out", images))
+    assert np.allclose(np.load(images / f"{data['stamps'][0]}.npy"), np.load(out / f"{data['stamps'][0]}.npy"))
     # eval-depth of that folder cuts the GT to the crop the folder records, as it does for the model
     scored = {}
     for name, source in (("folder", ("--pred-depths", out)), ("model", ("--model", data["centre_run"]))):
@@ -93,16 +103,30 @@ def test_predict_writes_depth_of_the_crop_and_records_the_preprocessing(data, tm
 
 def test_eval_depth_scores_a_cropped_model_on_the_same_crop_of_the_gt(data, tmp_path):
     gt = np.load(data["gt"])["depth"]
-    inside = gt[:, CENTRE[0], CENTRE[1]]
-    assert ((gt > 1e-3) & (gt < 40)).sum() > ((inside > 1e-3) & (inside < 40)).sum()  # the crop leaves GT out
+    assert ((gt > 1e-3) & (gt < 40)).sum() > scored_in_crop(data["gt"])  # the crop leaves GT out
     eval_depth.run(parse(eval_depth, "--model", data["centre_run"], "--traverse", data["frames"], "--gt-depths",
                          data["gt"], "--max-depth", 40, "--json", tmp_path / "e.json"))
     counts = read_json(tmp_path / "e.json")["counts"]
-    assert counts["per_cap"]["40"]["pixels"] == ((inside > 1e-3) & (inside < 40)).sum()
+    assert counts["per_cap"]["40"]["pixels"] == scored_in_crop(data["gt"])
     export_gt(Traverse(data["frames"]), tmp_path / "centre.npz", crop="centre", progress=False)  # GT of the crop
     eval_depth.run(parse(eval_depth, "--model", data["centre_run"], "--traverse", data["frames"], "--gt-depths",
                          tmp_path / "centre.npz", "--max-depth", 40, "--json", tmp_path / "c.json"))
     assert read_json(tmp_path / "c.json")["results"] == read_json(tmp_path / "e.json")["results"]
+
+
+def test_compare_scores_its_rows_on_their_crop_and_refuses_rows_of_different_crops(data, tmp_path):
+    test = ("--test", data["frames"], "--gt-depths", data["gt"], "--max-depth", 40, "--figure-frames", 2,
+            "--failure-frames", 1)
+    compare.run(parse(compare, "--md2-day", data["centre_run"], *test, "--out", tmp_path / "t"))
+    eval_depth.run(parse(eval_depth, "--model", data["centre_run"], "--traverse", data["frames"], "--gt-depths",
+                         data["gt"], "--max-depth", 40, "--json", tmp_path / "e.json"))
+    row = read_json(tmp_path / "t" / "table1.json")["rows"][0]
+    assert row["results"] == read_json(tmp_path / "e.json")["results"]
+    assert row["counts"]["per_cap"]["40"]["pixels"] == scored_in_crop(data["gt"])
+    with pytest.raises(UserError, match=r"the rows' runs see different crops \(.*day-centre: centre, .*day-whole: "
+                                        r"none\)"):
+        compare.run(parse(compare, "--md2-day", data["centre_run"], "--md2-night", data["whole_run"], *test,
+                          "--out", tmp_path / "t2"))
 
 
 def test_gt_or_protocol_the_models_crop_cannot_apply_to_is_refused(data):

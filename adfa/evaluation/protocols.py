@@ -15,8 +15,10 @@ rnw         RNW (Wang et al. 2021): raw 960x1280 RobotCar GT centre-cropped to 6
             cols 64:1216), predictions resized nearest, pixels 1e-5 < gt < cap, median scaling, then
             clamped to [1e-5, cap].
 
-A crop applies only to GT at the raw RobotCar resolution; GT of any other size (the night town's, or
-RobotCar GT exported at the network's field of view) is taken to cover the image the network saw.
+A crop (a preset of `adfa.data.images.CROPS`) applies only to GT at the raw RobotCar resolution; GT of any other
+size (the night town's, or RobotCar GT exported at the network's field of view) is taken to cover the image the
+network saw. A model trained on a crop is scored on that crop, and not under a protocol of another one
+(`adfa.evaluation.gt_crop`).
 """
 
 from __future__ import annotations

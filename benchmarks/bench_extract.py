@@ -1,6 +1,6 @@
 """Descriptor extraction throughput of the place-recognition methods, against the machine's peak and a peer.
 
-Each method runs through its registry extractor (`vpr_night.confs` -> `vpr_night.extractors`): the real
+Each method runs through its registry extractor (`vpr_night.methods` -> `vpr_night.extractors`): the real
 `features()` and `BaseExtractor.__call__` (inference mode, flatten, L2 normalisation), on random images in
 [0, 1] with random weights; nothing is downloaded. obj-c5 and sem-c5 are built by their own constructors
 (random init without a weights file); ours-c5, md2-c5 (ResNet18 from adfa.nets) and nv, nv-c5 (VGG16 +
@@ -39,8 +39,8 @@ import torch.nn.functional as F
 
 from adfa.cli_tools import add_size_flag
 from benchmarks.peak import describe, peaks
-from vpr_night.confs import DEFAULT_METHODS, method_conf
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
+from vpr_night.methods import DEFAULT_METHODS, method_conf
 
 VARIANTS = ("fp32", "bf16", "peer")
 DOMAIN = "night"    # query images: F_n for ours-c5; every method costs the same for either domain

@@ -50,7 +50,7 @@ def measure(store_path: str, n: int, kind: str, out: str, queries: np.ndarray, t
 
     import faiss
 
-    from vpr_night.index import IndexParams, read_index, search
+    from vpr_night.faiss_index import IndexParams, read_index, search
     from vpr_night.shards import build_sharded
 
     faiss.omp_set_num_threads(threads)

@@ -9,7 +9,7 @@ from adfa.data import Traverse
 from adfa.data.bad_input import skip_summary
 from adfa.data.images import adjust_intrinsics, crop_box, demosaic
 from adfa.data.poses import interpolate_poses, se3_matrices
-from adfa.se3 import build_se3_transform
+from adfa.robotcar_se3 import build_se3_transform
 
 
 def test_rgb_frames_and_timestamps(tmp_path):

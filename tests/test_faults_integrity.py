@@ -12,10 +12,10 @@ from adfa.fileio import file_sha256, load_checkpoint, read_json, save_checkpoint
 from adfa.model import load_predictor
 from adfa.runs import RunDir
 from adfa.weights import verify_manifest, write_manifest
-from vpr_night.confs import make_extractor
 from vpr_night.extractors import Context
-from vpr_night.index import IndexParams, build_index, save_index
-from vpr_night.indexing import build_method_index, open_method_index
+from vpr_night.faiss_index import IndexParams, build_index, save_index
+from vpr_night.index_folder import build_method_index, open_method_index
+from vpr_night.methods import make_extractor
 from vpr_night.store import compute_cached, load_descriptors
 
 PATTERN = torch.full((64,), 1234.5)

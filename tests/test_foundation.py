@@ -11,7 +11,7 @@ import pytest
 from adfa.cli_tools import UserError
 from adfa.config import config_from_dict, config_to_dict, override, select_profile
 from adfa.fileio import atomic_path, load_checkpoint, save_checkpoint, write_json
-from adfa.se3 import build_se3_transform, se3_to_xyzrpy
+from adfa.robotcar_se3 import build_se3_transform, se3_to_xyzrpy
 
 
 @dataclasses.dataclass(frozen=True)

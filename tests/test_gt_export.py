@@ -9,7 +9,7 @@ from adfa.cli_tools import UserError
 from adfa.data import Traverse, write_split
 from adfa.data.ground_truth import export_gt
 from adfa.data.laser import Visibility, project_depth, read_scan
-from adfa.se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS
+from adfa.robotcar_se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS
 from adfa.town.lidar import simulate_traverse
 
 SIZE = (128, 256)

@@ -8,7 +8,7 @@ from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
 from adfa.data.laser import read_scan
 from adfa.data.timestamps import read_timestamps
-from adfa.se3 import LMS_FRONT_EXTRINSICS, build_se3_transform
+from adfa.robotcar_se3 import LMS_FRONT_EXTRINSICS, build_se3_transform
 from adfa.town import lidar
 
 

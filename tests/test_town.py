@@ -9,7 +9,7 @@ import pytest
 
 from adfa.cli_tools import UserError
 from adfa.locks import LOCK_NAME
-from adfa.se3 import build_se3_transform
+from adfa.robotcar_se3 import build_se3_transform
 from adfa.town import SEMANTIC_CLASSES, TRAVERSE_NAMES, load_scene, make_town
 from adfa.town.camera import UTM_ORIGIN, ins_pose_ned, intrinsics
 from adfa.town.lighting import sky_for
@@ -197,8 +197,8 @@ def test_day_images_carry_texture_below_the_horizon(town):
 
 def test_oncoming_cars_moved_into_place_match_cars_built_there():
     from adfa.town.cars import car_solids
-    from adfa.town.geometry import Geometry
     from adfa.town.scene import build_scene
+    from adfa.town.solids import Geometry
 
     scene = build_scene(PROFILES["tiny"], 0, "night-test")
     on = scene.oncoming

@@ -130,7 +130,7 @@ def test_day_and_night_name_the_vpr_traverses(tmp_path):
 
 def test_a_query_with_another_model_than_the_index_is_refused():
     from adfa.cli_tools import UserError
-    from vpr_night.indexing import check_compatible, check_dimensions
+    from vpr_night.index_folder import check_compatible, check_dimensions
 
     pre = {"size": [64, 64], "normalize": "l2", "conf": {"method": "obj-c5"}}
     index_info = {"method": "obj-c5", "dim": 8192, "weights": "torchvision file a.pth",

@@ -11,9 +11,9 @@ from vpr_fixtures import synthetic_frames
 from adfa.cli_tools import UserError
 from baselines.netvlad import load_patchnetvlad
 from baselines.netvlad_train import PROFILES, mine_triplets, train_netvlad, triplet_loss
-from vpr_night.confs import confs, make_extractor, method_conf
 from vpr_night.describe import describe
 from vpr_night.extractors import Context
+from vpr_night.methods import confs, make_extractor, method_conf
 
 torch.set_num_threads(1)
 

@@ -15,7 +15,15 @@ import pytest
 import vpr_night.shards as shards
 from adfa.cli_tools import UserError
 from vpr_night.exact import exact_search
-from vpr_night.index import IndexParams, build_index, read_index, save_index, search, set_search_params, train_index
+from vpr_night.faiss_index import (
+    IndexParams,
+    build_index,
+    read_index,
+    save_index,
+    search,
+    set_search_params,
+    train_index,
+)
 from vpr_night.index_spec import resolve
 
 
@@ -128,7 +136,7 @@ import os, signal, sys, warnings
 from pathlib import Path
 import numpy as np
 import vpr_night.shards as shards
-from vpr_night.index import IndexParams
+from vpr_night.faiss_index import IndexParams
 
 warnings.simplefilter("ignore")
 added, add_rows = [], shards.add_rows

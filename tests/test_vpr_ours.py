@@ -8,8 +8,8 @@ import torch
 from adfa.cli_tools import UserError
 from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
-from vpr_night.confs import make_extractor
 from vpr_night.extractors import Context
+from vpr_night.methods import make_extractor
 
 torch.set_num_threads(1)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from adfa.cli_tools import UserError
 from adfa.fileio import read_json, write_json
-from vpr_night.index import add_rows, index_info, save_index, train_index
+from vpr_night.faiss_index import add_rows, index_info, save_index, train_index
 from vpr_night.index_spec import IndexParams, Resolved
 
 SHARD_BYTES = 1 << 30

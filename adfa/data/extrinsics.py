@@ -1,4 +1,4 @@
-"""Sensor extrinsics: the SDK's `extrinsics/<sensor>.txt` files, or the RobotCar values in `adfa.se3`.
+"""Sensor extrinsics: the SDK's `extrinsics/<sensor>.txt` files, or the RobotCar values in `adfa.robotcar_se3`.
 
 Each file's first line is "x y z roll pitch yaw", the sensor's pose in the vehicle (stereo camera) frame.
 """
@@ -11,7 +11,7 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.fileio import read_text
-from adfa.se3 import INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS, build_se3_transform
+from adfa.robotcar_se3 import INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS, build_se3_transform
 
 DEFAULTS = {"stereo": STEREO_EXTRINSICS, "lms_front": LMS_FRONT_EXTRINSICS, "ins": INS_EXTRINSICS}
 

@@ -19,7 +19,7 @@ from adfa.data.images import crop_box
 from adfa.data.traverse import Traverse
 from adfa.fileio import atomic_path, read_json, sweep_temporaries, write_json
 from adfa.locks import locked
-from adfa.se3 import G_CAMERA_IMAGE
+from adfa.robotcar_se3 import G_CAMERA_IMAGE
 
 GT_SOURCES = ("depth", "lidar")
 

@@ -60,14 +60,14 @@ def static_laser_copy(town: Path, name: str, scratch: Path) -> Path:
 def static_pixels(scene, traverse, i: int, depth: np.ndarray) -> np.ndarray:
     """(H, W) True where no oncoming car is in front of (or at) the rendered surface of frame i; rays are cast
     only inside the image box of the cars' vertices (all of the image when a car reaches behind the camera)."""
-    from adfa.town import geometry as geo
+    from adfa.town import solids
 
     stamp = int(traverse.timestamps[i])
     moving = scene.moving_solids(stamp)
     static = np.ones(depth.shape, dtype=bool)
     if not moving:
         return static
-    cars = geo.Geometry(moving)
+    cars = solids.Geometry(moving)
     h, w = depth.shape
     k = traverse.intrinsics()
     pose = scene.camera_pose(stamp)

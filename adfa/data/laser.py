@@ -31,7 +31,7 @@ from adfa.data.layout import LASER, frame_file, timestamps_file
 from adfa.data.poses import interpolate_poses
 from adfa.data.timestamps import read_timestamps
 from adfa.data.traverse import Traverse
-from adfa.se3 import G_CAMERA_IMAGE
+from adfa.robotcar_se3 import G_CAMERA_IMAGE
 
 
 def read_scan(path: Path) -> np.ndarray:

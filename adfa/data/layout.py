@@ -21,7 +21,7 @@ import numpy as np
 
 from adfa.data.timestamps import write_timestamps
 from adfa.fileio import atomic_path, write_bytes, write_json, write_text
-from adfa.se3 import se3_to_xyzrpy
+from adfa.robotcar_se3 import se3_to_xyzrpy
 from adfa.utm import utm_to_latlon
 
 INS_COLUMNS = ("timestamp", "ins_status", "latitude", "longitude", "altitude", "northing", "easting", "down",

@@ -28,7 +28,7 @@ from adfa.data.poses import POSE_TABLES, chain_vo, ins_poses, interpolate_poses
 from adfa.data.timestamps import read_timestamps
 from adfa.fileio import read_json
 from adfa.paths import camera_models_dir
-from adfa.se3 import G_CAMERA_IMAGE
+from adfa.robotcar_se3 import G_CAMERA_IMAGE
 
 DEFAULT_INS_TOLERANCE_US = 1_000_000  # RobotCar's INS runs at 50 Hz; a longer gap means lost coverage
 ROBOTCAR_SIZE = (960, 1280)

@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from adfa.town import geometry as geo
 from adfa.town import materials as mt
+from adfa.town import solids
 from adfa.town.classes import SEMANTIC_CLASSES as C
 from adfa.town.layout import Town
 
@@ -19,7 +19,7 @@ HEADLIGHT_EXPONENT = 18.0        # beam falloff cos^p
 HEADLIGHT_HEIGHT = 0.68
 
 
-def car_solids(centre, heading, length, width, paint, lit) -> list[geo.SolidBatch]:
+def car_solids(centre, heading, length, width, paint, lit) -> list[solids.SolidBatch]:
     """Body, cabin, wheels, head- and tail-lights of cars (arrays of P); `heading` radians from +x."""
     centre = np.asarray(centre, np.float64).reshape(-1, 2)
     n = len(centre)
@@ -32,9 +32,9 @@ def car_solids(centre, heading, length, width, paint, lit) -> list[geo.SolidBatc
     paint_a = np.concatenate([paint, seed[:, None]], axis=1)
     cls = C["car"]
     out = [
-        geo.prisms(geo.rectangles(centre, length / 2, width / 2, h), 0.28, 0.95, mt.CAR, cls, paint_a,
+        solids.prisms(solids.rectangles(centre, length / 2, width / 2, h), 0.28, 0.95, mt.CAR, cls, paint_a,
                    (0.0, 0.0, 0.0, 0.0)),
-        geo.prisms(geo.rectangles(centre - fwd * (0.08 * length)[:, None], 0.3 * length, width / 2 - 0.09, h),
+        solids.prisms(solids.rectangles(centre - fwd * (0.08 * length)[:, None], 0.3 * length, width / 2 - 0.09, h),
                    0.95, 1.42, mt.CAR, cls, paint_a, (1.0, 0.0, 0.0, 0.0)),
     ]
     wheel_c, wheel_h = [], []
@@ -42,7 +42,7 @@ def car_solids(centre, heading, length, width, paint, lit) -> list[geo.SolidBatc
         for s in (-1, 1):
             wheel_c.append(centre + fwd * (f * length)[:, None] + side * (s * (width / 2 - 0.12))[:, None])
             wheel_h.append(h)
-    out.append(geo.prisms(geo.rectangles(np.concatenate(wheel_c), 0.31, 0.11, np.concatenate(wheel_h)), 0.0, 0.62,
+    out.append(solids.prisms(solids.rectangles(np.concatenate(wheel_c), 0.31, 0.11, np.concatenate(wheel_h)), 0.0, 0.62,
                           mt.PLAIN, cls, (0.02, 0.02, 0.02, 0.1)))
     lit = np.asarray(lit, np.float64).reshape(n)
     for end, rgb, day in ((1.0, HEADLIGHT * 1.5, (0.8, 0.8, 0.75, 0.0)), (-1.0, np.array([0.08, 0.003, 0.001]),
@@ -53,12 +53,12 @@ def car_solids(centre, heading, length, width, paint, lit) -> list[geo.SolidBatc
             lh.append(h)
             lb.append(np.concatenate([np.broadcast_to(rgb, (n, 3)), lit[:, None]], axis=1))
         z0, z1 = HEADLIGHT_HEIGHT - 0.06, HEADLIGHT_HEIGHT + 0.06
-        out.append(geo.prisms(geo.rectangles(np.concatenate(lc), 0.03, 0.14, np.concatenate(lh)), z0, z1,
+        out.append(solids.prisms(solids.rectangles(np.concatenate(lc), 0.03, 0.14, np.concatenate(lh)), z0, z1,
                               mt.EMITTER, cls, day, np.concatenate(lb)))
     return out
 
 
-def parked_cars(town: Town, rng: np.random.Generator, occupancy: float = 0.55) -> list[geo.SolidBatch]:
+def parked_cars(town: Town, rng: np.random.Generator, occupancy: float = 0.55) -> list[solids.SolidBatch]:
     """Cars along every parking strip, placed at random: another rng gives other cars."""
     centre, heading, length = [], [], []
     for street in town.streets[0] + town.streets[1]:
@@ -121,13 +121,13 @@ class Oncoming:
         heading_from_x = np.pi / 2 - yaw + np.pi     # driving against the route
         return centre, heading_from_x, near
 
-    def solids(self, trajectory, t: float, lit: bool) -> list[geo.SolidBatch]:
+    def solids(self, trajectory, t: float, lit: bool) -> list[solids.SolidBatch]:
         """The cars present at time t: each car's solids, built once about the origin, moved into place."""
         centre, heading, idx = self.states(trajectory, t)
-        return [geo.moved(batch, c, h) for k, c, h in zip(idx, centre, heading, strict=True)
+        return [solids.moved(batch, c, h) for k, c, h in zip(idx, centre, heading, strict=True)
                 for batch in self._local(int(k), lit)]
 
-    def _local(self, k: int, lit: bool) -> list[geo.SolidBatch]:
+    def _local(self, k: int, lit: bool) -> list[solids.SolidBatch]:
         key = (k, lit)
         if key not in self._cache:
             self._cache[key] = car_solids(np.zeros((1, 2)), 0.0, self.length[k:k + 1], 1.8, self.paint[k:k + 1],

@@ -1,7 +1,7 @@
 """The static night town from a seed: a street grid, blocks of buildings, pavements, lamps, trees, signs, poles.
 
 Streets run east-west or north-south between blocks; UK-style left-hand traffic with two driving lanes, kerbside
-parking strips on some streets, pavements with kerbs. Every object is a convex solid (geometry.py).
+parking strips on some streets, pavements with kerbs. Every object is a convex solid (solids.py).
 A street's local frame: `along` its direction (+x or +y), `across` to its left (so +y or -x).
 """
 
@@ -11,8 +11,8 @@ import dataclasses
 
 import numpy as np
 
-from adfa.town import geometry as geo
 from adfa.town import materials as mt
+from adfa.town import solids
 from adfa.town.classes import SEMANTIC_CLASSES as C
 from adfa.town.profiles import TownConfig
 
@@ -52,7 +52,7 @@ class Street:
 
 @dataclasses.dataclass
 class Town:
-    geometry: geo.Geometry
+    geometry: solids.Geometry
     streets: tuple[list[Street], list[Street]]  # (east-west streets by y, north-south streets by x)
     extent: tuple[float, float, float, float]   # x0, y0, x1, y1 of the blocks
     lamps: np.ndarray          # (L, 3) light positions
@@ -85,7 +85,7 @@ class _Builder:
 
     def __init__(self, rng: np.random.Generator):
         self.rng = rng
-        self.batches: list[geo.SolidBatch] = []
+        self.batches: list[solids.SolidBatch] = []
         self.lamps: list[np.ndarray] = []
         self.lamp_colour: list[np.ndarray] = []
         self.footprints: list[tuple[float, float, float, float]] = []
@@ -147,7 +147,7 @@ def generate_town(config: TownConfig, seed: int) -> Town:
 
     # crossings[axis] = road spans met by a street of that axis: EW streets cross NS roads (x spans) and v.v.
     crossings = ([span(s) for s in ns_streets], [span(s) for s in ew_streets])
-    town = Town(geo.Geometry([]), (ew_streets, ns_streets), extent, np.zeros((0, 3)), np.zeros((0, 3)),
+    town = Town(solids.Geometry([]), (ew_streets, ns_streets), extent, np.zeros((0, 3)), np.zeros((0, 3)),
                 np.zeros((0, 4)), crossings)
     b = _Builder(rng)
     _ground(b, extent)
@@ -157,7 +157,7 @@ def generate_town(config: TownConfig, seed: int) -> Town:
         _street_furniture(b, town, street)
     _lamp_solids(b)
     _backdrop(b, extent)
-    town.geometry = geo.Geometry(b.batches)
+    town.geometry = solids.Geometry(b.batches)
     town.lamps = np.array(b.lamps).reshape(-1, 3)
     town.lamp_colour = np.array(b.lamp_colour).reshape(-1, 3)
     town.footprints = np.array(b.footprints).reshape(-1, 4)
@@ -167,7 +167,7 @@ def generate_town(config: TownConfig, seed: int) -> Town:
 def _ground(b: _Builder, extent):
     x0, y0, x1, y1 = extent
     m = 400.0
-    b.batches.append(geo.boxes([x0 - m], [y0 - m], [x1 + m], [y1 + m], -1.0, -0.02, mt.GROUND, C["road"],
+    b.batches.append(solids.boxes([x0 - m], [y0 - m], [x1 + m], [y1 + m], -1.0, -0.02, mt.GROUND, C["road"],
                                a=(0.10, 0, 0, *b.seed())))
 
 
@@ -188,7 +188,7 @@ def _roads(b: _Builder, town: Town):
             o = street.point(s0, 0.0)
             d = (1.0, 0.0) if street.axis == 0 else (0.0, 1.0)
             frames.append((o[0], o[1], *d))
-    b.batches.append(geo.prisms(np.array(polys), -0.3, 0.0, mt.ROAD, C["road"], np.array(a), np.array(bp),
+    b.batches.append(solids.prisms(np.array(polys), -0.3, 0.0, mt.ROAD, C["road"], np.array(a), np.array(bp),
                                 np.array(frames)))
     xs = town.crossings[0]
     ys = town.crossings[1]
@@ -201,7 +201,7 @@ def _roads(b: _Builder, town: Town):
             jy1.append(y_span[1])
     n = len(jx0)
     a = np.stack([b.rng.uniform(0.8, 1.2, n), np.zeros(n), np.zeros(n), b.seed(n)], axis=1)
-    b.batches.append(geo.boxes(jx0, jy0, jx1, jy1, -0.3, 0.0, mt.ROAD, C["road"], a, (0.0, 0.0, 0.0, 0.0)))
+    b.batches.append(solids.boxes(jx0, jy0, jx1, jy1, -0.3, 0.0, mt.ROAD, C["road"], a, (0.0, 0.0, 0.0, 0.0)))
 
 
 def _ccw(poly: np.ndarray) -> np.ndarray:
@@ -225,7 +225,7 @@ def _blocks(b: _Builder, town: Town, x_blocks, y_blocks):
     pave = np.array(pave)
     n = len(pave)
     a = np.stack([b.rng.uniform(0.85, 1.15, n), np.zeros(n), np.zeros(n), b.seed(n)], axis=1)
-    b.batches.append(geo.boxes(pave[:, 0], pave[:, 1], pave[:, 2], pave[:, 3], -0.3, CURB_HEIGHT, mt.PAVEMENT,
+    b.batches.append(solids.boxes(pave[:, 0], pave[:, 1], pave[:, 2], pave[:, 3], -0.3, CURB_HEIGHT, mt.PAVEMENT,
                                C["sidewalk"], a))
 
 
@@ -277,7 +277,7 @@ def _lots(b: _Builder, rect):
     a = np.concatenate([np.clip(colour, 0.02, 0.9), b.seed(n)[:, None]], axis=1)
     bparams = np.stack([floor_h, rng.uniform(2.2, 3.4, n), (rng.random(n) < 0.45).astype(float),
                         rng.integers(0, 4, n).astype(float)], axis=1)
-    b.batches.append(geo.boxes(boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3], 0.0, height, mt.FACADE,
+    b.batches.append(solids.boxes(boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3], 0.0, height, mt.FACADE,
                                C["building"], a, bparams))
     b.footprints.extend(map(tuple, boxes))
     # Varied silhouettes: a recessed upper volume on some buildings.
@@ -289,7 +289,7 @@ def _lots(b: _Builder, rect):
         extra = rng.integers(1, 4, tall.sum()) * floor_h[tall]
         b2 = bparams[tall].copy()
         b2[:, 2] = 0.0
-        b.batches.append(geo.boxes(ix[:, 0], ix[:, 1], ix[:, 2], ix[:, 3], 0.0, height[tall] + extra, mt.FACADE,
+        b.batches.append(solids.boxes(ix[:, 0], ix[:, 1], ix[:, 2], ix[:, 3], 0.0, height[tall] + extra, mt.FACADE,
                                    C["building"], a[tall], b2))
     for gx0, gy0, gx1, gy1 in gaps:
         _trees(b, np.array([[(gx0 + gx1) / 2, (gy0 + gy1) / 2]]))
@@ -300,12 +300,12 @@ def _trees(b: _Builder, xy: np.ndarray):
     trunk_h = rng.uniform(2.2, 3.2, n)
     r_trunk = rng.uniform(0.14, 0.24, n)
     bark = np.array([0.10, 0.07, 0.05]) * rng.uniform(0.8, 1.2, (n, 1))
-    b.batches.append(geo.prisms(geo.regular_polygons(xy, r_trunk, 6, rng.uniform(0, 1, n)), 0.0, trunk_h + 0.8,
+    b.batches.append(solids.prisms(solids.regular_polygons(xy, r_trunk, 6, rng.uniform(0, 1, n)), 0.0, trunk_h + 0.8,
                                 mt.PLAIN, C["vegetation"], np.concatenate([bark, np.full((n, 1), 0.3)], 1)))
     radii = np.stack([rng.uniform(1.8, 3.0, n), rng.uniform(1.8, 3.0, n), rng.uniform(1.8, 2.8, n)], axis=1)
     centre = np.concatenate([xy, (trunk_h + radii[:, 2] * 0.85)[:, None]], axis=1)
     leaf = np.array([0.07, 0.14, 0.035]) * rng.uniform(0.7, 1.3, (n, 1)) * rng.uniform(0.85, 1.15, (n, 3))
-    b.batches.append(geo.crowns(centre, radii, mt.FOLIAGE, C["vegetation"],
+    b.batches.append(solids.crowns(centre, radii, mt.FOLIAGE, C["vegetation"],
                                 np.concatenate([leaf, b.seed(n)[:, None]], 1)))
 
 
@@ -367,11 +367,11 @@ def _lamp_solids(b: _Builder):
     p = np.array(b.lamp_parts)
     base, head, height, ang, kind = p[:, 0:2], p[:, 2:4], p[:, 4], p[:, 5], p[:, 6].astype(int)
     cls, grey = C["street-lamp"], (0.18, 0.18, 0.19, 0.2)
-    b.batches.append(geo.prisms(geo.regular_polygons(base, 0.09, 6), 0.0, height, mt.PLAIN, cls, grey))
-    b.batches.append(geo.prisms(geo.rectangles((base + head) / 2, LAMP_REACH / 2, 0.04, ang), height - 0.12,
+    b.batches.append(solids.prisms(solids.regular_polygons(base, 0.09, 6), 0.0, height, mt.PLAIN, cls, grey))
+    b.batches.append(solids.prisms(solids.rectangles((base + head) / 2, LAMP_REACH / 2, 0.04, ang), height - 0.12,
                                 height - 0.04, mt.PLAIN, cls, grey))
     glow = np.concatenate([LAMP_COLOURS[kind] * 0.4, np.ones((len(p), 1))], axis=1)
-    b.batches.append(geo.prisms(geo.rectangles(head, 0.32, 0.16, ang), height - 0.3, height - 0.1, mt.EMITTER,
+    b.batches.append(solids.prisms(solids.rectangles(head, 0.32, 0.16, ang), height - 0.3, height - 0.1, mt.EMITTER,
                                 cls, (0.3, 0.3, 0.3, 0.0), glow))
 
 
@@ -379,7 +379,7 @@ def _signs(b: _Builder, street: Street, signs):
     rng, n = b.rng, len(signs)
     xy = np.array([s[0] for s in signs])
     toward = np.array([s[1] for s in signs])  # plate faces traffic arriving along -toward... i.e. facing +toward
-    b.batches.append(geo.prisms(geo.regular_polygons(xy, 0.035, 6), 0.0, 2.45, mt.PLAIN, C["pole"],
+    b.batches.append(solids.prisms(solids.regular_polygons(xy, 0.035, 6), 0.0, 2.45, mt.PLAIN, C["pole"],
                                 (0.35, 0.35, 0.36, 0.1)))
     half = 0.3
     centre_z = 2.1
@@ -388,7 +388,7 @@ def _signs(b: _Builder, street: Street, signs):
     plate_xy = xy + normals * 0.06
     a = np.concatenate([plate_xy, np.full((n, 1), centre_z), b.seed(n)[:, None]], axis=1)
     bp = np.stack([rng.integers(0, 4, n).astype(float), normals[:, 0], normals[:, 1], np.full(n, half)], axis=1)
-    b.batches.append(geo.prisms(geo.rectangles(plate_xy, 0.02, half, street.heading), centre_z - half,
+    b.batches.append(solids.prisms(solids.rectangles(plate_xy, 0.02, half, street.heading), centre_z - half,
                                 centre_z + half, mt.SIGN, C["traffic-sign"], a, bp))
 
 
@@ -398,7 +398,7 @@ def _poles(b: _Builder, xy: np.ndarray):
     height = np.where(tall, rng.uniform(5.0, 8.5, n), rng.uniform(0.9, 1.2, n))
     radius = np.where(tall, rng.uniform(0.08, 0.13, n), rng.uniform(0.07, 0.1, n))
     colour = np.where(tall[:, None], [0.16, 0.12, 0.08], [0.08, 0.08, 0.08])
-    b.batches.append(geo.prisms(geo.regular_polygons(xy, radius, 6), 0.0, height, mt.PLAIN, C["pole"],
+    b.batches.append(solids.prisms(solids.regular_polygons(xy, radius, 6), 0.0, height, mt.PLAIN, C["pole"],
                                 np.concatenate([colour, np.full((n, 1), 0.25)], 1)))
 
 
@@ -412,5 +412,5 @@ def _backdrop(b: _Builder, extent):
     colour = WALL_COLOURS[b.rng.integers(0, len(WALL_COLOURS), n)]
     a = np.concatenate([colour, b.seed(n)[:, None]], axis=1)
     bp = np.stack([np.full(n, 3.2), np.full(n, 2.8), np.ones(n), np.zeros(n)], axis=1)
-    b.batches.append(geo.boxes(rects[:, 0], rects[:, 1], rects[:, 2], rects[:, 3], 0.0, 24.0, mt.FACADE,
+    b.batches.append(solids.boxes(rects[:, 0], rects[:, 1], rects[:, 2], rects[:, 3], 0.0, 24.0, mt.FACADE,
                                C["building"], a, bp))

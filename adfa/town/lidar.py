@@ -3,7 +3,7 @@
 The LMS-151 sweeps 270 degrees in 0.5 degree steps (541 beams) at 50 Hz, in the x-y plane of its own frame;
 beam angle a points along (cos a, sin a, 0) and a return at range r is stored as (r cos a, r sin a,
 reflectance), float64, in `lms_front/<ts>.bin`, with `lms_front.timestamps` ("<us> <chunk>") beside it. The
-sensor sits at the RobotCar lms_front extrinsics (`adfa.se3`) on the vehicle. Each scan is instantaneous at
+sensor sits at the RobotCar lms_front extrinsics (`adfa.robotcar_se3`) on the vehicle. Each scan is instantaneous at
 its timestamp (the SDK treats scans so), taken from the scene's true pose at that instant (`Scene.camera_pose`
 at the scan time, not poses interpolated between frames: the interpolation error of the INS or VO poses is
 part of what the ground-truth check measures), and sees the static town plus the oncoming cars of that
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.data.layout import LASER, TraverseWriter, timestamps_file
-from adfa.se3 import G_CAMERA_IMAGE, LMS_FRONT_EXTRINSICS, build_se3_transform
+from adfa.robotcar_se3 import G_CAMERA_IMAGE, LMS_FRONT_EXTRINSICS, build_se3_transform
 
 SCAN_PERIOD_US = 20_000                                # 50 Hz
 BEAM_ANGLES = np.deg2rad(np.arange(-270, 271) * 0.5)   # -135 .. +135 degrees, 541 beams

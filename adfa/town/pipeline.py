@@ -11,10 +11,10 @@ import zlib
 
 import numpy as np
 
-from adfa.town.geometry import Geometry
 from adfa.town.lighting import Lights, Sky, frame_lights, glare_sources
 from adfa.town.renderer import Renderer, RenderOutput
 from adfa.town.sensor import SensorModel, add_glare, capture, motion_blur, vignetting
+from adfa.town.solids import Geometry
 
 
 @dataclasses.dataclass

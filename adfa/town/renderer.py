@@ -15,8 +15,8 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.town import shaders
-from adfa.town.geometry import VERTEX_FLOATS, Geometry
 from adfa.town.lighting import LAMP_SHAPE, Lights, Sky
+from adfa.town.solids import VERTEX_FLOATS, Geometry
 
 NEAR = 0.1
 SHADOW_HALF, SHADOW_SNAP = 85.0, 20.0  # metres

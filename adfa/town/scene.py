@@ -14,7 +14,7 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.fileio import read_json
-from adfa.town import geometry as geo
+from adfa.town import solids
 from adfa.town.camera import camera_from_vehicle, intrinsics
 from adfa.town.cars import Oncoming, parked_cars
 from adfa.town.layout import Town, generate_town
@@ -55,7 +55,7 @@ class Scene:
             raise RuntimeError(f"route of {traverse} too short for {n_frames} frames")
         self.timestamps = self.trajectory.timestamps
         parked = parked_cars(self.town, np.random.default_rng(_key(seed, "parked", key)))
-        self.static = geo.Geometry(self.town.geometry.batches + parked)
+        self.static = solids.Geometry(self.town.geometry.batches + parked)
         self.oncoming = Oncoming.sample(np.random.default_rng(_key(seed, "oncoming", key)),
                                         float(self.trajectory.frame_times[-1]), config.oncoming_interval_s)
         self.K = intrinsics(config.size)
@@ -75,7 +75,7 @@ class Scene:
         """4x4 T_world_camera, camera axes x right, y down, z forward: the true pose at any time."""
         return camera_from_vehicle(self.vehicle_pose(timestamp_us))
 
-    def moving_solids(self, timestamp_us) -> list[geo.SolidBatch]:
+    def moving_solids(self, timestamp_us) -> list[solids.SolidBatch]:
         return self.oncoming.solids(self.trajectory, self.seconds(timestamp_us), lit=self.night)
 
     def raycast(self, origins, directions, timestamp_us=None, max_distance: float = np.inf,
@@ -86,7 +86,7 @@ class Scene:
         if timestamp_us is not None:
             moving = self.moving_solids(timestamp_us)
             if moving:
-                d2, c2 = geo.Geometry(moving).raycast(origins, directions, max_distance, return_class=True)
+                d2, c2 = solids.Geometry(moving).raycast(origins, directions, max_distance, return_class=True)
                 closer = d2 < dist
                 dist, cls = np.where(closer, d2, dist), np.where(closer, c2, cls)
         return (dist, cls) if return_class else dist

@@ -24,7 +24,7 @@ from adfa.data.layout import INS_RATE_HZ, TraverseWriter
 from adfa.fileio import read_json, write_json, write_text
 from adfa.locks import locked
 from adfa.paths import default_town_dir
-from adfa.se3 import se3_to_xyzrpy
+from adfa.robotcar_se3 import se3_to_xyzrpy
 from adfa.town.camera import CAMERA_HEIGHT, UTM_ORIGIN, UTM_ZONE, ins_pose_ned
 from adfa.town.classes import SEMANTIC_CLASSES
 from adfa.town.lighting import sky_for

@@ -10,7 +10,7 @@ HELP = "write a traverse's GPS-sampled frames as a VPR-dataset folder (@UTM_east
 def configure(parser) -> None:
     from adfa.cli_tools import number
     from adfa.locks import add_wait_flag
-    from vpr_night.options import add_source
+    from vpr_night.cli_args import add_source
 
     add_source(parser)
     parser.add_argument("--as", dest="role", required=True, choices=("database", "queries"),
@@ -23,7 +23,7 @@ def configure(parser) -> None:
 def run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.locks import locked
-    from vpr_night.options import frames_for, report_skipped, sampling_config
+    from vpr_night.cli_args import frames_for, report_skipped, sampling_config
     from vpr_night.vpr_folder import export_vpr_folder
 
     if args.dataset == "vpr-folder":

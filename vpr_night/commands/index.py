@@ -7,8 +7,8 @@ HELP = "describe a reference (day) traverse and build its faiss index, per metho
 
 def configure(parser) -> None:
     from adfa.cli_tools import positive_int
+    from vpr_night.cli_args import add_common
     from vpr_night.index_spec import PRESETS, IndexParams
-    from vpr_night.options import add_common
 
     add_common(parser)
     defaults = IndexParams()
@@ -35,11 +35,11 @@ def run(args) -> None:
 
 
 def _run(args) -> None:
-    from vpr_night.confs import make_extractor
+    from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
     from vpr_night.describe import describe, save_descriptors
-    from vpr_night.index import IndexParams
-    from vpr_night.indexing import build_method_index
-    from vpr_night.options import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
+    from vpr_night.faiss_index import IndexParams
+    from vpr_night.index_folder import build_method_index
+    from vpr_night.methods import make_extractor
 
     config = vpr_config(args)
     frames = frames_for(args, "database", config)

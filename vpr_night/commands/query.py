@@ -9,7 +9,7 @@ HELP = "describe a query (night) traverse and retrieve its nearest references, p
 
 def configure(parser) -> None:
     from adfa.cli_tools import nonnegative_int, positive_int
-    from vpr_night.options import add_common
+    from vpr_night.cli_args import add_common
 
     add_common(parser)
     parser.add_argument("--top-k", type=positive_int, help="references per query (profile: 20, for recall@20)")
@@ -38,13 +38,13 @@ def run(args) -> None:
 def _run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.fileio import atomic_path, write_json
-    from vpr_night.confs import make_extractor
+    from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
     from vpr_night.describe import describe, preprocessing, save_descriptors
     from vpr_night.exact import exact_search
-    from vpr_night.index import search
-    from vpr_night.indexing import check_compatible, check_dimensions, open_method_index
+    from vpr_night.faiss_index import search
+    from vpr_night.index_folder import check_compatible, check_dimensions, open_method_index
     from vpr_night.matches import matches_table
-    from vpr_night.options import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
+    from vpr_night.methods import make_extractor
     from vpr_night.recall import top1_recall
 
     if args.index_dir is not None and len(args.method) != 1:

@@ -47,8 +47,8 @@ def _traverses(names, args, problems: list):
 
 def _train_netvlad(args, problems: list) -> Path:
     from baselines.netvlad_train import PROFILES, train_netvlad
-    from vpr_night.config import PROFILES as VPR_PROFILES
     from vpr_night.frames import traverse_folder, traverse_frames
+    from vpr_night.settings import PROFILES as VPR_PROFILES
 
     vpr = VPR_PROFILES[args.profile]
 

@@ -12,8 +12,8 @@ from adfa.cli_tools import UserError, add_size_flag, positive_float, positive_in
 from adfa.config import PROFILE_NAMES, by_profile, override, select_profile
 from adfa.data.bad_input import add_frame_flags, skip_summary
 from adfa.locks import add_wait_flag
-from vpr_night.config import PROFILES, VPRConfig
-from vpr_night.confs import confs
+from vpr_night.methods import confs
+from vpr_night.settings import PROFILES, VPRConfig
 
 DEFAULT_WORKDIR = Path("runs/vpr")
 DATASETS = ("nighttown", "robotcar", "vpr-folder")

@@ -12,10 +12,10 @@ from adfa.fileio import file_sha256, load_checkpoint, read_json, save_checkpoint
 from adfa.model import load_predictor
 from adfa.runs import RunDir
 from adfa.weights import verify_manifest, write_manifest
-from vpr_night.extractors import Context
+from vpr_night.extractors import Context, load_extractor
 from vpr_night.faiss_index import IndexParams, build_index, save_index
 from vpr_night.index_folder import build_method_index, open_method_index
-from vpr_night.methods import make_extractor
+from vpr_night.methods import method_conf
 from vpr_night.store import compute_cached, load_descriptors
 
 PATTERN = torch.full((64,), 1234.5)
@@ -186,7 +186,7 @@ def runs(tmp_path):
 ])
 def test_a_run_of_the_wrong_kind_is_refused_by_the_descriptor_methods(runs, method, ctx, message):
     with pytest.raises(UserError, match=message):
-        make_extractor(method, Context(**{k: runs / v for k, v in ctx.items()}))
+        load_extractor(method_conf(method), Context(**{k: runs / v for k, v in ctx.items()}))
 
 
 @pytest.mark.parametrize("content", ["[]", '{"kind": "day-depth"}', '{"kind": "day-depth", "config": []}',

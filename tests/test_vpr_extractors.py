@@ -12,8 +12,8 @@ from adfa.cli_tools import UserError
 from baselines.netvlad import load_patchnetvlad
 from baselines.netvlad_train import PROFILES, mine_triplets, train_netvlad, triplet_loss
 from vpr_night.describe import describe
-from vpr_night.extractors import Context
-from vpr_night.methods import confs, make_extractor, method_conf
+from vpr_night.extractors import Context, load_extractor
+from vpr_night.methods import confs, method_conf
 
 torch.set_num_threads(1)
 
@@ -28,13 +28,13 @@ def test_registry_names_every_paper_method():
 def test_obj_c5_descriptors_are_cached_and_reproducible(tmp_path):
     frames = synthetic_frames(5)
     ctx = Context(size=(64, 64))
-    extractor = make_extractor("obj-c5", ctx)
+    extractor = load_extractor(method_conf("obj-c5"), ctx)
     assert extractor.weights.startswith("random init (seed 0)")
     logs = []
     descs, meta = describe(frames, extractor, "day", tmp_path / "obj", (64, 64), 2, log=logs.append)
     assert descs.shape == (5, 2048 * 2 * 2) and np.allclose(np.linalg.norm(descs, axis=1), 1, atol=1e-5)
     assert meta["weights"] == extractor.weights and meta["domain"] == "day"
-    again = make_extractor("obj-c5", ctx)              # same seeded random network -> cache hit
+    again = load_extractor(method_conf("obj-c5"), ctx)              # same seeded random network -> cache hit
     mtime = (tmp_path / "obj" / "descriptors.npy").stat().st_mtime_ns
     descs2, _ = describe(frames, again, "day", tmp_path / "obj", (64, 64), 2, log=logs.append)
     assert (tmp_path / "obj" / "descriptors.npy").stat().st_mtime_ns == mtime and np.array_equal(descs, descs2)
@@ -93,8 +93,8 @@ def test_netvlad_trains_on_a_day_traverse_resumes_and_saves_a_patchnetvlad_check
     assert logs == []                                            # reused, not retrained
     monkeypatch.setitem(PROFILES, "tiny", cfg)
     ctx = Context(size=(32, 64), workdir=tmp_path, profile="tiny", train_frames=lambda: [frames])
-    nv = make_extractor("nv", ctx)
+    nv = load_extractor(method_conf("nv"), ctx)
     assert "trained here on street (24 frames, 2 epochs, random-init VGG16, WPCA 23)" == nv.weights
     images = torch.from_numpy(next(frames.batches((32, 64), 3)))
     assert nv(images, "night").shape == (3, 23)
-    assert make_extractor("nv-c5", ctx)(images, "day").shape == (3, 512 * 2 * 4)
+    assert load_extractor(method_conf("nv-c5"), ctx)(images, "day").shape == (3, 512 * 2 * 4)

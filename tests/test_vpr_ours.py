@@ -8,8 +8,8 @@ import torch
 from adfa.cli_tools import UserError
 from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
-from vpr_night.extractors import Context
-from vpr_night.methods import make_extractor
+from vpr_night.extractors import Context, load_extractor
+from vpr_night.methods import method_conf
 
 torch.set_num_threads(1)
 
@@ -34,7 +34,7 @@ def runs(tmp_path, monkeypatch):
 def test_each_method_routes_domains_to_its_encoders(runs):
     ctx = Context(night_model=runs / "night-encoder", size=(64, 64))   # F_d: the night run's day model
     images = torch.rand(2, 3, 64, 64)
-    ours, fn, md2 = (make_extractor(m, ctx) for m in ("ours-c5", "ours-c5-fn", "md2-c5"))
+    ours, fn, md2 = (load_extractor(method_conf(m), ctx) for m in ("ours-c5", "ours-c5-fn", "md2-c5"))
     assert ours(images, "day").shape == (2, 512 * 2 * 2)
     assert torch.allclose(ours(images, "day"), md2(images, "day"))      # F_d for day images
     assert torch.allclose(ours(images, "night"), fn(images, "night"))   # F_n for night images
@@ -46,9 +46,9 @@ def test_each_method_routes_domains_to_its_encoders(runs):
 
 def test_missing_runs_are_named(runs):
     with pytest.raises(UserError, match="ours-c5 needs F_n: pass --night-model"):
-        make_extractor("ours-c5", Context())
+        load_extractor(method_conf("ours-c5"), Context())
     with pytest.raises(UserError, match="md2-c5 needs F_d: pass --day-model"):
-        make_extractor("md2-c5", Context())
+        load_extractor(method_conf("md2-c5"), Context())
     (runs / "night-encoder" / "checkpoints" / "step-00000001.pt").unlink()
     with pytest.raises(UserError, match="night-encoder run has no checkpoint yet"):
-        make_extractor("ours-c5-fn", Context(night_model=runs / "night-encoder"))
+        load_extractor(method_conf("ours-c5-fn"), Context(night_model=runs / "night-encoder"))

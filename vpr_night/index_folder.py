@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -20,6 +21,17 @@ from vpr_night.store import FORMAT, cache_record, load_descriptors, read_record
 INDEX_FIELDS = ("factory", "ivf", "dim", "count", "kind", "rerank", "method", "label", "weights", "traverse",
                 "model", "preprocessing")   # what queries read (an index.json of before "factory" lacks them all)
 REBUILD = "rerun `vpr-night index`"
+
+
+class OpenIndex(NamedTuple):
+    """An index folder opened for searching: the memory-mapped faiss index, index.json, the references'
+    frames table, their memory-mapped descriptor store, and the folder."""
+
+    index: Any
+    info: dict
+    refs: Any
+    store: np.ndarray
+    folder: Path
 
 
 def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params: IndexParams,
@@ -42,9 +54,8 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
     return info
 
 
-def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | None = None):
-    """(memory-mapped index, index.json, reference frames table, memory-mapped descriptor store) of an index
-    folder, checked for consistency; `nprobe` / `ef_search` set for the queries to come."""
+def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | None = None) -> OpenIndex:
+    """An index folder, checked for consistency; `nprobe` / `ef_search` set for the queries to come."""
     info = read_record(folder / "index.json", INDEX_FIELDS, REBUILD)
     index_path, frames_path = folder / "index.faiss", folder / "frames.csv"
     if not frames_path.is_file():
@@ -61,7 +72,7 @@ def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | 
     if not index.ntotal == info["count"] == len(refs) == len(store):
         raise UserError(f"{folder}: index holds {index.ntotal} references, index.json {info['count']}, frames.csv "
                         f"{len(refs)}, descriptors.npy {len(store)}; rerun `vpr-night index`")
-    return index, info, refs, store
+    return OpenIndex(index, info, refs, store, folder)
 
 
 def check_compatible(index_info: dict, folder: Path, method: str, model: dict, weights: str,

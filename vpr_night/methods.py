@@ -1,4 +1,5 @@
-"""The descriptor methods: named configurations (hloc's `confs`), each naming its extractor module.
+"""The descriptor methods: named configurations (hloc's `confs`), each naming its extractor module and the
+settings it changes from that extractor's `default_conf` (`vpr_night.extractors`).
 
 | method      | network, weights                                   | descriptor                             |
 |-------------|----------------------------------------------------|----------------------------------------|
@@ -38,13 +39,7 @@ DEFAULT_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
 
 
 def method_conf(method: str) -> dict[str, Any]:
+    """The conf of a named method, for `vpr_night.extractors.load_extractor` (or `vpr_night.api.describe`)."""
     if method not in confs:
         raise UserError(f"unknown method {method!r}; choose from {', '.join(confs)}")
-    return {"method": method, "normalize": "l2", **confs[method]}
-
-
-def make_extractor(method: str, ctx):
-    from vpr_night.extractors import get_extractor
-
-    conf = method_conf(method)
-    return get_extractor(conf["extractor"])(conf, ctx)
+    return {"method": method, **confs[method]}

@@ -15,6 +15,11 @@ class VPRConfig:
     batch_size: int = 8
     top_k: int = 20           # enough ranks for recall@20
 
+    @property
+    def size(self) -> tuple[int, int]:
+        """(H, W) every method describes."""
+        return self.height, self.width
+
 
 PROFILES = {
     "tiny": VPRConfig(height=64, width=128, batch_size=4),   # the tiny town's image size

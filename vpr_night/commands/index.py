@@ -35,28 +35,26 @@ def run(args) -> None:
 
 
 def _run(args) -> None:
+    from vpr_night import api
     from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
-    from vpr_night.describe import describe, save_descriptors
-    from vpr_night.faiss_index import IndexParams
-    from vpr_night.index_folder import build_method_index
-    from vpr_night.methods import make_extractor
+    from vpr_night.describe import save_descriptors
 
     config = vpr_config(args)
     frames = frames_for(args, "database", config)
     ctx = context(args, config)
-    params = IndexParams(kind=args.index, max_train=args.max_train, nprobe=args.nprobe, ef_search=args.ef_search)
+    params = api.IndexParams(kind=args.index, max_train=args.max_train, nprobe=args.nprobe,
+                             ef_search=args.ef_search)
     sampled = "" if args.dataset == "vpr-folder" else f" (every ~{config.spacing_m:g} m)"
     print(f"references: {len(frames)} frames of {frames.source}{sampled}")
     for method in args.method:
         folder = args.workdir / method / "index"
-        extractor = make_extractor(method, ctx)
-        descriptors, meta = describe(frames, extractor, "day", folder, ctx.size, config.batch_size,
-                                     "float16" if args.float16 else "float32")
+        refs = api.describe(api.method_conf(method), frames, folder, domain="day", context=ctx, settings=config,
+                            dtype="float16" if args.float16 else "float32")
         if args.save_descriptors:
-            save_descriptors(args.workdir / method / "database_descriptors.npy", descriptors)
+            save_descriptors(args.workdir / method / "database_descriptors.npy", refs.array)
         with warnings_to_stderr("vpr-night index"):
-            info = build_method_index(folder, descriptors, meta, params, args.shard_size)
-        mem = info["memory_bytes"]
+            info = api.build_index(refs, params, args.shard_size)
+        mem, meta = info["memory_bytes"], refs.meta
         print(f"{method}: {meta['count']} x {meta['dim']} descriptors ({meta['weights']}); {info['kind']} index "
               f"{info['factory']}, {mem['per_descriptor']} B/descriptor + {mem['fixed']} B -> {folder}")
     report_skipped(args, frames)

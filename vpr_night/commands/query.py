@@ -37,15 +37,9 @@ def run(args) -> None:
 
 def _run(args) -> None:
     from adfa.cli_tools import UserError
-    from adfa.fileio import atomic_path, write_json
+    from vpr_night import api
     from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
-    from vpr_night.describe import describe, preprocessing, save_descriptors
-    from vpr_night.exact import exact_search
-    from vpr_night.faiss_index import search
-    from vpr_night.index_folder import check_compatible, check_dimensions, open_method_index
-    from vpr_night.matches import matches_table
-    from vpr_night.methods import make_extractor
-    from vpr_night.recall import top1_recall
+    from vpr_night.describe import save_descriptors
 
     if args.index_dir is not None and len(args.method) != 1:
         raise UserError("--index-dir names one index; pass a single --method")
@@ -55,41 +49,36 @@ def _run(args) -> None:
     print(f"queries: {len(frames)} frames of {frames.source}")
     results = {}
     for method in args.method:
-        folder = args.index_dir or args.workdir / method / "index"
-        index, info, refs, store = open_method_index(folder, args.nprobe, args.ef_search)
-        extractor = make_extractor(method, ctx)
-        check_compatible(info, folder, method, extractor.fingerprint(), extractor.weights,
-                         preprocessing(extractor, "night", ctx.size))
-        descriptors, meta = describe(frames, extractor, "night", args.workdir / method / "query", ctx.size,
-                                     config.batch_size, "float16" if args.float16 else "float32")
-        check_dimensions(folder, info, meta)
+        index = api.open_index(args.index_dir or args.workdir / method / "index", args.nprobe, args.ef_search)
+        extractor = api.load_extractor(api.method_conf(method), ctx)
+        queries = api.describe(extractor, frames, args.workdir / method / "query", domain="night", context=ctx,
+                               settings=config, dtype="float16" if args.float16 else "float32", index=index)
         if args.save_descriptors:
-            save_descriptors(args.workdir / method / "queries_descriptors.npy", descriptors)
+            save_descriptors(args.workdir / method / "queries_descriptors.npy", queries.array)
         with warnings_to_stderr("vpr-night query"):
-            rerank = info["rerank"] if args.rerank is None else args.rerank
-            top_k = config.top_k if args.top_k is None else args.top_k
-            distances, neighbours = search(index, descriptors, top_k, rerank, store)
-        table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
-                              refs[["northing", "easting"]].to_numpy(), neighbours, distances)
-        out = args.workdir / method / "matches.csv"
-        with atomic_path(out) as tmp:
-            table.to_csv(tmp, index=False)
-        write_json(out.with_suffix(".json"), {
-            "method": method, "label": info["label"], "weights": info["weights"], "index": info["kind"],
-            "index_dir": str(folder), "factory": info["factory"], "rerank": rerank,
-            "database_size": int(index.ntotal), "top_k": int(neighbours.shape[1]),
-            "queries": len(frames), "query_traverse": frames.source, "reference_traverse": info["traverse"]})
-        ref_pos = refs[["northing", "easting"]].to_numpy()
-        r1 = top1_recall(frames.positions, ref_pos, neighbours)
-        note = f"recall@1 at 25 m: {100 * r1:.1f}% with {info['kind']}" + (f", rerank {rerank}" if rerank else "")
-        if info["factory"] != "Flat" and not args.skip_exact:
-            exact = top1_recall(frames.positions, ref_pos, exact_search(store, descriptors, 1)[1])
-            note += f"; exact: {100 * exact:.1f}%, lost {100 * (exact - r1):.1f} points"
-        print(f"{method}: {len(frames)} queries x {neighbours.shape[1]} references -> {out} ({note})")
-        results[method] = (info, refs, neighbours[:, 0])
+            matches = api.search(index, queries, config.top_k if args.top_k is None else args.top_k, args.rerank)
+        out = matches.save(args.workdir / method / "matches.csv")
+        print(f"{method}: {len(frames)} queries x {matches.neighbours.shape[1]} references -> {out} "
+              f"({_recall_note(index, queries, matches, args.skip_exact)})")
+        results[method] = (index.info, index.refs, matches.neighbours[:, 0])
     if args.save_matches:
         from vpr_night.plots import match_grid
 
         path = match_grid(frames, results, args.save_matches, ctx.size, args.workdir / "matches.png")
         print(f"match grid -> {path}")
     report_skipped(args, frames)
+
+
+def _recall_note(index, queries, matches, skip_exact: bool) -> str:
+    """recall@1 at 25 m of the matches and, for a compressed index, what exact search gives and it loses."""
+    from vpr_night.exact import exact_search
+    from vpr_night.recall import top1_recall
+
+    info, rerank = index.info, matches.record["rerank"]
+    ref_pos = index.refs[["northing", "easting"]].to_numpy()
+    r1 = top1_recall(queries.frames.positions, ref_pos, matches.neighbours)
+    note = f"recall@1 at 25 m: {100 * r1:.1f}% with {info['kind']}" + (f", rerank {rerank}" if rerank else "")
+    if info["factory"] != "Flat" and not skip_exact:
+        exact = top1_recall(queries.frames.positions, ref_pos, exact_search(index.store, queries.array, 1)[1])
+        note += f"; exact: {100 * exact:.1f}%, lost {100 * (exact - r1):.1f} points"
+    return note

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from adfa.cli_tools import UserError
 from adfa.runs import RunDir
-from vpr_night.extractors import BaseExtractor, file_fingerprint
+from vpr_night.extractors import DOMAINS, BaseExtractor, file_fingerprint
 
 NIGHT_KINDS = {"night-encoder": "adfa train-night"}
 DAY_KINDS = {"day-depth": "adfa train-day", "monodepth2": "adfa import-monodepth2"}
@@ -31,10 +31,28 @@ def _run_id(run_dir: Path) -> str:
 
 
 class Extractor(BaseExtractor):
-    def __init__(self, conf, ctx):
-        super().__init__(conf, ctx)
-        from adfa.model import load_predictor
+    # the encoder that describes images of each domain: "day" = F_d, "night" = F_n
+    default_conf = {"day": "day", "night": "night"}
+    choices = {"day": DOMAINS, "night": DOMAINS}
 
+    def __init__(self, conf, ctx, encoders: dict | None = None):
+        """`encoders` {"day": F_d, "night": F_n} built by the caller (random ones in a benchmark) instead of
+        the runs of `ctx`."""
+        super().__init__(conf, ctx)
+        if encoders is None:
+            from adfa.model import load_predictor
+
+            runs = self._runs(ctx)
+            encoders = {which: load_predictor(run, ctx.device).encoder.eval() for which, run in runs.items()}
+            self.ids = {which: _run_id(run) for which, run in runs.items()}
+            self.weights = ", ".join(f"{'F_n' if w == 'night' else 'F_d'} from {runs[w]}" for w in sorted(runs))
+        else:
+            self.ids, self.weights = {}, "encoders given by the caller"
+        self.encoders = encoders
+
+    def _runs(self, ctx) -> dict[str, Path]:
+        """The run folders of the encoders the conf uses: {"day": F_d's run, "night": F_n's run}."""
+        conf = self.conf
         needs = {conf["day"], conf["night"]}
         runs: dict[str, Path] = {}
         if "night" in needs:
@@ -52,9 +70,7 @@ class Extractor(BaseExtractor):
                 raise UserError(f"{conf['method']} needs F_d: pass --day-model RUN (an `adfa train-day` run)")
             runs["day"] = Path(day)
             RunDir(day).require_kind(flag, DAY_KINDS)
-        self.encoders = {which: load_predictor(run, ctx.device).encoder.eval() for which, run in runs.items()}
-        self.ids = {which: _run_id(run) for which, run in runs.items()}
-        self.weights = ", ".join(f"{'F_n' if w == 'night' else 'F_d'} from {runs[w]}" for w in sorted(runs))
+        return runs
 
     def fingerprint(self):
         return {"weights": self.weights, "ids": self.ids, "day": self.conf["day"], "night": self.conf["night"]}

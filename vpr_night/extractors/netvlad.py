@@ -15,8 +15,17 @@ from vpr_night.extractors import BaseExtractor, file_fingerprint
 
 
 class Extractor(BaseExtractor):
-    def __init__(self, conf, ctx):
+    # wpca: NetVLAD + whitening PCA (nv); conv5: VGG16's conv5_3 (nv-c5)
+    default_conf = {"output": "wpca"}
+    choices = {"output": ("wpca", "conv5")}
+
+    def __init__(self, conf, ctx, model=None):
+        """`model`: a NetVLAD network built by the caller (a random one in a benchmark) instead of the weights
+        file of `ctx` or one trained here."""
         super().__init__(conf, ctx)
+        if model is not None:
+            self.model, self.weights, self._id = model, "network given by the caller", ""
+            return
         from baselines.netvlad import load_patchnetvlad
 
         path = ctx.weights.get("nv")
@@ -25,7 +34,7 @@ class Extractor(BaseExtractor):
         else:
             self.weights = f"Patch-NetVLAD file {path.name}"
         self.model = load_patchnetvlad(path).to(ctx.device).eval()
-        if conf["output"] == "wpca" and not hasattr(self.model, "WPCA"):
+        if self.conf["output"] == "wpca" and not hasattr(self.model, "WPCA"):
             raise UserError(f"{path}: has no WPCA layer; nv needs one (nv-c5 does not)")
         self._id = file_fingerprint(path)
 

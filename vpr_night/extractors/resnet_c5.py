@@ -14,10 +14,16 @@ from vpr_night.extractors import BaseExtractor, file_fingerprint
 
 
 class Extractor(BaseExtractor):
+    # depth 50: ResNet50 (obj-c5), 101: RefineNet's ResNet101 (sem-c5); untrained: the random-init control,
+    # whatever weights file is given; seed: of the random initialisation
+    default_conf = {"depth": 50, "untrained": False, "seed": 0}
+    choices = {"depth": (50, 101)}
+
     def __init__(self, conf, ctx):
         super().__init__(conf, ctx)
-        path = None if conf.get("untrained") else ctx.weights.get(conf["method"])
-        seed = conf.get("seed", 0)
+        conf = self.conf
+        path = None if conf["untrained"] else ctx.weights.get(conf["method"])
+        seed = conf["seed"]
         with torch.random.fork_rng():
             torch.manual_seed(seed)
             if conf["depth"] == 50:

@@ -1,0 +1,148 @@
+"""Place recognition from Python, one call per step (hloc's way); the `vpr-night` commands parse their flags
+and call these.
+
+    from vpr_night import api
+    from vpr_night.frames import traverse_frames
+
+    conf = api.method_conf("obj-c5")                      # or any {"extractor": ..., "method": ..., ...}
+    refs = api.describe(conf, traverse_frames(day), work / "obj-c5" / "index", domain="day")
+    api.build_index(refs)
+    index = api.open_index(work / "obj-c5" / "index")
+    queries = api.describe(conf, traverse_frames(night), work / "obj-c5" / "query", domain="night", index=index)
+    matches = api.search(index, queries)
+    matches.save(work / "obj-c5" / "matches.csv")
+    api.summarise(matches)["recall_at_25m"]["1"]
+
+Descriptors, indices and matches are the files `vpr-night index` / `query` write (docs/architecture.md), so
+the commands and these calls reuse each other's caches.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vpr_night.extractors import BaseExtractor, Context, load_extractor
+from vpr_night.faiss_index import IndexParams
+from vpr_night.frames import Frames
+from vpr_night.index_folder import OpenIndex, open_method_index
+from vpr_night.methods import method_conf
+from vpr_night.settings import VPRConfig
+
+DEFAULT_SETTINGS = VPRConfig()
+DEFAULT_INDEX = IndexParams()
+
+__all__ = ["Context", "Descriptors", "IndexParams", "Matches", "VPRConfig", "build_index", "describe", "load_extractor",
+           "method_conf", "open_index", "search", "summarise"]
+
+
+@dataclasses.dataclass
+class Descriptors:
+    """The descriptors of `frames` (N x D, float32 or float16) in `folder`, with their descriptors.json."""
+
+    frames: Frames
+    array: np.ndarray
+    meta: dict[str, Any]
+    folder: Path
+
+
+@dataclasses.dataclass
+class Matches:
+    """Each query's ranked references: `table` (matches.csv's rows), `record` (matches.json's content),
+    `neighbours` and `distances` (queries x k, indices into the index's references)."""
+
+    table: Any
+    record: dict[str, Any]
+    neighbours: np.ndarray
+    distances: np.ndarray
+    path: Path | None = None   # where `save` wrote them
+
+    def save(self, path: str | Path) -> Path:
+        """matches.csv at `path` and matches.json beside it."""
+        from adfa.fileio import atomic_path, write_json
+
+        self.path = Path(path)
+        with atomic_path(self.path) as tmp:
+            self.table.to_csv(tmp, index=False)
+        write_json(self.path.with_suffix(".json"), self.record)
+        return self.path
+
+
+def describe(conf: dict[str, Any] | BaseExtractor, frames: Frames, outdir: str | Path, *, domain: str = "day",
+             context: Context | None = None, settings: VPRConfig = DEFAULT_SETTINGS, dtype: str = "float32",
+             index: OpenIndex | None = None, log: Callable[[str], None] = print) -> Descriptors:
+    """The descriptors of `frames` as images of `domain` ("day" references, "night" queries), cached in
+    `outdir`, at the size and batch size of `settings`. `conf` is a method's conf (an extractor is built from it
+    with `context`) or a built extractor; with `index`, descriptors that index's references cannot be compared
+    with are refused before describing."""
+    from adfa.cli_tools import UserError
+    from vpr_night.describe import describe as describe_frames
+    from vpr_night.describe import preprocessing
+    from vpr_night.index_folder import check_compatible, check_dimensions
+
+    if context is not None and tuple(context.size) != settings.size:
+        raise UserError(f"the context describes at {tuple(context.size)}, the settings at {settings.size}")
+    extractor = conf if isinstance(conf, BaseExtractor) else load_extractor(conf, context or Context(
+        size=settings.size))
+    if index is not None:
+        check_compatible(index.info, index.folder, extractor.conf["method"], extractor.fingerprint(),
+                         extractor.weights, preprocessing(extractor, domain, settings.size))
+    array, meta = describe_frames(frames, extractor, domain, outdir, settings.size, settings.batch_size, dtype, log)
+    if index is not None:
+        check_dimensions(index.folder, index.info, meta)
+    return Descriptors(frames, array, meta, Path(outdir))
+
+
+def build_index(refs: Descriptors, params: IndexParams = DEFAULT_INDEX, shard_rows: int | None = None) -> dict:
+    """A faiss index of the reference descriptors, in their folder (rebuilt only when they or `params`
+    changed); returns index.json's content."""
+    from vpr_night.index_folder import build_method_index
+
+    return build_method_index(refs.folder, refs.array, refs.meta, params, shard_rows)
+
+
+def open_index(folder: str | Path, nprobe: int | None = None, ef_search: int | None = None) -> OpenIndex:
+    """The index in `folder`, memory-mapped and checked; `nprobe` / `ef_search` for the searches to come."""
+    return open_method_index(Path(folder), nprobe, ef_search)
+
+
+def search(index: OpenIndex | str | Path, queries: Descriptors, top_k: int = VPRConfig.top_k,
+           rerank: int | None = None) -> Matches:
+    """Each query's `top_k` nearest references (clamped to the index), re-ranked exactly from the top `rerank`
+    (default: the index's setting; 0: off)."""
+    from vpr_night.faiss_index import search as search_index
+    from vpr_night.matches import matches_table
+
+    if not isinstance(index, OpenIndex):
+        index = open_index(index)
+    rerank = index.info["rerank"] if rerank is None else rerank
+    distances, neighbours = search_index(index.index, queries.array, top_k, rerank, index.store)
+    frames, refs, info = queries.frames, index.refs, index.info
+    table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
+                          refs[["northing", "easting"]].to_numpy(), neighbours, distances)
+    record = {"method": queries.meta["method"], "label": info["label"], "weights": info["weights"],
+              "index": info["kind"], "index_dir": str(index.folder), "factory": info["factory"], "rerank": rerank,
+              "database_size": int(index.index.ntotal), "top_k": int(neighbours.shape[1]), "queries": len(frames),
+              "query_traverse": frames.source, "reference_traverse": info["traverse"]}
+    return Matches(table, record, neighbours, distances)
+
+
+def summarise(matches: Matches | str | Path, max_radius_m: float | None = None,
+              bootstrap: int | None = None) -> dict[str, Any]:
+    """A method's recall summary, as recall_curve.json holds it per method: recall@1/5/10/20 at 25 m with 95%
+    intervals, recall at every radius up to `max_radius_m`, chance recall; from matches or a matches file (named
+    by its stem where its matches.json gives no label)."""
+    from vpr_night.recall_summary import DEFAULT_MAX_RADIUS_M, MethodRecall
+    from vpr_night.significance import BOOTSTRAP_SAMPLES
+
+    radius = DEFAULT_MAX_RADIUS_M if max_radius_m is None else max_radius_m
+    samples = BOOTSTRAP_SAMPLES if bootstrap is None else bootstrap
+    if isinstance(matches, Matches):
+        name = matches.record["method"]
+        return MethodRecall(name, matches.table, matches.record, matches.path or Path(name), radius, samples).summary
+    path = Path(matches)
+    return MethodRecall.read(path.stem, path, radius, samples).summary

@@ -1,0 +1,164 @@
+"""One method's matches summarised (recall@N at 25 m with bootstrap intervals, the recall-versus-radius curve
+with its band, random-retrieval recall), methods compared with a baseline, and the recall_curve.{csv,json,png}
+files of `vpr-night recall-curve` (the paper's Fig. 5)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from adfa.cli_tools import UserError
+from vpr_night.recall import POSITIVE_RADIUS_M, RECALL_VALUES, hits_at_n, recall_curve
+from vpr_night.significance import BOOTSTRAP_SAMPLES, bootstrap_interval, chance_recall, percent
+
+DEFAULT_MAX_RADIUS_M = 100.0
+DEFAULT_BASELINE = "md2-c5"   # the unadapted encoder, compared against when it is among the methods
+SIDECAR_FIELDS = {"index_dir": str, "reference_traverse": str, "weights": str, "label": str, "database_size": int}
+
+
+def read_sidecar(matches: Path) -> dict:
+    """The .json `vpr-night query` writes beside a matches file ({} where there is none), its fields read here
+    type-checked."""
+    from adfa.fileio import read_json
+
+    path = matches.with_suffix(".json")
+    if not path.exists():
+        return {}
+    side = read_json(path)
+    if not isinstance(side, dict):
+        raise UserError(f"{path}: not a JSON object (the record `vpr-night query` writes beside {matches.name})")
+    for name, kind in SIDECAR_FIELDS.items():
+        if name in side and (not isinstance(side[name], kind) or isinstance(side[name], bool)):
+            raise UserError(f"{path}: {name} must be {'an integer' if kind is int else 'text'}, got {side[name]!r}")
+    return side
+
+
+def matches_sources(workdir: Path, methods: list[str], files: list[Path]) -> dict[str, Path]:
+    """{method: matches file}: `methods` in `workdir` (default, without `files`: every one with a matches.csv)
+    and `files`, each named by its stem."""
+    if not methods and not files:
+        methods = sorted(p.parent.name for p in workdir.glob("*/matches.csv"))
+        if not methods:
+            raise UserError(f"{workdir}: no */matches.csv; run `vpr-night query` or pass --matches FILE")
+    sources = {method: workdir / method / "matches.csv" for method in methods}
+    for path in files:
+        if path.stem in sources:
+            raise UserError(f"{path}: method name {path.stem!r} given twice")
+        sources[path.stem] = path
+    return sources
+
+
+def _reference_positions(side: dict):
+    """(positions, traverse name) of the references a method was queried against, from its index's
+    frames.csv, or None when the matches file does not say where its index is."""
+    from vpr_night.describe import read_frames_csv
+
+    frames = Path(side.get("index_dir", "")) / "frames.csv"
+    if "index_dir" not in side or not frames.is_file():
+        return None
+    table = read_frames_csv(frames)
+    return table[["northing", "easting"]].to_numpy(), Path(side.get("reference_traverse", "references")).name
+
+
+class MethodRecall:
+    """One method's matches `table` (with `side`, its matches.json record), summarised: recall@N at 25 m with
+    intervals, the curve with its band, chance. Recall@N beyond the ranks of an incomplete list is left out
+    with a warning."""
+
+    def __init__(self, name: str, table, side: dict, path: Path, max_radius: float = DEFAULT_MAX_RADIUS_M,
+                 bootstrap: int = BOOTSTRAP_SAMPLES):
+        from vpr_night.matches import error_matrix, query_timestamps
+
+        errors = error_matrix(table)
+        self.name, self.path, self.timestamps = name, path, query_timestamps(table)
+        self.radii, self.recall = recall_curve(errors[:, 0], max_radius)
+        self.band = bootstrap_interval(errors[:, :1] <= self.radii[None, :], bootstrap)
+        ranks = errors.shape[1]
+        complete = side.get("database_size") == ranks          # every reference is ranked
+        hits = hits_at_n(errors, RECALL_VALUES, POSITIVE_RADIUS_M)
+        for n in RECALL_VALUES:
+            if n > ranks and not complete:
+                warnings.warn(f"{path}: only {ranks} ranks per query; recall@{n} left out", stacklevel=2)
+                hits[n] = None
+        self.hits_at_1 = hits[1]
+        self.weights = side.get("weights", "weights not recorded")
+        self.label = side.get("label", name)
+        at_n = {str(n): None if h is None else float(h.mean()) for n, h in hits.items()}
+        intervals = {str(n): None if h is None else [float(v) for v in bootstrap_interval(h, bootstrap)]
+                     for n, h in hits.items()}
+        self.summary = {"label": self.label, "weights": self.weights, "matches": str(path), "queries": len(errors),
+                        "ranks": ranks, "recall_at_25m": at_n, "recall_at_25m_interval": intervals,
+                        "recall_at_radius": {f"{r:g}": float(v) for r, v in zip(self.radii, self.recall,
+                                                                                  strict=True)}}
+        self.chance = None
+        references = _reference_positions(side)
+        if references is not None:
+            positions = table.drop_duplicates("query_timestamp")[["query_northing", "query_easting"]].to_numpy()
+            chance = chance_recall(positions, references[0], [*self.radii, POSITIVE_RADIUS_M])
+            self.chance = (self.radii, chance[:-1], references[1])
+            self.summary["chance_recall_at_25m"] = float(chance[-1])
+        shown = ", ".join(f"R@{n} {percent(at_n[str(n)], intervals[str(n)])}" for n in RECALL_VALUES)
+        self.line = f"{name}: {len(errors)} queries; at 25 m {shown}; weights: {self.weights}"
+
+    @classmethod
+    def read(cls, name: str, path: Path, max_radius: float = DEFAULT_MAX_RADIUS_M, bootstrap: int = BOOTSTRAP_SAMPLES):
+        """The summary of a matches file and its matches.json."""
+        from vpr_night.matches import read_matches
+
+        return cls(name, read_matches(path), read_sidecar(path), path, max_radius, bootstrap)
+
+
+def compare(method: MethodRecall, baseline: MethodRecall, samples: int = BOOTSTRAP_SAMPLES) -> dict:
+    """recall@1 at 25 m of `method` minus `baseline`'s over the same queries, paired-bootstrapped."""
+    from vpr_night.significance import paired_difference
+
+    if set(method.timestamps) != set(baseline.timestamps):
+        shared = len(set(method.timestamps) & set(baseline.timestamps))
+        raise UserError(f"{method.path} and {baseline.path} hold other queries ({len(method.timestamps)} and "
+                        f"{len(baseline.timestamps)}, {shared} shared): compare methods on the same queries")
+    order = {ts: i for i, ts in enumerate(baseline.timestamps)}
+    aligned = np.empty_like(method.hits_at_1)
+    aligned[[order[ts] for ts in method.timestamps]] = method.hits_at_1
+    return {"baseline": baseline.name, **paired_difference(aligned, baseline.hits_at_1, samples)}
+
+
+def comparison_line(method: MethodRecall, found: dict) -> str:
+    from vpr_night.significance import points, verdict
+
+    return (f"{method.name} - {found['baseline']}: R@1 at 25 m {points(found, 'points')} (95%, paired bootstrap "
+            f"of the queries): {verdict(found)}")
+
+
+def pick_baseline(methods: list[MethodRecall], name: str | None) -> MethodRecall | None:
+    """The method named `name` (an error when it is not among them), else the default baseline where present."""
+    by_name = {m.name: m for m in methods}
+    if name is not None and name not in by_name:
+        raise UserError(f"--baseline {name}: not among the methods ({', '.join(by_name)})")
+    return by_name.get(name or DEFAULT_BASELINE)
+
+
+def chance_source(methods: list[MethodRecall]) -> MethodRecall | None:
+    """The first method whose references are known, whose random-retrieval recall the curve shows."""
+    return next((m for m in methods if m.chance is not None), None)
+
+
+def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float, bootstrap: int) -> None:
+    """recall_curve.csv (method, radius_m, recall), .json (every method's summary) and .png in `out`."""
+    import pandas as pd
+
+    from adfa.fileio import atomic_path, write_json
+    from vpr_night.plots import plot_recall_curves
+
+    rows = [{"method": m.name, "radius_m": r, "recall": v} for m in methods
+            for r, v in zip(m.radii, m.recall, strict=True)]
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / "recall_curve.csv") as tmp:
+        pd.DataFrame(rows, columns=["method", "radius_m", "recall"]).to_csv(tmp, index=False)
+    write_json(out / "recall_curve.json", {"max_radius_m": max_radius, "positive_radius_m": POSITIVE_RADIUS_M,
+                                           "interval": {"level": 0.95, "bootstrap_samples": bootstrap},
+                                           "methods": {m.name: m.summary for m in methods}})
+    curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band) for m in methods}
+    with_chance = chance_source(methods)
+    plot_recall_curves(curves, out / "recall_curve.png", chance=with_chance.chance if with_chance else None)

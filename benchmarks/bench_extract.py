@@ -4,8 +4,8 @@ Each method runs through its registry extractor (`vpr_night.methods` -> `vpr_nig
 `features()` and `BaseExtractor.__call__` (inference mode, flatten, L2 normalisation), on random images in
 [0, 1] with random weights; nothing is downloaded. obj-c5 and sem-c5 are built by their own constructors
 (random init without a weights file); ours-c5, md2-c5 (ResNet18 from adfa.nets) and nv, nv-c5 (VGG16 +
-NetVLAD 64 + WPCA 4096 from baselines.netvlad) need trained run folders or weight files to construct, so
-their networks are built directly and put on the same extractor classes. Image decoding and resizing
+NetVLAD 64 + WPCA 4096 from baselines.netvlad) would load trained run folders or weight files, so their
+networks are built here at random init and given to the extractors' constructors. Image decoding and resizing
 (`Frames.batches`) are not timed.
 
 The toolkit's path runs twice, in fp32 and in bf16 (autocast of the networks where the CPU has native bf16;
@@ -51,19 +51,15 @@ def _extractor(method: str, size: tuple[int, int]) -> BaseExtractor:
     """The registry's extractor of `method` with random weights."""
     conf, ctx = method_conf(method), Context(size=size)
     cls = get_extractor(conf["extractor"])
-    if conf["extractor"] == "resnet_c5":
-        return cls(conf, ctx)
-    extractor = cls.__new__(cls)  # the constructor would load trained runs / weight files
-    BaseExtractor.__init__(extractor, conf, ctx)
     if conf["extractor"] == "encoder_c5":
         from adfa.nets.resnet import ResNetEncoder
 
-        extractor.encoders = {which: ResNetEncoder(18).eval() for which in {conf["day"], conf["night"]}}
-    else:
+        return cls(conf, ctx, encoders={which: ResNetEncoder(18).eval() for which in {conf["day"], conf["night"]}})
+    if conf["extractor"] == "netvlad":
         from baselines.netvlad import NUM_PCS, NetVLADModel
 
-        extractor.model = NetVLADModel(num_pcs=NUM_PCS if conf["output"] == "wpca" else None).eval()
-    return extractor
+        return cls(conf, ctx, model=NetVLADModel(num_pcs=NUM_PCS if conf["output"] == "wpca" else None).eval())
+    return cls(conf, ctx)
 
 
 def _network(conf: dict) -> str:

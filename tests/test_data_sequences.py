@@ -151,20 +151,12 @@ def test_resolve_traverse(tmp_path, monkeypatch):
     assert resolve_traverse(folder) == folder
     with pytest.raises(UserError, match="no such traverse folder, and not a night-town traverse"):
         resolve_traverse(tmp_path / "missing")
-    made = []
-
-    def fake_make_town(out, profile="demo", **kwargs):
-        made.append((out, profile))
-        write_traverse(out / "night-test", n=2)
-
-    import adfa.town
-
-    monkeypatch.setattr(adfa.town, "make_town", fake_make_town)
     monkeypatch.setenv("VPR_NIGHT_DATA", str(tmp_path / "data"))
-    path = resolve_traverse("night-test", profile="tiny")
     town = tmp_path / "data" / "town-tiny"
-    assert path == town / "night-test" and made == [(town, "tiny")]
-    assert resolve_traverse("night-test", profile="tiny") == path and len(made) == 1  # made once
+    write_traverse(town / "night-test", n=2)
+    write_traverse(town / "night-query", n=2)
+    assert resolve_traverse("night-test", profile="tiny") == town / "night-test"
+    assert resolve_traverse("night", profile="tiny") == town / "night-query"   # the VPR alias
 
 
 @pytest.mark.parametrize("source", ["vo", "ins"])

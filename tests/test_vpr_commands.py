@@ -114,18 +114,18 @@ def test_bad_input_is_refused_with_clear_errors(street, tmp_path, capsys):
 
 def test_day_and_night_name_the_vpr_traverses(tmp_path):
     from adfa.cli_tools import UserError
-    from vpr_night.frames import traverse_folder
+    from adfa.data.resolve import resolve_traverse
 
     for name in ("day-ref", "night-query", "2014-12-09-13-21-02"):
         (tmp_path / name).mkdir()
         (tmp_path / name / "stereo.timestamps").write_text("1 1\n")
-    assert traverse_folder("day", "nighttown", tmp_path) == tmp_path / "day-ref"
-    assert traverse_folder("night", "nighttown", tmp_path) == tmp_path / "night-query"
-    assert traverse_folder("day", "robotcar", tmp_path) == tmp_path / "2014-12-09-13-21-02"
+    assert resolve_traverse("day", data_root=tmp_path) == tmp_path / "day-ref"
+    assert resolve_traverse("night", data_root=tmp_path, dataset="nighttown") == tmp_path / "night-query"
+    assert resolve_traverse("day", data_root=tmp_path, dataset="robotcar") == tmp_path / "2014-12-09-13-21-02"
     with pytest.raises(UserError, match="2014-12-10-18-10-50 is not a traverse folder"):
-        traverse_folder("night", "robotcar", tmp_path)
+        resolve_traverse("night", data_root=tmp_path, dataset="robotcar")
     with pytest.raises(UserError, match="--dataset robotcar needs --data-root"):
-        traverse_folder("night", "robotcar", None)
+        resolve_traverse("night", dataset="robotcar")
 
 
 def test_a_query_with_another_model_than_the_index_is_refused():

@@ -11,12 +11,13 @@ from pathlib import Path
 from adfa.cli_tools import UserError, add_size_flag, positive_float, positive_int
 from adfa.config import PROFILE_NAMES, by_profile, override, select_profile
 from adfa.data.bad_input import add_frame_flags, skip_summary
+from adfa.data.resolve import DATASETS as TRAVERSE_DATASETS
 from adfa.locks import add_wait_flag
 from vpr_night.methods import confs
 from vpr_night.settings import PROFILES, VPRConfig
 
 DEFAULT_WORKDIR = Path("runs/vpr")
-DATASETS = ("nighttown", "robotcar", "vpr-folder")
+DATASETS = (*TRAVERSE_DATASETS, "vpr-folder")
 
 
 def add_source(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +33,6 @@ def add_source(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--images", type=Path, metavar="DIR", help="a plain image folder (with --gps)")
     parser.add_argument("--gps", type=Path, metavar="CSV",
                         help="the image folder's GPS table: image,latitude,longitude[,timestamp]")
-    parser.add_argument("--camera-models", type=Path, help="RobotCar SDK camera models, to undistort")
     add_frame_flags(parser)
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
     parser.add_argument("--spacing", type=positive_float,
@@ -112,10 +112,11 @@ def frames_for(args, role: str, config: VPRConfig):
 
 def traverse_frames_for(args, traverse: str, config: VPRConfig):
     """The frames of a traverse: of --dataset (the night town where it names a VPR dataset)."""
-    from vpr_night.frames import ALIASES, traverse_folder, traverse_frames
+    from adfa.data.resolve import resolve_traverse
+    from vpr_night.frames import traverse_frames
 
-    dataset, root = (args.dataset, args.data_root) if args.dataset in ALIASES else ("nighttown", None)
-    folder = traverse_folder(traverse, dataset, root, args.profile)
+    dataset, root = (args.dataset, args.data_root) if args.dataset in TRAVERSE_DATASETS else ("nighttown", None)
+    folder = resolve_traverse(traverse, args.profile, root, dataset)
     return traverse_frames(folder, config.spacing_m, config.first_n, args.skip_bad, args.camera_models,
                            args.resize_odd_frames)
 

@@ -1,9 +1,6 @@
 """The frames a place-recognition command works on: a traverse or an image folder with a GPS table,
-GPS-sampled, with positions and images (VPR-dataset folders: `vpr_night.vpr_folder`).
-
-`--traverse day` / `night` name the town's VPR traverses (`day-ref` as references, `night-query` as
-queries) or, with `--dataset robotcar`, the paper's RobotCar runs (day 2014-12-09-13-21-02, night
-2014-12-10-18-10-50); any other value is a traverse name under the data root or a folder path.
+GPS-sampled, with positions and images (VPR-dataset folders: `vpr_night.vpr_folder`; traverse names and the
+day / night aliases: `adfa.data.resolve`).
 """
 
 from __future__ import annotations
@@ -17,12 +14,6 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
-from adfa.data.layout import timestamps_file
-
-ALIASES = {
-    "nighttown": {"day": "day-ref", "night": "night-query"},
-    "robotcar": {"day": "2014-12-09-13-21-02", "night": "2014-12-10-18-10-50"},
-}
 
 
 @dataclasses.dataclass
@@ -73,33 +64,14 @@ def files_digest(paths, *extra: str) -> str:
     return h.hexdigest()
 
 
-def traverse_folder(traverse: str, dataset: str = "nighttown", data_root: str | Path | None = None,
-                    profile: str = "demo") -> Path:
-    """The folder of `traverse`: an alias (day, night), a traverse name under `data_root` (default: the
-    night town of `profile`, made on first use by adfa.data.resolve_traverse), or a folder path."""
-    from adfa.data import resolve_traverse
-
-    if dataset not in ALIASES:
-        raise UserError(f"unknown dataset {dataset!r}; choose one of {', '.join(ALIASES)}")
-    if dataset == "robotcar" and data_root is None:
-        raise UserError("--dataset robotcar needs --data-root DIR (the folder holding the RobotCar traverses)")
-    if Path(traverse).is_dir():
-        return Path(traverse)
-    name = ALIASES[dataset].get(traverse, traverse)
-    if data_root is None:
-        return resolve_traverse(name, profile)
-    folder = Path(data_root) / name
-    if not (folder / timestamps_file("stereo")).exists():
-        raise UserError(f"traverse {traverse!r}: {folder} is not a traverse folder (no {timestamps_file('stereo')})")
-    return folder
-
-
 def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | None = None,
                     skip_bad: bool = False, camera_models: str | Path | None = None,
                     resize_odd_frames: bool = False) -> Frames:
     """Frames of a RobotCar-layout traverse, sampled about every `spacing_m` metres (of the first N)."""
     from adfa.data import Traverse, sample_by_distance
+    from adfa.paths import camera_models_dir
 
+    camera_models = camera_models or camera_models_dir()
     traverse = Traverse(folder, camera_models=camera_models, skip_bad=skip_bad, resize_odd_frames=resize_odd_frames)
     positions = traverse.gps_positions()
     keep = sample_by_distance(positions, spacing_m=spacing_m, first_n=first_n)

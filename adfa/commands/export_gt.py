@@ -46,7 +46,6 @@ def configure(parser) -> None:
                              "in the window, as the SDK does); fewer hidden points, less coverage")
     parser.add_argument("--compare-depth", action="store_true",
                         help="report how well the exported GT agrees with depth/ (night town)")
-    parser.add_argument("--camera-models", help="RobotCar SDK models folder (intrinsics, undistortion)")
     parser.add_argument("--extrinsics", help="RobotCar SDK extrinsics folder; default the RobotCar values")
     add_frame_flags(parser)
     parser.add_argument("--out", default="gt_depths.npz", help="output .npz")
@@ -56,7 +55,7 @@ def configure(parser) -> None:
 def run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.data import Traverse, read_split, resolve_traverse
-    from adfa.data.bad_input import skip_summary
+    from adfa.data.bad_input import frame_options, skip_summary
     from adfa.data.ground_truth import export_gt
 
     visibility = None
@@ -67,8 +66,7 @@ def run(args) -> None:
         visibility = Visibility(**{k: getattr(args, name) for k, name in chosen.items() if hasattr(args, name)})
     elif hasattr(args, "visibility_kernel") or hasattr(args, "visibility_margin"):
         raise UserError("--visibility-kernel and --visibility-margin need --visibility-filter")
-    traverse = Traverse(resolve_traverse(args.traverse, args.profile), camera_models=args.camera_models,
-                        skip_bad=args.skip_bad, resize_odd_frames=args.resize_odd_frames)
+    traverse = Traverse(resolve_traverse(args.traverse, args.profile), **frame_options(args))
     for stamp, reason in traverse.skipped:
         print(f"skipped {stamp}: {reason}")
     stamps = None

@@ -1,13 +1,16 @@
 """Bad-input policy of the readers: raise a UserError naming file and line, or skip and record it.
 
-The commands that read traverses share two flags (`add_frame_flags`): --skip-bad, and --resize-odd-frames
-(frames of another size than the traverse's are an error otherwise), and end with `skip_summary`.
+The commands that read traverses share three flags (`add_frame_flags`): --skip-bad, --resize-odd-frames
+(frames of another size than the traverse's are an error otherwise) and --camera-models (default
+`$VPR_NIGHT_CAMERA_MODELS`), and end with `skip_summary`.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections import Counter
+from pathlib import Path
+from typing import Any
 
 from adfa.cli_tools import UserError
 
@@ -35,18 +38,22 @@ class Problems:
 
 
 def add_frame_flags(parser: argparse.ArgumentParser) -> None:
-    """--skip-bad and --resize-odd-frames, for a command that reads traverses."""
+    """--skip-bad, --resize-odd-frames and --camera-models, for a command that reads traverses."""
     parser.add_argument("--skip-bad", action="store_true",
                         help="leave out bad frames (missing, truncated or undecodable images, frames of another "
                              "size, frames outside the GPS coverage, unreadable lines) and say which; undecodable "
                              "images are found by decoding every image on opening")
     parser.add_argument("--resize-odd-frames", action="store_true",
                         help="resize frames of another size than the traverse's to its size (an error otherwise)")
+    parser.add_argument("--camera-models", type=Path, metavar="DIR",
+                        help="RobotCar SDK camera models folder, to take intrinsics from and undistort with "
+                             "(default: $VPR_NIGHT_CAMERA_MODELS; without either, images are used as stored)")
 
 
-def frame_options(args: argparse.Namespace) -> dict[str, bool]:
+def frame_options(args: argparse.Namespace) -> dict[str, Any]:
     """The `Traverse` keywords of `add_frame_flags`' flags."""
-    return {"skip_bad": args.skip_bad, "resize_odd_frames": args.resize_odd_frames}
+    return {"skip_bad": args.skip_bad, "resize_odd_frames": args.resize_odd_frames,
+            "camera_models": args.camera_models}
 
 
 def skip_summary(problems: list[Problems]) -> str:

@@ -46,15 +46,16 @@ def _traverses(names, args, problems: list):
 
 
 def _train_netvlad(args, problems: list) -> Path:
+    from adfa.data import resolve_traverse
     from baselines.netvlad_train import PROFILES, train_netvlad
-    from vpr_night.frames import traverse_folder, traverse_frames
+    from vpr_night.frames import traverse_frames
     from vpr_night.settings import PROFILES as VPR_PROFILES
 
     vpr = VPR_PROFILES[args.profile]
 
     def frames(name):
-        chosen = traverse_frames(traverse_folder(name, profile=args.profile), vpr.spacing_m, skip_bad=args.skip_bad,
-                                 resize_odd_frames=args.resize_odd_frames)
+        chosen = traverse_frames(resolve_traverse(name, args.profile), vpr.spacing_m, skip_bad=args.skip_bad,
+                                 camera_models=args.camera_models, resize_odd_frames=args.resize_odd_frames)
         problems.append(chosen.problems)
         return chosen
 

@@ -160,11 +160,11 @@ def test_ceiling_bounds():
     def row(name, abs_rel):
         return {"name": name, "results": {"40": {"abs_rel": abs_rel, "rmse": 9.0}}}
 
-    rows = [row("Monodepth2 (Day)", 0.5), row("ADFA", 0.25), row("Monodepth2 (Day) on the day twin (ceiling)", 0.2)]
-    assert ceiling_bounds(rows) == {"cap": "40", "bounds": [
+    day, twin = row("Monodepth2 (Day)", 0.5), row("Monodepth2 (Day) on the day twin (ceiling)", 0.2)
+    assert ceiling_bounds(day, twin) == {"cap": "40", "bounds": [
         "the day twin gives Abs Rel 0.2000: no adaptation of the night encoder alone goes below 0.400 x "
         "Monodepth2 (Day) here"]}
-    assert ceiling_bounds(rows[:2]) == {"cap": "40", "bounds": []}
+    assert ceiling_bounds(day, None) == {"cap": "40", "bounds": []}
 
 
 def test_abs_rel_map_and_figure_helpers(tmp_path):

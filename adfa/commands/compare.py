@@ -6,15 +6,17 @@ import argparse
 
 HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
 
-PAIRED_ROW = "Paired features (reference)"
-#: (option, row name, the run kind it must be, a night-encoder run's objective), in the paper's row order, then
-#: the night town's reference
-ROWS = (("md2_day", "Monodepth2 (Day)", "day-depth", None),
-        ("md2_night", "Monodepth2 (Night)", "day-depth", None),
-        ("cyclegan", "CycleGAN", "cyclegan", None),
-        ("adfa_other", "ADFA (other town)", "night-encoder", "adversarial"),
-        ("adfa", "ADFA", "night-encoder", "adversarial"),
-        ("paired", PAIRED_ROW, "night-encoder", "paired"))
+#: row id (the option naming its run): (row name, the run kind it must be, a night-encoder run's objective), in
+#: the paper's row order, then the night town's reference
+ROWS = {"md2_day": ("Monodepth2 (Day)", "day-depth", None),
+        "md2_night": ("Monodepth2 (Night)", "day-depth", None),
+        "cyclegan": ("CycleGAN", "cyclegan", None),
+        "adfa_other": ("ADFA (other town)", "night-encoder", "adversarial"),
+        "adfa": ("ADFA", "night-encoder", "adversarial"),
+        "paired": ("Paired features (reference)", "night-encoder", "paired")}
+CEILING_ROW = "Monodepth2 (Day) on the day twin (ceiling)"   # the md2_day run on the day twin (--day-twin)
+REFERENCE_ROWS = ("paired", "ceiling")   # they bound the methods and do not compete in the table
+FAILURE_ROW = "adfa"                     # whose worst frames failure_cases.png shows, where it is a row
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -55,15 +57,16 @@ def run(args: argparse.Namespace) -> None:
     from adfa.evaluation.report import to_markdown
     from adfa.fileio import write_json
     from adfa.runs import RunDir
-    from adfa.train_night.comparison import CEILING_ROW, DAY_ROW, ceiling_bounds, comparison_figures
+    from adfa.train_night.comparison import ceiling_bounds, comparison_figures
     from adfa.train_night.tables import TestSet, evaluate_run, open_day_twin, open_test_set, write_tables
 
-    chosen = [(name, getattr(args, opt), kind, wanted) for opt, name, kind, wanted in ROWS if getattr(args, opt)]
+    chosen = {row: getattr(args, row) for row in ROWS if getattr(args, row)}
     if not chosen:
         raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa, --paired")
     if args.day_twin and not args.md2_day:
         raise UserError("--day-twin evaluates the --md2-day run on the day twin: pass --md2-day too")
-    for name, run_dir, kind, wanted in chosen:
+    for row, run_dir in chosen.items():
+        name, kind, wanted = ROWS[row]
         info = RunDir(run_dir).info()
         if info["kind"] != kind:
             raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {info['kind']!r} run")
@@ -75,21 +78,22 @@ def run(args: argparse.Namespace) -> None:
     out.mkdir(parents=True, exist_ok=True)
     test = open_test_set(args.test, args.profile, args.gt_depths, out)
     protocol = get_protocol(args.protocol)
-    results = [evaluate_run(name, run_dir, test, protocol, args.max_depth, args.batch_size, args.device)
-               for name, run_dir, _, _ in chosen]
+    results = {row: evaluate_run(ROWS[row][0], run_dir, test, protocol, args.max_depth, args.batch_size,
+                                 args.device) for row, run_dir in chosen.items()}
     if args.day_twin:
         twin = TestSet(open_day_twin(args.day_twin, args.profile), test.gt)
-        day = next(r for r in results if r.row["name"] == DAY_ROW)
-        results.append(evaluate_run(CEILING_ROW, args.md2_day, twin, protocol, args.max_depth, args.batch_size,
-                                    args.device, predictor=day.predictor))
-    for r in results:  # the paired run and the ceiling bound the methods; they do not compete in the table
-        r.row["reference"] = r.row["name"] in (PAIRED_ROW, CEILING_ROW)
-    rows = [r.row for r in results]
+        results["ceiling"] = evaluate_run(CEILING_ROW, args.md2_day, twin, protocol, args.max_depth,
+                                          args.batch_size, args.device, predictor=results["md2_day"].predictor)
+    for row, r in results.items():
+        r.row["reference"] = row in REFERENCE_ROWS
+    rows = [r.row for r in results.values()]
     written = write_tables(rows, out, "table1")
-    bounds = ceiling_bounds(rows)
+    day, ceiling = (results[row].row if row in results else None for row in ("md2_day", "ceiling"))
+    bounds = ceiling_bounds(day, ceiling)
     write_json(out / "bounds.json", bounds)
     written += [out / "bounds.json"]
-    written += comparison_figures(results, test, out, args.figure_frames, args.failure_frames)
+    written += comparison_figures(list(results.values()), test, out, args.figure_frames, args.failure_frames,
+                                  failure=results.get(FAILURE_ROW))
     print(f"protocol {protocol.name}; {len(test.gt.timestamps)} frames of {test.traverse.path}")
     print(to_markdown(rows))
     for line in bounds["bounds"]:

@@ -11,17 +11,16 @@ from adfa.figures import abs_rel_map, failure_figure, qualitative_figure, spread
 from adfa.train_night.tables import RowResult, TestSet
 
 BOUND_CAP = "40"
-DAY_ROW = "Monodepth2 (Day)"
-CEILING_ROW = "Monodepth2 (Day) on the day twin (ceiling)"
 
 
-def ceiling_bounds(rows: list[dict[str, Any]], cap: str = BOUND_CAP) -> dict[str, Any]:
-    """{cap, bounds}: where the day-twin row is present, the lowest share of Monodepth2 (Day)'s Abs Rel at `cap`
-    metres that an adaptation of F_n alone can reach: G_d stays the day decoder, so at best F_n(I_n) gives what
-    F_d gives on the same frames by day."""
-    by_name = {r["name"]: r["results"].get(cap) for r in rows}
+def ceiling_bounds(day_row: dict[str, Any] | None, ceiling_row: dict[str, Any] | None,
+                   cap: str = BOUND_CAP) -> dict[str, Any]:
+    """{cap, bounds}: where the day-twin row (the day model on the night frames' day twins) is present, the
+    lowest share of the day model's (Monodepth2 (Day)'s) Abs Rel at `cap` metres that an adaptation of F_n
+    alone can reach: G_d stays the day decoder, so at best F_n(I_n) gives what F_d gives on the same frames by
+    day."""
+    day, ceiling = (None if row is None else row["results"].get(cap) for row in (day_row, ceiling_row))
     bounds = []
-    day, ceiling = by_name.get(DAY_ROW), by_name.get(CEILING_ROW)
     if day is not None and ceiling is not None:
         bounds.append(f"the day twin gives Abs Rel {ceiling['abs_rel']:.4f}: no adaptation of the night encoder "
                       f"alone goes below {ceiling['abs_rel'] / day['abs_rel']:.3f} x Monodepth2 (Day) here")
@@ -48,9 +47,9 @@ def _depths(result: RowResult, frames: list[int], size: tuple[int, int]) -> list
 
 
 def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, figure_frames: int,
-                       failure_frames: int) -> list[Path]:
+                       failure_frames: int, failure: RowResult | None = None) -> list[Path]:
     """fig4_qualitative.png (every row's depth; CycleGAN's translated image before its depth) and
-    failure_cases.png (the ADFA row's worst frames by Abs Rel at the first cap, else the last row's).
+    failure_cases.png (the `failure` row's worst frames by Abs Rel at the first cap, else the last row's).
     Every panel is drawn at the ground truth's size."""
     import torch
 
@@ -73,7 +72,7 @@ def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, f
                                           [str(test.gt.timestamps[i]) for i in frames],
                                           out_dir / "fig4_qualitative.png"))
     if failure_frames > 0:
-        target = next((r for r in results if r.row["name"] == "ADFA"), results[-1])
+        target = failure or results[-1]
         cap_result = next(iter(target.evaluation.caps.values()))
         abs_rel = cap_result.per_frame["abs_rel"]
         scored = np.flatnonzero(np.isfinite(abs_rel))

@@ -6,7 +6,7 @@ import json
 import pandas as pd
 import pytest
 import torch
-from vpr_fixtures import write_traverse
+from vpr_fixtures import write_street
 
 from adfa.cli_tools import UserError
 from adfa.config import override
@@ -21,10 +21,7 @@ SETTINGS = override(PROFILES["tiny"], height=64, width=64)
 
 @pytest.fixture(scope="module")
 def street(tmp_path_factory):
-    root = tmp_path_factory.mktemp("street")
-    write_traverse(root / "day", 16, spacing_m=2.0)
-    write_traverse(root / "night", 6, spacing_m=4.0, night=True, offset_m=1.0)
-    return root
+    return write_street(tmp_path_factory.mktemp("street"))
 
 
 def test_the_api_gives_the_commands_matches_and_recall(street, tmp_path):
@@ -37,7 +34,7 @@ def test_the_api_gives_the_commands_matches_and_recall(street, tmp_path):
     conf = api.method_conf("obj-c5")
     day, night = (traverse_frames(street / name, SETTINGS.spacing_m) for name in ("day", "night"))
     refs = api.describe(conf, day, work / "obj-c5" / "index", domain="day", settings=SETTINGS)
-    assert api.build_index(refs)["count"] == 16
+    assert api.build_index(refs)["count"] == 20
     index = api.open_index(work / "obj-c5" / "index")
     queries = api.describe(conf, night, work / "obj-c5" / "query", domain="night", settings=SETTINGS, index=index)
     matches = api.search(index, queries, top_k=5)

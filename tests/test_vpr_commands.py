@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from vpr_fixtures import write_traverse
+from vpr_fixtures import write_street, write_traverse
 
 from vpr_night.cli import main
 from vpr_night.matches import COLUMNS
@@ -17,10 +17,7 @@ COMMON = ["--profile", "tiny", "--size", "64", "64", "--method", "obj-c5"]
 
 @pytest.fixture(scope="module")
 def street(tmp_path_factory):
-    root = tmp_path_factory.mktemp("street")
-    write_traverse(root / "day", 20, spacing_m=2.0)
-    write_traverse(root / "night", 8, spacing_m=4.0, night=True, offset_m=1.0)
-    return root
+    return write_street(tmp_path_factory.mktemp("street"))
 
 
 def test_index_query_and_recall_curve(street, tmp_path, capsys):

@@ -51,3 +51,11 @@ def write_traverse(folder, n: int, spacing_m: float = 2.0, night: bool = False, 
         ned = np.stack([north, np.full(len(stamps), frames.positions[0, 1]), np.full(len(stamps), -100.0)], axis=1)
         writer.write_ins(stamps, ned, np.zeros((len(stamps), 3)))
     return frames
+
+
+def write_street(root, day: int = 20, night: int = 8):
+    """`root`/day (every 2 m) and `root`/night (darker, every 4 m, 1 m off the day frames): the street's two
+    passes as traverses."""
+    write_traverse(root / "day", day, spacing_m=2.0)
+    write_traverse(root / "night", night, spacing_m=4.0, night=True, offset_m=1.0)
+    return root

@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 
 from vpr_night.extractors import BaseExtractor, Context, load_extractor
-from vpr_night.faiss_index import IndexParams
 from vpr_night.frames import Frames
 from vpr_night.index_folder import OpenIndex, open_method_index
+from vpr_night.index_spec import IndexParams
 from vpr_night.methods import method_conf
 from vpr_night.settings import VPRConfig
 

@@ -14,7 +14,8 @@ import numpy as np
 from adfa.cli_tools import UserError
 from adfa.fileio import file_sha256, write_json
 from vpr_night.describe import read_frames_csv
-from vpr_night.faiss_index import IndexParams, read_index, set_search_params
+from vpr_night.faiss_index import read_index, set_search_params
+from vpr_night.index_spec import IndexParams
 from vpr_night.shards import build_sharded
 from vpr_night.store import FORMAT, cache_record, load_descriptors, read_record
 

@@ -38,9 +38,8 @@ class Context:
 
 
 def merge_conf(conf: dict[str, Any], default_conf: dict[str, Any], choices: dict[str, tuple]) -> dict[str, Any]:
-    """`conf` over the common and the extractor's defaults; a UserError names an unknown key, a missing
-    extractor or method, a value outside `choices` or of another type than its default. `label` defaults to
-    the method's name."""
+    """`conf` over the common and the extractor's defaults; a UserError names an unknown key, a missing method,
+    a value outside `choices` or of another type than its default. `label` defaults to the method's name."""
     defaults = {**COMMON_CONF, **default_conf}
     name = conf.get("method") or conf.get("extractor") or "extractor"
     unknown = sorted(set(conf) - set(defaults))
@@ -48,9 +47,8 @@ def merge_conf(conf: dict[str, Any], default_conf: dict[str, Any], choices: dict
         raise UserError(f"{name}: unknown setting(s) {', '.join(unknown)}; {conf.get('extractor')} takes "
                         f"{', '.join(defaults)}")
     merged = {**defaults, "label": conf.get("method", ""), **conf}
-    for key in ("extractor", "method"):
-        if not merged[key]:
-            raise UserError(f"{name}: the conf names no {key}")
+    if not merged["method"]:
+        raise UserError(f"{name}: the conf names no method")
     for key, value in merged.items():
         allowed = {**COMMON_CHOICES, **choices}.get(key)
         if allowed is not None and value not in allowed:

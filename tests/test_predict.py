@@ -79,7 +79,7 @@ def test_colour_map_shows_near_as_bright():
 
 def _args(**values):
     defaults = dict(batch_size=2, device="cpu", profile=None, overwrite=False, images=None, gps=None, traverse=None,
-                    wait=False, skip_bad=False, resize_odd_frames=False)
+                    wait=False, skip_bad=False, resize_odd_frames=False, camera_models=None)
     return argparse.Namespace(**{**defaults, **values})
 
 

@@ -11,7 +11,7 @@ from vpr_fixtures import synthetic_frames
 from adfa.cli_tools import UserError
 from baselines.netvlad import load_patchnetvlad
 from baselines.netvlad_train import PROFILES, mine_triplets, train_netvlad, triplet_loss
-from vpr_night.describe import describe
+from vpr_night.describe import describe_frames
 from vpr_night.extractors import Context, load_extractor
 from vpr_night.methods import confs, method_conf
 
@@ -31,14 +31,14 @@ def test_obj_c5_descriptors_are_cached_and_reproducible(tmp_path):
     extractor = load_extractor(method_conf("obj-c5"), ctx)
     assert extractor.weights.startswith("random init (seed 0)")
     logs = []
-    descs, meta = describe(frames, extractor, "day", tmp_path / "obj", (64, 64), 2, log=logs.append)
+    descs, meta = describe_frames(frames, extractor, "day", tmp_path / "obj", (64, 64), 2, log=logs.append)
     assert descs.shape == (5, 2048 * 2 * 2) and np.allclose(np.linalg.norm(descs, axis=1), 1, atol=1e-5)
     assert meta["weights"] == extractor.weights and meta["domain"] == "day"
     again = load_extractor(method_conf("obj-c5"), ctx)              # same seeded random network -> cache hit
     mtime = (tmp_path / "obj" / "descriptors.npy").stat().st_mtime_ns
-    descs2, _ = describe(frames, again, "day", tmp_path / "obj", (64, 64), 2, log=logs.append)
+    descs2, _ = describe_frames(frames, again, "day", tmp_path / "obj", (64, 64), 2, log=logs.append)
     assert (tmp_path / "obj" / "descriptors.npy").stat().st_mtime_ns == mtime and np.array_equal(descs, descs2)
-    _, meta = describe(frames, again, "day", tmp_path / "obj", (64, 96), 2, dtype="float16", log=logs.append)
+    _, meta = describe_frames(frames, again, "day", tmp_path / "obj", (64, 96), 2, dtype="float16", log=logs.append)
     assert "stale (preprocessing changed)" in logs[-1] and meta["dtype"] == "float16"
     assert (tmp_path / "obj" / "frames.csv").read_text().splitlines()[0] == "timestamp,northing,easting"
 

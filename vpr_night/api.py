@@ -80,8 +80,7 @@ def describe(conf: dict[str, Any] | BaseExtractor, frames: Frames, outdir: str |
     with `context`) or a built extractor; with `index`, descriptors that index's references cannot be compared
     with are refused before describing."""
     from adfa.cli_tools import UserError
-    from vpr_night.describe import describe as describe_frames
-    from vpr_night.describe import preprocessing
+    from vpr_night.describe import describe_frames, preprocessing
     from vpr_night.index_folder import check_compatible, check_dimensions
 
     if context is not None and tuple(context.size) != settings.size:

@@ -1,4 +1,5 @@
-"""Command-line options shared by `vpr-night index` and `query`, and the objects they resolve to."""
+"""Command-line options shared by `vpr-night index`, `query` and `export-vpr-folder`, and what they resolve to:
+the frames, the `VPRConfig` settings and the extractors' `Context` that `vpr_night.api` takes."""
 
 from __future__ import annotations
 

@@ -44,7 +44,7 @@ def preprocessing(extractor, domain: str, size: tuple[int, int]) -> dict:
     return {"size": list(size), "normalize": extractor.conf["normalize"], "domain": domain, "conf": extractor.conf}
 
 
-def describe(frames, extractor, domain: str, folder: str | Path, size: tuple[int, int], batch_size: int,
+def describe_frames(frames, extractor, domain: str, folder: str | Path, size: tuple[int, int], batch_size: int,
              dtype: str = "float32", log: Callable[[str], None] = print) -> tuple[np.ndarray, dict]:
     """(descriptors N x D, meta) of `frames` through `extractor` for images of `domain`, reusing the cache
     in `folder` unless the model, the images or the preprocessing changed."""

@@ -24,10 +24,10 @@ from adfa.runs import RunDir
 from adfa.train_day.config import PROFILES
 from adfa.training.sources import open_sources
 from adfa.training.validation import HeldOutDepth, ValidationSpec
-from vpr_night.confs import make_extractor
-from vpr_night.describe import describe
-from vpr_night.extractors import Context
+from vpr_night.describe import describe_frames
+from vpr_night.extractors import Context, load_extractor
 from vpr_night.frames import traverse_frames
+from vpr_night.methods import method_conf
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -172,13 +172,14 @@ def test_held_out_validation_scores_the_crop(data):
 
 def test_ours_c5_describes_the_crop_its_encoders_were_trained_on(data, tmp_path):
     night_run = make_night_run(tmp_path / "night", data["centre_run"])
-    extractor = make_extractor("ours-c5", Context(night_model=night_run, size=(32, 64)))
+    extractor = load_extractor(method_conf("ours-c5"), Context(night_model=night_run, size=(32, 64)))
     assert extractor.crop == "centre"
     frames = traverse_frames(data["frames"], spacing_m=0.5)
-    descriptors, _ = describe(frames, extractor, "night", tmp_path / "query", (32, 64), 4, log=lambda _: None)
+    descriptors, _ = describe_frames(frames, extractor, "night", tmp_path / "query", (32, 64), 4, log=lambda _: None)
     cropped = torch.from_numpy(next(frames.batches((32, 64), len(frames), crop="centre")))
     assert np.allclose(descriptors, extractor(cropped, "night").numpy(), atol=1e-6)
     assert read_json(tmp_path / "query" / "descriptors.json")["parts"]["preprocessing"]["crop"] == "centre"
     with pytest.raises(UserError, match=r"ours-c5: F_d \(.*day-whole\) sees the crop None, F_n \(.*night\) the crop "
                                         "centre"):
-        make_extractor("ours-c5", Context(night_model=night_run, day_model=data["whole_run"], size=(32, 64)))
+        load_extractor(method_conf("ours-c5"), Context(night_model=night_run, day_model=data["whole_run"],
+                                                       size=(32, 64)))

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from vpr_fixtures import write_traverse
+from vpr_fixtures import write_street, write_traverse
 
 from vpr_night.cli import main
 from vpr_night.matches import COLUMNS
@@ -17,10 +17,7 @@ COMMON = ["--profile", "tiny", "--size", "64", "64", "--method", "obj-c5"]
 
 @pytest.fixture(scope="module")
 def street(tmp_path_factory):
-    root = tmp_path_factory.mktemp("street")
-    write_traverse(root / "day", 20, spacing_m=2.0)
-    write_traverse(root / "night", 8, spacing_m=4.0, night=True, offset_m=1.0)
-    return root
+    return write_street(tmp_path_factory.mktemp("street"))
 
 
 def test_index_query_and_recall_curve(street, tmp_path, capsys):
@@ -114,23 +111,23 @@ def test_bad_input_is_refused_with_clear_errors(street, tmp_path, capsys):
 
 def test_day_and_night_name_the_vpr_traverses(tmp_path):
     from adfa.cli_tools import UserError
-    from vpr_night.frames import traverse_folder
+    from adfa.data.resolve import resolve_traverse
 
     for name in ("day-ref", "night-query", "2014-12-09-13-21-02"):
         (tmp_path / name).mkdir()
         (tmp_path / name / "stereo.timestamps").write_text("1 1\n")
-    assert traverse_folder("day", "nighttown", tmp_path) == tmp_path / "day-ref"
-    assert traverse_folder("night", "nighttown", tmp_path) == tmp_path / "night-query"
-    assert traverse_folder("day", "robotcar", tmp_path) == tmp_path / "2014-12-09-13-21-02"
+    assert resolve_traverse("day", data_root=tmp_path) == tmp_path / "day-ref"
+    assert resolve_traverse("night", data_root=tmp_path, dataset="nighttown") == tmp_path / "night-query"
+    assert resolve_traverse("day", data_root=tmp_path, dataset="robotcar") == tmp_path / "2014-12-09-13-21-02"
     with pytest.raises(UserError, match="2014-12-10-18-10-50 is not a traverse folder"):
-        traverse_folder("night", "robotcar", tmp_path)
+        resolve_traverse("night", data_root=tmp_path, dataset="robotcar")
     with pytest.raises(UserError, match="--dataset robotcar needs --data-root"):
-        traverse_folder("night", "robotcar", None)
+        resolve_traverse("night", dataset="robotcar")
 
 
 def test_a_query_with_another_model_than_the_index_is_refused():
     from adfa.cli_tools import UserError
-    from vpr_night.indexing import check_compatible, check_dimensions
+    from vpr_night.index_folder import check_compatible, check_dimensions
 
     pre = {"size": [64, 64], "normalize": "l2", "conf": {"method": "obj-c5"}}
     index_info = {"method": "obj-c5", "dim": 8192, "weights": "torchvision file a.pth",

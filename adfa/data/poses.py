@@ -15,7 +15,7 @@ POSE_TABLES = ("ins", "vo")   # a traverse's pose sources: gps/ins.csv, vo/vo.cs
 
 
 def se3_matrices(xyzrpy: np.ndarray) -> np.ndarray:
-    """(N, 4, 4) matrices of (N, 6) poses [x, y, z, roll, pitch, yaw]; vectorised `se3.build_se3_transform`."""
+    """(N, 4, 4) matrices of (N, 6) poses [x, y, z, roll, pitch, yaw]; vectorised `robotcar_se3.build_se3_transform`."""
     xyzrpy = np.asarray(xyzrpy, dtype=np.float64)
     roll, pitch, yaw = xyzrpy[:, 3], xyzrpy[:, 4], xyzrpy[:, 5]
     cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)

@@ -20,6 +20,7 @@ import numpy as np
 from adfa.cli_tools import UserError
 from adfa.evaluation.resize import resize_depth
 from adfa.fileio import atomic_path, read_json, write_json
+from adfa.preprocessing import Preprocessing
 
 MANIFEST = "predict.json"
 
@@ -70,11 +71,9 @@ def input_resize(predictor: Any) -> str:
     return getattr(predictor, "resize", "area")
 
 
-def input_preprocessing(predictor: Any) -> Any:
+def input_preprocessing(predictor: Any) -> Preprocessing:
     """The `adfa.preprocessing.Preprocessing` of the predictor's model (set by `adfa.model.load_predictor`; for a
     predictor built otherwise, whole frames at its input size)."""
-    from adfa.preprocessing import Preprocessing
-
     recorded = getattr(predictor, "preprocessing", None)
     return recorded or Preprocessing(tuple(predictor.input_size), resize=input_resize(predictor))
 

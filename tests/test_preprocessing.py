@@ -179,7 +179,7 @@ def test_ours_c5_describes_the_crop_its_encoders_were_trained_on(data, tmp_path)
     cropped = torch.from_numpy(next(frames.batches((32, 64), len(frames), crop="centre")))
     assert np.allclose(descriptors, extractor(cropped, "night").numpy(), atol=1e-6)
     assert read_json(tmp_path / "query" / "descriptors.json")["parts"]["preprocessing"]["crop"] == "centre"
-    with pytest.raises(UserError, match=r"ours-c5: F_d \(.*day-whole\) sees the crop None, F_n \(.*night\) the crop "
+    with pytest.raises(UserError, match=r"ours-c5: F_d \(.*day-whole\) sees the crop none, F_n \(.*night\) the crop "
                                         "centre"):
         load_extractor(method_conf("ours-c5"), Context(night_model=night_run, day_model=data["whole_run"],
                                                        size=(32, 64)))

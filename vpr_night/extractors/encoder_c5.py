@@ -73,8 +73,8 @@ class Extractor(BaseExtractor):
         """The crop preset the runs' encoders were trained on, one for both."""
         crops = {which: RunDir(run).crop() for which, run in runs.items()}
         if len(set(crops.values())) > 1:
-            raise UserError(f"{self.conf['method']}: F_d ({runs['day']}) sees the crop {crops['day']}, F_n "
-                            f"({runs['night']}) the crop {crops['night']}; pass a --day-model of F_n's crop")
+            raise UserError(f"{self.conf['method']}: F_d ({runs['day']}) sees the crop {crops['day'] or 'none'}, F_n "
+                            f"({runs['night']}) the crop {crops['night'] or 'none'}; pass a --day-model of F_n's crop")
         return next(iter(crops.values()))
 
     def fingerprint(self):

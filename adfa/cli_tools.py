@@ -100,8 +100,9 @@ def build_parser(prog: str, description: str, package: ModuleType) -> argparse.A
     sub.required = True
     for name, module_name in sorted(_command_modules(prog, package).items()):
         module = importlib.import_module(module_name)
+        # no prefix matching: `query --index city` must not be read as `--index-dir city`
         cmd = sub.add_parser(name, help=module.HELP, description=module.HELP,
-                             formatter_class=HelpFormatter)
+                             formatter_class=HelpFormatter, allow_abbrev=False)
         module.configure(cmd)
         cmd.set_defaults(_run=module.run)
     return parser

@@ -64,3 +64,10 @@ def test_help_shows_dataclass_defaults_and_no_empty_ones():
         for name, sub in subparsers.choices.items():
             text = sub.format_help()
             assert "(default: None)" not in text and "(default: False)" not in text, f"{program} {name}"
+
+
+def test_a_flag_prefix_is_not_read_as_a_longer_flag(capsys):
+    parser = build_parser("vpr-night", "", vpr_night.commands)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["query", "--index", "city"])  # query has --index-dir, index has --index
+    assert "unrecognized arguments: --index city" in capsys.readouterr().err

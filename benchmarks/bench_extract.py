@@ -38,7 +38,7 @@ import torch
 import torch.nn.functional as F
 
 from adfa.cli_tools import add_size_flag
-from benchmarks.peak import describe, peaks
+from benchmarks.peak import describe, peaks, share_text
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
 from vpr_night.methods import DEFAULT_METHODS, method_conf
 
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> None:
     for method in methods:
         median = {v: statistics.median(wall[method, v]) for v in VARIANTS}
         g = gflop[method]
-        share = {v: f"{b / median[v] * g / peak[v]:.0%}" if peak[v] else "-" for v in ("fp32", "bf16")}
+        share = {v: share_text(b / median[v] * g, peak[v]) for v in ("fp32", "bf16")}
         print(f"| {method} | {_network(method_conf(method))} | {dims[method]:,} | {g:.2f} | "
               f"{b / median['fp32']:.1f} | {share['fp32']} | {b / median['bf16']:.1f} | "
               f"{b / min(wall[method, 'bf16']):.1f} | {share['bf16']} | {median['fp32'] / median['bf16']:.2f}x | "

@@ -41,7 +41,7 @@ from adfa.precision import autocast
 from adfa.train_day.config import TrainDayConfig
 from adfa.train_day.networks import DayDepthModel
 from adfa.train_day.step import make_optimizer, train_step
-from benchmarks.peak import describe, peaks
+from benchmarks.peak import describe, peaks, share_text
 
 MONODEPTH2_SAMPLES_S = 5.3
 
@@ -173,7 +173,7 @@ def main(argv: list[str] | None = None) -> None:
     median = {n: statistics.median(wall[n]) for n in names}
     for name in names:
         rate, precision = args.batch_size / median[name], "bf16" if name.endswith("-bf16") else "fp32"
-        share = f"{flops[name] / median[name] / peak[precision]:.0%}" if peak[precision] else "-"
+        share = share_text(flops[name] / median[name], peak[precision])
         twin = name.removesuffix("-bf16")
         vs_fp32 = f"{median[twin] / median[name]:.2f}x" if precision == "bf16" and twin in median else "-"
         vs_peer = f"{median['peer'] / median[name]:.2f}x" if "peer" in median and twin != "known" else "-"

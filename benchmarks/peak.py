@@ -42,3 +42,12 @@ def describe(peak: dict[str, float | None]) -> str:
     bf16 = (f"bf16 {peak['bf16']:,.0f} GFLOP/s ({', '.join(cpu_bf16_flags())})" if peak["bf16"] else
             "no native bf16 on this CPU: bf16 autocast is off, its rows run fp32")
     return f"peak fp32 {peak['fp32']:,.0f} GFLOP/s, {bf16} (4096^2 matrix products, this run)"
+
+
+def share_text(gflops: float, peak_gflops: float) -> str:
+    """`gflops` as a share of the measured peak: whole percent from 10%, two significant digits below (a small
+    input's bf16 rate is a fraction of a percent of the AMX peak, not 0%); "-" without a peak."""
+    if not peak_gflops:
+        return "-"
+    percent = 100 * gflops / peak_gflops
+    return f"{percent:.0f}%" if percent >= 10 else f"{percent:.2g}%"

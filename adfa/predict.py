@@ -3,7 +3,7 @@
 `predict_traverse` returns the depths of a traverse's frames as one (N, H, W) array at the network's input
 size (eval-depth and the comparison tables use it); `predict_to_folder` writes one float32 `.npy` of metres
 and one magma-coloured PNG per image, skipping images already done so that a stopped run resumes.
-The predictor is `adfa.model.load_predictor(run, device)`: `predict_depth((B, 3, H, W) in [0, 1])` ->
+The predictor is `adfa.inference.predictor.load_predictor(run, device)`: `predict_depth((B, 3, H, W) in [0, 1])` ->
 (B, 1, H, W) metres, and `input_size` (H, W).
 """
 
@@ -72,8 +72,8 @@ def input_resize(predictor: Any) -> str:
 
 
 def input_preprocessing(predictor: Any) -> Preprocessing:
-    """The `adfa.preprocessing.Preprocessing` of the predictor's model (set by `adfa.model.load_predictor`; for a
-    predictor built otherwise, whole frames at its input size)."""
+    """The `adfa.preprocessing.Preprocessing` of the predictor's model (set by
+    `adfa.inference.predictor.load_predictor`; for a predictor built otherwise, whole frames at its input size)."""
     recorded = getattr(predictor, "preprocessing", None)
     return recorded or Preprocessing(tuple(predictor.input_size), resize=input_resize(predictor))
 
@@ -172,8 +172,8 @@ def predict_to_folder(predictor: Any, stems: Sequence[str], load: Callable[[int]
 
 
 def load_model(run: str | os.PathLike, device: str) -> Any:
-    """The predictor of a depth run folder (adfa.model.load_predictor)."""
-    from adfa.model import load_predictor
+    """The predictor of a depth run folder (adfa.inference.predictor.load_predictor)."""
+    from adfa.inference.predictor import load_predictor
 
     return load_predictor(Path(run), device)
 

@@ -107,7 +107,7 @@ class CascadePredictor:
 
 
 def load_cascade_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> CascadePredictor:
-    from adfa.model import load_predictor
+    from adfa.inference.predictor import load_predictor
 
     translator = load_translator(run_dir, device)
     return CascadePredictor(translator, load_predictor(RunDir(run_dir).day_model(), device))

@@ -48,8 +48,8 @@ def _cyclegan_step(h, w, profile):
 
 
 def _day_step(h, w, batch):
-    from adfa.train_day.config import TrainDayConfig
-    from adfa.train_day.networks import DayDepthModel
+    from adfa.day_config import TrainDayConfig
+    from adfa.nets.day_depth import DayDepthModel
     from adfa.train_day.step import day_loss
 
     config = TrainDayConfig(height=h, width=w, batch_size=batch)

@@ -8,11 +8,11 @@ from adfa.config import config_to_dict
 from adfa.data import Traverse
 from adfa.data.layout import TraverseWriter
 from adfa.fileio import save_checkpoint
-from adfa.model import load_predictor
+from adfa.inference.predictor import load_predictor
+from adfa.nets.day_depth import DayDepthModel
 from adfa.preprocessing import Preprocessing
+from adfa.run_kinds import DAY_DEPTH
 from adfa.runs import RunDir
-from adfa.train_day.config import KIND
-from adfa.train_day.networks import DayDepthModel
 
 
 def write_image_traverse(root, images):
@@ -30,9 +30,9 @@ def make_day_run(path, config, crop=None):
     torch.manual_seed(0)
     model = DayDepthModel(config)
     run = RunDir(path)
-    run.start(KIND, {}, config, 0, False, preprocessing=Preprocessing((config.height, config.width), crop).to_dict(),
-              profile="tiny")
-    save_checkpoint(run.checkpoint_path(1), KIND, {n: getattr(model, n).state_dict() for n in model.network_names},
+    run.start(DAY_DEPTH, {}, config, 0, False,
+              preprocessing=Preprocessing((config.height, config.width), crop).to_dict(), profile="tiny")
+    save_checkpoint(run.checkpoint_path(1), DAY_DEPTH, {n: getattr(model, n).state_dict() for n in model.network_names},
                     {"step": 1, "config": config_to_dict(config), "world_size": 1})
     return path
 

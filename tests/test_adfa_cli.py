@@ -1,5 +1,5 @@
 """`adfa train-night` end to end on tiny data: a day-depth run folder (untrained weights), two generated
-traverses, the night-encoder run, and night depth G_d(F_n(I)) through `adfa.model.load_predictor`."""
+traverses, the night-encoder run, and night depth G_d(F_n(I)) through `adfa.inference.predictor.load_predictor`."""
 
 import argparse
 import hashlib
@@ -10,9 +10,9 @@ from depth_fixtures import make_day_run, write_day_night
 
 from adfa.cli_tools import UserError
 from adfa.commands import train_night
-from adfa.model import load_predictor
+from adfa.day_config import PROFILES as DAY_PROFILES
+from adfa.inference.predictor import load_predictor
 from adfa.runs import RunDir
-from adfa.train_day.config import PROFILES as DAY_PROFILES
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

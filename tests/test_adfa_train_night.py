@@ -9,9 +9,10 @@ from adfa.adversarial import night_encoder_loss
 from adfa.cli_tools import UserError
 from adfa.fileio import load_checkpoint
 from adfa.nets.resnet import ResNetEncoder
+from adfa.run_kinds import NIGHT_ENCODER
 from adfa.runs import RunDir
 from adfa.train_night.config import PROFILES
-from adfa.train_night.loop import CURVE_FILE, KIND, train_night
+from adfa.train_night.loop import CURVE_FILE, train_night
 from adfa.train_night.monitor import CollapseMonitor
 from adfa.train_night.networks import build_night_networks, parse_stages
 from adfa.train_night.step import AdversarialStep
@@ -159,7 +160,7 @@ def test_train_night_freezes_day_encoder_and_writes_the_run(tmp_path):
     night_state = nets.night_encoder.state_dict()
     assert any(not torch.equal(v, night_state[k]) for k, v in day_before.items())
     info = run.info()
-    assert info["kind"] == KIND and info["inputs"]["day_model"] == "runs/day"
+    assert info["kind"] == NIGHT_ENCODER and info["inputs"]["day_model"] == "runs/day"
     assert info["config"]["adapt_stages"] == [3, 4, 5] and info["seed"] == 0
     log = run.read_log()
     steps = [r for r in log if "loss_d" in r]
@@ -167,7 +168,7 @@ def test_train_night_freezes_day_encoder_and_writes_the_run(tmp_path):
     assert {"acc_cnv3", "acc_cnv4", "acc_cnv5", "lr"} <= set(steps[0])
     assert steps[-1]["lr"] == pytest.approx(PROFILES["tiny"].lr * 0.5)  # the 4th step (index 3) is past 3/5 * 4
     assert [p.name for p in run.checkpoint_dir.iterdir()] == ["step-00000004.pt"]
-    state, meta = load_checkpoint(run.latest_checkpoint(), KIND)
+    state, meta = load_checkpoint(run.latest_checkpoint(), NIGHT_ENCODER)
     assert meta["step"] == 4 and sorted(state) == ["discriminators", "night_encoder", "opt_disc", "opt_night"]
     assert (run.path / CURVE_FILE).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -282,7 +283,7 @@ def test_paired_objective_matches_night_features_to_the_day_twin(tmp_path):
     assert loss(nets.night_encoder) < 0.5 * loss(_encoder())  # F_n started as F_d: it moved towards the twin
     log = [r for r in run.read_log() if "loss_paired" in r]
     assert [r["step"] for r in log] == [10, 20, 30] and {"loss_cnv1", "loss_cnv5"} <= set(log[0])
-    state, _ = load_checkpoint(run.latest_checkpoint(), KIND)
+    state, _ = load_checkpoint(run.latest_checkpoint(), NIGHT_ENCODER)
     assert sorted(state) == ["night_encoder", "opt_night"] and run.info()["config"]["objective"] == "paired"
     assert (run.path / CURVE_FILE).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(UserError, match="day twin"):
@@ -296,6 +297,6 @@ def test_night_encoder_can_learn_slower_than_the_discriminators(tmp_path):
     run, _ = _run(tmp_path, "slow", config)
     last = [r for r in run.read_log() if "loss_d" in r][-1]
     assert (last["lr"], last["lr_night"]) == (pytest.approx(5e-4), pytest.approx(5e-6))  # both halved once
-    state, _ = load_checkpoint(run.latest_checkpoint(), KIND)
+    state, _ = load_checkpoint(run.latest_checkpoint(), NIGHT_ENCODER)
     assert state["opt_night"]["param_groups"][0]["lr"] == pytest.approx(5e-6)
     assert state["opt_disc"]["param_groups"][0]["lr"] == pytest.approx(5e-4)

@@ -14,8 +14,8 @@ from adfa.data.ground_truth import GT_SOURCES
 from adfa.data.images import CROPS
 from adfa.data.laser import PIXEL_RULES
 from adfa.data.poses import POSE_TABLES
+from adfa.day_config import POSE_SOURCES, TrainDayConfig
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
-from adfa.train_day.config import POSE_SOURCES, TrainDayConfig
 from adfa.train_night.config import OBJECTIVES
 from vpr_night.commands import index
 

@@ -9,7 +9,7 @@ import torch
 
 from adfa.cli_tools import UserError
 from adfa.fileio import file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
-from adfa.model import load_predictor
+from adfa.inference.predictor import load_predictor
 from adfa.runs import RunDir
 from adfa.weights import verify_manifest, write_manifest
 from vpr_night.extractors import Context, load_extractor

@@ -14,9 +14,9 @@ from kill_fixtures import output_files, python_child, run_killed, run_out_of_spa
 from vpr_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
+from adfa.day_config import PROFILES as DAY_PROFILES
 from adfa.fileio import TEMP_MARK, load_checkpoint, state_digest
 from adfa.runs import RunDir
-from adfa.train_day.config import PROFILES as DAY_PROFILES
 from vpr_night.cli import main as vpr_main
 
 pytestmark = pytest.mark.usefixtures("one_thread")

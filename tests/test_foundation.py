@@ -118,6 +118,26 @@ def test_dependencies_point_one_way():
     assert not offences, offences
 
 
+def test_inference_imports_no_training():
+    """Every adfa.inference module, and loading the shipped night run (its day run with it), leave
+    adfa.train_day, adfa.train_night and adfa.training unimported."""
+    from pathlib import Path
+
+    night_run = Path(__file__).resolve().parents[1] / "weights" / "reference" / "adfa"
+    code = f"""
+import pkgutil, sys
+import adfa.inference
+for module in pkgutil.iter_modules(adfa.inference.__path__):
+    __import__("adfa.inference." + module.name)
+adfa.inference.predictor.load_predictor({str(night_run)!r})
+print(sorted(m for m in sys.modules if m.split(".")[:2] in (["adfa", "train_day"], ["adfa", "train_night"],
+                                                           ["adfa", "training"])))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
 def test_plugin_commands_and_predictors_are_registered():
     from importlib.metadata import entry_points
 

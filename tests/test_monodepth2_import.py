@@ -162,6 +162,6 @@ def test_files_of_another_format_are_refused(tmp_path, capsys):
     assert "encoder.pth: no height or width entry; not an encoder.pth as Monodepth2 saves it" in capsys.readouterr().err
     (tmp_path / "md2" / "encoder.pth").unlink()
     with pytest.raises(UserError, match="encoder.pth: no encoder.pth"):
-        from adfa.monodepth2 import import_monodepth2
+        from adfa.inference.monodepth2 import import_monodepth2
 
         import_monodepth2(tmp_path / "md2", tmp_path / "r")

@@ -15,7 +15,7 @@ from adfa.commands import predict as predict_cmd
 
 
 class FakePredictor:
-    """Stands in for adfa.model's predictor: depth = 1 + 9 * mean brightness, at input_size."""
+    """Stands in for adfa.inference.predictor's predictor: depth = 1 + 9 * mean brightness, at input_size."""
 
     input_size = (4, 8)
 

@@ -1,5 +1,6 @@
-"""End to end on the tiny profile: a day-depth run folder (untrained weights) and a traverse folder through
-the real `adfa.model.load_predictor`, `adfa.data.Traverse`, `adfa predict`, export-gt and `adfa eval-depth`."""
+"""End to end on the tiny profile: a day-depth run folder (untrained weights) and a traverse folder through the
+real `adfa.inference.predictor.load_predictor`, `adfa.data.Traverse`, `adfa predict`, export-gt and
+`adfa eval-depth`."""
 
 import argparse
 import json
@@ -13,7 +14,7 @@ import adfa.predict as p
 from adfa.cli_tools import UserError
 from adfa.commands import eval_depth, predict
 from adfa.data.ground_truth import export_gt
-from adfa.train_day.config import PROFILES
+from adfa.day_config import PROFILES
 
 
 @pytest.fixture

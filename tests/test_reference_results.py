@@ -8,9 +8,9 @@ import pytest
 from depth_fixtures import make_day_run, make_night_run
 
 from adfa.cli_tools import UserError
+from adfa.day_config import PROFILES
 from adfa.evaluation.metrics import METRIC_NAMES
-from adfa.model import load_predictor
-from adfa.train_day.config import PROFILES
+from adfa.inference.predictor import load_predictor
 from vpr_night.commands import reference_results
 
 

@@ -14,11 +14,11 @@ import torch
 from test_train_day_synthetic import WallTriplets
 
 from adfa.cli_tools import UserError
+from adfa.day_config import PROFILES, TrainDayConfig
 from adfa.fileio import load_checkpoint, write_json
-from adfa.model import load_predictor
+from adfa.inference.predictor import load_predictor
 from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
-from adfa.train_day.config import PROFILES, TrainDayConfig
 from adfa.train_day.distributed import setup
 from adfa.train_day.loop import train_day
 from adfa.train_day.sampling import StepBatches
@@ -238,7 +238,7 @@ def test_load_predictor_predicts_metres_and_rejects_mismatches(tmp_path, referen
 
 
 def test_pretrained_weights_start_both_encoders(tmp_path):
-    from adfa.train_day.networks import DayDepthModel
+    from adfa.nets.day_depth import DayDepthModel
 
     torch.manual_seed(0)
     source = ResNetEncoder(18, fc=True)

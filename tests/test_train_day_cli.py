@@ -4,7 +4,7 @@ import torch
 from data_fixtures import write_traverse
 
 from adfa.cli import main
-from adfa.model import load_predictor
+from adfa.inference.predictor import load_predictor
 from adfa.runs import RunDir
 
 

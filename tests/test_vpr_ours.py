@@ -26,7 +26,7 @@ def runs(tmp_path, monkeypatch):
         run.checkpoint_path(1).write_bytes(bytes([seed]) * 10)
         torch.manual_seed(seed)
         encoders[str(run.path)] = ResNetEncoder(18).eval()
-    monkeypatch.setattr("adfa.model.load_predictor",
+    monkeypatch.setattr("adfa.inference.predictor.load_predictor",
                         lambda run_dir, device="cpu": types.SimpleNamespace(encoder=encoders[str(run_dir)]))
     return tmp_path
 

@@ -11,11 +11,11 @@ import torch
 from depth_fixtures import make_day_run, make_night_run
 
 from adfa.cli_tools import UserError
+from adfa.day_config import PROFILES
 from adfa.fileio import write_json
-from adfa.model import load_predictor
+from adfa.inference.predictor import load_predictor
 from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
-from adfa.train_day.config import PROFILES
 from adfa.weights import export_weights, verify_manifest, write_manifest
 
 

@@ -42,11 +42,11 @@ def run(args: argparse.Namespace) -> None:
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import to_markdown
+    from adfa.evaluation.tables import evaluate_run, open_test_set, write_tables
     from adfa.predict import input_crop
     from adfa.runs import RunDir
     from adfa.train_night.config import PROFILES
     from adfa.train_night.loop import train_night
-    from adfa.train_night.tables import evaluate_run, open_test_set, write_tables
     from adfa.training.sources import open_sources
 
     base = override(select_profile(PROFILES, args.profile), steps=args.steps)

@@ -53,12 +53,12 @@ def run(args: argparse.Namespace) -> None:
     from pathlib import Path
 
     from adfa.cli_tools import UserError
+    from adfa.evaluation.comparison import ceiling_bounds, comparison_figures
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import to_markdown
+    from adfa.evaluation.tables import TestSet, evaluate_run, open_day_twin, open_test_set, write_tables
     from adfa.fileio import write_json
     from adfa.runs import RunDir
-    from adfa.train_night.comparison import ceiling_bounds, comparison_figures
-    from adfa.train_night.tables import TestSet, evaluate_run, open_day_twin, open_test_set, write_tables
 
     chosen = {row: getattr(args, row) for row in ROWS if getattr(args, row)}
     if not chosen:

@@ -14,7 +14,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from adfa.monodepth2 import import_monodepth2
+    from adfa.inference.monodepth2 import import_monodepth2
 
     run_dir = import_monodepth2(args.folder, args.out)
     config = run_dir.info()["config"]

@@ -13,8 +13,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.config import PROFILE_NAMES, by_profile
     from adfa.data.bad_input import add_frame_flags
     from adfa.data.images import CROPS
+    from adfa.day_config import POSE_SOURCES, PROFILES, TrainDayConfig
     from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
-    from adfa.train_day.config import POSE_SOURCES, PROFILES, TrainDayConfig
     from adfa.training.validation import add_validation_arguments
 
     defaults = TrainDayConfig()
@@ -67,9 +67,9 @@ def run(args: argparse.Namespace) -> None:
     from adfa.config import override, select_profile
     from adfa.data import Traverse, TripletDataset, read_split, resolve_traverse
     from adfa.data.bad_input import frame_options, skip_summary
+    from adfa.day_config import PROFILES
     from adfa.preprocessing import Preprocessing
     from adfa.runs import RunDir
-    from adfa.train_day.config import PROFILES
     from adfa.train_day.distributed import on_main, setup, teardown
     from adfa.train_day.loop import LOSS_CURVE, describe_run, train_day
     from adfa.training.validation import validation_from_args

@@ -1,10 +1,11 @@
 """`adfa train-day`: the day depth model F_d, G_d with the pose network, trained the Monodepth2 way (Sec. 3.1).
 
-config       TrainDayConfig and its profiles (tiny, demo, reference, paper)
-networks     DayDepthModel: F_d, G_d, pose encoder and decoder in one module (what DDP wraps)
 step         view synthesis and the photometric + smoothness loss of one batch
 sampling     the resumable, rank-sharded order of training samples
 distributed  torchrun / single-process set-up (gloo on CPU, NCCL on GPU), rank-aware reductions
 state        checkpoint contents: models, optimiser, scheduler, step, RNG states
 loop         the training loop writing a "day-depth" run folder
+
+Its settings (`adfa.day_config`) and DayDepthModel (`adfa.nets.day_depth`, what DDP wraps) are shared with
+inference.
 """

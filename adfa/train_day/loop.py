@@ -25,12 +25,13 @@ from tqdm import tqdm
 from adfa import precision
 from adfa.cli_tools import UserError
 from adfa.config import config_to_dict
+from adfa.day_config import TrainDayConfig
+from adfa.nets.day_depth import DayDepthModel
 from adfa.preprocessing import Preprocessing
+from adfa.run_kinds import DAY_DEPTH
 from adfa.runs import RunDir, seed_everything
 from adfa.train_day import state as ckpt
-from adfa.train_day.config import KIND, TrainDayConfig
 from adfa.train_day.distributed import Context, gather, mean_over_ranks, on_main
-from adfa.train_day.networks import DayDepthModel
 from adfa.train_day.sampling import StepBatches
 from adfa.train_day.step import make_optimizer, train_step
 from adfa.training.curves import plot_curves
@@ -57,7 +58,7 @@ def _open_run(run: RunDir, config: TrainDayConfig, inputs: dict[str, Any], prepr
               profile: str, seed: int, resume: bool, device: str, opened: dict[str, Any]) -> int:
     """Start or reopen the folder (rank 0): the step of the newest checkpoint to continue from (its state goes
     into `opened`), 0 for a new run."""
-    run.start(KIND, inputs, config, seed, resume, preprocessing=preprocessing, profile=profile)
+    run.start(DAY_DEPTH, inputs, config, seed, resume, preprocessing=preprocessing, profile=profile)
     opened["state"], step = run.resume(device)
     return step
 

@@ -15,9 +15,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from adfa.cli_tools import UserError
-from adfa.fileio import load_checkpoint
-from adfa.train_day.config import KIND
+from adfa.nets.day_depth import fit_networks
 
 
 def rng_state() -> dict[str, Any]:
@@ -46,23 +44,6 @@ def checkpoint_state(model: nn.Module, optimizer: torch.optim.Optimizer, schedul
     state = {name: getattr(model, name).state_dict() for name in model.network_names}
     state.update(optimizer=optimizer.state_dict(), scheduler=scheduler.state_dict(), rng=rng_states)
     return state
-
-
-def fit_networks(state: dict[str, Any], model: nn.Module, where: Path) -> None:
-    """Load the model's networks from a checkpoint's `state` (strict); UserError naming what does not fit."""
-    for name in model.network_names:
-        if name not in state:
-            raise UserError(f"{where}: checkpoint has no {name!r} weights")
-        try:
-            getattr(model, name).load_state_dict(state[name], strict=True)
-        except RuntimeError as err:
-            raise UserError(f"{where}: the {name} weights do not fit the configured architecture: {err}") from None
-
-
-def load_networks(path: Path, model: nn.Module, map_location: str = "cpu") -> None:
-    """Load the model's networks from the checkpoint file `path`."""
-    state, _ = load_checkpoint(path, KIND, map_location=map_location)
-    fit_networks(state, model, path)
 
 
 def restore(state: dict[str, Any], step: int, where: Path, model: nn.Module, optimizer: torch.optim.Optimizer,

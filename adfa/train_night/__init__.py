@@ -1,5 +1,4 @@
-"""`adfa train-night`: learn the night encoder F_n against multi-stage PatchGAN discriminators (paper Sec. 3.2),
-and the depth tables that compare it with the baselines (Sec. 4.3).
+"""`adfa train-night`: learn the night encoder F_n against multi-stage PatchGAN discriminators (paper Sec. 3.2).
 
 config      NightConfig and its profiles
 networks    F_n as a copy of the frozen F_d, the D_i of the adapted stages, stage parsing and checks
@@ -7,10 +6,8 @@ step        one adversarial update of the D_i and of F_n (equations (2)-(3))
 paired      the paired-feature reference's update on a night traverse and its day twin
 monitor     discriminator-collapse detection
 loop        the "night-encoder" run: its networks and rates handed to adfa.training's adversarial loop
-predictor   night depth G_d(F_n(I_n)) from a "night-encoder" run
-tables      runs -> night-test rows of Table 1 / Table 2 in Markdown, CSV and JSON
-comparison  the day twin's bound and the Fig. 4 / failure-case figures of `adfa compare`
 
 The adversarial loop, the sources (day run, unpaired image sets), the learning-rate schedule, unpaired
-batches, running means and curves are shared with the other trainers in adfa.training.
+batches, running means and curves are shared with the other trainers in adfa.training; night depth G_d(F_n(I_n)) is
+read by adfa.inference, and the depth tables (Sec. 4.3) are adfa.evaluation's.
 """

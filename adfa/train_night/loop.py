@@ -8,6 +8,7 @@ from typing import Any
 from torch import nn
 from torch.utils.data import Dataset
 
+from adfa.run_kinds import NIGHT_ENCODER
 from adfa.runs import RunDir, seed_everything
 from adfa.train_night.config import NightConfig
 from adfa.train_night.monitor import CollapseMonitor
@@ -19,7 +20,6 @@ from adfa.training.curves import plot_curves
 from adfa.training.schedule import halving_factor, set_lr
 from adfa.training.validation import FrozenDecoderValidation
 
-KIND = "night-encoder"
 CURVE_FILE = "curves.png"
 
 
@@ -37,7 +37,7 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
     paired = config.objective == "paired"
     if paired:
         check_pairs(day_images, night_images)
-    run.start(KIND, inputs, config, seed, resume, preprocessing=preprocessing, profile=profile)
+    run.start(NIGHT_ENCODER, inputs, config, seed, resume, preprocessing=preprocessing, profile=profile)
     seed_everything(seed)
     nets = build_night_networks(day_encoder, config.adapt_stages, config.disc_max_width,
                                 source=str(inputs.get("day_model", "day model")), discriminators=not paired).to(device)

@@ -17,7 +17,7 @@ DAY_KINDS = ("day-depth", "monodepth2")  # adfa train-day, adfa import-monodepth
 
 @dataclass
 class Sources:
-    day_predictor: Any  # adfa.model.DepthPredictor of the day run: .encoder is F_d, .decoder G_d
+    day_predictor: Any  # adfa.inference.depth_predictor.DepthPredictor of the day run: .encoder is F_d, .decoder G_d
     day_images: Any  # adfa.data.ImageDataset
     night_images: Any
     inputs: dict[str, Any]  # what run.json keeps as the run's inputs: day_model, day, night
@@ -48,7 +48,7 @@ def open_sources(day_model: str | Path, day: str, night: str, profile: str, devi
     whose images differ in size from each other are both resized to the day model's input size, with a warning.
     Both are cut to the day model's crop first (a traverse it cannot apply to is refused)."""
     from adfa.data import ImageDataset, Traverse, resolve_traverse
-    from adfa.model import load_predictor
+    from adfa.inference.predictor import load_predictor
     from adfa.predict import input_crop
 
     day_info = RunDir(day_model).info()

@@ -70,7 +70,7 @@ class HeldOutDepth:
               device: str | torch.device = "cpu", batch_size: int = 16) -> dict[str, float]:
         """{val_abs_rel, val_rmse, val_a1} of G(E(I)) on the held-out frames; modes restored afterwards."""
         from adfa.evaluation.evaluate import cap_key, evaluate_depths
-        from adfa.model import DepthPredictor
+        from adfa.inference.depth_predictor import DepthPredictor
         from adfa.predict import predict_batch
 
         modes = [(m, m.training) for net in (encoder, decoder) for m in net.modules()]
@@ -96,7 +96,7 @@ class FrozenDecoderValidation:
     """The held-out error of an encoder in training read through a frozen decoder: G_d(F_n(I)) in train-night."""
 
     held_out: HeldOutDepth
-    predictor: Any  # the frozen day model's adfa.model.DepthPredictor (G_d, its disparity range and unit)
+    predictor: Any  # the frozen day model's DepthPredictor (G_d, its disparity range and unit)
 
     @property
     def every(self) -> int:

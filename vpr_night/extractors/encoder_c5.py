@@ -36,7 +36,7 @@ class Extractor(BaseExtractor):
         the runs of `ctx`."""
         super().__init__(conf, ctx)
         if encoders is None:
-            from adfa.model import load_predictor
+            from adfa.inference.predictor import load_predictor
 
             runs = self._runs(ctx)
             self.crop = self._crop(runs)

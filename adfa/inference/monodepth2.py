@@ -4,7 +4,7 @@ A model folder holds `encoder.pth` and `depth.pth` as Monodepth2's trainer saves
 state_dict (a torchvision ResNet under `encoder.`, its unused `fc` included) plus the entries `height`,
 `width` and `use_stereo`, and the DepthDecoder's (`decoder.<i>.conv.conv.*`, disparity heads
 `decoder.10-13.conv.*`), which `adfa.nets.DepthDecoder` matches key for key. `import_monodepth2` writes them
-into a "monodepth2" run that `adfa.model.load_predictor` (predict, eval-depth, train-night --day-model,
+into a "monodepth2" run that `adfa.inference.predictor.load_predictor` (predict, eval-depth, train-night --day-model,
 vpr-night --day-model) loads.
 
 Its predictor follows Monodepth2's test_simple.py: the image resized to the model's width x height with
@@ -22,12 +22,13 @@ import torch
 
 from adfa.cli_tools import UserError
 from adfa.fileio import read_torch_file
+from adfa.inference.depth_predictor import DepthPredictor
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.resnet import ARCHS, ResNetEncoder, unwrap_monodepth2_encoder
 from adfa.preprocessing import Preprocessing
+from adfa.run_kinds import MONODEPTH2
 from adfa.runs import RunDir
 
-KIND = "monodepth2"
 STEREO_SCALE_FACTOR = 5.4
 META_KEYS = ("height", "width", "use_stereo")
 
@@ -90,7 +91,7 @@ def import_monodepth2(folder: str | Path, out: str | Path) -> RunDir:
     config = {**meta, "encoder_layers": encoder.depth,
               "depth_unit_m": STEREO_SCALE_FACTOR if meta["use_stereo"] else 1.0}
     run = RunDir(out)
-    run.start(KIND, {"source": str(folder.resolve())}, config, 0, resume=False,
+    run.start(MONODEPTH2, {"source": str(folder.resolve())}, config, 0, resume=False,
               preprocessing=Preprocessing((meta["height"], meta["width"]), resize="lanczos").to_dict(), profile="paper")
     run.save(0, {"day_encoder": encoder.state_dict(), "depth_decoder": decoder.state_dict()}, keep=1, meta=meta)
     return run
@@ -98,8 +99,6 @@ def import_monodepth2(folder: str | Path, out: str | Path) -> RunDir:
 
 def load_monodepth2_run(run: RunDir, info: dict, device: str | torch.device = "cpu"):
     """The DepthPredictor of an imported Monodepth2 run (test_simple.py's preprocessing)."""
-    from adfa.model import DepthPredictor
-
     latest = run.require_checkpoint()
     state, _ = run.load(latest, device)
     encoder, decoder = build_networks(state["day_encoder"], state["depth_decoder"], latest, latest)

@@ -9,7 +9,6 @@ from adfa.cli_tools import UserError
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
 from adfa.nets.resnet import ARCHS
 
-KIND = "day-depth"
 # Where the motion between frames comes from: Monodepth2's pose network (the paper's monocular training) or
 # the traverse's own poses (vo/vo.csv or gps/ins.csv), a fixed transform as in Monodepth2's stereo mode.
 POSE_SOURCES = ("posenet", "vo", "ins")

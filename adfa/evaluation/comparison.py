@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from adfa.evaluation.tables import RowResult, TestSet
 from adfa.figures import abs_rel_map, failure_figure, qualitative_figure, spread_indices
-from adfa.train_night.tables import RowResult, TestSet
 
 BOUND_CAP = "40"
 

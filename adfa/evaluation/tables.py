@@ -71,11 +71,12 @@ def open_day_twin(name: str, profile: str):
 
 def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, caps: list[float],
                  batch_size: int = 8, device: str = "cpu", predictor: Any = None) -> RowResult:
-    """Predict the GT frames of the test traverse with the run's depth predictor (`adfa.model.load_predictor`,
-    unless the caller holds it already as `predictor`), cut to its crop, and score them."""
+    """Predict the GT frames of the test traverse with the run's depth predictor
+    (`adfa.inference.predictor.load_predictor`, unless the caller holds it already as `predictor`), cut to its crop,
+    and score them."""
     from adfa.evaluation.evaluate import evaluate_depths
     from adfa.evaluation.report import result_row
-    from adfa.model import load_predictor
+    from adfa.inference.predictor import load_predictor
     from adfa.predict import input_crop, predict_traverse
 
     run = RunDir(run_dir)

@@ -9,14 +9,20 @@ sees both pairs together and the convolutions run at twice the batch). With know
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import torch
 from torch import nn
 
+from adfa.cli_tools import UserError
+from adfa.day_config import TrainDayConfig
+from adfa.fileio import load_checkpoint
 from adfa.geometry import transformation_from_parameters
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.pose import PoseDecoder
 from adfa.nets.resnet import ResNetEncoder, load_torchvision_weights
-from adfa.train_day.config import TrainDayConfig
+from adfa.run_kinds import DAY_DEPTH
 
 
 class DayDepthModel(nn.Module):
@@ -50,3 +56,20 @@ class DayDepthModel(nn.Module):
         to_prev = transformation_from_parameters(axisangle[:b], translation[:b], invert=True)
         to_next = transformation_from_parameters(axisangle[b:], translation[b:])
         return disps, torch.stack([to_prev, to_next])
+
+
+def fit_networks(state: dict[str, Any], model: nn.Module, where: Path) -> None:
+    """Load the model's networks from a checkpoint's `state` (strict); UserError naming what does not fit."""
+    for name in model.network_names:
+        if name not in state:
+            raise UserError(f"{where}: checkpoint has no {name!r} weights")
+        try:
+            getattr(model, name).load_state_dict(state[name], strict=True)
+        except RuntimeError as err:
+            raise UserError(f"{where}: the {name} weights do not fit the configured architecture: {err}") from None
+
+
+def load_networks(path: Path, model: nn.Module, map_location: str = "cpu") -> None:
+    """Load the model's networks from the checkpoint file `path`."""
+    state, _ = load_checkpoint(path, DAY_DEPTH, map_location=map_location)
+    fit_networks(state, model, path)

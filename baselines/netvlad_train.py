@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from adfa.data.sampling import spread_indices
+from adfa.data.frame_sampling import spread_indices
 from adfa.fileio import atomic_path, write_json
 from adfa.preprocessing import Preprocessing
 from adfa.runs import RunDir, seed_everything

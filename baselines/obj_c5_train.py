@@ -22,7 +22,7 @@ from torch import nn
 from tqdm import tqdm
 
 from adfa.cli_tools import UserError
-from adfa.data.sampling import spread_indices
+from adfa.data.frame_sampling import spread_indices
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
 from adfa.predict import images_to_batch
 from adfa.town.classes import SEMANTIC_CLASSES

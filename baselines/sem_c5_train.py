@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm import tqdm
 
-from adfa.data.sampling import spread_indices
+from adfa.data.frame_sampling import spread_indices
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
 from adfa.predict import images_to_batch
 from adfa.town.classes import NO_CLASS, SEMANTIC_CLASSES

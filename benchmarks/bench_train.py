@@ -35,12 +35,12 @@ import torch.nn.functional as F
 
 from adfa.cli_tools import add_size_flag
 from adfa.day_config import TrainDayConfig
-from adfa.geometry import backproject, project, transformation_from_parameters
 from adfa.losses import SSIM_C1, SSIM_C2, smoothness_loss
 from adfa.nets.day_depth import DayDepthModel
 from adfa.nets.depth_decoder import disp_to_depth
 from adfa.precision import autocast
 from adfa.train_day.step import make_optimizer, train_step
+from adfa.view_synthesis import backproject, project, transformation_from_parameters
 from benchmarks.peak import describe, peaks, share_text
 
 MONODEPTH2_SAMPLES_S = 5.3

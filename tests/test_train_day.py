@@ -21,7 +21,7 @@ from adfa.nets.resnet import ResNetEncoder
 from adfa.runs import RunDir
 from adfa.train_day.distributed import setup
 from adfa.train_day.loop import train_day
-from adfa.train_day.sampling import StepBatches
+from adfa.train_day.sample_order import StepBatches
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tests" / "test_train_day_synthetic.py"

@@ -9,7 +9,7 @@ from depth_fixtures import make_day_run
 
 from adfa.cli_tools import UserError
 from adfa.commands import export_gt, train_day, train_night
-from adfa.data.sampling import spread_indices
+from adfa.data.frame_sampling import spread_indices
 from adfa.day_config import PROFILES
 from adfa.evaluation.depth_files import load_gt_depths
 from adfa.inference.predictor import load_predictor

@@ -4,8 +4,8 @@ splits, GPS sampling and ground-truth depth.
 The torch datasets are imported on first use, so `import adfa.data` stays light.
 """
 
+from adfa.data.frame_sampling import sample_by_distance
 from adfa.data.resolve import resolve_traverse
-from adfa.data.sampling import sample_by_distance
 from adfa.data.splits import read_split, write_split
 from adfa.data.traverse import Traverse
 

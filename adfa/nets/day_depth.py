@@ -18,11 +18,11 @@ from torch import nn
 from adfa.cli_tools import UserError
 from adfa.day_config import TrainDayConfig
 from adfa.fileio import load_checkpoint
-from adfa.geometry import transformation_from_parameters
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.pose import PoseDecoder
 from adfa.nets.resnet import ResNetEncoder, load_torchvision_weights
 from adfa.run_kinds import DAY_DEPTH
+from adfa.view_synthesis import transformation_from_parameters
 
 
 class DayDepthModel(nn.Module):

@@ -32,7 +32,7 @@ from adfa.run_kinds import DAY_DEPTH
 from adfa.runs import RunDir, seed_everything
 from adfa.train_day import state as ckpt
 from adfa.train_day.distributed import Context, gather, mean_over_ranks, on_main
-from adfa.train_day.sampling import StepBatches
+from adfa.train_day.sample_order import StepBatches
 from adfa.train_day.step import make_optimizer, train_step
 from adfa.training.curves import plot_curves
 from adfa.training.schedule import halving_factor

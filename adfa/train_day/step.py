@@ -20,9 +20,9 @@ import torch.nn.functional as F
 
 from adfa.cli_tools import UserError
 from adfa.day_config import TrainDayConfig
-from adfa.geometry import backproject, project
 from adfa.losses import min_reprojection, photometric_error, smoothness_loss
 from adfa.nets.depth_decoder import disp_to_depth
+from adfa.view_synthesis import backproject, project
 
 
 def warp_sources(disps: list[torch.Tensor], poses: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,

@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from adfa.cli_tools import UserError
-from adfa.data.sampling import spread_indices
+from adfa.data.frame_sampling import spread_indices
 from adfa.evaluation.protocols import PROTOCOLS
 
 VAL_KEYS = {"abs_rel": "val_abs_rel", "rmse": "val_rmse", "a1": "val_a1"}

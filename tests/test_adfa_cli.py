@@ -1,11 +1,11 @@
 """`adfa train-night` end to end on tiny data: a day-depth run folder (untrained weights), two generated
 traverses, the night-encoder run, and night depth G_d(F_n(I)) through `adfa.inference.predictor.load_predictor`."""
 
-import argparse
 import hashlib
 
 import pytest
 import torch
+from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_day_night
 
 from adfa.cli_tools import UserError
@@ -22,12 +22,6 @@ def town(tmp_path_factory):
     root = tmp_path_factory.mktemp("town")
     day, night = write_day_night(root)
     return root, day, night, make_day_run(root / "day-run", DAY_PROFILES["tiny"])
-
-
-def parse(module, *argv):
-    parser = argparse.ArgumentParser()
-    module.configure(parser)
-    return parser.parse_args([str(a) for a in argv])
 
 
 def digest(path):

@@ -1,12 +1,12 @@
 """`adfa compare` (Table 1, the day-twin bound, Fig. 4 and failure figures) and `adfa ablate-stages`
 (Table 2) on tiny runs, and the figure helpers."""
 
-import argparse
 import csv
 import json
 
 import numpy as np
 import pytest
+from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_day_night, write_image_traverse
 
 from adfa.cli_tools import UserError
@@ -21,12 +21,6 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")
-
-
-def parse(module, *argv):
-    parser = argparse.ArgumentParser()
-    module.configure(parser)
-    return parser.parse_args([str(a) for a in argv])
 
 
 @pytest.fixture(scope="module")

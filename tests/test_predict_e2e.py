@@ -2,12 +2,12 @@
 real `adfa.inference.predictor.load_predictor`, `adfa.data.Traverse`, `adfa predict`, export-gt and
 `adfa eval-depth`."""
 
-import argparse
 import json
 
 import numpy as np
 import pytest
 import torch
+from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_image_traverse
 
 import adfa.predict as p
@@ -27,16 +27,10 @@ def setup(tmp_path):
     return tmp_path, traverse, str(run)
 
 
-def _parse(module, *argv):
-    parser = argparse.ArgumentParser()
-    module.configure(parser)
-    return parser.parse_args(list(argv))
-
-
 def test_predict_and_evaluate_a_day_run(setup):
     tmp_path, traverse, run = setup
-    predict.run(_parse(predict, "--model", run, "--traverse", str(traverse.path), "--out", str(tmp_path / "pred"),
-                       "--profile", "tiny"))
+    predict.run(parse(predict, "--model", run, "--traverse", str(traverse.path), "--out", str(tmp_path / "pred"),
+                      "--profile", "tiny"))
     saved = {t: np.load(tmp_path / "pred" / f"{t}.npy") for t in (11, 22, 33)}
     assert all(d.shape == (32, 48) and np.all(d > 0) for d in saved.values())  # the images' size
     assert not np.allclose(saved[11], saved[22])  # different images, different depth
@@ -48,8 +42,8 @@ def test_predict_and_evaluate_a_day_run(setup):
         np.save(traverse.path / "depth" / f"{t}.npy", gt)
     export_gt(traverse, tmp_path / "gt.npz", stamps=[33, 11], source="depth", progress=False)
     out = tmp_path / "res.json"
-    eval_depth.run(_parse(eval_depth, "--model", run, "--traverse", str(traverse.path), "--gt-depths",
-                          str(tmp_path / "gt.npz"), "--profile", "tiny", "--json", str(out)))
+    eval_depth.run(parse(eval_depth, "--model", run, "--traverse", str(traverse.path), "--gt-depths",
+                         str(tmp_path / "gt.npz"), "--profile", "tiny", "--json", str(out)))
     result = json.loads(out.read_text())
     assert result["results"]["40"]["abs_rel"] == pytest.approx(0.0, abs=1e-5)
     assert result["results"]["60"]["a1"] == 1.0
@@ -57,8 +51,8 @@ def test_predict_and_evaluate_a_day_run(setup):
     assert result["counts"]["per_cap"]["40"]["pixels"] == 2 * (32 * 48 - 16)
     # the predictions saved by `adfa predict` give the same numbers as the model run
     np.save(tmp_path / "preds.npy", np.stack([saved[33], saved[11]]))
-    eval_depth.run(_parse(eval_depth, "--pred-depths", str(tmp_path / "preds.npy"), "--gt-depths",
-                          str(tmp_path / "gt.npz"), "--json", str(out)))
+    eval_depth.run(parse(eval_depth, "--pred-depths", str(tmp_path / "preds.npy"), "--gt-depths",
+                         str(tmp_path / "gt.npz"), "--json", str(out)))
     again = json.loads(out.read_text())["results"]
     assert all(again[cap] == pytest.approx(result["results"][cap]) for cap in ("40", "60"))
 

@@ -2,11 +2,11 @@
 predicts, is evaluated, adapted, validated and describes places on that crop of each frame, its GT is cut to the
 same crop, and an input the crop cannot apply to is refused with the file named."""
 
-import argparse
 
 import numpy as np
 import pytest
 import torch
+from cli_fixtures import parse
 from data_fixtures import write_traverse
 from depth_fixtures import make_day_run, make_night_run
 
@@ -39,12 +39,6 @@ def scored_in_crop(gt_path) -> int:
     """The pixels of a whole-frame GT file that the Monodepth2 protocol scores at 40 m inside the centre crop."""
     inside = np.load(gt_path)["depth"][:, CENTRE[0], CENTRE[1]]
     return int(((inside > 1e-3) & (inside < 40)).sum())
-
-
-def parse(module, *argv):
-    parser = argparse.ArgumentParser()
-    module.configure(parser)
-    return parser.parse_args([str(a) for a in argv])
 
 
 @pytest.fixture(scope="module")

@@ -1,10 +1,10 @@
 """Held-out validation during training: train-day logs the day-test error from step 0, every N steps and at
 the end, against the GT file, with the networks' train/eval modes left as they were."""
 
-import argparse
 
 import numpy as np
 import pytest
+from cli_fixtures import parse
 from depth_fixtures import make_day_run
 
 from adfa.cli_tools import UserError
@@ -20,12 +20,6 @@ from adfa.training.validation import HeldOutDepth, ValidationSpec
 from baselines.commands import train_cyclegan
 
 pytestmark = pytest.mark.usefixtures("one_thread")
-
-
-def parse(module, *argv):
-    parser = argparse.ArgumentParser()
-    module.configure(parser)
-    return parser.parse_args([str(a) for a in argv])
 
 
 def _export_gt(town, name, folder):

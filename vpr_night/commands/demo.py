@@ -12,7 +12,7 @@ def configure(parser) -> None:
     from vpr_night.demo import PROFILES
 
     parser.add_argument("--profile", default="demo", choices=PROFILES,
-                        help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models, 15 minutes; "
+                        help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models, 14 minutes; "
                              "reference: the reference study, hours, always --full")
     parser.add_argument("--workdir", type=Path, help="where runs, tables and pictures go (default: runs/<profile>)")
     parser.add_argument("--full", action="store_true",

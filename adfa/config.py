@@ -1,8 +1,11 @@
 """Named configuration profiles: `tiny` (tests, seconds), `demo` (a 2-core CPU, minutes), `reference` (a 2-core
 CPU, hours: trained until the networks learn), `paper` (a GPU).
 
-Each concern defines a frozen dataclass and a dict of profiles; `select_profile` picks one with a clear
-error, `override` applies command-line values, `config_to_dict`/`config_from_dict` round-trip JSON.
+Each stage defines one frozen dataclass whose `validate()` returns it or raises a UserError naming the first
+setting that does not fit (the `require_*` helpers below), and one table of profiles made by `profile_table`,
+which holds every name of PROFILE_NAMES and validates each entry. `vpr_night.profiles` composes the tables of
+one name and checks that they fit together. `select_profile` picks a profile with a clear error, `override`
+applies command-line values and validates the result, `config_to_dict`/`config_from_dict` round-trip JSON.
 """
 
 from __future__ import annotations
@@ -17,6 +20,46 @@ PROFILE_NAMES = ("tiny", "demo", "reference", "paper")
 C = TypeVar("C")
 
 
+def profile_table(**profiles: C) -> dict[str, C]:
+    """A stage's profiles, in PROFILE_NAMES order: every name once, each validated."""
+    if set(profiles) != set(PROFILE_NAMES):
+        missing, extra = set(PROFILE_NAMES) - set(profiles), set(profiles) - set(PROFILE_NAMES)
+        raise ValueError(f"profile table: missing {sorted(missing)}, unknown {sorted(extra)}")
+    return {name: profiles[name].validate() for name in PROFILE_NAMES}
+
+
+def require_choice(name: str, value: Any, allowed) -> None:
+    if value not in allowed:
+        raise UserError(f"{name} {value!r}: choose one of {', '.join(map(str, allowed))}")
+
+
+def require_at_least(config: Any, minimum: float, *names: str) -> None:
+    """Each named setting of `config` is at least `minimum` (None, where a setting allows it, passes)."""
+    for name in names:
+        value = getattr(config, name)
+        if value is not None and value < minimum:
+            raise UserError(f"{name} must be at least {minimum:g}, got {value}")
+
+
+def require_positive(config: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(config, name)
+        if value is not None and not value > 0:
+            raise UserError(f"{name} must be positive, got {value}")
+
+
+def require_size(name: str, size, multiple: int = 32, minimum: int = 32) -> None:
+    """(H, W) with both sides multiples of `multiple` and at least `minimum`."""
+    h, w = size
+    if h % multiple or w % multiple or min(h, w) < minimum:
+        raise UserError(f"{name} {h}x{w}: height and width must be multiples of {multiple}, at least {minimum}")
+
+
+def require_betas(betas) -> None:
+    if len(betas) != 2 or not all(0 <= b < 1 for b in betas):
+        raise UserError(f"betas must lie in [0, 1), got {' '.join(map(str, betas))}")
+
+
 def select_profile(profiles: dict[str, C], name: str) -> C:
     """The profile called `name`, or a UserError listing the known ones."""
     if name not in profiles:
@@ -25,12 +68,12 @@ def select_profile(profiles: dict[str, C], name: str) -> C:
 
 
 def override(config: C, **values: Any) -> C:
-    """A copy of `config` with the given fields replaced; None values leave a field as it is."""
+    """A validated copy of `config` with the given fields replaced; None values leave a field as it is."""
     fields = {f.name for f in dataclasses.fields(config)}
     unknown = set(values) - fields
     if unknown:
         raise UserError(f"{type(config).__name__} has no setting {', '.join(sorted(unknown))}")
-    return dataclasses.replace(config, **{k: v for k, v in values.items() if v is not None})
+    return dataclasses.replace(config, **{k: v for k, v in values.items() if v is not None}).validate()
 
 
 def by_profile(profiles: dict[str, Any], field: str) -> str:

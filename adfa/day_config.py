@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from adfa.cli_tools import UserError
+from adfa.config import profile_table, require_at_least, require_choice, require_positive, require_size
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
 from adfa.nets.resnet import ARCHS
 
@@ -47,6 +48,11 @@ class TrainDayConfig:
     keep_checkpoints: int = 2
 
     @property
+    def size(self) -> tuple[int, int]:
+        """(H, W) of the network input."""
+        return self.height, self.width
+
+    @property
     def known_poses(self) -> bool:
         return self.poses != "posenet"
 
@@ -57,48 +63,37 @@ class TrainDayConfig:
 
     def validate(self) -> TrainDayConfig:
         """Self, after checking the settings fit together; UserError naming the first that does not."""
-        if self.height % 32 or self.width % 32 or min(self.height, self.width) < 64:
-            raise UserError(f"image size {self.height}x{self.width}: height and width must be multiples of 32, "
-                            "at least 64")
-        for name, value, allowed in (("encoder_layers", self.encoder_layers, ARCHS),
-                                     ("pose_layers", self.pose_layers, ARCHS),
-                                     ("activation", self.activation, ACTIVATIONS),
-                                     ("disparity", self.disparity, DISPARITY_RANGES),
-                                     ("poses", self.poses, POSE_SOURCES)):
-            if value not in allowed:
-                raise UserError(f"{name} {value!r}: choose one of {', '.join(map(str, allowed))}")
-        if not 1 <= self.num_scales <= 4:
-            raise UserError(f"num_scales {self.num_scales}: choose 1-4")
-        for name in ("batch_size", "epochs", "log_every", "checkpoint_every", "keep_checkpoints"):
-            if getattr(self, name) < 1:
-                raise UserError(f"{name} must be at least 1, got {getattr(self, name)}")
+        require_size("image size", self.size, minimum=64)
+        for name, allowed in (("encoder_layers", ARCHS), ("pose_layers", ARCHS), ("activation", ACTIVATIONS),
+                              ("disparity", DISPARITY_RANGES), ("poses", POSE_SOURCES)):
+            require_choice(name, getattr(self, name), allowed)
+        require_choice("num_scales", self.num_scales, (1, 2, 3, 4))
+        require_at_least(self, 1, "batch_size", "epochs", "log_every", "checkpoint_every", "keep_checkpoints")
+        require_at_least(self, 0, "steps", "smoothness_weight", "num_workers")
+        require_positive(self, "learning_rate", "pose_translation_scale", "pose_unit_m")
+        if not 0 <= self.ssim_weight <= 1:
+            raise UserError(f"ssim_weight {self.ssim_weight}: the SSIM share of the photometric error, 0 to 1")
         if self.pretrained and not Path(self.pretrained).expanduser().is_file():
             raise UserError(f"{self.pretrained}: weights file not found (pretrained weights are read from a local "
                             "torchvision ResNet state_dict; nothing is downloaded)")
-        if min(self.learning_rate, self.pose_translation_scale, self.pose_unit_m) <= 0 or self.smoothness_weight < 0:
-            raise UserError(f"learning_rate {self.learning_rate}, pose_translation_scale "
-                            f"{self.pose_translation_scale} and pose_unit_m {self.pose_unit_m} must be positive, "
-                            f"smoothness_weight {self.smoothness_weight} at least 0")
-        if self.steps < 0:
-            raise UserError(f"steps must be positive (or 0 for `epochs` passes), got {self.steps}")
         return self
 
 
-PROFILES = {
-    "tiny": TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=4),
+PROFILES = profile_table(
+    tiny=TrainDayConfig(height=64, width=64, batch_size=2, steps=4, log_every=1, checkpoint_every=4),
     # 64x128 on a 2-core CPU: one stage of the 20-minute demo. From random weights (no ImageNet weights offline)
     # 300 steps are too few for the pose network: with it day-test Abs Rel stayed at 0.46-0.79, no better than
     # a constant prior. The demo takes the traverse's VO poses instead (Monodepth2's stereo-style known
     # motion) in units of 20 m: 0.19 on day-test; it also drops the Pose-Net's compute (docs/results/day-depth.md)
-    "demo": TrainDayConfig(height=64, width=128, batch_size=8, steps=300, poses="vo", pose_unit_m=20.0,
-                           log_every=10, checkpoint_every=50),
+    demo=TrainDayConfig(height=64, width=128, batch_size=8, steps=300, poses="vo", pose_unit_m=20.0,
+                        log_every=10, checkpoint_every=50),
     # the reference study (docs/results/reference-settings.md has the measurements): 64x128 (a perfect
     # depth map loses only 0.014 Abs Rel to this resolution), Adam 3e-4 (day-test 0.143 after 4,000 samples
     # against 0.174 at 1e-4 and 0.153 at 6e-4), 4,000 steps of 8 (32k samples, 4 passes over day-train, ~25 min
     # on the 2-core CPU): a 6,000-step run's held-out Abs Rel rose from 0.103 at step 4,000 to 0.121 at 6,000
-    "reference": TrainDayConfig(height=64, width=128, batch_size=8, steps=4000, learning_rate=3e-4, poses="vo",
-                                pose_unit_m=20.0, log_every=50, checkpoint_every=500),
+    reference=TrainDayConfig(height=64, width=128, batch_size=8, steps=4000, learning_rate=3e-4, poses="vo",
+                             pose_unit_m=20.0, log_every=50, checkpoint_every=500),
     # the paper (Sec. 4.1-4.2): 256x512, ResNet18, 40 epochs; Monodepth2's batch size 12
-    "paper": TrainDayConfig(height=256, width=512, batch_size=12, epochs=40, log_every=50, checkpoint_every=2000,
-                            num_workers=8),
-}
+    paper=TrainDayConfig(height=256, width=512, batch_size=12, epochs=40, log_every=50, checkpoint_every=2000,
+                         num_workers=8),
+)

@@ -16,6 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from adfa.config import profile_table, require_at_least, require_betas, require_positive
 from adfa.nets.patchgan import image_discriminator
 from adfa.precision import autocast
 from baselines.cyclegan_generator import ResnetGenerator
@@ -39,18 +40,27 @@ class CycleGANConfig:
     keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.runs)
     num_workers: int = 0
 
+    def validate(self) -> CycleGANConfig:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_at_least(self, 1, "steps", "batch_size", "ngf", "ndf", "n_blocks", "log_every", "checkpoint_every",
+                         "keep_checkpoints")
+        require_at_least(self, 0, "lambda_cycle", "lambda_identity", "pool_size", "num_workers")
+        require_positive(self, "lr")
+        require_betas(self.betas)
+        return self
 
-PROFILES = {
-    "tiny": CycleGANConfig(steps=4, ngf=4, ndf=4, n_blocks=1, pool_size=3, log_every=2, checkpoint_every=2),
+
+PROFILES = profile_table(
+    tiny=CycleGANConfig(steps=4, ngf=4, ndf=4, n_blocks=1, pool_size=3, log_every=2, checkpoint_every=2),
     # a narrow generator at 64x128, ~2.6 steps/s on the 2-core CPU: 400 steps (~2.6 min) keep the demo within
     # its 20 minutes (600 steps took 3.8 min)
-    "demo": CycleGANConfig(steps=400, ngf=16, ndf=16, n_blocks=6),
+    demo=CycleGANConfig(steps=400, ngf=16, ndf=16, n_blocks=6),
     # the demo's networks three times longer (~10 min): a wider generator costs 4x per step
-    "reference": CycleGANConfig(steps=1200, ngf=16, ndf=16, n_blocks=6, log_every=50, checkpoint_every=300),
+    reference=CycleGANConfig(steps=1200, ngf=16, ndf=16, n_blocks=6, log_every=50, checkpoint_every=300),
     # the CycleGAN paper's networks: 9 blocks, width 64; 200 epochs are far more than 60k steps at batch 1
-    "paper": CycleGANConfig(steps=60_000, ngf=64, ndf=64, n_blocks=9, log_every=100, checkpoint_every=5000,
-                            num_workers=4),
-}
+    paper=CycleGANConfig(steps=60_000, ngf=64, ndf=64, n_blocks=9, log_every=100, checkpoint_every=5000,
+                         num_workers=4),
+)
 
 
 def to_gan(images: Tensor) -> Tensor:

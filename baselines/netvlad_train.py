@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from adfa.cli_tools import UserError
+from adfa.config import profile_table, require_at_least, require_positive
 from adfa.data.frame_sampling import spread_indices
 from adfa.fileio import atomic_path, write_json
 from adfa.preprocessing import Preprocessing
@@ -52,17 +54,31 @@ class NetVLADTrainConfig:
     max_pca_frames: int = 10_000      # add_pca.py's nFeatures
     keep_checkpoints: int = 1         # the newest (epoch) checkpoints kept (adfa.runs)
 
+    def validate(self) -> NetVLADTrainConfig:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_at_least(self, 1, "num_clusters", "num_pcs", "n_neg", "neg_pool", "kmeans_descriptors",
+                         "kmeans_per_image", "kmeans_iters", "epochs", "batch_size", "max_pca_frames",
+                         "keep_checkpoints")
+        require_positive(self, "pos_radius_m", "margin", "lr")
+        require_at_least(self, 0, "momentum", "weight_decay")
+        if self.neg_radius_m < self.pos_radius_m:
+            raise UserError(f"neg_radius_m {self.neg_radius_m} must be at least pos_radius_m {self.pos_radius_m}: "
+                            "a frame cannot be both a positive and a negative")
+        if self.neg_pool < self.n_neg:
+            raise UserError(f"neg_pool {self.neg_pool} must hold at least n_neg {self.n_neg} negatives")
+        return self
 
-PROFILES = {
-    "tiny": NetVLADTrainConfig(num_clusters=8, kmeans_descriptors=2000, kmeans_iters=10, epochs=1, n_neg=2,
-                               neg_pool=20, batch_size=2, lr=1e-3),
+
+PROFILES = profile_table(
+    tiny=NetVLADTrainConfig(num_clusters=8, kmeans_descriptors=2000, kmeans_iters=10, epochs=1, n_neg=2,
+                            neg_pool=20, batch_size=2, lr=1e-3),
     # minutes of the 2-core CPU: conv1-4 are cached, only conv5 + NetVLAD train
-    "demo": NetVLADTrainConfig(kmeans_descriptors=20_000, kmeans_iters=30, epochs=3, n_neg=5, neg_pool=200,
-                               lr=1e-3),
-    "reference": NetVLADTrainConfig(kmeans_descriptors=50_000, kmeans_iters=50, epochs=6, n_neg=5, neg_pool=500,
-                                    lr=1e-3),
-    "paper": NetVLADTrainConfig(),
-}
+    demo=NetVLADTrainConfig(kmeans_descriptors=20_000, kmeans_iters=30, epochs=3, n_neg=5, neg_pool=200,
+                            lr=1e-3),
+    reference=NetVLADTrainConfig(kmeans_descriptors=50_000, kmeans_iters=50, epochs=6, n_neg=5, neg_pool=500,
+                                 lr=1e-3),
+    paper=NetVLADTrainConfig(),
+)
 
 
 class _Trainable(torch.nn.Module):

@@ -22,11 +22,12 @@ from torch import nn
 from tqdm import tqdm
 
 from adfa.cli_tools import UserError
+from adfa.config import profile_table, require_at_least
 from adfa.data.frame_sampling import spread_indices
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
 from adfa.predict import images_to_batch
 from adfa.town.classes import SEMANTIC_CLASSES
-from baselines.supervised import SupervisedConfig, Task
+from baselines.supervised import SupervisedConfig, SupervisedProfile, Task
 
 KIND = "obj-c5-classifier"
 OBJECT_CLASSES = ("building", "window", "vegetation", "pole", "traffic-sign", "street-lamp", "car")
@@ -39,6 +40,12 @@ class ObjectCropsConfig:
     max_frames: int = 4000      # training frames, spread evenly over the traverses
     max_per_frame: int = 6      # the largest regions of each frame
     val_frames: int = 300
+
+    def validate(self) -> ObjectCropsConfig:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_at_least(self, 8, "crop_size")
+        require_at_least(self, 1, "min_area", "max_frames", "max_per_frame", "val_frames")
+        return self
 
 
 @dataclasses.dataclass
@@ -129,12 +136,12 @@ def object_task(train: Crops, held_out: Crops, config: SupervisedConfig, seed: i
                 "val_class_accuracy")
 
 
-PROFILES = {
-    "tiny": (ObjectCropsConfig(crop_size=32, min_area=8, max_frames=20, val_frames=10),
-             SupervisedConfig(steps=3, batch_size=4, val_every=2, log_every=1, checkpoint_every=2)),
-    "demo": (ObjectCropsConfig(max_frames=1000, val_frames=200),
-             SupervisedConfig(steps=150, batch_size=16, val_every=50, checkpoint_every=50)),
-    "reference": (ObjectCropsConfig(), SupervisedConfig(steps=1500, batch_size=16, val_every=250)),
-    "paper": (ObjectCropsConfig(crop_size=128, max_frames=20_000), SupervisedConfig(steps=30_000, batch_size=64,
-                                                                                      val_every=1000)),
-}
+PROFILES = profile_table(
+    tiny=SupervisedProfile(ObjectCropsConfig(crop_size=32, min_area=8, max_frames=20, val_frames=10),
+                           SupervisedConfig(steps=3, batch_size=4, val_every=2, log_every=1, checkpoint_every=2)),
+    demo=SupervisedProfile(ObjectCropsConfig(max_frames=1000, val_frames=200),
+                           SupervisedConfig(steps=150, batch_size=16, val_every=50, checkpoint_every=50)),
+    reference=SupervisedProfile(ObjectCropsConfig(), SupervisedConfig(steps=1500, batch_size=16, val_every=250)),
+    paper=SupervisedProfile(ObjectCropsConfig(crop_size=128, max_frames=20_000),
+                            SupervisedConfig(steps=30_000, batch_size=64, val_every=1000)),
+)

@@ -19,11 +19,12 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm import tqdm
 
+from adfa.config import profile_table, require_at_least, require_size
 from adfa.data.frame_sampling import spread_indices
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
 from adfa.predict import images_to_batch
 from adfa.town.classes import NO_CLASS, SEMANTIC_CLASSES
-from baselines.supervised import SupervisedConfig, Task
+from baselines.supervised import SupervisedConfig, SupervisedProfile, Task
 
 KIND = "sem-c5-segmenter"
 NUM_CLASSES = len(SEMANTIC_CLASSES)
@@ -35,6 +36,12 @@ class SegmentationConfig:
     max_frames: int = 4000
     val_frames: int = 200
     width: int = 128
+
+    def validate(self) -> SegmentationConfig:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_size("segmentation size", self.size)
+        require_at_least(self, 1, "max_frames", "val_frames", "width")
+        return self
 
 
 class Segmenter(nn.Module):
@@ -110,12 +117,12 @@ def segmentation_task(train: LabelledFrames, held_out: LabelledFrames, seg: Segm
                 segmentation_loss, lambda m: mean_iou(m, held_out), lambda m: m.encoder.state_dict(), "val_miou")
 
 
-PROFILES = {
-    "tiny": (SegmentationConfig(max_frames=16, val_frames=8, width=16),
-             SupervisedConfig(steps=3, batch_size=2, val_every=2, log_every=1, checkpoint_every=2)),
-    "demo": (SegmentationConfig(max_frames=1000, val_frames=100),
-             SupervisedConfig(steps=100, batch_size=8, val_every=50, checkpoint_every=50)),
-    "reference": (SegmentationConfig(), SupervisedConfig(steps=600, batch_size=16, val_every=150)),
-    "paper": (SegmentationConfig(size=(256, 512), max_frames=20_000),
-              SupervisedConfig(steps=40_000, batch_size=8, val_every=2000)),
-}
+PROFILES = profile_table(
+    tiny=SupervisedProfile(SegmentationConfig(max_frames=16, val_frames=8, width=16),
+                           SupervisedConfig(steps=3, batch_size=2, val_every=2, log_every=1, checkpoint_every=2)),
+    demo=SupervisedProfile(SegmentationConfig(max_frames=1000, val_frames=100),
+                           SupervisedConfig(steps=100, batch_size=8, val_every=50, checkpoint_every=50)),
+    reference=SupervisedProfile(SegmentationConfig(), SupervisedConfig(steps=600, batch_size=16, val_every=150)),
+    paper=SupervisedProfile(SegmentationConfig(size=(256, 512), max_frames=20_000),
+                            SupervisedConfig(steps=40_000, batch_size=8, val_every=2000)),
+)

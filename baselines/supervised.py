@@ -19,6 +19,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from adfa.config import require_at_least, require_positive
 from adfa.fileio import atomic_path
 from adfa.precision import autocast
 from adfa.runs import RunDir, seed_everything
@@ -39,6 +40,26 @@ class SupervisedConfig:
     checkpoint_every: int = 250
     keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.runs)
     amp: bool = True
+
+    def validate(self) -> SupervisedConfig:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_at_least(self, 1, "steps", "batch_size", "val_every", "log_every", "checkpoint_every",
+                         "keep_checkpoints")
+        require_positive(self, "lr")
+        return self
+
+
+@dataclasses.dataclass(frozen=True)
+class SupervisedProfile:
+    """One profile of a baseline trained for its own task: its data settings and its training settings."""
+
+    data: Any  # a frozen dataclass with validate(): ObjectCropsConfig, SegmentationConfig
+    train: SupervisedConfig
+
+    def validate(self) -> SupervisedProfile:
+        self.data.validate()
+        self.train.validate()
+        return self
 
 
 @dataclasses.dataclass

@@ -99,6 +99,7 @@ def test_compare_adds_the_paired_reference_and_the_day_twin_ceiling(runs, tmp_pa
     assert [r["name"] for r in rows] == ["Monodepth2 (Day)", "ADFA", "Paired features (reference)",
                                          "Monodepth2 (Day) on the day twin (ceiling)"]
     assert [r["reference"] for r in rows] == [False, False, True, True]
+    assert [r["id"] for r in rows] == ["md2_day", "adfa", "paired", "ceiling"]  # rows keyed by ids, not names
     assert "| *Monodepth2 (Day) on the day twin (ceiling)* |" in (out / "table1.md").read_text()
     day_row, ceiling = rows[0], rows[3]
     assert (ceiling["run"], ceiling["traverse"]) == (str(day_run), str(twin.path))

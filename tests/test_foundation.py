@@ -19,6 +19,11 @@ class _Conf:
     size: tuple[int, int] = (64, 128)
     steps: int = 10
 
+    def validate(self):
+        if self.steps < 1:
+            raise UserError(f"steps must be at least 1, got {self.steps}")
+        return self
+
 
 def test_profiles_select_override_and_roundtrip():
     profiles = {"tiny": _Conf(), "demo": _Conf(steps=100)}
@@ -29,6 +34,8 @@ def test_profiles_select_override_and_roundtrip():
     assert conf == _Conf(steps=5)
     with pytest.raises(UserError, match="no setting colour"):
         override(conf, colour=1)
+    with pytest.raises(UserError, match="steps must be at least 1, got 0"):
+        override(conf, steps=0)  # an override is validated
     assert config_from_dict(_Conf, json.loads(json.dumps(config_to_dict(conf)))) == conf
 
 

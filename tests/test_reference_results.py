@@ -14,9 +14,9 @@ from adfa.inference.predictor import load_predictor
 from vpr_night.commands import reference_results
 
 
-def _row(name, abs_rel):
+def _row(name, abs_rel, row_id=None):
     caps = {cap: {m: abs_rel if m == "abs_rel" else 0.5 for m in METRIC_NAMES} for cap in ("40", "60")}
-    return {"name": name, "results": caps}
+    return {"name": name, "results": caps, **({"id": row_id} if row_id else {})}
 
 
 def _method(r1, low, high, versus=None):
@@ -32,9 +32,11 @@ def workdir(tmp_path):
     depth, vpr = tmp_path / "depth", tmp_path / "vpr"
     depth.mkdir()
     vpr.mkdir()
-    rows = [_row("Monodepth2 (Day)", 0.30), _row("Monodepth2 (Night)", 0.35), _row("CycleGAN", 0.28),
-            _row("ADFA (other town)", 0.2), _row("ADFA", 0.17), _row("Paired features (reference)", 0.15),
-            _row("Monodepth2 (Day) on the day twin (ceiling)", 0.14)]
+    # ids as `adfa compare` writes them; the CycleGAN row without one, as tables written before rows had ids
+    rows = [_row("Monodepth2 (Day)", 0.30, "md2_day"), _row("Monodepth2 (Night)", 0.35, "md2_night"),
+            _row("CycleGAN", 0.28), _row("ADFA (other town)", 0.2, "adfa_other"), _row("ADFA", 0.17, "adfa"),
+            _row("Paired features (reference)", 0.15, "paired"),
+            _row("Monodepth2 (Day) on the day twin (ceiling)", 0.14, "ceiling")]
     (depth / "table1.json").write_text(json.dumps({"rows": rows}))
     (depth / "prior.json").write_text(json.dumps(_row("prior", 0.4)))
     (depth / "day-test.json").write_text(json.dumps(_row("Monodepth2 (Day)", 0.11)))
@@ -130,3 +132,14 @@ def test_readme_block_is_rewritten_from_reference_json_and_nothing_else(workdir,
     with pytest.raises(UserError, match="needs exactly one reference-results block"):
         run("--workdir", workdir, "--out", tmp_path / "docs", "--readme", readme)
     assert readme.read_text() == "# no block\n"  # left as it was
+
+
+def test_rows_are_read_by_id_whatever_their_display_name(workdir, tmp_path):
+    table = workdir / "depth" / "table1.json"
+    rows = json.loads(table.read_text())["rows"]
+    rows[4]["name"] = "ADFA (ours, renamed)"   # id "adfa"
+    rows[0]["name"] = "ADFA"                   # id "md2_day": a display name never decides the row
+    table.write_text(json.dumps({"rows": rows}))
+    run("--workdir", workdir, "--out", tmp_path / "docs")
+    night = json.loads((tmp_path / "docs" / "reference.json").read_text())["depth"]["night-test"]
+    assert (night["ADFA"]["40"]["abs_rel"], night["Monodepth2 (Day)"]["40"]["abs_rel"]) == (0.17, 0.30)

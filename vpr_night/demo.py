@@ -15,34 +15,16 @@ from pathlib import Path
 from adfa.cli_tools import UserError
 from adfa.fileio import read_json, write_json, write_text
 from adfa.paths import default_town_dir
+from vpr_night.profiles import DEMO_PROFILES, DemoPlan
+from vpr_night.profiles import profile as profile_settings
 
 # The paper's Fig. 5 methods: ours, the unadapted day encoder, NetVLAD and its conv5, ResNet50, RefineNet.
 VPR_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
 # Obj-C5 and Sem-C5 are trained here (vpr-night train-baseline); their random-init networks stay as controls
 UNTRAINED_CONTROLS = ("obj-c5-untrained", "sem-c5-untrained")
 
-# Expected seconds per stage on the 2-core development machine (for the ETA line), by profile: the demo
-# profile's from its run of 2026-12-14 (report.md, "Timings per stage"), where nothing else ran.
-_ESTIMATES = {
-    "tiny": {"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "baseline": 5, "eval": 10, "vpr": 20},
-    "demo": {"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "baseline": 60, "eval": 30, "vpr": 150},
-    "reference": {"town": 550, "train": 1500, "adapt": 1500, "cyclegan": 600, "baseline": 400, "eval": 120,
-                  "vpr": 600},
-}
 # the reference study's weights, shipped in the repository
 SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
-# steps between held-out validations of the depth trainers
-VALIDATE_EVERY = {"tiny": 2, "demo": 100, "reference": 1000}
-# Shorter runs where the reference study's 4-hour budget asks for them (docs/results/reference-settings.md): the
-# other town is the demo-size town of seed 1, its day model and its ADFA run shorter than the main ones (the
-# paper's KITTI row also came from another, smaller dataset); the night-train day model, Table 2's four
-# adaptations and the paired reference train for fewer steps than the main runs.
-OTHER_TOWN_PROFILE = {"reference": "demo"}
-OTHER_TOWN_STEPS = {"reference": ("--steps", "1000")}
-NIGHT_DAY_MODEL_STEPS = {"reference": ("--steps", "1200")}
-ABLATION_STEPS = {"reference": ("--steps", "500")}
-PAIRED_STEPS = {"reference": ("--steps", "800")}
-PROFILES = tuple(_ESTIMATES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,11 +66,10 @@ def _town_stages(profile: str, est: dict[str, float], gt: Path) -> list[Stage]:
     ]
 
 
-def _training_stages(profile: str, est: dict[str, float], runs: Path, gt: Path) -> list[Stage]:
+def _training_stages(profile: str, plan: DemoPlan, runs: Path, gt: Path) -> list[Stage]:
     """The day model, ADFA (the shipped pair, first), the night-train day model and CycleGAN, each validated on
     held-out GT."""
-    p = ["--profile", profile]
-    every = VALIDATE_EVERY[profile]
+    p, est, every = ["--profile", profile], plan.estimates_s, plan.validate_every
     night_val = _validated([], "night-test", gt / "night-test.npz", every)
     return [
         Stage("md2-day", "adfa", _train(runs / "md2-day", _validated(
@@ -97,7 +78,7 @@ def _training_stages(profile: str, est: dict[str, float], runs: Path, gt: Path) 
         Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p,
                                                      *night_val]), est["adapt"]),
         Stage("md2-night", "adfa", _train(runs / "md2-night", ["train-day", "--traverse", "night-train", *p,
-                                                               *NIGHT_DAY_MODEL_STEPS.get(profile, ()),
+                                                               *plan.steps_flag(plan.night_day_model_steps),
                                                                *night_val]), est["train"]),
         Stage("cyclegan", "adfa", _train(runs / "cyclegan", ["train-cyclegan", "--day-model", str(runs / "md2-day"),
                                                              *p, *night_val]), est["cyclegan"]),
@@ -111,12 +92,12 @@ def _baseline_stages(profile: str, est: dict[str, float], runs: Path) -> list[St
             for method in ("nv", "obj-c5", "sem-c5")]
 
 
-def _other_town_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path, gt: Path,
+def _other_town_stages(profile: str, plan: DemoPlan, workdir: Path, runs: Path, gt: Path,
                        depth: Path) -> list[Stage]:
     """A town of another seed and the main day model and ADFA on its night-test, which neither was trained on."""
-    other_town = workdir / "town-seed1"
+    other_town, est = workdir / "town-seed1", plan.estimates_s
     return [
-        Stage("town-seed1", "adfa", ("make-town", "--profile", OTHER_TOWN_PROFILE.get(profile, profile), "--seed", "1",
+        Stage("town-seed1", "adfa", ("make-town", "--profile", plan.other_town_profile or profile, "--seed", "1",
                                      "--out", str(other_town)), est["town"]),
         Stage("gt-night-test-seed1", "adfa", (
             "export-gt", "--traverse", str(other_town / "night-test"), "--split",
@@ -129,25 +110,25 @@ def _other_town_stages(profile: str, est: dict[str, float], workdir: Path, runs:
     ]
 
 
-def _full_stages(profile: str, est: dict[str, float], workdir: Path, runs: Path, gt: Path,
+def _full_stages(profile: str, plan: DemoPlan, workdir: Path, runs: Path, gt: Path,
                  depth: Path) -> list[Stage]:
     """The other-town ADFA row, Table 2 and the paired-feature reference."""
-    p = ["--profile", profile]
-    other_town = workdir / "town-seed1"
+    p, est, other_town = ["--profile", profile], plan.estimates_s, workdir / "town-seed1"
     return [
         Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
-            "train-day", "--traverse", str(other_town / "day-train"), *p, *OTHER_TOWN_STEPS.get(profile, ())]),
+            "train-day", "--traverse", str(other_town / "day-train"), *p, *plan.steps_flag(plan.other_town_steps)]),
             est["train"]),
         # the paper's ADFA-with-KITTI row: F_d, G_d and the D_i's day features from the other town
         Stage("adfa-other", "adfa", _train(runs / "adfa-other", [
             "train-night", "--day-model", str(runs / "md2-day-seed1"), "--day", str(other_town / "day-train"),
-            *p, *OTHER_TOWN_STEPS.get(profile, ())]), est["adapt"]),
+            *p, *plan.steps_flag(plan.other_town_steps)]), est["adapt"]),
         Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
-                                        *ABLATION_STEPS.get(profile, ()), "--gt-depths", str(gt / "night-test.npz"),
-                                        "--out", str(depth / "ablation")), 4 * est["adapt"]),
+                                        *plan.steps_flag(plan.ablation_steps), "--gt-depths",
+                                        str(gt / "night-test.npz"), "--out", str(depth / "ablation")),
+              4 * est["adapt"]),
         Stage("paired", "adfa", _train(runs / "paired", [
             "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
-            "night-train-by-day", *p, *PAIRED_STEPS.get(profile, ())]), est["adapt"]),
+            "night-train-by-day", *p, *plan.steps_flag(plan.paired_steps)]), est["adapt"]),
     ]
 
 
@@ -169,13 +150,14 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     """The demo's stages in order; `full` (always for the reference profile) adds the stage ablation
     (Table 2), the other-town ADFA row and the paired-feature reference. Table 1 always has the day model on
     night-test's day twin (the ceiling of any adaptation of the night encoder) and the median-depth prior."""
-    if profile not in _ESTIMATES:
-        raise UserError(f"the demo runs the {', '.join(_ESTIMATES)} profile, not {profile!r}")
+    if profile not in DEMO_PROFILES:
+        raise UserError(f"the demo runs the {', '.join(DEMO_PROFILES)} profile, not {profile!r}")
+    plan = profile_settings(profile).demo
     full = full or profile == "reference"
-    est = _ESTIMATES[profile]
+    est = plan.estimates_s
     runs, gt, depth, vpr = workdir / "runs", workdir / "gt", workdir / "depth", workdir / "vpr"
     p = ["--profile", profile]
-    stages = [*_town_stages(profile, est, gt), *_training_stages(profile, est, runs, gt),
+    stages = [*_town_stages(profile, est, gt), *_training_stages(profile, plan, runs, gt),
               *_baseline_stages(profile, est, runs)]
     stages += [
         Stage("eval-day-test", "adfa", ("eval-depth", "--model", str(runs / "md2-day"), "--traverse", "day-test",
@@ -186,7 +168,7 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
                                      "--json", str(depth / "prior.json")), est["eval"] / 4),
     ]
     if full:
-        stages += _other_town_stages(profile, est, workdir, runs, gt, depth)
+        stages += _other_town_stages(profile, plan, workdir, runs, gt, depth)
     weights = [f"--weights={m}={runs / f'baseline-{m}' / f}" for m, f in
                (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
     models = ("--method", *VPR_METHODS, *UNTRAINED_CONTROLS, "--day-model", str(runs / "md2-day"), "--night-model",
@@ -200,7 +182,7 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     # the extra trainings last, so that a run cut short still has the day model, ADFA and place recognition
     other: list[str] = []
     if full:
-        stages += _full_stages(profile, est, workdir, runs, gt, depth)
+        stages += _full_stages(profile, plan, workdir, runs, gt, depth)
         other = ["--adfa-other", str(runs / "adfa-other"), "--paired", str(runs / "paired")]
     stages.append(
         Stage("compare", "adfa", ("compare", "--md2-day", str(runs / "md2-day"), "--md2-night",

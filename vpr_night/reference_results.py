@@ -14,13 +14,14 @@ from typing import Any
 
 from adfa.cli_tools import UserError
 from adfa.evaluation.metrics import METRIC_NAMES
+from adfa.evaluation.tables import row_id
 from adfa.fileio import read_json
 from vpr_night.learning_curves import curve_rows
 
-# Table 1's row names in the demo's files -> the row names of reference.json
-DEPTH_ROWS = {"Monodepth2 (Day)": "Monodepth2 (Day)", "Monodepth2 (Night)": "Monodepth2 (Night)",
-              "CycleGAN": "CycleGAN", "ADFA": "ADFA", "ADFA (other town)": "ADFA (other town)",
-              "Monodepth2 (Day) on the day twin (ceiling)": "ceiling", "prior": "prior"}
+# Table 1's row ids (adfa.evaluation.tables.TABLE1_ROWS) -> the row names of reference.json, which also holds
+# "prior" (the demo's depth/prior.json)
+DEPTH_ROWS = {"md2_day": "Monodepth2 (Day)", "md2_night": "Monodepth2 (Night)", "cyclegan": "CycleGAN",
+              "adfa": "ADFA", "adfa_other": "ADFA (other town)", "ceiling": "ceiling"}
 WEIGHTS = {"md2-day": "weights/reference/md2-day", "adfa": "weights/reference/adfa"}
 
 
@@ -30,8 +31,9 @@ def _metrics(row: dict) -> dict[str, dict[str, float]]:
 
 def _depth(workdir: Path) -> dict[str, Any]:
     depth = workdir / "depth"
-    rows = [*read_json(depth / "table1.json")["rows"], read_json(depth / "prior.json")]
-    night = {DEPTH_ROWS[r["name"]]: _metrics(r) for r in rows if r["name"] in DEPTH_ROWS}
+    night = {DEPTH_ROWS[row_id(r)]: _metrics(r) for r in read_json(depth / "table1.json")["rows"]
+             if row_id(r) in DEPTH_ROWS}
+    night["prior"] = _metrics(read_json(depth / "prior.json"))
     return {"night-test": night, "day-test": {"Monodepth2 (Day)": _metrics(read_json(depth / "day-test.json"))}}
 
 
@@ -166,7 +168,7 @@ def replace_readme_block(text: str, block: str, what: str = "README") -> str:
 
 def _other_rows(workdir: Path) -> list[str]:
     """Table 1's rows outside reference.json's schema (the paired-supervision reference), as bullet lines."""
-    rows = [r for r in read_json(workdir / "depth" / "table1.json")["rows"] if r["name"] not in DEPTH_ROWS]
+    rows = [r for r in read_json(workdir / "depth" / "table1.json")["rows"] if row_id(r) not in DEPTH_ROWS]
     if not rows:
         return []
     lines = ["Also in the demo's Table 1, outside reference.json's rows (a reference, not a method):", ""]

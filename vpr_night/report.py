@@ -13,6 +13,7 @@ from typing import Any
 
 from adfa.evaluation.published import ADFA_TABLE1, ADFA_TABLE2_40M
 from adfa.evaluation.report import to_markdown
+from adfa.evaluation.tables import row_id
 from adfa.fileio import read_json, write_text
 from adfa.paths import default_town_dir
 from adfa.runs import RunDir, code_version
@@ -59,7 +60,7 @@ def _depth_section(workdir: Path) -> list[str]:
     day_test = depth / "day-test.json"
     if day_test.exists():
         day = read_json(day_test)["results"]
-        night = next(r for r in rows if r["name"].startswith("Monodepth2 (Day)"))["results"]
+        night = next(r for r in rows if row_id(r) == "md2_day")["results"]
         lines += ["The domain gap: the day model on `day-test` against `night-test` (Abs Rel):", "",
                   "| cap | day-test | night-test | night / day |", "|---|---:|---:|---:|"]
         lines += [f"| {cap} m | {day[cap]['abs_rel']:.4f} | {night[cap]['abs_rel']:.4f} | "

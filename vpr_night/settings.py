@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from adfa.config import profile_table, require_at_least, require_positive, require_size
+
 
 @dataclass(frozen=True)
 class VPRConfig:
@@ -20,11 +22,19 @@ class VPRConfig:
         """(H, W) every method describes."""
         return self.height, self.width
 
+    def validate(self) -> VPRConfig:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_size("image size", self.size)
+        require_positive(self, "spacing_m")
+        require_at_least(self, 1, "first_n", "batch_size", "top_k")
+        return self
 
-PROFILES = {
-    "tiny": VPRConfig(height=64, width=128, batch_size=4),   # the tiny town's image size
-    # the demo's depth models train at 64x128 (adfa.train_day PROFILES["demo"])
-    "demo": VPRConfig(height=64, width=128, batch_size=8),
-    "reference": VPRConfig(height=64, width=128, batch_size=16),
-    "paper": VPRConfig(height=256, width=512, first_n=6000, batch_size=16),
-}
+
+# vpr_night.profiles checks that each profile's size is the one its depth models train at (the tiny town's
+# image size for the tiny profile, whose day model trains at 64x64)
+PROFILES = profile_table(
+    tiny=VPRConfig(height=64, width=128, batch_size=4),
+    demo=VPRConfig(height=64, width=128, batch_size=8),
+    reference=VPRConfig(height=64, width=128, batch_size=16),
+    paper=VPRConfig(height=256, width=512, first_n=6000, batch_size=16),
+)

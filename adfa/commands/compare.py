@@ -6,17 +6,7 @@ import argparse
 
 HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
 
-#: row id (the option naming its run): (row name, the run kind it must be, a night-encoder run's objective), in
-#: the paper's row order, then the night town's reference
-ROWS = {"md2_day": ("Monodepth2 (Day)", "day-depth", None),
-        "md2_night": ("Monodepth2 (Night)", "day-depth", None),
-        "cyclegan": ("CycleGAN", "cyclegan", None),
-        "adfa_other": ("ADFA (other town)", "night-encoder", "adversarial"),
-        "adfa": ("ADFA", "night-encoder", "adversarial"),
-        "paired": ("Paired features (reference)", "night-encoder", "paired")}
-CEILING_ROW = "Monodepth2 (Day) on the day twin (ceiling)"   # the md2_day run on the day twin (--day-twin)
-REFERENCE_ROWS = ("paired", "ceiling")   # they bound the methods and do not compete in the table
-FAILURE_ROW = "adfa"                     # whose worst frames failure_cases.png shows, where it is a row
+FAILURE_ROW = "adfa"  # whose worst frames failure_cases.png shows, where it is a row
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -56,17 +46,25 @@ def run(args: argparse.Namespace) -> None:
     from adfa.evaluation.comparison import ceiling_bounds, comparison_figures
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import to_markdown
-    from adfa.evaluation.tables import TestSet, evaluate_run, open_day_twin, open_test_set, write_tables
+    from adfa.evaluation.tables import (
+        REFERENCE_ROWS,
+        TABLE1_ROWS,
+        TestSet,
+        evaluate_run,
+        open_day_twin,
+        open_test_set,
+        write_tables,
+    )
     from adfa.fileio import write_json
     from adfa.runs import RunDir
 
-    chosen = {row: getattr(args, row) for row in ROWS if getattr(args, row)}
+    chosen = {row: getattr(args, row) for row in TABLE1_ROWS if row != "ceiling" and getattr(args, row)}
     if not chosen:
         raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa, --paired")
     if args.day_twin and not args.md2_day:
         raise UserError("--day-twin evaluates the --md2-day run on the day twin: pass --md2-day too")
     for row, run_dir in chosen.items():
-        name, kind, wanted = ROWS[row]
+        name, kind, wanted = TABLE1_ROWS[row]
         info = RunDir(run_dir).info()
         if info["kind"] != kind:
             raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {info['kind']!r} run")
@@ -83,14 +81,14 @@ def run(args: argparse.Namespace) -> None:
         raise UserError(f"the rows' runs see different crops ({seen}); compare models trained on one crop")
     test = open_test_set(args.test, args.profile, args.gt_depths, out).cut(next(iter(crops.values())), protocol,
                                                                            "the compared runs")
-    results = {row: evaluate_run(ROWS[row][0], run_dir, test, protocol, args.max_depth, args.batch_size,
+    results = {row: evaluate_run(TABLE1_ROWS[row][0], run_dir, test, protocol, args.max_depth, args.batch_size,
                                  args.device) for row, run_dir in chosen.items()}
     if args.day_twin:
         twin = TestSet(open_day_twin(args.day_twin, args.profile), test.gt)
-        results["ceiling"] = evaluate_run(CEILING_ROW, args.md2_day, twin, protocol, args.max_depth,
+        results["ceiling"] = evaluate_run(TABLE1_ROWS["ceiling"][0], args.md2_day, twin, protocol, args.max_depth,
                                           args.batch_size, args.device, predictor=results["md2_day"].predictor)
     for row, r in results.items():
-        r.row["reference"] = row in REFERENCE_ROWS
+        r.row.update(id=row, reference=row in REFERENCE_ROWS)
     rows = [r.row for r in results.values()]
     written = write_tables(rows, out, "table1")
     day, ceiling = (results[row].row if row in results else None for row in ("md2_day", "ceiling"))

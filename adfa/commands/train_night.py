@@ -51,7 +51,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from adfa.cli_tools import UserError
     from adfa.config import override, select_profile
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.runs import RunDir
@@ -69,8 +68,6 @@ def run(args: argparse.Namespace) -> None:
                       adapt_bn=True if args.adapt_bn else None, lr=args.learning_rate,
                       night_lr=args.night_learning_rate, objective=args.objective,
                       betas=tuple(args.betas) if args.betas else None)
-    if not all(0 <= b < 1 for b in config.betas):
-        raise UserError(f"--betas must lie in [0, 1), got {' '.join(map(str, config.betas))}")
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
     run_dir = RunDir(args.out)
     held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size, sources.crop)

@@ -15,6 +15,25 @@ from adfa.runs import RunDir
 
 GT_FILE = "gt_depths.npz"
 
+#: Table 1's rows: id (the `adfa compare` option naming its run) -> (display name, the run kind it must be, a
+#: night-encoder run's objective), in the paper's row order, then the night town's two references: the paired
+#: features and the ceiling (the md2_day run on the test traverse's day twin). Tables key rows by these ids.
+TABLE1_ROWS = {"md2_day": ("Monodepth2 (Day)", "day-depth", None),
+               "md2_night": ("Monodepth2 (Night)", "day-depth", None),
+               "cyclegan": ("CycleGAN", "cyclegan", None),
+               "adfa_other": ("ADFA (other town)", "night-encoder", "adversarial"),
+               "adfa": ("ADFA", "night-encoder", "adversarial"),
+               "paired": ("Paired features (reference)", "night-encoder", "paired"),
+               "ceiling": ("Monodepth2 (Day) on the day twin (ceiling)", "day-depth", None)}
+REFERENCE_ROWS = ("paired", "ceiling")   # they bound the methods and do not compete in the table
+
+
+def row_id(row: dict[str, Any]) -> str | None:
+    """A Table 1 row's id: its "id", or for a table written before rows carried one, the id of its name."""
+    if "id" in row:
+        return row["id"]
+    return next((key for key, (name, _, _) in TABLE1_ROWS.items() if name == row.get("name")), None)
+
 
 @dataclass
 class TestSet:

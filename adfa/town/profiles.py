@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from adfa.cli_tools import UserError
-from adfa.config import select_profile
+from adfa.config import profile_table, require_at_least, require_positive, require_size, select_profile
 
 # Bump whenever a change alters any written pixel, depth or pose: towns of another version are refused.
 GENERATOR_VERSION = "town-3"
@@ -27,22 +27,35 @@ class TownConfig:
     oncoming_interval_s: float = 14.0  # mean time between oncoming cars
     motion_blur: bool = True         # blur night frames over their exposure time
 
+    def validate(self) -> TownConfig:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_size("image size", self.size)
+        if min(self.blocks) < 3:
+            raise UserError(f"blocks {self.blocks}: at least 3 each way (the outer ring is never driven)")
+        if not 0 < self.block_size[0] <= self.block_size[1]:
+            raise UserError(f"block_size {self.block_size}: give a positive range in metres, smallest first")
+        require_at_least(self, 2, "train_frames", "test_frames", "ref_frames", "second_day_frames")
+        if not 1 <= self.night_test_split <= self.test_frames:
+            raise UserError(f"night_test_split {self.night_test_split}: 1 to test_frames ({self.test_frames})")
+        require_positive(self, "fps", "far", "shadow_map", "oncoming_interval_s")
+        return self
 
-PROFILES: dict[str, TownConfig] = {
-    "tiny": TownConfig(size=(64, 128), blocks=(6, 3), block_size=(36.0, 52.0), train_frames=30, test_frames=24,
-                       ref_frames=24, second_day_frames=16, night_test_split=16, shadow_map=512,
-                       oncoming_interval_s=2.0),
-    "demo": TownConfig(size=(128, 256), blocks=(9, 6), block_size=(60.0, 100.0), train_frames=1000,
-                       test_frames=300, ref_frames=450, second_day_frames=500, night_test_split=200),
+
+PROFILES: dict[str, TownConfig] = profile_table(
+    tiny=TownConfig(size=(64, 128), blocks=(6, 3), block_size=(36.0, 52.0), train_frames=30, test_frames=24,
+                    ref_frames=24, second_day_frames=16, night_test_split=16, shadow_map=512,
+                    oncoming_interval_s=2.0),
+    demo=TownConfig(size=(128, 256), blocks=(9, 6), block_size=(60.0, 100.0), train_frames=1000,
+                    test_frames=300, ref_frames=450, second_day_frames=500, night_test_split=200),
     # the reference study, hours of the 2-core CPU: 8,000 training frames per domain on 8 x 11 junctions
     # of the west half; 500 GT frames per test traverse and ~2.9 km of day-ref / night-query (>= 1,000 places
     # at 2 m) in the east half, which no training traverse enters
-    "reference": TownConfig(size=(128, 256), blocks=(16, 10), block_size=(60.0, 100.0), train_frames=8000,
-                            test_frames=700, ref_frames=4000, second_day_frames=4000, night_test_split=500),
-    "paper": TownConfig(size=(256, 512), blocks=(14, 10), block_size=(60.0, 110.0), train_frames=6000,
-                        test_frames=1500, ref_frames=2000, second_day_frames=2000, night_test_split=498,
-                        shadow_map=2048),
-}
+    reference=TownConfig(size=(128, 256), blocks=(16, 10), block_size=(60.0, 100.0), train_frames=8000,
+                         test_frames=700, ref_frames=4000, second_day_frames=4000, night_test_split=500),
+    paper=TownConfig(size=(256, 512), blocks=(14, 10), block_size=(60.0, 110.0), train_frames=6000,
+                     test_frames=1500, ref_frames=2000, second_day_frames=2000, night_test_split=498,
+                     shadow_map=2048),
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,15 +104,8 @@ def traverse_spec(name: str) -> TraverseSpec:
                     f"(and with --day-twins {', '.join(DAY_TWIN_NAMES)})")
 
 
-def check_size(size) -> tuple[int, int]:
-    h, w = (int(v) for v in size)
-    if h <= 0 or w <= 0 or h % 32 or w % 32:
-        raise UserError(f"size {h}x{w}: both sides must be positive multiples of 32")
-    return h, w
-
-
 def town_config(profile: str, size=None) -> TownConfig:
     config = select_profile(PROFILES, profile)
     if size is not None:
-        config = dataclasses.replace(config, size=check_size(size))
+        config = dataclasses.replace(config, size=tuple(int(v) for v in size)).validate()
     return config

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from adfa.adversarial import PATCH_REDUCTIONS
+from adfa.cli_tools import UserError
+from adfa.config import profile_table, require_at_least, require_betas, require_choice, require_positive
+
 OBJECTIVES = ("adversarial", "paired")
+NUM_STAGES = 5  # the ResNet encoder's stages cnv-1..cnv-5
 
 
 @dataclass(frozen=True)
@@ -37,20 +42,38 @@ class NightConfig:
     collapse_patience: int = 3  # ... for this many log intervals in a row has collapsed F_n's gradient
     num_workers: int = 0
 
+    def validate(self) -> NightConfig:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_choice("objective", self.objective, OBJECTIVES)
+        if not self.adapt_stages or list(self.adapt_stages) != sorted(set(self.adapt_stages)) \
+                or not all(1 <= s <= NUM_STAGES for s in self.adapt_stages):
+            raise UserError(f"adapt_stages {self.adapt_stages}: stages numbered 1..{NUM_STAGES} (cnv-1..cnv-5), "
+                            "sorted, each once")
+        require_choice("patch_reduction", self.patch_reduction, PATCH_REDUCTIONS)
+        require_at_least(self, 1, "steps", "batch_size", "disc_max_width", "log_every", "checkpoint_every",
+                         "keep_checkpoints", "collapse_patience")
+        require_at_least(self, 0, "num_workers")
+        require_positive(self, "lr", "night_lr")
+        require_betas(self.betas)
+        if not 0.5 < self.collapse_accuracy <= 1:
+            raise UserError(f"collapse_accuracy {self.collapse_accuracy}: a discriminator's accuracy, above 0.5 "
+                            "(chance) and at most 1")
+        return self
+
 
 def night_rate(config: NightConfig) -> float:
     """F_n's initial learning rate: `night_lr`, else the D_i's `lr`."""
     return config.lr if config.night_lr is None else config.night_lr
 
 
-PROFILES = {
-    "tiny": NightConfig(steps=4, batch_size=2, log_every=2, checkpoint_every=2, disc_max_width=32,
-                        collapse_patience=1),
+PROFILES = profile_table(
+    tiny=NightConfig(steps=4, batch_size=2, log_every=2, checkpoint_every=2, disc_max_width=32,
+                     collapse_patience=1),
     # a few minutes of the 2-core CPU at 64x128
-    "demo": NightConfig(steps=400, batch_size=8, log_every=10, checkpoint_every=100),
+    demo=NightConfig(steps=400, batch_size=8, log_every=10, checkpoint_every=100),
     # the demo's game, 20x longer: 8,000 steps of 8 (~25 min); a 4,000-step run's night-test Abs Rel still fell
     # at its end, 0.2418 (the day model) -> 0.1918 (step 2,000) -> 0.1789 (docs/results/reference-settings.md)
-    "reference": NightConfig(steps=8000, batch_size=8, log_every=50, checkpoint_every=500),
+    reference=NightConfig(steps=8000, batch_size=8, log_every=50, checkpoint_every=500),
     # 40 epochs of ~20k night images (Sec. 4.1-4.2) at Monodepth2's batch size 12
-    "paper": NightConfig(steps=66_000, batch_size=12, log_every=50, checkpoint_every=2000, num_workers=4),
-}
+    paper=NightConfig(steps=66_000, batch_size=12, log_every=50, checkpoint_every=2000, num_workers=4),
+)

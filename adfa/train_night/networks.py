@@ -10,8 +10,7 @@ from torch import Tensor, nn
 
 from adfa.cli_tools import UserError
 from adfa.nets.patchgan import build_discriminators
-
-NUM_STAGES = 5
+from adfa.train_night.config import NUM_STAGES
 
 
 def parse_stages(text: str) -> tuple[int, ...]:

@@ -9,9 +9,9 @@ HELP = ("the one-command demo: night town, day model, ADFA and baselines, depth 
 
 
 def configure(parser) -> None:
-    from vpr_night.demo import PROFILES
+    from vpr_night.profiles import DEMO_PROFILES
 
-    parser.add_argument("--profile", default="demo", choices=PROFILES,
+    parser.add_argument("--profile", default="demo", choices=DEMO_PROFILES,
                         help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models, 14 minutes; "
                              "reference: the reference study, hours, always --full")
     parser.add_argument("--workdir", type=Path, help="where runs, tables and pictures go (default: runs/<profile>)")

@@ -70,7 +70,7 @@ def _train_netvlad(args, problems: list) -> Path:
 def _train_supervised(args, problems: list) -> Path:
     import dataclasses
 
-    from adfa.config import select_profile
+    from adfa.config import override, select_profile
     from adfa.preprocessing import Preprocessing
     from adfa.runs import RunDir
     from baselines.supervised import train_supervised
@@ -80,16 +80,16 @@ def _train_supervised(args, problems: list) -> Path:
     if args.method == "obj-c5":
         from baselines.obj_c5_train import PROFILES, collect_crops, object_task
 
-        data, config = select_profile(PROFILES, args.profile)
-        config = dataclasses.replace(config, steps=args.steps or config.steps)
+        chosen = select_profile(PROFILES, args.profile)
+        data, config = chosen.data, override(chosen.train, steps=args.steps)
         task = object_task(collect_crops(train, data.max_frames, data, "object crops"),
                            collect_crops(held_out, data.val_frames, data, "held-out crops"), config, args.seed)
         settings, size = {"crops": dataclasses.asdict(data)}, (data.crop_size, data.crop_size)
     else:
         from baselines.sem_c5_train import PROFILES, collect_frames, segmentation_task
 
-        data, config = select_profile(PROFILES, args.profile)
-        config = dataclasses.replace(config, steps=args.steps or config.steps)
+        chosen = select_profile(PROFILES, args.profile)
+        data, config = chosen.data, override(chosen.train, steps=args.steps)
         task = segmentation_task(collect_frames(train, data.max_frames, data.size, "labelled frames"),
                                  collect_frames(held_out, data.val_frames, data.size, "held-out frames"), data,
                                  config, args.seed)

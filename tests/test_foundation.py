@@ -149,4 +149,9 @@ def test_plugin_commands_and_predictors_are_registered():
     from importlib.metadata import entry_points
 
     assert "baselines.commands.train_cyclegan" in {ep.value for ep in entry_points(group="adfa.commands")}
-    assert "cyclegan" in {ep.name for ep in entry_points(group="adfa.predictors")}
+    from adfa.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
+
+    # every run kind that predicts depth, built in or contributed, is found the one way
+    predictors = {ep.name: ep for ep in entry_points(group="adfa.predictors")}
+    assert {DAY_DEPTH, NIGHT_ENCODER, MONODEPTH2, "cyclegan"} <= set(predictors)
+    assert all(callable(ep.load()) for ep in predictors.values())

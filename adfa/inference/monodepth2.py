@@ -97,8 +97,10 @@ def import_monodepth2(folder: str | Path, out: str | Path) -> RunDir:
     return run
 
 
-def load_monodepth2_run(run: RunDir, info: dict, device: str | torch.device = "cpu"):
+def load_monodepth2_run(run_dir, device: str | torch.device = "cpu"):
     """The DepthPredictor of an imported Monodepth2 run (test_simple.py's preprocessing)."""
+    run = RunDir(run_dir)
+    info = run.info()
     latest = run.require_checkpoint()
     state, _ = run.load(latest, device)
     encoder, decoder = build_networks(state["day_encoder"], state["depth_decoder"], latest, latest)

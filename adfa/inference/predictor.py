@@ -1,15 +1,15 @@
 """Depth predictors from run folders, whatever trained them: `load_predictor(run_dir, device)`.
 
-The run's `run.json` kind picks the loader in `LOADERS`; "day-depth" is G_d(F_d(I)) of an `adfa train-day`
-run, "night-encoder" G_d(F_n(I)) of an `adfa train-night` run, "monodepth2" that of a published Monodepth2
-model (`adfa import-monodepth2`); other kinds come from the `adfa.predictors` entry points. A checkpoint from
-another architecture or a config this version does not know is a UserError naming the mismatch.
+The run's `run.json` kind picks its loader among the `adfa.predictors` entry points (pyproject.toml), each a
+`load(run_dir, device) -> predictor`: "day-depth" is G_d(F_d(I)) of an `adfa train-day` run, "night-encoder"
+G_d(F_n(I)) of an `adfa train-night` run, "monodepth2" that of a published Monodepth2 model
+(`adfa import-monodepth2`), and "cyclegan" the CycleGAN cascade, which `baselines` contributes the same way. A
+checkpoint from another architecture or a config this version does not know is a UserError naming the mismatch.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from importlib.metadata import entry_points
 from pathlib import Path
 
@@ -17,16 +17,19 @@ import torch
 
 from adfa.cli_tools import UserError
 from adfa.inference.depth_predictor import DepthPredictor
-from adfa.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
 from adfa.runs import RunDir
 
+PREDICTORS = "adfa.predictors"  # the entry-point group of the depth predictors, by run kind
 
-def _load_day_depth(run: RunDir, info: dict, device: str | torch.device) -> DepthPredictor:
+
+def load_day_depth(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
     """G_d(F_d(I)) of an `adfa train-day` run."""
     from adfa.config import config_from_dict
     from adfa.day_config import TrainDayConfig
     from adfa.nets.day_depth import DayDepthModel, load_networks
 
+    run = RunDir(run_dir)
+    info = run.info()
     try:
         # the checkpoint brings the weights: the pretrained file it started from need not exist any more
         config = dataclasses.replace(config_from_dict(TrainDayConfig, info["config"]), pretrained="").validate()
@@ -38,40 +41,22 @@ def _load_day_depth(run: RunDir, info: dict, device: str | torch.device) -> Dept
                           config.disparity, device, config.depth_unit_m)
 
 
-def _load_night_encoder(run: RunDir, info: dict, device: str | torch.device) -> DepthPredictor:
+def load_night_encoder_run(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
     """G_d(F_n(I)) of an `adfa train-night` run: its day run's predictor with F_n as the encoder."""
     from adfa.inference.night_encoder import load_night_encoder
 
+    run = RunDir(run_dir)
     predictor = load_predictor(run.day_model(), device)
     predictor.encoder = load_night_encoder(run, predictor.encoder, device)
     return predictor
 
 
-def _load_monodepth2(run: RunDir, info: dict, device: str | torch.device) -> DepthPredictor:
-    """G_d(F_d(I)) of a Monodepth2 model imported by `adfa import-monodepth2`."""
-    from adfa.inference.monodepth2 import load_monodepth2_run
-
-    return load_monodepth2_run(run, info, device)
-
-
-LOADERS: dict[str, Callable[[RunDir, dict, str | torch.device], DepthPredictor]] = {
-    DAY_DEPTH: _load_day_depth,
-    NIGHT_ENCODER: _load_night_encoder,
-    MONODEPTH2: _load_monodepth2,
-}
-
-
 def _loader(kind: str):
-    """The loader of a run kind: built in, or contributed through the `adfa.predictors` entry points (the
-    CycleGAN cascade lives in `baselines`, which builds on `adfa`)."""
-    if kind in LOADERS:
-        return LOADERS[kind]
-    plugins = {ep.name: ep for ep in entry_points(group="adfa.predictors")}
-    if kind in plugins:
-        load = plugins[kind].load()
-        return lambda run, info, device: load(run.path, device)
-    known = sorted({*LOADERS, *plugins})
-    raise UserError(f"no depth predictor for runs of kind {kind!r} (known: {', '.join(known)})")
+    """The `adfa.predictors` entry point of a run kind."""
+    plugins = {ep.name: ep for ep in entry_points(group=PREDICTORS)}
+    if kind not in plugins:
+        raise UserError(f"no depth predictor for runs of kind {kind!r} (known: {', '.join(sorted(plugins))})")
+    return plugins[kind].load()
 
 
 def load_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
@@ -85,7 +70,7 @@ def load_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> D
         loader = _loader(info.get("kind"))
     except UserError as err:
         raise UserError(f"{run.info_path}: {err}") from None
-    predictor = loader(run, info, device)
+    predictor = loader(run.path, device)
     recorded = info["preprocessing"]
     predictor.preprocessing = Preprocessing.from_dict(recorded) if recorded else Preprocessing(predictor.input_size)
     return predictor

@@ -75,6 +75,16 @@ def add_size_flag(parser: argparse.ArgumentParser, help: str, default: tuple[int
     parser.add_argument("--size", type=positive_int, nargs=2, metavar=("H", "W"), default=default, help=help)
 
 
+def add_run_flags(parser: argparse.ArgumentParser, run: str, resume: str = "continue the run in --out",
+                  device: str = "cpu or cuda", out_type: Callable | None = None) -> None:
+    """The flags every trainer shares (`adfa.runs.RunDir`): --seed, --out (the `run` folder to write), --resume
+    and --device."""
+    parser.add_argument("--seed", type=nonnegative_int, default=0)
+    parser.add_argument("--out", required=True, metavar="RUN", type=out_type, help=f"the {run} folder to write")
+    parser.add_argument("--resume", action="store_true", help=resume)
+    parser.add_argument("--device", default="cpu", help=device)
+
+
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Shows each flag's default, except None and False: such a flag's help says what happens without it."""
 

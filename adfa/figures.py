@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.fileio import atomic_path
+from adfa.fileio import save_figure
 
 ERROR_CMAP = "inferno"
 ERROR_MAX = 1.0  # error maps show Abs Rel from 0 to this (and above, saturated)
@@ -69,10 +69,7 @@ def image_grid(cells: Sequence[Sequence[np.ndarray]], col_titles: Sequence[str],
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def spread_indices(n: int, count: int) -> list[int]:

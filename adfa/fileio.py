@@ -50,6 +50,17 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         tmp.unlink(missing_ok=True)
 
 
+def save_figure(fig, path: str | os.PathLike, dpi: int = 100) -> Path:
+    """Write a matplotlib figure as a PNG atomically, close it and return the path."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    plt.close(fig)
+    return path
+
+
 def write_failed(path: str | os.PathLike, err: Exception) -> UserError:
     """The UserError of a write of `path` that failed with `err` (an OSError, or the RuntimeError of a library
     that writes by itself): a full disk, a file over the size limit."""

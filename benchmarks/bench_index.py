@@ -114,7 +114,7 @@ def _plot(points: list[tuple[str, int, float, float]], path: Path, title: str) -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from adfa.fileio import atomic_path
+    from adfa.fileio import save_figure
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     sizes = sorted({n for _, n, _, _ in points})
@@ -134,9 +134,7 @@ def _plot(points: list[tuple[str, int, float, float]], path: Path, title: str) -
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def run(args) -> list[str]:

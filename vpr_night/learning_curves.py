@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from adfa.fileio import atomic_path
+from adfa.fileio import save_figure
 from adfa.runs import RunDir
 
 # (run folder under runs/, logged key, what it measures, lower is better)
@@ -73,10 +73,7 @@ def plot_learning_curves(runs: Path, path: Path) -> Path | None:
         ax.set_xlabel("training samples seen")
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def curves_section(workdir: Path) -> list[str]:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.fileio import atomic_path
+from adfa.fileio import save_figure
 from vpr_night.recall import POSITIVE_RADIUS_M
 
 
@@ -35,11 +35,7 @@ def plot_recall_curves(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.n
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def _traverse_loader(source: str, size):
@@ -89,8 +85,4 @@ def match_grid(queries, results: dict, n: int, size: tuple[int, int], path: str 
             if col == 0:
                 ax.set_ylabel(rows[row], fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

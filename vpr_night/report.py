@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -41,16 +42,21 @@ def _published_rows() -> list[dict[str, Any]]:
             for name in names]
 
 
+def _study(title: str, results: Path, body: Callable[[dict], list[str]]) -> list[str]:
+    """A study's heading, then `body` of its results file, or "(not run)" where the demo has not made it."""
+    return [f"## {title}", "", *(body(read_json(results)) if results.exists() else ["(not run)", ""])]
+
+
 def _depth_section(workdir: Path) -> list[str]:
+    return _study("Study 1: night-time depth (the paper's Table 1)", workdir / "depth" / "table1.json",
+                  lambda table: _depth_results(workdir, table["rows"]))
+
+
+def _depth_results(workdir: Path, rows: list[dict]) -> list[str]:
     depth = workdir / "depth"
-    lines = ["## Study 1: night-time depth (the paper's Table 1)", ""]
-    table = depth / "table1.json"
-    if not table.exists():
-        return lines + ["(not run)", ""]
-    rows = read_json(table)["rows"]
-    lines += ["Night-town `night-test`, protocol "
-              f"`{rows[0].get('protocol', 'monodepth2')}` (per-image median scaling, caps 40 and 60 m):", "",
-              to_markdown(rows)]
+    lines = ["Night-town `night-test`, protocol "
+             f"`{rows[0].get('protocol', 'monodepth2')}` (per-image median scaling, caps 40 and 60 m):", "",
+             to_markdown(rows)]
     bounds = depth / "bounds.json"
     if bounds.exists() and read_json(bounds)["bounds"]:
         found = read_json(bounds)
@@ -95,17 +101,17 @@ def _versus(name: str, methods: dict) -> str:
 
 
 def _vpr_section(workdir: Path) -> list[str]:
+    return _study("Study 2: day-night place recognition (the paper's Fig. 5)", workdir / "vpr" / "recall_curve.json",
+                  lambda curve: _vpr_results(workdir, curve["methods"]))
+
+
+def _vpr_results(workdir: Path, methods: dict) -> list[str]:
     vpr = workdir / "vpr"
-    lines = ["## Study 2: day-night place recognition (the paper's Fig. 5)", ""]
-    curve = vpr / "recall_curve.json"
-    if not curve.exists():
-        return lines + ["(not run)", ""]
-    methods = read_json(curve)["methods"]
-    lines += ["Day reference `day-ref` against night queries `night-query`; top-1 match within r metres (GPS).",
-              "Brackets: 95% bootstrap intervals over the queries; the last column is recall@1 minus the "
-              "baseline's on the same queries (paired bootstrap).", "",
-              "| method | weights | queries | R@1 (25 m) | R@5 | R@10 | R@20 | R@1 - baseline |",
-              "|---|---|---:|---|---:|---:|---:|---|"]
+    lines = ["Day reference `day-ref` against night queries `night-query`; top-1 match within r metres (GPS).",
+             "Brackets: 95% bootstrap intervals over the queries; the last column is recall@1 minus the "
+             "baseline's on the same queries (paired bootstrap).", "",
+             "| method | weights | queries | R@1 (25 m) | R@5 | R@10 | R@20 | R@1 - baseline |",
+             "|---|---|---:|---|---:|---:|---:|---|"]
     for name, m in methods.items():
         r, interval = m["recall_at_25m"], m.get("recall_at_25m_interval", {}).get("1")
         lines.append(f"| {m.get('label', name)} | {m.get('weights', '')} | {m['queries']} | "

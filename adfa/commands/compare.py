@@ -7,21 +7,23 @@ import argparse
 HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
 
 FAILURE_ROW = "adfa"  # whose worst frames failure_cases.png shows, where it is a row
+# the run each row's option names (--md2-day RUN, ...), in adfa.evaluation.tables.TABLE1_ROWS order
+RUN_OPTIONS = {
+    "md2_day": "train-day on day-train",
+    "md2_night": "train-day on night-train",
+    "cyclegan": "train-cyclegan (night->day, then its day model)",
+    "adfa_other": "train-night from a day model trained on a town of another seed (the paper's ADFA-with-KITTI row)",
+    "adfa": "train-night from --md2-day's model",
+    "paired": "train-night --objective paired from --md2-day's model: a reference row, not ADFA",
+}
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import nonnegative_int, positive_float, positive_int
     from adfa.evaluation.protocols import PROTOCOLS
 
-    parser.add_argument("--md2-day", metavar="RUN", help="train-day on day-train")
-    parser.add_argument("--md2-night", metavar="RUN", help="train-day on night-train")
-    parser.add_argument("--cyclegan", metavar="RUN", help="train-cyclegan (night->day, then its day model)")
-    parser.add_argument("--adfa-other", metavar="RUN",
-                        help="train-night from a day model trained on a town of another seed (the paper's "
-                             "ADFA-with-KITTI row)")
-    parser.add_argument("--adfa", metavar="RUN", help="train-night from --md2-day's model")
-    parser.add_argument("--paired", metavar="RUN",
-                        help="train-night --objective paired from --md2-day's model: a reference row, not ADFA")
+    for row, help in RUN_OPTIONS.items():
+        parser.add_argument("--" + row.replace("_", "-"), metavar="RUN", help=help)
     parser.add_argument("--day-twin", metavar="TRAVERSE",
                         help="the test traverse's day twin (adfa make-town --day-twins, e.g. night-test-by-day): "
                              "adds --md2-day on the same frames by day, the ceiling of any adaptation of F_n")
@@ -58,7 +60,7 @@ def run(args: argparse.Namespace) -> None:
     from adfa.fileio import write_json
     from adfa.runs import RunDir
 
-    chosen = {row: getattr(args, row) for row in TABLE1_ROWS if row != "ceiling" and getattr(args, row)}
+    chosen = {row: getattr(args, row) for row in RUN_OPTIONS if getattr(args, row)}
     if not chosen:
         raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa, --paired")
     if args.day_twin and not args.md2_day:

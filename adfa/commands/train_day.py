@@ -9,7 +9,14 @@ HELP = ("train the day depth model (F_d, G_d and the pose network, or known pose
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import add_size_flag, nonnegative_float, nonnegative_int, positive_float, positive_int
+    from adfa.cli_tools import (
+        add_run_flags,
+        add_size_flag,
+        nonnegative_float,
+        nonnegative_int,
+        positive_float,
+        positive_int,
+    )
     from adfa.config import PROFILE_NAMES, by_profile
     from adfa.data.bad_input import add_frame_flags
     from adfa.data.images import CROPS
@@ -53,10 +60,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pretrained", metavar="FILE",
                         help="a local torchvision ResNet state_dict to start both encoders from")
     parser.add_argument("--num-workers", type=nonnegative_int, help="data loading processes")
-    parser.add_argument("--seed", type=nonnegative_int, default=0)
-    parser.add_argument("--out", required=True, metavar="RUN", help="the day-depth run folder to write")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    parser.add_argument("--device", default="cpu", help="cpu or cuda (under torchrun: each process its GPU)")
+    add_run_flags(parser, "day-depth run", resume="continue the run in --out from its last checkpoint",
+                  device="cpu or cuda (under torchrun: each process its GPU)")
     add_validation_arguments(parser, "day-test")
     add_frame_flags(parser)
 

@@ -9,7 +9,7 @@ HELP = "train the night encoder F_n against per-stage PatchGAN discriminators (A
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.adversarial import PATCH_REDUCTIONS
-    from adfa.cli_tools import nonnegative_int, positive_float, positive_int
+    from adfa.cli_tools import add_run_flags, positive_float, positive_int
     from adfa.config import PROFILE_NAMES, by_profile
     from adfa.train_night.config import OBJECTIVES, PROFILES, NightConfig, night_rate
     from adfa.training.sources import add_source_arguments
@@ -43,10 +43,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "patches")
     parser.add_argument("--adapt-bn", action="store_true",
                         help="F_n's BatchNorm follows the night batches (AdaBN-like); default: F_d's statistics")
-    parser.add_argument("--seed", type=nonnegative_int, default=0)
-    parser.add_argument("--out", required=True, metavar="RUN", help="the night-encoder run folder to write")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
-    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_run_flags(parser, "night-encoder run")
     add_validation_arguments(parser, "night-test")
 
 

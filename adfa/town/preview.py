@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from adfa.fileio import atomic_path, read_json
+from adfa.fileio import read_json, save_figure
 from adfa.town.classes import class_palette
 from adfa.town.lighting import sky_for
 from adfa.town.pipeline import frame_rng, render_frame
@@ -78,10 +78,7 @@ def write_preview(town_dir) -> tuple[Path, Path]:
     for s in ax.spines.values():
         s.set_visible(False)
     fig.tight_layout()
-    sheet_path = town_dir / "preview.png"
-    with atomic_path(sheet_path) as tmp:
-        fig.savefig(tmp)
-    plt.close(fig)
+    sheet_path = save_figure(fig, town_dir / "preview.png")
 
     info = read_json(town_dir / "town.json")
     scenes = {name: load_scene(town_dir, name) for name in TRAVERSE_NAMES}
@@ -100,8 +97,5 @@ def write_preview(town_dir) -> tuple[Path, Path]:
     ax.set_title(f"night town, seed {info['seed']}, profile {info['profile']}: routes (dot = start)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
-    map_path = town_dir / "route-map.png"
-    with atomic_path(map_path) as tmp:
-        fig.savefig(tmp)
-    plt.close(fig)
+    map_path = save_figure(fig, town_dir / "route-map.png", dpi=110)
     return sheet_path, map_path

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from adfa.fileio import atomic_path
+from adfa.fileio import save_figure
 
 
 def plot_curves(records: Sequence[dict], panels: dict[str, Sequence[str]], path: str | Path, title: str,
@@ -32,7 +32,4 @@ def plot_curves(records: Sequence[dict], panels: dict[str, Sequence[str]], path:
             ax.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path)

@@ -8,7 +8,7 @@ HELP = "train the CycleGAN night->day translator (baseline); the run predicts de
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import nonnegative_int, positive_int
+    from adfa.cli_tools import add_run_flags, positive_int
     from adfa.config import PROFILE_NAMES, by_profile
     from adfa.training.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
@@ -18,10 +18,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", default="demo", help=f"{', '.join(PROFILE_NAMES)} (settings and night town)")
     parser.add_argument("--steps", type=positive_int,
                         help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')})")
-    parser.add_argument("--seed", type=nonnegative_int, default=0)
-    parser.add_argument("--out", required=True, metavar="RUN", help="the cyclegan run folder to write")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
-    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_run_flags(parser, "cyclegan run")
     add_validation_arguments(parser, "night-test")
 
 

@@ -12,7 +12,7 @@ METHODS = ("nv", "obj-c5", "sem-c5")
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import nonnegative_int, positive_int
+    from adfa.cli_tools import add_run_flags, positive_int
     from adfa.config import PROFILE_NAMES
     from adfa.data.bad_input import add_frame_flags
 
@@ -30,10 +30,8 @@ def configure(parser) -> None:
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
     parser.add_argument("--steps", type=positive_int, help="override the profile's steps (obj-c5, sem-c5)")
     parser.add_argument("--vgg16", type=Path, help="nv: start from this torchvision VGG16 state_dict")
-    parser.add_argument("--seed", type=nonnegative_int, default=0)
-    parser.add_argument("--out", required=True, type=Path, help="the run folder to write")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out (a finished one is reused)")
-    parser.add_argument("--device", default="cpu")
+    add_run_flags(parser, "baseline run", resume="continue the run in --out (a finished one is reused)",
+                  out_type=Path)
     add_frame_flags(parser)
 
 

@@ -10,6 +10,7 @@ applies command-line values and validates the result, `config_to_dict`/`config_f
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 from typing import Any, TypeVar
 
@@ -18,6 +19,19 @@ from adfa.cli_tools import UserError
 PROFILE_NAMES = ("tiny", "demo", "reference", "paper")
 
 C = TypeVar("C")
+
+
+def profile_name(text: str) -> str:
+    """argparse type of `--profile`: one of PROFILE_NAMES."""
+    if text not in PROFILE_NAMES:
+        raise argparse.ArgumentTypeError(f"unknown profile {text!r}; choose one of {', '.join(PROFILE_NAMES)}")
+    return text
+
+
+def add_profile_flag(parser: argparse.ArgumentParser, help: str, default: str | None = "demo") -> None:
+    """`--profile NAME`: spelled, parsed and refused the same way by every command."""
+    parser.add_argument("--profile", type=profile_name, default=default, metavar="{" + ",".join(PROFILE_NAMES) + "}",
+                        help=help)
 
 
 def profile_table(**profiles: C) -> dict[str, C]:

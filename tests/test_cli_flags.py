@@ -71,3 +71,28 @@ def test_a_flag_prefix_is_not_read_as_a_longer_flag(capsys):
     with pytest.raises(SystemExit):
         parser.parse_args(["query", "--index", "city"])  # query has --index-dir, index has --index
     assert "unrecognized arguments: --index city" in capsys.readouterr().err
+
+
+def _commands_with(flag: str):
+    """Every subcommand module of both CLIs (and the CycleGAN plugin) that takes `flag`."""
+    import importlib
+    import pkgutil
+
+    from baselines.commands import train_cyclegan
+
+    modules = [importlib.import_module(f"{package.__name__}.{info.name}")
+               for package in (adfa.commands, vpr_night.commands) for info in pkgutil.iter_modules(package.__path__)]
+    return [m for m in [*modules, train_cyclegan] if hasattr(m, "configure")
+            and any(flag in a.option_strings for a in parser_of(m)._actions)]
+
+
+def test_profile_is_parsed_and_refused_one_way_everywhere(capsys):
+    from adfa.config import profile_name
+
+    commands = [m for m in _commands_with("--profile") if m.__name__ != "vpr_night.commands.demo"]
+    assert len(commands) >= 10
+    for module in commands:
+        assert action(module, "--profile").type is profile_name, module.__name__
+        with pytest.raises(SystemExit):
+            parser_of(module).parse_known_args(["--profile", "huge"])
+        assert "unknown profile 'huge'; choose one of tiny, demo, reference, paper" in capsys.readouterr().err

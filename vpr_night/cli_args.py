@@ -10,7 +10,7 @@ import warnings
 from pathlib import Path
 
 from adfa.cli_tools import UserError, add_size_flag, positive_float, positive_int
-from adfa.config import PROFILE_NAMES, by_profile, override, select_profile
+from adfa.config import add_profile_flag, by_profile, override, select_profile
 from adfa.data.bad_input import add_frame_flags, skip_summary
 from adfa.data.resolve import DATASETS as TRAVERSE_DATASETS
 from adfa.locks import add_wait_flag
@@ -35,7 +35,7 @@ def add_source(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gps", type=Path, metavar="CSV",
                         help="the image folder's GPS table: image,latitude,longitude[,timestamp]")
     add_frame_flags(parser)
-    parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
+    add_profile_flag(parser, "settings and night town")
     parser.add_argument("--spacing", type=positive_float,
                         help=f"GPS sampling distance in metres ({by_profile(PROFILES, 'spacing_m')}; not for "
                              "vpr-folder, whose images are all kept)")

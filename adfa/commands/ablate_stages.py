@@ -15,6 +15,7 @@ VARIANTS = (("Full conv layers", "all-stages", (1, 2, 3, 4, 5)),
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import positive_float, positive_int
+    from adfa.config import add_profile_flag
     from adfa.evaluation.protocols import PROTOCOLS
     from adfa.training.sources import add_source_arguments
 
@@ -22,8 +23,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--test", default="night-test", help="test traverse: a night-town name or a folder")
     parser.add_argument("--gt-depths", metavar="NPZ",
                         help="GT from `adfa export-gt` (default: exported from the traverse's depth/ into --out)")
-    parser.add_argument("--profile", default="demo",
-                        help="tiny, demo, reference or paper (training settings and night town)")
+    add_profile_flag(parser, "training settings and night town")
     parser.add_argument("--steps", type=positive_int, help="override the profile's steps of each training")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="monodepth2")
     parser.add_argument("--max-depth", type=positive_float, nargs="+", default=[40.0], metavar="M")

@@ -20,6 +20,7 @@ RUN_OPTIONS = {
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import nonnegative_int, positive_float, positive_int
+    from adfa.config import add_profile_flag
     from adfa.evaluation.protocols import PROTOCOLS
 
     for row, help in RUN_OPTIONS.items():
@@ -30,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--test", default="night-test", help="test traverse: a night-town name or a folder")
     parser.add_argument("--gt-depths", metavar="NPZ",
                         help="GT from `adfa export-gt` (default: exported from the traverse's depth/ into --out)")
-    parser.add_argument("--profile", default="demo", help="night-town profile for a traverse name")
+    add_profile_flag(parser, "night-town profile for a traverse name")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="monodepth2")
     parser.add_argument("--max-depth", type=positive_float, nargs="+", default=[40.0, 60.0], metavar="M")
     parser.add_argument("--figure-frames", type=nonnegative_int, default=4, help="rows of the qualitative figure")

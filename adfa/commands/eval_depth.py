@@ -13,6 +13,7 @@ HELP = "evaluate depth against ground truth (abs_rel ... a3, median scaling, per
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import positive_float, positive_int
+    from adfa.config import add_profile_flag
     from adfa.data.bad_input import add_frame_flags
     from adfa.evaluation.protocols import PROTOCOLS
 
@@ -37,7 +38,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name", help="method name in the table (default: the run or predictions file name)")
     parser.add_argument("--batch-size", type=positive_int, default=8)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
-    parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
+    add_profile_flag(parser, "night-town profile for --traverse (default: the run's)", default=None)
     add_frame_flags(parser)  # for the traverse of --model: GT frames it leaves out are not evaluated
 
 

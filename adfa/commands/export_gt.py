@@ -9,6 +9,7 @@ HELP = "export ground-truth depth (depth/ or accumulated lms_front scans) to an 
 
 def configure(parser) -> None:
     from adfa.cli_tools import add_size_flag, positive_float, positive_int
+    from adfa.config import add_profile_flag
     from adfa.data.bad_input import add_frame_flags
     from adfa.data.ground_truth import GT_SOURCES
     from adfa.data.images import CROPS
@@ -18,7 +19,7 @@ def configure(parser) -> None:
 
     parser.add_argument("--traverse", default="night-test",
                         help="traverse folder, or a night-town traverse name (made on first use)")
-    parser.add_argument("--profile", default="demo", help="night-town profile for a traverse name")
+    add_profile_flag(parser, "night-town profile for a traverse name")
     parser.add_argument("--split", help="file of timestamps to export (one per line); default all frames")
     parser.add_argument("--source", choices=GT_SOURCES,
                         help="depth/<ts>.npy, or lms_front scans; default depth where the folder exists")

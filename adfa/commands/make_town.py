@@ -7,10 +7,10 @@ HELP = "render the embedded night town (day and night traverses with depth, sema
 
 def configure(parser) -> None:
     from adfa.cli_tools import add_size_flag, nonnegative_int
-    from adfa.config import PROFILE_NAMES
+    from adfa.config import add_profile_flag
     from adfa.locks import add_wait_flag
 
-    parser.add_argument("--profile", default="demo", help=f"town size: {', '.join(PROFILE_NAMES)}")
+    add_profile_flag(parser, "town size")
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="one town per seed")
     add_size_flag(parser, "image size, multiples of 32 (default: the profile's)")
     parser.add_argument("--out", default=None, help="output folder (default: the data folder's town-<profile>)")

@@ -10,6 +10,7 @@ HELP = "predict depth (.npy metres + magma PNG per image, at the image's size, o
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import positive_int
+    from adfa.config import add_profile_flag
     from adfa.data.bad_input import add_frame_flags
     from adfa.locks import add_wait_flag
 
@@ -23,7 +24,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (rerun to resume)")
     parser.add_argument("--batch-size", type=positive_int, default=8)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
-    parser.add_argument("--profile", default=None, help="night-town profile for --traverse (default: the run's)")
+    add_profile_flag(parser, "night-town profile for --traverse (default: the run's)", default=None)
     parser.add_argument("--overwrite", action="store_true", help="predict again images already in --out")
     add_frame_flags(parser)  # for --traverse
     add_wait_flag(parser)

@@ -17,7 +17,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         positive_float,
         positive_int,
     )
-    from adfa.config import PROFILE_NAMES, by_profile
+    from adfa.config import add_profile_flag, by_profile
     from adfa.data.bad_input import add_frame_flags
     from adfa.data.images import CROPS
     from adfa.day_config import POSE_SOURCES, PROFILES, TrainDayConfig
@@ -30,7 +30,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="training traverses: night-town names or folders")
     parser.add_argument("--split", metavar="FILE", help="only the frames t listed in this split file")
     parser.add_argument("--crop", choices=sorted(CROPS), help="crop preset before resizing (adfa.data.images.CROPS)")
-    parser.add_argument("--profile", default="demo", help=f"{', '.join(PROFILE_NAMES)} (settings and night town)")
+    add_profile_flag(parser, "settings and night town")
     parser.add_argument("--steps", type=positive_int,
                         help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')}; 0: "
                              "`epochs` passes over the training set)")

@@ -10,7 +10,7 @@ HELP = "train the night encoder F_n against per-stage PatchGAN discriminators (A
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.adversarial import PATCH_REDUCTIONS
     from adfa.cli_tools import add_run_flags, positive_float, positive_int
-    from adfa.config import PROFILE_NAMES, by_profile
+    from adfa.config import add_profile_flag, by_profile
     from adfa.train_night.config import OBJECTIVES, PROFILES, NightConfig, night_rate
     from adfa.training.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
@@ -25,7 +25,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="adversarial: ADFA (paper eq. 3); paired: a reference, not ADFA, that matches "
                              "F_n(night frame) to F_d(the same frame by day), with --day the night traverse's day "
                              "twin (adfa make-town --day-twins; e.g. --day night-train-by-day)")
-    parser.add_argument("--profile", default="demo", help=f"{', '.join(PROFILE_NAMES)} (settings and night town)")
+    add_profile_flag(parser, "settings and night town")
     parser.add_argument("--steps", type=positive_int,
                         help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')})")
     parser.add_argument("--batch-size", type=positive_int,

@@ -9,13 +9,13 @@ HELP = "train the CycleGAN night->day translator (baseline); the run predicts de
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.cli_tools import add_run_flags, positive_int
-    from adfa.config import PROFILE_NAMES, by_profile
+    from adfa.config import add_profile_flag, by_profile
     from adfa.training.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
     from baselines.cyclegan import PROFILES
 
     add_source_arguments(parser, "the day-depth run that turns translated images into depth (sets the image size)")
-    parser.add_argument("--profile", default="demo", help=f"{', '.join(PROFILE_NAMES)} (settings and night town)")
+    add_profile_flag(parser, "settings and night town")
     parser.add_argument("--steps", type=positive_int,
                         help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')})")
     add_run_flags(parser, "cyclegan run")

@@ -13,7 +13,7 @@ METHODS = ("nv", "obj-c5", "sem-c5")
 
 def configure(parser) -> None:
     from adfa.cli_tools import add_run_flags, positive_int
-    from adfa.config import PROFILE_NAMES
+    from adfa.config import add_profile_flag
     from adfa.data.bad_input import add_frame_flags
 
     parser.add_argument("--method", required=True, choices=METHODS,
@@ -27,7 +27,7 @@ def configure(parser) -> None:
                              "default night-query-by-day, which drives day-ref's streets by day)")
     parser.add_argument("--val-database", default="day-ref", metavar="NAME",
                         help="nv only: the held-out references the --val-traverse queries are matched against")
-    parser.add_argument("--profile", choices=PROFILE_NAMES, default="demo")
+    add_profile_flag(parser, "training settings and night town")
     parser.add_argument("--steps", type=positive_int, help="override the profile's steps (obj-c5, sem-c5)")
     parser.add_argument("--vgg16", type=Path, help="nv: start from this torchvision VGG16 state_dict")
     add_run_flags(parser, "baseline run", resume="continue the run in --out (a finished one is reused)",

@@ -209,3 +209,20 @@ def test_bad_laser_files(tmp_path):
     (folder / "lms_front.timestamps").unlink()
     with pytest.raises(UserError, match="lms_front.timestamps: timestamps file not found"):
         export_gt(trav, tmp_path / "gt3.npz", source="lidar", progress=False)
+
+
+def test_settings_are_one_validated_dataclass(tmp_path):
+    from adfa.data.ground_truth import GTSettings
+
+    folder, _, _, _ = write_traverse(tmp_path / "t", n=3, size=(24, 32), scene_boxes=True)
+    trav = Traverse(folder)
+    small = GTSettings(size=(12, 16))
+    export_gt(trav, tmp_path / "a.npz", small, progress=False)
+    export_gt(trav, tmp_path / "b.npz", size=(12, 16), progress=False)   # the same settings as keywords
+    assert np.array_equal(np.load(tmp_path / "a.npz")["depth"], np.load(tmp_path / "b.npz")["depth"])
+    assert np.load(tmp_path / "a.npz")["depth"].shape == (3, 12, 16)
+    for bad, words in (({"pixel_rule": "median"}, "pixel rule 'median'"), ({"poses": "gps"}, "poses 'gps'"),
+                       ({"window_us": 0}, "window_us must be positive"), ({"crop": "wide"}, "crop 'wide'")):
+        with pytest.raises(UserError, match=words):
+            export_gt(trav, tmp_path / "c.npz", small, progress=False, **bad)
+    assert not (tmp_path / "c.npz").exists() and not (tmp_path / "c.npz.partial").exists()

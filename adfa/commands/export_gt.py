@@ -57,7 +57,7 @@ def run(args) -> None:
     from adfa.cli_tools import UserError
     from adfa.data import Traverse, read_split, resolve_traverse
     from adfa.data.bad_input import frame_options, skip_summary
-    from adfa.data.ground_truth import export_gt
+    from adfa.data.ground_truth import GTSettings, export_gt
 
     visibility = None
     if args.visibility_filter:
@@ -82,10 +82,12 @@ def run(args) -> None:
             print(f"left out {len(missing)} split timestamps that are not usable frames")
             stamps = [int(s) for s in stamps if int(s) in known]
     source = args.source or ("depth" if (traverse.path / "depth").is_dir() else "lidar")
-    summary = export_gt(traverse, args.out, stamps=stamps, source=source, poses=args.poses,
-                        window_us=args.window_us, size=args.size, crop=args.crop, extrinsics_dir=args.extrinsics,
-                        pixel_rule=args.pixel_rule, visibility=visibility, max_vantage_m=args.max_vantage_m,
-                        compare_depth=args.compare_depth, wait=args.wait)
+    settings = GTSettings(source=source, poses=args.poses, window_us=args.window_us,
+                          size=tuple(args.size) if args.size else None, crop=args.crop,
+                          extrinsics_dir=args.extrinsics, pixel_rule=args.pixel_rule, visibility=visibility,
+                          max_vantage_m=args.max_vantage_m)
+    summary = export_gt(traverse, args.out, settings, stamps=stamps, compare_depth=args.compare_depth,
+                        wait=args.wait)
     print(f"wrote {args.out}: {summary['frames']} frames at {summary['size'][0]}x{summary['size'][1]} from {source}"
           f"{f' ({args.poses} poses)' if source == 'lidar' else ''}; ground truth covers "
           f"{100 * summary['coverage_mean']:.1f}% of pixels on average (min {100 * summary['coverage_min']:.1f}%), "

@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.config import override, require_choice, require_positive, require_size
 from adfa.data.extrinsics import load_extrinsics
-from adfa.data.images import crop_box
+from adfa.data.images import CROPS, crop_box
+from adfa.data.poses import POSE_TABLES
 from adfa.data.traverse import Traverse
 from adfa.fileio import atomic_path, read_json, sweep_temporaries, write_json
 from adfa.locks import locked
@@ -25,38 +27,65 @@ from adfa.robotcar_se3 import G_CAMERA_IMAGE
 GT_SOURCES = ("depth", "lidar")
 
 
-def export_gt(traverse: Traverse, out: str | Path, *, stamps=None, source: str = "depth", poses: str = "vo",
-              window_us: float = 1e7, size: tuple[int, int] | None = None, crop: str | None = None,
-              extrinsics_dir: str | Path | None = None, pixel_rule: str = "nearest", visibility=None,
-              max_vantage_m: float | None = None, compare_depth: bool = False, progress: bool = True,
-              wait: bool = False) -> dict:
-    """Write the ground truth of the frames `stamps` (default all) of `traverse` to `out`; return a summary
-    (frames, size, mean and minimum share of pixels with ground truth, frames without any). The lidar source
-    takes `pixel_rule`, `visibility` (an `adfa.data.laser.Visibility` or None) and `max_vantage_m` (see
-    `laser.lidar_depth`). With `compare_depth`, also the shares of covered pixels within 2% and 5% of depth/
-    (the night town's exact depth; moving cars included: `adfa.data.gt_check` restricts it to static scenes).
-    `out` is locked while it is written (`adfa.locks`; `wait` for another writer rather than stop)."""
+@dataclasses.dataclass(frozen=True)
+class GTSettings:
+    """How `export_gt` makes ground truth. The lidar source takes `poses`, `window_us`, `extrinsics_dir`,
+    `pixel_rule`, `visibility` (an `adfa.data.laser.Visibility` or None) and `max_vantage_m` (see
+    `laser.lidar_depth`)."""
+
+    source: str = "depth"              # GT_SOURCES
+    poses: str = "vo"                  # the pose table that places the laser scans (POSE_TABLES)
+    window_us: float = 1e7             # scans within +- this of a frame's timestamp
+    size: tuple[int, int] | None = None  # (H, W) of the GT; None: the (cropped) frame's own size
+    crop: str | None = None            # a crop preset of adfa.data.images.CROPS
+    extrinsics_dir: str | Path | None = None  # None: RobotCar's extrinsics
+    pixel_rule: str = "nearest"        # adfa.data.laser.PIXEL_RULES
+    visibility: object = None
+    max_vantage_m: float | None = None
+
+    def validate(self) -> GTSettings:
+        """Self, after checking the settings; UserError naming the first that does not fit."""
+        from adfa.data.laser import PIXEL_RULES
+
+        require_choice("ground-truth source", self.source, GT_SOURCES)
+        require_choice("poses", self.poses, POSE_TABLES)
+        require_choice("pixel rule", self.pixel_rule, PIXEL_RULES)
+        if self.crop is not None:
+            require_choice("crop", self.crop, CROPS)
+        if self.size is not None:
+            require_size("size", self.size, multiple=1, minimum=1)
+        require_positive(self, "window_us", "max_vantage_m")
+        return self
+
+
+def export_gt(traverse: Traverse, out: str | Path, settings: GTSettings | None = None, *, stamps=None,
+              compare_depth: bool = False, progress: bool = True, wait: bool = False, **fields) -> dict:
+    """Write the ground truth of the frames `stamps` (default all) of `traverse` to `out` by `settings` (with
+    any GTSettings `fields` given as keywords replaced); return a summary (frames, size, mean and minimum share
+    of pixels with ground truth, frames without any). With `compare_depth`, also the shares of covered pixels
+    within 2% and 5% of depth/ (the night town's exact depth; moving cars included: `adfa.data.gt_check`
+    restricts it to static scenes). `out` is locked while it is written (`adfa.locks`; `wait` for another
+    writer rather than stop)."""
+    settings = override(settings or GTSettings(), **fields)
     out = Path(out)
     with locked(out, folder=False, wait=wait):
-        return _export_gt(traverse, out, stamps, source, poses, window_us, size, crop, extrinsics_dir, pixel_rule,
-                          visibility, max_vantage_m, compare_depth, progress)
+        return _export_gt(traverse, out, stamps, settings, compare_depth, progress)
 
 
-def _export_gt(traverse: Traverse, out: Path, stamps, source: str, poses: str, window_us: float, size, crop,
-               extrinsics_dir, pixel_rule: str, visibility, max_vantage_m, compare_depth: bool,
-               progress: bool) -> dict:
+def _export_gt(traverse: Traverse, out: Path, stamps, gt: GTSettings, compare_depth: bool, progress: bool) -> dict:
     from tqdm import tqdm
 
     indices = np.arange(len(traverse)) if stamps is None else traverse.index(stamps)
+    crop = gt.crop
     top, bottom, left, right = crop_box(crop, *traverse.image_size, str(traverse.path))
-    size = tuple(size) if size is not None else (bottom - top, right - left)
-    settings = {"traverse": str(traverse.path.resolve()), "source": source, "poses": poses, "window_us": window_us,
-                "size": list(size), "crop": crop, "extrinsics": str(extrinsics_dir), "pixel_rule": pixel_rule,
-                "visibility": None if visibility is None else dataclasses.asdict(visibility),
-                "max_vantage_m": max_vantage_m, "timestamps": [int(traverse.timestamps[i]) for i in indices]}
+    size = tuple(gt.size) if gt.size is not None else (bottom - top, right - left)
+    settings = {"traverse": str(traverse.path.resolve()), "source": gt.source, "poses": gt.poses,
+                "window_us": gt.window_us, "size": list(size), "crop": crop, "extrinsics": str(gt.extrinsics_dir),
+                "pixel_rule": gt.pixel_rule,
+                "visibility": None if gt.visibility is None else dataclasses.asdict(gt.visibility),
+                "max_vantage_m": gt.max_vantage_m, "timestamps": [int(traverse.timestamps[i]) for i in indices]}
     parts = _parts_folder(out, settings)
-    frame_depth = _depth_source(traverse, source, poses, window_us, size, crop, extrinsics_dir, pixel_rule,
-                                visibility, max_vantage_m)
+    frame_depth = _depth_source(traverse, gt, size)
     order = sorted(range(len(indices)), key=lambda j: traverse.timestamps[indices[j]])  # the laser window slides
     for j in tqdm(order, desc=f"export-gt {traverse.name}", unit="frame", disable=not progress):
         part = parts / f"{traverse.timestamps[indices[j]]}.npy"
@@ -92,20 +121,17 @@ def _parts_folder(out: Path, settings: dict) -> Path:
     return parts
 
 
-def _depth_source(traverse: Traverse, source: str, poses: str, window_us: float, size, crop, extrinsics_dir,
-                  pixel_rule: str, visibility, max_vantage_m):
-    """A function frame index -> float32 (H, W) ground truth."""
-    if source == "depth":
+def _depth_source(traverse: Traverse, gt: GTSettings, size: tuple[int, int]):
+    """A function frame index -> float32 (H, W) ground truth at `size`."""
+    if gt.source == "depth":
         if not (traverse.path / "depth").is_dir():
             raise UserError(f"{traverse.path / 'depth'}: no depth folder; use --source lidar")
-        return lambda i: traverse.depth(i, size, crop)
-    if source != "lidar":
-        raise UserError(f"unknown ground-truth source {source!r}; choose one of {', '.join(GT_SOURCES)}")
+        return lambda i: traverse.depth(i, size, gt.crop)
     from adfa.data.laser import LaserCloud, lidar_depth
 
-    extrinsics = load_extrinsics(extrinsics_dir)
-    cloud = LaserCloud(traverse, poses, extrinsics)
-    k = traverse.intrinsics(size, crop)
+    extrinsics = load_extrinsics(gt.extrinsics_dir)
+    cloud = LaserCloud(traverse, gt.poses, extrinsics)
+    k = traverse.intrinsics(size, gt.crop)
     g_camera_image = traverse.camera_model.G_camera_image if traverse.camera_model is not None else G_CAMERA_IMAGE
-    return lambda i: lidar_depth(cloud, traverse, i, poses, extrinsics, k, size, window_us, g_camera_image,
-                                 pixel_rule, visibility, max_vantage_m)
+    return lambda i: lidar_depth(cloud, traverse, i, gt.poses, extrinsics, k, size, gt.window_us, g_camera_image,
+                                 gt.pixel_rule, gt.visibility, gt.max_vantage_m)

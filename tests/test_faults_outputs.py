@@ -74,7 +74,9 @@ def test_wait_takes_the_output_once_the_holder_exits(tmp_path, holder, capsys):
     proc = holder(tmp_path / "out", seconds=1.5)
     started = time.monotonic()
     with locked(tmp_path / "out", wait=True):
-        assert proc.poll() is not None  # the holder had to exit first
+        # the holder released the lock as it exited (at its interpreter's shutdown, which a loaded host can
+        # stretch): it ends by itself, after its 1.5 s, not killed
+        assert proc.wait(timeout=30) == 0
     assert time.monotonic() - started > 0.5 and f"waiting for pid {proc.pid}" in capsys.readouterr().err
 
 

@@ -1,5 +1,7 @@
 """City-scale place-recognition index: query latency (median, p99), bytes per reference, build time, peak RSS
-and the recall@1 at 25 m each index kind loses against the exact one, at each database size, in one run.
+and the recall@1 at 25 m each index kind loses against the exact one, at each database size, in one run; also
+the share of queries whose top-1 reference is the exact search's, which stays informative where the distractors
+pull recall itself near zero.
 
 Data (`benchmarks.city_data`): the real reference and query descriptors of a night town (`--workdir`, as
 `vpr-night index` and `query` left them), real distractors from towns of other seeds (`--distractors`), then
@@ -77,7 +79,7 @@ def _in_fresh_process(*args) -> dict:
         return pool.submit(measure, *args).result()
 
 
-def _row(n: int, kind: str, result: dict, recall: float, exact_recall: float, how: str) -> str:
+def _row(n: int, kind: str, result: dict, recall: float, exact_recall: float, agree: float, how: str) -> str:
     info, ms = result["info"], result["ms"]
     mem = info["memory_bytes"]
     build = f"{result['build_s']:.1f}" if "build_s" in result else "-"
@@ -85,7 +87,7 @@ def _row(n: int, kind: str, result: dict, recall: float, exact_recall: float, ho
         if "peak_rss" in result else "-"
     return (f"| {n:,} | {kind} | `{info['factory']}` | {info['rerank'] or '-'} | {mem['per_descriptor']:,} | "
             f"{mem['fixed'] / 2**20:,.1f} | {build} | {rss} | {np.median(ms):.2f} | {np.percentile(ms, 99):.2f} | "
-            f"{100 * recall:.1f} | {100 * (exact_recall - recall):.1f} | {how} |")
+            f"{100 * recall:.1f} | {100 * (exact_recall - recall):.1f} | {100 * agree:.1f} | {how} |")
 
 
 def _is_exact(kind: str) -> bool:
@@ -157,12 +159,13 @@ def run(args) -> list[str]:
              "", "Databases (each a prefix of the next):", ""]
     lines += [f"- {n:,}: {db.composition(n)}" for n in sizes]
     lines += ["", "| references | index | factory | rerank | B/ref | fixed MiB | build s | peak RSS MiB (over idle) "
-                  "| median ms | p99 ms | R@1 % | lost vs exact (points) | how |",
-              "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+                  "| median ms | p99 ms | R@1 % | lost vs exact (points) | same top-1 as exact % | how |",
+              "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     points, exact_run, last = [], None, {}
     for n in sizes:
         store = db.store(n)
-        exact_recall = top1_recall(query_pos, db.positions[:n], exact_search(store, queries, 1)[1])
+        exact_top1 = exact_search(store, queries, 1)[1]
+        exact_recall = top1_recall(query_pos, db.positions[:n], exact_top1)
         for kind in args.kinds:
             how = "measured"
             if _is_exact(kind) and n > args.exact_max:
@@ -170,15 +173,16 @@ def run(args) -> list[str]:
                     continue
                 result, how = _extrapolated_exact(exact_run[1], exact_run[0], n, dim), \
                     f"extrapolated from {exact_run[0]:,}; recall from the blocked exact search"
-                recall = exact_recall
+                recall, agree = exact_recall, 1.0
             else:
                 result = _in_fresh_process(str(db.path), n, kind, str(args.scratch / f"{n}-{len(points)}.faiss"),
                                            queries, args.threads)
                 recall = top1_recall(query_pos, db.positions[:n], result["top1"][:, None])
+                agree = float(np.mean(result["top1"] == exact_top1[:, 0]))
                 if _is_exact(kind):
                     exact_run = (n, result)
             loss = 100 * (exact_recall - recall)
-            lines.append(_row(n, kind, result, recall, exact_recall, how))
+            lines.append(_row(n, kind, result, recall, exact_recall, agree, how))
             points.append((kind, n, float(np.median(result["ms"])), loss))
             last[kind] = (result, loss)
     lines += [""] + _targets(sizes[-1], last)

@@ -41,8 +41,9 @@ def test_rows_per_size_and_kind_with_real_and_perturbed_counts(tmp_path, capsys)
     assert [(r[0], r[1]) for r in rows] == [(n, k) for n in ("300", "600") for k in ("exact", "compact",
                                                                                       "IVF{nlist},PQ8")]
     exact_300, exact_600 = rows[0], rows[3]
-    assert exact_300[10] == "100.0" and exact_300[11] == "0.0" and exact_300[12] == "measured"
-    assert exact_600[12].startswith("extrapolated from 300") and exact_600[6] == "-"
+    assert exact_300[10] == "100.0" and exact_300[11] == "0.0" and exact_300[12] == "100.0"
+    assert exact_300[13] == "measured" and exact_600[13].startswith("extrapolated from 300") and exact_600[6] == "-"
+    assert all(0 <= float(r[12]) <= 100 for r in rows)  # the share of queries whose top-1 is the exact one
     assert float(exact_600[8]) > float(exact_300[8]) and rows[1][4] == "32" and rows[2][4] == "16"
     assert all(0 < float(r[8]) <= float(r[9]) for r in rows)      # median <= p99 latency, in ms
     assert "Targets at 600 references" in out and "- compact: " in out and plot.stat().st_size > 5_000

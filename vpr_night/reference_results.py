@@ -2,7 +2,7 @@
 read, built from a finished `vpr-night demo --profile reference` workdir.
 
 Schema: town {profile, seed}; depth.night-test.ROW.{40,60}.{abs_rel, ...} for the rows of Table 1
-(ROW one of DEPTH_ROWS) and depth.day-test."Monodepth2 (Day)"; vpr {radius_m, chance_r1, methods.METHOD
+(ROW one of NIGHT_ROWS) and depth.day-test."Monodepth2 (Day)"; vpr {radius_m, chance_r1, methods.METHOD
 {recall {1,5,10,20}, r1_ci95, r1_minus_md2_c5_ci95}} in percent; weights {md2-day, adfa}; and the targets
 with their values and whether each was met.
 """
@@ -22,6 +22,7 @@ from vpr_night.learning_curves import curve_rows
 # "prior" (the demo's depth/prior.json)
 DEPTH_ROWS = {"md2_day": "Monodepth2 (Day)", "md2_night": "Monodepth2 (Night)", "cyclegan": "CycleGAN",
               "adfa": "ADFA", "adfa_other": "ADFA (other town)", "ceiling": "ceiling"}
+NIGHT_ROWS = (*DEPTH_ROWS.values(), "prior")  # reference.json's night-test rows, in Table 1's order
 WEIGHTS = {"md2-day": "weights/reference/md2-day", "adfa": "weights/reference/adfa"}
 
 
@@ -125,7 +126,7 @@ def _depth_table(result: dict[str, Any], caps: tuple[str, ...] | None = None) ->
 
     night = result["depth"]["night-test"]
     rows = [{"name": name, "results": night[name], "reference": name in ("ceiling", "prior")}
-            for name in DEPTH_ROWS.values() if name in night]  # Table 1's order, whatever the JSON's
+            for name in NIGHT_ROWS if name in night]  # Table 1's order, whatever the JSON's
     day = result["depth"]["day-test"]["Monodepth2 (Day)"]["40"]
     return [to_markdown(rows, caps), "", "Day-test, Monodepth2 (Day), 40 m: "
             + ", ".join(f"{m} {day[m]:.4f}" for m in METRIC_NAMES) + "."]

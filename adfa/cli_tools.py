@@ -121,6 +121,10 @@ def build_parser(prog: str, description: str, package: ModuleType) -> argparse.A
 def run_cli(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
+        if getattr(args, "profile", None) is not None:
+            from adfa.config import check_profile
+
+            check_profile(args.profile)
         return int(args._run(args) or 0)
     except UserError as err:
         print(f"{parser.prog} {args.command}: error: {err}", file=sys.stderr)

@@ -21,17 +21,20 @@ PROFILE_NAMES = ("tiny", "demo", "reference", "paper")
 C = TypeVar("C")
 
 
-def profile_name(text: str) -> str:
-    """argparse type of `--profile`: one of PROFILE_NAMES."""
-    if text not in PROFILE_NAMES:
-        raise argparse.ArgumentTypeError(f"unknown profile {text!r}; choose one of {', '.join(PROFILE_NAMES)}")
-    return text
+PROFILE_METAVAR = "{" + ",".join(PROFILE_NAMES) + "}"
+
+
+def check_profile(name: str) -> str:
+    """`name` if it is a profile, else a UserError listing them (`adfa.cli_tools.run_cli` checks every
+    command's --profile with it before the command runs)."""
+    if name not in PROFILE_NAMES:
+        raise UserError(f"unknown profile {name!r}; choose one of {', '.join(PROFILE_NAMES)}")
+    return name
 
 
 def add_profile_flag(parser: argparse.ArgumentParser, help: str, default: str | None = "demo") -> None:
-    """`--profile NAME`: spelled, parsed and refused the same way by every command."""
-    parser.add_argument("--profile", type=profile_name, default=default, metavar="{" + ",".join(PROFILE_NAMES) + "}",
-                        help=help)
+    """`--profile NAME`: spelled the same way by every command, and refused by `check_profile` when unknown."""
+    parser.add_argument("--profile", default=default, metavar=PROFILE_METAVAR, help=help)
 
 
 def profile_table(**profiles: C) -> dict[str, C]:

@@ -86,13 +86,20 @@ def _commands_with(flag: str):
             and any(flag in a.option_strings for a in parser_of(m)._actions)]
 
 
-def test_profile_is_parsed_and_refused_one_way_everywhere(capsys):
-    from adfa.config import profile_name
+def test_profile_is_spelled_and_refused_one_way_everywhere(tmp_path, capsys):
+    from adfa.cli import main as adfa_main
+    from adfa.config import PROFILE_METAVAR
+    from vpr_night.cli import main as vpr_main
 
     commands = [m for m in _commands_with("--profile") if m.__name__ != "vpr_night.commands.demo"]
     assert len(commands) >= 10
-    for module in commands:
-        assert action(module, "--profile").type is profile_name, module.__name__
-        with pytest.raises(SystemExit):
-            parser_of(module).parse_known_args(["--profile", "huge"])
+    assert all(action(m, "--profile").metavar == PROFILE_METAVAR for m in commands)
+    out = str(tmp_path / "out")
+    for main, argv in ((adfa_main, ["make-town"]), (adfa_main, ["train-day", "--out", out]),
+                       (adfa_main, ["train-night", "--day-model", out, "--out", out]),
+                       (adfa_main, ["export-gt", "--traverse", "day-test", "--out", out]),
+                       (vpr_main, ["index", "--traverse", "day"]),
+                       (vpr_main, ["train-baseline", "--method", "nv", "--out", out])):
+        assert main([*argv, "--profile", "huge"]) == 2, argv   # refused before the command runs
         assert "unknown profile 'huge'; choose one of tiny, demo, reference, paper" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -28,7 +28,7 @@ def check_profile(name: str) -> str:
     """`name` if it is a profile, else a UserError listing them (`adfa.cli_tools.run_cli` checks every
     command's --profile with it before the command runs)."""
     if name not in PROFILE_NAMES:
-        raise UserError(f"unknown profile {name!r}; choose one of {', '.join(PROFILE_NAMES)}")
+        raise UserError(f"unknown profile {name!r}; choose one of {', '.join(sorted(PROFILE_NAMES))}")
     return name
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from adfa.cli_tools import UserError
-from adfa.config import profile_table, require_at_least, require_choice, require_positive, require_size
+from adfa.config import profile_table, require_at_least, require_choice, require_size
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
 from adfa.nets.resnet import ARCHS
 
@@ -67,10 +67,16 @@ class TrainDayConfig:
         for name, allowed in (("encoder_layers", ARCHS), ("pose_layers", ARCHS), ("activation", ACTIVATIONS),
                               ("disparity", DISPARITY_RANGES), ("poses", POSE_SOURCES)):
             require_choice(name, getattr(self, name), allowed)
-        require_choice("num_scales", self.num_scales, (1, 2, 3, 4))
+        if not 1 <= self.num_scales <= 4:
+            raise UserError(f"num_scales {self.num_scales}: choose 1-4")
         require_at_least(self, 1, "batch_size", "epochs", "log_every", "checkpoint_every", "keep_checkpoints")
-        require_at_least(self, 0, "steps", "smoothness_weight", "num_workers")
-        require_positive(self, "learning_rate", "pose_translation_scale", "pose_unit_m")
+        require_at_least(self, 0, "num_workers")
+        if min(self.learning_rate, self.pose_translation_scale, self.pose_unit_m) <= 0 or self.smoothness_weight < 0:
+            raise UserError(f"learning_rate {self.learning_rate}, pose_translation_scale "
+                            f"{self.pose_translation_scale} and pose_unit_m {self.pose_unit_m} must be positive, "
+                            f"smoothness_weight {self.smoothness_weight} at least 0")
+        if self.steps < 0:
+            raise UserError(f"steps must be positive (or 0 for `epochs` passes), got {self.steps}")
         if not 0 <= self.ssim_weight <= 1:
             raise UserError(f"ssim_weight {self.ssim_weight}: the SSIM share of the photometric error, 0 to 1")
         if self.pretrained and not Path(self.pretrained).expanduser().is_file():

@@ -84,7 +84,7 @@ def test_train_night_refuses_bad_input(town, tmp_path, capsys):
             parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path, "--profile",
                   "tiny", flag, value, "--out", tmp_path / "u")
         assert exit_.value.code == 2 and f"argument {flag}: expected" in capsys.readouterr().err
-    with pytest.raises(UserError, match=r"betas must lie in \[0, 1\), got 0.5 1.0"):
+    with pytest.raises(UserError, match=r"--betas must lie in \[0, 1\), got 0.5 1.0"):
         train_night.run(parse(train_night, "--day-model", day_run, "--night", night.path, "--day", day.path,
                               "--profile", "tiny", "--betas", "0.5", "1", "--out", tmp_path / "t"))
     assert not any((tmp_path / n).exists() for n in "uvt")

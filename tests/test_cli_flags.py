@@ -101,5 +101,5 @@ def test_profile_is_spelled_and_refused_one_way_everywhere(tmp_path, capsys):
                        (vpr_main, ["index", "--traverse", "day"]),
                        (vpr_main, ["train-baseline", "--method", "nv", "--out", out])):
         assert main([*argv, "--profile", "huge"]) == 2, argv   # refused before the command runs
-        assert "unknown profile 'huge'; choose one of tiny, demo, reference, paper" in capsys.readouterr().err
+        assert "unknown profile 'huge'; choose one of demo, paper, reference, tiny" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()

@@ -221,7 +221,7 @@ def test_settings_are_one_validated_dataclass(tmp_path):
     export_gt(trav, tmp_path / "b.npz", size=(12, 16), progress=False)   # the same settings as keywords
     assert np.array_equal(np.load(tmp_path / "a.npz")["depth"], np.load(tmp_path / "b.npz")["depth"])
     assert np.load(tmp_path / "a.npz")["depth"].shape == (3, 12, 16)
-    for bad, words in (({"pixel_rule": "median"}, "pixel rule 'median'"), ({"poses": "gps"}, "poses 'gps'"),
+    for bad, words in (({"pixel_rule": "median"}, "unknown pixel rule 'median'"), ({"poses": "gps"}, "poses 'gps'"),
                        ({"window_us": 0}, "window_us must be positive"), ({"crop": "wide"}, "crop 'wide'")):
         with pytest.raises(UserError, match=words):
             export_gt(trav, tmp_path / "c.npz", small, progress=False, **bad)

@@ -26,7 +26,7 @@ BAD_SETTINGS = [
     (TOWN, "size", (60, 128), "multiples of 32"),
     (TOWN, "blocks", (2, 3), "at least 3"),
     (TOWN, "night_test_split", 30, "1 to test_frames"),
-    (TrainDayConfig(), "num_scales", 5, "num_scales 5: choose one of 1, 2, 3, 4"),
+    (TrainDayConfig(), "num_scales", 5, "num_scales 5: choose 1-4"),
     (TrainDayConfig(), "ssim_weight", 1.5, "ssim_weight"),
     (TrainDayConfig(), "poses", "gps", "poses 'gps': choose one of posenet, vo, ins"),
     (NightConfig(), "adapt_stages", (3, 6), "stages numbered 1..5"),

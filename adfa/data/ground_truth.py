@@ -47,9 +47,11 @@ class GTSettings:
         """Self, after checking the settings; UserError naming the first that does not fit."""
         from adfa.data.laser import PIXEL_RULES
 
-        require_choice("ground-truth source", self.source, GT_SOURCES)
+        for what, value, allowed in (("ground-truth source", self.source, GT_SOURCES),
+                                     ("pixel rule", self.pixel_rule, PIXEL_RULES)):
+            if value not in allowed:
+                raise UserError(f"unknown {what} {value!r}; choose one of {', '.join(allowed)}")
         require_choice("poses", self.poses, POSE_TABLES)
-        require_choice("pixel rule", self.pixel_rule, PIXEL_RULES)
         if self.crop is not None:
             require_choice("crop", self.crop, CROPS)
         if self.size is not None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from adfa.cli_tools import UserError
-from adfa.config import profile_table, require_at_least, require_positive, require_size, select_profile
+from adfa.config import profile_table, require_at_least, require_positive, select_profile
 
 # Bump whenever a change alters any written pixel, depth or pose: towns of another version are refused.
 GENERATOR_VERSION = "town-3"
@@ -29,7 +29,9 @@ class TownConfig:
 
     def validate(self) -> TownConfig:
         """Self, after checking the settings; UserError naming the first that does not fit."""
-        require_size("image size", self.size)
+        h, w = self.size
+        if h <= 0 or w <= 0 or h % 32 or w % 32:
+            raise UserError(f"size {h}x{w}: both sides must be positive multiples of 32")
         if min(self.blocks) < 3:
             raise UserError(f"blocks {self.blocks}: at least 3 each way (the outer ring is never driven)")
         if not 0 < self.block_size[0] <= self.block_size[1]:

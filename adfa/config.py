@@ -72,9 +72,10 @@ def require_size(name: str, size, multiple: int = 32, minimum: int = 32) -> None
         raise UserError(f"{name} {h}x{w}: height and width must be multiples of {multiple}, at least {minimum}")
 
 
-def require_betas(betas) -> None:
+def require_betas(betas, name: str = "betas") -> None:
+    """Adam's two betas, each in [0, 1); `name` is what the message calls them (a setting, or a flag)."""
     if len(betas) != 2 or not all(0 <= b < 1 for b in betas):
-        raise UserError(f"betas must lie in [0, 1), got {' '.join(map(str, betas))}")
+        raise UserError(f"{name} must lie in [0, 1), got {' '.join(map(str, betas))}")
 
 
 def select_profile(profiles: dict[str, C], name: str) -> C:

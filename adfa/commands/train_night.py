@@ -48,8 +48,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from adfa.cli_tools import UserError
-    from adfa.config import override, select_profile
+    from adfa.config import override, require_betas, select_profile
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.runs import RunDir
     from adfa.train_night.config import PROFILES
@@ -61,8 +60,8 @@ def run(args: argparse.Namespace) -> None:
     stages = parse_stages(args.adapt_stages) if args.adapt_stages else None
     if stages is None and args.objective == "paired":
         stages = (1, 2, 3, 4, 5)  # the decoder reads all five through its skips
-    if args.betas and not all(0 <= b < 1 for b in args.betas):
-        raise UserError(f"--betas must lie in [0, 1), got {' '.join(map(str, args.betas))}")
+    if args.betas:
+        require_betas(args.betas, "--betas")  # named as the user typed it, before the config's own check
     config = override(select_profile(PROFILES, args.profile), steps=args.steps, batch_size=args.batch_size,
                       adapt_stages=stages, patch_reduction=args.patch_reduction,
                       adapt_bn=True if args.adapt_bn else None, lr=args.learning_rate,

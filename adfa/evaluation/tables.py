@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.run_kinds import DAY_DEPTH, NIGHT_ENCODER
 from adfa.runs import RunDir
 
 GT_FILE = "gt_depths.npz"
@@ -18,13 +19,13 @@ GT_FILE = "gt_depths.npz"
 #: Table 1's rows: id (the `adfa compare` option naming its run) -> (display name, the run kind it must be, a
 #: night-encoder run's objective), in the paper's row order, then the night town's two references: the paired
 #: features and the ceiling (the md2_day run on the test traverse's day twin). Tables key rows by these ids.
-TABLE1_ROWS = {"md2_day": ("Monodepth2 (Day)", "day-depth", None),
-               "md2_night": ("Monodepth2 (Night)", "day-depth", None),
+TABLE1_ROWS = {"md2_day": ("Monodepth2 (Day)", DAY_DEPTH, None),
+               "md2_night": ("Monodepth2 (Night)", DAY_DEPTH, None),
                "cyclegan": ("CycleGAN", "cyclegan", None),
-               "adfa_other": ("ADFA (other town)", "night-encoder", "adversarial"),
-               "adfa": ("ADFA", "night-encoder", "adversarial"),
-               "paired": ("Paired features (reference)", "night-encoder", "paired"),
-               "ceiling": ("Monodepth2 (Day) on the day twin (ceiling)", "day-depth", None)}
+               "adfa_other": ("ADFA (other town)", NIGHT_ENCODER, "adversarial"),
+               "adfa": ("ADFA", NIGHT_ENCODER, "adversarial"),
+               "paired": ("Paired features (reference)", NIGHT_ENCODER, "paired"),
+               "ceiling": ("Monodepth2 (Day) on the day twin (ceiling)", DAY_DEPTH, None)}
 REFERENCE_ROWS = ("paired", "ceiling")   # they bound the methods and do not compete in the table
 
 

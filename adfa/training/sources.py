@@ -10,9 +10,10 @@ from typing import Any
 
 from adfa.cli_tools import UserError
 from adfa.data.images import crop_box
+from adfa.run_kinds import DAY_DEPTH, MONODEPTH2
 from adfa.runs import RunDir
 
-DAY_KINDS = ("day-depth", "monodepth2")  # adfa train-day, adfa import-monodepth2
+DAY_KINDS = (DAY_DEPTH, MONODEPTH2)  # adfa train-day, adfa import-monodepth2
 
 
 @dataclass

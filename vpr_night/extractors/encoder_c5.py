@@ -14,11 +14,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from adfa.cli_tools import UserError
+from adfa.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
 from adfa.runs import RunDir
 from vpr_night.extractors import DOMAINS, BaseExtractor, file_fingerprint
 
-NIGHT_KINDS = {"night-encoder": "adfa train-night"}
-DAY_KINDS = {"day-depth": "adfa train-day", "monodepth2": "adfa import-monodepth2"}
+NIGHT_KINDS = {NIGHT_ENCODER: "adfa train-night"}
+DAY_KINDS = {DAY_DEPTH: "adfa train-day", MONODEPTH2: "adfa import-monodepth2"}
 
 
 def _run_id(run_dir: Path) -> str:

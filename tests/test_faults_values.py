@@ -38,6 +38,43 @@ def test_negative_ground_truth_is_counted_as_invalid():
 
 
 @pytest.fixture
+def half_negated(tmp_path):
+    """A GT file of 3 frames whose left halves were negated, and positive predictions of the same frames."""
+    rng = np.random.default_rng(3)
+    gt = rng.uniform(1, 50, (3, 8, 16)).astype(np.float32)
+    gt[:, :, :8] *= -1
+    np.savez(tmp_path / "gt.npz", depth=gt, timestamps=np.arange(100, 103))
+    np.save(tmp_path / "pred.npy", np.abs(gt))
+    return tmp_path / "gt.npz", tmp_path / "pred.npy"
+
+
+def test_eval_depth_names_negative_ground_truth_and_counts_it(half_negated, capsys):
+    gt, pred = half_negated
+    adfa_main(["eval-depth", "--gt-depths", str(gt), "--pred-depths", str(pred), "--max-depth", "40"])
+    captured = capsys.readouterr()
+    assert f"warning: {gt}: 192 negative and 0 non-finite ground-truth depth pixels" in captured.err
+    assert "GT 0 non-finite and 192 negative" in captured.out
+
+
+def test_eval_depth_strict_refuses_negative_ground_truth(half_negated, capsys):
+    gt, pred = half_negated
+    assert adfa_main(["eval-depth", "--gt-depths", str(gt), "--pred-depths", str(pred), "--strict"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].endswith(f"{gt}: 192 negative and 0 non-finite ground-truth depth pixels (--strict refuses "
+                            "invalid ground truth; 0 marks a pixel without GT)") and "Traceback" not in "".join(err)
+
+
+def test_strict_refuses_non_positive_predictions_naming_the_frame(tmp_path):
+    gt = np.abs(GT)
+    pred = PRED.copy()
+    pred[0, 0, 1] = -2.0
+    with pytest.raises(UserError, match=r"run: frame 7: 1 non-finite or non-positive predicted depths"):
+        evaluate_depths(gt, pred, get_protocol("monodepth2"), (40,), np.array([7]), what="run", strict=True)
+    evaluation = evaluate_depths(gt, pred, get_protocol("monodepth2"), (40,), np.array([7]))
+    assert evaluation.pred_invalid_pixels == 1
+
+
+@pytest.fixture
 def odd_sized(tmp_path):
     """A traverse (24x32, declared in traverse.json) whose third image is 30x40."""
     folder, stamps, *_ = write_traverse(tmp_path / "t", n=5, size=(24, 32), scene_boxes=True)

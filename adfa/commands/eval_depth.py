@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name", help="method name in the table (default: the run or predictions file name)")
     parser.add_argument("--batch-size", type=positive_int, default=8)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--strict", action="store_true",
+                        help="refuse non-finite or negative GT and non-finite or non-positive predictions instead of "
+                             "counting them and scoring those pixels as missing")
     add_profile_flag(parser, "night-town profile for --traverse (default: the run's)", default=None)
     add_frame_flags(parser)  # for the traverse of --model: GT frames it leaves out are not evaluated
 
@@ -47,7 +51,7 @@ def summary_lines(result: dict) -> list[str]:
     counts = result["counts"]
     lines = [f"frames {counts['frames']}, excluded by the protocol {counts['excluded']}; invalid pixels: "
              f"GT {counts['gt_nonfinite_pixels']} non-finite and {counts['gt_negative_pixels']} negative, "
-             f"predictions {counts['pred_invalid_pixels']}"
+             f"predictions {counts['pred_invalid_pixels']} non-finite or non-positive"
              + ("; raw RobotCar GT cropped" if counts["gt_cropped"] else "")]
     for key, per_cap in counts["per_cap"].items():
         ratios = result["scale_ratios"][key]
@@ -68,6 +72,9 @@ def run(args: argparse.Namespace) -> None:
     from adfa.fileio import write_json
 
     gt = load_gt_depths(args.gt_depths)
+    warning = gt.check_valid(args.strict)
+    if warning:
+        print(warning, file=sys.stderr)
     protocol = get_protocol(args.protocol)
     if args.model:
         from adfa.data.bad_input import frame_options, skip_summary
@@ -100,7 +107,8 @@ def run(args: argparse.Namespace) -> None:
         gt = gt_for_crop(gt, folder_crop(Path(args.pred_depths)), protocol, args.pred_depths)
         pred = load_pred_depths(args.pred_depths, gt.timestamps)
         what = f"{args.pred_depths} vs {gt.path}"
-    evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True)
+    evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True,
+                                 strict=args.strict)
     name = args.name or (f"median prior ({Path(args.prior).stem})" if args.prior
                          else f"ground truth at {args.gt_at[0]}x{args.gt_at[1]}" if args.gt_at
                          else Path(args.model or args.pred_depths).name)

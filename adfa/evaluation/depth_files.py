@@ -27,6 +27,21 @@ class GroundTruth:
     timestamps: np.ndarray
     crop: str | None = None  # the crop preset the depth maps cover (None: whole frames)
 
+    def invalid_pixels(self) -> tuple[int, int]:
+        """(non-finite, negative) depth pixels in the whole file: pixels that are scored as having no GT."""
+        with np.errstate(invalid="ignore"):
+            return int((~np.isfinite(self.depth)).sum()), int((self.depth < 0).sum())
+
+    def check_valid(self, strict: bool) -> str | None:
+        """A warning naming the file's invalid pixels (None if it has none); with `strict`, refuses them."""
+        nonfinite, negative = self.invalid_pixels()
+        if not nonfinite and not negative:
+            return None
+        problem = f"{self.path}: {negative} negative and {nonfinite} non-finite ground-truth depth pixels"
+        if strict:
+            raise UserError(f"{problem} (--strict refuses invalid ground truth; 0 marks a pixel without GT)")
+        return f"warning: {problem}, scored as pixels without ground truth (--strict refuses them)"
+
 
 def load_gt_depths(path: str | Path) -> GroundTruth:
     """The `depth` and `timestamps` arrays of a GT .npz, checked for shape, type and agreement."""

@@ -129,13 +129,26 @@ def crop_window(size: tuple[int, int], protocol: Protocol) -> tuple[slice, slice
     return slice(r0, r1), slice(c0, c1)
 
 
+def _refuse_invalid(gt: np.ndarray, pred: np.ndarray, frame: str) -> None:
+    """`--strict`: a frame's non-finite or negative GT, or non-finite or non-positive predictions, refused."""
+    with np.errstate(invalid="ignore"):
+        gt_bad = int((~np.isfinite(gt)).sum() + (gt < 0).sum())
+        pred_bad = int((~(np.isfinite(pred) & (pred > 0))).sum())
+    if gt_bad:
+        raise UserError(f"{frame}: {gt_bad} non-finite or negative ground-truth pixels (--strict refuses them)")
+    if pred_bad:
+        raise UserError(f"{frame}: {pred_bad} non-finite or non-positive predicted depths (--strict refuses them)")
+
+
 def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Protocol, caps: Sequence[float],
                     timestamps: np.ndarray | None = None, what: str = "evaluation",
-                    progress: bool = False) -> Evaluation:
+                    progress: bool = False, strict: bool = False) -> Evaluation:
     """Evaluate (N, h, w) predicted depths against (N, H, W) GT depths (0 = no GT) in the same order.
 
     `timestamps` (N,) lets the protocol exclude its listed frames and names skipped frames in the JSON;
-    `what` names the inputs in error messages.
+    `what` names the inputs in error messages. Invalid pixels (non-finite or negative GT, non-finite or
+    non-positive predictions) are counted and scored as missing; with `strict` the first frame holding any
+    is refused instead.
     """
     from tqdm import tqdm
 
@@ -162,10 +175,14 @@ def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Pr
         if excluded[i]:
             continue
         gt = np.asarray(gt_depths[i][window] if window else gt_depths[i], dtype=np.float32)
-        pred = resize_depth(np.asarray(pred_depths[i]), gt.shape, protocol.resize)
+        raw_pred = np.asarray(pred_depths[i])
+        if strict:
+            _refuse_invalid(gt, raw_pred, f"{what}: frame {i if timestamps is None else int(timestamps[i])}")
+        pred = resize_depth(raw_pred, gt.shape, protocol.resize)
         pred_ok = np.isfinite(pred) & (pred > 0)
         gt_bad += int((~np.isfinite(gt)).sum())
-        gt_negative += int((gt < 0).sum())
+        with np.errstate(invalid="ignore"):
+            gt_negative += int((gt < 0).sum())
         pred_bad += int((~pred_ok).sum())
         pred = np.where(pred_ok, pred, np.float32(np.nan))
         for res in results.values():

@@ -1,6 +1,57 @@
-"""Night towns rendered once per test session and shared read-only by the test files that need one."""
+"""Night towns rendered once per test session and shared read-only by the test files that need one; the guard
+that no test leaves process-global state changed for the tests after it."""
+
+import os
+import warnings
 
 import pytest
+
+
+def pytest_sessionstart(session):
+    """Libraries that set environment variables when first imported (scikit-learn: KMP_*, OpenCV:
+    LD_LIBRARY_PATH) are imported before the first test, so that the guard below sees what tests change."""
+    import cv2  # noqa: F401
+    import sklearn  # noqa: F401
+
+
+def process_state() -> dict:
+    """What one test could change for every later one in this process: thread counts of torch and faiss, the
+    environment, the working directory, the warnings filters and torch's default dtype and determinism."""
+    import faiss
+    import torch
+
+    return {"torch threads": torch.get_num_threads(), "faiss threads": faiss.omp_get_max_threads(),
+            "environment": {k: v for k, v in os.environ.items() if k != "PYTEST_CURRENT_TEST"},  # pytest's own "working directory": os.getcwd(),
+            "warnings filters": list(warnings.filters), "torch default dtype": torch.get_default_dtype(),
+            "torch deterministic algorithms": torch.are_deterministic_algorithms_enabled()}
+
+
+def changed_state(before: dict, after: dict) -> list[str]:
+    """One line per entry of `process_state` that differs, saying from what to what (environment: the keys)."""
+    lines = []
+    for key, old in before.items():
+        new = after[key]
+        if new == old:
+            continue
+        if key == "environment":
+            keys = sorted(k for k in old.keys() | new.keys() if old.get(k) != new.get(k))
+            lines.append(f"environment variables {', '.join(keys)}")
+        elif key == "warnings filters":
+            lines.append(f"warnings filters ({len(old)} before, {len(new)} after)")
+        else:
+            lines.append(f"{key}: {old!r} -> {new!r}")
+    return lines
+
+
+@pytest.fixture(autouse=True)
+def leaves_process_state_unchanged(request):
+    """Fails a test that changes process-global state without restoring it (monkeypatch and the fixtures below
+    restore theirs before this check runs)."""
+    before = process_state()
+    yield
+    changes = changed_state(before, process_state())
+    if changes:
+        pytest.fail(f"{request.node.nodeid} left process state changed: {'; '.join(changes)}", pytrace=False)
 
 
 @pytest.fixture(scope="session")

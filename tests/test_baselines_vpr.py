@@ -13,7 +13,7 @@ from baselines.obj_c5 import resnet50_encoder
 from baselines.refinenet import resnet101_encoder
 from baselines.vgg import VGG16Conv5, load_vgg16_weights
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 CONV_INDICES = [0, 2, 5, 7, 10, 12, 14, 17, 19, 21, 24, 26, 28]
 
 

@@ -19,7 +19,7 @@ from adfa.data import (
 )
 from adfa.data.augment import ColorJitter, adjust_contrast, adjust_hue, adjust_saturation, grey
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def test_split_roundtrip_and_junk(tmp_path):

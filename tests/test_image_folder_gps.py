@@ -4,7 +4,6 @@ import cv2
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 from test_predict import FakePredictor
 from vpr_fixtures import street_image
 
@@ -15,7 +14,7 @@ from adfa.data.gps_table import read_gps_table
 from adfa.utm import latlon_to_utm, utm_to_latlon
 from vpr_night.cli import main as vpr_main
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 NORTH0, EAST0 = 5_735_000.0, 620_000.0   # Oxford, zone 30U
 
 

@@ -14,7 +14,7 @@ from PIL import Image
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 HEIGHT, WIDTH = 64, 128
 ENC_CH = (64, 64, 128, 256, 512)
 DEC_CH = (16, 32, 64, 128, 256)

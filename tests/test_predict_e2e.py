@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-import torch
 from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_image_traverse
 
@@ -18,8 +17,7 @@ from adfa.day_config import PROFILES
 
 
 @pytest.fixture
-def setup(tmp_path):
-    torch.set_num_threads(1)
+def setup(tmp_path, one_thread):
     rng = np.random.default_rng(0)
     traverse = write_image_traverse(tmp_path / "night-test", {
         t: rng.integers(0, 256, (32, 48, 3), dtype=np.uint8) for t in (11, 22, 33)})

@@ -29,14 +29,6 @@ TINY = dataclasses.replace(PROFILES["tiny"], steps=3, checkpoint_every=1)
 
 
 @pytest.fixture(scope="module")
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # the scripts run single-threaded too, so the sums match bit for bit
-    yield
-    torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="module")
 def reference_run(tmp_path_factory, one_thread):
     """Three unbroken tiny steps on the synthetic wall."""
     out = tmp_path_factory.mktemp("ref") / "run"

@@ -8,10 +8,9 @@ from adfa.inference.predictor import load_predictor
 from adfa.runs import RunDir
 
 
-def test_train_day_command_on_a_traverse_folder(tmp_path, capsys):
+def test_train_day_command_on_a_traverse_folder(tmp_path, capsys, one_thread):
     folder, stamps, _, _ = write_traverse(tmp_path / "day", n=8, size=(48, 64))
     out = tmp_path / "run"
-    torch.set_num_threads(1)
     assert main(["train-day", "--traverse", str(folder), "--profile", "tiny", "--steps", "1", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "train-day: 6 samples" in printed and "1 steps of 2 samples" in printed

@@ -5,7 +5,6 @@ import json
 
 import pandas as pd
 import pytest
-import torch
 from vpr_fixtures import write_street
 
 from adfa.cli_tools import UserError
@@ -15,7 +14,7 @@ from vpr_night.cli import main
 from vpr_night.frames import traverse_frames
 from vpr_night.settings import PROFILES
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 SETTINGS = override(PROFILES["tiny"], height=64, width=64)
 
 

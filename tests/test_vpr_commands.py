@@ -5,13 +5,12 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 from vpr_fixtures import write_street, write_traverse
 
 from vpr_night.cli import main
 from vpr_night.matches import COLUMNS
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 COMMON = ["--profile", "tiny", "--size", "64", "64", "--method", "obj-c5"]
 
 

@@ -16,7 +16,7 @@ from vpr_night.describe import describe_frames
 from vpr_night.extractors import Context, load_extractor
 from vpr_night.methods import confs, method_conf
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def test_registry_names_every_paper_method():

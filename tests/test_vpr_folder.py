@@ -7,13 +7,12 @@ import cv2
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 from vpr_fixtures import street_image, write_traverse
 
 from vpr_night.cli import main
 from vpr_night.recall import recall_at_n
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 COMMON = ["--profile", "tiny", "--size", "64", "64", "--method", "obj-c5"]
 
 

@@ -11,7 +11,7 @@ from adfa.runs import RunDir
 from vpr_night.extractors import Context, load_extractor
 from vpr_night.methods import method_conf
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture()

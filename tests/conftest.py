@@ -21,7 +21,8 @@ def process_state() -> dict:
     import torch
 
     return {"torch threads": torch.get_num_threads(), "faiss threads": faiss.omp_get_max_threads(),
-            "environment": {k: v for k, v in os.environ.items() if k != "PYTEST_CURRENT_TEST"},  # pytest's own "working directory": os.getcwd(),
+            "environment": {k: v for k, v in os.environ.items() if k != "PYTEST_CURRENT_TEST"},  # pytest's own
+            "working directory": os.getcwd(),
             "warnings filters": list(warnings.filters), "torch default dtype": torch.get_default_dtype(),
             "torch deterministic algorithms": torch.are_deterministic_algorithms_enabled()}
 

@@ -70,3 +70,32 @@ def utm_zone(lat_deg: float, lon_deg: float) -> tuple[int, str]:
         zone = 31 + 2 * int((lon + 3.0) // 12.0)  # 31, 33, 35, 37 over 0-9, 9-21, 21-33, 33-42 E
     band = LATITUDE_BANDS[min(int((lat_deg + 80.0) // 8.0), len(LATITUDE_BANDS) - 1)]
     return zone, band
+
+
+def parse_zone(text: object, where: str) -> tuple[int, str]:
+    """A UTM zone as written in a file ("30U", either case) -> (30, "U"): a zone number 1-60 and a latitude band
+    letter C-X other than I and O; anything else is a UserError naming `where` (the file, image or flag)."""
+    from adfa.cli_tools import UserError
+
+    label = str(text).strip().upper()
+    number, band = label[:-1], label[-1:]
+    if not (number.isdigit() and 1 <= int(number) <= 60 and band and band in LATITUDE_BANDS):
+        raise UserError(f"{where}: UTM zone {str(text)!r} is not a zone number 1-60 followed by a latitude band "
+                        "letter C-X other than I and O (e.g. 30U)")
+    return int(number), band
+
+
+def zone_label(text: object, where: str) -> str:
+    """The canonical label ("30U") of a UTM zone, checked by `parse_zone`."""
+    number, band = parse_zone(text, where)
+    return f"{number}{band}"
+
+
+def convert_zone(positions, source: str, target: str) -> np.ndarray:
+    """(N, 2) northing, easting in UTM zone `source` ("31U") -> the same places in zone `target`, through WGS84
+    (the hemisphere follows each zone's band letter)."""
+    (n_from, b_from), (n_to, b_to) = parse_zone(source, "zone"), parse_zone(target, "zone")
+    positions = np.asarray(positions, np.float64)
+    lat, lon = utm_to_latlon(positions[:, 0], positions[:, 1], n_from, northern=b_from >= "N")
+    northing, easting = latlon_to_utm(lat, lon, n_to, northern=b_to >= "N")
+    return np.stack([northing, easting], axis=1)

@@ -37,3 +37,24 @@ def test_zone_exceptions_and_range():
     assert utm_zone(0.0, 180.0) == (1, "N")
     with pytest.raises(ValueError, match="outside UTM"):
         utm_zone(85.0, 0.0)
+
+
+@pytest.mark.parametrize("text", ["3", "30", "0U", "61U", "30I", "30O", "30Z", "U30", "30UU", "", "x"])
+def test_zone_labels_are_parsed_strictly(text):
+    from adfa.cli_tools import UserError
+    from adfa.utm import parse_zone
+
+    with pytest.raises(UserError, match=r"ins\.csv: UTM zone .* not a zone number 1-60 followed by a latitude band"):
+        parse_zone(text, "ins.csv")
+
+
+def test_zone_labels_and_conversion_between_zones():
+    from adfa.utm import convert_zone, parse_zone, zone_label
+
+    assert parse_zone(" 30u", "f") == (30, "U") and zone_label("060C", "f") == "60C"
+    lat, lon = np.array([48.0, 48.001]), np.array([5.9999, 6.0001])   # either side of the 31/32 boundary
+    in31 = np.stack(latlon_to_utm(lat, lon, 31), axis=1)
+    in32 = np.stack(latlon_to_utm(lat, lon, 32), axis=1)
+    np.testing.assert_allclose(convert_zone(in32, "32U", "31U"), in31, atol=1e-3)
+    south = np.stack(latlon_to_utm(-0.001, 3.0, 31, northern=False), axis=0)[None]
+    np.testing.assert_allclose(convert_zone(south, "31M", "31N"), [[-110.6, 500000.0]], atol=0.1)

@@ -78,10 +78,12 @@ def describe(conf: dict[str, Any] | BaseExtractor, frames: Frames, outdir: str |
     """The descriptors of `frames` as images of `domain` ("day" references, "night" queries), cached in
     `outdir`, at the size and batch size of `settings`. `conf` is a method's conf (an extractor is built from it
     with `context`) or a built extractor; with `index`, descriptors that index's references cannot be compared
-    with are refused before describing."""
+    with are refused before describing, and the frames' positions are taken to the references' UTM zone
+    (`vpr_night.zones`)."""
     from adfa.cli_tools import UserError
     from vpr_night.describe import describe_frames, preprocessing
     from vpr_night.index_folder import check_compatible, check_dimensions
+    from vpr_night.zones import in_reference_zone
 
     if context is not None and tuple(context.size) != settings.size:
         raise UserError(f"the context describes at {tuple(context.size)}, the settings at {settings.size}")
@@ -90,6 +92,7 @@ def describe(conf: dict[str, Any] | BaseExtractor, frames: Frames, outdir: str |
     if index is not None:
         check_compatible(index.info, index.folder, extractor.conf["method"], extractor.fingerprint(),
                          extractor.weights, preprocessing(extractor, domain, settings.size))
+        frames = in_reference_zone(frames, index.refs, str(index.folder))
     array, meta = describe_frames(frames, extractor, domain, outdir, settings.size, settings.batch_size, dtype, log)
     if index is not None:
         check_dimensions(index.folder, index.info, meta)
@@ -112,21 +115,24 @@ def open_index(folder: str | Path, nprobe: int | None = None, ef_search: int | N
 def search(index: OpenIndex | str | Path, queries: Descriptors, top_k: int = VPRConfig.top_k,
            rerank: int | None = None) -> Matches:
     """Each query's `top_k` nearest references (clamped to the index), re-ranked exactly from the top `rerank`
-    (default: the index's setting; 0: off)."""
+    (default: the index's setting; 0: off). Query positions are compared in the references' UTM zone
+    (`vpr_night.zones`)."""
     from vpr_night.faiss_index import search as search_index
     from vpr_night.matches import matches_table
+    from vpr_night.zones import in_reference_zone, reference_zone
 
     if not isinstance(index, OpenIndex):
         index = open_index(index)
     rerank = index.info["rerank"] if rerank is None else rerank
     distances, neighbours = search_index(index.index, queries.array, top_k, rerank, index.store)
-    frames, refs, info = queries.frames, index.refs, index.info
+    frames, refs, info = in_reference_zone(queries.frames, index.refs, str(index.folder)), index.refs, index.info
     table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
                           refs[["northing", "easting"]].to_numpy(), neighbours, distances)
     record = {"method": queries.meta["method"], "label": info["label"], "weights": info["weights"],
               "index": info["kind"], "index_dir": str(index.folder), "factory": info["factory"], "rerank": rerank,
               "database_size": int(index.index.ntotal), "top_k": int(neighbours.shape[1]), "queries": len(frames),
-              "query_traverse": frames.source, "reference_traverse": info["traverse"]}
+              "query_traverse": frames.source, "reference_traverse": info["traverse"],
+              "utm_zone": reference_zone(refs) or frames.zone}
     return Matches(table, record, neighbours, distances)
 
 

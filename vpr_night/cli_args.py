@@ -100,15 +100,28 @@ def frames_for(args, role: str, config: VPRConfig):
                         "name the frames: --traverse NAME, --images DIR --gps CSV or --dataset vpr-folder")
     if (args.gps is None) != (args.images is None):
         raise UserError("--images DIR and --gps CSV go together")
+    refuse_traverse_flags(args)
     if args.images:
-        return image_folder_frames(args.images, args.gps, config.spacing_m, config.first_n)
+        return image_folder_frames(args.images, args.gps, config.spacing_m, config.first_n, args.skip_bad)
     if args.dataset == "vpr-folder":
         from vpr_night.vpr_folder import vpr_folder_frames
 
         if args.data_root is None:
             raise UserError("--dataset vpr-folder needs --data-root DIR (the folder holding database/ and queries/)")
-        return vpr_folder_frames(args.data_root, role)
+        return vpr_folder_frames(args.data_root, role, config.first_n, args.skip_bad)
     return traverse_frames_for(args, args.traverse, config)
+
+
+def refuse_traverse_flags(args) -> None:
+    """Refuse the flags that only a traverse takes when the frames are an image folder or a VPR folder
+    (--first-n and --skip-bad apply to every form)."""
+    form = "--images" if args.images else "--dataset vpr-folder" if args.dataset == "vpr-folder" else None
+    flags = {"--camera-models": args.camera_models is not None, "--resize-odd-frames": args.resize_odd_frames,
+             "--spacing": form == "--dataset vpr-folder" and args.spacing is not None}
+    given = [flag for flag, value in flags.items() if value]
+    if form and given:
+        raise UserError(f"{given[0]} does not apply to {form} (its images are used as stored, every one of a VPR "
+                        "folder kept); it is for --traverse")
 
 
 def traverse_frames_for(args, traverse: str, config: VPRConfig):
@@ -123,8 +136,10 @@ def traverse_frames_for(args, traverse: str, config: VPRConfig):
 
 
 def report_skipped(args, frames) -> None:
-    """With --skip-bad, the one-line summary of what the frames' traverse left out."""
+    """With --skip-bad, a warning naming each file the frames left out, and the one-line summary."""
     if args.skip_bad and frames.problems is not None:
+        for _, reason in frames.problems.items:
+            print(f"vpr-night {args.command}: warning: skipped {reason}", file=sys.stderr)
         print(skip_summary([frames.problems]))
 
 

@@ -12,11 +12,14 @@ from vpr_night.store import compute_cached
 
 
 def write_frames_csv(path: Path, frames) -> None:
-    """One row per descriptor: timestamp, northing, easting (UTM metres) and, where known, the image file."""
+    """One row per descriptor: timestamp, northing, easting (UTM metres) and, where known, their UTM zone and the
+    image file."""
     import pandas as pd
 
     table = pd.DataFrame({"timestamp": frames.timestamps, "northing": frames.positions[:, 0],
                           "easting": frames.positions[:, 1]})
+    if frames.zone is not None:
+        table["zone"] = frames.zone
     if frames.images is not None:
         table["image"] = frames.images
     with atomic_path(path) as tmp:
@@ -24,11 +27,24 @@ def write_frames_csv(path: Path, frames) -> None:
 
 
 def read_frames_csv(path: Path):
-    """A frames.csv written by `write_frames_csv`, type-checked (timestamp, northing, easting)."""
-    from adfa.data.csv_table import read_typed_csv
+    """A frames.csv written by `write_frames_csv`, type-checked (timestamp, northing, easting, and the UTM zone
+    where it has one: a single zone, strictly parsed)."""
+    import pandas as pd
 
-    return read_typed_csv(path, {"timestamp": "int", "northing": "float", "easting": "float"},
-                          "frames table missing", "frames")
+    from adfa.cli_tools import UserError
+    from adfa.data.csv_table import read_typed_csv
+    from adfa.utm import zone_label
+
+    table = read_typed_csv(path, {"timestamp": "int", "northing": "float", "easting": "float"},
+                           "frames table missing", "frames")
+    if "zone" in pd.read_csv(path, nrows=0).columns:
+        zones = pd.read_csv(path, usecols=["zone"], dtype=str, keep_default_na=False)["zone"]
+        labels = sorted({zone_label(z, str(path)) for z in zones})
+        if len(labels) > 1:
+            raise UserError(f"{path}: positions in several UTM zones ({', '.join(labels)}); rerun the command "
+                            "that wrote it")
+        table["zone"] = labels[0]
+    return table
 
 
 def save_descriptors(path: Path, descriptors: np.ndarray) -> None:

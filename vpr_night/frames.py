@@ -84,20 +84,39 @@ def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | N
         return traverse.load_image(int(keep[i]), size=size, crop=crop)
 
     return Frames(traverse.name, str(traverse.path), stamps, positions[keep], load,
-                  lambda: files_digest(paths, str(camera_models)), zone=str(traverse.ins["utm_zone"].iloc[0]),
+                  lambda: files_digest(paths, str(camera_models)), zone=traverse_zone(traverse),
                   images=[str(p.relative_to(traverse.path)) for p in paths], problems=traverse.problems)
 
 
+def traverse_zone(traverse) -> str:
+    """The one UTM zone ("30U") of a traverse's INS rows, strictly parsed (`adfa.utm.parse_zone`); rows in
+    several zones are refused, naming the file and two of them."""
+    from adfa.data.layout import INS_FILE
+    from adfa.utm import zone_label
+
+    path = traverse.path / INS_FILE
+    labels = list(dict.fromkeys(zone_label(text, str(path)) for text in traverse.ins["utm_zone"].unique()))
+    if len(labels) > 1:
+        raise UserError(f"{path}: rows in several UTM zones ({labels[0]}, {labels[1]}); positions of one "
+                        "traverse must share a zone")
+    return labels[0]
+
+
 def image_folder_frames(images: str | Path, gps: str | Path, spacing_m: float = 2.0,
-                        first_n: int | None = None) -> Frames:
-    """Frames of a plain image folder with a GPS table (`adfa.data.gps_table`), sampled like a traverse."""
+                        first_n: int | None = None, skip_bad: bool = False) -> Frames:
+    """Frames of a plain image folder with a GPS table (`adfa.data.gps_table`), sampled like a traverse; a
+    truncated, corrupt or absurdly large image is an error naming it, or left out when `skip_bad`."""
     from adfa.data import sample_by_distance
     from adfa.data.gps_table import read_gps_table
-    from adfa.data.image_files import read_image
+    from adfa.data.image_files import read_image, usable_images
 
     table = read_gps_table(images, gps)
+    problems = Problems(skip_bad)
+    usable = np.array(usable_images(table.paths, problems, first_n), dtype=np.int64)
+    if not len(usable):
+        raise UserError(f"{table.folder}: no usable images ({len(table)} skipped)")
     positions = table.positions()
-    keep = sample_by_distance(positions, spacing_m=spacing_m, first_n=first_n)
+    keep = usable[sample_by_distance(positions[usable], spacing_m=spacing_m)]
     paths = [table.paths[k] for k in keep]
     number, band = table.zone
 
@@ -106,4 +125,4 @@ def image_folder_frames(images: str | Path, gps: str | Path, spacing_m: float = 
 
     return Frames(table.folder.name, str(table.folder), table.timestamps[keep], positions[keep], load,
                   lambda: files_digest(paths), zone=f"{number}{band}",
-                  images=[str(p.relative_to(table.folder)) for p in paths])
+                  images=[str(p.relative_to(table.folder)) for p in paths], problems=problems)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.utm import zone_label
 from vpr_night.frames import Frames, files_digest
 
 FIELDS = ("utm_east", "utm_north", "utm_zone_number", "utm_zone_letter", "latitude", "longitude", "pano_id",
@@ -66,27 +67,36 @@ def _timestamps(fields: list[dict[str, str]]) -> np.ndarray:
 
 
 def _zone(folder: Path, paths: list[Path], fields: list[dict[str, str]]) -> str | None:
-    """The one UTM zone ("30U") the names give, None where they give none."""
+    """The one UTM zone ("30U") the names give, strictly parsed (a number without a letter is refused), None
+    where they give none."""
     first: dict[str, Path] = {}
     for path, f in zip(paths, fields, strict=True):
-        zone = f.get("utm_zone_number", "") + f.get("utm_zone_letter", "").upper()
+        zone = f.get("utm_zone_number", "").strip() + f.get("utm_zone_letter", "").strip()
         if zone:
-            first.setdefault(zone, path)
+            first.setdefault(zone_label(zone, str(path)), path)
     if len(first) > 1:
         examples = ", ".join(f"{zone}: {path.name}" for zone, path in first.items())
         raise UserError(f"{folder}: images in several UTM zones ({examples}); planar distances need one zone")
     return next(iter(first), None)
 
 
-def vpr_folder_frames(root: str | Path, role: str) -> Frames:
-    """Frames of `root/<role>` (role "database" or "queries"), every image in the image-list order."""
-    from adfa.data.image_files import read_image
+def vpr_folder_frames(root: str | Path, role: str, first_n: int | None = None, skip_bad: bool = False) -> Frames:
+    """Frames of `root/<role>` (role "database" or "queries"), every image (the first `first_n`) in the
+    image-list order; a truncated, corrupt or absurdly large image is an error naming it, or left out and
+    recorded in `problems` when `skip_bad`."""
+    from adfa.data.bad_input import Problems
+    from adfa.data.image_files import read_image, usable_images
 
     if role not in ROLES:
         raise ValueError(f"role must be one of {ROLES}, got {role!r}")
     folder = Path(root) / role
     paths = image_list(folder)
     fields = [parse_name(p) for p in paths]
+    problems = Problems(skip_bad)
+    keep = usable_images(paths, problems, first_n)
+    if not keep:
+        raise UserError(f"{folder}: no usable images ({len(paths)} skipped)")
+    paths, fields = [paths[i] for i in keep], [fields[i] for i in keep]
     positions = np.array([[float(f["utm_north"]), float(f["utm_east"])] for f in fields])
 
     def load(i: int, size: tuple[int, int] | None, crop: str | None = None) -> np.ndarray:
@@ -94,7 +104,7 @@ def vpr_folder_frames(root: str | Path, role: str) -> Frames:
 
     return Frames(f"{Path(root).name}-{role}", str(folder), _timestamps(fields), positions, load,
                   lambda: files_digest(paths), zone=_zone(folder, paths, fields),
-                  images=[str(p.relative_to(folder)) for p in paths])
+                  images=[str(p.relative_to(folder)) for p in paths], problems=problems)
 
 
 def export_vpr_folder(frames: Frames, root: str | Path, role: str, quality: int = 95) -> Path:
@@ -104,13 +114,13 @@ def export_vpr_folder(frames: Frames, root: str | Path, role: str, quality: int 
     from tqdm import tqdm
 
     from adfa.fileio import atomic_path
-    from adfa.utm import utm_to_latlon
+    from adfa.utm import parse_zone, utm_to_latlon
 
     if role not in ROLES:
         raise UserError(f"--as {role!r}: choose one of {', '.join(ROLES)}")
     if not frames.zone:
         raise UserError(f"{frames.source}: no UTM zone known for these positions")
-    number, letter = int(frames.zone[:-1]), frames.zone[-1].upper()
+    number, letter = parse_zone(frames.zone, frames.source)
     lat, lon = utm_to_latlon(frames.positions[:, 0], frames.positions[:, 1], number, northern=letter >= "N")
     names = [format_name({"utm_east": f"{e:.2f}", "utm_north": f"{n:.2f}", "utm_zone_number": number,
                           "utm_zone_letter": letter, "latitude": f"{la:.7f}", "longitude": f"{lo:.7f}",

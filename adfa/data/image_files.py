@@ -1,4 +1,11 @@
-"""Plain image files (.png, .jpg): a folder's listing and reading one as RGB at a network's input size."""
+"""Plain image files (.png, .jpg): a folder's listing, a whole-file check, and reading one as RGB at a network's
+input size.
+
+The check (`image_problem`) reads the header and the end of a file before anything decodes it: a JPEG must
+reach its end-of-image marker after its scan, a PNG its IEND chunk (a cut file would otherwise decode with a
+grey or black remainder and only libjpeg's unnamed "Premature end of JPEG file" on stderr), and neither may
+claim more than `MAX_PIXELS` pixels.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.data.bad_input import Problems
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+MAX_PIXELS = 100_000_000   # 100 megapixels: far above any VPR or driving dataset's frames
+JPEG_SOI, JPEG_EOI, JPEG_SOS = b"\xff\xd8", b"\xff\xd9", 0xDA
+JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
 
 
 def list_images(images_dir: str | os.PathLike) -> list[Path]:
@@ -24,6 +35,77 @@ def list_images(images_dir: str | os.PathLike) -> list[Path]:
     return found
 
 
+def _jpeg_problem(data: bytes) -> tuple[tuple[int, int] | None, str | None]:
+    """((H, W) of the frame header, None) of a JPEG's bytes that reach their end-of-image marker after the
+    first scan, else (None, the problem)."""
+    size, at = None, 2
+    while at + 4 <= len(data):
+        if data[at] != 0xFF:
+            return None, f"corrupt JPEG (no marker at byte {at})"
+        marker = data[at + 1]
+        if marker == 0xFF:   # fill byte
+            at += 1
+            continue
+        if marker in JPEG_SOF and at + 9 <= len(data):
+            size = (int.from_bytes(data[at + 5:at + 7], "big"), int.from_bytes(data[at + 7:at + 9], "big"))
+        if marker == JPEG_SOS:
+            if size is None:
+                return None, "corrupt JPEG (a scan before any frame header)"
+            if data.rfind(JPEG_EOI) < at:
+                return None, f"truncated JPEG (no end-of-image marker in its {len(data)} bytes)"
+            return size, None
+        at += 2 + int.from_bytes(data[at + 2:at + 4], "big")
+    return None, f"truncated JPEG (ends in its header, after {len(data)} bytes)"
+
+
+def _png_size(path: Path) -> tuple[tuple[int, int] | None, str | None]:
+    from adfa.data.images import png_header, png_problem
+
+    problem = png_problem(path)
+    return (None, problem) if problem else (png_header(path)[:2], None)
+
+
+def image_problem(path: Path) -> str | None:
+    """What is wrong with the image file at `path` (truncated, corrupt, absurdly large, not JPEG or PNG), or
+    None; reads the file, decodes nothing."""
+    from adfa.data.images import PNG_SIGNATURE
+
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        return "image listed but missing"
+    except OSError as err:   # a folder of the image's name, no permission
+        return f"unreadable image ({err.strerror})"
+    if data.startswith(PNG_SIGNATURE):
+        size, problem = _png_size(path)
+        if problem:
+            return problem
+    elif data.startswith(JPEG_SOI):
+        size, problem = _jpeg_problem(data)
+        if problem:
+            return problem
+    else:
+        return "not a JPEG or PNG file"
+    height, width = size
+    if height * width == 0 or height * width > MAX_PIXELS:
+        return f"{height}x{width} pixels claimed (at most {MAX_PIXELS // 1_000_000} megapixels are read)"
+    return None
+
+
+def usable_images(paths: list[Path], problems: Problems, wanted: int | None = None) -> list[int]:
+    """The indices of `paths` whose files pass `image_problem`, in order (the first `wanted` of them); each other
+    file is reported to `problems` (an error naming it, or skipped and counted under --skip-bad)."""
+    keep: list[int] = []
+    for i, path in enumerate(paths):
+        if wanted is not None and len(keep) == wanted:
+            break
+        if problem := image_problem(path):
+            problems.report(-1, f"{path}: {problem}", problem.split(" (")[0])
+        else:
+            keep.append(i)
+    return keep
+
+
 def read_image(path: Path, size: tuple[int, int] | None, resize: str = "area",
                crop: str | None = None) -> tuple[np.ndarray, tuple[int, int]]:
     """An image file as RGB uint8 cut to `crop` (a preset of `adfa.data.images.CROPS`) and resized to `size` the
@@ -33,7 +115,12 @@ def read_image(path: Path, size: tuple[int, int] | None, resize: str = "area",
 
     from adfa.data.images import crop_and_resize, crop_box
 
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if problem := image_problem(path):
+        raise UserError(f"{path}: {problem}")
+    try:
+        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    except cv2.error as err:
+        raise UserError(f"{path}: not a readable image ({str(err).strip().splitlines()[-1]})") from None
     if bgr is None:
         raise UserError(f"{path}: not a readable image")
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)

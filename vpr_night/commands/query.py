@@ -51,8 +51,10 @@ def _run(args) -> None:
     for method in args.method:
         index = api.open_index(args.index_dir or args.workdir / method / "index", args.nprobe, args.ef_search)
         extractor = api.load_extractor(api.method_conf(method), ctx)
-        queries = api.describe(extractor, frames, args.workdir / method / "query", domain="night", context=ctx,
-                               settings=config, dtype="float16" if args.float16 else "float32", index=index)
+        with warnings_to_stderr("vpr-night query"):
+            queries = api.describe(extractor, frames, args.workdir / method / "query", domain="night", context=ctx,
+                                   settings=config, dtype="float16" if args.float16 else "float32", index=index)
+        frames = queries.frames   # in the references' UTM zone (vpr_night.zones)
         if args.save_descriptors:
             save_descriptors(args.workdir / method / "queries_descriptors.npy", queries.array)
         with warnings_to_stderr("vpr-night query"):

@@ -135,3 +135,35 @@ def test_a_night_town_run_gives_the_same_recall_through_a_vpr_folder(tiny_town, 
         assert main([role, "--dataset", "vpr-folder", "--data-root", str(root), *common,
                      "--workdir", str(vpr)]) == 0
     assert recall_at_n(errors(direct)) == recall_at_n(errors(vpr))
+
+
+def test_a_full_disk_during_an_export_names_the_reason_and_leaves_no_partial_dataset(tmp_path, capsys,
+                                                                                     monkeypatch):
+    import errno
+    import pathlib
+
+    write_traverse(tmp_path / "day", 12, spacing_m=2.0)
+    out = tmp_path / "dataset"
+    args = ["export-vpr-folder", "--traverse", str(tmp_path / "day"), "--as", "database", "--out", str(out),
+            "--profile", "tiny"]
+    write_bytes, written = pathlib.Path.write_bytes, []
+
+    def fill_up(path, data):
+        if len(written) == 4:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        written.append(path)
+        return write_bytes(path, data)
+
+    monkeypatch.setattr(pathlib.Path, "write_bytes", fill_up)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "database/@" in err and "could not be written (No space left on device)" in err
+    assert "Traceback" not in err
+    assert not out.exists()                                   # neither images nor their hidden sibling left
+    monkeypatch.setattr(pathlib.Path, "write_bytes", write_bytes)
+    assert main(args) == 0
+    before = {p.name: p.read_bytes() for p in (out / "database").iterdir()}
+    written.clear()
+    monkeypatch.setattr(pathlib.Path, "write_bytes", fill_up)
+    assert main(args) == 2                                                  # a failed rewrite keeps the old one
+    assert {p.name: p.read_bytes() for p in (out / "database").iterdir()} == before

@@ -109,11 +109,8 @@ def vpr_folder_frames(root: str | Path, role: str, first_n: int | None = None, s
 
 def export_vpr_folder(frames: Frames, root: str | Path, role: str, quality: int = 95) -> Path:
     """Write `frames` as `root/<role>/` of a VPR dataset (JPEG at the stored size, `quality` 1-100); returns
-    the folder. A folder already holding other images is refused, so that no stale image is read back."""
-    import cv2
-    from tqdm import tqdm
-
-    from adfa.fileio import atomic_path
+    the folder. A folder already holding other images is refused, so that no stale image is read back; the
+    images are written into a hidden sibling first (`_write_images`), so a failed export leaves none."""
     from adfa.utm import parse_zone, utm_to_latlon
 
     if role not in ROLES:
@@ -131,9 +128,40 @@ def export_vpr_folder(frames: Frames, root: str | Path, role: str, quality: int 
     if others:
         raise UserError(f"{folder}: already holds {len(others)} other image(s), first {others[0]}; choose another "
                         "--out or empty it")
-    for i, name in enumerate(tqdm(names, desc=f"export {frames.name}", unit="img")):
-        rgb = frames.load(i, None)
-        with atomic_path(folder / name) as tmp:
-            if not cv2.imwrite(str(tmp), rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality]):
-                raise UserError(f"{folder / name}: could not be written")
+    _write_images(frames, folder, names, quality)
     return folder
+
+
+def _write_images(frames: Frames, folder: Path, names: list[str], quality: int) -> None:
+    """Encode frame i as JPEG `names[i]` into a new hidden sibling of `folder` (a killed export's one removed
+    first), then move them into `folder` (the sibling renamed, where there is no `folder` yet). A failed write
+    (a full disk: its message gives the OS's reason) removes the sibling and leaves `folder` as it was."""
+    import os
+    import shutil
+
+    import cv2
+    from tqdm import tqdm
+
+    from adfa.fileio import TEMP_MARK, write_failed
+
+    for stale in folder.parent.glob(f".{folder.name}{TEMP_MARK}*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    staging, target = folder.with_name(f".{folder.name}{TEMP_MARK}{os.getpid()}"), folder
+    try:
+        staging.mkdir(parents=True)
+        for i, name in enumerate(tqdm(names, desc=f"export {frames.name}", unit="img")):
+            target = folder / name
+            ok, jpeg = cv2.imencode(".jpg", frames.load(i, None)[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
+            if not ok:
+                raise UserError(f"{folder / name}: could not be encoded as JPEG")
+            (staging / name).write_bytes(jpeg.tobytes())
+        target = folder
+        if folder.exists():
+            for name in names:
+                os.replace(staging / name, folder / name)
+        else:
+            os.rename(staging, folder)
+    except OSError as err:
+        raise write_failed(target, err) from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

@@ -59,3 +59,38 @@ def test_every_traverse_reader_takes_camera_models(module):
     module.configure(parser)
     flag = next(a for a in parser._actions if "--camera-models" in a.option_strings)
     assert "$VPR_NIGHT_CAMERA_MODELS" in flag.help
+
+
+@pytest.mark.parametrize("name", ["day", "night-test", "day-ref", "night-test-by-day"])
+def test_a_traverse_name_that_is_also_a_folder_here_is_ambiguous(no_town, tmp_path, monkeypatch, name):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / name).mkdir()
+    town_name = {"day": "day-ref"}.get(name, name)
+    with pytest.raises(UserError, match=rf"traverse '{name}' is ambiguous: it names the traverse "
+                                        rf"{no_town / town_name} and the folder {tmp_path / name} of the working "
+                                        rf"directory; write \./{name} for the folder"):
+        resolve_traverse(name, profile="tiny")
+    assert resolve_traverse(f"./{name}", profile="tiny").resolve() == tmp_path / name   # a path is a folder
+    assert resolve_traverse(str(tmp_path / name), profile="tiny") == tmp_path / name
+
+
+def test_bare_names_with_a_data_root_and_other_folders(no_town, tmp_path, monkeypatch, capsys):
+    root = tmp_path / "robotcar"
+    (root / "2014-12-09-13-21-02").mkdir(parents=True)
+    (root / "2014-12-09-13-21-02" / "stereo.timestamps").write_text("1 0\n")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "day").mkdir()
+    (tmp_path / "mine").mkdir()
+    with pytest.raises(UserError, match=r"traverse 'day' is ambiguous: it names the traverse .*robotcar/2014-12-09"):
+        resolve_traverse("day", data_root=root, dataset="robotcar")
+    with pytest.raises(UserError, match=r"traverse 'day' is ambiguous: it names the traverse robotcar's"):
+        resolve_traverse("day", dataset="robotcar")
+    assert resolve_traverse("mine", profile="tiny").resolve() == tmp_path / "mine"   # no such traverse: the folder
+    assert resolve_traverse("2014-12-09-13-21-02", data_root=root) == root / "2014-12-09-13-21-02"
+    monkeypatch.chdir(root)                                                # the same folder both ways: no doubt
+    assert resolve_traverse("2014-12-09-13-21-02", data_root=root) == root / "2014-12-09-13-21-02"
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "night").mkdir()
+    assert vpr_main(["index", "--traverse", "night", "--profile", "tiny", "--workdir", "w"]) == 2
+    err = capsys.readouterr().err
+    assert "traverse 'night' is ambiguous" in err and "night-query" in err and "Traceback" not in err

@@ -26,7 +26,7 @@ def add_source(parser: argparse.ArgumentParser) -> None:
     are sampled."""
     parser.add_argument("--traverse",
                         help="day | night (the town's day-ref / night-query, or RobotCar's VPR runs), a traverse "
-                             "name under --data-root, or a folder")
+                             "name under --data-root, or a folder (./NAME where a folder shares a traverse's name)")
     parser.add_argument("--dataset", choices=DATASETS, default="nighttown",
                         help="vpr-folder: --data-root holds a VPR dataset's database/ and queries/")
     parser.add_argument("--data-root", type=Path, help="folder holding the traverses (default: the town of "

@@ -20,24 +20,52 @@ DATASETS = tuple(ALIASES)
 
 def resolve_traverse(name_or_path: str | Path, profile: str = "demo", data_root: str | Path | None = None,
                      dataset: str = "nighttown") -> Path:
-    """The folder of a traverse: an existing folder as it is; else a name, `dataset`'s aliases (day, night)
-    first, as a folder under `data_root` or, without one, a traverse of the night town of `profile` in
-    `adfa.paths.default_town_dir(profile)`."""
-    path = Path(name_or_path).expanduser()
-    if path.is_dir():
+    """The folder of a traverse. A path (it holds a "/", or starts with "~") is a folder, used as it is. A bare
+    name is a traverse name where it is one: `dataset`'s aliases (day, night), a folder under `data_root` or,
+    without one, a traverse of the night town of `profile` in `adfa.paths.default_town_dir(profile)`; else a
+    folder of that name in the working directory. A bare traverse name that is also another folder in the
+    working directory is ambiguous: a UserError names both (write ./NAME for the folder)."""
+    text = str(name_or_path)
+    path = Path(text).expanduser()
+    bare = "/" not in text and not text.startswith("~") and text not in (".", "..")
+    if not bare and path.is_dir():
         return path
     if dataset not in ALIASES:
+        if path.is_dir():
+            return path
         raise UserError(f"unknown dataset {dataset!r}; choose one of {', '.join(DATASETS)}")
+    name = ALIASES[dataset].get(text, text)
+    traverse = _named_traverse(name, profile, data_root, dataset) if bare else None
+    if path.is_dir():
+        if traverse is None and text not in ALIASES[dataset]:
+            return path
+        if traverse is None or traverse.resolve() != path.resolve():
+            named = traverse or f"{dataset}'s {name}"
+            raise UserError(f"traverse {text!r} is ambiguous: it names the traverse {named} and the folder "
+                            f"{path.resolve()} of the working directory; write ./{text} for the folder (or run "
+                            "elsewhere)")
     if dataset == "robotcar" and data_root is None:
         raise UserError("--dataset robotcar needs --data-root DIR (the folder holding the RobotCar traverses)")
-    name = ALIASES[dataset].get(str(name_or_path), str(name_or_path))
     if data_root is not None:
         folder = Path(data_root) / name
         if not (folder / timestamps_file("stereo")).exists():
-            raise UserError(f"traverse {str(name_or_path)!r}: {folder} is not a traverse folder "
+            raise UserError(f"traverse {text!r}: {folder} is not a traverse folder "
                             f"(no {timestamps_file('stereo')})")
         return folder
     return town_traverse(name, profile)
+
+
+def _named_traverse(name: str, profile: str, data_root: str | Path | None, dataset: str) -> Path | None:
+    """The folder `name` (an alias already replaced) names as a traverse, None where it names none: a folder
+    under `data_root`, or the night town's traverse of that name (made or not)."""
+    from adfa.town.profiles import DAY_TWIN_NAMES, TRAVERSE_NAMES
+
+    if data_root is not None:
+        folder = Path(data_root) / name
+        return folder if (folder / timestamps_file("stereo")).exists() else None
+    if dataset == "nighttown" and name in TRAVERSE_NAMES + DAY_TWIN_NAMES:
+        return default_town_dir(profile) / name
+    return None
 
 
 def town_traverse(name: str, profile: str) -> Path:

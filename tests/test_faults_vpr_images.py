@@ -89,3 +89,16 @@ def test_the_image_check_passes_what_opencv_writes(tmp_path):
     for name in ("a.jpg", "a.png", "a.jpeg"):
         assert cv2.imwrite(str(tmp_path / name), image)
         assert image_problem(tmp_path / name) is None
+
+
+def test_a_png_claiming_an_absurd_size_is_named_by_every_reader(tmp_path):
+    from adfa.data.images import read_png
+
+    path = tmp_path / "frame.png"
+    assert cv2.imwrite(str(path), street_image(0.0, (8, 8)))
+    data = bytearray(path.read_bytes())
+    data[16:24] = (60000).to_bytes(4, "big") * 2          # IHDR width, height
+    path.write_bytes(bytes(data))
+    for read in (read_png, lambda p: read_image(p, None)):
+        with pytest.raises(UserError, match=re.escape(f"{path}: 60000x60000 pixels claimed")):
+            read(path)

@@ -86,7 +86,11 @@ def image_problem(path: Path) -> str | None:
             return problem
     else:
         return "not a JPEG or PNG file"
-    height, width = size
+    return size_problem(*size)
+
+
+def size_problem(height: int, width: int) -> str | None:
+    """What is wrong with an image header's size (none, or over `MAX_PIXELS`), or None."""
     if height * width == 0 or height * width > MAX_PIXELS:
         return f"{height}x{width} pixels claimed (at most {MAX_PIXELS // 1_000_000} megapixels are read)"
     return None

@@ -63,10 +63,15 @@ def png_header(path: Path) -> tuple[int, int, int, bool]:
 
 def read_png(path: Path) -> np.ndarray:
     """The PNG at `path` as stored: HxW (grey or raw Bayer) or HxWx3 RGB, uint8 or uint16."""
-    problem = png_problem(path)
+    from adfa.data.image_files import size_problem
+
+    problem = png_problem(path) or size_problem(*png_header(path)[:2])
     if problem:
         raise UserError(f"{path}: {problem}")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    try:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        image = None
     if image is None:
         raise UserError(f"{path}: corrupt PNG (could not be decoded)")
     if image.ndim == 3:

@@ -108,7 +108,7 @@ def frames_for(args, role: str, config: VPRConfig):
 
         if args.data_root is None:
             raise UserError("--dataset vpr-folder needs --data-root DIR (the folder holding database/ and queries/)")
-        return vpr_folder_frames(args.data_root, role, config.first_n, args.skip_bad)
+        return vpr_folder_frames(args.data_root, role, args.first_n, args.skip_bad)   # not the profile's: all kept
     return traverse_frames_for(args, args.traverse, config)
 
 

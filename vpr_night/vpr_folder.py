@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.utm import zone_label
 from vpr_night.frames import Frames, files_digest
 
 FIELDS = ("utm_east", "utm_north", "utm_zone_number", "utm_zone_letter", "latitude", "longitude", "pano_id",
@@ -66,27 +67,36 @@ def _timestamps(fields: list[dict[str, str]]) -> np.ndarray:
 
 
 def _zone(folder: Path, paths: list[Path], fields: list[dict[str, str]]) -> str | None:
-    """The one UTM zone ("30U") the names give, None where they give none."""
+    """The one UTM zone ("30U") the names give, strictly parsed (a number without a letter is refused), None
+    where they give none."""
     first: dict[str, Path] = {}
     for path, f in zip(paths, fields, strict=True):
-        zone = f.get("utm_zone_number", "") + f.get("utm_zone_letter", "").upper()
+        zone = f.get("utm_zone_number", "").strip() + f.get("utm_zone_letter", "").strip()
         if zone:
-            first.setdefault(zone, path)
+            first.setdefault(zone_label(zone, str(path)), path)
     if len(first) > 1:
         examples = ", ".join(f"{zone}: {path.name}" for zone, path in first.items())
         raise UserError(f"{folder}: images in several UTM zones ({examples}); planar distances need one zone")
     return next(iter(first), None)
 
 
-def vpr_folder_frames(root: str | Path, role: str) -> Frames:
-    """Frames of `root/<role>` (role "database" or "queries"), every image in the image-list order."""
-    from adfa.data.image_files import read_image
+def vpr_folder_frames(root: str | Path, role: str, first_n: int | None = None, skip_bad: bool = False) -> Frames:
+    """Frames of `root/<role>` (role "database" or "queries"), every image (the first `first_n`) in the
+    image-list order; a truncated, corrupt or absurdly large image is an error naming it, or left out and
+    recorded in `problems` when `skip_bad`."""
+    from adfa.data.bad_input import Problems
+    from adfa.data.image_files import read_image, usable_images
 
     if role not in ROLES:
         raise ValueError(f"role must be one of {ROLES}, got {role!r}")
     folder = Path(root) / role
     paths = image_list(folder)
     fields = [parse_name(p) for p in paths]
+    problems = Problems(skip_bad)
+    keep = usable_images(paths, problems, first_n)
+    if not keep:
+        raise UserError(f"{folder}: no usable images ({len(paths)} skipped)")
+    paths, fields = [paths[i] for i in keep], [fields[i] for i in keep]
     positions = np.array([[float(f["utm_north"]), float(f["utm_east"])] for f in fields])
 
     def load(i: int, size: tuple[int, int] | None, crop: str | None = None) -> np.ndarray:
@@ -94,23 +104,20 @@ def vpr_folder_frames(root: str | Path, role: str) -> Frames:
 
     return Frames(f"{Path(root).name}-{role}", str(folder), _timestamps(fields), positions, load,
                   lambda: files_digest(paths), zone=_zone(folder, paths, fields),
-                  images=[str(p.relative_to(folder)) for p in paths])
+                  images=[str(p.relative_to(folder)) for p in paths], problems=problems)
 
 
 def export_vpr_folder(frames: Frames, root: str | Path, role: str, quality: int = 95) -> Path:
     """Write `frames` as `root/<role>/` of a VPR dataset (JPEG at the stored size, `quality` 1-100); returns
-    the folder. A folder already holding other images is refused, so that no stale image is read back."""
-    import cv2
-    from tqdm import tqdm
-
-    from adfa.fileio import atomic_path
-    from adfa.utm import utm_to_latlon
+    the folder. A folder already holding other images is refused, so that no stale image is read back; the
+    images are written into a hidden sibling first (`_write_images`), so a failed export leaves none."""
+    from adfa.utm import parse_zone, utm_to_latlon
 
     if role not in ROLES:
         raise UserError(f"--as {role!r}: choose one of {', '.join(ROLES)}")
     if not frames.zone:
         raise UserError(f"{frames.source}: no UTM zone known for these positions")
-    number, letter = int(frames.zone[:-1]), frames.zone[-1].upper()
+    number, letter = parse_zone(frames.zone, frames.source)
     lat, lon = utm_to_latlon(frames.positions[:, 0], frames.positions[:, 1], number, northern=letter >= "N")
     names = [format_name({"utm_east": f"{e:.2f}", "utm_north": f"{n:.2f}", "utm_zone_number": number,
                           "utm_zone_letter": letter, "latitude": f"{la:.7f}", "longitude": f"{lo:.7f}",
@@ -121,9 +128,40 @@ def export_vpr_folder(frames: Frames, root: str | Path, role: str, quality: int 
     if others:
         raise UserError(f"{folder}: already holds {len(others)} other image(s), first {others[0]}; choose another "
                         "--out or empty it")
-    for i, name in enumerate(tqdm(names, desc=f"export {frames.name}", unit="img")):
-        rgb = frames.load(i, None)
-        with atomic_path(folder / name) as tmp:
-            if not cv2.imwrite(str(tmp), rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality]):
-                raise UserError(f"{folder / name}: could not be written")
+    _write_images(frames, folder, names, quality)
     return folder
+
+
+def _write_images(frames: Frames, folder: Path, names: list[str], quality: int) -> None:
+    """Encode frame i as JPEG `names[i]` into a new hidden sibling of `folder` (a killed export's one removed
+    first), then move them into `folder` (the sibling renamed, where there is no `folder` yet). A failed write
+    (a full disk: its message gives the OS's reason) removes the sibling and leaves `folder` as it was."""
+    import os
+    import shutil
+
+    import cv2
+    from tqdm import tqdm
+
+    from adfa.fileio import TEMP_MARK, write_failed
+
+    for stale in folder.parent.glob(f".{folder.name}{TEMP_MARK}*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    staging, target = folder.with_name(f".{folder.name}{TEMP_MARK}{os.getpid()}"), folder
+    try:
+        staging.mkdir(parents=True)
+        for i, name in enumerate(tqdm(names, desc=f"export {frames.name}", unit="img")):
+            target = folder / name
+            ok, jpeg = cv2.imencode(".jpg", frames.load(i, None)[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
+            if not ok:
+                raise UserError(f"{folder / name}: could not be encoded as JPEG")
+            (staging / name).write_bytes(jpeg.tobytes())
+        target = folder
+        if folder.exists():
+            for name in names:
+                os.replace(staging / name, folder / name)
+        else:
+            os.rename(staging, folder)
+    except OSError as err:
+        raise write_failed(target, err) from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import pickle
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -50,6 +51,33 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         tmp.unlink(missing_ok=True)
 
 
+@contextlib.contextmanager
+def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a new empty folder beside `path`; on success it takes the place of `path` (nothing, or a folder,
+    which is removed), on error it is removed: `path` is never half old and half new. One writer at a time:
+    hold `path`'s lock (`adfa.locks`, `folder=False`, which sweeps the staging folders of a killed writer)."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{path.name}{TEMP_MARK}", dir=path.parent))
+    except OSError as err:
+        raise UserError(f"{path}: cannot be written ({os_error_text(err)})") from None
+    try:
+        yield staging
+        os.chmod(staging, 0o777 & ~_UMASK)  # mkdtemp makes 0700; give the folder the permissions mkdir would
+        if path.is_dir() and not path.is_symlink():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}{TEMP_MARK}old-", dir=path.parent))
+            os.replace(path, old)  # onto the empty folder `old`
+            os.replace(staging, path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(staging, path)
+    except OSError as err:
+        raise write_failed(path, err) from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
 def save_figure(fig, path: str | os.PathLike, dpi: int = 100) -> Path:
     """Write a matplotlib figure as a PNG atomically, close it and return the path."""
     import matplotlib.pyplot as plt
@@ -72,15 +100,18 @@ def write_failed(path: str | os.PathLike, err: Exception) -> UserError:
 
 
 def sweep_temporaries(folder: str | os.PathLike, name: str = "*") -> list[Path]:
-    """Remove the temporaries `atomic_path` left under `folder` (of files called `name`) when its process was
-    killed; only safe while holding the output's lock (`adfa.locks`). Returns what it removed."""
+    """Remove the temporaries `atomic_path` and `atomic_folder` left under `folder` (of outputs called `name`) when
+    their process was killed; only safe while holding the output's lock (`adfa.locks`). Returns what it removed."""
     folder = Path(folder)
     if not folder.is_dir():
         return []
     pattern = f".{name}{TEMP_MARK}*"
-    found = [p for p in (folder.rglob(pattern) if name == "*" else folder.glob(pattern)) if p.is_file()]
-    for path in found:
-        path.unlink(missing_ok=True)
+    found = sorted(folder.rglob(pattern) if name == "*" else folder.glob(pattern))
+    for path in found:  # files, and the folders `atomic_folder` stages (a folder before what it holds)
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
     return found
 
 

@@ -4,7 +4,9 @@
 `run.json` (the run's record, `adfa.runs`; a night-encoder run's `inputs.day_model` rewritten relative to
 `out`, e.g. `../md2-day`) and `checkpoints/step-N.pt`, the networks alone (no optimiser, schedule or RNG
 states; the discriminators dropped), floating tensors in float16 and loaded back into float32 networks.
-`write_manifest` records each file's sha256 beside what made it; `verify_manifest` checks them.
+It never replaces a run, nor exported weights without `overwrite`, and a folder is never half of two exports.
+`write_manifest` records each file's sha256 beside what made it in `<root>/manifest.json`; `verify_manifest`
+checks them, and `verify_weights` does so for each loader: a folder a manifest lists loads only as shipped.
 
 Format (pinned by tests/test_weights.py): checkpoints as `adfa.fileio.save_checkpoint` writes them (with the
 sha256 of their content, verified on load), loadable with `torch.load(weights_only=True)`; day-depth state
@@ -20,26 +22,35 @@ from typing import Any
 import torch
 
 from adfa.cli_tools import UserError
-from adfa.fileio import TEMP_MARK, file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
-from adfa.locks import LOCK_NAME
+from adfa.fileio import TEMP_MARK, atomic_folder, file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
+from adfa.locks import LOCK_NAME, locked
+from adfa.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
 from adfa.runs import RunDir, code_version
 
 MANIFEST = "manifest.json"
 # the networks a run kind's loader reads (the pose networks where the day model trained with one: its loader
 # builds them from the config)
-NETWORKS = {"day-depth": ("day_encoder", "depth_decoder", "pose_encoder", "pose_decoder"),
-            "night-encoder": ("night_encoder",)}
-REQUIRED = {"day-depth": ("day_encoder", "depth_decoder"), "night-encoder": ("night_encoder",)}
+NETWORKS = {DAY_DEPTH: ("day_encoder", "depth_decoder", "pose_encoder", "pose_decoder"),
+            NIGHT_ENCODER: ("night_encoder",)}
+REQUIRED = {DAY_DEPTH: ("day_encoder", "depth_decoder"), NIGHT_ENCODER: ("night_encoder",)}
+DAY_MODELS = (DAY_DEPTH, MONODEPTH2)  # the run kinds a night encoder's day model may be
 
 
 def _half(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {k: v.detach().cpu().half() if v.is_floating_point() else v.detach().cpu() for k, v in state.items()}
 
 
-def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model: str | None = None) -> Path:
+def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model: str | None = None, *,
+                   overwrite: bool = False, wait: bool = False) -> Path:
     """Write the float16 weights of `run_dir`'s newest checkpoint into the folder `out`; `day_model` replaces
-    a night-encoder run's day-model path (relative to `out`). Returns the checkpoint written."""
-    run, out = RunDir(run_dir), RunDir(out)
+    a night-encoder run's day-model path (relative to `out`). Returns the checkpoint written.
+
+    Every input is checked before anything is written, and `out` is never a run's own folder, inside it or
+    around it. `out` must be new, empty, or (with `overwrite`) exported weights no manifest lists: a training
+    run is never replaced. Under `out`'s lock (`wait`: for another writer), the export is staged beside `out`,
+    loaded back as a predictor, and only then takes `out`'s place (`adfa.fileio.atomic_folder`)."""
+    run, out = RunDir(run_dir), Path(out)
+    _check_apart(run.path, out)
     info = run.info()
     kind = info["kind"]
     if kind not in NETWORKS:
@@ -51,41 +62,161 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
         raise UserError(f"{latest}: holds no {', '.join(missing)} weights")
     inputs = dict(info["inputs"])
     if day_model is not None:
+        _check_day_model(out, day_model)
         inputs["day_model"] = day_model
-    elif kind == "night-encoder":
+    elif kind == NIGHT_ENCODER:
         raise UserError("a night-encoder run's weights need `day_model`: the shipped day model's folder, relative "
                         "to the output (e.g. ../md2-day)")
-    out.path.mkdir(parents=True, exist_ok=True)
-    for old in out.checkpoint_dir.glob("step-*.pt"):
-        old.unlink()
-    write_json(out.info_path, {**info, "inputs": inputs, "exported_from": str(run.path.resolve()),
-                               "exported_by": code_version()})
-    path = out.checkpoint_path(int(meta["step"]))
-    save_checkpoint(path, kind, {n: _half(state[n]) for n in NETWORKS[kind] if n in state},
-                    {k: v for k, v in meta.items() if k in ("step", "config", "total_steps", "adapt_stages")})
-    return path
+    with locked(out, folder=False, wait=wait):
+        _check_replaceable(out, overwrite)
+        with atomic_folder(out) as staging:
+            staged = RunDir(staging)
+            write_json(staged.info_path, {**info, "inputs": inputs, "exported_from": str(run.path.resolve()),
+                                          "exported_by": code_version()})
+            save_checkpoint(staged.checkpoint_path(int(meta["step"])), kind,
+                            {n: _half(state[n]) for n in NETWORKS[kind] if n in state},
+                            {k: v for k, v in meta.items() if k in ("step", "config", "total_steps", "adapt_stages")})
+            _check_loads(staging, run.path)
+    return RunDir(out).checkpoint_path(int(meta["step"]))
+
+
+def _check_apart(run: Path, out: Path) -> None:
+    """`out` is neither the run's folder nor inside it nor around it."""
+    r, o = run.resolve(), out.resolve()
+    if r == o:
+        raise UserError(f"--out {out} is the --run folder: exporting into it would replace the run's training "
+                        "checkpoint; choose another --out")
+    if r in o.parents:
+        raise UserError(f"--out {out} lies inside the --run folder {run}; choose a folder outside the run")
+    if o in r.parents:
+        raise UserError(f"--run {run} lies inside --out {out}, which the export would replace; choose another --out")
+
+
+def _check_day_model(out: Path, day_model: str) -> None:
+    """A night run's `day_model` (relative to `out`) names a day model's run folder outside `out`."""
+    path = (out / day_model).resolve()  # as it resolves once `out` exists (an absolute `day_model` stays)
+    where = f"--day-model {day_model} (relative to --out)"
+    if path == out.resolve() or out.resolve() in path.parents:
+        raise UserError(f"{where}: lies inside --out, which the export replaces; export the day model beside it")
+    try:
+        day_kind = RunDir(path).info()["kind"]
+    except UserError as err:
+        raise UserError(f"{where}: {err}") from None
+    if day_kind not in DAY_MODELS:
+        raise UserError(f"{where}: {path} holds a {day_kind!r} run; a night encoder's day model is a "
+                        f"{' or '.join(map(repr, DAY_MODELS))} run")
+
+
+def _check_replaceable(out: Path, overwrite: bool) -> None:
+    """`out` is new or empty, or exported weights (run.json with `exported_from`, checkpoints/) that `overwrite`
+    replaces and no manifest lists."""
+    covering = covering_manifest(out)
+    if covering is not None:
+        raise UserError(f"--out {out}: shipped weights listed in {covering[0]}; re-export them all with "
+                        "`vpr-night reference-results --weights-out`, or remove the manifest first")
+    if not out.exists():
+        return
+    if not out.is_dir() or out.is_symlink():
+        raise UserError(f"--out {out}: exists and is not a folder")
+    entries = sorted(p.name for p in out.iterdir() if p.name != LOCK_NAME)
+    if not entries:
+        return
+    try:
+        record = read_json(out / "run.json") if (out / "run.json").is_file() else None
+    except UserError:
+        record = None
+    if isinstance(record, dict) and "exported_from" not in record:
+        raise UserError(f"--out {out}: holds a {record.get('kind')!r} training run; export-weights never "
+                        "overwrites a run: choose another --out")
+    others = [name for name in entries if name not in ("run.json", "checkpoints")]
+    if not isinstance(record, dict) or others:
+        raise UserError(f"--out {out}: not empty and not exported weights (holds {(others or entries)[0]}); "
+                        "choose another --out")
+    if not overwrite:
+        raise UserError(f"--out {out}: already holds exported weights (of {record['exported_from']}); pass "
+                        "--overwrite to replace them")
+
+
+def _check_loads(staging: Path, run: Path) -> None:
+    """The staged export loads as a predictor (its relative day model resolves as it will from `out`)."""
+    from adfa.inference.predictor import load_predictor
+
+    try:
+        load_predictor(staging)
+    except UserError as err:
+        raise UserError(f"--run {run}: the exported weights would not load ({err}); nothing was written") from None
+
+
+def _files(folder: Path) -> list[Path]:
+    """The files of a weights folder that a manifest lists: all but its locks and a killed writer's temporaries."""
+    return [p for p in sorted(folder.rglob("*")) if p.is_file() and p.name != LOCK_NAME and TEMP_MARK not in p.name]
 
 
 def write_manifest(root: str | os.PathLike, folders: list[str], record: dict[str, Any]) -> Path:
-    """`root/manifest.json`: the sha256 and size of every file in the weight folders (not their locks nor a
-    killed writer's temporaries), plus `record` (the command, commit, town and metrics that made them)."""
+    """`root/manifest.json`: the sha256 and size of every file in the weight folders (`_files`), plus `record`
+    (the command, commit, town and metrics that made them)."""
     root = Path(root)
     files = {str(p.relative_to(root)): {"sha256": file_sha256(p), "bytes": p.stat().st_size}
-             for name in folders for p in sorted((root / name).rglob("*"))
-             if p.is_file() and p.name != LOCK_NAME and TEMP_MARK not in p.name}
+             for name in folders for p in _files(root / name)}
     path = root / MANIFEST
     write_json(path, {**record, "files": files})
     return path
 
 
-def verify_manifest(root: str | os.PathLike) -> dict[str, Any]:
-    """The manifest of `root`, after checking that every file it lists exists with its recorded sha256."""
+def read_manifest(path: Path) -> dict[str, Any]:
+    """A manifest.json, checked to list files with their sha256."""
+    manifest = read_json(path)
+    files = manifest.get("files") if isinstance(manifest, dict) else None
+    if not (isinstance(files, dict) and all(isinstance(e, dict) and isinstance(e.get("sha256"), str)
+                                            for e in files.values())):
+        raise UserError(f"{path}: not a weights manifest (a JSON object whose \"files\" map names to their sha256)")
+    return manifest
+
+
+def verify_manifest(root: str | os.PathLike, folders: list[str] | None = None) -> dict[str, Any]:
+    """The manifest of `root`, after checking that every file it lists in `folders` (default: all it lists)
+    exists with its recorded sha256, and that those folders hold no other file (`_files`)."""
     root = Path(root)
-    manifest = read_json(root / MANIFEST)
-    for name, entry in manifest["files"].items():
+    manifest = read_manifest(root / MANIFEST)
+    listed = manifest["files"]
+    folders = sorted({name.split("/")[0] for name in listed}) if folders is None else folders
+    for name, entry in listed.items():
         path = root / name
+        if name.split("/")[0] not in folders:
+            continue
         if not path.is_file():
             raise UserError(f"{path}: listed in {root / MANIFEST} but missing")
         if file_sha256(path) != entry["sha256"]:
             raise UserError(f"{path}: sha256 differs from {root / MANIFEST} (damaged or replaced)")
+    for folder in folders:
+        extra = [p for p in _files(root / folder) if str(p.relative_to(root)) not in listed]
+        if extra:
+            raise UserError(f"{extra[0]}: not listed in {root / MANIFEST} (added after the weights were shipped)")
     return manifest
+
+
+def covering_manifest(folder: str | os.PathLike) -> tuple[Path, str] | None:
+    """(the manifest.json beside the weights folder `folder` that lists its files, the folder's name in it), or
+    None where no manifest lists it."""
+    folder = Path(folder).resolve()
+    path = folder.parent / MANIFEST
+    if not path.is_file():
+        return None
+    if not any(name.split("/")[0] == folder.name for name in read_manifest(path)["files"]):
+        return None
+    return path, folder.name
+
+
+def verify_weights(folder: str | os.PathLike) -> None:
+    """Every loader's check of a weights folder (`adfa.inference.predictor.load_predictor`): where a manifest
+    lists it (`covering_manifest`), each of its files must have the recorded sha256, and it may hold no other
+    (one hash of each file per load); a UserError names the first file that differs."""
+    covering = covering_manifest(folder)
+    if covering is None:
+        return
+    path, name = covering
+    try:
+        verify_manifest(path.parent, [name])
+    except UserError as err:
+        raise UserError(f"{err}; shipped weights load only as shipped: restore them, or load a copy in a "
+                        "folder no manifest lists") from None

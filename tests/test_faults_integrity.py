@@ -165,6 +165,9 @@ def test_shipped_weights_missing_a_file_are_named(tmp_path):
     day.checkpoint_path(3).unlink()
     with pytest.raises(UserError, match="step-00000003.pt: listed in .*manifest.json but missing"):
         verify_manifest(tmp_path / "weights")
+    with pytest.raises(UserError, match="step-00000003.pt: listed in .*manifest.json but missing"):
+        load_predictor(day.path)  # a folder a manifest lists loads only as shipped (adfa.weights.verify_weights)
+    (tmp_path / "weights" / "manifest.json").unlink()
     with pytest.raises(UserError, match="md2-day: the day-depth run has no checkpoint"):
         load_predictor(day.path)
 

@@ -211,11 +211,12 @@ def ship_weights(workdir: Path, out: Path, result: dict[str, Any], command: str)
     """Export the demo's md2-day and adfa runs into `out` (weights/reference) with a manifest recording the
     files' sha256, the command and code version, the town and the metrics measured at export."""
     from adfa.runs import RunDir, code_version
-    from adfa.weights import export_weights, verify_manifest, write_manifest
+    from adfa.weights import MANIFEST, export_weights, verify_manifest, write_manifest
 
     runs = Path(workdir) / "runs"
-    export_weights(runs / "md2-day", out / "md2-day")
-    export_weights(runs / "adfa", out / "adfa", day_model="../md2-day")
+    (out / MANIFEST).unlink(missing_ok=True)  # the weights it lists are replaced: a new one is written below
+    export_weights(runs / "md2-day", out / "md2-day", overwrite=True)
+    export_weights(runs / "adfa", out / "adfa", day_model="../md2-day", overwrite=True)
     night, day = result["depth"]["night-test"], result["depth"]["day-test"]
     record = {"command": command, "code_version": code_version(), "town": result["town"],
               "trained_by": {name: RunDir(runs / name).info().get("code_version") for name in ("md2-day", "adfa")},

@@ -5,6 +5,8 @@ The run's `run.json` kind picks its loader among the `adfa.predictors` entry poi
 G_d(F_n(I)) of an `adfa train-night` run, "monodepth2" that of a published Monodepth2 model
 (`adfa import-monodepth2`), and "cyclegan" the CycleGAN cascade, which `baselines` contributes the same way. A
 checkpoint from another architecture or a config this version does not know is a UserError naming the mismatch.
+Shipped weights (a folder that a manifest.json beside it lists, `adfa.weights.verify_weights`) load only with
+every file as the manifest records it.
 """
 
 from __future__ import annotations
@@ -63,7 +65,9 @@ def load_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> D
     """The depth predictor of the run in `run_dir`, on `device`, in eval mode, with the run's `preprocessing`
     (`adfa.preprocessing.Preprocessing`: the crop every consumer cuts from a frame before resizing it)."""
     from adfa.preprocessing import Preprocessing
+    from adfa.weights import verify_weights
 
+    verify_weights(run_dir)
     run = RunDir(run_dir)
     info = run.info()
     try:

@@ -39,9 +39,10 @@ def lock_path(output: str | os.PathLike, folder: bool = True) -> Path:
         raise UserError(f"{output}: a symbolic link that leads back to itself (a loop)") from None
 
 
-def acquire(output: str | os.PathLike, folder: bool = True, wait: bool = False) -> Path:
+def acquire(output: str | os.PathLike, folder: bool = True, wait: bool | None = None) -> Path:
     """Take the lock of `output` (a folder, or with `folder=False` a file) and sweep its temporaries; a
-    UserError names the output and the holder when another process has it (unless `wait`)."""
+    UserError names the output and the holder when another process has it (unless `wait`; it suggests --wait
+    only when `wait` is False: None means the command has no such flag)."""
     path = lock_path(output, folder)
     if path in _HELD:
         return path
@@ -63,15 +64,16 @@ def acquire(output: str | os.PathLike, folder: bool = True, wait: bool = False) 
     return path
 
 
-def _lock(fd: int, output: Path, wait: bool) -> None:
+def _lock(fd: int, output: Path, wait: bool | None) -> None:
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         return
     except BlockingIOError:
         holder = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "pid unknown"
     if not wait:
-        raise UserError(f"{output}: in use by another process, {holder}; wait for it to finish (or pass --wait "
-                        "where the command has it), or choose another output") from None
+        flag = "" if wait is None else " (or pass --wait)"
+        raise UserError(f"{output}: in use by another process, {holder}; wait for it to finish{flag}, or choose "
+                        "another output") from None
     print(f"{output}: waiting for {holder}", file=sys.stderr)
     started = time.monotonic()
     fcntl.flock(fd, fcntl.LOCK_EX)
@@ -85,7 +87,7 @@ def release(path: Path) -> None:
 
 
 @contextlib.contextmanager
-def locked(output: str | os.PathLike, folder: bool = True, wait: bool = False) -> Iterator[None]:
+def locked(output: str | os.PathLike, folder: bool = True, wait: bool | None = None) -> Iterator[None]:
     """`acquire` for the duration of a block (a lock this process already held stays held). A folder the lock
     created is removed again when the block fails and leaves it empty: a failed start leaves no trace."""
     path = lock_path(output, folder)

@@ -32,6 +32,7 @@ from adfa import __version__
 from adfa.cli_tools import UserError
 from adfa.fileio import load_checkpoint, read_json, save_checkpoint, write_json, write_text
 from adfa.locks import acquire
+from adfa.run_kinds import MONODEPTH2
 
 
 def code_version() -> str:
@@ -111,12 +112,12 @@ class RunDir:
     def checkpoint_dir(self) -> Path:
         return self.path / "checkpoints"
 
-    def start(self, kind: str, inputs: dict[str, Any], config: Any, seed: int, resume: bool, *,
+    def start(self, kind: str, inputs: dict[str, Any], config: Any, seed: int, resume: bool | None, *,
               preprocessing: dict[str, Any] | None, profile: str) -> None:
         """Start a run, or with `resume` check that the folder holds the same kind, inputs, config (a dataclass
-        or a dict), preprocessing and seed. The folder is locked until the process ends (`adfa.locks`: one
-        writer per run); a run.json whose run never logged a step nor wrote a checkpoint (it failed to start) is
-        replaced."""
+        or a dict), preprocessing and seed (`resume` None: the command has no --resume; a run is never continued).
+        The folder is locked until the process ends (`adfa.locks`: one writer per run); a run.json whose run
+        never logged a step nor wrote a checkpoint (it failed to start) is replaced."""
         acquire(self.path)
         record = _as_json({"kind": kind, "inputs": inputs, "config": config, "preprocessing": preprocessing,
                            "seed": seed})
@@ -128,6 +129,8 @@ class RunDir:
                                         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             return
         info = self.info()
+        if resume is None:
+            raise UserError(f"{self.path}: already holds a run; choose another --out")
         if not resume:
             raise UserError(f"{self.path}: already holds a run; pass --resume to continue it or choose another --out")
         if "inputs" not in read_json(self.info_path):
@@ -168,8 +171,10 @@ class RunDir:
         """The newest checkpoint; a UserError when the run has none yet."""
         latest = self.latest_checkpoint()
         if latest is None:
-            raise UserError(f"{self.path}: the {self.info()['kind']} run has no checkpoint yet (train it, or "
-                            "continue it with --resume)")
+            kind = self.info()["kind"]
+            how = ("import it again" if kind == MONODEPTH2 else
+                   "train it, or continue it with its training command's --resume")
+            raise UserError(f"{self.path}: the {kind} run has no checkpoint yet ({how})")
         return latest
 
     def require_kind(self, flag: str, kinds: dict[str, str]) -> dict[str, Any]:

@@ -25,6 +25,19 @@ def python_child(code: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True)
 
 
+def hold_lock(output: Path, folder: bool = True, seconds: float = 60) -> subprocess.Popen:
+    """A second process that holds the lock of `output` (`adfa.locks`) for `seconds`; kill it when done."""
+    proc = python_child(f"""
+        import time
+        from adfa.locks import acquire
+        acquire({str(output)!r}, folder={folder})
+        print("held", flush=True)
+        time.sleep({seconds})
+    """)
+    assert proc.stdout.readline().strip() == "held", proc.stderr.read()
+    return proc
+
+
 def die_mid_write(module: str, name: str, at: int, path_arg: int = 0, match: str = "") -> None:
     """Replace `module`'s `name` (dotted below the module: "DataFrame.to_csv"), a function that writes the file
     given as its `path_arg`-th positional argument: on the `at`-th call whose file name holds `match`, the file

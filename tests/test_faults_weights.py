@@ -4,12 +4,11 @@ inputs before writing, and a weights folder that a manifest lists loads only as 
 import dataclasses
 import json
 import shutil
-import subprocess
-import sys
 
 import pytest
 import torch
 from depth_fixtures import make_day_run, make_night_run
+from kill_fixtures import hold_lock, output_files
 
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError
@@ -37,17 +36,13 @@ def shipped(runs, tmp_path_factory):
     return weights
 
 
-def _snapshot(folder):
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
-
-
 def export(*argv):
     return adfa_main(["export-weights", *map(str, argv)])
 
 
 def test_export_never_writes_into_around_or_over_a_run(runs, tmp_path, capsys):
     day, night = runs
-    before = {run: _snapshot(run) for run in runs}
+    before = {run: output_files(run) for run in runs}
     for out, message in ((day, "is the --run folder"), (day / "exported", "lies inside the --run folder"),
                          (day.parent, "lies inside --out"), (night, "holds a 'night-encoder' training run")):
         assert export("--run", day, "--out", out, "--overwrite") == 2
@@ -55,27 +50,27 @@ def test_export_never_writes_into_around_or_over_a_run(runs, tmp_path, capsys):
     export_weights(day, tmp_path / "dm")
     assert export("--run", night, "--out", day, "--day-model", tmp_path / "dm", "--overwrite") == 2
     assert "holds a 'day-depth' training run; export-weights never overwrites a run" in capsys.readouterr().err
-    assert {run: _snapshot(run) for run in runs} == before
+    assert {run: output_files(run) for run in runs} == before
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
     assert export("--run", day, "--out", tmp_path / "other") == 2
     assert "not empty and not exported weights (holds notes.txt)" in capsys.readouterr().err
-    assert _snapshot(tmp_path / "other") == {"notes.txt": b"mine"}
+    assert output_files(tmp_path / "other") == {"notes.txt": b"mine"}
 
 
 def test_exported_weights_are_replaced_only_with_overwrite(runs, tmp_path, capsys):
     day, night = runs
     out = tmp_path / "w" / "md2-day"
     assert export("--run", day, "--out", out) == 0
-    first = _snapshot(out)
+    first = output_files(out)
     assert export("--run", day, "--out", out) == 2
     assert "already holds exported weights" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         adfa_main(["export-weights", "--help"])
     assert "--overwrite" in capsys.readouterr().out
-    assert _snapshot(out) == first
+    assert output_files(out) == first
     assert export("--run", day, "--out", out, "--overwrite") == 0
-    assert _snapshot(out).keys() == first.keys()
+    assert output_files(out).keys() == first.keys()
     (out / "predictions.npz").write_bytes(b"x")  # something the export did not write: not replaced
     assert export("--run", day, "--out", out, "--overwrite") == 2
     assert "holds predictions.npz" in capsys.readouterr().err
@@ -100,7 +95,7 @@ def test_an_export_that_fails_leaves_the_old_weights_and_no_staging(runs, tmp_pa
     day, _ = runs
     out = tmp_path / "md2-day"
     export_weights(day, out)
-    before = _snapshot(out)
+    before = output_files(out)
 
     def full_disk(*_):
         raise UserError(f"{out}: could not be written (No space left on device)")
@@ -108,27 +103,22 @@ def test_an_export_that_fails_leaves_the_old_weights_and_no_staging(runs, tmp_pa
     monkeypatch.setattr("adfa.weights.save_checkpoint", full_disk)
     with pytest.raises(UserError, match="No space left"):
         export_weights(day, out, overwrite=True)
-    assert _snapshot(out) == before
+    assert output_files(out) == before
     assert [p.name for p in tmp_path.iterdir() if TEMP_MARK in p.name] == []
     monkeypatch.undo()
     killed = tmp_path / f".md2-day{TEMP_MARK}abc"  # the staging folder of a killed export
     (killed / "checkpoints").mkdir(parents=True)
     (killed / "run.json").write_text("{}")
     export_weights(day, out, overwrite=True)
-    assert not killed.exists() and _snapshot(out).keys() == before.keys()
+    assert not killed.exists() and output_files(out).keys() == before.keys()
 
 
 def test_a_second_export_into_the_same_out_is_refused_while_one_runs(runs, tmp_path, capsys):
     day, night = runs
     out = tmp_path / "w" / "adfa"
     out.parent.mkdir()
-    holder = subprocess.Popen([sys.executable, "-c", (
-        "import fcntl, sys, time\n"
-        f"f = open({str(lock_path(out, folder=False))!r}, 'w'); fcntl.flock(f, fcntl.LOCK_EX)\n"
-        "f.write('pid 1 (adfa export-weights)'); f.flush(); print('held', flush=True); time.sleep(60)")],
-        stdout=subprocess.PIPE, text=True)
+    holder = hold_lock(out, folder=False)
     try:
-        assert holder.stdout.readline().strip() == "held"
         assert export("--run", night, "--out", out, "--day-model", str(day)) == 2
         err = capsys.readouterr().err
         assert f"{out}: in use by another process" in err and "--wait" in err
@@ -175,7 +165,7 @@ def test_a_modified_shipped_folder_does_not_load(shipped, tmp_path, capsys):
 def test_export_refuses_a_folder_that_a_manifest_lists(shipped, runs, tmp_path, capsys):
     copy = tmp_path / "weights"
     shutil.copytree(shipped, copy)
-    before = _snapshot(copy)
+    before = output_files(copy)
     assert export("--run", runs[0], "--out", copy / "md2-day", "--overwrite") == 2
     assert f"shipped weights listed in {copy / 'manifest.json'}" in capsys.readouterr().err
-    assert _snapshot(copy) == before
+    assert output_files(copy) == before

@@ -3,6 +3,7 @@ predicted the way its test_simple.py predicts, then used by predict, train-night
 --pretrained."""
 
 import json
+import re
 
 import cv2
 import numpy as np
@@ -165,3 +166,50 @@ def test_files_of_another_format_are_refused(tmp_path, capsys):
         from adfa.inference.monodepth2 import import_monodepth2
 
         import_monodepth2(tmp_path / "md2", tmp_path / "r")
+
+
+def test_importing_into_a_run_names_no_flag_the_command_lacks(tmp_path, capsys):
+    monodepth2_files(tmp_path / "md2", use_stereo=False)
+    argv = ["import-monodepth2", "--folder", str(tmp_path / "md2"), "--out", str(tmp_path / "run")]
+    assert adfa_main(argv) == 0
+    before = (tmp_path / "run" / "run.json").read_bytes()
+    capsys.readouterr()
+    assert adfa_main(argv) == 2
+    err = capsys.readouterr().err
+    assert "run: already holds a run; choose another --out" in err and "--resume" not in err
+    assert (tmp_path / "run" / "run.json").read_bytes() == before
+
+
+@pytest.mark.parametrize(("entry", "value", "message"), [
+    ("use_stereo", "False", r"use_stereo entry 'False' \(str\) is not a boolean"),
+    ("use_stereo", 1, r"use_stereo entry 1 \(int\) is not a boolean"),
+    ("height", "64", r"height entry '64' \(str\) is not an integer"),
+    ("width", 128.0, r"width entry 128.0 \(float\) is not an integer"),
+    ("height", True, r"height entry True \(bool\) is not an integer"),
+    ("height", 2**70, f"height entry {2**70} is not a multiple of 32 from 32 to 8192"),
+    ("width", -128, "width entry -128 is not a multiple of 32"),
+])
+def test_metadata_of_another_type_or_range_is_named(tmp_path, capsys, entry, value, message):
+    monodepth2_files(tmp_path / "md2", use_stereo=False)
+    saved = torch.load(tmp_path / "md2" / "encoder.pth", weights_only=True)
+    torch.save({**saved, entry: value}, tmp_path / "md2" / "encoder.pth")
+    assert adfa_main(["import-monodepth2", "--folder", str(tmp_path / "md2"), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert re.search(f"encoder.pth: {message}", err) and err.count("\n") == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_an_imported_runs_edited_metadata_is_named_on_load(tmp_path):
+    from adfa.inference.predictor import load_predictor
+
+    monodepth2_files(tmp_path / "md2", use_stereo=True)
+    assert adfa_main(["import-monodepth2", "--folder", str(tmp_path / "md2"), "--out", str(tmp_path / "run")]) == 0
+    info_path = tmp_path / "run" / "run.json"
+    info = json.loads(info_path.read_text())
+    for edit, message in (({"depth_unit_m": "5.4"}, "depth_unit_m '5.4' disagrees with use_stereo True"),
+                          ({"depth_unit_m": 0.54}, "depth_unit_m 0.54 disagrees"),
+                          ({"use_stereo": "yes"}, r"use_stereo entry 'yes' \(str\) is not a boolean"),
+                          ({"height": "64"}, r"height entry '64' \(str\) is not an integer")):
+        info_path.write_text(json.dumps({**info, "config": {**info["config"], **edit}}))
+        with pytest.raises(UserError, match=f"run.json: {message}"):
+            load_predictor(tmp_path / "run")

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.data.integers import int64_problem, is_digits
 from vpr_night.frames import Frames, files_digest
 
 FIELDS = ("utm_east", "utm_north", "utm_zone_number", "utm_zone_letter", "latitude", "longitude", "pano_id",
@@ -45,6 +46,10 @@ def parse_name(path: Path) -> dict[str, str]:
         raise UserError(f"{path}: not a VPR-dataset image name (expected @UTM_east@UTM_north@...@.jpg)") from None
     if not (math.isfinite(east) and math.isfinite(north)):
         raise UserError(f"{path}: UTM position {east}, {north} is not finite")
+    stamp = fields.get("timestamp", "")
+    problem = int64_problem(int(stamp), "timestamp") if is_digits(stamp) else None
+    if problem:
+        raise UserError(f"{path}: {problem}")
     return fields
 
 
@@ -60,7 +65,7 @@ def image_list(folder: Path) -> list[Path]:
 
 def _timestamps(fields: list[dict[str, str]]) -> np.ndarray:
     stamps = [f.get("timestamp", "") for f in fields]
-    if all(s.isdigit() for s in stamps) and len(set(stamps)) == len(stamps):
+    if all(is_digits(s) for s in stamps) and len({int(s) for s in stamps}) == len(stamps):
         return np.array([int(s) for s in stamps], dtype=np.int64)
     return np.arange(len(stamps), dtype=np.int64)
 

@@ -13,6 +13,7 @@ import pandas as pd
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
+from adfa.data.integers import INT64_MAX, int64_problem, is_digits
 from adfa.fileio import read_text
 
 
@@ -53,7 +54,14 @@ def _typed_column(path: Path, column: pd.Series, name: str, kind: str) -> np.nda
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         raise UserError(f"{path}: line {row + 2}: {name} must be {KINDS[kind]}, got {text.iloc[row]!r}")
-    return values.astype(np.int64) if kind == "int" else values
+    if kind != "int":
+        return values
+    # exactly, not through float64 (which rounds integers above 2**53): digits as written, "5.0" as 5
+    exact = [int(t) if is_digits(t.lstrip("-")) else int(values[i]) for i, t in enumerate(text)]
+    problems = [(i, p) for i, n in enumerate(exact) if (p := int64_problem(n, name, -INT64_MAX - 1))]
+    if problems:
+        raise UserError(f"{path}: line {problems[0][0] + 2}: {problems[0][1]}")
+    return np.array(exact, dtype=np.int64)
 
 
 def read_table(path: Path, columns: tuple[str, ...], problems: Problems, *, int_columns: tuple[str, ...],
@@ -78,7 +86,8 @@ def read_table(path: Path, columns: tuple[str, ...], problems: Problems, *, int_
                 continue
             row = _parse_row(fields, columns, int_columns, text_columns)
             if isinstance(row, str):
-                key = int(fields[0]) if fields[0].strip().isdigit() else -1
+                key = int(fields[0]) if is_digits(fields[0].strip()) else -1
+                key = key if int64_problem(key, columns[0]) is None else -1
                 problems.report(key, f"{path}: line {number}: {row}")
                 continue
             if last is not None and row[0] <= last:
@@ -112,5 +121,8 @@ def _parse_row(fields: list[str], columns, int_columns, text_columns) -> list | 
             return f"{name} is not a number: {value!r}"
         if not math.isfinite(number):
             return f"{name} is not finite: {value!r}"
+        problem = int64_problem(number, name) if name in int_columns else None
+        if problem:
+            return problem
         row.append(number)
     return row

@@ -18,6 +18,7 @@ import numpy as np
 from adfa.cli_tools import UserError
 from adfa.data.csv_table import open_csv
 from adfa.data.image_files import list_images
+from adfa.data.integers import int64_problem, is_digits
 from adfa.utm import latlon_to_utm, utm_zone
 
 REQUIRED = ("image", "latitude", "longitude")
@@ -93,8 +94,11 @@ def read_gps_table(images_dir: str | Path, table_path: str | Path) -> GeoImages:
         lon.append(_number(row["longitude"] or "", "longitude", where, -180.0, 180.0))
         if has_timestamps:
             value = (row["timestamp"] or "").strip()
-            if not value.isdigit():
+            if not is_digits(value):
                 raise UserError(f"{where}: timestamp is not a non-negative integer: {value!r}")
+            problem = int64_problem(int(value), "timestamp")
+            if problem:
+                raise UserError(f"{where}: {problem}")
             stamps.append(int(value))
     unlisted = [p.name for p in list_images(folder) if p.name not in seen]
     if unlisted:

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.cli_tools import UserError
+from adfa.data.integers import int64_problem, is_digits
 from adfa.fileio import read_text, write_text
 
 
@@ -21,9 +22,12 @@ def read_split(path: str | Path) -> np.ndarray:
         token = line.strip()
         if not token:
             continue
-        if not token.isdigit():
+        if not is_digits(token):
             raise UserError(f"{path}: line {number}: expected one timestamp in microseconds, got {token!r}")
         stamp = int(token)
+        problem = int64_problem(stamp, "timestamp")
+        if problem:
+            raise UserError(f"{path}: line {number}: {problem}")
         if stamp in seen:
             raise UserError(f"{path}: line {number}: timestamp {stamp} repeats line {seen[stamp]}")
         seen[stamp] = number

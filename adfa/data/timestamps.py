@@ -1,4 +1,4 @@
-"""`<sensor>.timestamps` files: one line "<unix_us> <chunk>" per frame, strictly increasing."""
+"""`<sensor>.timestamps` files: one line "<unix_us> <chunk>" per frame, strictly increasing, both int64 >= 0."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.data.bad_input import Problems
+from adfa.data.integers import int64_problem
 from adfa.fileio import read_text, write_text
 
 
@@ -25,6 +26,10 @@ def read_timestamps(path: Path, problems: Problems) -> tuple[np.ndarray, np.ndar
             chunk = int(fields[1]) if len(fields) > 1 else 0
         except ValueError:
             problems.report(-1, f"{path}: line {number}: expected '<timestamp_us> <chunk>', got {line.strip()!r}")
+            continue
+        problem = int64_problem(stamp, "timestamp") or int64_problem(chunk, "chunk")
+        if problem:
+            problems.report(-1, f"{path}: line {number}: {problem}")
             continue
         if len(fields) > 2:
             problems.report(stamp, f"{path}: line {number}: expected '<timestamp_us> <chunk>', got {line.strip()!r}")

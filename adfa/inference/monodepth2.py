@@ -31,6 +31,7 @@ from adfa.runs import RunDir
 
 STEREO_SCALE_FACTOR = 5.4
 META_KEYS = ("height", "width", "use_stereo")
+MAX_SIDE = 8192  # the largest input side read from a model's metadata
 
 
 def _tensors(path: Path, what: str) -> dict:
@@ -55,17 +56,31 @@ def encoder_depth(state: dict[str, torch.Tensor], path: Path) -> int:
 def read_encoder(path: Path) -> tuple[dict[str, torch.Tensor], dict]:
     """(the ResNet's state_dict without the `encoder.` prefix and the classifier, {height, width, use_stereo})."""
     saved = _tensors(path, "encoder.pth")
-    missing = [k for k in META_KEYS[:2] if k not in saved]
-    if missing:
-        raise UserError(f"{path}: no {' or '.join(missing)} entry; not an encoder.pth as Monodepth2 saves it")
+    meta = read_meta(saved, path, "an encoder.pth as Monodepth2 saves it")
     if not any(str(k).startswith("encoder.") for k in saved):
         raise UserError(f"{path}: no encoder.* weights; not an encoder.pth as Monodepth2 saves it")
-    state = {k: v for k, v in unwrap_monodepth2_encoder(saved).items() if not k.startswith("fc.")}
-    meta = {"height": int(saved["height"]), "width": int(saved["width"]),
-            "use_stereo": bool(saved.get("use_stereo", False))}
-    if meta["height"] % 32 or meta["width"] % 32:
-        raise UserError(f"{path}: input size {meta['height']}x{meta['width']} is not a multiple of 32")
-    return state, meta
+    return {k: v for k, v in unwrap_monodepth2_encoder(saved).items() if not k.startswith("fc.")}, meta
+
+
+def read_meta(saved: dict, path: Path, what: str) -> dict:
+    """{height, width, use_stereo} of an encoder.pth (or of the config of the run it was imported into, `what`),
+    as Monodepth2 stores them: the input size as ints (multiples of 32, at most MAX_SIDE), use_stereo a bool
+    (absent: False); a UserError names the file and the entry."""
+    missing = [k for k in META_KEYS[:2] if k not in saved]
+    if missing:
+        raise UserError(f"{path}: no {' or '.join(missing)} entry; not {what}")
+    meta = {"height": saved["height"], "width": saved["width"], "use_stereo": saved.get("use_stereo", False)}
+    for name in META_KEYS[:2]:
+        value = meta[name]
+        if isinstance(value, bool) or not isinstance(value, int):  # a bool is an int to isinstance, not a size
+            raise UserError(f"{path}: {name} entry {value!r} ({type(value).__name__}) is not an integer, as "
+                            "Monodepth2 stores the input size")
+        if not 32 <= value <= MAX_SIDE or value % 32:
+            raise UserError(f"{path}: {name} entry {value} is not a multiple of 32 from 32 to {MAX_SIDE}")
+    if not isinstance(meta["use_stereo"], bool):
+        raise UserError(f"{path}: use_stereo entry {meta['use_stereo']!r} ({type(meta['use_stereo']).__name__}) "
+                        "is not a boolean (True or False), as Monodepth2 stores it")
+    return meta
 
 
 def build_networks(state: dict, decoder_state: dict, path: Path, decoder_path: Path) -> tuple[ResNetEncoder,
@@ -91,7 +106,7 @@ def import_monodepth2(folder: str | Path, out: str | Path) -> RunDir:
     config = {**meta, "encoder_layers": encoder.depth,
               "depth_unit_m": STEREO_SCALE_FACTOR if meta["use_stereo"] else 1.0}
     run = RunDir(out)
-    run.start(MONODEPTH2, {"source": str(folder.resolve())}, config, 0, resume=False,
+    run.start(MONODEPTH2, {"source": str(folder.resolve())}, config, 0, resume=None,
               preprocessing=Preprocessing((meta["height"], meta["width"]), resize="lanczos").to_dict(), profile="paper")
     run.save(0, {"day_encoder": encoder.state_dict(), "depth_decoder": decoder.state_dict()}, keep=1, meta=meta)
     return run
@@ -101,9 +116,14 @@ def load_monodepth2_run(run_dir, device: str | torch.device = "cpu"):
     """The DepthPredictor of an imported Monodepth2 run (test_simple.py's preprocessing)."""
     run = RunDir(run_dir)
     info = run.info()
+    meta = read_meta(info["config"], run.info_path, "a monodepth2 run's config")
+    unit = STEREO_SCALE_FACTOR if meta["use_stereo"] else 1.0
+    if info["config"].get("depth_unit_m") != unit:
+        raise UserError(f"{run.info_path}: depth_unit_m {info['config'].get('depth_unit_m')!r} disagrees with "
+                        f"use_stereo {meta['use_stereo']} (an imported model's unit is {unit})")
     latest = run.require_checkpoint()
     state, _ = run.load(latest, device)
     encoder, decoder = build_networks(state["day_encoder"], state["depth_decoder"], latest, latest)
     preprocessing = Preprocessing.from_dict(info["preprocessing"])
-    return DepthPredictor(encoder, decoder, preprocessing.size, "monodepth2", device, info["config"]["depth_unit_m"],
+    return DepthPredictor(encoder, decoder, preprocessing.size, "monodepth2", device, unit,
                           resize=preprocessing.resize)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from data_fixtures import write_traverse
-from kill_fixtures import output_files, python_child
+from kill_fixtures import hold_lock, output_files, python_child
 
 from adfa.cli import main as adfa_main
 from adfa.cli_tools import UserError
@@ -29,14 +29,7 @@ def holder():
     started = []
 
     def hold(output: Path, folder: bool = True, seconds: float = 60) -> subprocess.Popen:
-        proc = python_child(f"""
-            import time
-            from adfa.locks import acquire
-            acquire({str(output)!r}, folder={folder})
-            print("held", flush=True)
-            time.sleep({seconds})
-        """)
-        assert proc.stdout.readline().strip() == "held", proc.stderr.read()
+        proc = hold_lock(output, folder, seconds)
         started.append(proc)
         return proc
 

@@ -6,7 +6,6 @@ import re
 import cv2
 import pandas as pd
 import pytest
-import torch
 from test_faults_zones import write_geo_folder
 from test_vpr_folder import COMMON, write_foreign_dataset
 from vpr_fixtures import street_image
@@ -15,7 +14,7 @@ from adfa.cli_tools import UserError
 from adfa.data.image_files import image_problem, read_image
 from vpr_night.cli import main
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def cut(path, share=0.4):

@@ -4,13 +4,12 @@ warning naming both), zone labels are parsed strictly, and an export never write
 import cv2
 import numpy as np
 import pandas as pd
-import torch
 from test_vpr_folder import COMMON, errors, write_foreign_dataset
 from vpr_fixtures import street_image, write_traverse
 
 from vpr_night.cli import main
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def write_geo_folder(folder, along_m, lon, night=False):

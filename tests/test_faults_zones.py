@@ -4,6 +4,7 @@ warning naming both), zone labels are parsed strictly, and an export never write
 import cv2
 import numpy as np
 import pandas as pd
+import pytest
 from test_vpr_folder import COMMON, errors, write_foreign_dataset
 from vpr_fixtures import street_image, write_traverse
 

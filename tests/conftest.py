@@ -6,12 +6,27 @@ import warnings
 
 import pytest
 
+STATE_AT_START = pytest.StashKey[dict]()
+
 
 def pytest_sessionstart(session):
     """Libraries that set environment variables when first imported (scikit-learn: KMP_*, OpenCV:
     LD_LIBRARY_PATH) are imported before the first test, so that the guard below sees what tests change."""
     import cv2  # noqa: F401
     import sklearn  # noqa: F401
+
+    session.config.stash[STATE_AT_START] = process_state()
+
+
+def pytest_collection_finish(session):
+    """A test module that changes process state when imported (e.g. `torch.set_num_threads` at module level)
+    changes it for every test: refused before any test runs."""
+    at_start = session.config.stash[STATE_AT_START]
+    at_start.pop("warnings filters")  # pytest's own, set per phase; tests are checked one by one below
+    changes = changed_state(at_start, {k: v for k, v in process_state().items() if k in at_start})
+    if changes:
+        raise pytest.UsageError(f"importing the test modules changed process state: {'; '.join(changes)} "
+                                "(use a fixture that restores it, e.g. one_thread)")
 
 
 def process_state() -> dict:

@@ -10,10 +10,12 @@ STATE_AT_START = pytest.StashKey[dict]()
 
 
 def pytest_sessionstart(session):
-    """Libraries that set environment variables when first imported (scikit-learn: KMP_*, OpenCV:
-    LD_LIBRARY_PATH) are imported before the first test, so that the guard below sees what tests change."""
+    """Libraries that set environment variables or warnings filters when first imported (scikit-learn: KMP_*,
+    OpenCV: LD_LIBRARY_PATH, torch's compiler: TORCHINDUCTOR_CACHE_DIR and a SymPy filter) are imported before
+    the first test, so that the guard below sees what tests change."""
     import cv2  # noqa: F401
     import sklearn  # noqa: F401
+    import torch._dynamo  # noqa: F401
 
     session.config.stash[STATE_AT_START] = process_state()
 

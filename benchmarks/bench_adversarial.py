@@ -23,6 +23,8 @@ import time
 
 import torch
 
+from adfa.threads import torch_threads
+
 
 def _night_step(h, w, batch):
     from adfa.nets.resnet import ResNetEncoder
@@ -76,7 +78,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--batch-size", type=int, default=8, help="of train-night and the peer")
     args = parser.parse_args([] if argv is None else argv)
-    torch.set_num_threads(args.threads)
+    with torch_threads(args.threads):   # restored after: main() also runs in-process (tests, the runner)
+        _report(args, argv)
+
+
+def _report(args, argv: list[str] | None) -> None:
     torch.manual_seed(0)
     h, w, b = 64, 128, args.batch_size
     variants = {  # name -> (samples per step, step)

@@ -38,6 +38,7 @@ import torch
 import torch.nn.functional as F
 
 from adfa.cli_tools import add_size_flag
+from adfa.threads import torch_threads
 from benchmarks.peak import describe, peaks, share_text
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
 from vpr_night.methods import DEFAULT_METHODS, method_conf
@@ -98,9 +99,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--quick", action="store_true", help="smoke run: fewer batches and methods")
     args = parser.parse_args([] if argv is None else argv)  # the benchmarks runner calls main() with defaults
+    with torch_threads(args.threads):   # restored after: main() also runs in-process (tests, the runner)
+        _report(args, argv)
+
+
+def _report(args, argv: list[str] | None) -> None:
     batches = args.batches or (2 if args.quick else 10)
     methods = (args.methods or ("ours-c5,nv" if args.quick else ",".join(DEFAULT_METHODS))).split(",")
-    torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     size = tuple(args.size)
     images = torch.rand(args.batch_size, 3, *size, generator=torch.Generator().manual_seed(0))

@@ -47,28 +47,28 @@ def peak_rss() -> int:
 
 
 def measure(store_path: str, n: int, kind: str, out: str, queries: np.ndarray, threads: int) -> dict:
-    """Build `kind` over the first `n` rows of the store, then time each query alone (run in a fresh process)."""
+    """Build `kind` over the first `n` rows of the store, then time each query alone with `threads` threads (run in
+    a fresh process; the build itself is single-threaded, `vpr_night.faiss_index`)."""
     import warnings
 
-    import faiss
-
+    from adfa.threads import faiss_threads
     from vpr_night.faiss_index import IndexParams, read_index, search
     from vpr_night.shards import build_sharded
 
-    faiss.omp_set_num_threads(threads)
-    warnings.simplefilter("ignore")      # settings lowered for small databases show in the factory column
-    idle_rss = peak_rss()
-    store = np.load(store_path, mmap_mode="r")[:n]
-    start = time.perf_counter()
-    _, info = build_sharded(Path(out), store, IndexParams(kind=kind), f"{store_path}:{n}", log=lambda m: None)
-    build_s = time.perf_counter() - start
-    index = read_index(out, info["ivf"])
-    search(index, queries[:1], 1, info["rerank"], store)            # warm-up
-    times, top1 = [], []
-    for query in queries:
+    with faiss_threads(threads), warnings.catch_warnings():
+        warnings.simplefilter("ignore")      # settings lowered for small databases show in the factory column
+        idle_rss = peak_rss()
+        store = np.load(store_path, mmap_mode="r")[:n]
         start = time.perf_counter()
-        top1.append(search(index, query[None], 1, info["rerank"], store)[1][0, 0])
-        times.append(time.perf_counter() - start)
+        _, info = build_sharded(Path(out), store, IndexParams(kind=kind), f"{store_path}:{n}", log=lambda m: None)
+        build_s = time.perf_counter() - start
+        index = read_index(out, info["ivf"])
+        search(index, queries[:1], 1, info["rerank"], store)            # warm-up
+        times, top1 = [], []
+        for query in queries:
+            start = time.perf_counter()
+            top1.append(search(index, query[None], 1, info["rerank"], store)[1][0, 0])
+            times.append(time.perf_counter() - start)
     Path(out).unlink()
     return {"info": info, "build_s": build_s, "ms": 1e3 * np.array(times), "top1": np.array(top1),
             "idle_rss": idle_rss, "peak_rss": peak_rss()}

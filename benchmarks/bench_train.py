@@ -39,6 +39,7 @@ from adfa.losses import SSIM_C1, SSIM_C2, smoothness_loss
 from adfa.nets.day_depth import DayDepthModel
 from adfa.nets.depth_decoder import disp_to_depth
 from adfa.precision import autocast
+from adfa.threads import torch_threads
 from adfa.train_day.step import make_optimizer, train_step
 from adfa.view_synthesis import backproject, project, transformation_from_parameters
 from benchmarks.peak import describe, peaks, share_text
@@ -131,7 +132,11 @@ def main(argv: list[str] | None = None) -> None:
     add_size_flag(parser, "image size", default=(64, 128))
     parser.add_argument("--variants", default="ours,ours-bf16,known,known-bf16,peer")
     args = parser.parse_args([] if argv is None else argv)  # the benchmarks runner calls main() with defaults
-    torch.set_num_threads(args.threads)
+    with torch_threads(args.threads):   # restored after: main() also runs in-process (tests, the runner)
+        _report(args, argv)
+
+
+def _report(args, argv: list[str] | None) -> None:
     torch.manual_seed(0)
     h, w = args.size
     base = TrainDayConfig(height=h, width=w, batch_size=args.batch_size)

@@ -1,12 +1,16 @@
 """benchmarks.bench_extract: a quick run prints one sane row per requested method."""
 
+import torch
+
 from benchmarks.bench_extract import main
 
 METHODS = ("ours-c5", "nv-c5", "obj-c5")
 
 
 def test_quick_run_prints_a_row_per_method_with_rates_under_peak(capsys):
+    threads = torch.get_num_threads()
     main(["--quick", "--size", "32", "64", "--batch-size", "2", "--threads", "1", "--methods", ",".join(METHODS)])
+    assert torch.get_num_threads() == threads     # --threads holds inside the run only
     out = capsys.readouterr().out
     header = next(line for line in out.splitlines() if line.startswith("| method |"))
     columns = [c.strip() for c in header.strip("|").split("|")]

@@ -1,5 +1,6 @@
 """benchmarks.bench_index on a tiny generated town: one row per size and kind, real and perturbed rows counted."""
 
+import faiss
 import numpy as np
 import pandas as pd
 
@@ -30,9 +31,11 @@ def _town(root, rng):
 def test_rows_per_size_and_kind_with_real_and_perturbed_counts(tmp_path, capsys):
     _town(tmp_path, np.random.default_rng(0))
     plot = tmp_path / "plot.png"
+    threads = faiss.omp_get_max_threads()
     main(["--sizes", "600", "300", "--kinds", "exact", "compact", "IVF{nlist},PQ8", "--workdir",
           str(tmp_path / "town"), "--method", "obj-c5", "--distractors", str(tmp_path / "other"), "--threads", "1",
           "--exact-max", "300", "--scratch", str(tmp_path / "scratch"), "--plot", str(plot)])
+    assert faiss.omp_get_max_threads() == threads     # --threads holds in the measuring processes only
     out = capsys.readouterr().out
     assert "- 300: 200 real refs + 100 real distractors + 0 perturbed copies of the distractors" in out
     assert "- 600: 200 real refs + 150 real distractors + 250 perturbed copies of the distractors" in out

@@ -1,6 +1,7 @@
 """faiss indices: presets and factory strings, the PCA stage, re-ranking, search parameters, exact search and the
 resumable sharded build, on tiny generated descriptors."""
 
+import json
 import os
 import signal
 import subprocess
@@ -14,6 +15,7 @@ import pytest
 
 import vpr_night.shards as shards
 from adfa.cli_tools import UserError
+from adfa.threads import faiss_threads, torch_threads
 from vpr_night.exact import exact_search
 from vpr_night.faiss_index import (
     IndexParams,
@@ -134,6 +136,7 @@ def test_settings_are_clamped_to_small_databases_and_bad_strings_refused():
 KILLED_BUILD = """
 import os, signal, sys, warnings
 from pathlib import Path
+import faiss
 import numpy as np
 import vpr_night.shards as shards
 from vpr_night.faiss_index import IndexParams
@@ -148,20 +151,40 @@ def killed_after_two(index, descriptors, start, stop):
     add_rows(index, descriptors, start, stop)
 
 shards.add_rows = killed_after_two
+faiss.omp_set_num_threads(int(sys.argv[4]))      # a process of its own: nothing to restore
 base = np.load(sys.argv[1])
 shards.build_sharded(Path(sys.argv[2]), base, IndexParams(kind=sys.argv[3]), "key", shard_rows=300)
 """
 
 
-@pytest.mark.parametrize("kind", ["PCA16,OPQ4,IVF{nlist}_HNSW8,PQ4", "PCA16,PQ4"])
-def test_a_killed_sharded_build_resumes_and_equals_an_uninterrupted_one(kind, tmp_path, monkeypatch):
+THREAD_KINDS = ["PCA16,OPQ4,IVF{nlist}_HNSW8,PQ4", "PCA16,PQ4", "OPQ4,PQ4", "PCAW16,IVF8,Flat"]
+
+
+@pytest.mark.parametrize("kind", THREAD_KINDS)
+def test_builds_are_byte_identical_at_any_thread_count(kind):
+    base, _ = _clustered(n=1000, d=32)
+    built = []
+    for threads in (1, 2, 3):
+        with faiss_threads(threads), torch_threads(threads):
+            index, info = _quiet_build(base, kind)
+            assert faiss.omp_get_max_threads() == threads    # the build left the caller's setting as it was
+        built.append(faiss.serialize_index(index).tobytes())
+    assert built[0] == built[1] == built[2]
+    assert info["build_env"] == {"faiss": faiss.__version__, "numpy": np.__version__, "threads": 1}
+
+
+@pytest.mark.parametrize("kind, killed_threads, threads", [
+    ("PCA16,OPQ4,IVF{nlist}_HNSW8,PQ4", 1, 2), ("PCA16,PQ4", 2, 1), ("OPQ4,PQ4", 1, 2)])
+def test_a_killed_sharded_build_resumes_and_equals_an_uninterrupted_one(kind, killed_threads, threads, tmp_path,
+                                                                       monkeypatch):
     base, queries = _clustered(n=1000, d=32)
     np.save(tmp_path / "base.npy", base)
     params = IndexParams(kind=kind)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[1]),
                                                         os.environ.get("PYTHONPATH", "")])}
     killed = subprocess.run([sys.executable, "-c", KILLED_BUILD, str(tmp_path / "base.npy"),
-                             str(tmp_path / "resumed.faiss"), kind], env=env, capture_output=True)
+                             str(tmp_path / "resumed.faiss"), kind, str(killed_threads)], env=env,
+                            capture_output=True)
     assert killed.returncode == -signal.SIGKILL, killed.stderr.decode()
     assert not (tmp_path / "resumed.faiss").exists() and (tmp_path / "resumed.faiss.build").is_dir()
     added, add_rows = [], shards.add_rows
@@ -171,7 +194,7 @@ def test_a_killed_sharded_build_resumes_and_equals_an_uninterrupted_one(kind, tm
         add_rows(index, descriptors, start, stop)
 
     logs = []
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), faiss_threads(threads):
         warnings.simplefilter("ignore")
         shards.build_sharded(tmp_path / "whole.faiss", base, params, "key", shard_rows=300)
         monkeypatch.setattr(shards, "add_rows", counted)
@@ -198,3 +221,20 @@ def test_a_build_of_other_settings_starts_over(tmp_path, monkeypatch):
     assert logs == [] and info["pca_dim"] == 4
     with pytest.raises(UserError, match="--shard-size must be at least 1"):
         shards.build_sharded(tmp_path / "j.faiss", base, IndexParams(), "key", shard_rows=0)
+
+
+def test_a_build_interrupted_under_other_library_versions_starts_over_and_says_so(tmp_path, monkeypatch):
+    base, _ = _clustered(n=100, d=16)
+    monkeypatch.setattr(shards, "save_index", lambda index, path: (_ for _ in ()).throw(KeyboardInterrupt)
+                        if "shard-00001" in str(path) else save_index(index, path))
+    with pytest.raises(KeyboardInterrupt):
+        shards.build_sharded(tmp_path / "i.faiss", base, IndexParams(kind="PCA8,Flat"), "key", shard_rows=40)
+    state_path = tmp_path / "i.faiss.build" / "state.json"
+    state = json.loads(state_path.read_text())
+    state_path.write_text(json.dumps({**state, "build_env": {**state["build_env"], "faiss": "0.0"}}))
+    logs = []
+    monkeypatch.setattr(shards, "save_index", save_index)
+    _, info = shards.build_sharded(tmp_path / "i.faiss", base, IndexParams(kind="PCA8,Flat"), "key",
+                                   shard_rows=40, log=logs.append)
+    assert len(logs) == 1 and "starting the index build over" in logs[0] and "faiss 0.0" in logs[0]
+    assert f"faiss {faiss.__version__}" in logs[0] and info["build_env"]["faiss"] == faiss.__version__

@@ -3,6 +3,11 @@ per-query nprobe / efSearch and optional exact re-ranking (`vpr_night.index_spec
 
 Distances are squared L2 inside faiss; `search` returns Euclidean distances (their square roots). Saved indices
 are memory-mapped when read: IVF lists with faiss's IO_FLAG_MMAP, flat codes with IO_FLAG_MMAP_IFC.
+
+Training and adding run single-threaded (`adfa.threads.single_threaded`): faiss's k-means, OPQ, HNSW construction
+and the BLAS products of its transforms give other bits at other thread counts, so an index built (or resumed) in
+any process is byte-identical for the same descriptors, settings and library versions (`build_env`, recorded in
+index.json). Searching uses the caller's threads.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import numpy as np
 
 from adfa.cli_tools import UserError
 from adfa.fileio import atomic_path, write_failed
+from adfa.threads import single_threaded
 from vpr_night.index_spec import IndexParams, Resolved, resolve
 
 ADD_BATCH_BYTES = 256 << 20
@@ -89,6 +95,7 @@ def _sample(descriptors, count: int, pca=None) -> np.ndarray:
     return np.concatenate([pca.apply(_rows(descriptors, picks[i:i + step])) for i in range(0, count, step)])
 
 
+@single_threaded()
 def train_index(descriptors, params: IndexParams):
     """(empty trained index, Resolved) for `descriptors` (N x d, float32/16, memory-mapped is fine)."""
     import faiss
@@ -123,6 +130,7 @@ def train_index(descriptors, params: IndexParams):
     return index, res
 
 
+@single_threaded()
 def add_rows(index, descriptors, start: int, stop: int) -> None:
     """Encode references `start`..`stop` into `index` in batches of bounded size, with their row numbers as ids."""
     import faiss
@@ -148,9 +156,18 @@ def memory_bytes(index, n: int) -> dict[str, int]:
     return {"per_descriptor": int(per), "fixed": int(fixed), "total": int(per * n + fixed)}
 
 
+def build_env() -> dict:
+    """What the bits of a built index depend on besides its data and settings: the versions of faiss and numpy
+    (`fit_pca`) and the thread count it was trained and filled at."""
+    import faiss
+
+    return {"faiss": faiss.__version__, "numpy": np.__version__, "threads": 1}
+
+
 def index_info(res: Resolved, index, n: int) -> dict:
     """The JSON-able description of an index of `n` references."""
-    return {"kind": res.kind, "factory": res.factory_full, "ivf": res.ivf, "dim": res.dim, "pca_dim": res.pca_dim,
+    return {"build_env": build_env(), "kind": res.kind, "factory": res.factory_full, "ivf": res.ivf, "dim": res.dim,
+            "pca_dim": res.pca_dim,
             "n_train_pca": res.n_train_pca, "n_train": res.n_train, "rerank": res.rerank, "ntotal": n,
             "memory_bytes": memory_bytes(index, n)}
 

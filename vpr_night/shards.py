@@ -3,7 +3,9 @@
 Beside the output `<name>.faiss`, the folder `<name>.faiss.build/` holds `state.json` (what is being built),
 `trained.faiss` + `resolved.json` (the trained, empty index) and one `shard-NNNNN.faiss` per finished shard of
 `shard_rows` references, each written atomically. Run again with the same descriptors and settings, a killed
-build reuses the training and the finished shards. The merge moves the shards one at a time into the trained
+build reuses the training and the finished shards, whatever the thread count of either process (training
+and adding are single-threaded, `vpr_night.faiss_index`); one interrupted under other faiss or numpy versions
+starts over, saying so. The merge moves the shards one at a time into the trained
 index (faiss `merge_from`: RAM holds the codes of the whole index and one shard, never the float descriptors) and
 writes the result atomically; the build folder is then removed. Queries memory-map the file (`read_index`).
 """
@@ -18,7 +20,7 @@ from pathlib import Path
 
 from adfa.cli_tools import UserError
 from adfa.fileio import read_json, write_json
-from vpr_night.faiss_index import add_rows, index_info, save_index, train_index
+from vpr_night.faiss_index import add_rows, build_env, index_info, save_index, train_index
 from vpr_night.index_spec import IndexParams, Resolved
 
 SHARD_BYTES = 1 << 30
@@ -34,13 +36,21 @@ def _resume(work: Path, state: dict, log: Callable[[str], None]):
     import faiss
 
     trained, resolved = work / "trained.faiss", work / "resolved.json"
-    if (work / "state.json").is_file() and read_json(work / "state.json") == state and resolved.is_file() \
-            and trained.is_file():
+    old = read_json(work / "state.json") if (work / "state.json").is_file() else None
+    if old is not None and old != state and {**old, "build_env": state["build_env"]} == state:
+        log(f"{work}: starting the index build over: the interrupted one ran with "
+            f"{_env_text(old.get('build_env', {}))}, this one runs with {_env_text(state['build_env'])} "
+            "(their indices would differ)")
+    elif old == state and resolved.is_file() and trained.is_file():
         done = len(list(work.glob("shard-*.faiss")))
         log(f"{work}: resuming the index build after {done} finished shard(s)")
         return faiss.read_index(str(trained)), Resolved(**read_json(resolved))
     shutil.rmtree(work, ignore_errors=True)
     return None
+
+
+def _env_text(env: dict) -> str:
+    return ", ".join(f"{name} {value}" for name, value in env.items()) or "unrecorded versions"
 
 
 def build_sharded(out: Path, descriptors, params: IndexParams, key: str, shard_rows: int | None = None,
@@ -56,7 +66,8 @@ def build_sharded(out: Path, descriptors, params: IndexParams, key: str, shard_r
     if shard_rows < 1:
         raise UserError(f"--shard-size must be at least 1, got {shard_rows}")
     work = out.with_name(out.name + ".build")
-    state = {"key": key, "params": dataclasses.asdict(params), "count": n, "dim": dim, "shard_rows": shard_rows}
+    state = {"key": key, "params": dataclasses.asdict(params), "count": n, "dim": dim, "shard_rows": shard_rows,
+             "build_env": build_env()}
     resumed = _resume(work, state, log)
     if resumed is None:
         index, res = train_index(descriptors, params)

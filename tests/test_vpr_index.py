@@ -123,14 +123,14 @@ def test_settings_are_clamped_to_small_databases_and_bad_strings_refused():
     assert resolve(IndexParams(kind="IVF{nlist},PQ8"), 10**6, 64).n_train == 160_000   # max_train: 4000 lists
     with pytest.warns(UserWarning, match="IVF lists: 2564 instead of 4000"):
         resolve(IndexParams(kind="IVF{nlist},PQ8", max_train=100_000), 10**6, 64)
-    with pytest.raises(UserError, match="faiss cannot build 'Bogus12' .*could not parse"):
-        train_index(np.zeros((10, 8), np.float32), IndexParams(kind="Bogus12"))
+    with pytest.raises(UserError, match="'Bogus12': not a preset .*nor a faiss factory string of the components"):
+        IndexParams(kind="Bogus12")
     with pytest.raises(UserError, match="only flat-code and IVF indices can be built in shards"):
-        train_index(np.zeros((10, 8), np.float32), IndexParams(kind="HNSW8"))
-    with pytest.raises(UserError, match="nothing after the PCA stage"), pytest.warns(UserWarning):
-        resolve(IndexParams(kind="PCA12"), 10, 64)
+        IndexParams(kind="HNSW8")
+    with pytest.raises(UserError, match="nothing after the PCA stage"):
+        IndexParams(kind="PCA12")
     with pytest.raises(UserError, match="not a preset .* nor a faiss factory string"):
-        resolve(IndexParams(kind="IVF8,,Flat"), 10, 64)
+        IndexParams(kind="IVF8,,Flat")
 
 
 KILLED_BUILD = """

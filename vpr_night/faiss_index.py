@@ -108,17 +108,14 @@ def train_index(descriptors, params: IndexParams):
         if res.pca_dim else None
     try:
         index = faiss.index_factory(res.pca_dim or dim, res.factory)
+        if not index.is_trained:
+            kept = _quiet_training(index, res)
+            index.train(_sample(descriptors, res.n_train, pca))
+            for opq, _pq in kept:
+                opq.pq = None
     except RuntimeError as err:
         reason = re.split(r"\.cpp:\d+: ", str(err).splitlines()[0])[-1]
         raise UserError(f"--index {params.kind!r}: faiss cannot build {res.factory!r} ({reason})") from None
-    if not (faiss.try_extract_index_ivf(index) or isinstance(_inner(index), faiss.IndexFlatCodes)):
-        raise UserError(f"--index {params.kind!r}: only flat-code and IVF indices can be built in shards "
-                        f"({type(_inner(index)).__name__} cannot); for a graph, use IVF<n>_HNSW<m>")
-    if not index.is_trained:
-        kept = _quiet_training(index, res)
-        index.train(_sample(descriptors, res.n_train, pca))
-        for opq, _pq in kept:
-            opq.pq = None
     if pca is not None:
         chain = faiss.downcast_index(index)   # a view: `index` keeps owning the object
         if isinstance(chain, faiss.IndexPreTransform):

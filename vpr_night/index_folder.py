@@ -42,9 +42,12 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
     settings = dataclasses.asdict(params)
     if info_path.exists() and index_path.exists():
         old = cache_record(info_path)
-        if old.get("descriptors_key") == meta["key"] and old.get("params") == settings:
+        if old.get("descriptors_key") != meta["key"]:
+            info_path.unlink()   # it indexes references this folder no longer holds
+        elif old.get("params") == settings and old.get("index_sha256") in (None, file_sha256(index_path)):
             return old
-    info_path.unlink(missing_ok=True)
+    # an index of these references stays usable until the new one replaces index.faiss (a build killed or
+    # refused before leaves it); a kill between that and index.json leaves a file index.json's sha256 disowns
     _, details = build_sharded(index_path, descriptors, params, meta["key"], shard_rows, progress=True)
     info = {**details, "format": FORMAT, "index_sha256": file_sha256(index_path),
             "params": settings, "descriptors_key": meta["key"], "method": meta["method"],

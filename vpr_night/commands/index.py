@@ -29,12 +29,15 @@ def configure(parser) -> None:
 
 def run(args) -> None:
     from adfa.locks import locked
+    from vpr_night.index_spec import IndexParams
 
+    params = IndexParams(kind=args.index, max_train=args.max_train, nprobe=args.nprobe,   # refused before the
+                         ef_search=args.ef_search)                                         # workdir is touched
     with locked(args.workdir, wait=args.wait):
-        _run(args)
+        _run(args, params)
 
 
-def _run(args) -> None:
+def _run(args, params) -> None:
     from vpr_night import api
     from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
     from vpr_night.describe import save_descriptors
@@ -42,8 +45,6 @@ def _run(args) -> None:
     config = vpr_config(args)
     frames = frames_for(args, "database", config)
     ctx = context(args, config)
-    params = api.IndexParams(kind=args.index, max_train=args.max_train, nprobe=args.nprobe,
-                             ef_search=args.ef_search)
     sampled = "" if args.dataset == "vpr-folder" else f" (every ~{config.spacing_m:g} m)"
     print(f"references: {len(frames)} frames of {frames.source}{sampled}")
     for method in args.method:

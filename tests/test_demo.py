@@ -176,3 +176,19 @@ def test_report_shows_recall_intervals_and_the_paired_difference(tmp_path):
             "-0.6 [-7.5, +6.2] vs md2-c5, within the noise of the queries |") in text
     assert "| -11.2 [-17.5, -5.0] vs md2-c5 |" in text
     assert "Random retrieval (a reference drawn uniformly) reaches R@1 14.3 at 25 m" in text
+
+
+def test_a_workdir_records_its_profile_and_refuses_another(tmp_path):
+    from vpr_night.demo import record_profile, workdir_profile
+
+    assert workdir_profile(tmp_path) is None
+    record_profile(tmp_path, "tiny")
+    assert workdir_profile(tmp_path) == ("tiny", tmp_path / "demo.json")
+    record_profile(tmp_path, "tiny")                                  # the same profile goes on
+    with pytest.raises(UserError, match="made by the 'tiny' profile .*demo.json.*not 'reference'"):
+        record_profile(tmp_path, "reference")
+    old = tmp_path / "old"
+    (old / "stages").mkdir(parents=True)
+    (old / "stages" / "town.done").write_text("adfa make-town --profile demo --preview\n")
+    with pytest.raises(UserError, match="made by the 'demo' profile .*town.done"):
+        record_profile(old, "tiny")

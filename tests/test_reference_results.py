@@ -44,6 +44,7 @@ def workdir(tmp_path):
                "nv": _method(0.2, 0.15, 0.25, (-0.1, -0.15, -0.05))}
     (vpr / "recall_curve.json").write_text(json.dumps({"positive_radius_m": 25.0, "methods": methods}))
     (tmp_path / "timings.json").write_text(json.dumps({"town": 600.0, "md2-day": 3000.0}))
+    (tmp_path / "demo.json").write_text(json.dumps({"profile": "reference"}))   # as `vpr-night demo` records it
     return tmp_path
 
 
@@ -143,3 +144,23 @@ def test_rows_are_read_by_id_whatever_their_display_name(workdir, tmp_path):
     run("--workdir", workdir, "--out", tmp_path / "docs")
     night = json.loads((tmp_path / "docs" / "reference.json").read_text())["depth"]["night-test"]
     assert (night["ADFA"]["40"]["abs_rel"], night["Monodepth2 (Day)"]["40"]["abs_rel"]) == (0.17, 0.30)
+
+
+@pytest.mark.parametrize("record", ["demo.json", "marker", None])
+def test_a_workdir_of_another_or_no_recorded_profile_is_refused_and_nothing_written(workdir, tmp_path, record):
+    from vpr_night.reference_results import README_END, README_START
+
+    (workdir / "demo.json").unlink()
+    if record == "demo.json":
+        (workdir / "demo.json").write_text(json.dumps({"profile": "tiny"}))
+    elif record == "marker":   # a workdir of before demo.json: its town stage's command line
+        (workdir / "stages").mkdir()
+        (workdir / "stages" / "town.done").write_text("adfa make-town --profile demo --preview\n")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n{README_START}\nthe reference numbers\n{README_END}\n")
+    docs = tmp_path / "docs"
+    with pytest.raises(UserError, match="records no demo profile" if record is None else
+                       f"made by the '{'tiny' if record == 'demo.json' else 'demo'}' profile .*not 'reference'"):
+        run("--workdir", workdir, "--out", docs, "--readme", readme, "--weights-out", tmp_path / "weights")
+    assert readme.read_text() == f"# title\n{README_START}\nthe reference numbers\n{README_END}\n"
+    assert not docs.exists() and not (tmp_path / "weights").exists()

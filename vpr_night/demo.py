@@ -195,6 +195,32 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     return stages
 
 
+def workdir_profile(workdir: Path) -> tuple[str, Path] | None:
+    """(the profile a demo workdir was made with, the file saying so): its demo.json, else (a workdir of before
+    demo.json) the `--profile` of its town stage's marker; None when neither tells."""
+    record, marker = workdir / "demo.json", workdir / "stages" / "town.done"
+    if record.is_file():
+        found = read_json(record)
+        if not isinstance(found, dict) or not isinstance(found.get("profile"), str):
+            raise UserError(f"{record}: not a demo record (a JSON object with the demo's profile)")
+        return found["profile"], record
+    words = marker.read_text().split() if marker.is_file() else []
+    if "--profile" in words[:-1]:
+        return words[words.index("--profile") + 1], marker
+    return None
+
+
+def record_profile(workdir: Path, profile: str) -> None:
+    """Write `profile` into the workdir's demo.json; a workdir of another profile is refused (its finished
+    stages would be taken for this profile's)."""
+    found = workdir_profile(workdir)
+    if found is not None and found[0] != profile:
+        raise UserError(f"--workdir {workdir}: made by the {found[0]!r} profile ({found[1]}), not {profile!r}; "
+                        "use another --workdir (the finished stages would be mixed)")
+    if found is None or found[1].name != "demo.json":
+        write_json(workdir / "demo.json", {"profile": profile})
+
+
 def _run_cli(stage: Stage) -> None:
     if stage.cli == "adfa":
         from adfa.cli import main

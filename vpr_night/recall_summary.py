@@ -4,6 +4,7 @@ files of `vpr-night recall-curve` (the paper's Fig. 5)."""
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 from pathlib import Path
 
@@ -15,7 +16,8 @@ from vpr_night.significance import BOOTSTRAP_SAMPLES, bootstrap_interval, chance
 
 DEFAULT_MAX_RADIUS_M = 100.0
 DEFAULT_BASELINE = "md2-c5"   # the unadapted encoder, compared against when it is among the methods
-SIDECAR_FIELDS = {"index_dir": str, "reference_traverse": str, "weights": str, "label": str, "database_size": int}
+SIDECAR_FIELDS = {"index_dir": str, "reference_traverse": str, "query_traverse": str, "weights": str, "label": str,
+                  "database_size": int}
 
 
 def read_sidecar(matches: Path) -> dict:
@@ -50,16 +52,27 @@ def matches_sources(workdir: Path, methods: list[str], files: list[Path]) -> dic
     return sources
 
 
-def _reference_positions(side: dict):
-    """(positions, traverse name) of the references a method was queried against, from its index's
-    frames.csv, or None when the matches file does not say where its index is."""
+def _reference_frames(side: dict):
+    """The frames table of the references a method was queried against (its index's frames.csv), or None when
+    the matches file does not say where its index is."""
     from vpr_night.describe import read_frames_csv
 
     frames = Path(side.get("index_dir", "")) / "frames.csv"
     if "index_dir" not in side or not frames.is_file():
         return None
-    table = read_frames_csv(frames)
-    return table[["northing", "easting"]].to_numpy(), Path(side.get("reference_traverse", "references")).name
+    return read_frames_csv(frames)
+
+
+def _identity(table, traverse: str | None, count: int | None) -> tuple:
+    """What tells two methods' references apart, each part None where unknown: the digest of their frames'
+    timestamps and positions (`table`), and the traverse's name and reference count the record gives."""
+    digest = None if table is None else \
+        hashlib.sha256(np.ascontiguousarray(table.to_numpy(dtype=np.float64)).tobytes()).hexdigest()
+    return digest, None if traverse is None or count is None else (Path(traverse).name, count)
+
+
+def _differ(a: tuple, b: tuple) -> bool:
+    return any(x is not None and y is not None and x != y for x, y in zip(a, b, strict=True))
 
 
 class MethodRecall:
@@ -93,11 +106,17 @@ class MethodRecall:
                         "recall_at_radius": {f"{r:g}": float(v) for r, v in zip(self.radii, self.recall,
                                                                                   strict=True)}}
         self.chance = None
-        references = _reference_positions(side)
+        queries = table.drop_duplicates("query_timestamp")[["query_northing", "query_easting"]]
+        references = _reference_frames(side)
+        self.traverses = {what: Path(side.get(f"{what}_traverse", f"{what} traverse not recorded")).name
+                          for what in ("reference", "query")}
+        self.summary.update({f"{what}_traverse": name for what, name in self.traverses.items()})
+        self.reference = _identity(None if references is None else references[["timestamp", "northing", "easting"]],
+                                   side.get("reference_traverse"), side.get("database_size"))
         if references is not None:
-            positions = table.drop_duplicates("query_timestamp")[["query_northing", "query_easting"]].to_numpy()
-            chance = chance_recall(positions, references[0], [*self.radii, POSITIVE_RADIUS_M])
-            self.chance = (self.radii, chance[:-1], references[1])
+            chance = chance_recall(queries.to_numpy(),
+                                   references[["northing", "easting"]].to_numpy(), [*self.radii, POSITIVE_RADIUS_M])
+            self.chance = (self.radii, chance[:-1], self.traverses["reference"])
             self.summary["chance_recall_at_25m"] = float(chance[-1])
         shown = ", ".join(f"R@{n} {percent(at_n[str(n)], intervals[str(n)])}" for n in RECALL_VALUES)
         self.line = f"{name}: {len(errors)} queries; at 25 m {shown}; weights: {self.weights}"
@@ -110,14 +129,32 @@ class MethodRecall:
         return cls(name, read_matches(path), read_sidecar(path), path, max_radius, bootstrap)
 
 
+def check_same_frames(methods: list[MethodRecall]) -> None:
+    """Refuse methods queried against other references (where their records tell), or with other queries,
+    than another: one table, curve figure and chance line compare methods on the same frames only."""
+    for first in methods:
+        odd = [m for m in methods if _differ(m.reference, first.reference)]
+        if odd:
+            groups = "; ".join(f"{m.name}: {m.traverses['reference']}" for m in [first, *odd])
+            raise UserError(f"{odd[0].name} was queried against other references than {first.name} ({groups}): "
+                            "one table, curve and chance line compare methods on the same references only; "
+                            "pass each set of methods in a run of its own (--methods, --matches, --out)")
+    for method in methods[1:]:
+        _check_same_queries(method, methods[0])
+
+
+def _check_same_queries(method: MethodRecall, other: MethodRecall) -> None:
+    if set(method.timestamps) != set(other.timestamps):
+        shared = len(set(method.timestamps) & set(other.timestamps))
+        raise UserError(f"{method.path} and {other.path} hold other queries ({len(method.timestamps)} and "
+                        f"{len(other.timestamps)}, {shared} shared): compare methods on the same queries")
+
+
 def compare(method: MethodRecall, baseline: MethodRecall, samples: int = BOOTSTRAP_SAMPLES) -> dict:
     """recall@1 at 25 m of `method` minus `baseline`'s over the same queries, paired-bootstrapped."""
     from vpr_night.significance import paired_difference
 
-    if set(method.timestamps) != set(baseline.timestamps):
-        shared = len(set(method.timestamps) & set(baseline.timestamps))
-        raise UserError(f"{method.path} and {baseline.path} hold other queries ({len(method.timestamps)} and "
-                        f"{len(baseline.timestamps)}, {shared} shared): compare methods on the same queries")
+    _check_same_queries(method, baseline)
     order = {ts: i for i, ts in enumerate(baseline.timestamps)}
     aligned = np.empty_like(method.hits_at_1)
     aligned[[order[ts] for ts in method.timestamps]] = method.hits_at_1

@@ -92,6 +92,20 @@ def _other_seed(workdir: Path) -> dict[str, float] | None:
     return {row: read_json(path)["results"]["40"]["abs_rel"] for row, path in files.items()}
 
 
+def check_reference_workdir(workdir: Path) -> None:
+    """Refuse a workdir its records do not show as a reference-profile demo's: reference.json, reference.md,
+    the shipped weights and the README's block hold the reference study's numbers only."""
+    from vpr_night.demo import workdir_profile
+
+    found = workdir_profile(Path(workdir))
+    if found is None:
+        raise UserError(f"--workdir {workdir}: records no demo profile (no demo.json nor stages/town.done): "
+                        "reference results come from a `vpr-night demo --profile reference` workdir only")
+    if found[0] != "reference":
+        raise UserError(f"--workdir {workdir}: made by the {found[0]!r} profile ({found[1]}), not 'reference': "
+                        "its numbers are not the reference study's; nothing written")
+
+
 def build_reference_results(workdir: str | Path, seed: int = 0, other_seed: dict[str, Any] | None = None
                             ) -> dict[str, Any]:
     """reference.json's content from a finished reference demo in `workdir`; `other_seed` holds the trained

@@ -105,9 +105,16 @@ def _vpr_section(workdir: Path) -> list[str]:
                   lambda curve: _vpr_results(workdir, curve["methods"]))
 
 
+def _traverses(methods: dict, what: str) -> str:
+    """The `what` ("reference" or "query") traverse(s) the methods' records name, each once."""
+    names = dict.fromkeys(m.get(f"{what}_traverse", f"{what} traverse not recorded") for m in methods.values())
+    return " / ".join(f"`{name}`" for name in names)
+
+
 def _vpr_results(workdir: Path, methods: dict) -> list[str]:
     vpr = workdir / "vpr"
-    lines = ["Day reference `day-ref` against night queries `night-query`; top-1 match within r metres (GPS).",
+    lines = [f"References {_traverses(methods, 'reference')} against queries {_traverses(methods, 'query')} (as "
+             "recall_curve.json records them); top-1 match within r metres (GPS).",
              "Brackets: 95% bootstrap intervals over the queries; the last column is recall@1 minus the "
              "baseline's on the same queries (paired bootstrap).", "",
              "| method | weights | queries | R@1 (25 m) | R@5 | R@10 | R@20 | R@1 - baseline |",

@@ -21,12 +21,13 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from vpr_night.demo import build_stages, run_stages
+    from vpr_night.demo import build_stages, record_profile, run_stages
     from vpr_night.report import write_report
 
     workdir = args.workdir or Path("runs") / args.profile
-    workdir.mkdir(parents=True, exist_ok=True)
     stages = build_stages(args.profile, workdir, full=args.full)
+    workdir.mkdir(parents=True, exist_ok=True)
+    record_profile(workdir, args.profile)
     run_stages(stages, workdir, stop_after=args.stop_after)
     if args.stop_after:
         return

@@ -37,6 +37,7 @@ def run(args) -> None:
     from vpr_night.recall_summary import (
         MethodRecall,
         chance_source,
+        check_same_frames,
         compare,
         comparison_line,
         matches_sources,
@@ -48,7 +49,9 @@ def run(args) -> None:
     with warnings_to_stderr("vpr-night recall-curve"):
         for name, path in matches_sources(args.workdir, args.methods, args.matches).items():
             methods.append(MethodRecall.read(name, path, args.max_radius, args.bootstrap))
-            print(methods[-1].line)
+    check_same_frames(methods)
+    for method in methods:
+        print(method.line)
     baseline = pick_baseline(methods, args.baseline)
     if baseline is not None:  # recall@1 is always there: every query has a first rank
         for method in methods:

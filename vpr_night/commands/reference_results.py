@@ -28,8 +28,14 @@ def run(args) -> None:
     import shutil
 
     from adfa.fileio import read_json, write_json, write_text
-    from vpr_night.reference_results import FIGURES, build_reference_results, reference_markdown
+    from vpr_night.reference_results import (
+        FIGURES,
+        build_reference_results,
+        check_reference_workdir,
+        reference_markdown,
+    )
 
+    check_reference_workdir(args.workdir)       # before anything is read or written
     other = read_json(args.other_seed) if args.other_seed else None
     result = build_reference_results(args.workdir, args.seed, other)
     figures_dir = args.out / "reference-figures"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 from kill_fixtures import output_files
-from vpr_fixtures import write_street
+from vpr_fixtures import write_index_folder, write_street
 
 import vpr_night.index_folder as index_folder
 import vpr_night.shards as shards
@@ -17,7 +17,6 @@ from vpr_night.cli import main
 from vpr_night.faiss_index import build_index
 from vpr_night.index_folder import build_method_index, open_method_index
 from vpr_night.index_spec import IndexParams
-from vpr_night.store import compute_cached
 
 COMMON = ["--profile", "tiny", "--size", "64", "64", "--method", "obj-c5"]
 
@@ -114,16 +113,7 @@ def test_a_refused_index_command_leaves_the_working_index_as_it_was(street, tmp_
 
 @pytest.fixture
 def flat_index(tmp_path):
-    """An index folder of 12 references (flat), as `vpr-night index` leaves it."""
-    descriptors = np.random.default_rng(0).normal(size=(12, 16)).astype(np.float32)
-    meta = {"key": "k", "method": "obj-c5", "label": "Obj-C5", "weights": "w", "dim": 16, "count": 12,
-            "traverse": "day", "parts": {"model": {}, "preprocessing": {}}}
-    folder = tmp_path / "index"
-    compute_cached(folder, {"model": {}}, 12, lambda start: iter([descriptors[start:]]), {}, log=lambda _: None)
-    (folder / "frames.csv").write_text("timestamp,northing,easting\n"
-                                       + "".join(f"{t},{t}.0,0.0\n" for t in range(12)))
-    build_method_index(folder, descriptors, meta, IndexParams())
-    return folder, descriptors, meta
+    return write_index_folder(tmp_path / "index")
 
 
 def test_a_build_that_fails_midway_leaves_the_old_index_usable(flat_index, monkeypatch):

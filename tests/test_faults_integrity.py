@@ -6,6 +6,7 @@ import warnings
 import numpy as np
 import pytest
 import torch
+from vpr_fixtures import write_index_folder
 
 from adfa.cli_tools import UserError
 from adfa.fileio import file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
@@ -14,7 +15,7 @@ from adfa.runs import RunDir
 from adfa.weights import verify_manifest, write_manifest
 from vpr_night.extractors import Context, load_extractor
 from vpr_night.faiss_index import IndexParams, build_index, save_index
-from vpr_night.index_folder import build_method_index, open_method_index
+from vpr_night.index_folder import open_method_index
 from vpr_night.methods import method_conf
 from vpr_night.store import compute_cached, load_descriptors
 
@@ -84,14 +85,7 @@ def test_a_descriptor_cache_of_a_version_without_digests_still_loads(tmp_path):
 
 @pytest.fixture
 def index_folder(tmp_path):
-    descriptors = np.random.default_rng(0).normal(size=(12, 16)).astype(np.float32)
-    meta = {"key": "k", "method": "obj-c5", "label": "Obj-C5", "weights": "w", "dim": 16, "count": 12,
-            "traverse": "day", "parts": {"model": {}, "preprocessing": {}}}
-    folder = tmp_path / "index"
-    compute_cached(folder, {"model": {}}, 12, lambda start: iter([descriptors[start:]]), {}, log=lambda _: None)
-    build_method_index(folder, descriptors, meta, IndexParams())
-    (folder / "frames.csv").write_text("timestamp,northing,easting\n"
-                                       + "".join(f"{t},{t}.0,0.0\n" for t in range(12)))
+    folder, _, _ = write_index_folder(tmp_path / "index")
     assert open_method_index(folder)[0].ntotal == 12
     return folder
 

@@ -208,14 +208,20 @@ def test_a_killed_sharded_build_resumes_and_equals_an_uninterrupted_one(kind, ki
     assert (search(index, queries, 1)[1][:, 0] == np.arange(1000)).mean() > 0.9
 
 
-def test_a_build_of_other_settings_starts_over(tmp_path, monkeypatch):
+def _interrupted_build(tmp_path, monkeypatch):
+    """The references of a PCA8,Flat build into tmp_path/i.faiss interrupted after its first shard."""
     base, _ = _clustered(n=100, d=16)
     monkeypatch.setattr(shards, "save_index", lambda index, path: (_ for _ in ()).throw(KeyboardInterrupt)
                         if "shard-00001" in str(path) else save_index(index, path))
     with pytest.raises(KeyboardInterrupt):
         shards.build_sharded(tmp_path / "i.faiss", base, IndexParams(kind="PCA8,Flat"), "key", shard_rows=40)
-    logs = []
     monkeypatch.setattr(shards, "save_index", save_index)
+    return base
+
+
+def test_a_build_of_other_settings_starts_over(tmp_path, monkeypatch):
+    base = _interrupted_build(tmp_path, monkeypatch)
+    logs = []
     _, info = shards.build_sharded(tmp_path / "i.faiss", base, IndexParams(kind="PCA4,Flat"), "key",
                                    shard_rows=40, log=logs.append)
     assert logs == [] and info["pca_dim"] == 4
@@ -224,16 +230,11 @@ def test_a_build_of_other_settings_starts_over(tmp_path, monkeypatch):
 
 
 def test_a_build_interrupted_under_other_library_versions_starts_over_and_says_so(tmp_path, monkeypatch):
-    base, _ = _clustered(n=100, d=16)
-    monkeypatch.setattr(shards, "save_index", lambda index, path: (_ for _ in ()).throw(KeyboardInterrupt)
-                        if "shard-00001" in str(path) else save_index(index, path))
-    with pytest.raises(KeyboardInterrupt):
-        shards.build_sharded(tmp_path / "i.faiss", base, IndexParams(kind="PCA8,Flat"), "key", shard_rows=40)
+    base = _interrupted_build(tmp_path, monkeypatch)
     state_path = tmp_path / "i.faiss.build" / "state.json"
     state = json.loads(state_path.read_text())
     state_path.write_text(json.dumps({**state, "build_env": {**state["build_env"], "faiss": "0.0"}}))
     logs = []
-    monkeypatch.setattr(shards, "save_index", save_index)
     _, info = shards.build_sharded(tmp_path / "i.faiss", base, IndexParams(kind="PCA8,Flat"), "key",
                                    shard_rows=40, log=logs.append)
     assert len(logs) == 1 and "starting the index build over" in logs[0] and "faiss 0.0" in logs[0]

@@ -63,3 +63,20 @@ def write_street(root, day: int = 20, night: int = 8):
     write_traverse(root / "day", day, spacing_m=2.0)
     write_traverse(root / "night", night, spacing_m=4.0, night=True, offset_m=1.0)
     return root
+
+
+def write_index_folder(folder):
+    """An index folder of 12 random 16-d references (flat, frames.csv included) as `vpr-night index` leaves
+    it: (folder, descriptors, their meta)."""
+    from vpr_night.index_folder import build_method_index
+    from vpr_night.index_spec import IndexParams
+    from vpr_night.store import compute_cached
+
+    descriptors = np.random.default_rng(0).normal(size=(12, 16)).astype(np.float32)
+    meta = {"key": "k", "method": "obj-c5", "label": "Obj-C5", "weights": "w", "dim": 16, "count": 12,
+            "traverse": "day", "parts": {"model": {}, "preprocessing": {}}}
+    compute_cached(folder, {"model": {}}, 12, lambda start: iter([descriptors[start:]]), {}, log=lambda _: None)
+    (folder / "frames.csv").write_text("timestamp,northing,easting\n"
+                                       + "".join(f"{t},{t}.0,0.0\n" for t in range(12)))
+    build_method_index(folder, descriptors, meta, IndexParams())
+    return folder, descriptors, meta

@@ -93,7 +93,7 @@ def street(tmp_path_factory):
     return write_street(tmp_path_factory.mktemp("street"))
 
 
-def test_a_refused_index_command_leaves_the_working_index_as_it_was(street, tmp_path, capsys):
+def test_a_refused_index_or_query_command_leaves_the_outputs_as_they_were(street, tmp_path, capsys):
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -106,6 +106,10 @@ def test_a_refused_index_command_leaves_the_working_index_as_it_was(street, tmp_
             err = capsys.readouterr().err
             assert err.startswith(f"vpr-night index: error: --index {kind!r}") and err.count("\n") == 1, err
             assert output_files(tmp_path) == before
+        # a second method without an index: refused before the first one's queries and matches are written
+        assert main(["query", "--traverse", str(street / "night"), *COMMON, "sem-c5", *work]) == 2
+        assert "sem-c5/index/index.json: file not found" in capsys.readouterr().err
+        assert output_files(tmp_path) == before
         assert main(["query", "--traverse", str(street / "night"), *COMMON, *work]) == 0
     finally:
         torch.set_num_threads(threads)

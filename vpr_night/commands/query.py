@@ -47,9 +47,10 @@ def _run(args) -> None:
     frames = frames_for(args, "queries", config)
     ctx = context(args, config)
     print(f"queries: {len(frames)} frames of {frames.source}")
+    indices = {method: api.open_index(args.index_dir or args.workdir / method / "index", args.nprobe,
+                                      args.ef_search) for method in args.method}   # every one, before any writes
     results = {}
-    for method in args.method:
-        index = api.open_index(args.index_dir or args.workdir / method / "index", args.nprobe, args.ef_search)
+    for method, index in indices.items():
         extractor = api.load_extractor(api.method_conf(method), ctx)
         queries = api.describe(extractor, frames, args.workdir / method / "query", domain="night", context=ctx,
                                settings=config, dtype="float16" if args.float16 else "float32", index=index)

@@ -16,9 +16,9 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from adfa.config import profile_table, require_at_least, require_betas, require_positive
+from adfa.core.config import profile_table, require_at_least, require_betas, require_positive
+from adfa.core.precision import autocast
 from adfa.nets.patchgan import image_discriminator
-from adfa.precision import autocast
 from baselines.cyclegan_generator import ResnetGenerator
 
 
@@ -34,10 +34,10 @@ class CycleGANConfig:
     lambda_cycle: float = 10.0
     lambda_identity: float = 0.5  # times lambda_cycle
     pool_size: int = 50
-    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.precision)
+    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.core.precision)
     log_every: int = 10
     checkpoint_every: int = 100
-    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.runs)
+    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.core.runs)
     num_workers: int = 0
 
     def validate(self) -> CycleGANConfig:

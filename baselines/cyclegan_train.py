@@ -12,9 +12,9 @@ import torch
 from torch import nn
 from torch.utils.data import Dataset
 
-from adfa.cli_tools import UserError
-from adfa.config import config_from_dict
-from adfa.runs import RunDir, seed_everything
+from adfa.core.config import config_from_dict
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir, seed_everything
 from adfa.training.adversarial_loop import run_adversarial
 from adfa.training.curves import plot_curves
 from adfa.training.validation import FrozenDecoderValidation

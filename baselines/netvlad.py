@@ -17,8 +17,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_torch_file
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_torch_file
 from baselines.vgg import CONV5_CHANNELS, vgg16_conv5_layers
 
 NUM_CLUSTERS = 64

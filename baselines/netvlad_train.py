@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from adfa.cli_tools import UserError
-from adfa.config import profile_table, require_at_least, require_positive
+from adfa.core.config import profile_table, require_at_least, require_positive
+from adfa.core.errors import UserError
+from adfa.core.fileio import atomic_path, write_json
+from adfa.core.preprocessing import Preprocessing
+from adfa.core.runs import RunDir, seed_everything
 from adfa.data.frame_sampling import spread_indices
-from adfa.fileio import atomic_path, write_json
-from adfa.preprocessing import Preprocessing
-from adfa.runs import RunDir, seed_everything
 from baselines.netvlad import NetVLADModel, load_patchnetvlad
 from baselines.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
 
@@ -52,7 +52,7 @@ class NetVLADTrainConfig:
     momentum: float = 0.9
     weight_decay: float = 1e-3
     max_pca_frames: int = 10_000      # add_pca.py's nFeatures
-    keep_checkpoints: int = 1         # the newest (epoch) checkpoints kept (adfa.runs)
+    keep_checkpoints: int = 1         # the newest (epoch) checkpoints kept (adfa.core.runs)
 
     def validate(self) -> NetVLADTrainConfig:
         """Self, after checking the settings; UserError naming the first that does not fit."""

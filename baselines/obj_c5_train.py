@@ -21,11 +21,11 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm import tqdm
 
-from adfa.cli_tools import UserError
-from adfa.config import profile_table, require_at_least
+from adfa.core.config import profile_table, require_at_least
+from adfa.core.errors import UserError
 from adfa.data.frame_sampling import spread_indices
+from adfa.inference.predict import images_to_batch
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
-from adfa.predict import images_to_batch
 from adfa.town.classes import SEMANTIC_CLASSES
 from baselines.supervised import SupervisedConfig, SupervisedProfile, Task
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import torch
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_torch_file
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_torch_file
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
 
 _ENCODER_PREFIXES = ("conv1.", "bn1.", "layer1.", "layer2.", "layer3.", "layer4.")

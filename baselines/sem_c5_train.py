@@ -19,10 +19,10 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm import tqdm
 
-from adfa.config import profile_table, require_at_least, require_size
+from adfa.core.config import profile_table, require_at_least, require_size
 from adfa.data.frame_sampling import spread_indices
+from adfa.inference.predict import images_to_batch
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
-from adfa.predict import images_to_batch
 from adfa.town.classes import NO_CLASS, SEMANTIC_CLASSES
 from baselines.supervised import SupervisedConfig, SupervisedProfile, Task
 

@@ -2,7 +2,7 @@
 folder with run.json, log.jsonl, the newest checkpoints kept, held-out validation and the final encoder weights.
 
 Adam on the paper's schedule (adfa.training.schedule: halved at 3/5 and 4/5), bf16 autocast of the network
-where the hardware has it (adfa.precision), the loss in float32. Batch k of a run depends only on (seed, k), so a
+where the hardware has it (adfa.core.precision), the loss in float32. Batch k of a run depends only on (seed, k), so a
 killed run resumed from its checkpoint sees the batches an unbroken one would. The finished run writes
 `encoder.pth`, a plain state_dict in torchvision's key names that `vpr-night --weights obj-c5=...` (or sem-c5)
 loads like a downloaded file.
@@ -19,10 +19,10 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from adfa.config import require_at_least, require_positive
-from adfa.fileio import atomic_path
-from adfa.precision import autocast
-from adfa.runs import RunDir, seed_everything
+from adfa.core.config import require_at_least, require_positive
+from adfa.core.fileio import atomic_path
+from adfa.core.precision import autocast
+from adfa.core.runs import RunDir, seed_everything
 from adfa.training.curves import plot_curves
 from adfa.training.schedule import halving_factor, set_lr
 
@@ -38,7 +38,7 @@ class SupervisedConfig:
     val_every: int = 250
     log_every: int = 10
     checkpoint_every: int = 250
-    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.runs)
+    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.core.runs)
     amp: bool = True
 
     def validate(self) -> SupervisedConfig:

@@ -14,8 +14,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_torch_file
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_torch_file
 
 # torchvision's configuration "D" (VGG16); "M" is a 2x2 max-pool.
 _CFG = (64, 64, "M", 128, 128, "M", 256, 256, 256, "M", 512, 512, 512, "M", 512, 512, 512)

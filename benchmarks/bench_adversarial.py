@@ -23,7 +23,7 @@ import time
 
 import torch
 
-from adfa.threads import torch_threads
+from adfa.core.threads import torch_threads
 
 
 def _night_step(h, w, batch):
@@ -50,8 +50,8 @@ def _cyclegan_step(h, w, profile):
 
 
 def _day_step(h, w, batch):
-    from adfa.day_config import TrainDayConfig
     from adfa.nets.day_depth import DayDepthModel
+    from adfa.train_day.config import TrainDayConfig
     from adfa.train_day.step import day_loss
 
     config = TrainDayConfig(height=h, width=w, batch_size=batch)

@@ -9,7 +9,7 @@ networks are built here at random init and given to the extractors' constructors
 (`Frames.batches`) are not timed.
 
 The toolkit's path runs twice, in fp32 and in bf16 (autocast of the networks where the CPU has native bf16;
-adfa.precision), each against the measured matrix-product peak of its precision. Peer: the same networks run
+adfa.core.precision), each against the measured matrix-product peak of its precision. Peer: the same networks run
 the plain way, as hloc and Patch-NetVLAD extract (eval mode, NCHW fp32 eager under `torch.no_grad()`,
 flatten, L2); the toolkit's fp32 path differs from it only in `torch.inference_mode()` and NetVLAD's WPCA as
 a matrix product (its bf16 path also feeds channels-last images).
@@ -37,8 +37,8 @@ import time
 import torch
 import torch.nn.functional as F
 
-from adfa.cli_tools import add_size_flag
-from adfa.threads import torch_threads
+from adfa.core.cli import add_size_flag
+from adfa.core.threads import torch_threads
 from benchmarks.peak import describe, peaks, share_text
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
 from vpr_night.methods import DEFAULT_METHODS, method_conf

@@ -51,7 +51,7 @@ def measure(store_path: str, n: int, kind: str, out: str, queries: np.ndarray, t
     a fresh process; the build itself is single-threaded, `vpr_night.faiss_index`)."""
     import warnings
 
-    from adfa.threads import faiss_threads
+    from adfa.core.threads import faiss_threads
     from vpr_night.faiss_index import IndexParams, read_index, search
     from vpr_night.shards import build_sharded
 
@@ -116,7 +116,7 @@ def _plot(points: list[tuple[str, int, float, float]], path: Path, title: str) -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from adfa.fileio import save_figure
+    from adfa.core.fileio import save_figure
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     sizes = sorted({n for _, n, _, _ in points})
@@ -194,7 +194,7 @@ def run(args) -> list[str]:
 def main(argv: list[str] | None = None) -> None:
     import faiss
 
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])

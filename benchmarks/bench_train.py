@@ -3,7 +3,7 @@
 All train the same networks (ResNet18 depth encoder, separate ResNet18 pose encoder on frame pairs,
 Monodepth2 depth and pose decoders) on frames 0, -1, 1 with four scales at 64x128, batch 8, on random
 images; the `known` variants train depth alone with the batch's poses (`--poses vo`/`ins`, the reference
-profile's setting). `-bf16` variants run the networks under bf16 autocast (adfa.precision: only where the
+profile's setting). `-bf16` variants run the networks under bf16 autocast (adfa.core.precision: only where the
 CPU multiplies bf16 natively, else they are fp32); the loss and the disparity heads stay fp32. The peer
 follows Monodepth2's `Trainer.process_batch`: pose pairs one at a time, warping and scoring scale by scale
 and source by source, identity errors recomputed per scale, SSIM with five separately padded box filters,
@@ -33,15 +33,15 @@ import time
 import torch
 import torch.nn.functional as F
 
-from adfa.cli_tools import add_size_flag
-from adfa.day_config import TrainDayConfig
-from adfa.losses import SSIM_C1, SSIM_C2, smoothness_loss
+from adfa.core.cli import add_size_flag
+from adfa.core.precision import autocast
+from adfa.core.threads import torch_threads
+from adfa.geometry.view_synthesis import backproject, project, transformation_from_parameters
+from adfa.losses.photometric import SSIM_C1, SSIM_C2, smoothness_loss
 from adfa.nets.day_depth import DayDepthModel
 from adfa.nets.depth_decoder import disp_to_depth
-from adfa.precision import autocast
-from adfa.threads import torch_threads
+from adfa.train_day.config import TrainDayConfig
 from adfa.train_day.step import make_optimizer, train_step
-from adfa.view_synthesis import backproject, project, transformation_from_parameters
 from benchmarks.peak import describe, peaks, share_text
 
 MONODEPTH2_SAMPLES_S = 5.3

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.fileio import atomic_path, write_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import atomic_path, write_json
 from vpr_night.store import hash_key, load_descriptors
 
 BLOCK = 4096

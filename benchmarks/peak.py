@@ -30,14 +30,14 @@ def peak_gflops(repeats: int = 5, dtype: torch.dtype = torch.float32) -> float:
 
 def peaks() -> dict[str, float | None]:
     """{"fp32": GFLOP/s, "bf16": GFLOP/s, or None where the CPU has no native bf16 (emulated: no peak)}."""
-    from adfa.precision import bf16_supported
+    from adfa.core.precision import bf16_supported
 
     return {"fp32": peak_gflops(), "bf16": peak_gflops(dtype=torch.bfloat16) if bf16_supported("cpu") else None}
 
 
 def describe(peak: dict[str, float | None]) -> str:
     """The peaks and the CPU's bf16 flags, for a benchmark's header."""
-    from adfa.precision import cpu_bf16_flags
+    from adfa.core.precision import cpu_bf16_flags
 
     bf16 = (f"bf16 {peak['bf16']:,.0f} GFLOP/s ({', '.join(cpu_bf16_flags())})" if peak["bf16"] else
             "no native bf16 on this CPU: bf16 autocast is off, its rows run fp32")

@@ -89,7 +89,7 @@ def night_train_128(tmp_path_factory):
     """
     from tqdm import tqdm
 
-    from adfa.fileio import write_json
+    from adfa.core.fileio import write_json
     from adfa.town import build_scene
     from adfa.town.profiles import GENERATOR_VERSION, town_config
     from adfa.town.renderer import Renderer

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.data.layout import ENU_NED, INS_RATE_HZ, TraverseWriter
-from adfa.robotcar_se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, build_se3_transform, euler_to_so3, se3_to_xyzrpy
+from adfa.geometry.robotcar_se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, build_se3_transform, euler_to_so3, se3_to_xyzrpy
 
 T0 = 1418757354000000
 UTM = (5734500.0, 619400.0)

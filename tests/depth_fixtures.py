@@ -4,15 +4,15 @@ weights, and a day/night pair of traverses."""
 import numpy as np
 import torch
 
-from adfa.config import config_to_dict
+from adfa.core.config import config_to_dict
+from adfa.core.fileio import save_checkpoint
+from adfa.core.preprocessing import Preprocessing
+from adfa.core.run_kinds import DAY_DEPTH
+from adfa.core.runs import RunDir
 from adfa.data import Traverse
 from adfa.data.layout import TraverseWriter
-from adfa.fileio import save_checkpoint
 from adfa.inference.predictor import load_predictor
 from adfa.nets.day_depth import DayDepthModel
-from adfa.preprocessing import Preprocessing
-from adfa.run_kinds import DAY_DEPTH
-from adfa.runs import RunDir
 
 
 def write_image_traverse(root, images):

@@ -26,10 +26,10 @@ def python_child(code: str) -> subprocess.Popen:
 
 
 def hold_lock(output: Path, folder: bool = True, seconds: float = 60) -> subprocess.Popen:
-    """A second process that holds the lock of `output` (`adfa.locks`) for `seconds`; kill it when done."""
+    """A second process that holds the lock of `output` (`adfa.core.locks`) for `seconds`; kill it when done."""
     proc = python_child(f"""
         import time
-        from adfa.locks import acquire
+        from adfa.core.locks import acquire
         acquire({str(output)!r}, folder={folder})
         print("held", flush=True)
         time.sleep({seconds})

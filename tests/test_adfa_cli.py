@@ -8,11 +8,11 @@ import torch
 from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_day_night
 
-from adfa.cli_tools import UserError
 from adfa.commands import train_night
-from adfa.day_config import PROFILES as DAY_PROFILES
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir
 from adfa.inference.predictor import load_predictor
-from adfa.runs import RunDir
+from adfa.train_day.config import PROFILES as DAY_PROFILES
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

@@ -9,12 +9,12 @@ import pytest
 from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_day_night, write_image_traverse
 
-from adfa.cli_tools import UserError
 from adfa.commands import ablate_stages, compare, train_night
-from adfa.day_config import PROFILES as DAY_PROFILES
+from adfa.core.errors import UserError
 from adfa.evaluation.comparison import ceiling_bounds
+from adfa.evaluation.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
 from adfa.evaluation.tables import open_test_set
-from adfa.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
+from adfa.train_day.config import PROFILES as DAY_PROFILES
 from baselines.commands import train_cyclegan
 
 PNG = b"\x89PNG\r\n\x1a\n"

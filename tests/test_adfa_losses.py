@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from adfa.adversarial import discriminator_accuracy, discriminator_loss, night_encoder_loss
+from adfa.losses.adversarial import discriminator_accuracy, discriminator_loss, night_encoder_loss
 
 
 def _logits(b, h, w, value):

@@ -5,12 +5,12 @@ import dataclasses
 import pytest
 import torch
 
-from adfa.adversarial import night_encoder_loss
-from adfa.cli_tools import UserError
-from adfa.fileio import load_checkpoint
+from adfa.core.errors import UserError
+from adfa.core.fileio import load_checkpoint
+from adfa.core.run_kinds import NIGHT_ENCODER
+from adfa.core.runs import RunDir
+from adfa.losses.adversarial import night_encoder_loss
 from adfa.nets.resnet import ResNetEncoder
-from adfa.run_kinds import NIGHT_ENCODER
-from adfa.runs import RunDir
 from adfa.train_night.config import PROFILES
 from adfa.train_night.loop import CURVE_FILE, train_night
 from adfa.train_night.monitor import CollapseMonitor

@@ -7,7 +7,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from baselines.netvlad import NetVLAD, NetVLADModel, load_patchnetvlad
 from baselines.obj_c5 import resnet50_encoder
 from baselines.refinenet import resnet101_encoder

@@ -7,15 +7,15 @@ import pytest
 
 import adfa.commands
 import vpr_night.commands
-from adfa.adversarial import PATCH_REDUCTIONS
-from adfa.cli_tools import HelpFormatter, build_parser
 from adfa.commands import export_gt, make_town, train_day, train_night
+from adfa.core.cli import HelpFormatter, build_parser
 from adfa.data.ground_truth import GT_SOURCES
 from adfa.data.images import CROPS
 from adfa.data.laser import PIXEL_RULES
 from adfa.data.poses import POSE_TABLES
-from adfa.day_config import POSE_SOURCES, TrainDayConfig
+from adfa.losses.adversarial import PATCH_REDUCTIONS
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
+from adfa.train_day.config import POSE_SOURCES, TrainDayConfig
 from adfa.train_night.config import OBJECTIVES
 from vpr_night.commands import index
 
@@ -88,7 +88,7 @@ def _commands_with(flag: str):
 
 def test_profile_is_spelled_and_refused_one_way_everywhere(tmp_path, capsys):
     from adfa.cli import main as adfa_main
-    from adfa.config import PROFILE_METAVAR
+    from adfa.core.config import PROFILE_METAVAR
     from vpr_night.cli import main as vpr_main
 
     commands = [m for m in _commands_with("--profile") if m.__name__ != "vpr_night.commands.demo"]

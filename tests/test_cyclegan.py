@@ -5,8 +5,8 @@ import dataclasses
 import pytest
 import torch
 
-from adfa.cli_tools import UserError
-from adfa.runs import RunDir
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir
 from baselines.cyclegan import (
     PROFILES,
     CycleGAN,

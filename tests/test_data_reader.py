@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from data_fixtures import UTM, Path2D, frame_colour, write_traverse
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data import Traverse
 from adfa.data.bad_input import skip_summary
 from adfa.data.images import adjust_intrinsics, crop_box, demosaic
 from adfa.data.poses import interpolate_poses, se3_matrices
-from adfa.robotcar_se3 import build_se3_transform
+from adfa.geometry.robotcar_se3 import build_se3_transform
 
 
 def test_rgb_frames_and_timestamps(tmp_path):

@@ -7,7 +7,7 @@ import pytest
 import torch
 from data_fixtures import Path2D, frame_colour, write_traverse
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data import (
     ImageDataset,
     Traverse,

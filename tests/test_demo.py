@@ -2,14 +2,14 @@
 
 import pytest
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from vpr_night.demo import build_stages, run_stages
 
 
 def _parser(cli):
     import adfa.commands
     import vpr_night.commands
-    from adfa.cli_tools import build_parser
+    from adfa.core.cli import build_parser
 
     package = adfa.commands if cli == "adfa" else vpr_night.commands
     return build_parser(cli, "", package)

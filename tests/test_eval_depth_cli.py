@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from depth_fixtures import write_image_traverse
 
-import adfa.predict as p
-from adfa.cli_tools import UserError
+import adfa.inference.predict as p
 from adfa.commands import eval_depth
+from adfa.core.errors import UserError
 
 # The hand-made frame of test_eval_protocols: monodepth2 gives abs_rel 0.53125 and ratio 1.5 at 40 m.
 GT = np.array([[[5e-4, 2, 4, 8, 16, 50, 0]]], dtype=np.float32)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.evaluation.evaluate import cap_key, evaluate_depths
 from adfa.evaluation.protocols import PROTOCOLS, get_protocol
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.evaluation.depth_files import load_gt_depths, load_pred_depths
 from adfa.evaluation.evaluate import evaluate_depths
 from adfa.evaluation.metrics import METRIC_NAMES

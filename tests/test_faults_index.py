@@ -12,7 +12,7 @@ from vpr_fixtures import write_index_folder, write_street
 
 import vpr_night.index_folder as index_folder
 import vpr_night.shards as shards
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from vpr_night.cli import main
 from vpr_night.faiss_index import build_index
 from vpr_night.index_folder import build_method_index, open_method_index

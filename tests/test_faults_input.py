@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from adfa.cli import main as adfa_main
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data import Traverse
 from adfa.data.bad_input import Problems
 from adfa.data.csv_table import read_typed_csv

@@ -14,9 +14,9 @@ from kill_fixtures import output_files, python_child, run_killed, run_out_of_spa
 from vpr_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
-from adfa.day_config import PROFILES as DAY_PROFILES
-from adfa.fileio import TEMP_MARK, load_checkpoint, state_digest
-from adfa.runs import RunDir
+from adfa.core.fileio import TEMP_MARK, load_checkpoint, state_digest
+from adfa.core.runs import RunDir
+from adfa.train_day.config import PROFILES as DAY_PROFILES
 from vpr_night.cli import main as vpr_main
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -99,7 +99,7 @@ def test_train_night_killed_mid_log_line_resumes_with_every_step_logged(tmp_path
     proc = python_child(f"""
         import json, os, signal
         from adfa.cli import main
-        from adfa.runs import RunDir
+        from adfa.core.runs import RunDir
         real = RunDir.log
 
         def dying(self, record):

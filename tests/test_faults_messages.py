@@ -9,9 +9,10 @@ from kill_fixtures import hold_lock
 
 import adfa.commands
 import vpr_night.commands
-from adfa.cli_tools import UserError, build_parser
-from adfa.locks import acquire
-from adfa.runs import RunDir
+from adfa.core.cli import build_parser
+from adfa.core.errors import UserError
+from adfa.core.locks import acquire
+from adfa.core.runs import RunDir
 
 ROOT = Path(__file__).resolve().parents[1]
 SUGGESTION = re.compile(r"\b(?:pass|use)\s+`?(--[a-z][a-z0-9-]*)")
@@ -41,7 +42,7 @@ def test_every_suggested_flag_exists_where_it_is_suggested():
     flags = flags_by_module()
     every = set().union(*flags.values())
     found = list(suggestions())
-    assert ("adfa.runs", "--resume") in found and ("adfa.commands.export_gt", "--skip-bad") in found
+    assert ("adfa.core.runs", "--resume") in found and ("adfa.commands.export_gt", "--skip-bad") in found
     # a command's own message names its own flag; a shared module's names one that some command has (the
     # shared ones that depend on the command take None for "no such flag": Problems, acquire, RunDir.start)
     wrong = [(module, flag) for module, flag in found if flag not in flags.get(module, every)]

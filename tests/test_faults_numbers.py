@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from data_fixtures import write_traverse
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data import Traverse
 from adfa.data.csv_table import read_typed_csv
 from adfa.data.gps_table import read_gps_table

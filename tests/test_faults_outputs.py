@@ -13,13 +13,13 @@ from data_fixtures import write_traverse
 from kill_fixtures import hold_lock, output_files, python_child
 
 from adfa.cli import main as adfa_main
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import TEMP_MARK, atomic_path
+from adfa.core.locks import locked
+from adfa.core.runs import RunDir
 from adfa.data import Traverse
 from adfa.data.ground_truth import export_gt
 from adfa.data.image_files import list_images
-from adfa.fileio import TEMP_MARK, atomic_path
-from adfa.locks import locked
-from adfa.runs import RunDir
 from vpr_night.cli import main as vpr_main
 
 
@@ -76,7 +76,7 @@ def test_wait_takes_the_output_once_the_holder_exits(tmp_path, holder, capsys):
 def _kill_inside_atomic_write(target: Path) -> None:
     proc = python_child(f"""
         import os, signal
-        from adfa.fileio import atomic_path
+        from adfa.core.fileio import atomic_path
         with atomic_path({str(target)!r}) as tmp:
             tmp.write_bytes(b"")
             os.kill(os.getpid(), signal.SIGKILL)
@@ -155,7 +155,7 @@ def test_make_town_killed_mid_png_then_rerun_equals_a_clean_render(tmp_path, tin
     out = tmp_path / "tiny"
     proc = python_child(f"""
         import os, signal
-        from adfa.fileio import atomic_path
+        from adfa.core.fileio import atomic_path
         from adfa.data import layout
         from adfa.town import writer
         writes, real = [0], layout.write_bytes

@@ -11,8 +11,8 @@ import pytest
 from data_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
-from adfa.cli_tools import UserError
-from adfa.fileio import write_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import write_json
 from vpr_night.cli import main as vpr_main
 from vpr_night.matches import matches_table
 

@@ -8,7 +8,7 @@ import pytest
 from data_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data import Traverse
 from adfa.data.bad_input import skip_summary
 from adfa.evaluation.evaluate import evaluate_depths

@@ -10,7 +10,7 @@ from test_faults_zones import write_geo_folder
 from test_vpr_folder import COMMON, write_foreign_dataset
 from vpr_fixtures import street_image
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.image_files import image_problem, read_image
 from vpr_night.cli import main
 

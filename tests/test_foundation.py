@@ -8,10 +8,10 @@ import sys
 import numpy as np
 import pytest
 
-from adfa.cli_tools import UserError
-from adfa.config import config_from_dict, config_to_dict, override, select_profile
-from adfa.fileio import atomic_path, load_checkpoint, save_checkpoint, write_json
-from adfa.robotcar_se3 import build_se3_transform, se3_to_xyzrpy
+from adfa.core.config import config_from_dict, config_to_dict, override, select_profile
+from adfa.core.errors import UserError
+from adfa.core.fileio import atomic_path, load_checkpoint, save_checkpoint, write_json
+from adfa.geometry.robotcar_se3 import build_se3_transform, se3_to_xyzrpy
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,7 +80,7 @@ def test_console_scripts_list_their_commands(script):
 
 
 def test_run_dir_resume_rules(tmp_path):
-    from adfa.runs import RunDir
+    from adfa.core.runs import RunDir
 
     run = RunDir(tmp_path / "run")
     run.start("day-depth", {}, {"lr": 1e-4}, 0, False, preprocessing=None, profile="tiny")
@@ -149,7 +149,7 @@ def test_plugin_commands_and_predictors_are_registered():
     from importlib.metadata import entry_points
 
     assert "baselines.commands.train_cyclegan" in {ep.value for ep in entry_points(group="adfa.commands")}
-    from adfa.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
+    from adfa.core.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
 
     # every run kind that predicts depth, built in or contributed, is found the one way
     predictors = {ep.name: ep for ep in entry_points(group="adfa.predictors")}

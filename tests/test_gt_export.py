@@ -5,11 +5,11 @@ import pytest
 from data_fixtures import Path2D, write_traverse
 
 from adfa.cli import main
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data import Traverse, write_split
 from adfa.data.ground_truth import export_gt
 from adfa.data.laser import Visibility, project_depth, read_scan
-from adfa.robotcar_se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS
+from adfa.geometry.robotcar_se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS
 from adfa.town.lidar import simulate_traverse
 
 SIZE = (128, 256)

@@ -7,11 +7,11 @@ import pytest
 from test_predict import FakePredictor
 from vpr_fixtures import street_image
 
-import adfa.predict as p
+import adfa.inference.predict as p
 from adfa.cli import main as adfa_main
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.gps_table import read_gps_table
-from adfa.utm import latlon_to_utm, utm_to_latlon
+from adfa.geometry.utm import latlon_to_utm, utm_to_latlon
 from vpr_night.cli import main as vpr_main
 
 pytestmark = pytest.mark.usefixtures("one_thread")

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from data_fixtures import T0, BoxScene, Path2D, write_traverse
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.bad_input import Problems
 from adfa.data.laser import read_scan
 from adfa.data.timestamps import read_timestamps
-from adfa.robotcar_se3 import LMS_FRONT_EXTRINSICS, build_se3_transform
+from adfa.geometry.robotcar_se3 import LMS_FRONT_EXTRINSICS, build_se3_transform
 from adfa.town import lidar
 
 

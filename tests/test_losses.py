@@ -3,7 +3,7 @@
 import numpy as np
 import torch
 
-from adfa.losses import min_reprojection, photometric_error, smoothness_loss, ssim_dissimilarity
+from adfa.losses.photometric import min_reprojection, photometric_error, smoothness_loss, ssim_dissimilarity
 
 
 def _naive_ssim(x, y):

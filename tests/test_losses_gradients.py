@@ -1,11 +1,11 @@
-"""The hand-written gradient of SSIM and of the photometric error (adfa.losses) against autograd through the
+"""The hand-written gradient of SSIM and of the photometric error (adfa.losses.photometric) against autograd through the
 textbook formulas."""
 
 import pytest
 import torch
 import torch.nn.functional as F
 
-from adfa.losses import SSIM_C1, SSIM_C2, _local_means, photometric_error, ssim_dissimilarity
+from adfa.losses.photometric import SSIM_C1, SSIM_C2, _local_means, photometric_error, ssim_dissimilarity
 
 
 def _autograd_ssim(x, y):

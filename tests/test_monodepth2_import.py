@@ -13,7 +13,7 @@ import torch.nn.functional as F
 from PIL import Image
 
 from adfa.cli import main as adfa_main
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 HEIGHT, WIDTH = 64, 128

@@ -4,7 +4,7 @@ import pytest
 import torch
 from torch import nn
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.nets.depth_decoder import DepthDecoder, disp_to_depth
 from adfa.nets.pose import PoseDecoder
 from adfa.nets.resnet import ResNetEncoder

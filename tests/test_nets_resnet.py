@@ -4,7 +4,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder, load_torchvision_weights
 
 # torchvision's architecture table, written out independently of adfa.nets.resnet

@@ -3,7 +3,7 @@ import contextlib
 import pytest
 import torch
 
-from adfa import precision
+from adfa.core import precision
 
 
 @pytest.fixture(autouse=True)

@@ -9,9 +9,9 @@ import pytest
 import torch
 from depth_fixtures import write_image_traverse
 
-import adfa.predict as p
-from adfa.cli_tools import UserError
+import adfa.inference.predict as p
 from adfa.commands import predict as predict_cmd
+from adfa.core.errors import UserError
 
 
 class FakePredictor:

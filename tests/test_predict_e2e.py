@@ -9,11 +9,11 @@ import pytest
 from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_image_traverse
 
-import adfa.predict as p
-from adfa.cli_tools import UserError
+import adfa.inference.predict as p
 from adfa.commands import eval_depth, predict
+from adfa.core.errors import UserError
 from adfa.data.ground_truth import export_gt
-from adfa.day_config import PROFILES
+from adfa.train_day.config import PROFILES
 
 
 @pytest.fixture

@@ -10,18 +10,18 @@ from cli_fixtures import parse
 from data_fixtures import write_traverse
 from depth_fixtures import make_day_run, make_night_run
 
-from adfa.cli_tools import UserError
 from adfa.commands import compare, eval_depth, predict, train_night
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json
+from adfa.core.runs import RunDir
 from adfa.data import Traverse
 from adfa.data.ground_truth import export_gt
 from adfa.data.images import CROPS, crop_box
-from adfa.day_config import PROFILES
 from adfa.evaluation.evaluate import crop_window
 from adfa.evaluation.protocols import PROTOCOLS
-from adfa.fileio import read_json
+from adfa.inference.predict import predict_batch, predict_traverse
 from adfa.inference.predictor import load_predictor
-from adfa.predict import predict_batch, predict_traverse
-from adfa.runs import RunDir
+from adfa.train_day.config import PROFILES
 from adfa.training.sources import open_sources
 from adfa.training.validation import HeldOutDepth, ValidationSpec
 from vpr_night.describe import describe_frames

@@ -5,10 +5,10 @@ import dataclasses
 
 import pytest
 
-from adfa.cli_tools import UserError
-from adfa.config import PROFILE_NAMES, profile_table
-from adfa.day_config import TrainDayConfig
+from adfa.core.config import PROFILE_NAMES, profile_table
+from adfa.core.errors import UserError
 from adfa.town.profiles import TownConfig
+from adfa.train_day.config import TrainDayConfig
 from adfa.train_night.config import NightConfig
 from baselines.cyclegan import CycleGANConfig
 from baselines.netvlad_train import NetVLADTrainConfig

@@ -10,7 +10,7 @@ import pytest
 
 import adfa.commands
 import vpr_night.commands
-from adfa.cli_tools import build_parser, run_cli
+from adfa.core.cli import build_parser, run_cli
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 PROGRAMS = {"adfa": adfa.commands, "vpr-night": vpr_night.commands}

@@ -7,10 +7,10 @@ import json
 import pytest
 from depth_fixtures import make_day_run, make_night_run
 
-from adfa.cli_tools import UserError
-from adfa.day_config import PROFILES
+from adfa.core.errors import UserError
 from adfa.evaluation.metrics import METRIC_NAMES
 from adfa.inference.predictor import load_predictor
+from adfa.train_day.config import PROFILES
 from vpr_night.commands import reference_results
 
 

@@ -1,4 +1,5 @@
-"""The run protocol (`adfa.runs`): start / resume / save / require_checkpoint, and run folders of earlier versions."""
+"""The run protocol (`adfa.core.runs`): start / resume / save / require_checkpoint, and run folders of earlier
+versions."""
 
 import json
 import shutil
@@ -7,8 +8,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from adfa.cli_tools import UserError
-from adfa.runs import RunDir, upgrade_info
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir, upgrade_info
 
 WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
 PRE = {"crop": None, "size": [64, 64], "resize": "area", "normalisation": "monodepth2"}

@@ -7,9 +7,10 @@ import cv2
 import numpy as np
 import pytest
 
-from adfa.cli_tools import UserError
-from adfa.locks import LOCK_NAME
-from adfa.robotcar_se3 import build_se3_transform
+from adfa.core.errors import UserError
+from adfa.core.locks import LOCK_NAME
+from adfa.geometry.robotcar_se3 import build_se3_transform
+from adfa.geometry.utm import latlon_to_utm
 from adfa.town import SEMANTIC_CLASSES, TRAVERSE_NAMES, load_scene, make_town
 from adfa.town.camera import UTM_ORIGIN, ins_pose_ned, intrinsics
 from adfa.town.lighting import sky_for
@@ -18,7 +19,6 @@ from adfa.town.profiles import PROFILES
 from adfa.town.renderer import Renderer
 from adfa.town.sensor import SensorModel
 from adfa.town.summary import LUMA
-from adfa.utm import latlon_to_utm
 
 NIGHT = [t for t in TRAVERSE_NAMES if t.startswith("night")]
 DAY = [t for t in TRAVERSE_NAMES if t.startswith("day")]

@@ -13,12 +13,12 @@ import pytest
 import torch
 from test_train_day_synthetic import WallTriplets
 
-from adfa.cli_tools import UserError
-from adfa.day_config import PROFILES, TrainDayConfig
-from adfa.fileio import load_checkpoint, write_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import load_checkpoint, write_json
+from adfa.core.runs import RunDir
 from adfa.inference.predictor import load_predictor
 from adfa.nets.resnet import ResNetEncoder
-from adfa.runs import RunDir
+from adfa.train_day.config import PROFILES, TrainDayConfig
 from adfa.train_day.distributed import setup
 from adfa.train_day.loop import train_day
 from adfa.train_day.sample_order import StepBatches

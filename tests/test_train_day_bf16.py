@@ -16,10 +16,10 @@ import pytest
 import torch
 from test_train_day_synthetic import WallTriplets
 
-from adfa import precision
-from adfa.day_config import PROFILES
+from adfa.core import precision
 from adfa.nets.day_depth import DayDepthModel
 from adfa.nets.depth_decoder import disp_to_depth
+from adfa.train_day.config import PROFILES
 from adfa.train_day.step import make_optimizer, train_step
 from adfa.training.schedule import halving_factor
 

@@ -4,8 +4,8 @@ import torch
 from data_fixtures import write_traverse
 
 from adfa.cli import main
+from adfa.core.runs import RunDir
 from adfa.inference.predictor import load_predictor
-from adfa.runs import RunDir
 
 
 def test_train_day_command_on_a_traverse_folder(tmp_path, capsys, one_thread):

@@ -85,7 +85,7 @@ def _wall_loss(data, batch, config, poses, depths):
 
 
 def _exact_config(**changes):
-    from adfa.day_config import PROFILES
+    from adfa.train_day.config import PROFILES
 
     return dataclasses.replace(PROFILES["tiny"], automask=False, smoothness_weight=0.0, disparity="monodepth2",
                                **changes)
@@ -125,8 +125,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
-    from adfa.day_config import PROFILES
-    from adfa.runs import RunDir
+    from adfa.core.runs import RunDir
+    from adfa.train_day.config import PROFILES
     from adfa.train_day.distributed import setup, teardown
     from adfa.train_day.loop import train_day
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from adfa.cli_tools import UserError
-from adfa.runs import RunDir
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir
 from adfa.town.classes import SEMANTIC_CLASSES
 from baselines.netvlad_train import NetVLADTrainConfig, mine_triplets
 from baselines.obj_c5 import resnet50_encoder

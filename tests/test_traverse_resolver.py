@@ -9,8 +9,8 @@ import pytest
 import adfa.town
 import adfa.town.writer
 from adfa.cli import main as adfa_main
-from adfa.cli_tools import UserError
 from adfa.commands import eval_depth, export_gt, predict, train_day, train_night
+from adfa.core.errors import UserError
 from adfa.data.resolve import resolve_traverse
 from baselines.commands import train_cyclegan
 from vpr_night.cli import main as vpr_main

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from adfa.utm import latlon_to_utm, utm_to_latlon, utm_zone
+from adfa.geometry.utm import latlon_to_utm, utm_to_latlon, utm_zone
 
 # GeographicLib's GeoConvert documentation: `echo 33.3 44.4 | GeoConvert -u` -> 38n 444140.54 3684706.36 (cm).
 GEOCONVERT = ((33.3, 44.4), (38, "S", 444140.54, 3684706.36))
@@ -41,15 +41,15 @@ def test_zone_exceptions_and_range():
 
 @pytest.mark.parametrize("text", ["3", "30", "0U", "61U", "30I", "30O", "30Z", "U30", "30UU", "", "x"])
 def test_zone_labels_are_parsed_strictly(text):
-    from adfa.cli_tools import UserError
-    from adfa.utm import parse_zone
+    from adfa.core.errors import UserError
+    from adfa.geometry.utm import parse_zone
 
     with pytest.raises(UserError, match=r"ins\.csv: UTM zone .* not a zone number 1-60 followed by a latitude band"):
         parse_zone(text, "ins.csv")
 
 
 def test_zone_labels_and_conversion_between_zones():
-    from adfa.utm import convert_zone, parse_zone, zone_label
+    from adfa.geometry.utm import convert_zone, parse_zone, zone_label
 
     assert parse_zone(" 30u", "f") == (30, "U") and zone_label("060C", "f") == "60C"
     lat, lon = np.array([48.0, 48.001]), np.array([5.9999, 6.0001])   # either side of the 31/32 boundary

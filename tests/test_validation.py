@@ -7,15 +7,15 @@ import pytest
 from cli_fixtures import parse
 from depth_fixtures import make_day_run
 
-from adfa.cli_tools import UserError
 from adfa.commands import export_gt, train_day, train_night
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir
 from adfa.data.frame_sampling import spread_indices
-from adfa.day_config import PROFILES
 from adfa.evaluation.depth_files import load_gt_depths
 from adfa.inference.predictor import load_predictor
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.resnet import ResNetEncoder
-from adfa.runs import RunDir
+from adfa.train_day.config import PROFILES
 from adfa.training.validation import HeldOutDepth, ValidationSpec
 from baselines.commands import train_cyclegan
 

@@ -3,7 +3,13 @@
 import torch
 import torch.nn.functional as F
 
-from adfa.view_synthesis import backproject, project, rotation_from_axisangle, skew, transformation_from_parameters
+from adfa.geometry.view_synthesis import (
+    backproject,
+    project,
+    rotation_from_axisangle,
+    skew,
+    transformation_from_parameters,
+)
 
 
 def _intrinsics(b, h, w):

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 from vpr_fixtures import write_street
 
-from adfa.cli_tools import UserError
-from adfa.config import override
+from adfa.core.config import override
+from adfa.core.errors import UserError
 from vpr_night import api
 from vpr_night.cli import main
 from vpr_night.frames import traverse_frames

@@ -109,7 +109,7 @@ def test_bad_input_is_refused_with_clear_errors(street, tmp_path, capsys):
 
 
 def test_day_and_night_name_the_vpr_traverses(tmp_path):
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
     from adfa.data.resolve import resolve_traverse
 
     for name in ("day-ref", "night-query", "2014-12-09-13-21-02"):
@@ -125,7 +125,7 @@ def test_day_and_night_name_the_vpr_traverses(tmp_path):
 
 
 def test_a_query_with_another_model_than_the_index_is_refused():
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
     from vpr_night.index_folder import check_compatible, check_dimensions
 
     pre = {"size": [64, 64], "normalize": "l2", "conf": {"method": "obj-c5"}}

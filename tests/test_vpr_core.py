@@ -5,8 +5,8 @@ test_vpr_index.py)."""
 import numpy as np
 import pytest
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_json, write_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json, write_json
 from vpr_night.matches import COLUMNS, error_matrix, matches_table, read_matches
 from vpr_night.recall import recall_at_n, recall_curve
 from vpr_night.store import compute_cached, load_descriptors

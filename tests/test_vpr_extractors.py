@@ -8,8 +8,8 @@ import pytest
 import torch
 from vpr_fixtures import synthetic_frames
 
-from adfa.cli_tools import UserError
-from adfa.runs import RunDir
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir
 from baselines.netvlad import load_patchnetvlad
 from baselines.netvlad_train import PROFILES, mine_triplets, train_netvlad, triplet_loss
 from vpr_night.describe import describe_frames

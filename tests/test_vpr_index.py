@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import vpr_night.shards as shards
-from adfa.cli_tools import UserError
-from adfa.threads import faiss_threads, torch_threads
+from adfa.core.errors import UserError
+from adfa.core.threads import faiss_threads, torch_threads
 from vpr_night.exact import exact_search
 from vpr_night.faiss_index import (
     IndexParams,

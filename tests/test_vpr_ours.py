@@ -5,9 +5,9 @@ import types
 import pytest
 import torch
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir
 from adfa.nets.resnet import ResNetEncoder
-from adfa.runs import RunDir
 from vpr_night.extractors import Context, load_extractor
 from vpr_night.methods import method_conf
 

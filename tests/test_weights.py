@@ -10,13 +10,13 @@ import pytest
 import torch
 from depth_fixtures import make_day_run, make_night_run
 
-from adfa.cli_tools import UserError
-from adfa.day_config import PROFILES
-from adfa.fileio import write_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import write_json
+from adfa.core.runs import RunDir
+from adfa.core.weights import export_weights, verify_manifest, write_manifest
 from adfa.inference.predictor import load_predictor
 from adfa.nets.resnet import ResNetEncoder
-from adfa.runs import RunDir
-from adfa.weights import export_weights, verify_manifest, write_manifest
+from adfa.train_day.config import PROFILES
 
 
 @pytest.fixture(scope="module")

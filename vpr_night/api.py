@@ -63,7 +63,7 @@ class Matches:
 
     def save(self, path: str | Path) -> Path:
         """matches.csv at `path` and matches.json beside it."""
-        from adfa.fileio import atomic_path, write_json
+        from adfa.core.fileio import atomic_path, write_json
 
         self.path = Path(path)
         with atomic_path(self.path) as tmp:
@@ -80,7 +80,7 @@ def describe(conf: dict[str, Any] | BaseExtractor, frames: Frames, outdir: str |
     with `context`) or a built extractor; with `index`, descriptors that index's references cannot be compared
     with are refused before describing, and the frames' positions are taken to the references' UTM zone
     (`vpr_night.zones`)."""
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
     from vpr_night.describe import describe_frames, preprocessing
     from vpr_night.index_folder import check_compatible, check_dimensions
     from vpr_night.zones import in_reference_zone

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import vpr_night.commands
-from adfa.cli_tools import build_parser, run_cli
+from adfa.core.cli import build_parser, run_cli
 
 
 def main(argv: list[str] | None = None) -> int:

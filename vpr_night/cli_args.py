@@ -9,11 +9,12 @@ import sys
 import warnings
 from pathlib import Path
 
-from adfa.cli_tools import UserError, add_size_flag, positive_float, positive_int
-from adfa.config import add_profile_flag, by_profile, override, select_profile
+from adfa.core.cli import add_size_flag, positive_float, positive_int
+from adfa.core.config import add_profile_flag, by_profile, override, select_profile
+from adfa.core.errors import UserError
+from adfa.core.locks import add_wait_flag
 from adfa.data.bad_input import add_frame_flags, skip_summary
 from adfa.data.resolve import DATASETS as TRAVERSE_DATASETS
-from adfa.locks import add_wait_flag
 from vpr_night.methods import confs
 from vpr_night.settings import PROFILES, VPRConfig
 

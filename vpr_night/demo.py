@@ -12,9 +12,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_json, write_json, write_text
-from adfa.paths import default_town_dir
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json, write_json, write_text
+from adfa.core.paths import default_town_dir
 from vpr_night.profiles import DEMO_PROFILES, DemoPlan
 from vpr_night.profiles import profile as profile_settings
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.fileio import atomic_path
+from adfa.core.fileio import atomic_path
 from vpr_night.store import compute_cached
 
 
@@ -31,9 +31,9 @@ def read_frames_csv(path: Path):
     where it has one: a single zone, strictly parsed)."""
     import pandas as pd
 
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
     from adfa.data.csv_table import read_typed_csv
-    from adfa.utm import zone_label
+    from adfa.geometry.utm import zone_label
 
     table = read_typed_csv(path, {"timestamp": "int", "northing": "float", "easting": "float"},
                            "frames table missing", "frames")

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 BLOCK_BYTES = 64 << 20
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 _NUMBER = r"(-?\d+)"
 FORMS = {   # name -> (regex of one part, the names of its numbers)

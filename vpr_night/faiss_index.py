@@ -4,7 +4,7 @@ per-query nprobe / efSearch and optional exact re-ranking (`vpr_night.index_spec
 Distances are squared L2 inside faiss; `search` returns Euclidean distances (their square roots). Saved indices
 are memory-mapped when read: IVF lists with faiss's IO_FLAG_MMAP, flat codes with IO_FLAG_MMAP_IFC.
 
-Training and adding run single-threaded (`adfa.threads.single_threaded`): faiss's k-means, OPQ, HNSW construction
+Training and adding run single-threaded (`adfa.core.threads.single_threaded`): faiss's k-means, OPQ, HNSW construction
 and the BLAS products of its transforms give other bits at other thread counts, so an index built (or resumed) in
 any process is byte-identical for the same descriptors, settings and library versions (`build_env`, recorded in
 index.json). Searching uses the caller's threads.
@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.fileio import atomic_path, write_failed
-from adfa.threads import single_threaded
+from adfa.core.errors import UserError
+from adfa.core.fileio import atomic_path, write_failed
+from adfa.core.threads import single_threaded
 from vpr_night.index_spec import IndexParams, Resolved, resolve
 
 ADD_BATCH_BYTES = 256 << 20

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.bad_input import Problems
 
 
@@ -69,8 +69,8 @@ def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | N
                     skip_bad: bool = False, camera_models: str | Path | None = None,
                     resize_odd_frames: bool = False) -> Frames:
     """Frames of a RobotCar-layout traverse, sampled about every `spacing_m` metres (of the first N)."""
+    from adfa.core.paths import camera_models_dir
     from adfa.data import Traverse, sample_by_distance
-    from adfa.paths import camera_models_dir
 
     camera_models = camera_models or camera_models_dir()
     traverse = Traverse(folder, camera_models=camera_models, skip_bad=skip_bad, resize_odd_frames=resize_odd_frames)
@@ -89,10 +89,10 @@ def traverse_frames(folder: str | Path, spacing_m: float = 2.0, first_n: int | N
 
 
 def traverse_zone(traverse) -> str:
-    """The one UTM zone ("30U") of a traverse's INS rows, strictly parsed (`adfa.utm.parse_zone`); rows in
+    """The one UTM zone ("30U") of a traverse's INS rows, strictly parsed (`adfa.geometry.utm.parse_zone`); rows in
     several zones are refused, naming the file and two of them."""
     from adfa.data.layout import INS_FILE
-    from adfa.utm import zone_label
+    from adfa.geometry.utm import zone_label
 
     path = traverse.path / INS_FILE
     labels = list(dict.fromkeys(zone_label(text, str(path)) for text in traverse.ins["utm_zone"].unique()))

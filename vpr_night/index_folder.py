@@ -11,8 +11,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.fileio import file_sha256, write_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import file_sha256, write_json
 from vpr_night.describe import read_frames_csv
 from vpr_night.faiss_index import read_index, set_search_params
 from vpr_night.index_spec import IndexParams

@@ -26,7 +26,7 @@ import dataclasses
 import math
 import warnings
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from vpr_night.factory_parse import Part, parse_factory
 
 PRESETS: dict[str, tuple[str, int]] = {   # name -> (factory string, default re-ranking depth)

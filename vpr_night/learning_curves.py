@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from adfa.fileio import save_figure
-from adfa.runs import RunDir
+from adfa.core.fileio import save_figure
+from adfa.core.runs import RunDir
 
 # (run folder under runs/, logged key, what it measures, lower is better)
 CURVES = (("md2-day", "val_abs_rel", "Monodepth2 (Day): day-test Abs Rel", True),

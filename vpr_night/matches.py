@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 COLUMNS = ("query_timestamp", "query_northing", "query_easting", "rank", "ref_timestamp", "ref_northing",
            "ref_easting", "distance", "gps_error_m")

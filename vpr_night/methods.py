@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 confs: dict[str, dict[str, Any]] = {
     "ours-c5": {"extractor": "encoder_c5", "label": "Ours-C5", "day": "day", "night": "night"},

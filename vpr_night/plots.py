@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.fileio import save_figure
+from adfa.core.fileio import save_figure
 from vpr_night.recall import POSITIVE_RADIUS_M
 
 

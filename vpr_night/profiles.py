@@ -1,6 +1,6 @@
 """Every stage's settings under one profile name, composed in one place.
 
-Each stage keeps its table of profiles next to its code (`adfa.config.profile_table`: every name of
+Each stage keeps its table of profiles next to its code (`adfa.core.config.profile_table`: every name of
 PROFILE_NAMES, each entry validated), because `adfa` may import neither `baselines` nor `vpr_night`.
 `profile(name)` composes one name's entry of every table with the demo's plan into a `Profile`, and
 `Profile.validate()` checks that the stages fit together: the networks' input sizes fit the town's images,
@@ -14,8 +14,8 @@ import dataclasses
 from functools import cache
 from typing import Any
 
-from adfa.cli_tools import UserError
-from adfa.config import PROFILE_NAMES, require_at_least, require_choice, select_profile
+from adfa.core.config import PROFILE_NAMES, require_at_least, require_choice, select_profile
+from adfa.core.errors import UserError
 
 # the groups of stages whose durations the demo estimates (for its ETA line)
 STAGE_GROUPS = ("town", "train", "adapt", "cyclegan", "baseline", "eval", "vpr")
@@ -79,7 +79,7 @@ class Profile:
 
     name: str
     town: Any      # adfa.town.TownConfig
-    day: Any       # adfa.day_config.TrainDayConfig
+    day: Any       # adfa.train_day.config.TrainDayConfig
     night: Any     # adfa.train_night.config.NightConfig
     cyclegan: Any  # baselines.cyclegan.CycleGANConfig
     netvlad: Any   # baselines.netvlad_train.NetVLADTrainConfig
@@ -116,8 +116,8 @@ class Profile:
 @cache
 def profile(name: str) -> Profile:
     """The validated composition of every stage's profile called `name`."""
-    from adfa.day_config import PROFILES as DAY
     from adfa.town.profiles import PROFILES as TOWN
+    from adfa.train_day.config import PROFILES as DAY
     from adfa.train_night.config import PROFILES as NIGHT
     from baselines.cyclegan import PROFILES as CYCLEGAN
     from baselines.netvlad_train import PROFILES as NETVLAD

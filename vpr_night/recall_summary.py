@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from vpr_night.recall import POSITIVE_RADIUS_M, RECALL_VALUES, hits_at_n, recall_curve
 from vpr_night.significance import BOOTSTRAP_SAMPLES, bootstrap_interval, chance_recall, percent
 
@@ -23,7 +23,7 @@ SIDECAR_FIELDS = {"index_dir": str, "reference_traverse": str, "query_traverse":
 def read_sidecar(matches: Path) -> dict:
     """The .json `vpr-night query` writes beside a matches file ({} where there is none), its fields read here
     type-checked."""
-    from adfa.fileio import read_json
+    from adfa.core.fileio import read_json
 
     path = matches.with_suffix(".json")
     if not path.exists():
@@ -185,7 +185,7 @@ def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float
     """recall_curve.csv (method, radius_m, recall), .json (every method's summary) and .png in `out`."""
     import pandas as pd
 
-    from adfa.fileio import atomic_path, write_json
+    from adfa.core.fileio import atomic_path, write_json
     from vpr_night.plots import plot_recall_curves
 
     rows = [{"method": m.name, "radius_m": r, "recall": v} for m in methods

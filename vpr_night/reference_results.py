@@ -12,10 +12,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json
 from adfa.evaluation.metrics import METRIC_NAMES
 from adfa.evaluation.tables import row_id
-from adfa.fileio import read_json
 from vpr_night.learning_curves import curve_rows
 
 # Table 1's row ids (adfa.evaluation.tables.TABLE1_ROWS) -> the row names of reference.json, which also holds
@@ -224,8 +224,8 @@ def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figu
 def ship_weights(workdir: Path, out: Path, result: dict[str, Any], command: str) -> dict[str, Any]:
     """Export the demo's md2-day and adfa runs into `out` (weights/reference) with a manifest recording the
     files' sha256, the command and code version, the town and the metrics measured at export."""
-    from adfa.runs import RunDir, code_version
-    from adfa.weights import MANIFEST, export_weights, verify_manifest, write_manifest
+    from adfa.core.runs import RunDir, code_version
+    from adfa.core.weights import MANIFEST, export_weights, verify_manifest, write_manifest
 
     runs = Path(workdir) / "runs"
     (out / MANIFEST).unlink(missing_ok=True)  # the weights it lists are replaced: a new one is written below

@@ -12,12 +12,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from adfa.core.fileio import read_json, write_text
+from adfa.core.paths import default_town_dir
+from adfa.core.runs import RunDir, code_version
 from adfa.evaluation.published import ADFA_TABLE1, ADFA_TABLE2_40M
 from adfa.evaluation.report import to_markdown
 from adfa.evaluation.tables import row_id
-from adfa.fileio import read_json, write_text
-from adfa.paths import default_town_dir
-from adfa.runs import RunDir, code_version
 from vpr_night.learning_curves import curves_section
 from vpr_night.significance import percent, points, verdict
 

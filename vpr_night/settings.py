@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from adfa.config import profile_table, require_at_least, require_positive, require_size
+from adfa.core.config import profile_table, require_at_least, require_positive, require_size
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,8 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_json, write_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json, write_json
 from vpr_night.faiss_index import add_rows, build_env, index_info, save_index, train_index
 from vpr_night.index_spec import IndexParams, Resolved
 

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.fileio import file_sha256, read_json, write_failed, write_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import file_sha256, read_json, write_failed, write_json
 
 MMAP_BYTES = 256 << 20
 DTYPES = {"float32": np.float32, "float16": np.float16}

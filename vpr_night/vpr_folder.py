@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.integers import int64_problem, is_digits
-from adfa.utm import zone_label
+from adfa.geometry.utm import zone_label
 from vpr_night.frames import Frames, files_digest
 
 FIELDS = ("utm_east", "utm_north", "utm_zone_number", "utm_zone_letter", "latitude", "longitude", "pano_id",
@@ -116,7 +116,7 @@ def export_vpr_folder(frames: Frames, root: str | Path, role: str, quality: int 
     """Write `frames` as `root/<role>/` of a VPR dataset (JPEG at the stored size, `quality` 1-100); returns
     the folder. A folder already holding other images is refused, so that no stale image is read back; the
     images are written into a hidden sibling first (`_write_images`), so a failed export leaves none."""
-    from adfa.utm import parse_zone, utm_to_latlon
+    from adfa.geometry.utm import parse_zone, utm_to_latlon
 
     if role not in ROLES:
         raise UserError(f"--as {role!r}: choose one of {', '.join(ROLES)}")
@@ -147,7 +147,7 @@ def _write_images(frames: Frames, folder: Path, names: list[str], quality: int) 
     import cv2
     from tqdm import tqdm
 
-    from adfa.fileio import TEMP_MARK, write_failed
+    from adfa.core.fileio import TEMP_MARK, write_failed
 
     for stale in folder.parent.glob(f".{folder.name}{TEMP_MARK}*"):
         shutil.rmtree(stale, ignore_errors=True)

@@ -3,7 +3,7 @@
 Every set of frames records the zone its positions are in (`Frames.zone`, "30U"; a traverse's `utm_zone`
 column, a VPR folder's names, an image folder's first image), and every frames.csv writes it beside each
 position. Queries in another zone than the index's references are converted to the references' zone through
-WGS84 (`adfa.utm.convert_zone`), with a warning naming both zones, so that distances are planar in one zone.
+WGS84 (`adfa.geometry.utm.convert_zone`), with a warning naming both zones, so that distances are planar in one zone.
 Where one side's zone is unknown (a VPR folder whose names leave it empty, an index of before the zone was
 recorded), the positions are compared as they are, with a warning saying so.
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 
-from adfa.utm import convert_zone, zone_label
+from adfa.geometry.utm import convert_zone, zone_label
 
 
 def reference_zone(refs) -> str | None:

@@ -14,8 +14,8 @@ VARIANTS = (("Full conv layers", "all-stages", (1, 2, 3, 4, 5)),
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import positive_float, positive_int
-    from adfa.config import add_profile_flag
+    from adfa.core.cli import positive_float, positive_int
+    from adfa.core.config import add_profile_flag
     from adfa.evaluation.protocols import PROTOCOLS
     from adfa.training.sources import add_source_arguments
 
@@ -37,14 +37,14 @@ def run(args: argparse.Namespace) -> None:
     import copy
     from pathlib import Path
 
-    from adfa.cli_tools import UserError
-    from adfa.config import override, select_profile
+    from adfa.core.config import override, select_profile
+    from adfa.core.errors import UserError
+    from adfa.core.runs import RunDir
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import to_markdown
     from adfa.evaluation.tables import evaluate_run, open_test_set, write_tables
-    from adfa.predict import input_crop
-    from adfa.runs import RunDir
+    from adfa.inference.predict import input_crop
     from adfa.train_night.config import PROFILES
     from adfa.train_night.loop import train_night
     from adfa.training.sources import open_sources

@@ -19,8 +19,8 @@ RUN_OPTIONS = {
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import nonnegative_int, positive_float, positive_int
-    from adfa.config import add_profile_flag
+    from adfa.core.cli import nonnegative_int, positive_float, positive_int
+    from adfa.core.config import add_profile_flag
     from adfa.evaluation.protocols import PROTOCOLS
 
     for row, help in RUN_OPTIONS.items():
@@ -45,7 +45,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> None:
     from pathlib import Path
 
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
+    from adfa.core.fileio import write_json
+    from adfa.core.runs import RunDir
     from adfa.evaluation.comparison import ceiling_bounds, comparison_figures
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import to_markdown
@@ -58,8 +60,6 @@ def run(args: argparse.Namespace) -> None:
         open_test_set,
         write_tables,
     )
-    from adfa.fileio import write_json
-    from adfa.runs import RunDir
 
     chosen = {row: getattr(args, row) for row in RUN_OPTIONS if getattr(args, row)}
     if not chosen:

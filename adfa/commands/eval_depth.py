@@ -13,8 +13,8 @@ HELP = "evaluate depth against ground truth (abs_rel ... a3, median scaling, per
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import positive_float, positive_int
-    from adfa.config import add_profile_flag
+    from adfa.core.cli import positive_float, positive_int
+    from adfa.core.config import add_profile_flag
     from adfa.data.bad_input import add_frame_flags
     from adfa.evaluation.protocols import PROTOCOLS
 
@@ -63,13 +63,13 @@ def summary_lines(result: dict) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> None:
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
+    from adfa.core.fileio import write_json
     from adfa.evaluation.depth_files import load_gt_depths, load_pred_depths
     from adfa.evaluation.evaluate import evaluate_depths
     from adfa.evaluation.gt_crop import gt_for_crop
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import result_row, to_markdown
-    from adfa.fileio import write_json
 
     gt = load_gt_depths(args.gt_depths)
     warning = gt.check_valid(args.strict)
@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> None:
     protocol = get_protocol(args.protocol)
     if args.model:
         from adfa.data.bad_input import frame_options, skip_summary
-        from adfa.predict import input_crop, load_model, open_traverse, predict_traverse, run_profile
+        from adfa.inference.predict import input_crop, load_model, open_traverse, predict_traverse, run_profile
 
         if not args.traverse:
             raise UserError("--model needs --traverse (the traverse the GT frames come from)")
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> None:
         pred = reduced_ground_truth(gt.depth, tuple(args.gt_at))
         what = f"{gt.path} reduced to {args.gt_at[0]}x{args.gt_at[1]}"
     else:
-        from adfa.predict import folder_crop
+        from adfa.inference.predict import folder_crop
 
         gt = gt_for_crop(gt, folder_crop(Path(args.pred_depths)), protocol, args.pred_depths)
         pred = load_pred_depths(args.pred_depths, gt.timestamps)

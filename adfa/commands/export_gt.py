@@ -8,14 +8,14 @@ HELP = "export ground-truth depth (depth/ or accumulated lms_front scans) to an 
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import add_size_flag, positive_float, positive_int
-    from adfa.config import add_profile_flag
+    from adfa.core.cli import add_size_flag, positive_float, positive_int
+    from adfa.core.config import add_profile_flag
+    from adfa.core.locks import add_wait_flag
     from adfa.data.bad_input import add_frame_flags
     from adfa.data.ground_truth import GT_SOURCES
     from adfa.data.images import CROPS
     from adfa.data.laser import PIXEL_RULES, Visibility
     from adfa.data.poses import POSE_TABLES
-    from adfa.locks import add_wait_flag
 
     parser.add_argument("--traverse", default="night-test",
                         help="traverse folder, or a night-town traverse name (made on first use)")
@@ -54,7 +54,7 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
     from adfa.data import Traverse, read_split, resolve_traverse
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.data.ground_truth import GTSettings, export_gt

@@ -6,7 +6,7 @@ HELP = "write a day-depth or night-encoder run's networks as float16 weights (e.
 
 
 def configure(parser) -> None:
-    from adfa.locks import add_wait_flag
+    from adfa.core.locks import add_wait_flag
 
     parser.add_argument("--run", required=True, metavar="RUN", help="a train-day or train-night run folder")
     parser.add_argument("--out", required=True, metavar="DIR",
@@ -20,7 +20,7 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from adfa.weights import export_weights
+    from adfa.core.weights import export_weights
 
     path = export_weights(args.run, args.out, args.day_model, overwrite=args.overwrite, wait=args.wait)
     print(f"{args.run} -> {path} ({path.stat().st_size / 1e6:.1f} MB)")

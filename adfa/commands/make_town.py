@@ -6,9 +6,9 @@ HELP = "render the embedded night town (day and night traverses with depth, sema
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import add_size_flag, nonnegative_int
-    from adfa.config import add_profile_flag
-    from adfa.locks import add_wait_flag
+    from adfa.core.cli import add_size_flag, nonnegative_int
+    from adfa.core.config import add_profile_flag
+    from adfa.core.locks import add_wait_flag
 
     add_profile_flag(parser, "town size")
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="one town per seed")

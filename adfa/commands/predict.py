@@ -9,10 +9,10 @@ HELP = "predict depth (.npy metres + magma PNG per image, at the image's size, o
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import positive_int
-    from adfa.config import add_profile_flag
+    from adfa.core.cli import positive_int
+    from adfa.core.config import add_profile_flag
+    from adfa.core.locks import add_wait_flag
     from adfa.data.bad_input import add_frame_flags
-    from adfa.locks import add_wait_flag
 
     parser.add_argument("--model", required=True, metavar="RUN", help="a depth run folder (day, ADFA or CycleGAN)")
     source = parser.add_mutually_exclusive_group(required=True)
@@ -45,12 +45,12 @@ def image_folder(images: str, gps: str | None) -> tuple[list[Path], list[str]]:
 
 
 def run(args: argparse.Namespace) -> None:
-    import adfa.predict as p
-    from adfa.cli_tools import UserError
+    import adfa.inference.predict as p
+    from adfa.core.errors import UserError
+    from adfa.core.locks import locked
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.data.image_files import read_image
     from adfa.data.images import crop_box
-    from adfa.locks import locked
 
     if args.gps and not args.images:
         raise UserError("--gps goes with --images (a traverse brings its own gps/ins.csv)")

@@ -9,7 +9,7 @@ HELP = ("train the day depth model (F_d, G_d and the pose network, or known pose
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import (
+    from adfa.core.cli import (
         add_run_flags,
         add_size_flag,
         nonnegative_float,
@@ -17,11 +17,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         positive_float,
         positive_int,
     )
-    from adfa.config import add_profile_flag, by_profile
+    from adfa.core.config import add_profile_flag, by_profile
     from adfa.data.bad_input import add_frame_flags
     from adfa.data.images import CROPS
-    from adfa.day_config import POSE_SOURCES, PROFILES, TrainDayConfig
     from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
+    from adfa.train_day.config import POSE_SOURCES, PROFILES, TrainDayConfig
     from adfa.training.validation import add_validation_arguments
 
     defaults = TrainDayConfig()
@@ -69,12 +69,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> None:
     from pathlib import Path
 
-    from adfa.config import override, select_profile
+    from adfa.core.config import override, select_profile
+    from adfa.core.preprocessing import Preprocessing
+    from adfa.core.runs import RunDir
     from adfa.data import Traverse, TripletDataset, read_split, resolve_traverse
     from adfa.data.bad_input import frame_options, skip_summary
-    from adfa.day_config import PROFILES
-    from adfa.preprocessing import Preprocessing
-    from adfa.runs import RunDir
+    from adfa.train_day.config import PROFILES
     from adfa.train_day.distributed import on_main, setup, teardown
     from adfa.train_day.loop import LOSS_CURVE, describe_run, train_day
     from adfa.training.validation import validation_from_args

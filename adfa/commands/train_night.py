@@ -8,9 +8,9 @@ HELP = "train the night encoder F_n against per-stage PatchGAN discriminators (A
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.adversarial import PATCH_REDUCTIONS
-    from adfa.cli_tools import add_run_flags, positive_float, positive_int
-    from adfa.config import add_profile_flag, by_profile
+    from adfa.core.cli import add_run_flags, positive_float, positive_int
+    from adfa.core.config import add_profile_flag, by_profile
+    from adfa.losses.adversarial import PATCH_REDUCTIONS
     from adfa.train_night.config import OBJECTIVES, PROFILES, NightConfig, night_rate
     from adfa.training.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
@@ -48,9 +48,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from adfa.config import override, require_betas, select_profile
+    from adfa.core.config import override, require_betas, select_profile
+    from adfa.core.runs import RunDir
     from adfa.data.bad_input import frame_options, skip_summary
-    from adfa.runs import RunDir
     from adfa.train_night.config import PROFILES
     from adfa.train_night.loop import CURVE_FILE, train_night
     from adfa.train_night.networks import parse_stages

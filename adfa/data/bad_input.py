@@ -12,7 +12,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 
 class Problems:

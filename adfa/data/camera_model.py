@@ -13,8 +13,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_text
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_text
 
 # stereo/left -> stereo_wide_left, stereo/centre -> stereo_narrow_left, stereo/right -> stereo_wide_right.
 MODEL_NAMES = {"stereo/left": "stereo_wide_left", "stereo/centre": "stereo_narrow_left",

@@ -11,10 +11,10 @@ from typing import TextIO
 import numpy as np
 import pandas as pd
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_text
 from adfa.data.bad_input import Problems
 from adfa.data.integers import INT64_MAX, int64_problem, is_digits
-from adfa.fileio import read_text
 
 
 def open_csv(path: Path, missing: str = "file not found") -> TextIO:

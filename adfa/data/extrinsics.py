@@ -1,4 +1,4 @@
-"""Sensor extrinsics: the SDK's `extrinsics/<sensor>.txt` files, or the RobotCar values in `adfa.robotcar_se3`.
+"""Sensor extrinsics: the SDK's `extrinsics/<sensor>.txt` files, or the RobotCar values in `adfa.geometry.robotcar_se3`.
 
 Each file's first line is "x y z roll pitch yaw", the sensor's pose in the vehicle (stereo camera) frame.
 """
@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_text
-from adfa.robotcar_se3 import INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS, build_se3_transform
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_text
+from adfa.geometry.robotcar_se3 import INS_EXTRINSICS, LMS_FRONT_EXTRINSICS, STEREO_EXTRINSICS, build_se3_transform
 
 DEFAULTS = {"stereo": STEREO_EXTRINSICS, "lms_front": LMS_FRONT_EXTRINSICS, "ins": INS_EXTRINSICS}
 

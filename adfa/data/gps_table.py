@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.csv_table import open_csv
 from adfa.data.image_files import list_images
 from adfa.data.integers import int64_problem, is_digits
-from adfa.utm import latlon_to_utm, utm_zone
+from adfa.geometry.utm import latlon_to_utm, utm_zone
 
 REQUIRED = ("image", "latitude", "longitude")
 OPTIONAL = ("timestamp",)

@@ -14,15 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.config import override, require_choice, require_positive, require_size
+from adfa.core.config import override, require_choice, require_positive, require_size
+from adfa.core.errors import UserError
+from adfa.core.fileio import atomic_path, read_json, sweep_temporaries, write_json
+from adfa.core.locks import locked
 from adfa.data.extrinsics import load_extrinsics
 from adfa.data.images import CROPS, crop_box
 from adfa.data.poses import POSE_TABLES
 from adfa.data.traverse import Traverse
-from adfa.fileio import atomic_path, read_json, sweep_temporaries, write_json
-from adfa.locks import locked
-from adfa.robotcar_se3 import G_CAMERA_IMAGE
+from adfa.geometry.robotcar_se3 import G_CAMERA_IMAGE
 
 GT_SOURCES = ("depth", "lidar")
 
@@ -66,7 +66,7 @@ def export_gt(traverse: Traverse, out: str | Path, settings: GTSettings | None =
     any GTSettings `fields` given as keywords replaced); return a summary (frames, size, mean and minimum share
     of pixels with ground truth, frames without any). With `compare_depth`, also the shares of covered pixels
     within 2% and 5% of depth/ (the night town's exact depth; moving cars included: `adfa.data.gt_check`
-    restricts it to static scenes). `out` is locked while it is written (`adfa.locks`; `wait` for another
+    restricts it to static scenes). `out` is locked while it is written (`adfa.core.locks`; `wait` for another
     writer rather than stop)."""
     settings = override(settings or GTSettings(), **fields)
     out = Path(out)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.laser import Visibility
 
 POSES = ("vo", "ins")
@@ -175,7 +175,7 @@ def report(town: Path, names: list[str], results: dict[str, dict], ahead_s: floa
 
 
 def main(argv=None) -> int:
-    from adfa.fileio import write_text
+    from adfa.core.fileio import write_text
 
     parser = argparse.ArgumentParser(prog="python -m adfa.data.gt_check", description=__doc__.split("\n")[0])
     parser.add_argument("--town", required=True, help="a rendered night town (adfa make-town --out DIR)")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.bad_input import Problems
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")

@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"

@@ -25,13 +25,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.bad_input import Problems
 from adfa.data.layout import LASER, frame_file, timestamps_file
 from adfa.data.poses import interpolate_poses
 from adfa.data.timestamps import read_timestamps
 from adfa.data.traverse import Traverse
-from adfa.robotcar_se3 import G_CAMERA_IMAGE
+from adfa.geometry.robotcar_se3 import G_CAMERA_IMAGE
 
 
 def read_scan(path: Path) -> np.ndarray:

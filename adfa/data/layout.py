@@ -19,10 +19,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from adfa.core.fileio import atomic_path, write_bytes, write_json, write_text
 from adfa.data.timestamps import write_timestamps
-from adfa.fileio import atomic_path, write_bytes, write_json, write_text
-from adfa.robotcar_se3 import se3_to_xyzrpy
-from adfa.utm import utm_to_latlon
+from adfa.geometry.robotcar_se3 import se3_to_xyzrpy
+from adfa.geometry.utm import utm_to_latlon
 
 INS_COLUMNS = ("timestamp", "ins_status", "latitude", "longitude", "altitude", "northing", "easting", "down",
                "utm_zone", "velocity_north", "velocity_east", "velocity_down", "roll", "pitch", "yaw")
@@ -60,7 +60,7 @@ def frame_file(root: Path, folder: str, stamp: int, suffix: str = ".png") -> Pat
 
 
 class TraverseWriter:
-    """Writes the files of a traverse folder `root` (made if missing), each one atomically (`adfa.fileio`), so
+    """Writes the files of a traverse folder `root` (made if missing), each one atomically (`adfa.core.fileio`), so
     that a killed writer leaves only whole files; frames may be written in any order and from another thread."""
 
     def __init__(self, root: str | Path, camera: str = CAMERA):

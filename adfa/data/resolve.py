@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.paths import default_town_dir
 from adfa.data.layout import timestamps_file
-from adfa.paths import default_town_dir
 
 # the place-recognition traverses by dataset: day references, night queries (the paper's RobotCar runs)
 ALIASES = {
@@ -22,7 +22,7 @@ def resolve_traverse(name_or_path: str | Path, profile: str = "demo", data_root:
                      dataset: str = "nighttown") -> Path:
     """The folder of a traverse. A path (it holds a "/", or starts with "~") is a folder, used as it is. A bare
     name is a traverse name where it is one: `dataset`'s aliases (day, night), a folder under `data_root` or,
-    without one, a traverse of the night town of `profile` in `adfa.paths.default_town_dir(profile)`; else a
+    without one, a traverse of the night town of `profile` in `adfa.core.paths.default_town_dir(profile)`; else a
     folder of that name in the working directory. A bare traverse name that is also another folder in the
     working directory is ambiguous: a UserError names both (write ./NAME for the folder)."""
     text = str(name_or_path)

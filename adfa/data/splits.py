@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_text, write_text
 from adfa.data.integers import int64_problem, is_digits
-from adfa.fileio import read_text, write_text
 
 
 def read_split(path: str | Path) -> np.ndarray:

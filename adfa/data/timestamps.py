@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_text, write_text
 from adfa.data.bad_input import Problems
 from adfa.data.integers import int64_problem
-from adfa.fileio import read_text, write_text
 
 
 def read_timestamps(path: Path, problems: Problems) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json
+from adfa.core.paths import camera_models_dir
 from adfa.data.bad_input import Problems
 from adfa.data.camera_model import DEFAULT_INTRINSICS, MODEL_NAMES, camera_model_for, pinhole
 from adfa.data.extrinsics import load_extrinsics
@@ -35,9 +37,7 @@ from adfa.data.ins import read_ins, read_vo
 from adfa.data.layout import DEPTH, ENU_NED, INFO_FILE, INS_FILE, SEMANTIC, VO_FILE, frame_file, timestamps_file
 from adfa.data.poses import POSE_TABLES, chain_vo, ins_poses, interpolate_poses
 from adfa.data.timestamps import read_timestamps
-from adfa.fileio import read_json
-from adfa.paths import camera_models_dir
-from adfa.robotcar_se3 import G_CAMERA_IMAGE
+from adfa.geometry.robotcar_se3 import G_CAMERA_IMAGE
 
 DEFAULT_INS_TOLERANCE_US = 1_000_000  # RobotCar's INS runs at 50 Hz; a longer gap means lost coverage
 

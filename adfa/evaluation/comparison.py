@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from adfa.evaluation.figures import abs_rel_map, failure_figure, qualitative_figure, spread_indices
 from adfa.evaluation.tables import RowResult, TestSet
-from adfa.figures import abs_rel_map, failure_figure, qualitative_figure, spread_indices
 
 BOUND_CAP = "40"
 
@@ -53,7 +53,7 @@ def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, f
     Every panel is drawn at the ground truth's size."""
     import torch
 
-    from adfa.predict import images_to_batch
+    from adfa.inference.predict import images_to_batch
 
     written = []
     n = len(test.gt.timestamps)

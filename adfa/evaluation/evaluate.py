@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.images import CROPS, RAW_ROBOTCAR_SIZE
 from adfa.evaluation.metrics import METRIC_NAMES, compute_errors
 from adfa.evaluation.protocols import Protocol

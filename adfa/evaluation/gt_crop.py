@@ -1,4 +1,4 @@
-"""Ground truth cut to the frames a model saw: the crop of its preprocessing (`adfa.preprocessing`).
+"""Ground truth cut to the frames a model saw: the crop of its preprocessing (`adfa.core.preprocessing`).
 
 A model trained on a crop predicts that crop only, so its depth is scored against GT of the same crop: GT of whole
 frames is cut to it here, GT exported with that crop (`adfa export-gt --crop`) is taken as it is, and GT of another
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.images import crop_box
 from adfa.evaluation.depth_files import GroundTruth
 from adfa.evaluation.protocols import Protocol

@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 
 def median_depth_prior(depths: np.ndarray, what: str = "ground truth") -> np.ndarray:

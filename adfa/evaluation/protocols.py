@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.images import CROPS
 
 

@@ -16,10 +16,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import write_text
 from adfa.evaluation.evaluate import Evaluation
 from adfa.evaluation.metrics import HIGHER_IS_BETTER, METRIC_NAMES
-from adfa.fileio import write_text
 
 HEADERS = {"abs_rel": "Abs Rel", "sq_rel": "Sq Rel", "rmse": "RMSE", "rmse_log": "RMSE log",
            "a1": "δ<1.25", "a2": "δ<1.25²", "a3": "δ<1.25³"}

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 
 def reduced_ground_truth(depths: np.ndarray, size: tuple[int, int]) -> np.ndarray:

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.run_kinds import DAY_DEPTH, NIGHT_ENCODER
-from adfa.runs import RunDir
+from adfa.core.errors import UserError
+from adfa.core.run_kinds import DAY_DEPTH, NIGHT_ENCODER
+from adfa.core.runs import RunDir
 
 GT_FILE = "gt_depths.npz"
 
@@ -96,8 +96,8 @@ def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, c
     and score them."""
     from adfa.evaluation.evaluate import evaluate_depths
     from adfa.evaluation.report import result_row
+    from adfa.inference.predict import input_crop, predict_traverse
     from adfa.inference.predictor import load_predictor
-    from adfa.predict import input_crop, predict_traverse
 
     run = RunDir(run_dir)
     info = run.info()
@@ -115,8 +115,8 @@ def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, c
 
 def write_tables(rows: list[dict[str, Any]], out_dir: Path, stem: str) -> list[Path]:
     """<stem>.md (the tables, then the run of each row), <stem>.csv and <stem>.json in `out_dir`."""
+    from adfa.core.fileio import write_text
     from adfa.evaluation.report import to_markdown, write_table
-    from adfa.fileio import write_text
 
     runs = "\n".join(f"- {r['name']}: `{r['run']}` ({r['kind']}, {r['checkpoint']})" for r in rows)
     markdown = out_dir / f"{stem}.md"

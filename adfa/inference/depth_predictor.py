@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 
 class DepthPredictor:

@@ -20,14 +20,14 @@ from pathlib import Path
 
 import torch
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_torch_file
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_torch_file
+from adfa.core.preprocessing import Preprocessing
+from adfa.core.run_kinds import MONODEPTH2
+from adfa.core.runs import RunDir
 from adfa.inference.depth_predictor import DepthPredictor
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.resnet import ARCHS, ResNetEncoder, unwrap_monodepth2_encoder
-from adfa.preprocessing import Preprocessing
-from adfa.run_kinds import MONODEPTH2
-from adfa.runs import RunDir
 
 STEREO_SCALE_FACTOR = 5.4
 META_KEYS = ("height", "width", "use_stereo")

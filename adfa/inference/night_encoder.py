@@ -8,8 +8,8 @@ import copy
 import torch
 from torch import nn
 
-from adfa.cli_tools import UserError
-from adfa.runs import RunDir
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir
 
 
 def load_night_encoder(run: RunDir, day_encoder: nn.Module, device: str | torch.device = "cpu") -> nn.Module:

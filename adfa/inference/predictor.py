@@ -5,7 +5,7 @@ The run's `run.json` kind picks its loader among the `adfa.predictors` entry poi
 G_d(F_n(I)) of an `adfa train-night` run, "monodepth2" that of a published Monodepth2 model
 (`adfa import-monodepth2`), and "cyclegan" the CycleGAN cascade, which `baselines` contributes the same way. A
 checkpoint from another architecture or a config this version does not know is a UserError naming the mismatch.
-Shipped weights (a folder that a manifest.json beside it lists, `adfa.weights.verify_weights`) load only with
+Shipped weights (a folder that a manifest.json beside it lists, `adfa.core.weights.verify_weights`) load only with
 every file as the manifest records it.
 """
 
@@ -17,18 +17,18 @@ from pathlib import Path
 
 import torch
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.runs import RunDir
 from adfa.inference.depth_predictor import DepthPredictor
-from adfa.runs import RunDir
 
 PREDICTORS = "adfa.predictors"  # the entry-point group of the depth predictors, by run kind
 
 
 def load_day_depth(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
     """G_d(F_d(I)) of an `adfa train-day` run."""
-    from adfa.config import config_from_dict
-    from adfa.day_config import TrainDayConfig
+    from adfa.core.config import config_from_dict
     from adfa.nets.day_depth import DayDepthModel, load_networks
+    from adfa.train_day.config import TrainDayConfig
 
     run = RunDir(run_dir)
     info = run.info()
@@ -63,9 +63,9 @@ def _loader(kind: str):
 
 def load_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
     """The depth predictor of the run in `run_dir`, on `device`, in eval mode, with the run's `preprocessing`
-    (`adfa.preprocessing.Preprocessing`: the crop every consumer cuts from a frame before resizing it)."""
-    from adfa.preprocessing import Preprocessing
-    from adfa.weights import verify_weights
+    (`adfa.core.preprocessing.Preprocessing`: the crop every consumer cuts from a frame before resizing it)."""
+    from adfa.core.preprocessing import Preprocessing
+    from adfa.core.weights import verify_weights
 
     verify_weights(run_dir)
     run = RunDir(run_dir)

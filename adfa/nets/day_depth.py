@@ -15,14 +15,14 @@ from typing import Any
 import torch
 from torch import nn
 
-from adfa.cli_tools import UserError
-from adfa.day_config import TrainDayConfig
-from adfa.fileio import load_checkpoint
+from adfa.core.errors import UserError
+from adfa.core.fileio import load_checkpoint
+from adfa.core.run_kinds import DAY_DEPTH
+from adfa.geometry.view_synthesis import transformation_from_parameters
 from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.pose import PoseDecoder
 from adfa.nets.resnet import ResNetEncoder, load_torchvision_weights
-from adfa.run_kinds import DAY_DEPTH
-from adfa.view_synthesis import transformation_from_parameters
+from adfa.train_day.config import TrainDayConfig
 
 
 class DayDepthModel(nn.Module):

@@ -11,7 +11,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 # The paper names LeakyReLU without a slope; 0.2 is TensorFlow's default (the paper's framework).
 ACTIVATIONS = {"elu": nn.ELU, "leaky_relu": lambda inplace=True: nn.LeakyReLU(0.2, inplace=inplace)}

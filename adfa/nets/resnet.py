@@ -17,8 +17,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_torch_file
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_torch_file
 
 MONODEPTH2_MEAN = (0.45, 0.45, 0.45)
 MONODEPTH2_STD = (0.225, 0.225, 0.225)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from adfa.data.layout import ENU_NED
-from adfa.robotcar_se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, build_se3_transform
+from adfa.geometry.robotcar_se3 import G_CAMERA_IMAGE, INS_EXTRINSICS, build_se3_transform
 
 # stereo_wide_left at 1280x960 and the paper's centre crop (cols 64:1216, rows 160:800).
 FX, FY, CX, CY = 983.044006, 983.044006, 643.646973, 493.378998
@@ -36,7 +36,7 @@ def intrinsics(size: tuple[int, int]) -> np.ndarray:
 
 def vehicle_rotation(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
     """3x3 rotation vehicle -> ENU for a heading `yaw` (radians from north towards east), pitch nose-up, roll."""
-    from adfa.robotcar_se3 import euler_to_so3
+    from adfa.geometry.robotcar_se3 import euler_to_so3
 
     # In NED the vehicle attitude is Rz(yaw) Ry(pitch) Rx(roll); ENU differs by the axis swap.
     return ENU_NED[:3, :3].T @ euler_to_so3(roll, pitch, yaw)

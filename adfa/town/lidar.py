@@ -3,10 +3,10 @@
 The LMS-151 sweeps 270 degrees in 0.5 degree steps (541 beams) at 50 Hz, in the x-y plane of its own frame;
 beam angle a points along (cos a, sin a, 0) and a return at range r is stored as (r cos a, r sin a,
 reflectance), float64, in `lms_front/<ts>.bin`, with `lms_front.timestamps` ("<us> <chunk>") beside it. The
-sensor sits at the RobotCar lms_front extrinsics (`adfa.robotcar_se3`) on the vehicle. Each scan is instantaneous at
-its timestamp (the SDK treats scans so), taken from the scene's true pose at that instant (`Scene.camera_pose`
-at the scan time, not poses interpolated between frames: the interpolation error of the INS or VO poses is
-part of what the ground-truth check measures), and sees the static town plus the oncoming cars of that
+sensor sits at the RobotCar lms_front extrinsics (`adfa.geometry.robotcar_se3`) on the vehicle. Each scan is
+instantaneous at its timestamp (the SDK treats scans so), taken from the scene's true pose at that instant
+(`Scene.camera_pose` at the scan time, not poses interpolated between frames: the interpolation error of the INS
+or VO poses is part of what the ground-truth check measures), and sees the static town plus the oncoming cars of that
 instant (`moving=False` leaves the cars out: a static scene for the check of `adfa.data.gt_check`).
 
 The scene has no material reflectivity, so reflectance is the cosine of the incidence angle within the scan
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.data.layout import LASER, TraverseWriter, timestamps_file
-from adfa.robotcar_se3 import G_CAMERA_IMAGE, LMS_FRONT_EXTRINSICS, build_se3_transform
+from adfa.geometry.robotcar_se3 import G_CAMERA_IMAGE, LMS_FRONT_EXTRINSICS, build_se3_transform
 
 SCAN_PERIOD_US = 20_000                                # 50 Hz
 BEAM_ANGLES = np.deg2rad(np.arange(-270, 271) * 0.5)   # -135 .. +135 degrees, 541 beams
@@ -103,7 +103,7 @@ def add_lidar(town_dir: str | Path, progress: bool = True) -> dict[str, int]:
 
     Traverses that already have a complete lms_front.timestamps are left as they are.
     """
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
     from adfa.data.bad_input import Problems
     from adfa.data.timestamps import read_timestamps
     from adfa.town import load_scene

@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from adfa.fileio import read_json, save_figure
+from adfa.core.fileio import read_json, save_figure
 from adfa.town.classes import class_palette
 from adfa.town.lighting import sky_for
 from adfa.town.pipeline import frame_rng, render_frame

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from adfa.cli_tools import UserError
-from adfa.config import profile_table, require_at_least, require_positive, select_profile
+from adfa.core.config import profile_table, require_at_least, require_positive, select_profile
+from adfa.core.errors import UserError
 
 # Bump whenever a change alters any written pixel, depth or pose: towns of another version are refused.
 GENERATOR_VERSION = "town-3"

@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.town import shaders
 from adfa.town.lighting import LAMP_SHAPE, Lights, Sky
 from adfa.town.solids import VERTEX_FLOATS, Geometry

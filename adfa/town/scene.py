@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json
 from adfa.town import solids
 from adfa.town.camera import camera_from_vehicle, intrinsics
 from adfa.town.cars import Oncoming, parked_cars

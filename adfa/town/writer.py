@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits  # installed with scikit-learn
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json, write_json, write_text
+from adfa.core.locks import locked
+from adfa.core.paths import default_town_dir
 from adfa.data.layout import INS_RATE_HZ, TraverseWriter
-from adfa.fileio import read_json, write_json, write_text
-from adfa.locks import locked
-from adfa.paths import default_town_dir
-from adfa.robotcar_se3 import se3_to_xyzrpy
+from adfa.geometry.robotcar_se3 import se3_to_xyzrpy
 from adfa.town.camera import CAMERA_HEIGHT, UTM_ORIGIN, UTM_ZONE, ins_pose_ned
 from adfa.town.classes import SEMANTIC_CLASSES
 from adfa.town.lighting import sky_for
@@ -101,7 +101,7 @@ def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: 
     """Render the whole town (seven traverses) into `out` (default: the data folder's town-<profile>); with
     `lidar`, also simulated lms_front scans (`adfa.town.lidar.add_lidar`); with `day_twins`, also each night
     traverse by day (`DAY_TWIN_NAMES`, added to a complete town too). `out` is locked while it is written
-    (`adfa.locks`; `wait` for another writer rather than stop)."""
+    (`adfa.core.locks`; `wait` for another writer rather than stop)."""
     config = town_config(profile, size)
     out = Path(out) if out is not None else default_town_dir(profile)
     if out.exists() and not out.is_dir():

@@ -6,6 +6,6 @@ distributed  torchrun / single-process set-up (gloo on CPU, NCCL on GPU), rank-a
 state        checkpoint contents: models, optimiser, scheduler, step, RNG states
 loop         the training loop writing a "day-depth" run folder
 
-Its settings (`adfa.day_config`) and DayDepthModel (`adfa.nets.day_depth`, what DDP wraps) are shared with
+Its settings (`adfa.train_day.config`) and DayDepthModel (`adfa.nets.day_depth`, what DDP wraps) are shared with
 inference.
 """

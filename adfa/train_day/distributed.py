@@ -10,7 +10,7 @@ from typing import Any
 import torch
 import torch.distributed as dist
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 
 @dataclass(frozen=True)

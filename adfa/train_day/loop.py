@@ -22,15 +22,15 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
-from adfa import precision
-from adfa.cli_tools import UserError
-from adfa.config import config_to_dict
-from adfa.day_config import TrainDayConfig
+from adfa.core import precision
+from adfa.core.config import config_to_dict
+from adfa.core.errors import UserError
+from adfa.core.preprocessing import Preprocessing
+from adfa.core.run_kinds import DAY_DEPTH
+from adfa.core.runs import RunDir, seed_everything
 from adfa.nets.day_depth import DayDepthModel
-from adfa.preprocessing import Preprocessing
-from adfa.run_kinds import DAY_DEPTH
-from adfa.runs import RunDir, seed_everything
 from adfa.train_day import state as ckpt
+from adfa.train_day.config import TrainDayConfig
 from adfa.train_day.distributed import Context, gather, mean_over_ranks, on_main
 from adfa.train_day.sample_order import StepBatches
 from adfa.train_day.step import make_optimizer, train_step

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 import torch
 from torch.utils.data import Sampler
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 
 class StepBatches(Sampler[list[int]]):

@@ -18,11 +18,11 @@ import contextlib
 import torch
 import torch.nn.functional as F
 
-from adfa.cli_tools import UserError
-from adfa.day_config import TrainDayConfig
-from adfa.losses import min_reprojection, photometric_error, smoothness_loss
+from adfa.core.errors import UserError
+from adfa.geometry.view_synthesis import backproject, project
+from adfa.losses.photometric import min_reprojection, photometric_error, smoothness_loss
 from adfa.nets.depth_decoder import disp_to_depth
-from adfa.view_synthesis import backproject, project
+from adfa.train_day.config import TrainDayConfig
 
 
 def warp_sources(disps: list[torch.Tensor], poses: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from adfa.adversarial import PATCH_REDUCTIONS
-from adfa.cli_tools import UserError
-from adfa.config import profile_table, require_at_least, require_betas, require_choice, require_positive
+from adfa.core.config import profile_table, require_at_least, require_betas, require_choice, require_positive
+from adfa.core.errors import UserError
+from adfa.losses.adversarial import PATCH_REDUCTIONS
 
 OBJECTIVES = ("adversarial", "paired")
 NUM_STAGES = 5  # the ResNet encoder's stages cnv-1..cnv-5
@@ -28,16 +28,16 @@ class NightConfig:
     lr: float = 1e-4
     night_lr: float | None = 1e-5  # F_n's rate (None: `lr`), on the same schedule
     betas: tuple[float, float] = (0.5, 0.999)
-    patch_reduction: str = "mean"  # see adfa.adversarial for why not the paper's sum
+    patch_reduction: str = "mean"  # see adfa.losses.adversarial for why not the paper's sum
     disc_max_width: int = 256
     # F_n's BatchNorm in eval mode keeps F_d's statistics, so F_n = F_d exactly at the start and only the
     # adversarial loss moves it (the paper's reading). True: BatchNorm follows the night batches (train mode).
     # A 60-step day model on the tiny town gave night-test Abs Rel 0.552 (False) vs 0.625 (True), day 0.576.
     adapt_bn: bool = False
-    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.precision)
+    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.core.precision)
     log_every: int = 10
     checkpoint_every: int = 100
-    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.runs)
+    keep_checkpoints: int = 1  # the newest checkpoints kept (adfa.core.runs)
     collapse_accuracy: float = 0.99  # a D_i this accurate ...
     collapse_patience: int = 3  # ... for this many log intervals in a row has collapsed F_n's gradient
     num_workers: int = 0

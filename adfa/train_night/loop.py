@@ -8,8 +8,8 @@ from typing import Any
 from torch import nn
 from torch.utils.data import Dataset
 
-from adfa.run_kinds import NIGHT_ENCODER
-from adfa.runs import RunDir, seed_everything
+from adfa.core.run_kinds import NIGHT_ENCODER
+from adfa.core.runs import RunDir, seed_everything
 from adfa.train_night.config import NightConfig
 from adfa.train_night.monitor import CollapseMonitor
 from adfa.train_night.networks import NightNetworks, build_night_networks

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from torch import Tensor, nn
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.nets.patchgan import build_discriminators
 from adfa.train_night.config import NUM_STAGES
 

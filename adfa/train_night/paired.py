@@ -16,7 +16,7 @@ from collections.abc import Mapping
 import torch
 from torch import Tensor
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.train_night.config import NightConfig
 from adfa.train_night.networks import NightNetworks
 

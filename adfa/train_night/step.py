@@ -6,8 +6,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from adfa.adversarial import discriminator_accuracy, discriminator_loss, night_encoder_loss
-from adfa.precision import autocast
+from adfa.core.precision import autocast
+from adfa.losses.adversarial import discriminator_accuracy, discriminator_loss, night_encoder_loss
 from adfa.train_night.config import NightConfig, night_rate
 from adfa.train_night.networks import NightNetworks
 

@@ -22,7 +22,7 @@ from torch import Tensor, nn
 from torch.utils.data import Dataset
 from tqdm import tqdm
 
-from adfa.runs import RunDir
+from adfa.core.runs import RunDir
 from adfa.training.batches import endless_batches
 from adfa.training.means import RunningMeans
 from adfa.training.validation import FrozenDecoderValidation

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 
 def _batch_indices(n: int, batch_size: int, seed: int, start: int) -> Iterator[list[int]]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from adfa.fileio import save_figure
+from adfa.core.fileio import save_figure
 
 
 def plot_curves(records: Sequence[dict], panels: dict[str, Sequence[str]], path: str | Path, title: str,

@@ -8,10 +8,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.run_kinds import DAY_DEPTH, MONODEPTH2
+from adfa.core.runs import RunDir
 from adfa.data.images import crop_box
-from adfa.run_kinds import DAY_DEPTH, MONODEPTH2
-from adfa.runs import RunDir
 
 DAY_KINDS = (DAY_DEPTH, MONODEPTH2)  # adfa train-day, adfa import-monodepth2
 
@@ -49,8 +49,8 @@ def open_sources(day_model: str | Path, day: str, night: str, profile: str, devi
     whose images differ in size from each other are both resized to the day model's input size, with a warning.
     Both are cut to the day model's crop first (a traverse it cannot apply to is refused)."""
     from adfa.data import ImageDataset, Traverse, resolve_traverse
+    from adfa.inference.predict import input_crop
     from adfa.inference.predictor import load_predictor
-    from adfa.predict import input_crop
 
     day_info = RunDir(day_model).info()
     kind = day_info["kind"]

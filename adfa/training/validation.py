@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 from adfa.data.frame_sampling import spread_indices
 from adfa.evaluation.protocols import PROTOCOLS
 
@@ -52,7 +52,7 @@ class HeldOutDepth:
     def __init__(self, spec: ValidationSpec, profile: str, size: tuple[int, int], crop: str | None = None):
         from adfa.evaluation.depth_files import load_gt_depths
         from adfa.evaluation.gt_crop import gt_for_crop
-        from adfa.predict import open_traverse
+        from adfa.inference.predict import open_traverse
 
         self.spec = spec.check()
         gt = gt_for_crop(load_gt_depths(spec.gt_depths), crop, PROTOCOL, f"the model validated on {spec.traverse}")
@@ -71,7 +71,7 @@ class HeldOutDepth:
         """{val_abs_rel, val_rmse, val_a1} of G(E(I)) on the held-out frames; modes restored afterwards."""
         from adfa.evaluation.evaluate import cap_key, evaluate_depths
         from adfa.inference.depth_predictor import DepthPredictor
-        from adfa.predict import predict_batch
+        from adfa.inference.predict import predict_batch
 
         modes = [(m, m.training) for net in (encoder, decoder) for m in net.modules()]
         try:
@@ -110,7 +110,7 @@ class FrozenDecoderValidation:
 
 def add_validation_arguments(parser, example: str) -> None:
     """The trainers' --val-* flags; validation is off unless --val-gt is given."""
-    from adfa.cli_tools import positive_int
+    from adfa.core.cli import positive_int
 
     parser.add_argument("--val-traverse", metavar="NAME", default=example,
                         help="held-out traverse scored during training (needs --val-gt)")

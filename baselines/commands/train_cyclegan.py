@@ -8,8 +8,8 @@ HELP = "train the CycleGAN night->day translator (baseline); the run predicts de
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from adfa.cli_tools import add_run_flags, positive_int
-    from adfa.config import add_profile_flag, by_profile
+    from adfa.core.cli import add_run_flags, positive_int
+    from adfa.core.config import add_profile_flag, by_profile
     from adfa.training.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
     from baselines.cyclegan import PROFILES
@@ -23,10 +23,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from adfa.cli_tools import UserError
-    from adfa.config import override, select_profile
+    from adfa.core.config import override, select_profile
+    from adfa.core.errors import UserError
+    from adfa.core.runs import RunDir
     from adfa.data.bad_input import frame_options, skip_summary
-    from adfa.runs import RunDir
     from adfa.training.sources import open_sources
     from adfa.training.validation import FrozenDecoderValidation, validation_from_args
     from baselines.cyclegan import PROFILES

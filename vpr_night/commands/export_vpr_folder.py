@@ -8,8 +8,8 @@ HELP = "write a traverse's GPS-sampled frames as a VPR-dataset folder (@UTM_east
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import number
-    from adfa.locks import add_wait_flag
+    from adfa.core.cli import number
+    from adfa.core.locks import add_wait_flag
     from vpr_night.cli_args import add_source
 
     add_source(parser)
@@ -21,8 +21,8 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from adfa.cli_tools import UserError
-    from adfa.locks import locked
+    from adfa.core.errors import UserError
+    from adfa.core.locks import locked
     from vpr_night.cli_args import frames_for, report_skipped, sampling_config
     from vpr_night.vpr_folder import export_vpr_folder
 

@@ -6,7 +6,7 @@ HELP = "describe a reference (day) traverse and build its faiss index, per metho
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import positive_int
+    from adfa.core.cli import positive_int
     from vpr_night.cli_args import add_common
     from vpr_night.index_spec import PRESETS, IndexParams
 
@@ -28,7 +28,7 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from adfa.locks import locked
+    from adfa.core.locks import locked
     from vpr_night.index_spec import IndexParams
 
     params = IndexParams(kind=args.index, max_train=args.max_train, nprobe=args.nprobe,   # refused before the

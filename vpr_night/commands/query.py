@@ -8,7 +8,7 @@ HELP = "describe a query (night) traverse and retrieve its nearest references, p
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import nonnegative_int, positive_int
+    from adfa.core.cli import nonnegative_int, positive_int
     from vpr_night.cli_args import add_common
 
     add_common(parser)
@@ -29,14 +29,14 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from adfa.locks import locked
+    from adfa.core.locks import locked
 
     with locked(args.workdir, wait=args.wait):
         _run(args)
 
 
 def _run(args) -> None:
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
     from vpr_night import api
     from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
     from vpr_night.describe import save_descriptors

@@ -11,7 +11,7 @@ MAX_RADIUS_M = 10_000.0
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import number
+    from adfa.core.cli import number
     from vpr_night.recall_summary import DEFAULT_MAX_RADIUS_M
     from vpr_night.significance import BOOTSTRAP_SAMPLES
 

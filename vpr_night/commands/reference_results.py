@@ -27,7 +27,7 @@ def configure(parser) -> None:
 def run(args) -> None:
     import shutil
 
-    from adfa.fileio import read_json, write_json, write_text
+    from adfa.core.fileio import read_json, write_json, write_text
     from vpr_night.reference_results import (
         FIGURES,
         build_reference_results,

@@ -12,8 +12,8 @@ METHODS = ("nv", "obj-c5", "sem-c5")
 
 
 def configure(parser) -> None:
-    from adfa.cli_tools import add_run_flags, positive_int
-    from adfa.config import add_profile_flag
+    from adfa.core.cli import add_run_flags, positive_int
+    from adfa.core.config import add_profile_flag
     from adfa.data.bad_input import add_frame_flags
 
     parser.add_argument("--method", required=True, choices=METHODS,
@@ -68,9 +68,9 @@ def _train_netvlad(args, problems: list) -> Path:
 def _train_supervised(args, problems: list) -> Path:
     import dataclasses
 
-    from adfa.config import override, select_profile
-    from adfa.preprocessing import Preprocessing
-    from adfa.runs import RunDir
+    from adfa.core.config import override, select_profile
+    from adfa.core.preprocessing import Preprocessing
+    from adfa.core.runs import RunDir
     from baselines.supervised import train_supervised
 
     train = _traverses(args.traverse, args, problems)

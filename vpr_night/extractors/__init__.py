@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 DOMAINS = ("day", "night")
 # the settings every extractor has: its module, the method's name and display label, the descriptor norm
@@ -63,7 +63,7 @@ class BaseExtractor:
     """Subclasses set `self.weights`, implement `features(images, domain)` and declare their settings in
     `default_conf` (with allowed values in `choices`).
 
-    The networks run under bfloat16 autocast where the device multiplies bf16 natively (adfa.precision;
+    The networks run under bfloat16 autocast where the device multiplies bf16 natively (adfa.core.precision;
     `VPR_NIGHT_BF16=0` turns it off), and then on channels-last images (on CPU 1.2-1.4x faster in bf16, but
     1.3x slower in fp32); descriptors are flattened and L2-normalised in float32.
     The precision is part of the configuration, so cached descriptors of the other precision are not reused.
@@ -75,7 +75,7 @@ class BaseExtractor:
     choices: dict[str, tuple] = {}
 
     def __init__(self, conf: dict[str, Any], ctx: Context):
-        from adfa.precision import bf16_supported
+        from adfa.core.precision import bf16_supported
 
         self.conf = {**merge_conf(conf, self.default_conf, self.choices),
                      "precision": "bf16" if bf16_supported(ctx.device) else "fp32"}
@@ -91,7 +91,7 @@ class BaseExtractor:
         import torch
         import torch.nn.functional as F
 
-        from adfa.precision import autocast
+        from adfa.core.precision import autocast
 
         if domain not in DOMAINS:
             raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")

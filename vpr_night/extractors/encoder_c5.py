@@ -13,9 +13,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from adfa.cli_tools import UserError
-from adfa.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
-from adfa.runs import RunDir
+from adfa.core.errors import UserError
+from adfa.core.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
+from adfa.core.runs import RunDir
 from vpr_night.extractors import DOMAINS, BaseExtractor, file_fingerprint
 
 NIGHT_KINDS = {NIGHT_ENCODER: "adfa train-night"}

@@ -9,8 +9,8 @@ conv5_3 before ReLU, 512 (H/16) (W/16)-d (131,072 at 128x256), L2-normalised; nv
 
 from __future__ import annotations
 
-from adfa.cli_tools import UserError
-from adfa.fileio import read_json
+from adfa.core.errors import UserError
+from adfa.core.fileio import read_json
 from vpr_night.extractors import BaseExtractor, file_fingerprint
 
 

@@ -75,7 +75,7 @@ def utm_zone(lat_deg: float, lon_deg: float) -> tuple[int, str]:
 def parse_zone(text: object, where: str) -> tuple[int, str]:
     """A UTM zone as written in a file ("30U", either case) -> (30, "U"): a zone number 1-60 and a latitude band
     letter C-X other than I and O; anything else is a UserError naming `where` (the file, image or flag)."""
-    from adfa.cli_tools import UserError
+    from adfa.core.errors import UserError
 
     label = str(text).strip().upper()
     number, band = label[:-1], label[-1:]

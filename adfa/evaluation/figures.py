@@ -1,6 +1,7 @@
 """The paper's depth figures: the qualitative comparison (Fig. 4: night input, Monodepth2-day depth, CycleGAN
 image, CycleGAN depth, ADFA depth, ground truth) and the failure cases (Fig. 6: the worst night frames by Abs Rel
-with their error maps). Depths are drawn as magma disparity (`adfa.predict.colorize_depth`), GT holes black."""
+with their error maps). Depths are drawn as magma disparity (`adfa.inference.predict.colorize_depth`), GT holes
+black."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adfa.fileio import save_figure
+from adfa.core.fileio import save_figure
 
 ERROR_CMAP = "inferno"
 ERROR_MAX = 1.0  # error maps show Abs Rel from 0 to this (and above, saturated)
@@ -17,7 +18,7 @@ ERROR_MAX = 1.0  # error maps show Abs Rel from 0 to this (and above, saturated)
 
 def depth_rgb(depth: np.ndarray) -> np.ndarray:
     """H x W x 3 uint8 magma disparity of a depth map; pixels without depth (0 or non-finite) black."""
-    from adfa.predict import colorize_depth
+    from adfa.inference.predict import colorize_depth
 
     rgb = colorize_depth(depth)
     rgb[~(np.isfinite(depth) & (depth > 0))] = 0

@@ -19,7 +19,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from adfa.cli_tools import UserError, os_error_text
+from adfa.core.errors import UserError, os_error_text
 
 TEMP_MARK = ".tmp-"   # atomic_path's temporaries: .<name>.tmp-<random><suffix>
 _UMASK = os.umask(0)
@@ -55,7 +55,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
 def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a new empty folder beside `path`; on success it takes the place of `path` (nothing, or a folder,
     which is removed), on error it is removed: `path` is never half old and half new. One writer at a time:
-    hold `path`'s lock (`adfa.locks`, `folder=False`, which sweeps the staging folders of a killed writer)."""
+    hold `path`'s lock (`adfa.core.locks`, `folder=False`, which sweeps the staging folders of a killed writer)."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -101,7 +101,7 @@ def write_failed(path: str | os.PathLike, err: Exception) -> UserError:
 
 def sweep_temporaries(folder: str | os.PathLike, name: str = "*") -> list[Path]:
     """Remove the temporaries `atomic_path` and `atomic_folder` left under `folder` (of outputs called `name`) when
-    their process was killed; only safe while holding the output's lock (`adfa.locks`). Returns what it removed."""
+    their process was killed; only safe while holding the output's lock (`adfa.core.locks`). Returns what it removed."""
     folder = Path(folder)
     if not folder.is_dir():
         return []

@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
+from adfa.core.fileio import atomic_path, read_json, write_json
+from adfa.core.preprocessing import Preprocessing
 from adfa.evaluation.resize import resize_depth
-from adfa.fileio import atomic_path, read_json, write_json
-from adfa.preprocessing import Preprocessing
 
 MANIFEST = "predict.json"
 
@@ -72,7 +72,7 @@ def input_resize(predictor: Any) -> str:
 
 
 def input_preprocessing(predictor: Any) -> Preprocessing:
-    """The `adfa.preprocessing.Preprocessing` of the predictor's model (set by
+    """The `adfa.core.preprocessing.Preprocessing` of the predictor's model (set by
     `adfa.inference.predictor.load_predictor`; for a predictor built otherwise, whole frames at its input size)."""
     recorded = getattr(predictor, "preprocessing", None)
     return recorded or Preprocessing(tuple(predictor.input_size), resize=input_resize(predictor))
@@ -188,6 +188,6 @@ def open_traverse(name: str, profile: str, **options: Any) -> Any:
 
 def run_profile(run: str | os.PathLike) -> str:
     """The profile a run was trained with, to find the night town it belongs to."""
-    from adfa.runs import RunDir
+    from adfa.core.runs import RunDir
 
     return RunDir(run).info().get("profile", "demo")

@@ -17,25 +17,9 @@ import pkgutil
 import sys
 from collections.abc import Callable
 from importlib.metadata import entry_points
-from pathlib import Path
 from types import ModuleType
 
-
-class UserError(Exception):
-    """An error caused by the user's input; printed without a traceback."""
-
-
-def os_error_text(err: OSError) -> str:
-    """"<file>: <reason>" of an OSError (permissions, a full disk, a symlink loop, a file where a folder should
-    be), as the command line prints it."""
-    if err.filename is None:
-        return err.strerror or str(err)
-    if isinstance(err, FileExistsError | NotADirectoryError):  # making a folder: the file in the way
-        path = Path(err.filename)
-        file = next((p for p in (path, *path.parents) if p.is_file()), None)
-        if file is not None:
-            return f"{file}: a file, where a folder is needed"
-    return f"{err.filename}: {err.strerror or err}"
+from adfa.core.errors import UserError, os_error_text
 
 
 def number(parse: type, low: float | None = None, high: float | None = None, *, low_open: bool = False,
@@ -77,7 +61,7 @@ def add_size_flag(parser: argparse.ArgumentParser, help: str, default: tuple[int
 
 def add_run_flags(parser: argparse.ArgumentParser, run: str, resume: str = "continue the run in --out",
                   device: str = "cpu or cuda", out_type: Callable | None = None) -> None:
-    """The flags every trainer shares (`adfa.runs.RunDir`): --seed, --out (the `run` folder to write), --resume
+    """The flags every trainer shares (`adfa.core.runs.RunDir`): --seed, --out (the `run` folder to write), --resume
     and --device."""
     parser.add_argument("--seed", type=nonnegative_int, default=0)
     parser.add_argument("--out", required=True, metavar="RUN", type=out_type, help=f"the {run} folder to write")
@@ -122,7 +106,7 @@ def run_cli(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> i
     args = parser.parse_args(argv)
     try:
         if getattr(args, "profile", None) is not None:
-            from adfa.config import check_profile
+            from adfa.core.config import check_profile
 
             check_profile(args.profile)
         return int(args._run(args) or 0)

@@ -14,7 +14,7 @@ import argparse
 import dataclasses
 from typing import Any, TypeVar
 
-from adfa.cli_tools import UserError
+from adfa.core.errors import UserError
 
 PROFILE_NAMES = ("tiny", "demo", "reference", "paper")
 
@@ -25,7 +25,7 @@ PROFILE_METAVAR = "{" + ",".join(PROFILE_NAMES) + "}"
 
 
 def check_profile(name: str) -> str:
-    """`name` if it is a profile, else a UserError listing them (`adfa.cli_tools.run_cli` checks every
+    """`name` if it is a profile, else a UserError listing them (`adfa.core.cli.run_cli` checks every
     command's --profile with it before the command runs)."""
     if name not in PROFILE_NAMES:
         raise UserError(f"unknown profile {name!r}; choose one of {', '.join(sorted(PROFILE_NAMES))}")

@@ -29,10 +29,10 @@ from pathlib import Path
 from typing import Any
 
 from adfa import __version__
-from adfa.cli_tools import UserError
-from adfa.fileio import load_checkpoint, read_json, save_checkpoint, write_json, write_text
-from adfa.locks import acquire
-from adfa.run_kinds import MONODEPTH2
+from adfa.core.errors import UserError
+from adfa.core.fileio import load_checkpoint, read_json, save_checkpoint, write_json, write_text
+from adfa.core.locks import acquire
+from adfa.core.run_kinds import MONODEPTH2
 
 
 def code_version() -> str:
@@ -116,7 +116,7 @@ class RunDir:
               preprocessing: dict[str, Any] | None, profile: str) -> None:
         """Start a run, or with `resume` check that the folder holds the same kind, inputs, config (a dataclass
         or a dict), preprocessing and seed (`resume` None: the command has no --resume; a run is never continued).
-        The folder is locked until the process ends (`adfa.locks`: one writer per run); a run.json whose run
+        The folder is locked until the process ends (`adfa.core.locks`: one writer per run); a run.json whose run
         never logged a step nor wrote a checkpoint (it failed to start) is replaced."""
         acquire(self.path)
         record = _as_json({"kind": kind, "inputs": inputs, "config": config, "preprocessing": preprocessing,

@@ -1,14 +1,14 @@
 """Shipped weights: a trained run reduced to what prediction needs, in float16, with a manifest.
 
 `export_weights(run, out)` writes `out/` as a run folder that every command taking a run reads unchanged:
-`run.json` (the run's record, `adfa.runs`; a night-encoder run's `inputs.day_model` rewritten relative to
+`run.json` (the run's record, `adfa.core.runs`; a night-encoder run's `inputs.day_model` rewritten relative to
 `out`, e.g. `../md2-day`) and `checkpoints/step-N.pt`, the networks alone (no optimiser, schedule or RNG
 states; the discriminators dropped), floating tensors in float16 and loaded back into float32 networks.
 It never replaces a run, nor exported weights without `overwrite`, and a folder is never half of two exports.
 `write_manifest` records each file's sha256 beside what made it in `<root>/manifest.json`; `verify_manifest`
 checks them, and `verify_weights` does so for each loader: a folder a manifest lists loads only as shipped.
 
-Format (pinned by tests/test_weights.py): checkpoints as `adfa.fileio.save_checkpoint` writes them (with the
+Format (pinned by tests/test_weights.py): checkpoints as `adfa.core.fileio.save_checkpoint` writes them (with the
 sha256 of their content, verified on load), loadable with `torch.load(weights_only=True)`; day-depth state
 keys `day_encoder`, `depth_decoder`; night-encoder state key `night_encoder`.
 """
@@ -21,11 +21,19 @@ from typing import Any
 
 import torch
 
-from adfa.cli_tools import UserError
-from adfa.fileio import TEMP_MARK, atomic_folder, file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
-from adfa.locks import LOCK_NAME, locked
-from adfa.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
-from adfa.runs import RunDir, code_version
+from adfa.core.errors import UserError
+from adfa.core.fileio import (
+    TEMP_MARK,
+    atomic_folder,
+    file_sha256,
+    load_checkpoint,
+    read_json,
+    save_checkpoint,
+    write_json,
+)
+from adfa.core.locks import LOCK_NAME, locked
+from adfa.core.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
+from adfa.core.runs import RunDir, code_version
 
 MANIFEST = "manifest.json"
 # the networks a run kind's loader reads (the pose networks where the day model trained with one: its loader
@@ -48,7 +56,7 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
     Every input is checked before anything is written, and `out` is never a run's own folder, inside it or
     around it. `out` must be new, empty, or (with `overwrite`) exported weights no manifest lists: a training
     run is never replaced. Under `out`'s lock (`wait`: for another writer), the export is staged beside `out`,
-    loaded back as a predictor, and only then takes `out`'s place (`adfa.fileio.atomic_folder`)."""
+    loaded back as a predictor, and only then takes `out`'s place (`adfa.core.fileio.atomic_folder`)."""
     run, out = RunDir(run_dir), Path(out)
     _check_apart(run.path, out)
     info = run.info()

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from adfa.cli_tools import UserError
-from adfa.config import profile_table, require_at_least, require_choice, require_size
+from adfa.core.config import profile_table, require_at_least, require_choice, require_size
+from adfa.core.errors import UserError
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
 from adfa.nets.resnet import ARCHS
 
@@ -41,7 +41,7 @@ class TrainDayConfig:
     pretrained: str = ""  # a local torchvision ResNet state_dict for both encoders; "" trains from scratch
     augment: bool = True
     channels_last: bool = True
-    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.precision)
+    amp: bool = True  # bfloat16 autocast of the networks on CUDA and bf16-capable CPUs (adfa.core.precision)
     num_workers: int = 0
     log_every: int = 10
     checkpoint_every: int = 100

@@ -3,7 +3,7 @@
 A folder's lock is `<folder>/.lock`, a file's `.<name>.lock` beside it; the lock file names the holder's pid
 and command. The kernel drops the lock when its holder exits, however it exits, so a killed writer never
 blocks the next one. Having taken the lock, a writer sweeps the atomic-write temporaries a killed predecessor
-left (`adfa.fileio.sweep_temporaries`): no other process may be writing them. Locks are re-entrant within a
+left (`adfa.core.fileio.sweep_temporaries`): no other process may be writing them. Locks are re-entrant within a
 process and held until released or the process exits.
 """
 
@@ -17,8 +17,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from adfa.cli_tools import UserError, os_error_text
-from adfa.fileio import sweep_temporaries
+from adfa.core.errors import UserError, os_error_text
+from adfa.core.fileio import sweep_temporaries
 
 LOCK_NAME = ".lock"
 WAIT_HELP = "wait for another process writing the same output to finish, instead of stopping"

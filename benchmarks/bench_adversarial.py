@@ -55,7 +55,7 @@ def _day_step(h, w, batch):
     from adfa.train_day.step import day_loss
 
     config = TrainDayConfig(height=h, width=w, batch_size=batch)
-    model = DayDepthModel(config)
+    model = DayDepthModel(config.architecture)
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
     k = torch.tensor([[0.58 * w, 0, 0.5 * w, 0], [0, 1.92 * h, 0.5 * h, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
     k = k.expand(batch, 4, 4).contiguous()

@@ -58,7 +58,7 @@ def _batch(b: int, h: int, w: int) -> dict[str, torch.Tensor]:
 
 
 def _ours(config, bf16: bool = False):
-    model = DayDepthModel(config)
+    model = DayDepthModel(config.architecture)
     if config.channels_last:
         model = model.to(memory_format=torch.channels_last)
     optimizer = make_optimizer(model, config)
@@ -82,7 +82,7 @@ def _peer_reprojection(pred, target):
 
 
 def _peer(config):
-    model = DayDepthModel(config)
+    model = DayDepthModel(config.architecture)
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
 
     def step(batch):

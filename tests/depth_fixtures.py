@@ -28,7 +28,7 @@ def make_day_run(path, config, crop=None):
     """A day-depth run folder whose one checkpoint holds the seed-0 untrained networks of `config`, trained (its
     run.json says) on the `crop` preset of its frames."""
     torch.manual_seed(0)
-    model = DayDepthModel(config)
+    model = DayDepthModel(config.architecture)
     run = RunDir(path)
     run.start(DAY_DEPTH, {}, config, 0, False,
               preprocessing=Preprocessing((config.height, config.width), crop).to_dict(), profile="tiny")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from adfa.evaluation.metrics import METRIC_NAMES, compute_errors
-from adfa.evaluation.resize import resize_depth
 from adfa.evaluation.scaling import median_ratio, ratio_stats
+from adfa.inference.resize import resize_depth
 
 
 def test_metrics_match_hand_computation():

@@ -11,7 +11,7 @@ from vpr_fixtures import write_index_folder
 from adfa.core.errors import UserError
 from adfa.core.fileio import file_sha256, load_checkpoint, read_json, save_checkpoint, write_json
 from adfa.core.runs import RunDir
-from adfa.core.weights import verify_manifest, write_manifest
+from adfa.inference.manifest import verify_manifest, write_manifest
 from adfa.inference.predictor import load_predictor
 from vpr_night.extractors import Context, load_extractor
 from vpr_night.faiss_index import IndexParams, build_index, save_index
@@ -160,7 +160,7 @@ def test_shipped_weights_missing_a_file_are_named(tmp_path):
     with pytest.raises(UserError, match="step-00000003.pt: listed in .*manifest.json but missing"):
         verify_manifest(tmp_path / "weights")
     with pytest.raises(UserError, match="step-00000003.pt: listed in .*manifest.json but missing"):
-        load_predictor(day.path)  # a folder a manifest lists loads only as shipped (adfa.core.weights.verify_weights)
+        load_predictor(day.path)  # a folder a manifest lists loads only as shipped (manifest.verify_weights)
     (tmp_path / "weights" / "manifest.json").unlink()
     with pytest.raises(UserError, match="md2-day: the day-depth run has no checkpoint"):
         load_predictor(day.path)

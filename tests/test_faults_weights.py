@@ -14,8 +14,9 @@ from adfa.cli import main as adfa_main
 from adfa.core.errors import UserError
 from adfa.core.fileio import TEMP_MARK, save_checkpoint
 from adfa.core.locks import lock_path
-from adfa.core.weights import export_weights, write_manifest
+from adfa.inference.manifest import write_manifest
 from adfa.inference.predictor import load_predictor
+from adfa.inference.weights import export_weights
 from adfa.train_day.config import PROFILES
 
 
@@ -100,7 +101,7 @@ def test_an_export_that_fails_leaves_the_old_weights_and_no_staging(runs, tmp_pa
     def full_disk(*_):
         raise UserError(f"{out}: could not be written (No space left on device)")
 
-    monkeypatch.setattr("adfa.core.weights.save_checkpoint", full_disk)
+    monkeypatch.setattr("adfa.inference.weights.save_checkpoint", full_disk)
     with pytest.raises(UserError, match="No space left"):
         export_weights(day, out, overwrite=True)
     assert output_files(out) == before

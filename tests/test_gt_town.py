@@ -3,7 +3,7 @@
 import numpy as np
 
 from adfa.data import Traverse, read_split
-from adfa.data.gt_check import check_traverse, report
+from adfa.town.gt_check import check_traverse, report
 
 
 def test_town_traverse_reads(tiny_town):

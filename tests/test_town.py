@@ -407,3 +407,12 @@ def test_day_twins_repeat_the_night_traverses_by_day(town, tmp_path):
     assert resolve_traverse(copy / "night-test-by-day") == copy / "night-test-by-day"
     with pytest.raises(UserError, match="night-test-by-day"):
         resolve_traverse("dusk-test")
+
+
+def test_the_town_renders_the_traverses_the_layout_names():
+    """Traverse names resolve against `adfa.data.layout` (data never imports the town): the town's specs match."""
+    from adfa.data.layout import DAY_TWIN_NAMES, TOWN_TRAVERSES
+    from adfa.town.profiles import DAY_TWINS, TRAVERSES
+
+    assert tuple(t.name for t in TRAVERSES) == TOWN_TRAVERSES
+    assert tuple(t.name for t in DAY_TWINS) == DAY_TWIN_NAMES

@@ -236,7 +236,7 @@ def test_pretrained_weights_start_both_encoders(tmp_path):
     source = ResNetEncoder(18, fc=True)
     path = tmp_path / "resnet18.pth"
     torch.save(source.state_dict(), path)
-    model = DayDepthModel(dataclasses.replace(TINY, pretrained=str(path)))
+    model = DayDepthModel(dataclasses.replace(TINY, pretrained=str(path)).architecture)
     assert torch.equal(model.day_encoder.layer4[1].conv2.weight, source.layer4[1].conv2.weight)
     assert torch.equal(model.pose_encoder.conv1.weight, torch.cat([source.conv1.weight] * 2, 1) / 2)
 

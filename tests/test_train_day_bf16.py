@@ -47,7 +47,7 @@ def _train(bf16: bool) -> tuple[float, float]:
     batch = torch.utils.data.default_collate([data[i] for i in TRAIN])
     images = torch.stack([data[i]["color"][0] for i in HELD_OUT])
     truth = torch.tensor([data.depth(i + 1) for i in HELD_OUT]).view(-1, 1, 1, 1)
-    model = DayDepthModel(CONFIG).to(memory_format=torch.channels_last)
+    model = DayDepthModel(CONFIG.architecture).to(memory_format=torch.channels_last)
     optimizer = make_optimizer(model, CONFIG)
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: halving_factor(step, STEPS))
     before = _held_out_abs_rel(model, images, truth)

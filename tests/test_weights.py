@@ -13,8 +13,9 @@ from depth_fixtures import make_day_run, make_night_run
 from adfa.core.errors import UserError
 from adfa.core.fileio import write_json
 from adfa.core.runs import RunDir
-from adfa.core.weights import export_weights, verify_manifest, write_manifest
+from adfa.inference.manifest import verify_manifest, write_manifest
 from adfa.inference.predictor import load_predictor
+from adfa.inference.weights import export_weights
 from adfa.nets.resnet import ResNetEncoder
 from adfa.train_day.config import PROFILES
 

@@ -225,7 +225,8 @@ def ship_weights(workdir: Path, out: Path, result: dict[str, Any], command: str)
     """Export the demo's md2-day and adfa runs into `out` (weights/reference) with a manifest recording the
     files' sha256, the command and code version, the town and the metrics measured at export."""
     from adfa.core.runs import RunDir, code_version
-    from adfa.core.weights import MANIFEST, export_weights, verify_manifest, write_manifest
+    from adfa.inference.manifest import MANIFEST, verify_manifest, write_manifest
+    from adfa.inference.weights import export_weights
 
     runs = Path(workdir) / "runs"
     (out / MANIFEST).unlink(missing_ok=True)  # the weights it lists are replaced: a new one is written below

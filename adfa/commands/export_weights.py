@@ -20,7 +20,7 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from adfa.core.weights import export_weights
+    from adfa.inference.weights import export_weights
 
     path = export_weights(args.run, args.out, args.day_model, overwrite=args.overwrite, wait=args.wait)
     print(f"{args.run} -> {path} ({path.stat().st_size / 1e6:.1f} MB)")

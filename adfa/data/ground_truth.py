@@ -65,7 +65,7 @@ def export_gt(traverse: Traverse, out: str | Path, settings: GTSettings | None =
     """Write the ground truth of the frames `stamps` (default all) of `traverse` to `out` by `settings` (with
     any GTSettings `fields` given as keywords replaced); return a summary (frames, size, mean and minimum share
     of pixels with ground truth, frames without any). With `compare_depth`, also the shares of covered pixels
-    within 2% and 5% of depth/ (the night town's exact depth; moving cars included: `adfa.data.gt_check`
+    within 2% and 5% of depth/ (the night town's exact depth; moving cars included: `adfa.town.gt_check`
     restricts it to static scenes). `out` is locked while it is written (`adfa.core.locks`; `wait` for another
     writer rather than stop)."""
     settings = override(settings or GTSettings(), **fields)

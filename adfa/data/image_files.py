@@ -4,7 +4,7 @@ input size.
 The check (`image_problem`) reads the header and the end of a file before anything decodes it: a JPEG must
 reach its end-of-image marker after its scan, a PNG its IEND chunk (a cut file would otherwise decode with a
 grey or black remainder and only libjpeg's unnamed "Premature end of JPEG file" on stderr), and neither may
-claim more than `MAX_PIXELS` pixels.
+claim more than `adfa.data.images.MAX_PIXELS` pixels.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import numpy as np
 
 from adfa.core.errors import UserError
 from adfa.data.bad_input import Problems
+from adfa.data.images import PNG_SIGNATURE, crop_and_resize, crop_box, png_header, png_problem, size_problem
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-MAX_PIXELS = 100_000_000   # 100 megapixels: far above any VPR or driving dataset's frames
 JPEG_SOI, JPEG_EOI, JPEG_SOS = b"\xff\xd8", b"\xff\xd9", 0xDA
 JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
 
@@ -59,7 +59,6 @@ def _jpeg_problem(data: bytes) -> tuple[tuple[int, int] | None, str | None]:
 
 
 def _png_size(path: Path) -> tuple[tuple[int, int] | None, str | None]:
-    from adfa.data.images import png_header, png_problem
 
     problem = png_problem(path)
     return (None, problem) if problem else (png_header(path)[:2], None)
@@ -68,7 +67,6 @@ def _png_size(path: Path) -> tuple[tuple[int, int] | None, str | None]:
 def image_problem(path: Path) -> str | None:
     """What is wrong with the image file at `path` (truncated, corrupt, absurdly large, not JPEG or PNG), or
     None; reads the file, decodes nothing."""
-    from adfa.data.images import PNG_SIGNATURE
 
     try:
         data = Path(path).read_bytes()
@@ -89,11 +87,6 @@ def image_problem(path: Path) -> str | None:
     return size_problem(*size)
 
 
-def size_problem(height: int, width: int) -> str | None:
-    """What is wrong with an image header's size (none, or over `MAX_PIXELS`), or None."""
-    if height * width == 0 or height * width > MAX_PIXELS:
-        return f"{height}x{width} pixels claimed (at most {MAX_PIXELS // 1_000_000} megapixels are read)"
-    return None
 
 
 def usable_images(paths: list[Path], problems: Problems, wanted: int | None = None) -> list[int]:
@@ -117,7 +110,6 @@ def read_image(path: Path, size: tuple[int, int] | None, resize: str = "area",
     size (H, W) of what it shows: the crop at the file's resolution."""
     import cv2
 
-    from adfa.data.images import crop_and_resize, crop_box
 
     if problem := image_problem(path):
         raise UserError(f"{path}: {problem}")

@@ -31,6 +31,15 @@ CROPS = {
 }
 ASPECT_TOLERANCE = 0.01  # a frame whose W/H is within 1% of RobotCar's 4:3 is a full frame a crop can cut
 
+MAX_PIXELS = 100_000_000   # 100 megapixels: far above any VPR or driving dataset's frames
+
+
+def size_problem(height: int, width: int) -> str | None:
+    """What is wrong with an image header's size (none, or over `MAX_PIXELS`), or None."""
+    if height * width == 0 or height * width > MAX_PIXELS:
+        return f"{height}x{width} pixels claimed (at most {MAX_PIXELS // 1_000_000} megapixels are read)"
+    return None
+
 
 def png_problem(path: Path) -> str | None:
     """A cheap whole-file check: None if `path` starts with the PNG signature and ends with IEND."""
@@ -63,7 +72,6 @@ def png_header(path: Path) -> tuple[int, int, int, bool]:
 
 def read_png(path: Path) -> np.ndarray:
     """The PNG at `path` as stored: HxW (grey or raw Bayer) or HxWx3 RGB, uint8 or uint16."""
-    from adfa.data.image_files import size_problem
 
     problem = png_problem(path) or size_problem(*png_header(path)[:2])
     if problem:

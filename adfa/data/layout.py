@@ -24,6 +24,13 @@ from adfa.data.timestamps import write_timestamps
 from adfa.geometry.robotcar_se3 import se3_to_xyzrpy
 from adfa.geometry.utm import utm_to_latlon
 
+# The traverses of a night-town folder (`adfa.town.profiles.TRAVERSES` describes each), and their day twins: a
+# night traverse rendered again by day, named with DAY_TWIN_SUFFIX. The names are what a traverse name resolves
+# against (`adfa.data.resolve`), so they live with the layout rather than with the renderer.
+TOWN_TRAVERSES = ("day-train", "night-train", "day-test", "night-test", "day-ref", "night-query", "day-train-2")
+DAY_TWIN_SUFFIX = "-by-day"
+DAY_TWIN_NAMES = tuple(f"{name}{DAY_TWIN_SUFFIX}" for name in TOWN_TRAVERSES if name.startswith("night-"))
+
 INS_COLUMNS = ("timestamp", "ins_status", "latitude", "longitude", "altitude", "northing", "easting", "down",
                "utm_zone", "velocity_north", "velocity_east", "velocity_down", "roll", "pitch", "yaw")
 VO_COLUMNS = ("source_timestamp", "destination_timestamp", "x", "y", "z", "roll", "pitch", "yaw")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from adfa.core.errors import UserError
 from adfa.core.paths import default_town_dir
-from adfa.data.layout import timestamps_file
+from adfa.data.layout import DAY_TWIN_NAMES, TOWN_TRAVERSES, timestamps_file
 
 # the place-recognition traverses by dataset: day references, night queries (the paper's RobotCar runs)
 ALIASES = {
@@ -58,23 +58,21 @@ def resolve_traverse(name_or_path: str | Path, profile: str = "demo", data_root:
 def _named_traverse(name: str, profile: str, data_root: str | Path | None, dataset: str) -> Path | None:
     """The folder `name` (an alias already replaced) names as a traverse, None where it names none: a folder
     under `data_root`, or the night town's traverse of that name (made or not)."""
-    from adfa.town.profiles import DAY_TWIN_NAMES, TRAVERSE_NAMES
 
     if data_root is not None:
         folder = Path(data_root) / name
         return folder if (folder / timestamps_file("stereo")).exists() else None
-    if dataset == "nighttown" and name in TRAVERSE_NAMES + DAY_TWIN_NAMES:
+    if dataset == "nighttown" and name in TOWN_TRAVERSES + DAY_TWIN_NAMES:
         return default_town_dir(profile) / name
     return None
 
 
 def town_traverse(name: str, profile: str) -> Path:
     """The folder of night-town traverse `name` in the town of `profile`, which `adfa make-town` has made."""
-    from adfa.town.profiles import DAY_TWIN_NAMES, TRAVERSE_NAMES
 
-    if name not in TRAVERSE_NAMES + DAY_TWIN_NAMES:
+    if name not in TOWN_TRAVERSES + DAY_TWIN_NAMES:
         raise UserError(f"{name}: no such traverse folder, and not a night-town traverse "
-                        f"({', '.join(TRAVERSE_NAMES + DAY_TWIN_NAMES)}, or {' / '.join(ALIASES['nighttown'])})")
+                        f"({', '.join(TOWN_TRAVERSES + DAY_TWIN_NAMES)}, or {' / '.join(ALIASES['nighttown'])})")
     town = default_town_dir(profile)
     if not (town / name / timestamps_file("stereo")).exists():
         command = f"adfa make-town --profile {profile}" + (" --day-twins" if name in DAY_TWIN_NAMES else "")

@@ -41,7 +41,7 @@ def _inputs(test: TestSet, frames: list[int], size: tuple[int, int]) -> list[np.
 
 
 def _depths(result: RowResult, frames: list[int], size: tuple[int, int]) -> list[np.ndarray]:
-    from adfa.evaluation.resize import resize_depth
+    from adfa.inference.resize import resize_depth
 
     return [resize_depth(result.depths[i], size) for i in frames]
 

@@ -20,8 +20,8 @@ from adfa.core.errors import UserError
 from adfa.data.images import CROPS, RAW_ROBOTCAR_SIZE
 from adfa.evaluation.metrics import METRIC_NAMES, compute_errors
 from adfa.evaluation.protocols import Protocol
-from adfa.evaluation.resize import resize_depth
 from adfa.evaluation.scaling import median_ratio, ratio_stats
+from adfa.inference.resize import resize_depth
 
 
 def cap_key(cap: float) -> str:

@@ -28,7 +28,7 @@ def depth_rgb(depth: np.ndarray) -> np.ndarray:
 def abs_rel_map(gt: np.ndarray, pred: np.ndarray, ratio: float, cap: float) -> np.ndarray:
     """Per-pixel |gt - s pred| / gt with the frame's median-scaling ratio s, the scaled prediction clipped to
     (1e-3, cap) and GT in (0, cap]; NaN where there is no GT."""
-    from adfa.evaluation.resize import resize_depth
+    from adfa.inference.resize import resize_depth
 
     scaled = np.clip(resize_depth(pred, gt.shape) * ratio, 1e-3, cap)
     valid = np.isfinite(gt) & (gt > 0) & (gt <= cap)

@@ -20,7 +20,7 @@ import numpy as np
 from adfa.core.errors import UserError
 from adfa.core.fileio import atomic_path, read_json, write_json
 from adfa.core.preprocessing import Preprocessing
-from adfa.evaluation.resize import resize_depth
+from adfa.inference.resize import resize_depth
 
 MANIFEST = "predict.json"
 

@@ -5,13 +5,12 @@ The run's `run.json` kind picks its loader among the `adfa.predictors` entry poi
 G_d(F_n(I)) of an `adfa train-night` run, "monodepth2" that of a published Monodepth2 model
 (`adfa import-monodepth2`), and "cyclegan" the CycleGAN cascade, which `baselines` contributes the same way. A
 checkpoint from another architecture or a config this version does not know is a UserError naming the mismatch.
-Shipped weights (a folder that a manifest.json beside it lists, `adfa.core.weights.verify_weights`) load only with
+Shipped weights (a folder that a manifest.json beside it lists, `adfa.inference.weights.verify_weights`) load only with
 every file as the manifest records it.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from importlib.metadata import entry_points
 from pathlib import Path
 
@@ -26,21 +25,17 @@ PREDICTORS = "adfa.predictors"  # the entry-point group of the depth predictors,
 
 def load_day_depth(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
     """G_d(F_d(I)) of an `adfa train-day` run."""
-    from adfa.core.config import config_from_dict
-    from adfa.nets.day_depth import DayDepthModel, load_networks
-    from adfa.train_day.config import TrainDayConfig
+    from adfa.nets.day_depth import DayDepthArchitecture, DayDepthModel, load_networks
 
     run = RunDir(run_dir)
-    info = run.info()
     try:
-        # the checkpoint brings the weights: the pretrained file it started from need not exist any more
-        config = dataclasses.replace(config_from_dict(TrainDayConfig, info["config"]), pretrained="").validate()
+        arch = DayDepthArchitecture.from_run_config(run.info()["config"])
     except (UserError, TypeError) as err:
         raise UserError(f"{run.info_path}: the run's config does not fit this version: {err}") from None
-    model = DayDepthModel(config)
+    model = DayDepthModel(arch)
     load_networks(run.require_checkpoint(), model, map_location=str(device))
-    return DepthPredictor(model.day_encoder, model.depth_decoder, (config.height, config.width),
-                          config.disparity, device, config.depth_unit_m)
+    return DepthPredictor(model.day_encoder, model.depth_decoder, (arch.height, arch.width), arch.disparity,
+                          device, arch.depth_unit_m)
 
 
 def load_night_encoder_run(run_dir: str | Path, device: str | torch.device = "cpu") -> DepthPredictor:
@@ -65,7 +60,7 @@ def load_predictor(run_dir: str | Path, device: str | torch.device = "cpu") -> D
     """The depth predictor of the run in `run_dir`, on `device`, in eval mode, with the run's `preprocessing`
     (`adfa.core.preprocessing.Preprocessing`: the crop every consumer cuts from a frame before resizing it)."""
     from adfa.core.preprocessing import Preprocessing
-    from adfa.core.weights import verify_weights
+    from adfa.inference.manifest import verify_weights
 
     verify_weights(run_dir)
     run = RunDir(run_dir)

@@ -9,6 +9,8 @@ sees both pairs together and the convolutions run at twice the batch). With know
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,14 +21,60 @@ from adfa.core.errors import UserError
 from adfa.core.fileio import load_checkpoint
 from adfa.core.run_kinds import DAY_DEPTH
 from adfa.geometry.view_synthesis import transformation_from_parameters
-from adfa.nets.depth_decoder import DepthDecoder
+from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES, DepthDecoder
 from adfa.nets.pose import PoseDecoder
-from adfa.nets.resnet import ResNetEncoder, load_torchvision_weights
-from adfa.train_day.config import TrainDayConfig
+from adfa.nets.resnet import ARCHS, ResNetEncoder, load_torchvision_weights
+
+KNOWN_POSE_SOURCES = ("vo", "ins")  # a day-depth run whose motion came with its frames: no Pose-Net
+
+
+@dataclass(frozen=True)
+class DayDepthArchitecture:
+    """What a day-depth run's networks are and how their output reads: built by `TrainDayConfig.architecture`
+    for training, and from a run's recorded settings (`from_run_config`) to rebuild them for inference."""
+
+    height: int
+    width: int
+    encoder_layers: int = 18
+    pose_layers: int = 18
+    pose_translation_scale: float = 0.01
+    pose_zero_init: bool = False
+    known_poses: bool = False
+    num_scales: int = 4
+    activation: str = "elu"
+    disparity: str = "monodepth2"
+    depth_unit_m: float = 1.0  # metres per predicted depth unit
+    pretrained: str = ""  # a torchvision ResNet state_dict for both encoders, read when the networks are built
+
+    @classmethod
+    def from_run_config(cls, config: dict[str, Any]) -> DayDepthArchitecture:
+        """The architecture recorded in a day-depth run's settings (run.json's `config`), type- and range-checked;
+        the pretrained file is not read again (the checkpoint brings the weights)."""
+        known = config.get("poses") in KNOWN_POSE_SOURCES
+        fields = {"height": config.get("height"), "width": config.get("width"),
+                  "depth_unit_m": config.get("pose_unit_m", 20.0) if known else 1.0, "known_poses": known}
+        fields |= {f.name: config[f.name] for f in dataclasses.fields(cls)
+                   if f.name in config and f.name not in fields and f.name != "pretrained"}
+        return cls(**fields).validate()
+
+    def validate(self) -> DayDepthArchitecture:
+        """Self, after checking each field's type and range; UserError naming the first that is wrong."""
+        for f in dataclasses.fields(self):
+            value, kind = getattr(self, f.name), {"int": int, "float": (int, float), "bool": bool, "str": str}[f.type]
+            if isinstance(value, bool) != (f.type == "bool") or not isinstance(value, kind):
+                raise UserError(f"{f.name} {value!r}: expected {f.type}")
+        for name, allowed in (("encoder_layers", ARCHS), ("pose_layers", ARCHS), ("activation", ACTIVATIONS),
+                              ("disparity", DISPARITY_RANGES)):
+            if getattr(self, name) not in allowed:
+                raise UserError(f"{name} {getattr(self, name)!r}: choose one of {', '.join(map(str, allowed))}")
+        if not 1 <= self.num_scales <= 4 or min(self.height, self.width) < 1 or self.depth_unit_m <= 0:
+            raise UserError(f"num_scales {self.num_scales} (1-4), size {self.height}x{self.width} and depth unit "
+                            f"{self.depth_unit_m} m (positive) out of range")
+        return self
 
 
 class DayDepthModel(nn.Module):
-    def __init__(self, config: TrainDayConfig):
+    def __init__(self, config: DayDepthArchitecture):
         super().__init__()
         self.day_encoder = ResNetEncoder(config.encoder_layers)
         self.depth_decoder = DepthDecoder(self.day_encoder.num_ch_enc, config.num_scales, config.activation)

@@ -7,7 +7,7 @@ sensor sits at the RobotCar lms_front extrinsics (`adfa.geometry.robotcar_se3`) 
 instantaneous at its timestamp (the SDK treats scans so), taken from the scene's true pose at that instant
 (`Scene.camera_pose` at the scan time, not poses interpolated between frames: the interpolation error of the INS
 or VO poses is part of what the ground-truth check measures), and sees the static town plus the oncoming cars of that
-instant (`moving=False` leaves the cars out: a static scene for the check of `adfa.data.gt_check`).
+instant (`moving=False` leaves the cars out: a static scene for the check of `adfa.town.gt_check`).
 
 The scene has no material reflectivity, so reflectance is the cosine of the incidence angle within the scan
 plane, from the neighbouring returns (1 = head-on); the ground-truth export ignores it, as the SDK does.
@@ -106,7 +106,7 @@ def add_lidar(town_dir: str | Path, progress: bool = True) -> dict[str, int]:
     from adfa.core.errors import UserError
     from adfa.data.bad_input import Problems
     from adfa.data.timestamps import read_timestamps
-    from adfa.town import load_scene
+    from adfa.town.scene import load_scene
 
     town_dir = Path(town_dir)
     found = town_dir.iterdir() if town_dir.is_dir() else []

@@ -6,6 +6,7 @@ import dataclasses
 
 from adfa.core.config import profile_table, require_at_least, require_positive, select_profile
 from adfa.core.errors import UserError
+from adfa.data.layout import DAY_TWIN_NAMES, DAY_TWIN_SUFFIX, TOWN_TRAVERSES
 
 # Bump whenever a change alters any written pixel, depth or pose: towns of another version are refused.
 GENERATOR_VERSION = "town-3"
@@ -86,16 +87,14 @@ TRAVERSES: tuple[TraverseSpec, ...] = (
     # NetVLAD's GPS positives across two day drives of the same streets (Arandjelovic et al. 2016, Sec. 4)
     TraverseSpec("day-train-2", False, "train", "second_day_frames", "day-train", 1418390462000000),
 )
-TRAVERSE_NAMES = tuple(t.name for t in TRAVERSES)
+TRAVERSE_NAMES = TOWN_TRAVERSES  # adfa.data.layout names them; tests/test_town.py checks that they match
 
 # Day twins (`adfa make-town --day-twins`): each night traverse rendered again by day from the same poses, with
 # the same cars. The town knows what its night frames would look like in daylight, which RobotCar cannot: the
 # depth a day model reaches on them bounds what any night-encoder adaptation can recover, and the pairs train
 # the paired-feature reference of `adfa train-night --objective paired`.
-DAY_TWIN_SUFFIX = "-by-day"
 DAY_TWINS: tuple[TraverseSpec, ...] = tuple(
     dataclasses.replace(t, name=t.name + DAY_TWIN_SUFFIX, night=False, poses_of=t.name) for t in TRAVERSES if t.night)
-DAY_TWIN_NAMES = tuple(t.name for t in DAY_TWINS)
 
 
 def traverse_spec(name: str) -> TraverseSpec:

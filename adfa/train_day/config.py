@@ -7,12 +7,13 @@ from pathlib import Path
 
 from adfa.core.config import profile_table, require_at_least, require_choice, require_size
 from adfa.core.errors import UserError
+from adfa.nets.day_depth import KNOWN_POSE_SOURCES, DayDepthArchitecture
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
 from adfa.nets.resnet import ARCHS
 
 # Where the motion between frames comes from: Monodepth2's pose network (the paper's monocular training) or
 # the traverse's own poses (vo/vo.csv or gps/ins.csv), a fixed transform as in Monodepth2's stereo mode.
-POSE_SOURCES = ("posenet", "vo", "ins")
+POSE_SOURCES = ("posenet", *KNOWN_POSE_SOURCES)
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,14 @@ class TrainDayConfig:
     def depth_unit_m(self) -> float:
         """Metres per predicted depth unit: pose_unit_m with known poses, else 1 (monocular: no scale)."""
         return self.pose_unit_m if self.known_poses else 1.0
+
+    @property
+    def architecture(self) -> DayDepthArchitecture:
+        """The networks these settings build (`adfa.nets.day_depth.DayDepthModel`)."""
+        return DayDepthArchitecture(
+            self.height, self.width, self.encoder_layers, self.pose_layers, self.pose_translation_scale,
+            self.pose_zero_init, self.known_poses, self.num_scales, self.activation, self.disparity,
+            self.depth_unit_m, self.pretrained)
 
     def validate(self) -> TrainDayConfig:
         """Self, after checking the settings fit together; UserError naming the first that does not."""

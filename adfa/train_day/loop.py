@@ -98,7 +98,7 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
                                            str(ctx.device), opened))
 
     seed_everything(seed)  # the same initial weights on every rank
-    model = DayDepthModel(config).to(ctx.device)
+    model = DayDepthModel(config.architecture).to(ctx.device)
     if config.channels_last:
         model = model.to(memory_format=torch.channels_last)
     optimizer = make_optimizer(model, config)

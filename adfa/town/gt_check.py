@@ -1,6 +1,6 @@
 """Laser ground truth of night-town traverses against the rendered depth (docs/results/gt_agreement.md).
 
-    python -m adfa.data.gt_check --town DIR [--traverses night-train,night-test] [--report FILE]
+    python -m adfa.town.gt_check --town DIR [--traverses night-train,night-test] [--report FILE]
 
 For each traverse the simulated LMS-151 is run again without the oncoming cars (a static scene: accumulated
 scans smear anything that moves, so the agreement is measured on static scenes) into a scratch copy of the
@@ -43,8 +43,8 @@ def static_laser_copy(town: Path, name: str, scratch: Path) -> Path:
     from adfa.data.bad_input import Problems
     from adfa.data.layout import LASER, timestamps_file
     from adfa.data.timestamps import read_timestamps
-    from adfa.town import load_scene
     from adfa.town.lidar import simulate_traverse
+    from adfa.town.scene import load_scene
 
     source = town / name
     folder = scratch / name
@@ -124,7 +124,7 @@ def check_traverse(town: Path, name: str, scratch: Path, ahead_s: float = 1.5, v
     from adfa.data.ground_truth import export_gt
     from adfa.data.timestamps import read_timestamps
     from adfa.data.traverse import Traverse
-    from adfa.town import load_scene
+    from adfa.town.scene import load_scene
 
     folder = static_laser_copy(town, name, scratch)
     traverse = Traverse(folder)
@@ -177,7 +177,7 @@ def report(town: Path, names: list[str], results: dict[str, dict], ahead_s: floa
 def main(argv=None) -> int:
     from adfa.core.fileio import write_text
 
-    parser = argparse.ArgumentParser(prog="python -m adfa.data.gt_check", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m adfa.town.gt_check", description=__doc__.split("\n")[0])
     parser.add_argument("--town", required=True, help="a rendered night town (adfa make-town --out DIR)")
     parser.add_argument("--traverses", default="night-train,night-test,night-query,day-train,day-test,day-ref",
                         help="comma-separated traverse names")

@@ -1,1 +1,2 @@
-"""The paper's comparison methods: NetVLAD, ResNet50 (Obj-C5), RefineNet (Sem-C5), CycleGAN."""
+"""The paper's comparison methods: the depth baseline (`depth/`: CycleGAN) and the place-recognition baselines
+(`vpr/`: NetVLAD, ResNet50 (Obj-C5), RefineNet (Sem-C5))."""

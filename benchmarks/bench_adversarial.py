@@ -41,7 +41,7 @@ def _night_step(h, w, batch):
 
 
 def _cyclegan_step(h, w, profile):
-    from baselines.cyclegan import PROFILES, CycleGAN, CycleGANStep
+    from baselines.depth.cyclegan import PROFILES, CycleGAN, CycleGANStep
 
     config = PROFILES[profile]
     update = CycleGANStep(CycleGAN(config), config)

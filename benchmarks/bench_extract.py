@@ -4,7 +4,7 @@ Each method runs through its registry extractor (`vpr_night.methods` -> `vpr_nig
 `features()` and `BaseExtractor.__call__` (inference mode, flatten, L2 normalisation), on random images in
 [0, 1] with random weights; nothing is downloaded. obj-c5 and sem-c5 are built by their own constructors
 (random init without a weights file); ours-c5, md2-c5 (ResNet18 from adfa.nets) and nv, nv-c5 (VGG16 +
-NetVLAD 64 + WPCA 4096 from baselines.netvlad) would load trained run folders or weight files, so their
+NetVLAD 64 + WPCA 4096 from baselines.vpr.netvlad) would load trained run folders or weight files, so their
 networks are built here at random init and given to the extractors' constructors. Image decoding and resizing
 (`Frames.batches`) are not timed.
 
@@ -57,7 +57,7 @@ def _extractor(method: str, size: tuple[int, int]) -> BaseExtractor:
 
         return cls(conf, ctx, encoders={which: ResNetEncoder(18).eval() for which in {conf["day"], conf["night"]}})
     if conf["extractor"] == "netvlad":
-        from baselines.netvlad import NUM_PCS, NetVLADModel
+        from baselines.vpr.netvlad import NUM_PCS, NetVLADModel
 
         return cls(conf, ctx, model=NetVLADModel(num_pcs=NUM_PCS if conf["output"] == "wpca" else None).eval())
     return cls(conf, ctx)

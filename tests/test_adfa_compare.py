@@ -15,7 +15,7 @@ from adfa.evaluation.comparison import ceiling_bounds
 from adfa.evaluation.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
 from adfa.evaluation.tables import open_test_set
 from adfa.train_day.config import PROFILES as DAY_PROFILES
-from baselines.commands import train_cyclegan
+from baselines.depth.commands import train_cyclegan
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

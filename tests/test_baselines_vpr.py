@@ -8,10 +8,10 @@ import torch
 import torch.nn.functional as F
 
 from adfa.core.errors import UserError
-from baselines.netvlad import NetVLAD, NetVLADModel, load_patchnetvlad
-from baselines.obj_c5 import resnet50_encoder
-from baselines.refinenet import resnet101_encoder
-from baselines.vgg import VGG16Conv5, load_vgg16_weights
+from baselines.vpr.netvlad import NetVLAD, NetVLADModel, load_patchnetvlad
+from baselines.vpr.obj_c5 import resnet50_encoder
+from baselines.vpr.refinenet import resnet101_encoder
+from baselines.vpr.vgg import VGG16Conv5, load_vgg16_weights
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 CONV_INDICES = [0, 2, 5, 7, 10, 12, 14, 17, 19, 21, 24, 26, 28]

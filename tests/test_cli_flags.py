@@ -78,7 +78,7 @@ def _commands_with(flag: str):
     import importlib
     import pkgutil
 
-    from baselines.commands import train_cyclegan
+    from baselines.depth.commands import train_cyclegan
 
     modules = [importlib.import_module(f"{package.__name__}.{info.name}")
                for package in (adfa.commands, vpr_night.commands) for info in pkgutil.iter_modules(package.__path__)]

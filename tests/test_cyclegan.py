@@ -7,7 +7,7 @@ import torch
 
 from adfa.core.errors import UserError
 from adfa.core.runs import RunDir
-from baselines.cyclegan import (
+from baselines.depth.cyclegan import (
     PROFILES,
     CycleGAN,
     CycleGANStep,
@@ -15,8 +15,8 @@ from baselines.cyclegan import (
     linear_decay_factor,
     lsgan_loss,
 )
-from baselines.cyclegan_generator import ResidualBlock, ResnetGenerator
-from baselines.cyclegan_train import CURVE_FILE, KIND, CascadePredictor, load_translator, train_cyclegan
+from baselines.depth.cyclegan_generator import ResidualBlock, ResnetGenerator
+from baselines.depth.cyclegan_train import CURVE_FILE, KIND, CascadePredictor, load_translator, train_cyclegan
 
 H, W = 32, 64
 

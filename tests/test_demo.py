@@ -3,7 +3,7 @@
 import pytest
 
 from adfa.core.errors import UserError
-from vpr_night.demo import build_stages, run_stages
+from vpr_night.studies.demo import build_stages, run_stages
 
 
 def _parser(cli):
@@ -86,9 +86,9 @@ def test_reference_profile_is_always_full_and_validates_its_trainers(tmp_path):
 
 
 def test_shipped_weights_are_evaluated_where_they_exist(tmp_path, monkeypatch):
-    import vpr_night.demo
+    import vpr_night.studies.demo
 
-    monkeypatch.setattr(vpr_night.demo, "SHIPPED_WEIGHTS", tmp_path / "weights")
+    monkeypatch.setattr(vpr_night.studies.demo, "SHIPPED_WEIGHTS", tmp_path / "weights")
     assert not any(s.name.startswith("shipped-") for s in build_stages("tiny", tmp_path))
     (tmp_path / "weights").mkdir()
     (tmp_path / "weights" / "manifest.json").write_text("{}")
@@ -112,7 +112,7 @@ def test_stop_after_runs_the_stages_up_to_it(tmp_path):
 def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
     import json
 
-    from vpr_night.report import write_report
+    from vpr_night.studies.report import write_report
 
     monkeypatch.setenv("VPR_NIGHT_DATA", str(tmp_path / "data"))
     metrics = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
@@ -156,7 +156,7 @@ def test_report_reads_the_stage_outputs(tmp_path, monkeypatch):
 def test_report_shows_recall_intervals_and_the_paired_difference(tmp_path):
     import json
 
-    from vpr_night.report import _vpr_section
+    from vpr_night.studies.report import _vpr_section
 
     def method(r1, interval, **extra):
         return {"label": extra.pop("label"), "weights": "w", "queries": 160,
@@ -179,7 +179,7 @@ def test_report_shows_recall_intervals_and_the_paired_difference(tmp_path):
 
 
 def test_a_workdir_records_its_profile_and_refuses_another(tmp_path):
-    from vpr_night.demo import record_profile, workdir_profile
+    from vpr_night.studies.demo import record_profile, workdir_profile
 
     assert workdir_profile(tmp_path) is None
     record_profile(tmp_path, "tiny")

@@ -70,7 +70,7 @@ def test_the_same_references_named_differently_are_compared(tmp_path, towns, cap
 
 
 def test_the_report_states_the_traverses_its_records_name():
-    from vpr_night.report import _vpr_results
+    from vpr_night.studies.report import _vpr_results
 
     methods = {"ours-c5": {"recall_at_25m": {k: 0.5 for k in ("1", "5", "10", "20")}, "queries": 6,
                            "reference_traverse": "day-ref-2", "query_traverse": "night-query-2"}}

@@ -106,23 +106,99 @@ def test_atomic_files_get_ordinary_permissions(tmp_path):
     assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o666 & ~umask
 
 
-def test_dependencies_point_one_way():
-    """vpr_night -> baselines -> adfa: adfa imports neither, baselines does not import vpr_night nor the ADFA and
-    day-model trainers' internals (adfa.train_night, adfa.train_day): shared plumbing lives in adfa.training."""
-    import ast
+PRODUCT = ("adfa", "baselines", "vpr_night")
+
+
+def product_modules() -> dict:
+    """Every module of the product packages by dotted name (a package by its own name)."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    forbidden = {"adfa": {"baselines", "vpr_night"}, "baselines": {"vpr_night", "adfa.train_night", "adfa.train_day"}}
-    offences = []
-    for package, banned in forbidden.items():
+    modules = {}
+    for package in PRODUCT:
         for path in (root / package).rglob("*.py"):
-            for node in ast.walk(ast.parse(path.read_text())):
-                names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
-                    [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-                offences += [f"{path.relative_to(root)} imports {n}" for n in names
-                             if {n.split(".")[0], ".".join(n.split(".")[:2])} & banned]
-    assert not offences, offences
+            name = ".".join(path.relative_to(root).with_suffix("").parts)
+            modules[name.removesuffix(".__init__")] = path
+    return modules
+
+
+def imported_modules(path, modules) -> set[str]:
+    """The product modules `path` imports, at module level or inside functions (`from P import M` of a module M
+    imports P.M; of a name, P)."""
+    import ast
+
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            subs = {f"{node.module}.{a.name}" for a in node.names}
+            found |= (subs & modules.keys()) or {node.module}
+            found |= {node.module} if subs - modules.keys() else set()
+    return {name for name in found if name.split(".")[0] in PRODUCT}
+
+
+def layer_table() -> dict[str, set[str]]:
+    """docs/architecture.md's layer table: package -> the packages it may import."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text()
+    table = text.split("<!-- layer-table -->")[1].split("<!-- /layer-table -->")[0]
+    rows = {}
+    for line in table.strip().splitlines()[2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        rows[cells[0].strip("`")] = set(re.findall(r"`([\w.]+)`", cells[2]))
+    return rows
+
+
+def unit(module: str, table) -> str:
+    """The package of the layer table that holds `module`: the longest one that is a prefix of its name."""
+    parts = module.split(".")
+    return next(".".join(parts[:n]) for n in range(len(parts), 0, -1) if ".".join(parts[:n]) in table)
+
+
+def test_every_import_follows_the_layer_table():
+    """Every import of every product module is one its package's row of docs/architecture.md allows."""
+    table, modules = layer_table(), product_modules()
+    offences = []
+    for name, path in modules.items():
+        own = unit(name, table)
+        for imported in sorted(imported_modules(path, modules)):
+            target = unit(imported, table)
+            if target != own and target not in table[own]:
+                offences.append(f"{name} ({own}) imports {imported} ({target})")
+    assert not offences, "\n".join(offences)
+
+
+def test_no_import_cycle():
+    """No product module reaches itself through the modules it imports (Tarjan's strongly connected parts)."""
+    modules = product_modules()
+    graph = {name: imported_modules(path, modules) & modules.keys() for name, path in modules.items()}
+    index, low, stack, on_stack, cycles = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v] - {v}:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = set()
+            while not part or v not in part:
+                part.add(stack.pop())
+            on_stack.difference_update(part)
+            if len(part) > 1:
+                cycles.append(sorted(part))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    assert not cycles, cycles
 
 
 def test_inference_imports_no_training():
@@ -148,7 +224,7 @@ print(sorted(m for m in sys.modules if m.split(".")[:2] in (["adfa", "train_day"
 def test_plugin_commands_and_predictors_are_registered():
     from importlib.metadata import entry_points
 
-    assert "baselines.commands.train_cyclegan" in {ep.value for ep in entry_points(group="adfa.commands")}
+    assert "baselines.depth.commands.train_cyclegan" in {ep.value for ep in entry_points(group="adfa.commands")}
     from adfa.core.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
 
     # every run kind that predicts depth, built in or contributed, is found the one way

@@ -2,7 +2,7 @@
 
 import json
 
-from vpr_night.learning_curves import curve_rows, curves_section, late_change, read_curve
+from vpr_night.studies.learning_curves import curve_rows, curves_section, late_change, read_curve
 
 
 def _log(run, records):

@@ -1,5 +1,5 @@
 """Stage settings: one validate() per stage dataclass, profile tables of every name, and the composition of
-one name's profiles across stages (vpr_night.profiles)."""
+one name's profiles across stages (vpr_night.studies.profiles)."""
 
 import dataclasses
 
@@ -10,13 +10,13 @@ from adfa.core.errors import UserError
 from adfa.town.profiles import TownConfig
 from adfa.train_day.config import TrainDayConfig
 from adfa.train_night.config import NightConfig
-from baselines.cyclegan import CycleGANConfig
-from baselines.netvlad_train import NetVLADTrainConfig
-from baselines.obj_c5_train import ObjectCropsConfig
-from baselines.sem_c5_train import SegmentationConfig
-from baselines.supervised import SupervisedConfig, SupervisedProfile
-from vpr_night.profiles import DEMO_PLANS, DemoPlan, profile
+from baselines.depth.cyclegan import CycleGANConfig
+from baselines.vpr.netvlad_train import NetVLADTrainConfig
+from baselines.vpr.obj_c5_train import ObjectCropsConfig
+from baselines.vpr.sem_c5_train import SegmentationConfig
+from baselines.vpr.supervised import SupervisedConfig, SupervisedProfile
 from vpr_night.settings import VPRConfig
+from vpr_night.studies.profiles import DEMO_PLANS, DemoPlan, profile
 
 TOWN = TownConfig(size=(64, 128), blocks=(6, 3), block_size=(36.0, 52.0), train_frames=30, test_frames=24,
                   ref_frames=24, second_day_frames=16, night_test_split=16)

@@ -83,7 +83,7 @@ def test_the_headline_tables_are_those_of_reference_json():
     docs/results/reference.json, so no headline number is typed by hand."""
     import json
 
-    from vpr_night.reference_results import readme_block, replace_readme_block
+    from vpr_night.studies.reference_results import readme_block, replace_readme_block
 
     result = json.loads((README.parent / "docs" / "results" / "reference.json").read_text())
     text = README.read_text()

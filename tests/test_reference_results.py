@@ -102,7 +102,7 @@ def test_weights_are_shipped_with_a_manifest_of_the_run(workdir, tmp_path):
 
 
 def test_missed_targets_are_recorded_as_missed():
-    from vpr_night.reference_results import targets
+    from vpr_night.studies.reference_results import targets
 
     caps = {"40": {"abs_rel": 0.3}}
     depth = {"night-test": {"Monodepth2 (Day)": caps, "ADFA": {"40": {"abs_rel": 0.29}},
@@ -116,7 +116,7 @@ def test_missed_targets_are_recorded_as_missed():
 
 
 def test_readme_block_is_rewritten_from_reference_json_and_nothing_else(workdir, tmp_path):
-    from vpr_night.reference_results import README_END, README_START
+    from vpr_night.studies.reference_results import README_END, README_START
 
     readme = tmp_path / "README.md"
     readme.write_text(f"# title\n\nintro\n\n{README_START}\nstale numbers\n{README_END}\n\n## next\n")
@@ -148,7 +148,7 @@ def test_rows_are_read_by_id_whatever_their_display_name(workdir, tmp_path):
 
 @pytest.mark.parametrize("record", ["demo.json", "marker", None])
 def test_a_workdir_of_another_or_no_recorded_profile_is_refused_and_nothing_written(workdir, tmp_path, record):
-    from vpr_night.reference_results import README_END, README_START
+    from vpr_night.studies.reference_results import README_END, README_START
 
     (workdir / "demo.json").unlink()
     if record == "demo.json":

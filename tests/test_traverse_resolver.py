@@ -12,7 +12,7 @@ from adfa.cli import main as adfa_main
 from adfa.commands import eval_depth, export_gt, predict, train_day, train_night
 from adfa.core.errors import UserError
 from adfa.data.resolve import resolve_traverse
-from baselines.commands import train_cyclegan
+from baselines.depth.commands import train_cyclegan
 from vpr_night.cli import main as vpr_main
 from vpr_night.commands import export_vpr_folder, index, query, train_baseline
 

@@ -17,7 +17,7 @@ from adfa.nets.depth_decoder import DepthDecoder
 from adfa.nets.resnet import ResNetEncoder
 from adfa.train_day.config import PROFILES
 from adfa.training.validation import HeldOutDepth, ValidationSpec
-from baselines.commands import train_cyclegan
+from baselines.depth.commands import train_cyclegan
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

@@ -5,7 +5,7 @@ import torch
 import torch.nn.functional as F
 
 from adfa.nets.resnet import ResNetEncoder
-from baselines.netvlad import NetVLADModel
+from baselines.vpr.netvlad import NetVLADModel
 from vpr_night.extractors import BaseExtractor, Context
 
 pytestmark = pytest.mark.usefixtures("one_thread")

@@ -30,7 +30,7 @@ class VPRConfig:
         return self
 
 
-# vpr_night.profiles checks that each profile's size is the one its depth models train at (the tiny town's
+# vpr_night.studies.profiles checks that each profile's size is the one its depth models train at (the tiny town's
 # image size for the tiny profile, whose day model trains at 64x64)
 PROFILES = profile_table(
     tiny=VPRConfig(height=64, width=128, batch_size=4),

@@ -3,7 +3,7 @@ CPU, hours: trained until the networks learn), `paper` (a GPU).
 
 Each stage defines one frozen dataclass whose `validate()` returns it or raises a UserError naming the first
 setting that does not fit (the `require_*` helpers below), and one table of profiles made by `profile_table`,
-which holds every name of PROFILE_NAMES and validates each entry. `vpr_night.profiles` composes the tables of
+which holds every name of PROFILE_NAMES and validates each entry. `vpr_night.studies.profiles` composes the tables of
 one name and checks that they fit together. `select_profile` picks a profile with a clear error, `override`
 applies command-line values and validates the result, `config_to_dict`/`config_from_dict` round-trip JSON.
 """

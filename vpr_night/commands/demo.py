@@ -9,7 +9,7 @@ HELP = ("the one-command demo: night town, day model, ADFA and baselines, depth 
 
 
 def configure(parser) -> None:
-    from vpr_night.profiles import DEMO_PROFILES
+    from vpr_night.studies.profiles import DEMO_PROFILES
 
     parser.add_argument("--profile", default="demo", choices=DEMO_PROFILES,
                         help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models, 14 minutes; "
@@ -21,8 +21,8 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
-    from vpr_night.demo import build_stages, record_profile, run_stages
-    from vpr_night.report import write_report
+    from vpr_night.studies.demo import build_stages, record_profile, run_stages
+    from vpr_night.studies.report import write_report
 
     workdir = args.workdir or Path("runs") / args.profile
     stages = build_stages(args.profile, workdir, full=args.full)

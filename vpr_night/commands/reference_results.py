@@ -28,7 +28,7 @@ def run(args) -> None:
     import shutil
 
     from adfa.core.fileio import read_json, write_json, write_text
-    from vpr_night.reference_results import (
+    from vpr_night.studies.reference_results import (
         FIGURES,
         build_reference_results,
         check_reference_workdir,
@@ -48,14 +48,14 @@ def run(args) -> None:
             figures[source] = f"reference-figures/{path.name}"
     command = f"vpr-night reference-results --workdir {args.workdir} --out {args.out}"
     if args.weights_out:
-        from vpr_night.reference_results import ship_weights
+        from vpr_night.studies.reference_results import ship_weights
 
         manifest = ship_weights(args.workdir, args.weights_out, result, command)
         print(f"weights -> {args.weights_out} ({sum(f['bytes'] for f in manifest['files'].values()) / 1e6:.1f} MB)")
     write_json(args.out / "reference.json", result)
     write_text(args.out / "reference.md", reference_markdown(result, args.workdir, command, figures))
     if args.readme:
-        from vpr_night.reference_results import readme_block, replace_readme_block
+        from vpr_night.studies.reference_results import readme_block, replace_readme_block
 
         write_text(args.readme, replace_readme_block(args.readme.read_text(), readme_block(result), str(args.readme)))
     for target in result["targets"]:

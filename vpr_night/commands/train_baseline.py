@@ -47,7 +47,7 @@ def _traverses(names, args, problems: list):
 
 def _train_netvlad(args, problems: list) -> Path:
     from adfa.data import resolve_traverse
-    from baselines.netvlad_train import PROFILES, train_netvlad
+    from baselines.vpr.netvlad_train import PROFILES, train_netvlad
     from vpr_night.frames import traverse_frames
     from vpr_night.settings import PROFILES as VPR_PROFILES
 
@@ -71,12 +71,12 @@ def _train_supervised(args, problems: list) -> Path:
     from adfa.core.config import override, select_profile
     from adfa.core.preprocessing import Preprocessing
     from adfa.core.runs import RunDir
-    from baselines.supervised import train_supervised
+    from baselines.vpr.supervised import train_supervised
 
     train = _traverses(args.traverse, args, problems)
     held_out = _traverses([args.val_traverse or "day-test"], args, problems)
     if args.method == "obj-c5":
-        from baselines.obj_c5_train import PROFILES, collect_crops, object_task
+        from baselines.vpr.obj_c5_train import PROFILES, collect_crops, object_task
 
         chosen = select_profile(PROFILES, args.profile)
         data, config = chosen.data, override(chosen.train, steps=args.steps)
@@ -84,7 +84,7 @@ def _train_supervised(args, problems: list) -> Path:
                            collect_crops(held_out, data.val_frames, data, "held-out crops"), config, args.seed)
         settings, size = {"crops": dataclasses.asdict(data)}, (data.crop_size, data.crop_size)
     else:
-        from baselines.sem_c5_train import PROFILES, collect_frames, segmentation_task
+        from baselines.vpr.sem_c5_train import PROFILES, collect_frames, segmentation_task
 
         chosen = select_profile(PROFILES, args.profile)
         data, config = chosen.data, override(chosen.train, steps=args.steps)

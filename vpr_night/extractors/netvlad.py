@@ -1,7 +1,7 @@
 """`nv` (VGG16 + NetVLAD 64 clusters + whitening PCA, 4096-d) and `nv-c5` (the same VGG16's conv5_3, flattened).
 
 Weights: a Patch-NetVLAD `.pth.tar` from a local file (`--weights nv=FILE`, used by both methods); without
-one, NetVLAD is trained here on the day-train traverses (baselines.netvlad_train), starting from ImageNet VGG16
+one, NetVLAD is trained here on the day-train traverses (baselines.vpr.netvlad_train), starting from ImageNet VGG16
 if `--weights vgg16=FILE` is given, else from random init. ImageNet normalisation (torchvision). nv-c5 is
 conv5_3 before ReLU, 512 (H/16) (W/16)-d (131,072 at 128x256), L2-normalised; nv is L2-normalised WPCA output
 (4096-d, or fewer when WPCA was fitted on fewer frames).
@@ -26,7 +26,7 @@ class Extractor(BaseExtractor):
         if model is not None:
             self.model, self.weights, self._id = model, "network given by the caller", ""
             return
-        from baselines.netvlad import load_patchnetvlad
+        from baselines.vpr.netvlad import load_patchnetvlad
 
         path = ctx.weights.get("nv")
         if path is None:
@@ -39,7 +39,7 @@ class Extractor(BaseExtractor):
         self._id = file_fingerprint(path)
 
     def _train(self):
-        from baselines.netvlad_train import PROFILES, train_netvlad
+        from baselines.vpr.netvlad_train import PROFILES, train_netvlad
 
         if self.ctx.train_frames is None:
             raise UserError("nv/nv-c5 without --weights nv=FILE train NetVLAD on the town's day-train traverses, "

@@ -27,11 +27,11 @@ class Extractor(BaseExtractor):
         with torch.random.fork_rng():
             torch.manual_seed(seed)
             if conf["depth"] == 50:
-                from baselines.obj_c5 import resnet50_encoder
+                from baselines.vpr.obj_c5 import resnet50_encoder
 
                 self.encoder, self.weights = resnet50_encoder(path)
             else:
-                from baselines.refinenet import resnet101_encoder
+                from baselines.vpr.refinenet import resnet101_encoder
 
                 self.encoder, self.weights = resnet101_encoder(path)
         if not path:

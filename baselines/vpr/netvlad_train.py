@@ -27,8 +27,8 @@ from adfa.core.fileio import atomic_path, write_json
 from adfa.core.preprocessing import Preprocessing
 from adfa.core.runs import RunDir, seed_everything
 from adfa.data.frame_sampling import spread_indices
-from baselines.netvlad import NetVLADModel, load_patchnetvlad
-from baselines.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
+from baselines.vpr.netvlad import NetVLADModel, load_patchnetvlad
+from baselines.vpr.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
 
 KIND = "netvlad"
 FINAL = "netvlad_wpca.pth.tar"

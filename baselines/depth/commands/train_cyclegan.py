@@ -12,7 +12,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from adfa.core.config import add_profile_flag, by_profile
     from adfa.training.sources import add_source_arguments
     from adfa.training.validation import add_validation_arguments
-    from baselines.cyclegan import PROFILES
+    from baselines.depth.cyclegan import PROFILES
 
     add_source_arguments(parser, "the day-depth run that turns translated images into depth (sets the image size)")
     add_profile_flag(parser, "settings and night town")
@@ -29,8 +29,8 @@ def run(args: argparse.Namespace) -> None:
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.training.sources import open_sources
     from adfa.training.validation import FrozenDecoderValidation, validation_from_args
-    from baselines.cyclegan import PROFILES
-    from baselines.cyclegan_train import CURVE_FILE, train_cyclegan
+    from baselines.depth.cyclegan import PROFILES
+    from baselines.depth.cyclegan_train import CURVE_FILE, train_cyclegan
 
     config = override(select_profile(PROFILES, args.profile), steps=args.steps)
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))

@@ -19,7 +19,7 @@ from torch import Tensor, nn
 from adfa.core.config import profile_table, require_at_least, require_betas, require_positive
 from adfa.core.precision import autocast
 from adfa.nets.patchgan import image_discriminator
-from baselines.cyclegan_generator import ResnetGenerator
+from baselines.depth.cyclegan_generator import ResnetGenerator
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from adfa.core.errors import UserError
 from adfa.core.fileio import read_json
 from adfa.evaluation.metrics import METRIC_NAMES
 from adfa.evaluation.tables import row_id
-from vpr_night.learning_curves import curve_rows
+from vpr_night.studies.learning_curves import curve_rows
 
 # Table 1's row ids (adfa.evaluation.tables.TABLE1_ROWS) -> the row names of reference.json, which also holds
 # "prior" (the demo's depth/prior.json)
@@ -95,7 +95,7 @@ def _other_seed(workdir: Path) -> dict[str, float] | None:
 def check_reference_workdir(workdir: Path) -> None:
     """Refuse a workdir its records do not show as a reference-profile demo's: reference.json, reference.md,
     the shipped weights and the README's block hold the reference study's numbers only."""
-    from vpr_night.demo import workdir_profile
+    from vpr_night.studies.demo import workdir_profile
 
     found = workdir_profile(Path(workdir))
     if found is None:

@@ -24,7 +24,7 @@ from adfa.data.frame_sampling import spread_indices
 from adfa.inference.predict import images_to_batch
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
 from adfa.town.classes import NO_CLASS, SEMANTIC_CLASSES
-from baselines.supervised import SupervisedConfig, SupervisedProfile, Task
+from baselines.vpr.supervised import SupervisedConfig, SupervisedProfile, Task
 
 KIND = "sem-c5-segmenter"
 NUM_CLASSES = len(SEMANTIC_CLASSES)

@@ -1,7 +1,7 @@
 """Held-out scores of the demo's trainers against the samples they had seen: would more training have helped?
 
-Each trainer logs its held-out score during training (adfa.training.validation, baselines.supervised,
-baselines.netvlad_train). This module reads them from the run folders into one figure, one panel per run, and
+Each trainer logs its held-out score during training (adfa.training.validation, baselines.vpr.supervised,
+baselines.vpr.netvlad_train). This module reads them from the run folders into one figure, one panel per run, and
 one table row per run: the score at the start, at its best and at the end, and the change over the last
 quarter of the samples seen, which says whether the curve had flattened.
 """

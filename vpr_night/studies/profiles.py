@@ -81,10 +81,10 @@ class Profile:
     town: Any      # adfa.town.TownConfig
     day: Any       # adfa.train_day.config.TrainDayConfig
     night: Any     # adfa.train_night.config.NightConfig
-    cyclegan: Any  # baselines.cyclegan.CycleGANConfig
-    netvlad: Any   # baselines.netvlad_train.NetVLADTrainConfig
-    obj_c5: Any    # baselines.supervised.SupervisedProfile of ObjectCropsConfig
-    sem_c5: Any    # baselines.supervised.SupervisedProfile of SegmentationConfig
+    cyclegan: Any  # baselines.depth.cyclegan.CycleGANConfig
+    netvlad: Any   # baselines.vpr.netvlad_train.NetVLADTrainConfig
+    obj_c5: Any    # baselines.vpr.supervised.SupervisedProfile of ObjectCropsConfig
+    sem_c5: Any    # baselines.vpr.supervised.SupervisedProfile of SegmentationConfig
     vpr: Any       # vpr_night.settings.VPRConfig
     demo: DemoPlan | None  # None: `vpr-night demo` does not run this profile
 
@@ -119,10 +119,10 @@ def profile(name: str) -> Profile:
     from adfa.town.profiles import PROFILES as TOWN
     from adfa.train_day.config import PROFILES as DAY
     from adfa.train_night.config import PROFILES as NIGHT
-    from baselines.cyclegan import PROFILES as CYCLEGAN
-    from baselines.netvlad_train import PROFILES as NETVLAD
-    from baselines.obj_c5_train import PROFILES as OBJ_C5
-    from baselines.sem_c5_train import PROFILES as SEM_C5
+    from baselines.depth.cyclegan import PROFILES as CYCLEGAN
+    from baselines.vpr.netvlad_train import PROFILES as NETVLAD
+    from baselines.vpr.obj_c5_train import PROFILES as OBJ_C5
+    from baselines.vpr.sem_c5_train import PROFILES as SEM_C5
     from vpr_night.settings import PROFILES as VPR
 
     select_profile(TOWN, name)

@@ -18,8 +18,8 @@ from adfa.core.runs import RunDir, code_version
 from adfa.evaluation.published import ADFA_TABLE1, ADFA_TABLE2_40M
 from adfa.evaluation.report import to_markdown
 from adfa.evaluation.tables import row_id
-from vpr_night.learning_curves import curves_section
 from vpr_night.significance import percent, points, verdict
+from vpr_night.studies.learning_curves import curves_section
 
 _TRAINED_RUNS = ("md2-day", "md2-night", "adfa", "cyclegan", "md2-day-seed1", "adfa-other", "paired")
 

@@ -18,7 +18,7 @@ from adfa.core.runs import RunDir, seed_everything
 from adfa.training.adversarial_loop import run_adversarial
 from adfa.training.curves import plot_curves
 from adfa.training.validation import FrozenDecoderValidation
-from baselines.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep, linear_decay_factor
+from baselines.depth.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep, linear_decay_factor
 
 KIND = "cyclegan"
 CURVE_FILE = "curves.png"

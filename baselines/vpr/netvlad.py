@@ -19,7 +19,7 @@ from torch import nn
 
 from adfa.core.errors import UserError
 from adfa.core.fileio import read_torch_file
-from baselines.vgg import CONV5_CHANNELS, vgg16_conv5_layers
+from baselines.vpr.vgg import CONV5_CHANNELS, vgg16_conv5_layers
 
 NUM_CLUSTERS = 64
 NUM_PCS = 4096

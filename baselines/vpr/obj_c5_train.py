@@ -27,7 +27,7 @@ from adfa.data.frame_sampling import spread_indices
 from adfa.inference.predict import images_to_batch
 from adfa.nets.resnet import IMAGENET_MEAN, IMAGENET_STD, ResNetEncoder
 from adfa.town.classes import SEMANTIC_CLASSES
-from baselines.supervised import SupervisedConfig, SupervisedProfile, Task
+from baselines.vpr.supervised import SupervisedConfig, SupervisedProfile, Task
 
 KIND = "obj-c5-classifier"
 OBJECT_CLASSES = ("building", "window", "vegetation", "pole", "traffic-sign", "street-lamp", "car")

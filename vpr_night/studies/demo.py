@@ -15,8 +15,8 @@ from pathlib import Path
 from adfa.core.errors import UserError
 from adfa.core.fileio import read_json, write_json, write_text
 from adfa.core.paths import default_town_dir
-from vpr_night.profiles import DEMO_PROFILES, DemoPlan
-from vpr_night.profiles import profile as profile_settings
+from vpr_night.studies.profiles import DEMO_PROFILES, DemoPlan
+from vpr_night.studies.profiles import profile as profile_settings
 
 # The paper's Fig. 5 methods: ours, the unadapted day encoder, NetVLAD and its conv5, ResNet50, RefineNet.
 VPR_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")

@@ -39,6 +39,37 @@ def test_every_stage_is_a_valid_command_line(tmp_path, full):
         assert names.index("day-twins") < names.index("paired") < names.index("compare")
 
 
+def _as_text(value):
+    """A setting as its command line spells it: a sequence item by item, a flag's True as is."""
+    if isinstance(value, (list, tuple)):
+        return [str(item) for item in value]
+    return value if isinstance(value, bool) or value is None else str(value)
+
+
+@pytest.mark.parametrize("profile", ["tiny", "reference"])
+def test_each_stage_line_is_rendered_from_its_settings_and_parses_back_into_them(tmp_path, profile):
+    from vpr_night.studies.demo import stage_parser
+
+    for stage in build_stages(profile, tmp_path, full=True):
+        parser = stage_parser(stage)
+        parsed = vars(parser.parse_args(list(stage.argv[1:])))
+        assert stage.argv[0] == stage.command
+        for dest, value in stage.settings.items():
+            assert _as_text(parsed[dest]) == _as_text(value) or (value is False and parsed[dest] is None), (
+                stage.name, dest)
+        untouched = {a.dest: a.default for a in parser._actions
+                     if a.option_strings and a.dest not in stage.settings and a.dest != "help"}
+        assert {dest: parsed[dest] for dest in untouched if dest in parsed} == {
+            dest: default for dest, default in untouched.items() if dest in parsed}, stage.name
+
+
+def test_a_setting_no_flag_of_the_command_takes_is_refused(tmp_path):
+    from vpr_night.studies.demo import Stage
+
+    with pytest.raises(ValueError, match="adfa train-day: no flag sets 'day_model'"):
+        _ = Stage("x", "adfa", "train-day", {"day_model": tmp_path}, 1.0).argv
+
+
 def test_trainers_resume_an_interrupted_run(tmp_path):
     fresh = {s.name: s.argv for s in build_stages("tiny", tmp_path)}
     assert "--resume" not in fresh["md2-day"]

@@ -11,13 +11,15 @@ through the `<prog>.commands` entry-point group (name = module), so `adfa` never
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import math
 import pkgutil
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from importlib.metadata import entry_points
 from types import ModuleType
+from typing import Any
 
 from adfa.core.errors import UserError, os_error_text
 
@@ -100,6 +102,41 @@ def build_parser(prog: str, description: str, package: ModuleType) -> argparse.A
         module.configure(cmd)
         cmd.set_defaults(_run=module.run)
     return parser
+
+
+@functools.cache
+def command_parser(prog: str, package: ModuleType, name: str) -> argparse.ArgumentParser:
+    """The parser of the one command `prog name`, configured as `build_parser` configures it."""
+    modules = _command_modules(prog, package)
+    if name not in modules:
+        raise UserError(f"{prog} has no command {name!r}")
+    module = importlib.import_module(modules[name])
+    parser = argparse.ArgumentParser(prog=f"{prog} {name}", allow_abbrev=False)
+    module.configure(parser)
+    return parser
+
+
+def render_argv(parser: argparse.ArgumentParser, options: Mapping[str, Any]) -> tuple[str, ...]:
+    """The command line that gives `parser` the `options` (argparse dests, in the order given): each flag is
+    spelled as its command's `configure` spells it; None and False (the flags' defaults) are left out."""
+    actions = {action.dest: action for action in parser._actions if action.option_strings}
+    argv: list[str] = []
+    for dest, value in options.items():
+        if dest not in actions:
+            raise ValueError(f"{parser.prog}: no flag sets {dest!r}")
+        action = actions[dest]
+        flag = next((s for s in action.option_strings if s.startswith("--")), action.option_strings[0])
+        if value is None or value is False:
+            continue
+        if action.nargs == 0:
+            argv.append(flag)
+        elif isinstance(action, argparse._AppendAction):
+            argv += [f"{flag}={item}" for item in value]
+        elif isinstance(value, (list, tuple)):
+            argv += [flag, *map(str, value)]
+        else:
+            argv += [flag, str(value)]
+    return tuple(argv)
 
 
 def run_cli(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> int:

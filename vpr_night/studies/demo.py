@@ -1,17 +1,20 @@
 """The one-command demo: the paper's two studies on the embedded night town.
 
-Each stage is one toolkit command (run in-process through its CLI, so the demo does exactly what a user
-typing the commands would). A stage is done when its marker `<workdir>/stages/<name>.done` exists; trainers
-are re-entered with `--resume`, so a second run after an interruption continues where the first stopped.
+Each stage is one toolkit command, built from its settings (`Stage`) and run in-process through its CLI on the
+command line those settings render to, so the demo does exactly what a user typing the lines it shows would.
+A stage is done when its marker `<workdir>/stages/<name>.done` exists; trainers are
+re-entered with `--resume`, so a second run after an interruption continues where the first stopped.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
+from adfa.core.cli import render_argv
 from adfa.core.errors import UserError
 from adfa.core.fileio import read_json, write_json, write_text
 from adfa.core.paths import default_town_dir
@@ -29,12 +32,27 @@ SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
-    """One step of the demo: `argv` is run by `cli` (adfa or vpr-night); `estimate_s` feeds the ETA."""
+    """One step of the demo: `cli`'s (adfa or vpr-night) `command` with its `settings` (the command's argparse
+    dests, in the order shown); `estimate_s` feeds the ETA. `argv`, what the stage runs and the demo shows, is
+    rendered from the settings by the command's own parser, so each flag is spelled once, in its command."""
 
     name: str
     cli: str
-    argv: tuple[str, ...]
+    command: str
+    settings: Mapping[str, Any]
     estimate_s: float
+
+    @property
+    def argv(self) -> tuple[str, ...]:
+        return (self.command, *render_argv(stage_parser(self), self.settings))
+
+
+def stage_parser(stage: Stage):
+    """The parser of the stage's command alone."""
+    from adfa.cli import parser_of as adfa_parser
+    from vpr_night.cli import parser_of as vpr_parser
+
+    return (adfa_parser if stage.cli == "adfa" else vpr_parser)(stage.command)
 
 
 def _format_duration(seconds: float) -> str:
@@ -42,26 +60,25 @@ def _format_duration(seconds: float) -> str:
     return f"{minutes}m{secs:02d}s" if minutes else f"{secs}s"
 
 
-def _train(run: Path, argv: list[str]) -> tuple[str, ...]:
-    """A trainer's argv, resuming when its run folder was started by an earlier, interrupted demo."""
-    return (*argv, "--out", str(run), *(["--resume"] if (run / "run.json").exists() else []))
+def _trained(run: Path, **settings: Any) -> dict[str, Any]:
+    """A trainer's settings, resuming when its run folder was started by an earlier, interrupted demo."""
+    return {**settings, "out": run, "resume": (run / "run.json").exists()}
 
 
-def _validated(argv: list[str], traverse: str, gt: Path, every: int) -> list[str]:
-    """A trainer's argv with held-out validation on `traverse` against its GT file every `every` steps."""
-    return [*argv, "--val-traverse", traverse, "--val-gt", str(gt), "--val-every", str(every)]
+def _validated(traverse: str, gt: Path, every: int) -> dict[str, Any]:
+    """Held-out validation of a trainer on `traverse` against its GT file every `every` steps."""
+    return {"val_traverse": traverse, "val_gt": gt, "val_every": every}
 
 
 def _town_stages(profile: str, est: dict[str, float], gt: Path) -> list[Stage]:
     """The town, its day twins and the GT files: night-test, day-test and day-train (the median-depth prior)."""
     town = default_town_dir(profile)
-    p = ["--profile", profile]
     return [
-        Stage("town", "adfa", ("make-town", *p, "--preview"), est["town"]),
-        Stage("day-twins", "adfa", ("make-town", *p, "--day-twins"), est["town"] / 3),
-        *[Stage(f"gt-{name}", "adfa", ("export-gt", "--traverse", name, *p, "--split",
-                                        str(town / "splits" / f"{name}.txt"), "--out", str(gt / f"{name}.npz")),
-                est["eval"] / 4)
+        Stage("town", "adfa", "make-town", {"profile": profile, "preview": True}, est["town"]),
+        Stage("day-twins", "adfa", "make-town", {"profile": profile, "day_twins": True}, est["town"] / 3),
+        *[Stage(f"gt-{name}", "adfa", "export-gt", {"traverse": name, "profile": profile,
+                                                   "split": town / "splits" / f"{name}.txt",
+                                                   "out": gt / f"{name}.npz"}, est["eval"] / 4)
           for name in ("night-test", "day-test", "day-train")],
     ]
 
@@ -69,27 +86,33 @@ def _town_stages(profile: str, est: dict[str, float], gt: Path) -> list[Stage]:
 def _training_stages(profile: str, plan: DemoPlan, runs: Path, gt: Path) -> list[Stage]:
     """The day model, ADFA (the shipped pair, first), the night-train day model and CycleGAN, each validated on
     held-out GT."""
-    p, est, every = ["--profile", profile], plan.estimates_s, plan.validate_every
-    night_val = _validated([], "night-test", gt / "night-test.npz", every)
+    est, every = plan.estimates_s, plan.validate_every
+    night_val = _validated("night-test", gt / "night-test.npz", every)
     return [
-        Stage("md2-day", "adfa", _train(runs / "md2-day", _validated(
-            ["train-day", "--traverse", "day-train", *p], "day-test", gt / "day-test.npz", every)),
-            est["train"]),
-        Stage("adfa", "adfa", _train(runs / "adfa", ["train-night", "--day-model", str(runs / "md2-day"), *p,
-                                                     *night_val]), est["adapt"]),
-        Stage("md2-night", "adfa", _train(runs / "md2-night", ["train-day", "--traverse", "night-train", *p,
-                                                               *plan.steps_flag(plan.night_day_model_steps),
-                                                               *night_val]), est["train"]),
-        Stage("cyclegan", "adfa", _train(runs / "cyclegan", ["train-cyclegan", "--day-model", str(runs / "md2-day"),
-                                                             *p, *night_val]), est["cyclegan"]),
+        Stage("md2-day", "adfa", "train-day", _trained(
+            runs / "md2-day", traverse=["day-train"], profile=profile,
+            **_validated("day-test", gt / "day-test.npz", every)), est["train"]),
+        Stage("adfa", "adfa", "train-night", _trained(runs / "adfa", day_model=runs / "md2-day", profile=profile,
+                                                      **night_val), est["adapt"]),
+        Stage("md2-night", "adfa", "train-day", _trained(runs / "md2-night", traverse=["night-train"],
+                                                         profile=profile, steps=plan.night_day_model_steps,
+                                                         **night_val), est["train"]),
+        Stage("cyclegan", "adfa", "train-cyclegan", _trained(runs / "cyclegan", day_model=runs / "md2-day",
+                                                             profile=profile, **night_val), est["cyclegan"]),
     ]
 
 
 def _baseline_stages(profile: str, est: dict[str, float], runs: Path) -> list[Stage]:
     """NetVLAD, Obj-C5 and Sem-C5 trained for their own task on the day traverses (vpr-night train-baseline)."""
-    return [Stage(f"train-{method}", "vpr-night", _train(runs / f"baseline-{method}", [
-                "train-baseline", "--method", method, "--profile", profile]), est["baseline"])
+    return [Stage(f"train-{method}", "vpr-night", "train-baseline", _trained(
+                runs / f"baseline-{method}", method=method, profile=profile), est["baseline"])
             for method in ("nv", "obj-c5", "sem-c5")]
+
+
+def _eval(model: Path, traverse: str | Path, gt: Path, row: str, json: Path, profile: str | None = None
+          ) -> dict[str, Any]:
+    """eval-depth's settings: `model` on `traverse` against `gt`, as table row `row`, into `json`."""
+    return {"model": model, "traverse": traverse, "profile": profile, "gt_depths": gt, "name": row, "json": json}
 
 
 def _other_town_stages(profile: str, plan: DemoPlan, workdir: Path, runs: Path, gt: Path,
@@ -97,15 +120,13 @@ def _other_town_stages(profile: str, plan: DemoPlan, workdir: Path, runs: Path, 
     """A town of another seed and the main day model and ADFA on its night-test, which neither was trained on."""
     other_town, est = workdir / "town-seed1", plan.estimates_s
     return [
-        Stage("town-seed1", "adfa", ("make-town", "--profile", plan.other_town_profile or profile, "--seed", "1",
-                                     "--out", str(other_town)), est["town"]),
-        Stage("gt-night-test-seed1", "adfa", (
-            "export-gt", "--traverse", str(other_town / "night-test"), "--split",
-            str(other_town / "splits" / "night-test.txt"), "--out", str(gt / "night-test-seed1.npz")),
-            est["eval"] / 4),
-        *[Stage(f"seed1-{name}", "adfa", (
-            "eval-depth", "--model", str(runs / name), "--traverse", str(other_town / "night-test"), "--gt-depths",
-            str(gt / "night-test-seed1.npz"), "--name", row, "--json", str(depth / f"seed1-{name}.json")),
+        Stage("town-seed1", "adfa", "make-town", {"profile": plan.other_town_profile or profile, "seed": 1,
+                                                  "out": other_town}, est["town"]),
+        Stage("gt-night-test-seed1", "adfa", "export-gt", {
+            "traverse": other_town / "night-test", "split": other_town / "splits" / "night-test.txt",
+            "out": gt / "night-test-seed1.npz"}, est["eval"] / 4),
+        *[Stage(f"seed1-{name}", "adfa", "eval-depth", _eval(
+            runs / name, other_town / "night-test", gt / "night-test-seed1.npz", row, depth / f"seed1-{name}.json"),
             est["eval"] / 2) for name, row in (("md2-day", "Monodepth2 (Day)"), ("adfa", "ADFA"))],
     ]
 
@@ -113,22 +134,21 @@ def _other_town_stages(profile: str, plan: DemoPlan, workdir: Path, runs: Path, 
 def _full_stages(profile: str, plan: DemoPlan, workdir: Path, runs: Path, gt: Path,
                  depth: Path) -> list[Stage]:
     """The other-town ADFA row, Table 2 and the paired-feature reference."""
-    p, est, other_town = ["--profile", profile], plan.estimates_s, workdir / "town-seed1"
+    est, other_town = plan.estimates_s, workdir / "town-seed1"
     return [
-        Stage("md2-day-seed1", "adfa", _train(runs / "md2-day-seed1", [
-            "train-day", "--traverse", str(other_town / "day-train"), *p, *plan.steps_flag(plan.other_town_steps)]),
-            est["train"]),
+        Stage("md2-day-seed1", "adfa", "train-day", _trained(
+            runs / "md2-day-seed1", traverse=[other_town / "day-train"], profile=profile,
+            steps=plan.other_town_steps), est["train"]),
         # the paper's ADFA-with-KITTI row: F_d, G_d and the D_i's day features from the other town
-        Stage("adfa-other", "adfa", _train(runs / "adfa-other", [
-            "train-night", "--day-model", str(runs / "md2-day-seed1"), "--day", str(other_town / "day-train"),
-            *p, *plan.steps_flag(plan.other_town_steps)]), est["adapt"]),
-        Stage("ablate-stages", "adfa", ("ablate-stages", "--day-model", str(runs / "md2-day"), *p,
-                                        *plan.steps_flag(plan.ablation_steps), "--gt-depths",
-                                        str(gt / "night-test.npz"), "--out", str(depth / "ablation")),
-              4 * est["adapt"]),
-        Stage("paired", "adfa", _train(runs / "paired", [
-            "train-night", "--objective", "paired", "--day-model", str(runs / "md2-day"), "--day",
-            "night-train-by-day", *p, *plan.steps_flag(plan.paired_steps)]), est["adapt"]),
+        Stage("adfa-other", "adfa", "train-night", _trained(
+            runs / "adfa-other", day_model=runs / "md2-day-seed1", day=other_town / "day-train", profile=profile,
+            steps=plan.other_town_steps), est["adapt"]),
+        Stage("ablate-stages", "adfa", "ablate-stages", {
+            "day_model": runs / "md2-day", "profile": profile, "steps": plan.ablation_steps,
+            "gt_depths": gt / "night-test.npz", "out": depth / "ablation"}, 4 * est["adapt"]),
+        Stage("paired", "adfa", "train-night", _trained(
+            runs / "paired", objective="paired", day_model=runs / "md2-day", day="night-train-by-day",
+            profile=profile, steps=plan.paired_steps), est["adapt"]),
     ]
 
 
@@ -137,13 +157,24 @@ def _shipped_weight_stages(profile: str, est: dict[str, float], gt: Path, depth:
     night-test and day-test, beside the demo's own short training: rows "... (reference weights)"."""
     if not (SHIPPED_WEIGHTS / "manifest.json").exists():
         return []
-    p = ["--profile", profile]
     runs = (("md2-day", "Monodepth2 (Day)", "day-test"), ("md2-day", "Monodepth2 (Day)", "night-test"),
             ("adfa", "ADFA", "night-test"))
-    return [Stage(f"shipped-{name}-{test}", "adfa", (
-        "eval-depth", "--model", str(SHIPPED_WEIGHTS / name), "--traverse", test, *p, "--gt-depths",
-        str(gt / f"{test}.npz"), "--name", f"{row} (reference weights)",
-        "--json", str(depth / f"shipped-{name}-{test}.json")), est["eval"] / 2) for name, row, test in runs]
+    return [Stage(f"shipped-{name}-{test}", "adfa", "eval-depth", _eval(
+        SHIPPED_WEIGHTS / name, test, gt / f"{test}.npz", f"{row} (reference weights)",
+        depth / f"shipped-{name}-{test}.json", profile), est["eval"] / 2) for name, row, test in runs]
+
+
+def _vpr_stages(profile: str, est: dict[str, float], runs: Path, vpr: Path) -> list[Stage]:
+    """Place recognition: the references indexed and the queries searched per method, and the recall curve."""
+    weights = [f"{m}={runs / f'baseline-{m}' / f}" for m, f in
+               (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
+    models = {"method": [*VPR_METHODS, *UNTRAINED_CONTROLS], "day_model": runs / "md2-day",
+              "night_model": runs / "adfa", "weights": weights, "profile": profile, "workdir": vpr}
+    return [
+        Stage("vpr-index", "vpr-night", "index", {"traverse": "day", **models}, est["vpr"]),
+        Stage("vpr-query", "vpr-night", "query", {"traverse": "night", **models, "save_matches": 6}, est["vpr"] / 2),
+        Stage("recall-curve", "vpr-night", "recall-curve", {"workdir": vpr}, est["vpr"] / 10),
+    ]
 
 
 def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]:
@@ -156,40 +187,25 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     full = full or profile == "reference"
     est = plan.estimates_s
     runs, gt, depth, vpr = workdir / "runs", workdir / "gt", workdir / "depth", workdir / "vpr"
-    p = ["--profile", profile]
     stages = [*_town_stages(profile, est, gt), *_training_stages(profile, plan, runs, gt),
-              *_baseline_stages(profile, est, runs)]
-    stages += [
-        Stage("eval-day-test", "adfa", ("eval-depth", "--model", str(runs / "md2-day"), "--traverse", "day-test",
-                                        *p, "--gt-depths", str(gt / "day-test.npz"), "--name", "Monodepth2 (Day)",
-                                        "--json", str(depth / "day-test.json")), est["eval"] / 2),
-        Stage("eval-prior", "adfa", ("eval-depth", "--prior", str(gt / "day-train.npz"), "--gt-depths",
-                                     str(gt / "night-test.npz"), "--name", "prior",
-                                     "--json", str(depth / "prior.json")), est["eval"] / 4),
-    ]
+              *_baseline_stages(profile, est, runs),
+              Stage("eval-day-test", "adfa", "eval-depth", _eval(
+                  runs / "md2-day", "day-test", gt / "day-test.npz", "Monodepth2 (Day)", depth / "day-test.json",
+                  profile), est["eval"] / 2),
+              Stage("eval-prior", "adfa", "eval-depth", {"prior": gt / "day-train.npz",
+                                                         "gt_depths": gt / "night-test.npz", "name": "prior",
+                                                         "json": depth / "prior.json"}, est["eval"] / 4)]
     if full:
         stages += _other_town_stages(profile, plan, workdir, runs, gt, depth)
-    weights = [f"--weights={m}={runs / f'baseline-{m}' / f}" for m, f in
-               (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
-    models = ("--method", *VPR_METHODS, *UNTRAINED_CONTROLS, "--day-model", str(runs / "md2-day"), "--night-model",
-              str(runs / "adfa"), *weights, *p, "--workdir", str(vpr))
-    stages += [
-        Stage("vpr-index", "vpr-night", ("index", "--traverse", "day", *models), est["vpr"]),
-        Stage("vpr-query", "vpr-night", ("query", "--traverse", "night", *models, "--save-matches", "6"),
-              est["vpr"] / 2),
-        Stage("recall-curve", "vpr-night", ("recall-curve", "--workdir", str(vpr)), est["vpr"] / 10),
-    ]
+    stages += _vpr_stages(profile, est, runs, vpr)
     # the extra trainings last, so that a run cut short still has the day model, ADFA and place recognition
-    other: list[str] = []
     if full:
         stages += _full_stages(profile, plan, workdir, runs, gt, depth)
-        other = ["--adfa-other", str(runs / "adfa-other"), "--paired", str(runs / "paired")]
-    stages.append(
-        Stage("compare", "adfa", ("compare", "--md2-day", str(runs / "md2-day"), "--md2-night",
-                                  str(runs / "md2-night"), "--cyclegan", str(runs / "cyclegan"), "--adfa",
-                                  str(runs / "adfa"), *other, "--day-twin", "night-test-by-day", *p,
-                                  "--gt-depths", str(gt / "night-test.npz"),
-                                  "--out", str(depth)), est["eval"]))
+    others = {"adfa_other": runs / "adfa-other", "paired": runs / "paired"} if full else {}
+    stages.append(Stage("compare", "adfa", "compare", {
+        "md2_day": runs / "md2-day", "md2_night": runs / "md2-night", "cyclegan": runs / "cyclegan",
+        "adfa": runs / "adfa", **others, "day_twin": "night-test-by-day", "profile": profile,
+        "gt_depths": gt / "night-test.npz", "out": depth}, est["eval"]))
     if profile != "reference":
         stages += _shipped_weight_stages(profile, est, gt, depth)
     return stages

@@ -45,11 +45,6 @@ class DemoPlan:
             require_choice("other_town_profile", self.other_town_profile, PROFILE_NAMES)
         return self
 
-    @staticmethod
-    def steps_flag(steps: int | None) -> tuple[str, ...]:
-        """`--steps N` for a trainer's argv, or nothing for the profile's own number."""
-        return () if steps is None else ("--steps", str(steps))
-
 
 # The demo profile's estimates from its run of 2026-12-14 (report.md, "Timings per stage"), where nothing else
 # ran. Shorter runs where the reference study's 4-hour budget asks for them (docs/results/reference-settings.md):

@@ -9,6 +9,7 @@ import pytest
 from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_day_night, write_image_traverse
 
+from adfa import api
 from adfa.commands import ablate_stages, compare, train_night
 from adfa.core.errors import UserError
 from adfa.evaluation.comparison import ceiling_bounds
@@ -128,7 +129,7 @@ def test_ablate_stages_trains_the_four_variants(runs):
     assert [r["name"] for r in table["rows"]] == ["Full conv layers", "without cnv-1", "without cnv-1,2",
                                                    "without cnv-1,2,3"]
     stages = [json.loads((out / folder / "run.json").read_text())["config"]["adapt_stages"]
-              for _, folder, _ in ablate_stages.VARIANTS]
+              for _, folder, _ in api.ABLATION_VARIANTS]
     assert stages == [[1, 2, 3, 4, 5], [2, 3, 4, 5], [3, 4, 5], [4, 5]]
     assert len({r["results"]["40"]["abs_rel"] for r in table["rows"]}) == 4  # four different encoders
     first = (out / "all-stages" / "checkpoints").iterdir().__next__().stat().st_mtime_ns

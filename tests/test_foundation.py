@@ -231,3 +231,14 @@ def test_plugin_commands_and_predictors_are_registered():
     predictors = {ep.name: ep for ep in entry_points(group="adfa.predictors")}
     assert {DAY_DEPTH, NIGHT_ENCODER, MONODEPTH2, "cyclegan"} <= set(predictors)
     assert all(callable(ep.load()) for ep in predictors.values())
+
+
+def test_commands_are_thin_wrappers_of_at_most_80_lines():
+    """Each command parses its flags and calls the API (adfa.api, vpr_night.api): no orchestration in them."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    long = {str(path.relative_to(root)): n for folder in ("adfa/commands", "vpr_night/commands")
+            for path in sorted((root / folder).glob("*.py"))
+            if (n := len(path.read_text().splitlines())) > 80}
+    assert not long, f"command modules over 80 lines: {long}"

@@ -13,7 +13,8 @@ and call these.
     matches.save(work / "obj-c5" / "matches.csv")
     api.summarise(matches)["recall_at_25m"]["1"]
 
-Descriptors, indices and matches are the files `vpr-night index` / `query` write (docs/architecture.md), so
+`train_baseline(BaselineSettings("obj-c5", out))` trains a baseline's network when no published weights are at
+hand. Descriptors, indices and matches are the files `vpr-night index` / `query` write (docs/architecture.md), so
 the commands and these calls reuse each other's caches.
 """
 
@@ -26,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from vpr_night.baseline_training import BaselineSettings, train_baseline
 from vpr_night.extractors import BaseExtractor, Context, load_extractor
 from vpr_night.frames import Frames
 from vpr_night.index_folder import OpenIndex, open_method_index
@@ -36,8 +38,8 @@ from vpr_night.settings import VPRConfig
 DEFAULT_SETTINGS = VPRConfig()
 DEFAULT_INDEX = IndexParams()
 
-__all__ = ["Context", "Descriptors", "IndexParams", "Matches", "VPRConfig", "build_index", "describe", "load_extractor",
-           "method_conf", "open_index", "search", "summarise"]
+__all__ = ["BaselineSettings", "Context", "Descriptors", "IndexParams", "Matches", "VPRConfig", "build_index",
+           "describe", "load_extractor", "method_conf", "open_index", "search", "summarise", "train_baseline"]
 
 
 @dataclasses.dataclass

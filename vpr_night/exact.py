@@ -52,3 +52,18 @@ def exact_search(store, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.nda
         raise UserError(f"queries of dimension {queries.shape[1]} for references of dimension {store.shape[1]}")
     dist, idx = knn_ground_truth(queries, store_blocks(store), min(k, len(store)), ngpu=0)
     return np.sqrt(np.maximum(dist, 0.0)), idx
+
+
+def compression_note(index, queries, matches, skip_exact: bool) -> str:
+    """The query command's note: recall@1 at 25 m of `matches` and, for a compressed index, what exact search
+    gives and it loses."""
+    from vpr_night.recall import top1_recall
+
+    info, rerank = index.info, matches.record["rerank"]
+    ref_pos = index.refs[["northing", "easting"]].to_numpy()
+    r1 = top1_recall(queries.frames.positions, ref_pos, matches.neighbours)
+    note = f"recall@1 at 25 m: {100 * r1:.1f}% with {info['kind']}" + (f", rerank {rerank}" if rerank else "")
+    if info["factory"] != "Flat" and not skip_exact:
+        exact = top1_recall(queries.frames.positions, ref_pos, exact_search(index.store, queries.array, 1)[1])
+        note += f"; exact: {100 * exact:.1f}%, lost {100 * (exact - r1):.1f} points"
+    return note

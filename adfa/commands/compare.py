@@ -6,7 +6,6 @@ import argparse
 
 HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
 
-FAILURE_ROW = "adfa"  # whose worst frames failure_cases.png shows, where it is a row
 # the run each row's option names (--md2-day RUN, ...), in adfa.evaluation.tables.TABLE1_ROWS order
 RUN_OPTIONS = {
     "md2_day": "train-day on day-train",
@@ -43,65 +42,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from pathlib import Path
+    from adfa import api
 
-    from adfa.core.errors import UserError
-    from adfa.core.fileio import write_json
-    from adfa.core.runs import RunDir
-    from adfa.evaluation.comparison import ceiling_bounds, comparison_figures
-    from adfa.evaluation.protocols import get_protocol
-    from adfa.evaluation.report import to_markdown
-    from adfa.evaluation.tables import (
-        REFERENCE_ROWS,
-        TABLE1_ROWS,
-        TestSet,
-        evaluate_run,
-        open_day_twin,
-        open_test_set,
-        write_tables,
-    )
-
-    chosen = {row: getattr(args, row) for row in RUN_OPTIONS if getattr(args, row)}
-    if not chosen:
-        raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa, --paired")
-    if args.day_twin and not args.md2_day:
-        raise UserError("--day-twin evaluates the --md2-day run on the day twin: pass --md2-day too")
-    for row, run_dir in chosen.items():
-        name, kind, wanted = TABLE1_ROWS[row]
-        info = RunDir(run_dir).info()
-        if info["kind"] != kind:
-            raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {info['kind']!r} run")
-        objective = info["config"].get("objective", "adversarial") if wanted else None
-        if objective != wanted:
-            raise UserError(f"{run_dir}: the {name} row needs a train-night run with --objective {wanted}, "
-                            f"this one is {objective}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    protocol = get_protocol(args.protocol)
-    crops = {run_dir: RunDir(run_dir).crop() for run_dir in chosen.values()}
-    if len(set(crops.values())) > 1:
-        seen = ", ".join(f"{run}: {crop or 'none'}" for run, crop in crops.items())
-        raise UserError(f"the rows' runs see different crops ({seen}); compare models trained on one crop")
-    test = open_test_set(args.test, args.profile, args.gt_depths, out).cut(next(iter(crops.values())), protocol,
-                                                                           "the compared runs")
-    results = {row: evaluate_run(TABLE1_ROWS[row][0], run_dir, test, protocol, args.max_depth, args.batch_size,
-                                 args.device) for row, run_dir in chosen.items()}
-    if args.day_twin:
-        twin = TestSet(open_day_twin(args.day_twin, args.profile), test.gt)
-        results["ceiling"] = evaluate_run(TABLE1_ROWS["ceiling"][0], args.md2_day, twin, protocol, args.max_depth,
-                                          args.batch_size, args.device, predictor=results["md2_day"].predictor)
-    for row, r in results.items():
-        r.row.update(id=row, reference=row in REFERENCE_ROWS)
-    rows = [r.row for r in results.values()]
-    written = write_tables(rows, out, "table1")
-    day, ceiling = (results[row].row if row in results else None for row in ("md2_day", "ceiling"))
-    bounds = ceiling_bounds(day, ceiling)
-    write_json(out / "bounds.json", bounds)
-    written += [out / "bounds.json"]
-    written += comparison_figures(list(results.values()), test, out, args.figure_frames, args.failure_frames,
-                                  failure=results.get(FAILURE_ROW))
-    print(f"protocol {protocol.name}; {len(test.gt.timestamps)} frames of {test.traverse.path}")
-    print(to_markdown(rows))
-    for line in bounds["bounds"]:
-        print(f"note {line}")
-    print("wrote " + ", ".join(str(p) for p in written))
+    api.compare(args.out, {row: getattr(args, row) for row in RUN_OPTIONS}, day_twin=args.day_twin, test=args.test,
+                gt_depths=args.gt_depths, profile=args.profile, protocol=args.protocol, max_depth=args.max_depth,
+                figure_frames=args.figure_frames, failure_frames=args.failure_frames, batch_size=args.batch_size,
+                device=args.device)

@@ -3,11 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import sys
-from pathlib import Path
-
-import numpy as np
 
 HELP = "evaluate depth against ground truth (abs_rel ... a3, median scaling, per protocol and cap)"
 
@@ -46,79 +41,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_frame_flags(parser)  # for the traverse of --model: GT frames it leaves out are not evaluated
 
 
-def summary_lines(result: dict) -> list[str]:
-    """Counts and scale-ratio statistics per cap, under the table."""
-    counts = result["counts"]
-    lines = [f"frames {counts['frames']}, excluded by the protocol {counts['excluded']}; invalid pixels: "
-             f"GT {counts['gt_nonfinite_pixels']} non-finite and {counts['gt_negative_pixels']} negative, "
-             f"predictions {counts['pred_invalid_pixels']} non-finite or non-positive"
-             + ("; raw RobotCar GT cropped" if counts["gt_cropped"] else "")]
-    for key, per_cap in counts["per_cap"].items():
-        ratios = result["scale_ratios"][key]
-        lines.append(f"{key} m: {per_cap['evaluated']} frames evaluated, {per_cap['skipped_no_gt']} without GT "
-                     f"and {per_cap['skipped_bad_predictions']} with too few valid predictions skipped, "
-                     f"{per_cap['pixels']} pixels; scale ratio median {ratios['median']:.3f}, "
-                     f"std/median {ratios['std_rel']:.3f}")
-    return lines
-
-
 def run(args: argparse.Namespace) -> None:
-    from adfa.core.errors import UserError
-    from adfa.core.fileio import write_json
-    from adfa.evaluation.depth_files import load_gt_depths, load_pred_depths
-    from adfa.evaluation.evaluate import evaluate_depths
-    from adfa.evaluation.gt_crop import gt_for_crop
-    from adfa.evaluation.protocols import get_protocol
-    from adfa.evaluation.report import result_row, to_markdown
+    from adfa import api
+    from adfa.data.bad_input import FrameOptions
 
-    gt = load_gt_depths(args.gt_depths)
-    warning = gt.check_valid(args.strict)
-    if warning:
-        print(warning, file=sys.stderr)
-    protocol = get_protocol(args.protocol)
-    if args.model:
-        from adfa.data.bad_input import frame_options, skip_summary
-        from adfa.inference.predict import input_crop, load_model, open_traverse, predict_traverse, run_profile
-
-        if not args.traverse:
-            raise UserError("--model needs --traverse (the traverse the GT frames come from)")
-        predictor = load_model(args.model, args.device)
-        gt = gt_for_crop(gt, input_crop(predictor), protocol, args.model)
-        traverse = open_traverse(args.traverse, args.profile or run_profile(args.model), **frame_options(args))
-        if args.skip_bad:
-            keep = np.isin(gt.timestamps, traverse.timestamps)
-            gt = dataclasses.replace(gt, depth=gt.depth[keep], timestamps=gt.timestamps[keep])
-        pred = predict_traverse(predictor, traverse, gt.timestamps, args.batch_size)
-        what = f"{args.model} on {args.traverse} vs {gt.path}"
-    elif args.prior:
-        from adfa.evaluation.prior import median_depth_prior
-
-        prior = median_depth_prior(load_gt_depths(args.prior).depth, args.prior)
-        pred = np.broadcast_to(prior, (len(gt.depth), *prior.shape))
-        what = f"the median prior of {args.prior} vs {gt.path}"
-    elif args.gt_at:
-        from adfa.evaluation.resolution import reduced_ground_truth
-
-        pred = reduced_ground_truth(gt.depth, tuple(args.gt_at))
-        what = f"{gt.path} reduced to {args.gt_at[0]}x{args.gt_at[1]}"
-    else:
-        from adfa.inference.predict import folder_crop
-
-        gt = gt_for_crop(gt, folder_crop(Path(args.pred_depths)), protocol, args.pred_depths)
-        pred = load_pred_depths(args.pred_depths, gt.timestamps)
-        what = f"{args.pred_depths} vs {gt.path}"
-    evaluation = evaluate_depths(gt.depth, pred, protocol, args.max_depth, gt.timestamps, what, progress=True,
-                                 strict=args.strict)
-    name = args.name or (f"median prior ({Path(args.prior).stem})" if args.prior
-                         else f"ground truth at {args.gt_at[0]}x{args.gt_at[1]}" if args.gt_at
-                         else Path(args.model or args.pred_depths).name)
-    result = result_row(name, evaluation, model=args.model, pred_depths=args.pred_depths, prior=args.prior,
-                        gt_at=args.gt_at,
-                        traverse=args.traverse, gt_depths=str(gt.path))
-    print(f"protocol {protocol.name} ({protocol.source})")
-    print(to_markdown([result]))
-    print("\n".join(summary_lines(result)))
-    if args.json:
-        write_json(args.json, result)
-    if args.model and args.skip_bad:
-        print(skip_summary([traverse.problems]))
+    api.evaluate(args.gt_depths, model=args.model, traverse=args.traverse, pred_depths=args.pred_depths,
+                 prior=args.prior, gt_at=args.gt_at, protocol=args.protocol, max_depth=args.max_depth,
+                 name=args.name, batch_size=args.batch_size, device=args.device, strict=args.strict,
+                 profile=args.profile, frames=FrameOptions.from_args(args), json=args.json)

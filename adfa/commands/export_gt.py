@@ -54,10 +54,9 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
+    from adfa import api
     from adfa.core.errors import UserError
-    from adfa.data import Traverse, read_split, resolve_traverse
-    from adfa.data.bad_input import frame_options, skip_summary
-    from adfa.data.ground_truth import GTSettings, export_gt
+    from adfa.data.bad_input import FrameOptions
 
     visibility = None
     if args.visibility_filter:
@@ -67,33 +66,9 @@ def run(args) -> None:
         visibility = Visibility(**{k: getattr(args, name) for k, name in chosen.items() if hasattr(args, name)})
     elif hasattr(args, "visibility_kernel") or hasattr(args, "visibility_margin"):
         raise UserError("--visibility-kernel and --visibility-margin need --visibility-filter")
-    traverse = Traverse(resolve_traverse(args.traverse, args.profile), **frame_options(args))
-    for stamp, reason in traverse.skipped:
-        print(f"skipped {stamp}: {reason}")
-    stamps = None
-    if args.split:
-        stamps = read_split(args.split)
-        known = set(traverse.timestamps.tolist())
-        missing = [int(s) for s in stamps if int(s) not in known]
-        if missing and not args.skip_bad:
-            raise UserError(f"{args.split}: {len(missing)} timestamps are not frames of {traverse.path} "
-                            f"(first {missing[0]}); pass --skip-bad to leave them out")
-        if missing:
-            print(f"left out {len(missing)} split timestamps that are not usable frames")
-            stamps = [int(s) for s in stamps if int(s) in known]
-    source = args.source or ("depth" if (traverse.path / "depth").is_dir() else "lidar")
-    settings = GTSettings(source=source, poses=args.poses, window_us=args.window_us,
-                          size=tuple(args.size) if args.size else None, crop=args.crop,
-                          extrinsics_dir=args.extrinsics, pixel_rule=args.pixel_rule, visibility=visibility,
-                          max_vantage_m=args.max_vantage_m)
-    summary = export_gt(traverse, args.out, settings, stamps=stamps, compare_depth=args.compare_depth,
-                        wait=args.wait)
-    print(f"wrote {args.out}: {summary['frames']} frames at {summary['size'][0]}x{summary['size'][1]} from {source}"
-          f"{f' ({args.poses} poses)' if source == 'lidar' else ''}; ground truth covers "
-          f"{100 * summary['coverage_mean']:.1f}% of pixels on average (min {100 * summary['coverage_min']:.1f}%), "
-          f"{summary['frames_without_gt']} frames have none")
-    if args.compare_depth:
-        print(f"agreement with depth/: {100 * summary['within_2pct']:.1f}% of covered pixels within 2%, "
-              f"{100 * summary['within_5pct']:.1f}% within 5%")
-    if args.skip_bad:
-        print(skip_summary([traverse.problems]))
+    settings = api.GTSettings(source=args.source, poses=args.poses, window_us=args.window_us,
+                              size=tuple(args.size) if args.size else None, crop=args.crop,
+                              extrinsics_dir=args.extrinsics, pixel_rule=args.pixel_rule, visibility=visibility,
+                              max_vantage_m=args.max_vantage_m)
+    api.export_gt(args.out, args.traverse, settings, profile=args.profile, split=args.split,
+                  compare_depth=args.compare_depth, frames=FrameOptions.from_args(args), wait=args.wait)

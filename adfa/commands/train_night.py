@@ -48,14 +48,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
+    from adfa import api
     from adfa.core.config import override, require_betas, select_profile
-    from adfa.core.runs import RunDir
-    from adfa.data.bad_input import frame_options, skip_summary
+    from adfa.data.bad_input import FrameOptions
     from adfa.train_night.config import PROFILES
-    from adfa.train_night.loop import CURVE_FILE, train_night
     from adfa.train_night.networks import parse_stages
-    from adfa.training.sources import open_sources
-    from adfa.training.validation import FrozenDecoderValidation, validation_from_args
+    from adfa.training.validation import validation_spec
 
     stages = parse_stages(args.adapt_stages) if args.adapt_stages else None
     if stages is None and args.objective == "paired":
@@ -67,15 +65,6 @@ def run(args: argparse.Namespace) -> None:
                       adapt_bn=True if args.adapt_bn else None, lr=args.learning_rate,
                       night_lr=args.night_learning_rate, objective=args.objective,
                       betas=tuple(args.betas) if args.betas else None)
-    sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
-    run_dir = RunDir(args.out)
-    held_out = validation_from_args(args, args.profile, sources.day_predictor.input_size, sources.crop)
-    validation = None if held_out is None else FrozenDecoderValidation(held_out, sources.day_predictor)
-    train_night(run_dir, sources.day_predictor.encoder, sources.day_images, sources.night_images, config,
-                sources.inputs, sources.preprocessing, args.profile, seed=args.seed, resume=args.resume,
-                device=args.device, validation=validation)
-    stages_text = ",".join(map(str, config.adapt_stages))
-    print(f"night encoder ({config.objective}): {run_dir.path} (adapted stages {stages_text}); training curve "
-          f"{run_dir.path / CURVE_FILE}")
-    if args.skip_bad:
-        print(skip_summary(sources.problems))
+    api.train_night(args.out, args.day_model, config, day=args.day, night=args.night, profile=args.profile,
+                    seed=args.seed, resume=args.resume, device=args.device, validation=validation_spec(args),
+                    frames=FrameOptions.from_args(args))

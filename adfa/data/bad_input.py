@@ -8,6 +8,7 @@ The commands that read traverses share three flags (`add_frame_flags`): --skip-b
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -50,10 +51,25 @@ def add_frame_flags(parser: argparse.ArgumentParser) -> None:
                              "(default: $VPR_NIGHT_CAMERA_MODELS; without either, images are used as stored)")
 
 
+@dataclasses.dataclass(frozen=True)
+class FrameOptions:
+    """How a command reads its traverses (`add_frame_flags`' flags); `keywords()` are `Traverse`'s."""
+
+    skip_bad: bool = False
+    resize_odd_frames: bool = False
+    camera_models: Path | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> FrameOptions:
+        return cls(args.skip_bad, args.resize_odd_frames, args.camera_models)
+
+    def keywords(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
 def frame_options(args: argparse.Namespace) -> dict[str, Any]:
     """The `Traverse` keywords of `add_frame_flags`' flags."""
-    return {"skip_bad": args.skip_bad, "resize_odd_frames": args.resize_odd_frames,
-            "camera_models": args.camera_models}
+    return FrameOptions.from_args(args).keywords()
 
 
 def skip_summary(problems: list[Problems]) -> str:

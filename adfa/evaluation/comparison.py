@@ -1,7 +1,9 @@
-"""What `adfa compare` adds to the Table 1 rows: the bound the day twin sets, and the figures (Fig. 4)."""
+"""What `adfa compare` adds to the Table 1 rows: the runs checked against their rows, the bound the day twin
+sets, and the figures (Fig. 4)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +13,46 @@ from adfa.evaluation.figures import abs_rel_map, failure_figure, qualitative_fig
 from adfa.evaluation.tables import RowResult, TestSet
 
 BOUND_CAP = "40"
+FAILURE_ROW = "adfa"  # whose worst frames failure_cases.png shows, where it is a row
+COMPARED_ROWS = ("md2_day", "md2_night", "cyclegan", "adfa_other", "adfa", "paired")  # the rows runs give
+
+
+def check_rows(runs: Mapping[str, str | Path], day_twin: str | None) -> dict[str, str | Path]:
+    """The runs by row id in the table's order, each checked to be the kind (and objective) its row needs."""
+    from adfa.core.errors import UserError
+    from adfa.core.runs import RunDir
+    from adfa.evaluation.tables import TABLE1_ROWS
+
+    unknown = sorted(set(runs) - set(COMPARED_ROWS))
+    if unknown:
+        raise UserError(f"no Table 1 row {', '.join(unknown)}; the rows are {', '.join(COMPARED_ROWS)}")
+    chosen = {row: runs[row] for row in COMPARED_ROWS if runs.get(row)}
+    if not chosen:
+        raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa, --paired")
+    if day_twin and "md2_day" not in chosen:
+        raise UserError("--day-twin evaluates the --md2-day run on the day twin: pass --md2-day too")
+    for row, run_dir in chosen.items():
+        name, kind, wanted = TABLE1_ROWS[row]
+        info = RunDir(run_dir).info()
+        if info["kind"] != kind:
+            raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {info['kind']!r} run")
+        objective = info["config"].get("objective", "adversarial") if wanted else None
+        if objective != wanted:
+            raise UserError(f"{run_dir}: the {name} row needs a train-night run with --objective {wanted}, "
+                            f"this one is {objective}")
+    return chosen
+
+
+def common_crop(runs: Mapping[str, str | Path]) -> str | None:
+    """The one crop the runs see; runs of different crops are refused."""
+    from adfa.core.errors import UserError
+    from adfa.core.runs import RunDir
+
+    crops = {run_dir: RunDir(run_dir).crop() for run_dir in runs.values()}
+    if len(set(crops.values())) > 1:
+        seen = ", ".join(f"{run}: {crop or 'none'}" for run, crop in crops.items())
+        raise UserError(f"the rows' runs see different crops ({seen}); compare models trained on one crop")
+    return next(iter(crops.values()))
 
 
 def ceiling_bounds(day_row: dict[str, Any] | None, ceiling_row: dict[str, Any] | None,

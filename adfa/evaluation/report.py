@@ -31,6 +31,22 @@ def result_row(name: str, evaluation: Evaluation, **fields: Any) -> dict[str, An
     return {"name": name, **evaluation.to_dict(), **fields}
 
 
+def summary_lines(result: dict[str, Any]) -> list[str]:
+    """Counts and scale-ratio statistics per cap of an evaluation's row, printed under its table."""
+    counts = result["counts"]
+    lines = [f"frames {counts['frames']}, excluded by the protocol {counts['excluded']}; invalid pixels: "
+             f"GT {counts['gt_nonfinite_pixels']} non-finite and {counts['gt_negative_pixels']} negative, "
+             f"predictions {counts['pred_invalid_pixels']} non-finite or non-positive"
+             + ("; raw RobotCar GT cropped" if counts["gt_cropped"] else "")]
+    for key, per_cap in counts["per_cap"].items():
+        ratios = result["scale_ratios"][key]
+        lines.append(f"{key} m: {per_cap['evaluated']} frames evaluated, {per_cap['skipped_no_gt']} without GT "
+                     f"and {per_cap['skipped_bad_predictions']} with too few valid predictions skipped, "
+                     f"{per_cap['pixels']} pixels; scale ratio median {ratios['median']:.3f}, "
+                     f"std/median {ratios['std_rel']:.3f}")
+    return lines
+
+
 def table_caps(rows: Sequence[dict[str, Any]], caps: Sequence[str] | None = None) -> list[str]:
     """The cap keys to show: `caps`, or every cap of the rows in first-seen order; checks the rows."""
     if not rows:

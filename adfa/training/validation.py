@@ -121,9 +121,17 @@ def add_validation_arguments(parser, example: str) -> None:
                         help="at most this many GT frames, spread over the split")
 
 
+def validation_spec(args) -> ValidationSpec | None:
+    """The held-out validation the --val-* flags ask for, or None without --val-gt."""
+    return ValidationSpec(args.val_traverse, args.val_gt, args.val_every, args.val_frames) if args.val_gt else None
+
+
+def held_out(spec: ValidationSpec | None, profile: str, size: tuple[int, int], crop: str | None
+             ) -> HeldOutDepth | None:
+    """The HeldOutDepth of `spec`, cut to `crop` and loaded at `size`; None without a spec."""
+    return None if spec is None else HeldOutDepth(spec, profile, size, crop)
+
+
 def validation_from_args(args, profile: str, size: tuple[int, int], crop: str | None) -> HeldOutDepth | None:
     """The HeldOutDepth the --val-* flags ask for, cut to `crop` and loaded at `size`, or None without --val-gt."""
-    if not args.val_gt:
-        return None
-    spec = ValidationSpec(args.val_traverse, args.val_gt, args.val_every, args.val_frames)
-    return HeldOutDepth(spec, profile, size, crop)
+    return held_out(validation_spec(args), profile, size, crop)

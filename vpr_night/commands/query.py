@@ -40,6 +40,7 @@ def _run(args) -> None:
     from vpr_night import api
     from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
     from vpr_night.describe import save_descriptors
+    from vpr_night.exact import compression_note
 
     if args.index_dir is not None and len(args.method) != 1:
         raise UserError("--index-dir names one index; pass a single --method")
@@ -62,7 +63,7 @@ def _run(args) -> None:
             matches = api.search(index, queries, config.top_k if args.top_k is None else args.top_k, args.rerank)
         out = matches.save(args.workdir / method / "matches.csv")
         print(f"{method}: {len(frames)} queries x {matches.neighbours.shape[1]} references -> {out} "
-              f"({_recall_note(index, queries, matches, args.skip_exact)})")
+              f"({compression_note(index, queries, matches, args.skip_exact)})")
         results[method] = (index.info, index.refs, matches.neighbours[:, 0])
     if args.save_matches:
         from vpr_night.plots import match_grid
@@ -70,18 +71,3 @@ def _run(args) -> None:
         path = match_grid(frames, results, args.save_matches, ctx.size, args.workdir / "matches.png")
         print(f"match grid -> {path}")
     report_skipped(args, frames)
-
-
-def _recall_note(index, queries, matches, skip_exact: bool) -> str:
-    """recall@1 at 25 m of the matches and, for a compressed index, what exact search gives and it loses."""
-    from vpr_night.exact import exact_search
-    from vpr_night.recall import top1_recall
-
-    info, rerank = index.info, matches.record["rerank"]
-    ref_pos = index.refs[["northing", "easting"]].to_numpy()
-    r1 = top1_recall(queries.frames.positions, ref_pos, matches.neighbours)
-    note = f"recall@1 at 25 m: {100 * r1:.1f}% with {info['kind']}" + (f", rerank {rerank}" if rerank else "")
-    if info["factory"] != "Flat" and not skip_exact:
-        exact = top1_recall(queries.frames.positions, ref_pos, exact_search(index.store, queries.array, 1)[1])
-        note += f"; exact: {100 * exact:.1f}%, lost {100 * (exact - r1):.1f} points"
-    return note

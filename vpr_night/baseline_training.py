@@ -1,0 +1,99 @@
+"""`vpr-night train-baseline`: NetVLAD, Obj-C5's ResNet50 or Sem-C5's ResNet101 trained for its own task on
+the town's day traverses, when no published weights are at hand (each trainer in `baselines.vpr`)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+
+from adfa.data.bad_input import FrameOptions, skip_summary
+
+METHODS = ("nv", "obj-c5", "sem-c5")
+
+
+@dataclasses.dataclass(frozen=True)
+class BaselineSettings:
+    """One baseline's training: `method` (METHODS) into the run folder `out`, on `traverses`, scored during
+    training on `val_traverse` (default: day-test; nv: queries of night-query-by-day against `val_database`)."""
+
+    method: str
+    out: Path
+    traverses: tuple[str, ...] = ("day-train", "day-train-2")
+    val_traverse: str | None = None
+    val_database: str = "day-ref"
+    profile: str = "demo"
+    steps: int | None = None      # obj-c5, sem-c5: override the profile's
+    vgg16: Path | None = None     # nv: start from this torchvision VGG16 state_dict
+    seed: int = 0
+    resume: bool = False
+    device: str = "cpu"
+    frames: FrameOptions = FrameOptions()
+
+
+def _traverses(names, s: BaselineSettings, problems: list):
+    """The traverses `names`, opened with the frame options; what each leaves out is added to `problems`."""
+    from adfa.data import Traverse, resolve_traverse
+
+    traverses = [Traverse(resolve_traverse(name, s.profile), **s.frames.keywords()) for name in names]
+    problems.extend(t.problems for t in traverses)
+    return traverses
+
+
+def _train_netvlad(s: BaselineSettings, problems: list) -> Path:
+    from adfa.data import resolve_traverse
+    from baselines.vpr.netvlad_train import PROFILES, train_netvlad
+    from vpr_night.frames import traverse_frames
+    from vpr_night.settings import PROFILES as VPR_PROFILES
+
+    vpr = VPR_PROFILES[s.profile]
+
+    def frames(name):
+        chosen = traverse_frames(resolve_traverse(name, s.profile), vpr.spacing_m, **s.frames.keywords())
+        problems.append(chosen.problems)
+        return chosen
+
+    validation = (frames(s.val_traverse or "night-query-by-day"), frames(s.val_database))
+    return train_netvlad([frames(t) for t in s.traverses], s.out, (vpr.height, vpr.width), PROFILES[s.profile],
+                         s.profile, s.vgg16, s.device, validation=validation, seed=s.seed, resume=s.resume)
+
+
+def _train_supervised(s: BaselineSettings, problems: list) -> Path:
+    from adfa.core.config import override, select_profile
+    from adfa.core.preprocessing import Preprocessing
+    from adfa.core.runs import RunDir
+    from baselines.vpr.supervised import train_supervised
+
+    train = _traverses(s.traverses, s, problems)
+    held_out = _traverses([s.val_traverse or "day-test"], s, problems)
+    if s.method == "obj-c5":
+        from baselines.vpr.obj_c5_train import PROFILES, collect_crops, object_task
+
+        chosen = select_profile(PROFILES, s.profile)
+        data, config = chosen.data, override(chosen.train, steps=s.steps)
+        task = object_task(collect_crops(train, data.max_frames, data, "object crops"),
+                           collect_crops(held_out, data.val_frames, data, "held-out crops"), config, s.seed)
+        settings, size = {"crops": dataclasses.asdict(data)}, (data.crop_size, data.crop_size)
+    else:
+        from baselines.vpr.sem_c5_train import PROFILES, collect_frames, segmentation_task
+
+        chosen = select_profile(PROFILES, s.profile)
+        data, config = chosen.data, override(chosen.train, steps=s.steps)
+        task = segmentation_task(collect_frames(train, data.max_frames, data.size, "labelled frames"),
+                                 collect_frames(held_out, data.val_frames, data.size, "held-out frames"), data,
+                                 config, s.seed)
+        settings, size = {"segmentation": dataclasses.asdict(data)}, data.size
+    inputs = {"traverses": [str(t.path) for t in train], "val_traverse": str(held_out[0].path)}
+    preprocessing = Preprocessing(size, normalisation="imagenet").to_dict()
+    return train_supervised(RunDir(s.out), task, config, inputs, settings, preprocessing, s.profile,
+                            seed=s.seed, resume=s.resume, device=s.device)
+
+
+def train_baseline(s: BaselineSettings, log: Callable[[str], None] = print) -> Path:
+    """Train the baseline `s` asks for; returns its weights file (for `--weights METHOD=FILE`)."""
+    problems: list = []
+    path = (_train_netvlad if s.method == "nv" else _train_supervised)(s, problems)
+    log(f"{s.method}: {path}\nuse it with: --weights {s.method}={path}")
+    if s.frames.skip_bad:
+        log(skip_summary(problems))
+    return path

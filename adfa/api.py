@@ -5,7 +5,7 @@
     api.export_gt("gt/night-test.npz", "night-test", profile="tiny")
     day = api.train_day("runs/md2-day", ["day-train"], profile="tiny")
     api.train_night("runs/adfa", "runs/md2-day", profile="tiny")
-    api.evaluate("gt/night-test.npz", model="runs/adfa", traverse="night-test")["metrics"]
+    api.evaluate("gt/night-test.npz", model="runs/adfa", traverse="night-test")["results"]["40"]
     api.compare("depth", {"md2_day": "runs/md2-day", "adfa": "runs/adfa"}, gt_depths="gt/night-test.npz")
 
 Settings are the trainers' frozen dataclasses (`TrainDayConfig`, `NightConfig`: a profile's, by default),

@@ -85,7 +85,7 @@ def image_problem(path: Path) -> str | None:
         if problem:
             return problem
     else:
-        return "not a JPEG or PNG file"
+        return "not a readable image (neither JPEG nor PNG)"
     return size_problem(*size)
 
 

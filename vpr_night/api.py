@@ -37,7 +37,7 @@ DEFAULT_SETTINGS = VPRConfig()
 DEFAULT_INDEX = IndexParams()
 
 __all__ = ["Context", "Descriptors", "IndexParams", "Matches", "VPRConfig", "build_index", "describe", "load_extractor",
-           "method_conf", "open_index", "search", "summarise"]
+           "method_conf", "open_index", "search", "search_sequences", "summarise"]
 
 
 @dataclasses.dataclass
@@ -114,12 +114,52 @@ def search(index: OpenIndex | str | Path, queries: Descriptors, top_k: int = VPR
     """Each query's `top_k` nearest references (clamped to the index), re-ranked exactly from the top `rerank`
     (default: the index's setting; 0: off)."""
     from vpr_night.faiss_index import search as search_index
-    from vpr_night.matches import matches_table
 
     if not isinstance(index, OpenIndex):
         index = open_index(index)
     rerank = index.info["rerank"] if rerank is None else rerank
     distances, neighbours = search_index(index.index, queries.array, top_k, rerank, index.store)
+    return _matches(index, queries, neighbours, distances, rerank)
+
+
+def search_sequences(index: OpenIndex | str | Path, queries: Descriptors, length: int, top_k: int = VPRConfig.top_k,
+                     candidates: int | None = None, velocity: tuple[float, float] | None = None,
+                     window: int | None = None, rerank: int | None = None) -> Matches:
+    """Each query's `top_k` best references by SeqSLAM sequence matching over the `length` query frames ending at
+    it (`vpr_night.sequence`): exhaustive, or through each frame's top `candidates` of the index (default:
+    exhaustive up to `sequence_search.EXHAUSTIVE_MAX` references, else `CANDIDATES`; 0: exhaustive). `velocity`:
+    (v_min, v_max) reference frames per query frame (default: OpenSeqSLAM's 0.8-1.2 times the traverses' ratio of
+    GPS steps); `window`: R_window. Named `METHOD+seqL`; the distances are sequence scores."""
+    from vpr_night.faiss_index import clamp_k
+    from vpr_night.faiss_index import search as search_index
+    from vpr_night.sequence import VELOCITY, WINDOW, SequenceParams, sequence_name
+    from vpr_night.sequence_search import candidate_count, nominal_velocity
+    from vpr_night.sequence_search import search_sequences as search_store
+
+    if not isinstance(index, OpenIndex):
+        index = open_index(index)
+    rerank = index.info["rerank"] if rerank is None else rerank
+    nominal = nominal_velocity(queries.frames.positions, index.refs[["northing", "easting"]].to_numpy())
+    v_min, v_max = velocity or (VELOCITY[0] * nominal, VELOCITY[1] * nominal)
+    params = SequenceParams(length, v_min, v_max, WINDOW if window is None else window).validate()
+    n_refs = int(index.index.ntotal)
+    top_k = clamp_k(top_k, n_refs)
+    count = candidate_count(candidates, n_refs, top_k)
+    near = search_index(index.index, queries.array, count, rerank, index.store)[1] if count else None
+    distances, neighbours = search_store(index.store, index.refs["timestamp"].to_numpy(), queries.array,
+                                         queries.frames.timestamps, params, top_k, near)
+    matches = _matches(index, queries, neighbours, distances, rerank)
+    matches.record.update(method=sequence_name(matches.record["method"], length), single_image=matches.record["method"],
+                          label=f"{matches.record['label']} + SeqSLAM L={length}",
+                          sequence={**params.record(), "nominal_velocity": nominal, "candidates": count or "all"})
+    return matches
+
+
+def _matches(index: OpenIndex, queries: Descriptors, neighbours: np.ndarray, distances: np.ndarray,
+             rerank: int) -> Matches:
+    """The `Matches` of ranked `neighbours` of the queries in `index`."""
+    from vpr_night.matches import matches_table
+
     frames, refs, info = queries.frames, index.refs, index.info
     table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
                           refs[["northing", "easting"]].to_numpy(), neighbours, distances)

@@ -131,6 +131,21 @@ def comparison_line(method: MethodRecall, found: dict) -> str:
             f"of the queries): {verdict(found)}")
 
 
+def versus_single_image(methods: list[MethodRecall], samples: int = BOOTSTRAP_SAMPLES) -> list[str]:
+    """Each sequence row `METHOD+seqL` against its single-image row METHOD where both are among `methods`: recall@1
+    at 25 m paired-bootstrapped, kept as the row's `versus_single_image`; one line each."""
+    from vpr_night.sequence import single_image_name
+
+    by_name = {m.name: m for m in methods}
+    lines = []
+    for method in methods:
+        single = by_name.get(single_image_name(method.name) or "")
+        if single is not None:
+            method.summary["versus_single_image"] = compare(method, single, samples)
+            lines.append(comparison_line(method, method.summary["versus_single_image"]))
+    return lines
+
+
 def pick_baseline(methods: list[MethodRecall], name: str | None) -> MethodRecall | None:
     """The method named `name` (an error when it is not among them), else the default baseline where present."""
     by_name = {m.name: m for m in methods}

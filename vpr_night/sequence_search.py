@@ -17,6 +17,8 @@ from vpr_night.sequence import (
     window_z,
 )
 
+EXHAUSTIVE_MAX = 20_000         # references searched exhaustively by default; above, each frame's top CANDIDATES
+CANDIDATES = 50
 BLOCK_ELEMENTS = 1 << 22        # queries x references of one block of the difference matrix (16 MiB of float32)
 MIN_BLOCK = 64
 CELL_ROWS = 8192                # candidate-window cells whose references one product reads
@@ -31,6 +33,25 @@ def time_order(timestamps, what: str) -> np.ndarray:
         raise UserError(f"{what}: timestamp {stamps[order][repeated[0]]} appears twice; sequence matching orders "
                         "the frames by time")
     return order
+
+
+def candidate_count(candidates: int | None, n_refs: int, top_k: int) -> int:
+    """Candidates per query frame, 0 for the exhaustive search: `candidates` (None: 0 up to EXHAUSTIVE_MAX
+    references, else CANDIDATES) clamped to the database with a warning; fewer than `top_k` is refused."""
+    import warnings
+
+    if candidates is not None and candidates < 0:
+        raise UserError(f"--sequence-candidates {candidates}: a count of references (0: exhaustive)")
+    if candidates is None:
+        candidates = 0 if n_refs <= EXHAUSTIVE_MAX else max(CANDIDATES, top_k)
+    if candidates > n_refs:
+        warnings.warn(f"--sequence-candidates {candidates} exceeds the {n_refs} references in the index; using "
+                      f"{n_refs}", stacklevel=2)
+        candidates = n_refs
+    if 0 < candidates < top_k:
+        raise UserError(f"--sequence-candidates {candidates}: fewer than the {top_k} references ranked per query "
+                        "(--top-k); the ranks come from the candidates' trajectories")
+    return candidates
 
 
 def nominal_velocity(query_positions, ref_positions) -> float:

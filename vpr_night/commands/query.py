@@ -26,6 +26,30 @@ def configure(parser) -> None:
                         help="draw N queries with their ground truth and each method's top match "
                              "(<workdir>/matches.png, green within 25 m, red beyond)")
     parser.add_argument("--float16", action="store_true", help="store query descriptors as float16")
+    add_sequence_flags(parser)
+
+
+def add_sequence_flags(parser) -> None:
+    """--sequence L and its settings (`vpr_night.sequence`: SeqSLAM with OpenSeqSLAM's defaults)."""
+    from adfa.cli_tools import nonnegative_int, positive_float, positive_int
+    from vpr_night.sequence import VELOCITY, WINDOW
+    from vpr_night.sequence_search import CANDIDATES, EXHAUSTIVE_MAX
+
+    parser.add_argument("--sequence", type=positive_int, metavar="L",
+                        help="also match sequences (SeqSLAM): score each query by the best straight trajectory "
+                             "through the contrast-normalised distances of the L query frames ending at it (fewer "
+                             "for the first L-1 queries); writes <workdir>/<method>+seqL/matches.csv")
+    parser.add_argument("--sequence-velocity", type=positive_float, nargs=2, metavar=("VMIN", "VMAX"),
+                        help=f"reference frames per query frame (default: OpenSeqSLAM's {VELOCITY[0]:g}-"
+                             f"{VELOCITY[1]:g} times the ratio of the traverses' median GPS steps, 1 at the same "
+                             "spacing)")
+    parser.add_argument("--sequence-window", type=positive_int, metavar="R",
+                        help=f"references of the local contrast normalisation (default: R_window = {WINDOW})")
+    parser.add_argument("--sequence-candidates", type=nonnegative_int, metavar="K",
+                        help="search only the trajectories through each query frame's top K references of the "
+                             f"index (default: exhaustive up to {EXHAUSTIVE_MAX:,} references, else {CANDIDATES}; "
+                             "0: exhaustive); prints what that loses against the exhaustive search unless "
+                             "--skip-exact")
 
 
 def run(args) -> None:
@@ -40,9 +64,15 @@ def _run(args) -> None:
     from vpr_night import api
     from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
     from vpr_night.describe import save_descriptors
+    from vpr_night.sequence import VELOCITY, WINDOW, SequenceParams
 
     if args.index_dir is not None and len(args.method) != 1:
         raise UserError("--index-dir names one index; pass a single --method")
+    given = [flag for flag in ("velocity", "window", "candidates") if getattr(args, f"sequence_{flag}") is not None]
+    if given and args.sequence is None:
+        raise UserError(f"--sequence-{given[0]} needs --sequence L")
+    if args.sequence:   # checked before describing anything
+        SequenceParams(args.sequence, *(args.sequence_velocity or VELOCITY), args.sequence_window or WINDOW).validate()
     config = vpr_config(args)
     frames = frames_for(args, "queries", config)
     ctx = context(args, config)
@@ -55,11 +85,20 @@ def _run(args) -> None:
                                settings=config, dtype="float16" if args.float16 else "float32", index=index)
         if args.save_descriptors:
             save_descriptors(args.workdir / method / "queries_descriptors.npy", queries.array)
+        top_k = config.top_k if args.top_k is None else args.top_k
         with warnings_to_stderr("vpr-night query"):
-            matches = api.search(index, queries, config.top_k if args.top_k is None else args.top_k, args.rerank)
+            matches = api.search(index, queries, top_k, args.rerank)
+            if args.sequence:
+                sequences = api.search_sequences(index, queries, args.sequence, top_k, args.sequence_candidates,
+                                                 args.sequence_velocity, args.sequence_window, args.rerank)
         out = matches.save(args.workdir / method / "matches.csv")
         print(f"{method}: {len(frames)} queries x {matches.neighbours.shape[1]} references -> {out} "
               f"({_recall_note(index, queries, matches, args.skip_exact)})")
+        if args.sequence:
+            name = sequences.record["method"]
+            out = sequences.save(args.workdir / name / "matches.csv")
+            print(f"{name}: {len(frames)} queries x {sequences.neighbours.shape[1]} references -> {out} "
+                  f"({_sequence_note(index, queries, sequences, args)})")
         results[method] = (index.info, index.refs, matches.neighbours[:, 0])
     if args.save_matches:
         from vpr_night.plots import match_grid
@@ -81,4 +120,23 @@ def _recall_note(index, queries, matches, skip_exact: bool) -> str:
     if info["factory"] != "Flat" and not skip_exact:
         exact = top1_recall(queries.frames.positions, ref_pos, exact_search(index.store, queries.array, 1)[1])
         note += f"; exact: {100 * exact:.1f}%, lost {100 * (exact - r1):.1f} points"
+    return note
+
+
+def _sequence_note(index, queries, sequences, args) -> str:
+    """recall@1 at 25 m of the sequence matches, their settings and, searched through candidates, what the
+    exhaustive sequence search gives and they lose."""
+    from vpr_night import api
+    from vpr_night.recall import top1_recall
+
+    seq = sequences.record["sequence"]
+    ref_pos = index.refs[["northing", "easting"]].to_numpy()
+    r1 = top1_recall(queries.frames.positions, ref_pos, sequences.neighbours)
+    note = (f"recall@1 at 25 m: {100 * r1:.1f}% with SeqSLAM L={seq['length']}, velocity {seq['velocity'][0]:.2f}-"
+            f"{seq['velocity'][1]:.2f} (moves {', '.join(map(str, seq['moves']))}), window {seq['window']}, "
+            f"candidates {seq['candidates']}")
+    if seq["candidates"] != "all" and not args.skip_exact:
+        exhaustive = api.search_sequences(index, queries, seq["length"], 1, 0, tuple(seq["velocity"]), seq["window"])
+        exact = top1_recall(queries.frames.positions, ref_pos, exhaustive.neighbours)
+        note += f"; exhaustive: {100 * exact:.1f}%, lost {100 * (exact - r1):.1f} points"
     return note

@@ -41,6 +41,7 @@ def run(args) -> None:
         comparison_line,
         matches_sources,
         pick_baseline,
+        versus_single_image,
         write_recall_curve,
     )
 
@@ -55,6 +56,8 @@ def run(args) -> None:
             if method is not baseline:
                 method.summary["versus"] = compare(method, baseline, args.bootstrap)
                 print(comparison_line(method, method.summary["versus"]))
+    for line in versus_single_image(methods, args.bootstrap):   # METHOD+seqL against METHOD
+        print(line)
     with_chance = chance_source(methods)
     if with_chance is not None:
         print(f"random retrieval against {with_chance.chance[2]}: R@1 at 25 m "

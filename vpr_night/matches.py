@@ -2,7 +2,9 @@
 
 One row per (query, rank): `query_timestamp, query_northing, query_easting, rank, ref_timestamp,
 ref_northing, ref_easting, distance, gps_error_m`. `rank` starts at 1; `distance` is the Euclidean
-descriptor distance; `gps_error_m` the planar distance between the two GPS (UTM) positions.
+descriptor distance (for sequence matches, `METHOD+seqL`, the best trajectory's mean contrast-normalised
+difference plus `vpr_night.sequence.score_offset`); `gps_error_m` the planar distance between the two GPS (UTM)
+positions.
 """
 
 from __future__ import annotations

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import platform
-import shlex
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -34,7 +33,6 @@ from vpr_night.index_spec import PRESETS
 
 KINDS = tuple(name for name in PRESETS if name != "flat")  # every preset once ("flat" is "exact")
 TARGET_MS, TARGET_BYTES, TARGET_LOSS = 10.0, 64, 1.0
-DEFAULT_DISTRACTORS = Path("runs/vpr-distractors")
 
 
 def peak_rss() -> int:
@@ -194,34 +192,18 @@ def run(args) -> list[str]:
 def main(argv: list[str] | None = None) -> None:
     import faiss
 
-    from adfa.cli_tools import UserError
+    from benchmarks.city_data import add_town_flags, report
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
     parser.add_argument("--kinds", nargs="+", default=list(KINDS), help="presets or faiss factory strings")
-    parser.add_argument("--workdir", type=Path, default=Path("runs/vpr"), help="the town's cached descriptors")
-    parser.add_argument("--method", default="ours-c5")
-    parser.add_argument("--distractors", type=Path, nargs="*",
-                        help="folders holding <method> descriptors of other towns' traverses (default: "
-                             f"{DEFAULT_DISTRACTORS} where it exists)")
-    parser.add_argument("--queries", type=int, help="use the first N queries (default: all)")
+    add_town_flags(parser, Path("runs/bench-index"),
+                   "the database store (4 d bytes per reference) and the indices being built")
     parser.add_argument("--exact-max", type=int, default=100_000, help="largest exact index built")
     parser.add_argument("--threads", type=int, default=faiss.omp_get_max_threads())
-    parser.add_argument("--scratch", type=Path, default=Path("runs/bench-index"),
-                        help="the database store (4 d bytes per reference) and the indices being built")
     parser.add_argument("--plot", type=Path, default=Path("docs/images/index-recall-latency.png"))
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv or [])
-    if args.distractors is None:
-        args.distractors = [DEFAULT_DISTRACTORS] if DEFAULT_DISTRACTORS.is_dir() else []
-    print("## Place-recognition index at city scale: latency, memory and recall lost vs exact\n")
-    command = " ".join(["python -m benchmarks.bench_index", *map(shlex.quote, argv or [])])
-    print(f"Command: `{command}` ({args.threads} thread(s))\n")
-    try:
-        print("\n".join(run(args)))
-    except UserError as err:
-        print(f"Not run: {err}")
-    print()
+    report("Place-recognition index at city scale: latency, memory and recall lost vs exact", "bench_index", argv,
+           parser.parse_args(argv or []), run)
 
 
 if __name__ == "__main__":

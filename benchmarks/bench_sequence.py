@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import argparse
 import platform
-import shlex
 import time
 from pathlib import Path
 
 import numpy as np
 
 TARGET_MS, TARGET_LOSS = 20.0, 1.0
-DEFAULT_DISTRACTORS = Path("runs/vpr-distractors")
 
 
 def _timed(call):
@@ -115,34 +113,17 @@ def run(args) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from adfa.cli_tools import UserError
+    from benchmarks.city_data import add_town_flags, report
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000])
-    parser.add_argument("--workdir", type=Path, default=Path("runs/vpr"), help="the town's cached descriptors")
-    parser.add_argument("--method", default="ours-c5")
-    parser.add_argument("--distractors", type=Path, nargs="*",
-                        help="folders holding <method> descriptors of other towns' traverses (default: "
-                             f"{DEFAULT_DISTRACTORS} where it exists)")
-    parser.add_argument("--queries", type=int, help="use the first N queries (default: all)")
+    add_town_flags(parser, Path("runs/bench-sequence"), "the database store (4 d bytes per reference)")
     parser.add_argument("--length", type=int, default=10, help="L, query frames per sequence")
     parser.add_argument("--candidates", type=int, default=50, help="K, candidates per query frame")
     parser.add_argument("--index", default="compact", help="the preset or factory string giving the candidates")
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--scratch", type=Path, default=Path("runs/bench-sequence"),
-                        help="the database store (4 d bytes per reference)")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv or [])
-    if args.distractors is None:
-        args.distractors = [DEFAULT_DISTRACTORS] if DEFAULT_DISTRACTORS.is_dir() else []
-    print("## Sequence matching at city scale: ms per query, exhaustive and through candidates\n")
-    command = " ".join(["python -m benchmarks.bench_sequence", *map(shlex.quote, argv or [])])
-    print(f"Command: `{command}` ({args.threads} thread(s))\n")
-    try:
-        print("\n".join(run(args)))
-    except UserError as err:
-        print(f"Not run: {err}")
-    print()
+    report("Sequence matching at city scale: ms per query, exhaustive and through candidates", "bench_sequence",
+           argv, parser.parse_args(argv or []), run)
 
 
 if __name__ == "__main__":

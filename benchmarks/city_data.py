@@ -22,6 +22,7 @@ from adfa.fileio import atomic_path, write_json
 from vpr_night.store import hash_key, load_descriptors
 
 BLOCK = 4096
+DEFAULT_DISTRACTORS = Path("runs/vpr-distractors")
 
 
 @dataclasses.dataclass
@@ -134,3 +135,33 @@ def assemble(out_dir: Path, town: Town, distractors: list[tuple[Path, np.ndarray
         write_json(info_path, {"noise_norm": noise_norm})
     return Database(path, positions, n_refs, n_real, "distractors" if n_real else "references",
                     json.loads(info_path.read_text())["noise_norm"])
+
+
+def add_town_flags(parser, scratch: Path, scratch_help: str) -> None:
+    """The flags of a benchmark on a town's descriptors and distractors: --workdir, --method, --distractors,
+    --queries, --scratch, --seed."""
+    parser.add_argument("--workdir", type=Path, default=Path("runs/vpr"), help="the town's cached descriptors")
+    parser.add_argument("--method", default="ours-c5")
+    parser.add_argument("--distractors", type=Path, nargs="*",
+                        help="folders holding <method> descriptors of other towns' traverses (default: "
+                             f"{DEFAULT_DISTRACTORS} where it exists)")
+    parser.add_argument("--queries", type=int, help="use the first N queries (default: all)")
+    parser.add_argument("--scratch", type=Path, default=scratch, help=scratch_help)
+    parser.add_argument("--seed", type=int, default=0)
+
+
+def report(title: str, module: str, argv: list[str] | None, args, run) -> None:
+    """Print a benchmark's Markdown section: `title`, the command, then `run(args)`'s lines ("Not run: ..." on a
+    UserError, such as a town not described yet)."""
+    import shlex
+
+    if args.distractors is None:
+        args.distractors = [DEFAULT_DISTRACTORS] if DEFAULT_DISTRACTORS.is_dir() else []
+    print(f"## {title}\n")
+    command = " ".join([f"python -m benchmarks.{module}", *map(shlex.quote, argv or [])])
+    print(f"Command: `{command}` ({args.threads} thread(s))\n")
+    try:
+        print("\n".join(run(args)))
+    except UserError as err:
+        print(f"Not run: {err}")
+    print()

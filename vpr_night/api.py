@@ -12,6 +12,7 @@ and call these.
     matches = api.search(index, queries)
     matches.save(work / "obj-c5" / "matches.csv")
     api.summarise(matches)["recall_at_25m"]["1"]
+    api.search_sequences(index, queries, 10).save(work / "obj-c5+seq10" / "matches.csv")   # SeqSLAM, L = 10
 
 Descriptors, indices and matches are the files `vpr-night index` / `query` write (docs/architecture.md), so
 the commands and these calls reuse each other's caches.

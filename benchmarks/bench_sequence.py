@@ -120,7 +120,8 @@ def main(argv: list[str] | None = None) -> None:
     add_town_flags(parser, Path("runs/bench-sequence"), "the database store (4 d bytes per reference)")
     parser.add_argument("--length", type=int, default=10, help="L, query frames per sequence")
     parser.add_argument("--candidates", type=int, default=50, help="K, candidates per query frame")
-    parser.add_argument("--index", default="compact", help="the preset or factory string giving the candidates")
+    parser.add_argument("--index", default="city",
+                        help="the preset or factory string giving the candidates (city: its top 100 re-ranked exactly)")
     parser.add_argument("--threads", type=int, default=2)
     report("Sequence matching at city scale: ms per query, exhaustive and through candidates", "bench_sequence",
            argv, parser.parse_args(argv or []), run)

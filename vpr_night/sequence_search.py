@@ -21,7 +21,6 @@ EXHAUSTIVE_MAX = 20_000         # references searched exhaustively by default; a
 CANDIDATES = 50
 BLOCK_ELEMENTS = 1 << 22        # queries x references of one block of the difference matrix (16 MiB of float32)
 MIN_BLOCK = 64
-CELL_ROWS = 8192                # candidate-window cells whose references one product reads
 
 
 def time_order(timestamps, what: str) -> np.ndarray:
@@ -109,20 +108,19 @@ def exhaustive(store, queries: np.ndarray, params: SequenceParams, k: int, order
 
 
 def _candidate_cells(store, queries, candidates, n_refs, half, order):
-    """(keys query * n_refs + ref, D^ there): each query frame's candidates, normalised over their windows."""
+    """(keys query * n_refs + ref, D^ there, each frame's largest D^): each query frame's candidates, normalised
+    over their windows, whose distances are computed frame by frame (a product over several frames' references
+    would compute mostly distances no window needs)."""
     span = np.arange(-half, half + 1)
-    per_row = candidates.shape[1] * len(span)
-    step = max(1, CELL_ROWS // per_row)       # a few consecutive frames: their candidates' windows overlap
     values = np.empty(candidates.shape, dtype=np.float32)
-    for lo in range(0, len(queries), step):
-        cells = candidates[lo:lo + step, :, None] + span                 # (rows, K, 2h + 1)
+    for row, near in enumerate(candidates):
+        cells = near[:, None] + span                                      # (K, 2h + 1)
         valid = (cells >= 0) & (cells < n_refs)
         unique, where = np.unique(cells[valid], return_inverse=True)
         refs = np.ascontiguousarray(store[unique] if order is None else store[order[unique]], dtype=np.float32)
-        dist = _distances(np.ascontiguousarray(queries[lo:lo + step], dtype=np.float32), refs)
         windows = np.zeros(cells.shape, dtype=np.float32)
-        windows[valid] = dist[np.nonzero(valid)[0], where]
-        values[lo:lo + step] = window_z(windows, valid, half)
+        windows[valid] = _distances(np.ascontiguousarray(queries[row:row + 1], dtype=np.float32), refs)[0, where]
+        values[row] = window_z(windows, valid, half)
     keys = np.arange(len(queries))[:, None] * n_refs + candidates
     flat = np.argsort(keys, axis=None)
     return keys.reshape(-1)[flat], values.reshape(-1)[flat], values.max(axis=1)

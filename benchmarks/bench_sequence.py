@@ -64,6 +64,7 @@ def measure(db, n: int, town, params, args) -> tuple[list[str], tuple[float, flo
     recall = top1_recall(town.query_pos, positions, seq)
     ms = 1e3 * (faiss_s + seq_s) / len(queries)
     rows = [_row(n, "single image, exact", None, single),
+            _row(n, f"single image, `{info['factory']}`", None, top1_recall(town.query_pos, positions, near[:, :1])),
             _row(n, "exhaustive", 1e3 * full_s / len(queries), exhaustive),
             _row(n, f"top {k} of `{info['factory']}` ({1e3 * faiss_s / len(queries):.2f} ms faiss + "
                     f"{1e3 * seq_s / len(queries):.2f} ms sequence)", ms, recall, exhaustive,

@@ -35,7 +35,7 @@ def claim_size(path, height, width):
     (lambda p: cut(p, 0.9), "truncated JPEG (no end-of-image marker"),
     (lambda p: claim_size(p, 60000, 60000), "60000x60000 pixels claimed"),
     (lambda p: p.write_bytes(b"\xff\xd8\xff\xe0\x00\x04ab" + b"garbage" * 9), "corrupt JPEG"),
-    (lambda p: p.write_bytes(b"GIF89a"), r"not a readable image \(neither JPEG nor PNG\)"),
+    (lambda p: p.write_bytes(b"GIF89a"), "not a readable image (neither JPEG nor PNG)"),
 ])
 def test_a_damaged_jpeg_is_named_not_described(tmp_path, capsys, damage, message):
     root = tmp_path / "pitts"

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 from vpr_fixtures import write_street
 
 from adfa.cli_tools import UserError
@@ -16,7 +15,7 @@ from vpr_night.matches import COLUMNS
 from vpr_night.sequence import SequenceParams, normalise_columns, sequence_scores, single_image_name
 from vpr_night.sequence_search import candidate_count, search_sequences
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 COMMON = ["--profile", "tiny", "--size", "64", "64", "--method", "obj-c5"]
 
 

@@ -163,3 +163,43 @@ def warnings_to_stderr(prog: str):
         finally:
             for w in caught:
                 print(f"{prog}: warning: {w.message}", file=sys.stderr)
+
+
+def add_sequence_flags(parser) -> None:
+    """--sequence L and its settings (`vpr_night.sequence`: SeqSLAM with OpenSeqSLAM's defaults)."""
+    from adfa.core.cli import nonnegative_int, positive_float, positive_int
+    from vpr_night.sequence import VELOCITY, WINDOW
+    from vpr_night.sequence_search import CANDIDATES, EXHAUSTIVE_MAX
+
+    parser.add_argument("--sequence", type=positive_int, metavar="L",
+                        help="also match sequences (SeqSLAM): score each query by the best straight trajectory "
+                             "through the contrast-normalised distances of the L query frames ending at it (fewer "
+                             "for the first L-1 queries); writes <workdir>/<method>+seqL/matches.csv")
+    parser.add_argument("--sequence-velocity", type=positive_float, nargs=2, metavar=("VMIN", "VMAX"),
+                        help=f"reference frames per query frame (default: OpenSeqSLAM's {VELOCITY[0]:g}-"
+                             f"{VELOCITY[1]:g} times the ratio of the traverses' median GPS steps, 1 at the same "
+                             "spacing)")
+    parser.add_argument("--sequence-window", type=positive_int, metavar="R",
+                        help=f"references of the local contrast normalisation (default: R_window = {WINDOW})")
+    parser.add_argument("--sequence-candidates", type=nonnegative_int, metavar="K",
+                        help="search only the trajectories through each query frame's top K references of the "
+                             f"index (default: exhaustive up to {EXHAUSTIVE_MAX:,} references, else {CANDIDATES}; "
+                             "0: exhaustive); prints what that loses against the exhaustive search unless "
+                             "--skip-exact")
+
+
+def sequence_flags(args) -> dict:
+    """The keywords of `vpr_night.api.search_sequences` that --sequence and its settings give ({} without
+    --sequence), checked before anything is described; a setting without --sequence is refused."""
+    from adfa.core.errors import UserError
+    from vpr_night.sequence import VELOCITY, WINDOW, SequenceParams
+
+    given = [flag for flag in ("velocity", "window", "candidates") if getattr(args, f"sequence_{flag}") is not None]
+    if given and args.sequence is None:
+        raise UserError(f"--sequence-{given[0]} needs --sequence L")
+    if not args.sequence:
+        return {}
+    SequenceParams(args.sequence, *(args.sequence_velocity or VELOCITY), args.sequence_window or WINDOW).validate()
+    velocity = tuple(args.sequence_velocity) if args.sequence_velocity else None
+    return {"length": args.sequence, "candidates": args.sequence_candidates, "velocity": velocity,
+            "window": args.sequence_window}

@@ -9,7 +9,7 @@ HELP = "describe a query (night) traverse and retrieve its nearest references, p
 
 def configure(parser) -> None:
     from adfa.core.cli import nonnegative_int, positive_int
-    from vpr_night.cli_args import add_common
+    from vpr_night.cli_args import add_common, add_sequence_flags
 
     add_common(parser)
     parser.add_argument("--top-k", type=positive_int, help="references per query (profile: 20, for recall@20)")
@@ -26,6 +26,7 @@ def configure(parser) -> None:
                         help="draw N queries with their ground truth and each method's top match "
                              "(<workdir>/matches.png, green within 25 m, red beyond)")
     parser.add_argument("--float16", action="store_true", help="store query descriptors as float16")
+    add_sequence_flags(parser)
 
 
 def run(args) -> None:
@@ -38,12 +39,13 @@ def run(args) -> None:
 def _run(args) -> None:
     from adfa.core.errors import UserError
     from vpr_night import api
-    from vpr_night.cli_args import context, frames_for, report_skipped, vpr_config, warnings_to_stderr
+    from vpr_night.cli_args import context, frames_for, report_skipped, sequence_flags, vpr_config, warnings_to_stderr
     from vpr_night.describe import save_descriptors
-    from vpr_night.exact import compression_note
+    from vpr_night.query_notes import compression_note, sequence_note
 
     if args.index_dir is not None and len(args.method) != 1:
         raise UserError("--index-dir names one index; pass a single --method")
+    sequence = sequence_flags(args)   # checked before describing anything
     config = vpr_config(args)
     frames = frames_for(args, "queries", config)
     ctx = context(args, config)
@@ -60,10 +62,15 @@ def _run(args) -> None:
         if args.save_descriptors:
             save_descriptors(args.workdir / method / "queries_descriptors.npy", queries.array)
         with warnings_to_stderr("vpr-night query"):
-            matches = api.search(index, queries, config.top_k if args.top_k is None else args.top_k, args.rerank)
-        out = matches.save(args.workdir / method / "matches.csv")
-        print(f"{method}: {len(frames)} queries x {matches.neighbours.shape[1]} references -> {out} "
-              f"({compression_note(index, queries, matches, args.skip_exact)})")
+            top_k = config.top_k if args.top_k is None else args.top_k
+            found = [(matches := api.search(index, queries, top_k, args.rerank), compression_note)]
+            if sequence:
+                found.append((api.search_sequences(index, queries, top_k=top_k, rerank=args.rerank, **sequence),
+                              sequence_note))
+        for each, note in found:
+            out = each.save(args.workdir / each.record["method"] / "matches.csv")
+            print(f"{each.record['method']}: {len(frames)} queries x {each.neighbours.shape[1]} references -> {out} "
+                  f"({note(index, queries, each, args.skip_exact)})")
         results[method] = (index.info, index.refs, matches.neighbours[:, 0])
     if args.save_matches:
         from vpr_night.plots import match_grid

@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 import torch
 
-from adfa.adversarial import night_encoder_loss
+from adfa.adversarial import discriminator_loss, night_encoder_loss
 from adfa.cli_tools import UserError
 from adfa.fileio import load_checkpoint
 from adfa.nets.resnet import ResNetEncoder
@@ -138,6 +138,57 @@ def test_step_updates_discriminators_and_lowers_night_loss():
         after = night_encoder_loss({k: judge[k](f) for k, f in nets.select(nets.night_encoder(night)).items()})
     assert after < before  # F_n moved its night features towards what the D_i call "day"
     assert all(p.grad is None for p in nets.day_encoder.parameters())
+
+
+def _reference_step(nets, config, day, night):
+    """The update before issue 25: each D_i called apart on day and on night features, unfused Adam."""
+    opt_night = torch.optim.Adam(nets.night_encoder.parameters(), lr=config.night_lr, betas=config.betas)
+    opt_disc = torch.optim.Adam(nets.discriminators.parameters(), lr=config.lr, betas=config.betas)
+    judge = lambda feats: {k: nets.discriminators[k](f) for k, f in feats.items()}  # noqa: E731
+    with torch.no_grad():
+        day_feats = nets.select(nets.day_encoder(day))
+    night_feats = nets.select(nets.night_encoder(night))
+    loss_d = discriminator_loss(judge(day_feats), judge({k: f.detach() for k, f in night_feats.items()}))
+    loss_d.backward()
+    disc_grads = [p.grad.clone() for p in nets.discriminators.parameters()]
+    opt_disc.step()
+    nets.discriminators.requires_grad_(False)
+    loss_fn = night_encoder_loss(judge(night_feats))
+    loss_fn.backward()
+    opt_night.step()
+    nets.discriminators.requires_grad_(True)
+    return loss_d, loss_fn, disc_grads
+
+
+def test_step_equals_the_reference_update_in_losses_gradients_and_weights():
+    config = dataclasses.replace(PROFILES["tiny"], lr=1e-3, night_lr=1e-3)
+    new, old = (build_night_networks(_encoder(), (3, 4, 5), 32) for _ in range(2))
+    old.discriminators.load_state_dict(new.discriminators.state_dict())
+    day, night = Images(2, False, 1).images, Images(2, True, 2).images
+    update = AdversarialStep(new, config)
+    update.train_mode()
+    old.day_encoder.eval(), old.night_encoder.train(config.adapt_bn)
+    metrics = update(day, night)
+    loss_d, loss_fn, disc_grads = _reference_step(old, config, day, night)
+    close = dict(rtol=1e-5, atol=1e-7)
+    torch.testing.assert_close(torch.tensor(metrics["loss_d"]), loss_d.detach(), **close)
+    torch.testing.assert_close(torch.tensor(metrics["loss_fn"]), loss_fn.detach(), **close)
+    for p, g in zip(new.discriminators.parameters(), disc_grads, strict=True):
+        torch.testing.assert_close(p.grad, g, **close)
+    for a, b in zip(new.night_encoder.parameters(), old.night_encoder.parameters(), strict=True):
+        torch.testing.assert_close(a.grad, b.grad, **close)
+        torch.testing.assert_close(a, b, **close)
+
+
+def test_resumed_optimisers_stay_fused():
+    nets = build_night_networks(_encoder(), (4, 5), 32)
+    state = AdversarialStep(nets, PROFILES["tiny"]).state()
+    for key in ("opt_night", "opt_disc"):
+        for group in state[key]["param_groups"]:
+            group["fused"] = None  # as an unfused optimiser saved it
+    update = AdversarialStep(nets, PROFILES["tiny"])
+    update.load_state(state)
+    assert all(g["fused"] for opt in (update.opt_night, update.opt_disc) for g in opt.param_groups)
 
 
 @pytest.mark.parametrize("adapt_bn", [True, False])

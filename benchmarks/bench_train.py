@@ -80,13 +80,32 @@ def _peer_reprojection(pred, target):
     return 0.85 * _peer_ssim(pred, target).mean(1, True) + 0.15 * (target - pred).abs().mean(1, True)
 
 
+def peer_loss(disps: list[torch.Tensor], poses: dict[int, torch.Tensor], batch: dict[str, torch.Tensor],
+              noise: float = 1e-5) -> torch.Tensor:
+    """Monodepth2's `compute_losses` pattern: scale by scale and source by source (poses[1] into frame t-1,
+    poses[2] into t+1), identity errors recomputed per scale, SSIM with five padded box filters."""
+    color, K, inv_K = batch["color"], batch["K"], batch["inv_K"]
+    target, h, w = color[:, 0], color.shape[-2], color.shape[-1]
+    total = 0
+    for s, disp in enumerate(disps):
+        full = F.interpolate(disp, (h, w), mode="bilinear", align_corners=False)
+        points = backproject(disp_to_depth(full)[1], inv_K)
+        reproj = [_peer_reprojection(F.grid_sample(color[:, i], project(points, K, poses[i], h, w),
+                                                   padding_mode="border", align_corners=True), target)
+                  for i in (1, 2)]
+        ident = [_peer_reprojection(color[:, i], target) for i in (1, 2)]
+        ident = torch.cat(ident, 1) + torch.randn(target.shape[0], 2, h, w) * noise
+        loss = torch.cat([ident, *reproj], 1).min(dim=1).values.mean()
+        small = target if s == 0 else F.interpolate(target, disp.shape[-2:], mode="area")
+        total = total + loss + 1e-3 * smoothness_loss(disp, small) / 2**s
+    return total / len(disps)
+
+
 def _peer(config):
     model = DayDepthModel(config)
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
 
     def step(batch):
-        color, K, inv_K = batch["color"], batch["K"], batch["inv_K"]
-        target, h, w = color[:, 0], color.shape[-2], color.shape[-1]
         aug = batch["color_aug"]
         disps = model.depth_decoder(model.day_encoder(aug[:, 0]))
         poses = {}
@@ -94,19 +113,7 @@ def _peer(config):
             pair = torch.cat([aug[:, i], aug[:, 0]] if f < 0 else [aug[:, 0], aug[:, i]], 1)
             axisangle, translation = model.pose_decoder(model.pose_encoder(pair))
             poses[i] = transformation_from_parameters(axisangle, translation, invert=f < 0)
-        total = 0
-        for s, disp in enumerate(disps):
-            full = F.interpolate(disp, (h, w), mode="bilinear", align_corners=False)
-            points = backproject(disp_to_depth(full)[1], inv_K)
-            reproj = [_peer_reprojection(F.grid_sample(color[:, i], project(points, K, poses[i], h, w),
-                                                       padding_mode="border", align_corners=True), target)
-                      for i in (1, 2)]
-            ident = [_peer_reprojection(color[:, i], target) for i in (1, 2)]
-            ident = torch.cat(ident, 1) + torch.randn(target.shape[0], 2, h, w) * 1e-5
-            loss = torch.cat([ident, *reproj], 1).min(dim=1).values.mean()
-            small = target if s == 0 else F.interpolate(target, disp.shape[-2:], mode="area")
-            total = total + loss + 1e-3 * smoothness_loss(disp, small) / 2**s
-        total = total / len(disps)
+        total = peer_loss(disps, poses, batch)
         optimizer.zero_grad()
         total.backward()
         optimizer.step()
@@ -138,7 +145,8 @@ def main(argv: list[str] | None = None) -> None:
     known = dataclasses.replace(base, poses="vo")
     makers = {"ours": lambda: _ours(base), "ours-bf16": lambda: _ours(base, True),
               "known": lambda: _ours(known), "known-bf16": lambda: _ours(known, True),
-              "ours-nchw": lambda: _ours(dataclasses.replace(base, channels_last=False)), "peer": lambda: _peer(base)}
+              "ours-nchw": lambda: _ours(dataclasses.replace(base, channels_last=False)),
+              "known-nchw": lambda: _ours(dataclasses.replace(known, channels_last=False)), "peer": lambda: _peer(base)}
     names = args.variants.split(",")
     batch = _batch(args.batch_size, h, w)
     steps, flops = {}, {}

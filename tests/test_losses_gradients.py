@@ -82,3 +82,33 @@ def test_identical_images_have_zero_error_and_gradient():
     pe = photometric_error(x, y)
     pe.sum().backward()
     assert pe.abs().max() < 1e-6 and x.grad.abs().max() < 1e-4
+
+
+def _day_batch(b=2, h=64, w=128):
+    gen = torch.Generator().manual_seed(4)  # no near-ties in the per-pixel minimum (there the two may pick apart)
+    K = torch.tensor([[0.58 * w, 0, 0.5 * w, 0], [0, 1.92 * h, 0.5 * h, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+    K = K.expand(b, 4, 4).contiguous()
+    color = torch.rand(b, 3, 3, h, w, generator=gen)
+    disps = [torch.rand(b, 1, h // 2**s, w // 2**s, generator=gen).mul_(0.5).add_(0.05).requires_grad_()
+             for s in range(4)]
+    poses = torch.eye(4).repeat(2, b, 1, 1)
+    poses[0, :, :3, 3], poses[1, :, :3, 3] = torch.tensor([0.02, 0.0, -0.05]), torch.tensor([-0.03, 0.01, 0.06])
+    return {"color": color, "K": K, "inv_K": torch.linalg.inv(K)}, disps, poses.requires_grad_()
+
+
+def test_day_loss_and_gradients_equal_the_monodepth2_pattern_step(monkeypatch):
+    """The batched train-day loss (all scales and sources in one warp and one photometric call) against the
+    scale-by-scale, source-by-source Monodepth2 pattern, in float32: value and gradients within 1e-5."""
+    from adfa.day_config import TrainDayConfig
+    from adfa.train_day.step import day_loss
+    from benchmarks.bench_train import peer_loss
+
+    monkeypatch.setattr(torch, "randn_like", torch.zeros_like)  # no tie-breaking noise: the two draw it apart
+    batch, disps, poses = _day_batch()
+    ours, _ = day_loss(disps, poses, batch, TrainDayConfig())
+    ours_grads = torch.autograd.grad(ours, [*disps, poses])
+    peer = peer_loss(disps, {1: poses[0], 2: poses[1]}, batch, noise=0.0)
+    peer_grads = torch.autograd.grad(peer, [*disps, poses])
+    torch.testing.assert_close(ours, peer, rtol=1e-5, atol=0)
+    for a, b in zip(ours_grads, peer_grads, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * b.abs().max().item())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 import pkgutil
 import sys
 
@@ -10,7 +11,12 @@ import benchmarks
 
 
 def main(argv: list[str]) -> None:
+    from adfa.precision import bf16_supported
+    from benchmarks.peak import cpu_name
+
     names = argv or sorted(m.name for m in pkgutil.iter_modules(benchmarks.__path__) if m.name.startswith("bench_"))
+    print(f"CPU: {cpu_name()}, {os.cpu_count()} cores; bf16 {'native' if bf16_supported('cpu') else 'not native'}; "
+          "each section measures this host's peak in its own run and gives every row's share of it.\n")
     for name in names:
         importlib.import_module(f"benchmarks.{name}").main()
 

@@ -16,12 +16,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import platform
 import statistics
 import sys
 import time
 
 import torch
+
+from adfa.training.memory import keep_freed_memory
+from benchmarks.peak import cpu_name
 
 
 def _night_step(h, w, batch):
@@ -78,6 +80,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args([] if argv is None else argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
+    keep_freed_memory()  # as the trainers do (adfa.training.memory)
     h, w, b = 64, 128, args.batch_size
     variants = {  # name -> (samples per step, step)
         f"train-night (cnv-3..5, batch {b})": (b, _night_step(h, w, b)),
@@ -100,7 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     peer_rate = variants[peer][0] / min(wall[peer])
     cmd = "python -m benchmarks.bench_adversarial " + " ".join(argv or [])
     print(f"## Adversarial training cost ({h}x{w}) against the day training\n")
-    print(f"`{cmd.strip()}` on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+    print(f"`{cmd.strip()}` on {cpu_name()}, {os.cpu_count()} cores, "
           f"{args.threads} threads, torch {torch.__version__}; load average {load_before:.1f} -> {load_after:.1f} "
           "(other processes share the cores when it is above ~0).\n")
     print("| variant | fastest s/step | median s/step | images/s (fastest) | vs peer images/s |")

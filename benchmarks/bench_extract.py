@@ -29,7 +29,6 @@ import argparse
 import copy
 import datetime
 import os
-import platform
 import statistics
 import sys
 import time
@@ -38,7 +37,7 @@ import torch
 import torch.nn.functional as F
 
 from adfa.cli_tools import add_size_flag
-from benchmarks.peak import describe, peaks, share_text
+from benchmarks.peak import cpu_name, describe, peaks, share_text
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
 from vpr_night.methods import DEFAULT_METHODS, method_conf
 
@@ -126,7 +125,7 @@ def main(argv: list[str] | None = None) -> None:
     h, w, b = *size, args.batch_size
     cmd = "python -m benchmarks.bench_extract " + " ".join(argv or [])
     print(f"## Descriptor extraction throughput, fp32 and bf16 ({h}x{w}, batch {b}, random weights)\n")
-    print(f"`{cmd.strip()}` on {datetime.date.today()}, {platform.processor() or platform.machine()}, "
+    print(f"`{cmd.strip()}` on {datetime.date.today()}, {cpu_name()}, "
           f"{os.cpu_count()} cores, {args.threads} threads, torch {torch.__version__}; {batches} timed batches "
           f"per method and variant after one warm-up, in turns; load average {load_before:.1f} -> {load_after:.1f} "
           f"(other processes share the cores when it is above ~0). {describe(peak)}. Each share of peak is "

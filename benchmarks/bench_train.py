@@ -25,7 +25,6 @@ import argparse
 import dataclasses
 import datetime
 import os
-import platform
 import statistics
 import sys
 import time
@@ -40,8 +39,9 @@ from adfa.nets.day_depth import DayDepthModel
 from adfa.nets.depth_decoder import disp_to_depth
 from adfa.precision import autocast
 from adfa.train_day.step import make_optimizer, train_step
+from adfa.training.memory import keep_freed_memory
 from adfa.view_synthesis import backproject, project, transformation_from_parameters
-from benchmarks.peak import describe, peaks, share_text
+from benchmarks.peak import cpu_name, describe, peaks, share_text
 
 MONODEPTH2_SAMPLES_S = 5.3
 
@@ -140,6 +140,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args([] if argv is None else argv)  # the benchmarks runner calls main() with defaults
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
+    keep_freed_memory()  # as the trainers do (adfa.training.memory)
     h, w = args.size
     base = TrainDayConfig(height=h, width=w, batch_size=args.batch_size)
     known = dataclasses.replace(base, poses="vo")
@@ -170,7 +171,7 @@ def main(argv: list[str] | None = None) -> None:
     cmd = "python -m benchmarks.bench_train " + " ".join(argv or [])
     print(f"## Day-depth training throughput, fp32 and bf16 ({h}x{w}, batch {args.batch_size}, ResNet18 depth "
           "+ pose or known poses, frames 0,-1,1, 4 scales)\n")
-    print(f"`{cmd.strip()}` on {datetime.date.today()}, {platform.processor() or platform.machine()}, "
+    print(f"`{cmd.strip()}` on {datetime.date.today()}, {cpu_name()}, "
           f"{os.cpu_count()} cores, {args.threads} threads, torch {torch.__version__}; {args.steps} timed steps per "
           f"variant after one warm-up, in turns; load average {load_before:.1f} -> {load_after:.1f} (other processes "
           f"share the cores when it is above ~0). GFLOP per step: "

@@ -9,6 +9,7 @@ GFLOP/s on the hosts of 2026-12-15, and bf16 5.7x fp32, so a constant would miss
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import torch
 
@@ -35,12 +36,28 @@ def peaks() -> dict[str, float | None]:
     return {"fp32": peak_gflops(), "bf16": peak_gflops(dtype=torch.bfloat16) if bf16_supported("cpu") else None}
 
 
+def cpu_name(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU's model name and its widest vector extension (AVX-512, AVX2), from /proc/cpuinfo; the machine
+    type where there is none (another OS)."""
+    import platform
+
+    try:
+        text = Path(cpuinfo).read_text(errors="replace")
+    except OSError:
+        return platform.processor() or platform.machine()
+    fields = dict(line.partition(":")[::2] for line in text.splitlines() if ":" in line)
+    fields = {k.strip(): v.strip() for k, v in fields.items()}
+    flags = set(fields.get("flags", "").split())
+    vector = next((name for flag, name in (("avx512f", "AVX-512"), ("avx2", "AVX2")) if flag in flags), "no AVX2")
+    return f"{fields.get('model name', platform.machine())} ({vector})"
+
+
 def describe(peak: dict[str, float | None]) -> str:
     """The peaks and the CPU's bf16 flags, for a benchmark's header."""
     from adfa.precision import cpu_bf16_flags
 
-    bf16 = (f"bf16 {peak['bf16']:,.0f} GFLOP/s ({', '.join(cpu_bf16_flags())})" if peak["bf16"] else
-            "no native bf16 on this CPU: bf16 autocast is off, its rows run fp32")
+    bf16 = (f"bf16 {peak['bf16']:,.0f} GFLOP/s, native ({', '.join(cpu_bf16_flags())})" if peak["bf16"] else
+            "bf16 not native on this CPU: bf16 autocast is off, its rows run fp32")
     return f"peak fp32 {peak['fp32']:,.0f} GFLOP/s, {bf16} (4096^2 matrix products, this run)"
 
 

@@ -12,15 +12,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 
 import torch
 from torch.profiler import ProfilerActivity, profile
 
 from adfa.day_config import TrainDayConfig
+from adfa.training.memory import keep_freed_memory
 from benchmarks.bench_adversarial import _night_step
 from benchmarks.bench_train import _batch, _ours
+from benchmarks.peak import cpu_name
 
 
 def _day(poses: str, h: int, w: int, b: int):
@@ -52,7 +53,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args([] if argv is None else argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    print(f"`python -m benchmarks.profile_steps {' '.join(argv or [])}`: {platform.processor() or platform.machine()},"
+    keep_freed_memory()  # as the trainers do
+    print(f"`python -m benchmarks.profile_steps {' '.join(argv or [])}`: {cpu_name()},"
           f" {os.cpu_count()} cores, {args.threads} threads, torch {torch.__version__}, load average "
           f"{os.getloadavg()[0]:.1f}\n")
     for name in args.steps_of.split(","):

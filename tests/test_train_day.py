@@ -22,6 +22,7 @@ from adfa.runs import RunDir
 from adfa.train_day.distributed import setup
 from adfa.train_day.loop import train_day
 from adfa.train_day.sample_order import StepBatches
+from adfa.training.memory import keep_freed_memory
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tests" / "test_train_day_synthetic.py"
@@ -47,6 +48,24 @@ def reference_run(tmp_path_factory, one_thread):
 def _script(*args, **kw):
     return subprocess.Popen([sys.executable, str(SCRIPT), *map(str, args)], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_freed_step_memory_is_reused_without_page_faults():
+    """After keep_freed_memory (the trainers call it), buffers freed by one step come back to the next without
+    fresh pages (glibc's defaults fault them in anew for the first few steps: ~16,000 faults for 64 MB)."""
+    import resource
+
+    if not keep_freed_memory():
+        pytest.skip("not glibc: malloc's thresholds cannot be set")
+
+    def faults_of_one_step():
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        buffers = [torch.empty(1 << 20).fill_(1.0) for _ in range(16)]  # 16 x 4 MB held together, then freed
+        del buffers
+        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+    faults_of_one_step(), faults_of_one_step()
+    assert faults_of_one_step() < 1000
 
 
 def test_config_checks():

@@ -35,6 +35,7 @@ from adfa.train_day.distributed import Context, gather, mean_over_ranks, on_main
 from adfa.train_day.sample_order import StepBatches
 from adfa.train_day.step import make_optimizer, train_step
 from adfa.training.curves import plot_curves
+from adfa.training.memory import keep_freed_memory
 from adfa.training.schedule import halving_factor
 from adfa.training.validation import HeldOutDepth
 
@@ -89,6 +90,7 @@ def train_day(run: RunDir, config: TrainDayConfig, dataset: Dataset, ctx: Contex
     `validation`, log the held-out depth error of F_d, G_d every `validation.spec.every` steps and at the end
     (rank 0)."""
     config.validate()
+    keep_freed_memory()
     inputs = inputs or {}
     preprocessing = preprocessing or Preprocessing((config.height, config.width)).to_dict()
     StepBatches.check(len(dataset), config.batch_size, ctx.world_size)  # before the run folder is made

@@ -25,6 +25,7 @@ from tqdm import tqdm
 from adfa.runs import RunDir
 from adfa.training.batches import endless_batches
 from adfa.training.means import RunningMeans
+from adfa.training.memory import keep_freed_memory
 from adfa.training.validation import FrozenDecoderValidation
 
 NIGHT_SEED_OFFSET = 1_000_003
@@ -61,6 +62,7 @@ def run_adversarial(run: RunDir, game: Game, day_images: Dataset, night_images: 
     """Train `game` in `run` up to `config.steps`. `schedule(step)` sets the optimisers' rates of a step and
     returns them for the log; `monitor.check(record)` turns a log record into warning events (logged too);
     `encoder` is what `validation` reads through its frozen decoder; `meta` goes into every checkpoint."""
+    keep_freed_memory()
     state, start = run.resume(device)
     if state is not None:
         game.load_state(state)

@@ -108,13 +108,13 @@ def test_add_lidar_covers_every_traverse(tmp_path, monkeypatch):
         _, stamps, _, scenes[name] = write_traverse(town / name, n=3, size=(24, 32), scene_boxes=True)
     import adfa.town
 
-    monkeypatch.setattr(adfa.town, "load_scene", lambda town_dir, name: scenes[name], raising=False)
+    monkeypatch.setattr(adfa.town.scene, "load_scene", lambda town_dir, name: scenes[name])
     counts = lidar.add_lidar(town, progress=False)
     assert counts == {"day-test": 11, "night-test": 11}
     for name in counts:
         assert (town / name / "lms_front.timestamps").exists()
         assert len(list((town / name / "lms_front").iterdir())) == 11
-    monkeypatch.setattr(adfa.town, "load_scene", lambda *a: pytest.fail("a finished traverse is scanned again"))
+    monkeypatch.setattr(adfa.town.scene, "load_scene", lambda *a: pytest.fail("a finished traverse is scanned again"))
     assert lidar.add_lidar(town, progress=False) == counts
     with pytest.raises(UserError, match="no night-town traverses here"):
         lidar.add_lidar(tmp_path / "empty")

@@ -74,7 +74,7 @@ def leaves_process_state_unchanged(request):
 
 @pytest.fixture(scope="session")
 def tiny_town(tmp_path_factory):
-    """The whole tiny town (seven traverses at 64x128), as `adfa make-town --profile tiny` writes it."""
+    """The whole tiny town (every traverse at 64x128), as `adfa make-town --profile tiny` writes it."""
     from adfa.town import make_town
 
     return make_town(tmp_path_factory.mktemp("town") / "tiny", profile="tiny", seed=0, progress=False)

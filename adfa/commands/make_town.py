@@ -1,4 +1,4 @@
-"""`adfa make-town`: render the embedded night town (seven day/night traverses in the RobotCar layout)."""
+"""`adfa make-town`: render the embedded night town (its day/night traverses in the RobotCar layout)."""
 
 from __future__ import annotations
 

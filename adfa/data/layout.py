@@ -27,7 +27,8 @@ from adfa.geometry.utm import utm_to_latlon
 # The traverses of a night-town folder (`adfa.town.profiles.TRAVERSES` describes each), and their day twins: a
 # night traverse rendered again by day, named with DAY_TWIN_SUFFIX. The names are what a traverse name resolves
 # against (`adfa.data.resolve`), so they live with the layout rather than with the renderer.
-TOWN_TRAVERSES = ("day-train", "night-train", "day-test", "night-test", "day-ref", "night-query", "day-train-2")
+TOWN_TRAVERSES = ("day-train", "night-train", "day-test", "night-test", "day-ref", "night-query", "day-train-2",
+                  "day-val", "night-val", "day-val-ref", "night-val-query")
 DAY_TWIN_SUFFIX = "-by-day"
 DAY_TWIN_NAMES = tuple(f"{name}{DAY_TWIN_SUFFIX}" for name in TOWN_TRAVERSES if name.startswith("night-"))
 

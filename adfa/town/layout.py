@@ -3,6 +3,10 @@
 Streets run east-west or north-south between blocks; UK-style left-hand traffic with two driving lanes, kerbside
 parking strips on some streets, pavements with kerbs. Every object is a convex solid (solids.py).
 A street's local frame: `along` its direction (+x or +y), `across` to its left (so +y or -x).
+
+A town has two districts, each its own street grid with its own buildings and backdrop: the main one (train and
+test regions) at the origin, and the val district, drawn under its own key, DISTRICT_GAP north of the main one's
+farthest possible edge, so that no street of one is near a street of the other.
 """
 
 from __future__ import annotations
@@ -17,6 +21,9 @@ from adfa.town.classes import SEMANTIC_CLASSES as C
 from adfa.town.profiles import TownConfig
 
 CURB_HEIGHT = 0.15
+MAX_ROAD_WIDTH = 12.0  # kerb to kerb: two lanes of at most 3.5 m and two parking strips of 2.2 m
+DISTRICT_GAP = 150.0   # metres of open land at least between the main district and the val district
+DISTRICTS = ("main", "val")
 LAMP_REACH = 1.4  # lamp arm length over the road
 WALL_COLOURS = np.array([  # linear RGB albedos: brick, sandstone, render, concrete, ochre, slate, cream, dark brick
     [0.28, 0.10, 0.06], [0.42, 0.33, 0.21], [0.60, 0.58, 0.52], [0.33, 0.33, 0.32],
@@ -130,15 +137,41 @@ def _place_streets(streets: list[Street], blocks: np.ndarray, start: float):
     return placed, intervals
 
 
-def generate_town(config: TownConfig, seed: int) -> Town:
-    """The static town of `seed`: deterministic for a given config and seed."""
-    rng = np.random.default_rng([seed, 0x70D])
-    nbx, nby = config.blocks
-    bx = _block_sizes(rng, nbx, *config.block_size)
-    by = _block_sizes(rng, nby, *config.block_size)
-    ns_streets, x_blocks = _place_streets(_make_streets(rng, 1, nbx - 1), bx, 0.0)
-    ew_streets, y_blocks = _place_streets(_make_streets(rng, 0, nby - 1), by, 0.0)
-    extent = (0.0, 0.0, x_blocks[-1][1], y_blocks[-1][1])
+@dataclasses.dataclass(frozen=True)
+class District:
+    """What a district's town is generated from: its blocks, their side range, its south-west corner and the key
+    of its random draws."""
+
+    blocks: tuple[int, int]
+    block_size: tuple[float, float]
+    origin: tuple[float, float]
+    key: tuple[int, ...]
+
+
+def district(config: TownConfig, name: str = "main") -> District:
+    """The main district (config.blocks at the origin) or the val district (config.val_blocks, north of it)."""
+    if name == "main":
+        return District(config.blocks, config.block_size, (0.0, 0.0), (0x70D,))
+    if name != "val":
+        raise ValueError(f"unknown district {name!r}; a town has {', '.join(DISTRICTS)}")
+    north = config.blocks[1] * (config.block_size[1] + MAX_ROAD_WIDTH) + DISTRICT_GAP
+    return District(config.val_blocks, config.block_size, (0.0, north), (0x70D, 0x7A1))
+
+
+def generate_town(config: TownConfig, seed: int, name: str = "main") -> Town:
+    """The static town of district `name` (DISTRICTS) of `seed`: deterministic for a given config and seed."""
+    return district_town(district(config, name), seed)
+
+
+def district_town(plan: District, seed: int) -> Town:
+    """The static town of a district of `seed`."""
+    rng = np.random.default_rng([seed, *plan.key])
+    nbx, nby = plan.blocks
+    bx = _block_sizes(rng, nbx, *plan.block_size)
+    by = _block_sizes(rng, nby, *plan.block_size)
+    ns_streets, x_blocks = _place_streets(_make_streets(rng, 1, nbx - 1), bx, plan.origin[0])
+    ew_streets, y_blocks = _place_streets(_make_streets(rng, 0, nby - 1), by, plan.origin[1])
+    extent = (*plan.origin, x_blocks[-1][1], y_blocks[-1][1])
 
     def span(s: Street):  # road interval in world coordinates perpendicular to the street
         a, b = s.point(0.0, s.kerbs[0]), s.point(0.0, s.kerbs[1])

@@ -17,7 +17,8 @@ from adfa.town.sensor import SensorModel
 
 TRAVERSE_COLOURS = {"day-train": "#1f77b4", "night-train": "#17becf", "day-test": "#2ca02c",
                     "night-test": "#d62728", "day-ref": "#ff7f0e", "night-query": "#9467bd",
-                    "day-train-2": "#aec7e8"}
+                    "day-train-2": "#aec7e8", "day-val": "#8c564b", "night-val": "#e377c2", "day-val-ref": "#bcbd22",
+                    "night-val-query": "#7f7f7f"}
 
 
 def depth_colours(depth: np.ndarray, far: float = 80.0) -> np.ndarray:
@@ -82,10 +83,11 @@ def write_preview(town_dir) -> tuple[Path, Path]:
 
     info = read_json(town_dir / "town.json")
     scenes = {name: load_scene(town_dir, name) for name in TRAVERSE_NAMES}
-    town = next(iter(scenes.values())).town
+    towns = {id(scene.town): scene.town for scene in scenes.values()}  # the main and the val district
     fig, ax = plt.subplots(figsize=(9, 6.5), dpi=110)
-    for x0, y0, x1, y1 in town.footprints:
-        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="#c8c8c8", lw=0))
+    for town in towns.values():
+        for x0, y0, x1, y1 in town.footprints:
+            ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="#c8c8c8", lw=0))
     for name, scene in scenes.items():
         pos = np.array([scene.camera_pose(t)[:3, 3] for t in scene.timestamps])
         length = info["traverses"][name]["route_length_m"]

@@ -17,9 +17,9 @@ from adfa.core.fileio import read_json
 from adfa.town import solids
 from adfa.town.camera import camera_from_vehicle, intrinsics
 from adfa.town.cars import Oncoming, parked_cars
-from adfa.town.layout import Town, generate_town
+from adfa.town.layout import District, Town, district, district_town
 from adfa.town.profiles import GENERATOR_VERSION, TownConfig, town_config, traverse_spec
-from adfa.town.trajectory import LANE_OFFSET, plan, random_route
+from adfa.town.trajectory import LANE_OFFSET, Trajectory, plan, random_route
 
 MAX_CRUISE = 13.0
 
@@ -29,11 +29,26 @@ def _key(*parts) -> list[int]:
 
 
 @lru_cache(maxsize=4)
-def cached_town(blocks, block_size, seed: int) -> Town:
-    from adfa.town.profiles import PROFILES
+def cached_town(plan: District, seed: int) -> Town:
+    """The static town of a district (the traverses of a district share it, whatever their image size)."""
+    return district_town(plan, seed)
 
-    base = next(p for p in PROFILES.values() if p.blocks == blocks and p.block_size == block_size)
-    return generate_town(base, seed)
+
+def drive(config: TownConfig, seed: int, traverse: str) -> Trajectory:
+    """The ego car's drive of `traverse`: its route through its region and the timed trajectory along it (no cars,
+    no rendering: cheap)."""
+    spec = traverse_spec(traverse)
+    town = cached_town(district(config, spec.district), seed)
+    n_frames = getattr(config, spec.frames_field)
+    route_rng = np.random.default_rng(_key(seed, "route", spec.route))
+    route = random_route(town, spec.region, route_rng, n_frames / config.fps * MAX_CRUISE + 60.0)
+    rng = np.random.default_rng(_key(seed, "drive", spec.scene_key))  # a day twin drives as its night one
+    cruise = rng.uniform(9.0, MAX_CRUISE)
+    lane = LANE_OFFSET + rng.uniform(-0.3, 0.3)
+    trajectory = plan(town, route, n_frames, config.fps, rng, spec.start_us, cruise, lane)
+    if trajectory is None:  # cannot happen: the route is long enough at the highest cruise speed
+        raise RuntimeError(f"route of {traverse} too short for {n_frames} frames")
+    return trajectory
 
 
 class Scene:
@@ -42,17 +57,9 @@ class Scene:
     def __init__(self, config: TownConfig, seed: int, traverse: str):
         spec = traverse_spec(traverse)
         self.config, self.seed, self.traverse, self.night = config, seed, traverse, spec.night
-        self.town = cached_town(config.blocks, config.block_size, seed)
-        n_frames = getattr(config, spec.frames_field)
-        route_rng = np.random.default_rng(_key(seed, "route", spec.route))
-        route = random_route(self.town, spec.region, route_rng, n_frames / config.fps * MAX_CRUISE + 60.0)
+        self.town = cached_town(district(config, spec.district), seed)
         self.scene_key = key = spec.scene_key  # a day twin drives, meets the cars and has the GPS of its night one
-        rng = np.random.default_rng(_key(seed, "drive", key))
-        cruise = rng.uniform(9.0, MAX_CRUISE)
-        lane = LANE_OFFSET + rng.uniform(-0.3, 0.3)
-        self.trajectory = plan(self.town, route, n_frames, config.fps, rng, spec.start_us, cruise, lane)
-        if self.trajectory is None:  # cannot happen: the route is long enough at the highest cruise speed
-            raise RuntimeError(f"route of {traverse} too short for {n_frames} frames")
+        self.trajectory = drive(config, seed, traverse)
         self.timestamps = self.trajectory.timestamps
         parked = parked_cars(self.town, np.random.default_rng(_key(seed, "parked", key)))
         self.static = solids.Geometry(self.town.geometry.batches + parked)

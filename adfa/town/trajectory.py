@@ -1,8 +1,9 @@
 """Driving routes through the street graph, a speed profile with junction stops, and continuous true poses.
 
-A route is a random walk over junctions of one region (no U-turns). Its centreline gets circular fillets at
-turns; the ego car drives at a lane offset to the left of it (UK left-hand traffic). Speed: cruise speed,
-lateral-acceleration limit in turns, acceleration/braking limits, and stops (static frames) at some junctions.
+A route is a random walk over junctions of one region of a district (no U-turns). Its centreline gets circular
+fillets at turns; the ego car drives at a lane offset to the left of it (UK left-hand traffic). Speed: cruise
+speed, lateral-acceleration limit in turns, acceleration/braking limits, and stops (static frames) at some
+junctions.
 """
 
 from __future__ import annotations
@@ -21,10 +22,11 @@ LANE_OFFSET = 1.65                   # nominal left offset of a lane centre from
 
 
 def region_columns(town: Town, region: str) -> list[int]:
-    """North-south street indices a region may drive: west half for train, east half for test, a gap between."""
+    """North-south street indices a region may drive: in the main district the west half for train and the east
+    half for test, a gap between; every street of the val district for val."""
     n = len(town.streets[1])
     split = n // 2
-    return list(range(split)) if region == "train" else list(range(split + 1, n))
+    return {"train": list(range(split)), "test": list(range(split + 1, n)), "val": list(range(n))}[region]
 
 
 def random_route(town: Town, region: str, rng: np.random.Generator, min_length: float) -> list[tuple[int, int]]:

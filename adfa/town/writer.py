@@ -1,5 +1,5 @@
-"""`make_town`: render the seven traverses of a town (and on request the night ones' day twins) into the RobotCar
-layout (docs/architecture.md).
+"""`make_town`: render the traverses of a town (`TRAVERSES`; on request also the night ones' day twins) into the
+RobotCar layout (docs/architecture.md).
 
 Crash safety: each traverse is written into `.<name>.partial/` (every file atomically, so a rerun resumes
 frame by frame) and renamed into place when complete; `town.json` is written last. The folder's identity
@@ -36,6 +36,7 @@ from adfa.town.profiles import (
     TRAVERSE_NAMES,
     TRAVERSES,
     TownConfig,
+    TraverseSpec,
     town_config,
     traverse_spec,
 )
@@ -98,10 +99,10 @@ def _claim(out: Path, identity: dict, overwrite: bool) -> bool:
 def make_town(out=None, profile: str = "demo", seed: int = 0, size=None, bayer: bool = False,
               overwrite: bool = False, preview: bool = False, progress: bool = True, lidar: bool = False,
               day_twins: bool = False, wait: bool = False) -> Path:
-    """Render the whole town (seven traverses) into `out` (default: the data folder's town-<profile>); with
-    `lidar`, also simulated lms_front scans (`adfa.town.lidar.add_lidar`); with `day_twins`, also each night
-    traverse by day (`DAY_TWIN_NAMES`, added to a complete town too). `out` is locked while it is written
-    (`adfa.core.locks`; `wait` for another writer rather than stop)."""
+    """Render the whole town (every traverse of `TRAVERSES`) into `out` (default: the data folder's
+    town-<profile>); with `lidar`, also simulated lms_front scans (`adfa.town.lidar.add_lidar`); with `day_twins`,
+    also each night traverse by day (`DAY_TWIN_NAMES`, added to a complete town too). `out` is locked while it is
+    written (`adfa.core.locks`; `wait` for another writer rather than stop)."""
     config = town_config(profile, size)
     out = Path(out) if out is not None else default_town_dir(profile)
     if out.exists() and not out.is_dir():
@@ -160,7 +161,7 @@ def _write_traverses(out: Path, config: TownConfig, seed: int, specs, renderer, 
                 continue
             _write_traverse(out, scene, renderer, bayer, bar)
     for spec in specs:
-        split = _split(scenes[spec.name], spec.scene_key)  # a day twin lists its night traverse's frames
+        split = _split(scenes[spec.name], traverse_spec(spec.scene_key))  # a day twin lists its night one's frames
         write_text(out / "splits" / f"{spec.name}.txt", "".join(f"{t}\n" for t in split))
     return scenes
 
@@ -267,16 +268,17 @@ def ins_track(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndar
     return stamps, ned, rpy, velocity
 
 
-def _split(scene: Scene, name: str) -> np.ndarray:
-    """All frames, except night-test: a random sample of moving frames (the paper's 498-frame test list)."""
+def _split(scene: Scene, spec: TraverseSpec) -> np.ndarray:
+    """All frames, except where `spec` names a split size (night-test, night-val): a random sample of that many
+    moving frames (the paper's 498-frame test list)."""
     ts = scene.timestamps
-    if name != "night-test":
+    if not spec.split_field:
         return ts
     pos = np.array([scene.camera_pose(t)[:3, 3] for t in ts])
     moving = np.nonzero(np.linalg.norm(np.diff(pos, axis=0), axis=1) >= STATIC_STEP_M)[0] + 1
     moving = moving[moving < len(ts) - 1]
     rng = np.random.default_rng([scene.seed, 498])
-    pick = rng.choice(moving, size=min(scene.config.night_test_split, len(moving)), replace=False)
+    pick = rng.choice(moving, size=min(getattr(scene.config, spec.split_field), len(moving)), replace=False)
     return ts[np.sort(pick)]
 
 

@@ -18,14 +18,18 @@ from baselines.vpr.supervised import SupervisedConfig, SupervisedProfile
 from vpr_night.settings import VPRConfig
 from vpr_night.studies.profiles import DEMO_PLANS, DemoPlan, profile
 
-TOWN = TownConfig(size=(64, 128), blocks=(6, 3), block_size=(36.0, 52.0), train_frames=30, test_frames=24,
-                  ref_frames=24, second_day_frames=16, night_test_split=16)
+TOWN = TownConfig(size=(64, 128), blocks=(6, 3), val_blocks=(3, 3), block_size=(36.0, 52.0), train_frames=30,
+                  test_frames=24, ref_frames=24, second_day_frames=16, night_test_split=16, val_frames=6,
+                  val_ref_frames=8, night_val_split=4)
 
 # (a valid config, a field, a value it refuses, the words the error must hold)
 BAD_SETTINGS = [
     (TOWN, "size", (60, 128), "multiples of 32"),
     (TOWN, "blocks", (2, 3), "at least 3"),
     (TOWN, "night_test_split", 30, "1 to test_frames"),
+    (TOWN, "val_blocks", (3, 2), "val_blocks .*at least 3"),
+    (TOWN, "val_frames", 1, "val_frames must be at least 2"),
+    (TOWN, "night_val_split", 7, r"night_val_split 7: 1 to val_frames \(6\)"),
     (TrainDayConfig(), "num_scales", 5, "num_scales 5: choose 1-4"),
     (TrainDayConfig(), "ssim_weight", 1.5, "ssim_weight"),
     (TrainDayConfig(), "poses", "gps", "poses 'gps': choose one of posenet, vo, ins"),

@@ -15,7 +15,7 @@ from adfa.town import SEMANTIC_CLASSES, TRAVERSE_NAMES, load_scene, make_town
 from adfa.town.camera import UTM_ORIGIN, ins_pose_ned, intrinsics
 from adfa.town.lighting import sky_for
 from adfa.town.pipeline import frame_rng, render_frame
-from adfa.town.profiles import PROFILES
+from adfa.town.profiles import PROFILES, TRAVERSES, traverse_spec
 from adfa.town.renderer import Renderer
 from adfa.town.sensor import SensorModel
 from adfa.town.summary import LUMA
@@ -51,10 +51,12 @@ def test_layout_is_complete_and_consistent(town):
     assert (info["seed"], info["profile"], info["size"]) == (0, "tiny", [64, 128])
     assert sorted(info["traverses"]) == sorted(TRAVERSE_NAMES)
     assert [p.name for p in town.glob(".*")] == [LOCK_NAME], "no partial folders or manifest left behind"
+    config = PROFILES["tiny"]
     for name in TRAVERSE_NAMES:
         t = town / name
+        spec = traverse_spec(name)
         stamps = [int(line.split()[0]) for line in (t / "stereo.timestamps").read_text().splitlines()]
-        assert len(stamps) == info["traverses"][name]["frames"] > 10
+        assert len(stamps) == info["traverses"][name]["frames"] == getattr(config, spec.frames_field) >= 6
         assert np.all(np.diff(stamps) <= 100_000), "at least 10 Hz"
         for ts in stamps:
             assert (t / "stereo" / "left" / f"{ts}.png").is_file() and (t / "semantic" / f"{ts}.png").is_file()
@@ -65,7 +67,9 @@ def test_layout_is_complete_and_consistent(town):
         assert meta["semantic_classes"] == SEMANTIC_CLASSES and meta["time_of_day"] == name.split("-")[0]
         split = [int(v) for v in (town / "splits" / f"{name}.txt").read_text().split()]
         assert set(split) <= set(stamps)
-        assert len(split) == (PROFILES["tiny"].night_test_split if name == "night-test" else len(stamps))
+        assert len(split) == (getattr(config, spec.split_field) if spec.split_field else len(stamps))
+    assert [traverse_spec(n).split_field for n in ("night-test", "night-val")] == ["night_test_split",
+                                                                                   "night_val_split"]
 
 
 def test_intrinsics_are_the_cropped_robotcar_camera():
@@ -114,12 +118,14 @@ def test_vo_chains_to_the_true_poses(town):
 def test_night_is_dark_saturated_and_noisy(town):
     info = json.loads((town / "town.json").read_text())["traverses"]
     day = np.mean([_luma(im).mean() for t in DAY for im in _images(town, t)])
+    saturated = {}
     for name in NIGHT:
         imgs = _images(town, name)
         assert np.mean([_luma(im).mean() for im in imgs]) <= 0.25 * day
-        saturated = [(im.max(axis=2) == 255).mean() >= 0.001 for im in imgs]
-        assert np.mean(saturated) >= 0.5
+        saturated[name] = [(im.max(axis=2) == 255).mean() >= 0.001 for im in imgs]
+        assert np.mean(saturated[name]) >= 0.5 or len(imgs) < 10, "a handful of val frames is too few for a share"
         assert info[name]["dark_noise_std"] >= 1.5 / 255
+    assert np.mean(sum(saturated.values(), [])) >= 0.5
 
 
 def test_rerender_is_deterministic_and_dark_noise_is_real(town, renderer):
@@ -416,3 +422,67 @@ def test_the_town_renders_the_traverses_the_layout_names():
 
     assert tuple(t.name for t in TRAVERSES) == TOWN_TRAVERSES
     assert tuple(t.name for t in DAY_TWINS) == DAY_TWIN_NAMES
+
+
+def _street_points(config, spec) -> np.ndarray:
+    """(N, 2) points every 2 m along the centreline a traverse drives while it records (no rendering)."""
+    from adfa.town.scene import drive
+
+    trajectory = drive(config, 0, spec.name)
+    arc = trajectory.arc_at(trajectory.frame_times[[0, -1]])
+    x, y, _ = trajectory.centre_at(np.arange(arc[0], arc[1] + 2.0, 2.0))
+    return np.stack([x, y], axis=1)
+
+
+def _nearest(a: np.ndarray, b: np.ndarray) -> float:
+    """The smallest distance between a point of `a` and one of `b`."""
+    from sklearn.neighbors import KDTree
+
+    return float(KDTree(b).query(a, k=1)[0].min())
+
+
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_train_test_and_val_streets_lie_apart(profile):
+    """No traverse comes within 20 m of a street that a traverse of another region drives: validation shares no
+    street with training nor with the test and place-recognition traverses (and test none with training)."""
+    config = PROFILES[profile]
+    regions = {}
+    for spec in TRAVERSES:
+        regions.setdefault(spec.region, []).append(_street_points(config, spec))
+    regions = {region: np.concatenate(points) for region, points in regions.items()}
+    assert set(regions) == {"train", "test", "val"}
+    for a, b in (("val", "train"), ("val", "test"), ("test", "train")):
+        assert _nearest(regions[a], regions[b]) > 20.0, f"{profile}: {a} and {b} streets meet"
+
+
+def test_reference_val_split_holds_300_gt_frames_and_300_places():
+    """Issue 23: day-val and night-val with >= 300 GT frames each (night-val's split file lists them: moving
+    frames, sampled as night-test's are), and >= 300 references at 2 m in day-val-ref."""
+    from adfa.data.frame_sampling import sample_by_distance
+    from adfa.town.scene import build_scene, drive
+    from adfa.town.writer import _split
+
+    config = PROFILES["reference"]
+    assert config.val_frames >= 300 and config.night_val_split >= 300
+    assert len(_split(build_scene(config, 0, "night-val"), traverse_spec("night-val"))) == config.night_val_split
+    ref = drive(config, 0, "day-val-ref")
+    positions = np.array([ref.vehicle_pose(t)[:2, 3] for t in ref.frame_times])
+    assert len(sample_by_distance(positions, spacing_m=2.0)) >= 300
+
+
+def test_val_traverses_have_gt_gps_and_their_own_streets(town):
+    """The tiny town's val traverses: depth for every frame, GPS, and no position within 20 m of a train or test
+    traverse's GPS."""
+    from adfa.data import Traverse
+
+    def gps(name):
+        return Traverse(town / name).poses("ins")[:, :2, 3]
+
+    val = [t.name for t in TRAVERSES if t.region == "val"]
+    assert val == ["day-val", "night-val", "day-val-ref", "night-val-query"]
+    others = np.concatenate([gps(t.name) for t in TRAVERSES if t.region != "val"])
+    for name in val:
+        trav = Traverse(town / name)
+        assert len(trav) == getattr(PROFILES["tiny"], traverse_spec(name).frames_field)
+        assert all(trav.depth(i).shape == (64, 128) and trav.depth(i).max() > 0 for i in range(len(trav)))
+        assert _nearest(gps(name), others) > 20.0

@@ -39,6 +39,20 @@ def test_a_missing_town_names_the_command_that_makes_it(no_town):
         resolve_traverse("day", profile="tiny")
 
 
+@pytest.mark.parametrize("name", ["day-val", "night-val", "day-val-ref", "night-val-query", "night-val-by-day",
+                                  "night-val-query-by-day"])
+def test_the_val_traverses_are_town_traverses(no_town, name):
+    """Issue 23's validation traverses resolve like the others: in the town of the profile, and a town that lacks
+    one names the command that makes it (the day twins with --day-twins)."""
+    twins = " --day-twins" if name.endswith("-by-day") else ""
+    with pytest.raises(UserError, match=rf"has no {name} yet; make it with `adfa make-town --profile tiny{twins}`"):
+        resolve_traverse(name, profile="tiny")
+    folder = no_town / name
+    folder.mkdir(parents=True)
+    (folder / "stereo.timestamps").write_text("1 0\n")
+    assert resolve_traverse(name, profile="tiny") == folder
+
+
 @pytest.mark.parametrize(("main", "argv"), [
     (adfa_main, ["export-gt", "--traverse", "night", "--profile", "tiny"]),
     (adfa_main, ["train-day", "--traverse", "day-train", "--profile", "tiny", "--out", "{tmp}/run"]),

@@ -148,10 +148,10 @@ def test_a_run_that_never_started_does_not_block_a_rerun(tmp_path, capsys):
         run.start("day-depth", {}, {"steps": 3}, 0, False, preprocessing=None, profile="tiny")
 
 
-@pytest.mark.parametrize("kill_at", [1, 100, 300])
+@pytest.mark.parametrize("kill_at", [1, 100, 390])
 def test_make_town_killed_mid_png_then_rerun_equals_a_clean_render(tmp_path, tiny_town, kill_at):
-    """SIGKILL half-way through the kill_at-th PNG write of the tiny town's 344 (first traverse, a middle one,
-    the last ones); the rerun's files equal a clean render's, byte for byte, with no litter."""
+    """SIGKILL half-way through the kill_at-th PNG write of the tiny town's 400 (first traverse, a middle one,
+    the last one: night-val-query); the rerun's files equal a clean render's, byte for byte, with no litter."""
     out = tmp_path / "tiny"
     proc = python_child(f"""
         import os, signal

@@ -163,15 +163,15 @@ def generate_town(config: TownConfig, seed: int, name: str = "main") -> Town:
     return district_town(district(config, name), seed)
 
 
-def district_town(plan: District, seed: int) -> Town:
+def district_town(place: District, seed: int) -> Town:
     """The static town of a district of `seed`."""
-    rng = np.random.default_rng([seed, *plan.key])
-    nbx, nby = plan.blocks
-    bx = _block_sizes(rng, nbx, *plan.block_size)
-    by = _block_sizes(rng, nby, *plan.block_size)
-    ns_streets, x_blocks = _place_streets(_make_streets(rng, 1, nbx - 1), bx, plan.origin[0])
-    ew_streets, y_blocks = _place_streets(_make_streets(rng, 0, nby - 1), by, plan.origin[1])
-    extent = (*plan.origin, x_blocks[-1][1], y_blocks[-1][1])
+    rng = np.random.default_rng([seed, *place.key])
+    nbx, nby = place.blocks
+    bx = _block_sizes(rng, nbx, *place.block_size)
+    by = _block_sizes(rng, nby, *place.block_size)
+    ns_streets, x_blocks = _place_streets(_make_streets(rng, 1, nbx - 1), bx, place.origin[0])
+    ew_streets, y_blocks = _place_streets(_make_streets(rng, 0, nby - 1), by, place.origin[1])
+    extent = (*place.origin, x_blocks[-1][1], y_blocks[-1][1])
 
     def span(s: Street):  # road interval in world coordinates perpendicular to the street
         a, b = s.point(0.0, s.kerbs[0]), s.point(0.0, s.kerbs[1])

@@ -29,9 +29,9 @@ def _key(*parts) -> list[int]:
 
 
 @lru_cache(maxsize=4)
-def cached_town(plan: District, seed: int) -> Town:
+def cached_town(place: District, seed: int) -> Town:
     """The static town of a district (the traverses of a district share it, whatever their image size)."""
-    return district_town(plan, seed)
+    return district_town(place, seed)
 
 
 def drive(config: TownConfig, seed: int, traverse: str) -> Trajectory:

@@ -327,10 +327,14 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     assert "unknown profile" in capsys.readouterr().err
 
 
-def test_preview_contact_sheet_and_route_map(town):
-    assert make_town(town, profile="tiny", seed=0, preview=True, progress=False) == town
-    sheet = cv2.imread(str(town / "preview.png"))
-    route_map = cv2.imread(str(town / "route-map.png"))
+def test_preview_contact_sheet_and_route_map(town, tmp_path):
+    """On a copy: the session's town is shared read-only (a later test compares its files with a fresh render)."""
+    import shutil
+
+    copy = shutil.copytree(town, tmp_path / "tiny")
+    assert make_town(copy, profile="tiny", seed=0, preview=True, progress=False) == copy
+    sheet = cv2.imread(str(copy / "preview.png"))
+    route_map = cv2.imread(str(copy / "route-map.png"))
     assert sheet.shape[1] >= 1000 and route_map is not None
     assert sheet.std() > 20, "the sheet shows pictures, not a blank canvas"
 

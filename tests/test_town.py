@@ -29,8 +29,9 @@ def town(tiny_town):
     return tiny_town  # tests/conftest.py renders the tiny town once per session
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def renderer():
+    """A fresh renderer per test: what one test drew must not shape the next one's pixels."""
     cfg = PROFILES["tiny"]
     r = Renderer(cfg.size, cfg.far, cfg.shadow_map)
     yield r

@@ -19,7 +19,7 @@ from adfa.core.runs import RunDir
 from adfa.inference.predictor import load_predictor
 from adfa.nets.resnet import ResNetEncoder
 from adfa.train_day.config import PROFILES, TrainDayConfig
-from adfa.train_day.distributed import setup
+from adfa.training.distributed import setup
 from adfa.train_day.loop import train_day
 from adfa.train_day.sample_order import StepBatches
 

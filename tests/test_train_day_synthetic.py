@@ -127,7 +127,7 @@ def main(argv=None):
 
     from adfa.core.runs import RunDir
     from adfa.train_day.config import PROFILES
-    from adfa.train_day.distributed import setup, teardown
+    from adfa.training.distributed import setup, teardown
     from adfa.train_day.loop import train_day
 
     config = dataclasses.replace(PROFILES["tiny"], steps=args.steps, checkpoint_every=1)

@@ -75,8 +75,8 @@ def run(args: argparse.Namespace) -> None:
     from adfa.data import Traverse, TripletDataset, read_split, resolve_traverse
     from adfa.data.bad_input import frame_options, skip_summary
     from adfa.train_day.config import PROFILES
-    from adfa.train_day.distributed import on_main, setup, teardown
     from adfa.train_day.loop import LOSS_CURVE, describe_run, train_day
+    from adfa.training.distributed import on_main, setup, teardown
     from adfa.training.validation import validation_from_args
 
     height, width = args.size or (None, None)

@@ -6,6 +6,8 @@ setting that does not fit (the `require_*` helpers below), and one table of prof
 which holds every name of PROFILE_NAMES and validates each entry. `vpr_night.studies.profiles` composes the tables of
 one name and checks that they fit together. `select_profile` picks a profile with a clear error, `override`
 applies command-line values and validates the result, `config_to_dict`/`config_from_dict` round-trip JSON.
+A field declared with `metadata=RECORDED_WHEN_SET` (one added after runs were recorded) is left out of the dict
+while it holds its default, so the runs recorded before it still resume.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from adfa.core.errors import UserError
 PROFILE_NAMES = ("tiny", "demo", "reference", "paper")
 
 C = TypeVar("C")
+RECORDED_WHEN_SET = {"recorded": "when set"}
 
 
 PROFILE_METAVAR = "{" + ",".join(PROFILE_NAMES) + "}"
@@ -100,7 +103,10 @@ def by_profile(profiles: dict[str, Any], field: str) -> str:
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:
-    return dataclasses.asdict(config)
+    """The dataclass `config` as a dict, less its RECORDED_WHEN_SET fields that hold their defaults."""
+    omitted = {f.name for f in dataclasses.fields(config)
+               if f.metadata == RECORDED_WHEN_SET and getattr(config, f.name) == f.default}
+    return {k: v for k, v in dataclasses.asdict(config).items() if k not in omitted}
 
 
 def config_from_dict(cls: type[C], data: dict[str, Any]) -> C:

@@ -19,7 +19,6 @@ belong to steps that run again, so `resume` removes them: the log holds each ste
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import random
@@ -29,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from adfa import __version__
+from adfa.core.config import config_to_dict
 from adfa.core.errors import UserError
 from adfa.core.fileio import load_checkpoint, read_json, save_checkpoint, write_json, write_text
 from adfa.core.locks import acquire
@@ -83,8 +83,9 @@ def upgrade_info(info: dict[str, Any]) -> dict[str, Any]:
 
 
 def _as_json(value: Any) -> Any:
-    """`value` as run.json reads it back (dataclasses as dicts, tuples as lists), so a resumed run compares equal."""
-    return json.loads(json.dumps(value, default=dataclasses.asdict))
+    """`value` as run.json reads it back (dataclasses as dicts: `config_to_dict`; tuples as lists), so a resumed
+    run compares equal."""
+    return json.loads(json.dumps(value, default=config_to_dict))
 
 
 def _changed(part: str, old: Any, new: Any) -> list[str]:
@@ -153,13 +154,16 @@ class RunDir:
             write_text(self.log_path, "".join(f"{json.dumps(r)}\n" for r in kept))
         return state, step
 
-    def save(self, step: int, state: dict[str, Any], keep: int, meta: dict[str, Any] | None = None) -> Path:
+    def save(self, step: int, state: dict[str, Any], keep: int, meta: dict[str, Any] | None = None,
+             selected: int | None = None) -> Path:
         """Write checkpoints/step-N.pt atomically (state: names -> state_dicts, tensors, numbers), then remove all
-        but the newest `keep` (a kill in between keeps more)."""
+        but the newest `keep` and the `selected` step's (a kill in between keeps more)."""
         path = self.checkpoint_path(step)
         save_checkpoint(path, self.info()["kind"], state, {"step": step, **(meta or {})})
+        spared = None if selected is None else self.checkpoint_path(selected)
         for old in sorted(self.checkpoint_dir.glob("step-*.pt"))[:-keep]:
-            old.unlink()
+            if old != spared:
+                old.unlink()
         return path
 
     def load(self, path: Path, map_location: str | Any = "cpu") -> tuple[dict[str, Any], int]:
@@ -168,7 +172,11 @@ class RunDir:
         return state, int(meta["step"])
 
     def require_checkpoint(self) -> Path:
-        """The newest checkpoint; a UserError when the run has none yet."""
+        """The checkpoint readers load: the selected one where the run selected one by validation
+        (`selected_step`), else the newest; a UserError when the run has none yet."""
+        selected = self.selected_step()
+        if selected is not None and self.checkpoint_path(selected).exists():
+            return self.checkpoint_path(selected)
         latest = self.latest_checkpoint()
         if latest is None:
             kind = self.info()["kind"]
@@ -227,6 +235,11 @@ class RunDir:
     def records(self, key: str) -> list[dict[str, Any]]:
         """The logged records holding `key`, in the order logged."""
         return [r for r in self.read_log() if key in r]
+
+    def selected_step(self) -> int | None:
+        """The step that validation selected (the newest record's `selected_step`), or None: no selection."""
+        chosen = self.records("selected_step")
+        return int(chosen[-1]["selected_step"]) if chosen else None
 
     def crop(self) -> str | None:
         """The crop preset the run's model sees (run.json's `preprocessing.crop`); None: whole frames."""

@@ -10,6 +10,7 @@ from adfa.core.errors import UserError
 from adfa.nets.day_depth import KNOWN_POSE_SOURCES, DayDepthArchitecture
 from adfa.nets.depth_decoder import ACTIVATIONS, DISPARITY_RANGES
 from adfa.nets.resnet import ARCHS
+from adfa.training.stopping import StoppingSettings
 
 # Where the motion between frames comes from: Monodepth2's pose network (the paper's monocular training) or
 # the traverse's own poses (vo/vo.csv or gps/ins.csv), a fixed transform as in Monodepth2's stereo mode.
@@ -17,7 +18,7 @@ POSE_SOURCES = ("posenet", *KNOWN_POSE_SOURCES)
 
 
 @dataclass(frozen=True)
-class TrainDayConfig:
+class TrainDayConfig(StoppingSettings):
     height: int = 64
     width: int = 128
     batch_size: int = 8  # over all processes together

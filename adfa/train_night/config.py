@@ -7,13 +7,14 @@ from dataclasses import dataclass
 from adfa.core.config import profile_table, require_at_least, require_betas, require_choice, require_positive
 from adfa.core.errors import UserError
 from adfa.losses.adversarial import PATCH_REDUCTIONS
+from adfa.training.stopping import StoppingSettings
 
 OBJECTIVES = ("adversarial", "paired")
 NUM_STAGES = 5  # the ResNet encoder's stages cnv-1..cnv-5
 
 
 @dataclass(frozen=True)
-class NightConfig:
+class NightConfig(StoppingSettings):
     # "adversarial": ADFA, equation (3). "paired": the paired-feature reference on a night traverse's day twin
     # (adfa.train_night.paired), an upper bound of the adaptation, not the paper's method.
     objective: str = "adversarial"

@@ -1,5 +1,5 @@
-"""train-night's run: a "night-encoder" run folder trained by the adversarial loop (or the paired reference),
-with log, checkpoints and a training curve."""
+"""train-night's run: a "night-encoder" run folder in which the training loop plays ADFA's game (or the paired
+reference's), with log, checkpoints and a training curve."""
 
 from __future__ import annotations
 
@@ -9,18 +9,54 @@ from torch import nn
 from torch.utils.data import Dataset
 
 from adfa.core.run_kinds import NIGHT_ENCODER
-from adfa.core.runs import RunDir, seed_everything
+from adfa.core.runs import RunDir
 from adfa.train_night.config import NightConfig
 from adfa.train_night.monitor import CollapseMonitor
 from adfa.train_night.networks import NightNetworks, build_night_networks
 from adfa.train_night.paired import PairedFeatureStep, check_pairs
 from adfa.train_night.step import AdversarialStep
-from adfa.training.adversarial_loop import run_adversarial
 from adfa.training.curves import plot_curves
+from adfa.training.game import GameTask
+from adfa.training.loop import Opening, train
 from adfa.training.schedule import halving_factor, set_lr
 from adfa.training.validation import FrozenDecoderValidation
 
 CURVE_FILE = "curves.png"
+
+
+class NightTask(GameTask):
+    """ADFA's game (or the paired reference's) on F_n, a copy of the day encoder, and the D_i."""
+
+    name = "train-night"
+
+    def __init__(self, day_encoder: nn.Module, source: str, day_images: Dataset, night_images: Dataset,
+                 config: NightConfig, seed: int, device: str, validation: FrozenDecoderValidation | None):
+        super().__init__(day_images, night_images, config, seed, device, validation, config.objective == "paired")
+        self.day_encoder, self.source = day_encoder, source
+
+    def build(self) -> None:
+        c = self.config
+        self.nets = build_night_networks(self.day_encoder, c.adapt_stages, c.disc_max_width, source=self.source,
+                                         discriminators=not self.paired).to(self.device)
+        self.game = PairedFeatureStep(self.nets, c) if self.paired else AdversarialStep(self.nets, c)
+        self.encoder = self.nets.night_encoder
+        self.keys = list(self.nets.discriminators)
+        self.monitor = CollapseMonitor(self.keys, c.collapse_accuracy, c.collapse_patience)
+
+    def schedule(self, step: int) -> dict[str, float]:
+        factor = halving_factor(step, self.config.steps)
+        for optimiser, base in self.game.base_rates:
+            set_lr(optimiser, base * factor)
+        return {"lr": self.config.lr * factor, "lr_night": self.game.base_rates[0][1] * factor}
+
+    def events(self, record: dict[str, Any]) -> list[dict[str, Any]]:
+        return self.monitor.check(record)
+
+    def postfix(self, record: dict[str, Any]) -> str:
+        return _postfix(record, self.keys)
+
+    def curves(self, run: RunDir) -> None:
+        write_curves(run)
 
 
 def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_images: Dataset,
@@ -34,28 +70,14 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
     logged at step 0 (the unadapted day model), every `validation.every` steps and at the end. Returns the
     networks after the last step.
     """
-    paired = config.objective == "paired"
-    if paired:
+    if config.objective == "paired":
         check_pairs(day_images, night_images)
-    run.start(NIGHT_ENCODER, inputs, config, seed, resume, preprocessing=preprocessing, profile=profile)
-    seed_everything(seed)
-    nets = build_night_networks(day_encoder, config.adapt_stages, config.disc_max_width,
-                                source=str(inputs.get("day_model", "day model")), discriminators=not paired).to(device)
-    update = PairedFeatureStep(nets, config) if paired else AdversarialStep(nets, config)
-    keys = list(nets.discriminators)
-
-    def schedule(step: int) -> dict[str, float]:
-        factor = halving_factor(step, config.steps)
-        for optimiser, base in update.base_rates:
-            set_lr(optimiser, base * factor)
-        return {"lr": config.lr * factor, "lr_night": update.base_rates[0][1] * factor}
-
-    run_adversarial(run, update, day_images, night_images, config, seed, name="train-night", schedule=schedule,
-                    postfix=lambda record: _postfix(record, keys), curves=write_curves,
-                    meta={"adapt_stages": list(config.adapt_stages)}, paired=paired,
-                    monitor=CollapseMonitor(keys, config.collapse_accuracy, config.collapse_patience),
-                    validation=validation, encoder=nets.night_encoder, device=device, progress=progress)
-    return nets
+    task = NightTask(day_encoder, str(inputs.get("day_model", "day model")), day_images, night_images, config, seed,
+                     device, validation)
+    train(run, task, Opening(NIGHT_ENCODER, inputs, config, seed, resume, preprocessing, profile),
+          task.cadence({"adapt_stages": list(config.adapt_stages)}), progress_bar=progress,
+          samples_per_step=config.batch_size)
+    return task.nets
 
 
 def _postfix(record: dict[str, float], keys: list[str]) -> str:

@@ -19,11 +19,12 @@ from torch import Tensor, nn
 from adfa.core.config import profile_table, require_at_least, require_betas, require_positive
 from adfa.core.precision import autocast
 from adfa.nets.patchgan import image_discriminator
+from adfa.training.stopping import StoppingSettings
 from baselines.depth.cyclegan_generator import ResnetGenerator
 
 
 @dataclass(frozen=True)
-class CycleGANConfig:
+class CycleGANConfig(StoppingSettings):
     steps: int = 600
     batch_size: int = 1  # CycleGAN's
     lr: float = 2e-4

@@ -14,9 +14,10 @@ from torch.utils.data import Dataset
 
 from adfa.core.config import config_from_dict
 from adfa.core.errors import UserError
-from adfa.core.runs import RunDir, seed_everything
-from adfa.training.adversarial_loop import run_adversarial
+from adfa.core.runs import RunDir
 from adfa.training.curves import plot_curves
+from adfa.training.game import GameTask
+from adfa.training.loop import Opening, train
 from adfa.training.validation import FrozenDecoderValidation
 from baselines.depth.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep, linear_decay_factor
 
@@ -35,6 +36,34 @@ class TranslatedEncoder(nn.Module):
         return self.day_encoder(self.model.night_to_day(images))
 
 
+class CycleGANTask(GameTask):
+    """CycleGAN's game: G_A, G_B against D_A, D_B, with the linear decay of the rate."""
+
+    name = "train-cyclegan"
+
+    def __init__(self, day_images: Dataset, night_images: Dataset, config: CycleGANConfig, seed: int, device: str,
+                 validation: FrozenDecoderValidation | None, day_encoder: nn.Module | None):
+        super().__init__(day_images, night_images, config, seed, device, validation)
+        self.day_encoder = day_encoder
+
+    def build(self) -> None:
+        self.model = CycleGAN(self.config).to(self.device)
+        self.game = CycleGANStep(self.model, self.config, self.seed)
+        if self.validation is not None:
+            self.encoder = TranslatedEncoder(self.model, self.day_encoder)
+
+    def schedule(self, step: int) -> dict[str, float]:
+        lr = self.config.lr * linear_decay_factor(step, self.config.steps)
+        self.game.set_lr(lr)
+        return {"lr": lr}
+
+    def postfix(self, record: dict[str, Any]) -> str:
+        return _postfix(record)
+
+    def curves(self, run: RunDir) -> None:
+        write_curves(run)
+
+
 def train_cyclegan(run: RunDir, day_images: Dataset, night_images: Dataset, config: CycleGANConfig,
                    inputs: dict[str, Any], preprocessing: dict[str, Any] | None, profile: str, seed: int = 0,
                    resume: bool = False, device: str = "cpu", progress: bool = True,
@@ -44,21 +73,10 @@ def train_cyclegan(run: RunDir, day_images: Dataset, night_images: Dataset, conf
     run.json records `inputs` (the day run `day_model`, the traverses) and the day model's `preprocessing`.
     With `validation` (and the day model's `day_encoder`), the cascade's held-out Abs Rel is logged at step 0,
     every `validation.every` steps and at the end."""
-    run.start(KIND, inputs, config, seed, resume, preprocessing=preprocessing, profile=profile)
-    seed_everything(seed)
-    model = CycleGAN(config).to(device)
-    update = CycleGANStep(model, config, seed)
-
-    def schedule(step: int) -> dict[str, float]:
-        lr = config.lr * linear_decay_factor(step, config.steps)
-        update.set_lr(lr)
-        return {"lr": lr}
-
-    run_adversarial(run, update, day_images, night_images, config, seed, name="train-cyclegan", schedule=schedule,
-                    postfix=_postfix, curves=write_curves, meta={}, validation=validation,
-                    encoder=None if validation is None else TranslatedEncoder(model, day_encoder), device=device,
-                    progress=progress)
-    return model.eval()
+    task = CycleGANTask(day_images, night_images, config, seed, device, validation, day_encoder)
+    train(run, task, Opening(KIND, inputs, config, seed, resume, preprocessing, profile), task.cadence({}),
+          progress_bar=progress, samples_per_step=config.batch_size)
+    return task.model.eval()
 
 
 def _postfix(record: dict[str, float]) -> str:

@@ -27,6 +27,7 @@ from adfa.core.fileio import atomic_path, write_json
 from adfa.core.preprocessing import Preprocessing
 from adfa.core.runs import RunDir, seed_everything
 from adfa.data.frame_sampling import spread_indices
+from adfa.training.stopping import StoppingSettings
 from baselines.vpr.netvlad import NetVLADModel, load_patchnetvlad
 from baselines.vpr.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
 
@@ -35,7 +36,7 @@ FINAL = "netvlad_wpca.pth.tar"
 
 
 @dataclasses.dataclass(frozen=True)
-class NetVLADTrainConfig:
+class NetVLADTrainConfig(StoppingSettings):
     num_clusters: int = 64
     num_pcs: int = 4096
     pos_radius_m: float = 10.0

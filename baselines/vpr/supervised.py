@@ -25,13 +25,14 @@ from adfa.core.precision import autocast
 from adfa.core.runs import RunDir, seed_everything
 from adfa.training.curves import plot_curves
 from adfa.training.schedule import halving_factor, set_lr
+from adfa.training.stopping import StoppingSettings
 
 WEIGHTS_FILE = "encoder.pth"
 CURVE_FILE = "curves.png"
 
 
 @dataclasses.dataclass(frozen=True)
-class SupervisedConfig:
+class SupervisedConfig(StoppingSettings):
     steps: int = 1000
     batch_size: int = 16
     lr: float = 1e-3

@@ -25,9 +25,10 @@ from adfa.core.config import profile_table, require_at_least, require_positive
 from adfa.core.errors import UserError
 from adfa.core.fileio import atomic_path, write_json
 from adfa.core.preprocessing import Preprocessing
-from adfa.core.runs import RunDir, seed_everything
+from adfa.core.runs import RunDir
 from adfa.data.frame_sampling import spread_indices
-from adfa.training.stopping import StoppingSettings
+from adfa.training.loop import Cadence, Opening, TrainingTask, progress, train
+from adfa.training.stopping import Score, StoppingSettings
 from baselines.vpr.netvlad import NetVLADModel, load_patchnetvlad
 from baselines.vpr.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
 
@@ -182,6 +183,98 @@ def held_out_recall(net: _Trainable, queries: torch.Tensor, database: torch.Tens
     return float(np.mean(np.linalg.norm(query_xy - database_xy[best], axis=1) <= radius_m))
 
 
+class _NetVLADTask(TrainingTask):
+    """NetVLAD's part of the training loop: a step is an epoch (mining, then the triplet batches); checkpoint 0
+    holds the k-means centroids."""
+
+    name, unit = "netvlad", "epoch"
+
+    def __init__(self, sets: list, size: tuple[int, int], cfg: NetVLADTrainConfig, vgg_weights, device, log,
+                 validation, seed: int, final: Path):
+        self.sets, self.size, self.cfg, self.vgg_weights, self.device = sets, size, cfg, vgg_weights, device
+        self.say, self.validation, self.seed, self.final = log, validation, seed, final
+        if validation:
+            self.score = Score("val_r1", True, validation[0].name)
+
+    def finished(self) -> bool:
+        return self.final.exists()
+
+    def build(self) -> None:
+        cfg, device, sets = self.cfg, self.device, self.sets
+        vgg = VGG16Conv5()
+        if self.vgg_weights:
+            load_vgg16_weights(vgg, self.vgg_weights)
+        self.model = NetVLADModel(cfg.num_clusters, num_pcs=None)
+        self.model.encoder.load_state_dict(vgg.features.state_dict())
+        self.model.to(device)
+        self.net = _Trainable(self.model)
+        self.optimiser = torch.optim.SGD(self.net.parameters(), lr=cfg.lr, momentum=cfg.momentum,
+                                         weight_decay=cfg.weight_decay)
+        names = " + ".join(f"{len(f)} frames of {f.name}" for f in sets)
+        self.say(f"netvlad: caching conv1-conv4 of {names} at {self.size[0]}x{self.size[1]}")
+        self.conv4 = torch.cat([_conv4_cache(self.model, f.batches(self.size, 16), device) for f in sets])
+        self.positions = np.concatenate([f.positions for f in sets])
+        self.groups = np.repeat(np.arange(len(sets)), [len(f) for f in sets]) if len(sets) > 1 else None
+        self.val_maps = [_conv4_cache(self.model, f.batches(self.size, 16), device)
+                         for f in self.validation] if self.validation else None
+
+    def load_state(self, state: dict, step: int) -> None:
+        self.model.load_state_dict(state["model"])
+        if "optimiser" in state:
+            self.optimiser.load_state_dict(state["optimiser"])
+        self.tuples = state["tuples"]
+        self.say(f"netvlad: resuming after epoch {step}")
+
+    def begin(self, start: int, fresh: bool) -> None:
+        if fresh:
+            self.say("netvlad: centroids by faiss k-means")
+            _init_clusters(self.net, self.conv4, self.cfg, self.seed, self.device)
+            self.tuples = 0
+        self.rng = np.random.default_rng(self.seed + start)
+
+    def step(self, k: int) -> dict:
+        cfg, net, epoch = self.cfg, self.net, k + 1
+        net.train()
+        triplets = mine_triplets(self.positions, _vlads(net, self.conv4, self.device).numpy(), cfg, self.rng,
+                                 self.groups)
+        losses = []
+        bar = progress(range(0, len(triplets), cfg.batch_size), f"netvlad epoch {epoch}/{cfg.epochs}")
+        for start in bar:
+            chunk = triplets[start:start + cfg.batch_size]
+            index = torch.tensor([i for q, p, negs in chunk for i in (q, p, *negs)])
+            vlad = net(self.conv4[index].to(self.device)).view(len(chunk), 2 + cfg.n_neg, -1)
+            loss = triplet_loss(vlad[:, 0], vlad[:, 1], vlad[:, 2:], cfg.margin)
+            self.optimiser.zero_grad()
+            loss.backward()
+            self.optimiser.step()
+            losses.append(loss.item())
+            bar.set_postfix(loss=f"{loss.item():.4f}")
+        self.tuples += len(triplets)
+        self.epoch = {"epoch": epoch, "samples": self.tuples, "triplets": len(triplets),
+                      "loss": float(np.mean(losses)) if losses else None}
+        net.eval()
+        return {}
+
+    def summary(self, means: dict) -> dict:
+        return self.epoch
+
+    def validate(self, step: int) -> dict | None:
+        queries, database = self.validation
+        r1 = held_out_recall(self.net, *self.val_maps, queries.positions, database.positions, self.device)
+        return {"step": step, "epoch": step, "samples": self.tuples, "val_r1": r1}
+
+    def describe(self, record: dict) -> str:
+        queries, database = self.validation
+        return (f"netvlad epoch {record['epoch']}: held-out R@1 at 25 m {100 * record['val_r1']:.1f}% "
+                f"({queries.name} against {database.name})")
+
+    def state(self) -> dict:
+        return {"model": self.model.state_dict(), "optimiser": self.optimiser.state_dict(), "tuples": self.tuples}
+
+    def already_trained(self, run: RunDir, step: int, total: int) -> None:
+        """A run killed after its last epoch goes straight on to the whitening."""
+
+
 def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTrainConfig, profile: str,
                   vgg_weights: str | Path | None = None, device: str = "cpu",
                   log: Callable[[str], None] = print, validation=None, seed: int = 0, resume: bool = False) -> Path:
@@ -190,79 +283,18 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
     it when finished); returns the Patch-NetVLAD-format checkpoint. `validation` = (queries, database) Frames
     of held-out streets: their R@1 at 25 m is logged before training and after every epoch (`val_r1`). A
     checkpoint's step is its epoch (0: the k-means centroids)."""
-    from tqdm import tqdm
-
     sets = list(frames) if isinstance(frames, (list, tuple)) else [frames]
     run = RunDir(out)
     final = run.path / FINAL
     inputs = {"frames": [f.source for f in sets], "validation": [f.source for f in validation] if validation else None,
               "vgg_weights": str(vgg_weights) if vgg_weights else None}
-    run.start(KIND, inputs, cfg, seed, resume, preprocessing=Preprocessing(size, normalisation="imagenet").to_dict(),
-              profile=profile)
-    if final.exists():
+    task = _NetVLADTask(sets, size, cfg, vgg_weights, device, log, validation, seed, final)
+    opening = Opening(KIND, inputs, cfg, seed, resume, Preprocessing(size, normalisation="imagenet").to_dict(), profile)
+    cadence = Cadence(cfg.epochs, 1, 1, cfg.keep_checkpoints, 1 if validation else None, stopping=cfg.stopping,
+                      checkpoint_at_start=True)
+    if train(run, task, opening, cadence).step is None:
         return final
-    seed_everything(seed)
-    vgg = VGG16Conv5()
-    if vgg_weights:
-        load_vgg16_weights(vgg, vgg_weights)
-    model = NetVLADModel(cfg.num_clusters, num_pcs=None)
-    model.encoder.load_state_dict(vgg.features.state_dict())
-    model.to(device)
-    net = _Trainable(model)
-    optimiser = torch.optim.SGD(net.parameters(), lr=cfg.lr, momentum=cfg.momentum,
-                                weight_decay=cfg.weight_decay)
-    names = " + ".join(f"{len(f)} frames of {f.name}" for f in sets)
-    log(f"netvlad: caching conv1-conv4 of {names} at {size[0]}x{size[1]}")
-    conv4 = torch.cat([_conv4_cache(model, f.batches(size, 16), device) for f in sets])
-    positions = np.concatenate([f.positions for f in sets])
-    groups = np.repeat(np.arange(len(sets)), [len(f) for f in sets]) if len(sets) > 1 else None
-    val_maps = [_conv4_cache(model, f.batches(size, 16), device) for f in validation] if validation else None
-
-    def validate(epoch: int, tuples: int) -> None:
-        if validation:
-            r1 = held_out_recall(net, *val_maps, validation[0].positions, validation[1].positions, device)
-            run.log({"step": epoch, "epoch": epoch, "samples": tuples, "val_r1": r1})
-            log(f"netvlad epoch {epoch}: held-out R@1 at 25 m {100 * r1:.1f}% ({validation[0].name} against "
-                f"{validation[1].name})")
-
-    state, done = run.resume(device)
-    if state is None:
-        log("netvlad: centroids by faiss k-means")
-        _init_clusters(net, conv4, cfg, seed, device)
-        tuples = 0
-        run.save(0, {"model": model.state_dict(), "tuples": 0}, cfg.keep_checkpoints)
-        validate(0, 0)
-    else:
-        model.load_state_dict(state["model"])
-        if "optimiser" in state:
-            optimiser.load_state_dict(state["optimiser"])
-        tuples = state["tuples"]
-        log(f"netvlad: resuming after epoch {done}")
-    rng = np.random.default_rng(seed + done)
-    for epoch in range(done + 1, cfg.epochs + 1):
-        net.train()
-        triplets = mine_triplets(positions, _vlads(net, conv4, device).numpy(), cfg, rng, groups)
-        losses = []
-        bar = tqdm(range(0, len(triplets), cfg.batch_size), desc=f"netvlad epoch {epoch}/{cfg.epochs}",
-                   unit="step")
-        for start in bar:
-            chunk = triplets[start:start + cfg.batch_size]
-            index = torch.tensor([i for q, p, negs in chunk for i in (q, p, *negs)])
-            vlad = net(conv4[index].to(device)).view(len(chunk), 2 + cfg.n_neg, -1)
-            loss = triplet_loss(vlad[:, 0], vlad[:, 1], vlad[:, 2:], cfg.margin)
-            optimiser.zero_grad()
-            loss.backward()
-            optimiser.step()
-            losses.append(loss.item())
-            bar.set_postfix(loss=f"{loss.item():.4f}")
-        tuples += len(triplets)
-        record = {"step": epoch, "epoch": epoch, "samples": tuples, "triplets": len(triplets),
-                  "loss": float(np.mean(losses)) if losses else None}
-        run.log(record)
-        net.eval()
-        validate(epoch, tuples)
-        run.save(epoch, {"model": model.state_dict(), "optimiser": optimiser.state_dict(), "tuples": tuples},
-                 cfg.keep_checkpoints)
+    net, model, conv4 = task.net, task.model, task.conv4
     net.eval()
     count = len(conv4)
     keep = spread_indices(count, cfg.max_pca_frames)

@@ -1,5 +1,6 @@
-"""The resumable loop of the baselines trained for their own task here (Obj-C5, Sem-C5): a "<kind>" run
-folder with run.json, log.jsonl, the newest checkpoints kept, held-out validation and the final encoder weights.
+"""The baselines trained for their own task here (Obj-C5, Sem-C5), by the training loop (adfa.training.loop): a
+"<kind>" run folder with run.json, log.jsonl, the newest checkpoints kept, held-out validation and the final
+encoder weights.
 
 Adam on the paper's schedule (adfa.training.schedule: halved at 3/5 and 4/5), bf16 autocast of the network
 where the hardware has it (adfa.core.precision), the loss in float32. Batch k of a run depends only on (seed, k), so a
@@ -17,15 +18,15 @@ from typing import Any
 
 import torch
 from torch import nn
-from tqdm import tqdm
 
-from adfa.core.config import require_at_least, require_positive
+from adfa.core.config import config_to_dict, require_at_least, require_positive
 from adfa.core.fileio import atomic_path
 from adfa.core.precision import autocast
-from adfa.core.runs import RunDir, seed_everything
+from adfa.core.runs import RunDir
 from adfa.training.curves import plot_curves
+from adfa.training.loop import Cadence, Opening, TrainingTask, train
 from adfa.training.schedule import halving_factor, set_lr
-from adfa.training.stopping import StoppingSettings
+from adfa.training.stopping import Score, StoppingSettings
 
 WEIGHTS_FILE = "encoder.pth"
 CURVE_FILE = "curves.png"
@@ -77,61 +78,77 @@ class Task:
     curve_key: str  # the validation metric plotted in curves.png
 
 
+class _Trainer(TrainingTask):
+    """A `Task`'s part of the training loop: Adam on the halving schedule, bf16 autocast of the network."""
+
+    def __init__(self, task: Task, config: SupervisedConfig, final: Path, val_traverse: str, device: str):
+        self.task, self.config, self.final, self.device = task, config, final, device
+        self.name = task.kind
+        self.score = Score(task.curve_key, True, val_traverse)
+
+    def finished(self) -> bool:
+        return self.final.exists()
+
+    def build(self) -> None:
+        self.model = self.task.model.to(self.device)
+        self.optimiser = torch.optim.Adam(self.model.parameters(), lr=self.config.lr, fused=True)
+
+    def load_state(self, state: dict[str, Any], step: int) -> None:
+        self.model.load_state_dict(state["model"])
+        self.optimiser.load_state_dict(state["optimiser"])
+
+    def begin(self, start: int, fresh: bool) -> None:
+        self.model.train()
+
+    def step(self, k: int) -> dict[str, Any]:
+        config = self.config
+        set_lr(self.optimiser, config.lr * halving_factor(k, config.steps))
+        inputs, targets = self.task.batch(k)
+        with autocast(config.amp, self.device):
+            outputs = self.model(inputs.to(self.device))
+        loss = self.task.loss(outputs.float(), targets.to(self.device))
+        self.optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimiser.step()
+        return {"loss": loss.item()}
+
+    def summary(self, means: dict[str, Any]) -> dict[str, Any]:
+        return {**means, "lr": self.optimiser.param_groups[0]["lr"]}
+
+    def postfix(self, record: dict[str, Any]) -> str:
+        return f"loss={record['loss']:.4f}"
+
+    def validate(self, step: int) -> dict[str, Any]:
+        self.model.eval()
+        with torch.inference_mode():
+            self.metrics = self.task.validate(self.model)
+        self.model.train()
+        return {"step": step, "samples": step * self.config.batch_size, **self.metrics}
+
+    def describe(self, record: dict[str, Any]) -> str:
+        return f"{self.task.kind} step {record['step']}: " + ", ".join(f"{k} {v:.4f}" for k, v in self.metrics.items())
+
+    def state(self) -> dict[str, Any]:
+        return {"model": self.model.state_dict(), "optimiser": self.optimiser.state_dict()}
+
+    def curves(self, run: RunDir) -> None:
+        key = self.task.curve_key
+        plot_curves(run.records("loss") + run.records(key), {"training loss": ["loss"], "held-out": [key]},
+                    run.path / CURVE_FILE, f"{self.task.kind}: {run.path.name}")
+
+
 def train_supervised(run: RunDir, task: Task, config: SupervisedConfig, inputs: dict[str, Any],
                      data: dict[str, Any], preprocessing: dict[str, Any], profile: str, seed: int = 0,
                      resume: bool = False, device: str = "cpu", progress: bool = True) -> Path:
     """Train `task` in `run` (with `resume`: continue it, or reuse it when finished); returns the encoder weights
     file. run.json records `inputs` (the traverses) and the config with the task's `data` settings."""
     final = run.path / WEIGHTS_FILE
-    run.start(task.kind, inputs, {**dataclasses.asdict(config), **data}, seed, resume, preprocessing=preprocessing,
-              profile=profile)
-    if final.exists():
+    trainer = _Trainer(task, config, final, Path(inputs.get("val_traverse") or "held-out").name, device)
+    cadence = Cadence(config.steps, config.log_every, config.checkpoint_every, config.keep_checkpoints,
+                      config.val_every, {"total_steps": config.steps}, config.stopping)
+    opening = Opening(task.kind, inputs, {**config_to_dict(config), **data}, seed, resume, preprocessing, profile)
+    if train(run, trainer, opening, cadence, progress_bar=progress, samples_per_step=config.batch_size).step is None:
         return final
-    seed_everything(seed)
-    model = task.model.to(device)
-    optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
-    state, start = run.resume(device)
-    if state is not None:
-        model.load_state_dict(state["model"])
-        optimiser.load_state_dict(state["optimiser"])
-
-    def validate(step: int) -> None:
-        model.eval()
-        with torch.inference_mode():
-            metrics = task.validate(model)
-        model.train()
-        run.log({"step": step, "samples": step * config.batch_size, **metrics})
-        tqdm.write(f"{task.kind} step {step}: " + ", ".join(f"{k} {v:.4f}" for k, v in metrics.items()))
-
-    if start == 0:
-        validate(0)
-    model.train()
-    bar = tqdm(range(start, config.steps), initial=start, total=config.steps, desc=task.kind, unit="step",
-               dynamic_ncols=True, disable=not progress)
-    losses = []
-    for step in bar:
-        set_lr(optimiser, config.lr * halving_factor(step, config.steps))
-        inputs, targets = task.batch(step)
-        with autocast(config.amp, device):
-            outputs = model(inputs.to(device))
-        loss = task.loss(outputs.float(), targets.to(device))
-        optimiser.zero_grad(set_to_none=True)
-        loss.backward()
-        optimiser.step()
-        losses.append(loss.item())
-        done = step + 1
-        if done % config.log_every == 0 or done == config.steps:
-            run.log({"step": done, "loss": sum(losses) / len(losses), "lr": optimiser.param_groups[0]["lr"]})
-            bar.set_postfix(loss=f"{sum(losses) / len(losses):.4f}")
-            losses = []
-        if done % config.val_every == 0 or done == config.steps:
-            validate(done)
-        if done % config.checkpoint_every == 0 or done == config.steps:
-            run.save(done, {"model": model.state_dict(), "optimiser": optimiser.state_dict()},
-                     config.keep_checkpoints, {"total_steps": config.steps})
-            plot_curves(run.records("loss") + run.records(task.curve_key),
-                        {"training loss": ["loss"], "held-out": [task.curve_key]}, run.path / CURVE_FILE,
-                        f"{task.kind}: {run.path.name}")
     with atomic_path(final) as tmp:
-        torch.save({k: v.detach().cpu().contiguous() for k, v in task.encoder_state(model).items()}, tmp)
+        torch.save({k: v.detach().cpu().contiguous() for k, v in task.encoder_state(trainer.model).items()}, tmp)
     return final

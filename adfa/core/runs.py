@@ -1,12 +1,13 @@
-"""Run folders: the one protocol every trainer follows (train-day, train-night, train-cyclegan, NetVLAD and the
-supervised baselines), and what every reader of a run relies on.
+"""Run folders: the one protocol of every trainer (train-day, train-night, train-cyclegan, NetVLAD and the
+supervised baselines), which the training loop (adfa.training.loop) alone writes, and what every reader of a
+run relies on.
 
 Layout of a run folder:
     run.json            {"kind", "inputs", "config", "preprocessing", "seed", "profile", "code_version", "created"}
     log.jsonl           one JSON object per logged step, each with its "step" (appended, flushed)
     checkpoints/step-<n>.pt   written atomically; the newest `keep` are kept
 
-A trainer calls, in this order:
+The loop calls, in this order:
     run.start(kind, inputs, config, seed, resume, preprocessing=..., profile=...)
     seed_everything(seed)                  # then builds its networks
     state, step = run.resume()             # the newest checkpoint, or (None, 0); log.jsonl cut back to `step`
@@ -14,7 +15,8 @@ A trainer calls, in this order:
 Without `resume` a folder that holds a run is refused; with it the run continues from its newest checkpoint
 (or from the start when it has none), and a finished run is left as it is. Records logged after the checkpoint
 belong to steps that run again, so `resume` removes them: the log holds each step once. Readers take
-`info()` (run.json in this schema, whatever version wrote it: `upgrade_info`) and `require_checkpoint()`.
+`info()` (run.json in this schema, whatever version wrote it: `upgrade_info`) and `require_checkpoint()` (the
+checkpoint that validation selected, where the run's log names one: `selected_step`; else the newest).
 """
 
 from __future__ import annotations

@@ -19,9 +19,9 @@ from adfa.core.runs import RunDir
 from adfa.inference.predictor import load_predictor
 from adfa.nets.resnet import ResNetEncoder
 from adfa.train_day.config import PROFILES, TrainDayConfig
-from adfa.training.distributed import setup
 from adfa.train_day.loop import train_day
 from adfa.train_day.sample_order import StepBatches
+from adfa.training.distributed import setup
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tests" / "test_train_day_synthetic.py"

@@ -127,8 +127,8 @@ def main(argv=None):
 
     from adfa.core.runs import RunDir
     from adfa.train_day.config import PROFILES
-    from adfa.training.distributed import setup, teardown
     from adfa.train_day.loop import train_day
+    from adfa.training.distributed import setup, teardown
 
     config = dataclasses.replace(PROFILES["tiny"], steps=args.steps, checkpoint_every=1)
     ctx = setup("cpu")

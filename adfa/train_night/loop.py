@@ -17,7 +17,7 @@ from adfa.train_night.paired import PairedFeatureStep, check_pairs
 from adfa.train_night.step import AdversarialStep
 from adfa.training.curves import plot_curves
 from adfa.training.game import GameTask
-from adfa.training.loop import Opening, train
+from adfa.training.loop import Opening, alone, train
 from adfa.training.schedule import halving_factor, set_lr
 from adfa.training.validation import FrozenDecoderValidation
 
@@ -75,7 +75,7 @@ def train_night(run: RunDir, day_encoder: nn.Module, day_images: Dataset, night_
     task = NightTask(day_encoder, str(inputs.get("day_model", "day model")), day_images, night_images, config, seed,
                      device, validation)
     train(run, task, Opening(NIGHT_ENCODER, inputs, config, seed, resume, preprocessing, profile),
-          task.cadence({"adapt_stages": list(config.adapt_stages)}), progress_bar=progress,
+          task.cadence({"adapt_stages": list(config.adapt_stages)}), alone(device), progress,
           samples_per_step=config.batch_size)
     return task.nets
 

@@ -33,7 +33,10 @@ from adfa.training.distributed import Context, on_main
 from adfa.training.means import RunningMeans
 from adfa.training.stopping import Score, StoppingSettings, Verdict
 
-ALONE = Context(0, 1, torch.device("cpu"))
+
+def alone(device: str | torch.device = "cpu") -> Context:
+    """The context of a run in one process on `device`."""
+    return Context(0, 1, torch.device(device))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -212,11 +215,12 @@ class _Run:
         return selected
 
 
-def train(run: RunDir, task: TrainingTask, opening: Opening, cadence: Cadence, ctx: Context = ALONE,
+def train(run: RunDir, task: TrainingTask, opening: Opening, cadence: Cadence, ctx: Context | None = None,
           progress_bar: bool = True, samples_per_step: int = 1) -> Outcome:
     """Train `task` in `run` for `cadence.total` steps (or until the rule stops it), continuing the run's
-    newest checkpoint. `samples_per_step`: a step's samples (all ranks), for the rule's budget and the stop
-    record; a validation record's own `samples` come first."""
+    newest checkpoint; `ctx`: torchrun's processes, or one on the CPU. `samples_per_step`: a step's samples (all
+    ranks), for the stop record where no validation counted them."""
+    ctx = ctx or alone()
     opened: dict[str, Any] = {}
     begun = on_main(ctx, lambda: _open(run, task, opening, str(ctx.device), opened))
     if begun is None:

@@ -17,7 +17,7 @@ from adfa.core.errors import UserError
 from adfa.core.runs import RunDir
 from adfa.training.curves import plot_curves
 from adfa.training.game import GameTask
-from adfa.training.loop import Opening, train
+from adfa.training.loop import Opening, alone, train
 from adfa.training.validation import FrozenDecoderValidation
 from baselines.depth.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep, linear_decay_factor
 
@@ -75,7 +75,7 @@ def train_cyclegan(run: RunDir, day_images: Dataset, night_images: Dataset, conf
     every `validation.every` steps and at the end."""
     task = CycleGANTask(day_images, night_images, config, seed, device, validation, day_encoder)
     train(run, task, Opening(KIND, inputs, config, seed, resume, preprocessing, profile), task.cadence({}),
-          progress_bar=progress, samples_per_step=config.batch_size)
+          alone(device), progress, samples_per_step=config.batch_size)
     return task.model.eval()
 
 

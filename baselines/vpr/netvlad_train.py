@@ -27,7 +27,7 @@ from adfa.core.fileio import atomic_path, write_json
 from adfa.core.preprocessing import Preprocessing
 from adfa.core.runs import RunDir
 from adfa.data.frame_sampling import spread_indices
-from adfa.training.loop import Cadence, Opening, TrainingTask, progress, train
+from adfa.training.loop import Cadence, Opening, TrainingTask, alone, progress, train
 from adfa.training.stopping import Score, StoppingSettings
 from baselines.vpr.netvlad import NetVLADModel, load_patchnetvlad
 from baselines.vpr.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
@@ -292,7 +292,7 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
     opening = Opening(KIND, inputs, cfg, seed, resume, Preprocessing(size, normalisation="imagenet").to_dict(), profile)
     cadence = Cadence(cfg.epochs, 1, 1, cfg.keep_checkpoints, 1 if validation else None, stopping=cfg.stopping,
                       checkpoint_at_start=True)
-    if train(run, task, opening, cadence).step is None:
+    if train(run, task, opening, cadence, alone(device)).step is None:
         return final
     net, model, conv4 = task.net, task.model, task.conv4
     net.eval()

@@ -24,7 +24,7 @@ from adfa.core.fileio import atomic_path
 from adfa.core.precision import autocast
 from adfa.core.runs import RunDir
 from adfa.training.curves import plot_curves
-from adfa.training.loop import Cadence, Opening, TrainingTask, train
+from adfa.training.loop import Cadence, Opening, TrainingTask, alone, train
 from adfa.training.schedule import halving_factor, set_lr
 from adfa.training.stopping import Score, StoppingSettings
 
@@ -147,7 +147,7 @@ def train_supervised(run: RunDir, task: Task, config: SupervisedConfig, inputs: 
     cadence = Cadence(config.steps, config.log_every, config.checkpoint_every, config.keep_checkpoints,
                       config.val_every, {"total_steps": config.steps}, config.stopping)
     opening = Opening(task.kind, inputs, {**config_to_dict(config), **data}, seed, resume, preprocessing, profile)
-    if train(run, trainer, opening, cadence, progress_bar=progress, samples_per_step=config.batch_size).step is None:
+    if train(run, trainer, opening, cadence, alone(device), progress, config.batch_size).step is None:
         return final
     with atomic_path(final) as tmp:
         torch.save({k: v.detach().cpu().contiguous() for k, v in task.encoder_state(trainer.model).items()}, tmp)

@@ -156,12 +156,12 @@ class RunDir:
             write_text(self.log_path, "".join(f"{json.dumps(r)}\n" for r in kept))
         return state, step
 
-    def save(self, step: int, state: dict[str, Any], keep: int, meta: dict[str, Any] | None = None,
-             selected: int | None = None) -> Path:
+    def save(self, step: int, state: dict[str, Any], keep: int, meta: dict[str, Any] | None = None) -> Path:
         """Write checkpoints/step-N.pt atomically (state: names -> state_dicts, tensors, numbers), then remove all
-        but the newest `keep` and the `selected` step's (a kill in between keeps more)."""
+        but the newest `keep` and the selected step's (`selected_step`; a kill in between keeps more)."""
         path = self.checkpoint_path(step)
         save_checkpoint(path, self.info()["kind"], state, {"step": step, **(meta or {})})
+        selected = self.selected_step()
         spared = None if selected is None else self.checkpoint_path(selected)
         for old in sorted(self.checkpoint_dir.glob("step-*.pt"))[:-keep]:
             if old != spared:

@@ -176,8 +176,7 @@ class _Run:
     def checkpoint(self, step: int) -> None:
         state = self.task.state()
         if self.ctx.is_main:
-            self.run.save(step, state, self.cadence.keep_checkpoints, self.cadence.meta or None,
-                          selected=self.verdict.selected_step)
+            self.run.save(step, state, self.cadence.keep_checkpoints, self.cadence.meta or None)
             self.task.curves(self.run)
 
     def validate(self, step: int) -> tuple[bool, bool]:

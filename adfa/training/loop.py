@@ -206,10 +206,11 @@ class _Run:
             seen = self.verdict.points[-1][0] if self.verdict.points else samples
             self.run.log({"step": step, "stopped": why, "samples": seen})
 
-    def select(self) -> int | None:
-        """Load the selected checkpoint into the task (every rank); its step, or None without a selection."""
+    def select(self, held: int) -> int | None:
+        """Load the selected checkpoint into the task (every rank), which holds step `held`'s weights; the
+        selected step, or None without a selection."""
         selected = self.decide(lambda: self.verdict.selected_step if self.ctx.is_main else None)
-        if selected is not None:
+        if selected is not None and selected != held:
             self.task.load_state(self.run.load(self.run.checkpoint_path(selected), self.ctx.device)[0], selected)
         return selected
 
@@ -235,19 +236,19 @@ def train(run: RunDir, task: TrainingTask, opening: Opening, cadence: Cadence, c
         if ctx.is_main:
             task.already_trained(run, start, cadence.total)
         records = run.read_log()
-        return Outcome(start, records[-1] if records else {"step": start}, this.select())
+        return Outcome(start, records[-1] if records else {"step": start}, this.select(start))
     task.begin(start, not resumed)
     if not resumed:
         if cadence.checkpoint_at_start:
             this.checkpoint(0)
         if cadence.validate_every:
             this.validate(0)
-    record = _steps(this, start, progress_bar and ctx.is_main, samples_per_step)
-    return Outcome(record["step"], record, this.select())
+    done, record = _steps(this, start, progress_bar and ctx.is_main, samples_per_step)
+    return Outcome(done, record, this.select(done))
 
 
-def _steps(this: _Run, start: int, shown: bool, samples_per_step: int) -> dict[str, Any]:
-    """Steps start.. of the run; the last interval record."""
+def _steps(this: _Run, start: int, shown: bool, samples_per_step: int) -> tuple[int, dict[str, Any]]:
+    """Steps start.. of the run: the last step trained and the last interval record."""
     task, cadence, total = this.task, this.cadence, this.cadence.total
     bar = tqdm(total=total, initial=start, desc=task.name, unit=task.unit, disable=not shown, dynamic_ncols=True)
     means = RunningMeans()
@@ -285,4 +286,4 @@ def _steps(this: _Run, start: int, shown: bool, samples_per_step: int) -> dict[s
             if done > saved:
                 this.checkpoint(done)
             raise KeyboardInterrupt
-    return record
+    return done, record

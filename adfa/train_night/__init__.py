@@ -5,9 +5,9 @@ networks    F_n as a copy of the frozen F_d, the D_i of the adapted stages, stag
 step        one adversarial update of the D_i and of F_n (equations (2)-(3))
 paired      the paired-feature reference's update on a night traverse and its day twin
 monitor     discriminator-collapse detection
-loop        the "night-encoder" run: its networks and rates handed to adfa.training's adversarial loop
+loop        NightTask, the "night-encoder" run's game (networks, rates, curves) handed to adfa.training's loop
 
-The adversarial loop, the sources (day run, unpaired image sets), the learning-rate schedule, unpaired
+The training loop and its adversarial task (GameTask), the sources (day run, unpaired image sets), the learning-rate schedule, unpaired
 batches, running means and curves are shared with the other trainers in adfa.training; night depth G_d(F_n(I_n)) is
 read by adfa.inference, and the depth tables (Sec. 4.3) are adfa.evaluation's.
 """

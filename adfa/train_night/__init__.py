@@ -7,7 +7,8 @@ paired      the paired-feature reference's update on a night traverse and its da
 monitor     discriminator-collapse detection
 loop        NightTask, the "night-encoder" run's game (networks, rates, curves) handed to adfa.training's loop
 
-The training loop and its adversarial task (GameTask), the sources (day run, unpaired image sets), the learning-rate schedule, unpaired
-batches, running means and curves are shared with the other trainers in adfa.training; night depth G_d(F_n(I_n)) is
-read by adfa.inference, and the depth tables (Sec. 4.3) are adfa.evaluation's.
+The training loop and its adversarial task (GameTask), the sources (day run, unpaired image sets), the
+learning-rate schedule, unpaired batches, running means and curves are shared with the other trainers in
+adfa.training; night depth G_d(F_n(I_n)) is read by adfa.inference, and the depth tables (Sec. 4.3) are
+adfa.evaluation's.
 """

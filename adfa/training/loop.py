@@ -31,6 +31,7 @@ from adfa.core.errors import UserError
 from adfa.core.runs import RunDir, seed_everything
 from adfa.training.distributed import Context, on_main
 from adfa.training.means import RunningMeans
+from adfa.training.memory import keep_freed_memory
 from adfa.training.stopping import Score, StoppingSettings, Verdict
 
 
@@ -221,6 +222,7 @@ def train(run: RunDir, task: TrainingTask, opening: Opening, cadence: Cadence, c
     newest checkpoint; `ctx`: torchrun's processes, or one on the CPU. `samples_per_step`: a step's samples (all
     ranks), for the stop record where no validation counted them."""
     ctx = ctx or alone()
+    keep_freed_memory()
     opened: dict[str, Any] = {}
     begun = on_main(ctx, lambda: _open(run, task, opening, str(ctx.device), opened))
     if begun is None:

@@ -52,9 +52,9 @@ def train_day(out: str | Path, traverses: Sequence[str | Path] = ("day-train",),
     from adfa.core.runs import RunDir
     from adfa.data import Traverse, TripletDataset, read_split, resolve_traverse
     from adfa.train_day.config import PROFILES
-    from adfa.train_day.distributed import on_main, setup, teardown
     from adfa.train_day.loop import LOSS_CURVE, describe_run
     from adfa.train_day.loop import train_day as train
+    from adfa.training.distributed import on_main, setup, teardown
     from adfa.training.validation import held_out
 
     config = (config or select_profile(PROFILES, profile)).validate()

@@ -1,12 +1,13 @@
-"""Run folders: the one protocol every trainer follows (train-day, train-night, train-cyclegan, NetVLAD and the
-supervised baselines), and what every reader of a run relies on.
+"""Run folders: the one protocol of every trainer (train-day, train-night, train-cyclegan, NetVLAD and the
+supervised baselines), which the training loop (adfa.training.loop) alone writes, and what every reader of a
+run relies on.
 
 Layout of a run folder:
     run.json            {"kind", "inputs", "config", "preprocessing", "seed", "profile", "code_version", "created"}
     log.jsonl           one JSON object per logged step, each with its "step" (appended, flushed)
     checkpoints/step-<n>.pt   written atomically; the newest `keep` are kept
 
-A trainer calls, in this order:
+The loop calls, in this order:
     run.start(kind, inputs, config, seed, resume, preprocessing=..., profile=...)
     seed_everything(seed)                  # then builds its networks
     state, step = run.resume()             # the newest checkpoint, or (None, 0); log.jsonl cut back to `step`
@@ -14,12 +15,12 @@ A trainer calls, in this order:
 Without `resume` a folder that holds a run is refused; with it the run continues from its newest checkpoint
 (or from the start when it has none), and a finished run is left as it is. Records logged after the checkpoint
 belong to steps that run again, so `resume` removes them: the log holds each step once. Readers take
-`info()` (run.json in this schema, whatever version wrote it: `upgrade_info`) and `require_checkpoint()`.
+`info()` (run.json in this schema, whatever version wrote it: `upgrade_info`) and `require_checkpoint()` (the
+checkpoint that validation selected, where the run's log names one: `selected_step`; else the newest).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import random
@@ -29,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from adfa import __version__
+from adfa.core.config import config_to_dict
 from adfa.core.errors import UserError
 from adfa.core.fileio import load_checkpoint, read_json, save_checkpoint, write_json, write_text
 from adfa.core.locks import acquire
@@ -83,8 +85,9 @@ def upgrade_info(info: dict[str, Any]) -> dict[str, Any]:
 
 
 def _as_json(value: Any) -> Any:
-    """`value` as run.json reads it back (dataclasses as dicts, tuples as lists), so a resumed run compares equal."""
-    return json.loads(json.dumps(value, default=dataclasses.asdict))
+    """`value` as run.json reads it back (dataclasses as dicts: `config_to_dict`; tuples as lists), so a resumed
+    run compares equal."""
+    return json.loads(json.dumps(value, default=config_to_dict))
 
 
 def _changed(part: str, old: Any, new: Any) -> list[str]:
@@ -155,11 +158,14 @@ class RunDir:
 
     def save(self, step: int, state: dict[str, Any], keep: int, meta: dict[str, Any] | None = None) -> Path:
         """Write checkpoints/step-N.pt atomically (state: names -> state_dicts, tensors, numbers), then remove all
-        but the newest `keep` (a kill in between keeps more)."""
+        but the newest `keep` and the selected step's (`selected_step`; a kill in between keeps more)."""
         path = self.checkpoint_path(step)
         save_checkpoint(path, self.info()["kind"], state, {"step": step, **(meta or {})})
+        selected = self.selected_step()
+        spared = None if selected is None else self.checkpoint_path(selected)
         for old in sorted(self.checkpoint_dir.glob("step-*.pt"))[:-keep]:
-            old.unlink()
+            if old != spared:
+                old.unlink()
         return path
 
     def load(self, path: Path, map_location: str | Any = "cpu") -> tuple[dict[str, Any], int]:
@@ -168,7 +174,11 @@ class RunDir:
         return state, int(meta["step"])
 
     def require_checkpoint(self) -> Path:
-        """The newest checkpoint; a UserError when the run has none yet."""
+        """The checkpoint readers load: the selected one where the run selected one by validation
+        (`selected_step`), else the newest; a UserError when the run has none yet."""
+        selected = self.selected_step()
+        if selected is not None and self.checkpoint_path(selected).exists():
+            return self.checkpoint_path(selected)
         latest = self.latest_checkpoint()
         if latest is None:
             kind = self.info()["kind"]
@@ -227,6 +237,11 @@ class RunDir:
     def records(self, key: str) -> list[dict[str, Any]]:
         """The logged records holding `key`, in the order logged."""
         return [r for r in self.read_log() if key in r]
+
+    def selected_step(self) -> int | None:
+        """The step that validation selected (the newest record's `selected_step`), or None: no selection."""
+        chosen = self.records("selected_step")
+        return int(chosen[-1]["selected_step"]) if chosen else None
 
     def crop(self) -> str | None:
         """The crop preset the run's model sees (run.json's `preprocessing.crop`); None: whole frames."""

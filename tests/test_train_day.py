@@ -22,7 +22,6 @@ from adfa.train_day.config import PROFILES, TrainDayConfig
 from adfa.train_day.loop import train_day
 from adfa.train_day.sample_order import StepBatches
 from adfa.training.distributed import setup
-from adfa.training.memory import keep_freed_memory
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tests" / "test_train_day_synthetic.py"
@@ -44,20 +43,28 @@ def _script(*args, **kw):
 
 def test_freed_step_memory_is_reused_without_page_faults():
     """After keep_freed_memory (the trainers call it), buffers freed by one step come back to the next without
-    fresh pages (glibc's defaults fault them in anew for the first few steps: ~16,000 faults for 64 MB)."""
-    import resource
-
-    if not keep_freed_memory():
-        pytest.skip("not glibc: malloc's thresholds cannot be set")
-
-    def faults_of_one_step():
-        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        buffers = [torch.empty(1 << 20).fill_(1.0) for _ in range(16)]  # 16 x 4 MB held together, then freed
-        del buffers
-        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
-
-    faults_of_one_step(), faults_of_one_step()
-    assert faults_of_one_step() < 1000
+    fresh pages (glibc's defaults fault them in anew for the first few steps: ~16,000 faults for 64 MB). Measured in
+    a fresh interpreter: malloc's thresholds are process state, and earlier tests' allocations shift them."""
+    code = """
+import resource, sys, torch
+from adfa.training.memory import keep_freed_memory
+if sys.argv[1] == "keep" and not keep_freed_memory():
+    sys.exit(3)
+def faults_of_one_step():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    buffers = [torch.empty(1 << 20).fill_(1.0) for _ in range(16)]  # 16 x 4 MB held together, then freed
+    del buffers
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+print([faults_of_one_step() for _ in range(5)][-1])
+"""
+    faults = {}
+    for mode in ("keep", "default"):
+        out = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True)
+        if out.returncode == 3:
+            pytest.skip("not glibc: malloc's thresholds cannot be set")
+        assert out.returncode == 0, out.stderr
+        faults[mode] = int(out.stdout)
+    assert faults["keep"] < 1000 < faults["default"]  # measured here: 0 against ~16,000 from the fourth step on
 
 
 def test_config_checks():
@@ -274,3 +281,13 @@ def test_known_poses_train_depth_alone_and_predict_metres(tmp_path, one_thread):
     torch.testing.assert_close(load_predictor(tmp_path / "run").predict_depth(images), 5.0 * units)
     with pytest.raises(UserError, match="step 1: .*'poses'"):  # known poses need a dataset that brings them
         train_day(RunDir(tmp_path / "bare"), config, WallTriplets(), setup("cpu"))
+
+
+def test_the_day_depth_loader_knows_every_setting_of_train_day():
+    """Inference reads a day-depth run's settings without importing the trainer: its list of the training-only
+    settings must be TrainDayConfig's fields that are not architecture."""
+    from adfa.nets.day_depth import TRAINING_SETTINGS, DayDepthArchitecture
+
+    fields = {f.name for f in dataclasses.fields(TrainDayConfig)}
+    architecture = {f.name for f in dataclasses.fields(DayDepthArchitecture)} - {"known_poses", "depth_unit_m"}
+    assert TRAINING_SETTINGS == fields - architecture

@@ -26,6 +26,12 @@ from adfa.nets.pose import PoseDecoder
 from adfa.nets.resnet import ARCHS, ResNetEncoder, load_torchvision_weights
 
 KNOWN_POSE_SOURCES = ("vo", "ins")  # a day-depth run whose motion came with its frames: no Pose-Net
+# What a day-depth run's settings hold besides the architecture: `adfa.train_day.config.TrainDayConfig`'s other
+# fields (tests/test_train_day.py checks that the two agree), so that a record of another version is refused.
+TRAINING_SETTINGS = frozenset({
+    "stop_at_plateau", "select_best", "batch_size", "steps", "epochs", "learning_rate", "poses", "pose_unit_m",
+    "ssim_weight", "smoothness_weight", "automask", "augment", "channels_last", "amp", "num_workers", "log_every",
+    "checkpoint_every", "keep_checkpoints"})
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,9 @@ class DayDepthArchitecture:
     def from_run_config(cls, config: dict[str, Any]) -> DayDepthArchitecture:
         """The architecture recorded in a day-depth run's settings (run.json's `config`), type- and range-checked;
         the pretrained file is not read again (the checkpoint brings the weights)."""
+        unknown = sorted(set(config) - {f.name for f in dataclasses.fields(cls)} - TRAINING_SETTINGS)
+        if unknown:
+            raise UserError(f"settings this version does not know: {', '.join(unknown)}")
         known = config.get("poses") in KNOWN_POSE_SOURCES
         fields = {"height": config.get("height"), "width": config.get("width"),
                   "depth_unit_m": config.get("pose_unit_m", 20.0) if known else 1.0, "known_poses": known}

@@ -107,10 +107,17 @@ def test_unknown_profile_is_refused(tmp_path):
 def test_reference_profile_is_always_full_and_validates_its_trainers(tmp_path):
     stages = {s.name: s.argv for s in build_stages("reference", tmp_path)}
     assert {"ablate-stages", "adfa-other", "paired", "train-nv", "train-obj-c5", "train-sem-c5"} <= set(stages)
-    for name, gt in (("md2-day", "day-test"), ("md2-night", "night-test"), ("adfa", "night-test")):
+    # every Table 1 trainer validated, stopped and selected on the validation streets, never on a test traverse
+    for name, gt in (("md2-day", "day-val"), ("md2-night", "night-val"), ("adfa", "night-val"),
+                     ("cyclegan", "night-val"), ("adfa-repeat1", "night-val"), ("adfa-repeat2", "night-val")):
         argv = stages[name]
         assert argv[argv.index("--val-gt") + 1] == str(tmp_path / "gt" / f"{gt}.npz")
         assert argv[argv.index("--val-traverse") + 1] == gt
+        assert "--stop-at-plateau" in argv and "--select-best" in argv
+    assert "--steps" not in stages["md2-night"]  # Monodepth2 (Night) gets Monodepth2 (Day)'s budget
+    for method in ("nv", "obj-c5", "sem-c5"):  # the command's default validation traverses are the val streets
+        assert "--stop-at-plateau" in stages[f"train-{method}"] and "--val-traverse" not in stages[f"train-{method}"]
+    assert {"gt-day-val", "gt-night-val", "eval-adfa-repeat1", "eval-adfa-repeat2"} <= set(stages)
     index = stages["vpr-index"]
     assert f"--weights=obj-c5={tmp_path / 'runs' / 'baseline-obj-c5' / 'encoder.pth'}" in index
     assert "obj-c5-untrained" in index and "sem-c5-untrained" in index

@@ -18,8 +18,8 @@ def test_rows_tell_a_falling_curve_from_a_flat_one(tmp_path):
     _log(runs / "baseline-nv", [{"epoch": e, "samples": 50 * e, "val_r1": r}
                                 for e, r in ((0, 0.1), (1, 0.4), (2, 0.5), (3, 0.5), (4, 0.5))])
     rows = {r["run"]: r for r in curve_rows(runs)}
-    assert set(rows) == {"md2-day", "baseline-nv"}
-    day, nv = rows["md2-day"], rows["baseline-nv"]
+    assert set(rows) == {"md2-day", "nv"}
+    day, nv = rows["md2-day"], rows["nv"]
     assert (day["first"], day["best"], day["last"], day["samples"]) == (0.5, 0.1, 0.1, 3200)
     assert round(day["late_change"], 9) == -0.05 and day["still_improving"]  # 0.15 at 2400 samples -> 0.1 at 3200
     assert nv["best"] == 0.5 and nv["late_change"] == 0.0 and not nv["still_improving"]
@@ -35,3 +35,22 @@ def test_short_curves(tmp_path):
     assert read_curve(run, "val_abs_rel") == [(0, 0.3), (40, 0.27)]
     assert late_change(read_curve(run, "val_abs_rel")) is None
     assert curves_section(tmp_path / "nothing") == []
+
+
+def test_the_verdict_tells_a_plateau_from_a_spent_budget_and_a_rule_left_off(tmp_path):
+    from vpr_night.studies.learning_curves import curve_table, training_table
+
+    runs = tmp_path / "runs"
+    _log(runs / "adfa", [{"step": 4, "samples": 32, "val_abs_rel": 0.2, "wall_s": 90.0, "selected_step": 4,
+                          "selected_on": "night-val"},
+                         {"step": 4, "stopped": "plateau", "samples": 32, "wall_s": 90.0}])
+    _log(runs / "cyclegan", [{"step": 8, "samples": 8, "val_abs_rel": 0.3, "wall_s": 30.0},
+                             {"step": 8, "stopped": "budget", "samples": 8, "wall_s": 30.0}])
+    _log(runs / "md2-night", [{"step": 2, "samples": 16, "val_abs_rel": 0.4}])
+    found = training_table(runs)
+    assert found["adfa"] == {"plateau": True, "samples": 32, "wall_min": 1.5, "selected_step": 4,
+                             "selected_on": "night-val"}
+    assert found["cyclegan"]["plateau"] is False and found["cyclegan"]["selected_step"] is None
+    assert found["md2-night"]["plateau"] is None and found["md2-night"]["wall_min"] is None
+    table = "\n".join(curve_table(curve_rows(runs)))
+    assert "| plateau | 4 | 1.5 |" in table and "| budget | - | 0.5 |" in table and "| - | - | - |" in table

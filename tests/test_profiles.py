@@ -95,8 +95,11 @@ def test_a_composition_that_does_not_fit_is_refused_naming_both_sides():
         profile("huge")
 
 
-def test_demo_plan_steps_flags():
-    plan = DEMO_PLANS["reference"]
-    assert plan.steps_flag(plan.ablation_steps) == ("--steps", "500") and DemoPlan.steps_flag(None) == ()
+def test_demo_plan_is_validated():
+    estimates = {k: 1 for k in ("town", "train", "adapt", "cyclegan", "baseline", "eval")}
     with pytest.raises(UserError, match="no estimate for the stage groups vpr"):
-        DemoPlan({k: 1 for k in ("town", "train", "adapt", "cyclegan", "baseline", "eval")}, 1).validate()
+        DemoPlan(estimates, 1).validate()
+    for seeds in ((), (0, 0), (0, -1)):
+        with pytest.raises(UserError, match="adfa_seeds"):
+            DemoPlan({**estimates, "vpr": 1}, 1, adfa_seeds=seeds).validate()
+    assert all(len(DEMO_PLANS[name].adfa_seeds) >= 3 for name in ("demo", "reference"))  # the spread of ADFA's row

@@ -45,6 +45,15 @@ def workdir(tmp_path):
     (vpr / "recall_curve.json").write_text(json.dumps({"positive_radius_m": 25.0, "methods": methods}))
     (tmp_path / "timings.json").write_text(json.dumps({"town": 600.0, "md2-day": 3000.0}))
     (tmp_path / "demo.json").write_text(json.dumps({"profile": "reference"}))   # as `vpr-night demo` records it
+    for seed, abs_rel in ((2, 0.178), (1, 0.175)):  # ADFA's repeats (depth/adfa-repeatN.json), seed 0 being "ADFA"
+        (depth / f"adfa-repeat{seed}.json").write_text(json.dumps(_row(f"ADFA (repeat, seed {seed})", abs_rel)))
+    adfa = tmp_path / "runs" / "adfa"
+    adfa.mkdir(parents=True)
+    log = [{"step": 0, "samples": 0, "val_abs_rel": 0.3, "wall_s": 1.0},
+           {"step": 500, "samples": 4000, "val_abs_rel": 0.2, "wall_s": 600.0, "selected_step": 500,
+            "selected_on": "night-val"},
+           {"step": 500, "stopped": "plateau", "samples": 4000, "wall_s": 600.0}]
+    (adfa / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in log))
     return tmp_path
 
 
@@ -71,7 +80,14 @@ def test_reference_json_has_the_issue_schema(workdir, tmp_path):
     assert "r1_minus_md2_c5_ci95" not in result["vpr"]["methods"]["md2-c5"]
     assert result["vpr"]["chance_r1"] == 2.0 and result["vpr"]["radius_m"] == 25.0
     assert result["weights"] == {"md2-day": "weights/reference/md2-day", "adfa": "weights/reference/adfa"}
+    assert result["splits"]["val"] == ["day-val", "night-val", "day-val-ref", "night-val-query"]
+    assert not set(result["splits"]["val"]) & set(result["splits"]["test"])
+    assert result["seeds"]["ADFA"]["40"]["abs_rel"] == [0.17, 0.175, 0.178]  # in seed order
+    assert result["training"] == {"adfa": {"plateau": True, "samples": 4000, "wall_min": 10.0, "selected_step": 500,
+                                           "selected_on": "night-val"}}
     met = {t["target"]: t["met"] for t in result["targets"]}
+    assert met["ADFA / Monodepth2 (Day) <= 0.6 for each of 3 seeds (the worst)"]  # 0.178 / 0.30
+    assert met["ADFA's mean over 3 seeds / ceiling <= 1.3"]  # 0.1743 / 0.14
     assert met["day-test Abs Rel <= 0.12"] and met["Monodepth2 (Day) night/day Abs Rel >= 1.5"]
     assert met["ADFA / Monodepth2 (Day) on night-test <= 0.6"]  # 0.17 / 0.30 = 0.567
     assert met["ADFA / ceiling <= 1.3"] and met["best R@1 at 25 m >= 5x chance"]

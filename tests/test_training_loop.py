@@ -86,7 +86,11 @@ def test_a_tiny_trainer_stops_at_its_plateau_and_keeps_the_selected_checkpoint(t
     log = run.read_log()
     # validations at 0, 2, 4, 6, 8: by 8 (16 samples) the best of those up to 12 samples (0.7, step 6) gained
     # nothing; at 6 the best up to 9 samples (0.6) had gained 17%
-    assert log[-1] == {"step": 8, "stopped": "plateau", "samples": 16}
+    stop = log[-1]
+    assert {k: stop[k] for k in ("step", "stopped", "samples")} == {"step": 8, "stopped": "plateau", "samples": 16}
+    # the training wall time, carried by every validation and the stop record, only grows
+    walls = [r["wall_s"] for r in log if "wall_s" in r]
+    assert len(walls) == 6 and walls == sorted(walls) and walls[-1] == stop["wall_s"] >= 0
     assert max(r["step"] for r in run.records("loss")) == 8
     assert [r["selected_step"] for r in run.records("val_acc")] == [0, 2, 4, 6, 6]
     assert {r["selected_on"] for r in run.records("val_acc")} == {"day-val"}
@@ -107,7 +111,8 @@ def test_the_rule_is_off_by_default_and_a_budget_stop_is_recorded(tmp_path):
     assert "stop_at_plateau" not in json.loads(run.info_path.read_text())["config"]  # run.json as before
     assert run.require_checkpoint() == run.checkpoint_path(4)
     _train(tmp_path / "budget", dataclasses.replace(short, stop_at_plateau=True), [0.1, 0.5, 0.9])
-    assert RunDir(tmp_path / "budget").records("stopped") == [{"step": 4, "stopped": "budget", "samples": 8}]
+    [stop] = RunDir(tmp_path / "budget").records("stopped")
+    assert stop["stopped"] == "budget" and stop["samples"] == 8 and stop["step"] == 4
     assert config_to_dict(short) == {k: v for k, v in dataclasses.asdict(short).items()
                                      if k not in ("stop_at_plateau", "select_best")}
 
@@ -119,6 +124,21 @@ def test_a_run_stopped_at_its_plateau_is_not_trained_further_on_resume(tmp_path,
     (out / WEIGHTS_FILE).unlink()  # as if killed before the weights file was written
     _train(out, config, [], resume=True)
     assert max(r["step"] for r in RunDir(out).records("loss")) == 6 and (out / WEIGHTS_FILE).exists()
+
+
+
+def test_the_wall_time_of_a_resumed_run_counts_its_earlier_calls(tmp_path):
+    out = tmp_path / "run"
+    short = dataclasses.replace(CONFIG, steps=4, checkpoint_every=2, keep_checkpoints=3, stop_at_plateau=True)
+    _train(out, short, [0.1, 0.2, 0.3])
+    run = RunDir(out)
+    run.checkpoint_path(4).unlink()  # as if killed after step 2, when the first call had trained for 1000 s
+    (out / WEIGHTS_FILE).unlink()
+    earlier = [r for r in run.read_log() if r["step"] <= 2]
+    earlier[-1]["wall_s"] = 1000.0
+    (out / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in earlier))
+    _train(out, short, [0.4, 0.5, 0.6], resume=True)
+    assert run.records("stopped")[-1]["step"] == 4 and run.records("stopped")[-1]["wall_s"] >= 1000.0
 
 
 # Calls that write a run's log or checkpoints, and step/epoch progress bars: only the loop makes them. The import

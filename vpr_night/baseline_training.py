@@ -15,13 +15,14 @@ METHODS = ("nv", "obj-c5", "sem-c5")
 @dataclasses.dataclass(frozen=True)
 class BaselineSettings:
     """One baseline's training: `method` (METHODS) into the run folder `out`, on `traverses`, scored during
-    training on `val_traverse` (default: day-test; nv: queries of night-query-by-day against `val_database`)."""
+    training on `val_traverse` (default: day-val; nv: queries of night-val-query-by-day against `val_database`), the
+    town's validation streets, which no test or place-recognition frame drives."""
 
     method: str
     out: Path
     traverses: tuple[str, ...] = ("day-train", "day-train-2")
     val_traverse: str | None = None
-    val_database: str = "day-ref"
+    val_database: str = "day-val-ref"
     profile: str = "demo"
     steps: int | None = None      # obj-c5, sem-c5: override the profile's
     vgg16: Path | None = None     # nv: start from this torchvision VGG16 state_dict
@@ -29,6 +30,12 @@ class BaselineSettings:
     resume: bool = False
     device: str = "cpu"
     frames: FrameOptions = FrameOptions()
+    stop_at_plateau: bool | None = None  # the stopping and selection rule's switches (None: the profile's)
+    select_best: bool | None = None
+
+    @property
+    def stopping(self) -> dict[str, bool | None]:
+        return {"stop_at_plateau": self.stop_at_plateau, "select_best": self.select_best}
 
 
 def _traverses(names, s: BaselineSettings, problems: list):
@@ -41,6 +48,7 @@ def _traverses(names, s: BaselineSettings, problems: list):
 
 
 def _train_netvlad(s: BaselineSettings, problems: list) -> Path:
+    from adfa.core.config import override
     from adfa.data import resolve_traverse
     from baselines.vpr.netvlad_train import PROFILES, train_netvlad
     from vpr_night.frames import traverse_frames
@@ -53,8 +61,9 @@ def _train_netvlad(s: BaselineSettings, problems: list) -> Path:
         problems.append(chosen.problems)
         return chosen
 
-    validation = (frames(s.val_traverse or "night-query-by-day"), frames(s.val_database))
-    return train_netvlad([frames(t) for t in s.traverses], s.out, (vpr.height, vpr.width), PROFILES[s.profile],
+    validation = (frames(s.val_traverse or "night-val-query-by-day"), frames(s.val_database))
+    return train_netvlad([frames(t) for t in s.traverses], s.out, (vpr.height, vpr.width),
+                         override(PROFILES[s.profile], **s.stopping),
                          s.profile, s.vgg16, s.device, validation=validation, seed=s.seed, resume=s.resume)
 
 
@@ -65,12 +74,12 @@ def _train_supervised(s: BaselineSettings, problems: list) -> Path:
     from baselines.vpr.supervised import train_supervised
 
     train = _traverses(s.traverses, s, problems)
-    held_out = _traverses([s.val_traverse or "day-test"], s, problems)
+    held_out = _traverses([s.val_traverse or "day-val"], s, problems)
     if s.method == "obj-c5":
         from baselines.vpr.obj_c5_train import PROFILES, collect_crops, object_task
 
         chosen = select_profile(PROFILES, s.profile)
-        data, config = chosen.data, override(chosen.train, steps=s.steps)
+        data, config = chosen.data, override(chosen.train, steps=s.steps, **s.stopping)
         task = object_task(collect_crops(train, data.max_frames, data, "object crops"),
                            collect_crops(held_out, data.val_frames, data, "held-out crops"), config, s.seed)
         settings, size = {"crops": dataclasses.asdict(data)}, (data.crop_size, data.crop_size)
@@ -78,7 +87,7 @@ def _train_supervised(s: BaselineSettings, problems: list) -> Path:
         from baselines.vpr.sem_c5_train import PROFILES, collect_frames, segmentation_task
 
         chosen = select_profile(PROFILES, s.profile)
-        data, config = chosen.data, override(chosen.train, steps=s.steps)
+        data, config = chosen.data, override(chosen.train, steps=s.steps, **s.stopping)
         task = segmentation_task(collect_frames(train, data.max_frames, data.size, "labelled frames"),
                                  collect_frames(held_out, data.val_frames, data.size, "held-out frames"), data,
                                  config, s.seed)

@@ -8,7 +8,8 @@ HELP = ("train the day depth model (F_d, G_d and the pose network, or known pose
         "Monodepth2's way")
 #: the flags that override the profile's TrainDayConfig field of the same name (and --size its height, width)
 SETTINGS = ("steps", "batch_size", "learning_rate", "smoothness_weight", "pose_translation_scale", "pose_zero_init",
-            "poses", "pose_unit_m", "activation", "disparity", "pretrained", "num_workers")
+            "poses", "pose_unit_m", "activation", "disparity", "pretrained", "num_workers", "stop_at_plateau",
+            "select_best")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -58,7 +59,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--num-workers", type=cli.nonnegative_int, help="data loading processes")
     cli.add_run_flags(parser, "day-depth run", resume="continue the run in --out from its last checkpoint",
                   device="cpu or cuda (under torchrun: each process its GPU)")
-    add_validation_arguments(parser, "day-test")
+    add_validation_arguments(parser, "day-val")
     add_frame_flags(parser)
 
 

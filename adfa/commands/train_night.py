@@ -44,11 +44,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--adapt-bn", action="store_true",
                         help="F_n's BatchNorm follows the night batches (AdaBN-like); default: F_d's statistics")
     add_run_flags(parser, "night-encoder run")
-    add_validation_arguments(parser, "night-test")
+    add_validation_arguments(parser, "night-val")
 
 
 def run(args: argparse.Namespace) -> None:
     from adfa import api
+    from adfa.core.cli import stopping_overrides
     from adfa.core.config import override, require_betas, select_profile
     from adfa.data.bad_input import FrameOptions
     from adfa.train_night.config import PROFILES
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> None:
                       adapt_stages=stages, patch_reduction=args.patch_reduction,
                       adapt_bn=True if args.adapt_bn else None, lr=args.learning_rate,
                       night_lr=args.night_learning_rate, objective=args.objective,
-                      betas=tuple(args.betas) if args.betas else None)
+                      betas=tuple(args.betas) if args.betas else None, **stopping_overrides(args))
     api.train_night(args.out, args.day_model, config, day=args.day, night=args.night, profile=args.profile,
                     seed=args.seed, resume=args.resume, device=args.device, validation=validation_spec(args),
                     frames=FrameOptions.from_args(args))

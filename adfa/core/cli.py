@@ -63,12 +63,21 @@ def add_size_flag(parser: argparse.ArgumentParser, help: str, default: tuple[int
 
 def add_run_flags(parser: argparse.ArgumentParser, run: str, resume: str = "continue the run in --out",
                   device: str = "cpu or cuda", out_type: Callable | None = None) -> None:
-    """The flags every trainer shares (`adfa.core.runs.RunDir`): --seed, --out (the `run` folder to write), --resume
-    and --device."""
+    """The flags every trainer shares (`adfa.core.runs.RunDir`): --seed, --out (the `run` folder to write), --resume,
+    --device and the switches of the stopping and selection rule (adfa.training.stopping)."""
     parser.add_argument("--seed", type=nonnegative_int, default=0)
     parser.add_argument("--out", required=True, metavar="RUN", type=out_type, help=f"the {run} folder to write")
     parser.add_argument("--resume", action="store_true", help=resume)
     parser.add_argument("--device", default="cpu", help=device)
+    parser.add_argument("--stop-at-plateau", action="store_true", default=None,
+                        help="stop once the validation score gained < 1%% over the last quarter of the samples")
+    parser.add_argument("--select-best", action="store_true", default=None,
+                        help="keep and load the checkpoint of the best validation score, not the newest")
+
+
+def stopping_overrides(args: argparse.Namespace) -> dict[str, bool | None]:
+    """The rule's switches as config overrides (None: the profile's)."""
+    return {"stop_at_plateau": args.stop_at_plateau, "select_best": args.select_best}
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):

@@ -21,6 +21,7 @@ import dataclasses
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterable, Iterator
 from typing import Any
 
@@ -167,8 +168,15 @@ class _Run:
 
     def __init__(self, run: RunDir, task: TrainingTask, cadence: Cadence, ctx: Context):
         self.run, self.task, self.cadence, self.ctx = run, task, cadence, ctx
-        self.verdict = Verdict(task.score, cadence.stopping, run.read_log() if ctx.is_main else ())
-        self.stopped = any("stopped" in r for r in run.read_log()) if ctx.is_main else False
+        records = run.read_log() if ctx.is_main else []
+        self.verdict = Verdict(task.score, cadence.stopping, records)
+        self.stopped = any("stopped" in r for r in records)
+        # training wall time over every call of the run, carried by its validation and stop records
+        self.wall_before = max((float(r.get("wall_s", 0.0)) for r in records), default=0.0)
+        self.clock = time.perf_counter()
+
+    def wall_s(self) -> float:
+        return round(self.wall_before + time.perf_counter() - self.clock, 1)
 
     def decide(self, fn) -> Any:
         """What rank 0 decides, on every rank (no collective while the rule is off)."""
@@ -186,6 +194,7 @@ class _Run:
             record = self.task.validate(step)
             if record is None:
                 return False, False
+            record["wall_s"] = self.wall_s()
             best = self.verdict.add(record)
             self.run.log(record)
             self.task.say(self.task.describe(record))
@@ -205,7 +214,7 @@ class _Run:
         """The rule's verdict at the run's last step: "plateau" or "budget", and the samples seen."""
         if self.cadence.stopping.stop_at_plateau and self.ctx.is_main:
             seen = self.verdict.points[-1][0] if self.verdict.points else samples
-            self.run.log({"step": step, "stopped": why, "samples": seen})
+            self.run.log({"step": step, "stopped": why, "samples": seen, "wall_s": self.wall_s()})
 
     def select(self, held: int) -> int | None:
         """Load the selected checkpoint into the task (every rank), which holds step `held`'s weights; the

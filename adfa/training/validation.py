@@ -1,11 +1,11 @@
 """Held-out depth error during training: does more training still help?
 
 Every `every` steps a trainer scores its current networks on the GT frames of a held-out traverse (train-day on
-day-test, train-night on night-test) with the Monodepth2 protocol at one cap (per-image median scaling), and
-logs `val_abs_rel`, `val_rmse` and `val_a1` with the step and the number of samples seen. The images are read
-once, cut to the model's crop and resized to the network's input size, and the GT is cut to the same crop; the
-networks are put in eval mode for the pass and every submodule's mode is restored after it (F_n keeps BatchNorm
-in eval mode while it trains, adfa.train_night.config).
+day-val, train-night on night-val: the town's validation streets, which no test frame drives) with the Monodepth2
+protocol at one cap (per-image median scaling), and logs `val_abs_rel`, `val_rmse` and `val_a1` with the step and
+the number of samples seen. The images are read once, cut to the model's crop and resized to the network's input
+size, and the GT is cut to the same crop; the networks are put in eval mode for the pass and every submodule's mode
+is restored after it (F_n keeps BatchNorm in eval mode while it trains, adfa.train_night.config).
 """
 
 from __future__ import annotations

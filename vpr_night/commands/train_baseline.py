@@ -23,9 +23,9 @@ def configure(parser) -> None:
                         help="day training traverses (night-town names or folders); nv needs two of the same "
                              "streets for its cross-traverse positives")
     parser.add_argument("--val-traverse", metavar="NAME",
-                        help="held-out traverse scored during training (default: day-test; nv: its queries, "
-                             "default night-query-by-day, which drives day-ref's streets by day)")
-    parser.add_argument("--val-database", default="day-ref", metavar="NAME",
+                        help="held-out traverse scored during training (default: day-val; nv: its queries, "
+                             "default night-val-query-by-day, which drives day-val-ref's streets by day)")
+    parser.add_argument("--val-database", default="day-val-ref", metavar="NAME",
                         help="nv only: the held-out references the --val-traverse queries are matched against")
     add_profile_flag(parser, "training settings and night town")
     parser.add_argument("--steps", type=positive_int, help="override the profile's steps (obj-c5, sem-c5)")
@@ -36,9 +36,11 @@ def configure(parser) -> None:
 
 
 def run(args) -> None:
+    from adfa.core.cli import stopping_overrides
     from adfa.data.bad_input import FrameOptions
     from vpr_night import api
 
     api.train_baseline(api.BaselineSettings(
         args.method, args.out, tuple(args.traverse), args.val_traverse, args.val_database, args.profile, args.steps,
-        args.vgg16, args.seed, args.resume, args.device, FrameOptions.from_args(args)))
+        args.vgg16, args.seed, args.resume, args.device, FrameOptions.from_args(args),
+        **stopping_overrides(args)))

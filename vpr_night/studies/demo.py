@@ -66,12 +66,20 @@ def _trained(run: Path, **settings: Any) -> dict[str, Any]:
 
 
 def _validated(traverse: str, gt: Path, every: int) -> dict[str, Any]:
-    """Held-out validation of a trainer on `traverse` against its GT file every `every` steps."""
-    return {"val_traverse": traverse, "val_gt": gt, "val_every": every}
+    """Held-out validation of a trainer on `traverse` against its GT file every `every` steps, the stopping and
+    selection rule on (adfa.training.stopping): it stops at its plateau or budget and keeps its best checkpoint."""
+    return {"val_traverse": traverse, "val_gt": gt, "val_every": every, "stop_at_plateau": True,
+            "select_best": True}
+
+
+# the town's validation traverses (its own streets): every trainer is validated and selected on them; the test
+# traverses are scored once, at the end
+VALIDATION = {"day": "day-val", "night": "night-val"}
 
 
 def _town_stages(profile: str, est: dict[str, float], gt: Path) -> list[Stage]:
-    """The town, its day twins and the GT files: night-test, day-test and day-train (the median-depth prior)."""
+    """The town, its day twins and the GT files: night-test, day-test, day-train (the median-depth prior) and
+    the validation traverses."""
     town = default_town_dir(profile)
     return [
         Stage("town", "adfa", "make-town", {"profile": profile, "preview": True}, est["town"]),
@@ -79,33 +87,37 @@ def _town_stages(profile: str, est: dict[str, float], gt: Path) -> list[Stage]:
         *[Stage(f"gt-{name}", "adfa", "export-gt", {"traverse": name, "profile": profile,
                                                    "split": town / "splits" / f"{name}.txt",
                                                    "out": gt / f"{name}.npz"}, est["eval"] / 4)
-          for name in ("night-test", "day-test", "day-train")],
+          for name in ("night-test", "day-test", "day-train", *VALIDATION.values())],
     ]
 
 
 def _training_stages(profile: str, plan: DemoPlan, runs: Path, gt: Path) -> list[Stage]:
-    """The day model, ADFA (the shipped pair, first), the night-train day model and CycleGAN, each validated on
-    held-out GT."""
+    """The day model, ADFA (the shipped pair, first), the night-train day model (the day model's budget) and
+    CycleGAN, each validated and selected on the validation traverses; then ADFA's repeats with other seeds."""
     est, every = plan.estimates_s, plan.validate_every
-    night_val = _validated("night-test", gt / "night-test.npz", every)
+    day_val = _validated(VALIDATION["day"], gt / f"{VALIDATION['day']}.npz", every)
+    night_val = _validated(VALIDATION["night"], gt / f"{VALIDATION['night']}.npz", every)
     return [
-        Stage("md2-day", "adfa", "train-day", _trained(
-            runs / "md2-day", traverse=["day-train"], profile=profile,
-            **_validated("day-test", gt / "day-test.npz", every)), est["train"]),
+        Stage("md2-day", "adfa", "train-day", _trained(runs / "md2-day", traverse=["day-train"], profile=profile,
+                                                       **day_val), est["train"]),
         Stage("adfa", "adfa", "train-night", _trained(runs / "adfa", day_model=runs / "md2-day", profile=profile,
                                                       **night_val), est["adapt"]),
         Stage("md2-night", "adfa", "train-day", _trained(runs / "md2-night", traverse=["night-train"],
-                                                         profile=profile, steps=plan.night_day_model_steps,
-                                                         **night_val), est["train"]),
+                                                         profile=profile, **night_val), est["train"]),
         Stage("cyclegan", "adfa", "train-cyclegan", _trained(runs / "cyclegan", day_model=runs / "md2-day",
                                                              profile=profile, **night_val), est["cyclegan"]),
+        *[Stage(f"adfa-repeat{seed}", "adfa", "train-night", _trained(
+            runs / f"adfa-repeat{seed}", day_model=runs / "md2-day", profile=profile, seed=seed, **night_val),
+            est["adapt"]) for seed in plan.adfa_seeds[1:]],
     ]
 
 
 def _baseline_stages(profile: str, est: dict[str, float], runs: Path) -> list[Stage]:
-    """NetVLAD, Obj-C5 and Sem-C5 trained for their own task on the day traverses (vpr-night train-baseline)."""
+    """NetVLAD, Obj-C5 and Sem-C5 trained for their own task on the day traverses (vpr-night train-baseline),
+    validated on the town's validation streets (the command's defaults) under the same rule."""
     return [Stage(f"train-{method}", "vpr-night", "train-baseline", _trained(
-                runs / f"baseline-{method}", method=method, profile=profile), est["baseline"])
+                runs / f"baseline-{method}", method=method, profile=profile, stop_at_plateau=True,
+                select_best=True), est["baseline"])
             for method in ("nv", "obj-c5", "sem-c5")]
 
 
@@ -194,7 +206,10 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
                   profile), est["eval"] / 2),
               Stage("eval-prior", "adfa", "eval-depth", {"prior": gt / "day-train.npz",
                                                          "gt_depths": gt / "night-test.npz", "name": "prior",
-                                                         "json": depth / "prior.json"}, est["eval"] / 4)]
+                                                         "json": depth / "prior.json"}, est["eval"] / 4),
+              *[Stage(f"eval-adfa-repeat{seed}", "adfa", "eval-depth", _eval(
+                  runs / f"adfa-repeat{seed}", "night-test", gt / "night-test.npz", f"ADFA (repeat, seed {seed})",
+                  depth / f"adfa-repeat{seed}.json", profile), est["eval"] / 2) for seed in plan.adfa_seeds[1:]]]
     if full:
         stages += _other_town_stages(profile, plan, workdir, runs, gt, depth)
     stages += _vpr_stages(profile, est, runs, vpr)

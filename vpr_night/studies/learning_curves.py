@@ -1,9 +1,10 @@
-"""Held-out scores of the demo's trainers against the samples they had seen: would more training have helped?
+"""Validation scores of the demo's trainers against the samples they had seen: would more training have helped?
 
-Each trainer logs its held-out score during training (adfa.training.validation, baselines.vpr.supervised,
-baselines.vpr.netvlad_train). This module reads them from the run folders into one figure, one panel per run, and
-one table row per run: the score at the start, at its best and at the end, and the change over the last
-quarter of the samples seen, which says whether the curve had flattened.
+Each trainer logs its score on the town's validation traverses during training (adfa.training.validation,
+baselines.vpr.supervised, baselines.vpr.netvlad_train) and the loop logs the stopping rule's verdict
+(adfa.training.stopping). This module reads them from the run folders into one figure, one panel per run, and
+one table row per run: the score at the start, at its best and at the end, the change over the last quarter of
+the samples seen, the verdict (plateau reached or budget spent), the selected step and the training wall time.
 """
 
 from __future__ import annotations
@@ -13,14 +14,29 @@ from pathlib import Path
 from adfa.core.fileio import save_figure
 from adfa.core.runs import RunDir
 
-# (run folder under runs/, logged key, what it measures, lower is better)
-CURVES = (("md2-day", "val_abs_rel", "Monodepth2 (Day): day-test Abs Rel", True),
-          ("md2-night", "val_abs_rel", "Monodepth2 (Night): night-test Abs Rel", True),
-          ("adfa", "val_abs_rel", "ADFA: night-test Abs Rel of G_d(F_n)", True),
-          ("cyclegan", "val_abs_rel", "CycleGAN: night-test Abs Rel of G_d(F_d(G_A))", True),
-          ("baseline-nv", "val_r1", "NetVLAD: R@1 at 25 m, night-query-by-day vs day-ref", False),
-          ("baseline-obj-c5", "val_class_accuracy", "Obj-C5: day-test class accuracy", False),
-          ("baseline-sem-c5", "val_miou", "Sem-C5: day-test mean IoU", False))
+# (run folder under runs/, its name in reference.json, logged key, what it measures, lower is better)
+CURVES = (("md2-day", "md2-day", "val_abs_rel", "Monodepth2 (Day): day-val Abs Rel", True),
+          ("md2-night", "md2-night", "val_abs_rel", "Monodepth2 (Night): night-val Abs Rel", True),
+          ("adfa", "adfa", "val_abs_rel", "ADFA: night-val Abs Rel of G_d(F_n)", True),
+          ("cyclegan", "cyclegan", "val_abs_rel", "CycleGAN: night-val Abs Rel of G_d(F_d(G_A))", True),
+          ("baseline-nv", "nv", "val_r1", "NetVLAD: R@1 at 25 m, night-val-query-by-day vs day-val-ref", False),
+          ("baseline-obj-c5", "obj-c5", "val_class_accuracy", "Obj-C5: day-val class accuracy", False),
+          ("baseline-sem-c5", "sem-c5", "val_miou", "Sem-C5: day-val mean IoU", False))
+
+
+def verdict(run: Path) -> dict:
+    """The stopping rule's verdict on a run, from its log: plateau (True: reached; False: budget spent; None:
+    the rule was off), the samples seen, the training wall time in minutes, and the selected step with the
+    traverse it was selected on (None: no selection)."""
+    if not (run / "log.jsonl").exists():
+        return {"plateau": None, "samples": None, "wall_min": None, "selected_step": None, "selected_on": None}
+    stops = RunDir(run).records("stopped")
+    selected = RunDir(run).records("selected_step")
+    stop = stops[-1] if stops else {}
+    return {"plateau": stop["stopped"] == "plateau" if stop else None, "samples": stop.get("samples"),
+            "wall_min": round(stop["wall_s"] / 60, 1) if "wall_s" in stop else None,
+            "selected_step": selected[-1]["selected_step"] if selected else None,
+            "selected_on": selected[-1]["selected_on"] if selected else None}
 
 
 def read_curve(run: Path, key: str) -> list[tuple[int, float]]:
@@ -40,10 +56,11 @@ def late_change(points: list[tuple[int, float]]) -> float | None:
 
 
 def curve_rows(runs: Path) -> list[dict]:
-    """One row per run that logged held-out scores: first, best, last, samples and the late change."""
+    """One row per run that logged validation scores: first, best, last, samples, the late change and the rule's
+    verdict (`verdict`)."""
     rows = []
-    for name, key, what, lower in CURVES:
-        points = read_curve(runs / name, key)
+    for folder, name, key, what, lower in CURVES:
+        points = read_curve(runs / folder, key)
         if not points:
             continue
         scores = [s for _, s in points]
@@ -51,8 +68,14 @@ def curve_rows(runs: Path) -> list[dict]:
         rows.append({"run": name, "what": what, "first": scores[0], "best": min(scores) if lower else max(scores),
                      "last": scores[-1], "samples": points[-1][0], "late_change": change,
                      "still_improving": change is not None and (change < -0.01 * abs(scores[-1]) if lower
-                                                                else change > 0.01 * abs(scores[-1]))})
+                                                                else change > 0.01 * abs(scores[-1])),
+                     "verdict": verdict(runs / folder)})
     return rows
+
+
+def training_table(runs: Path) -> dict[str, dict]:
+    """reference.json's "training": each run's verdict (`verdict`), by run name."""
+    return {name: verdict(runs / folder) for folder, name, *_ in CURVES if (runs / folder / "log.jsonl").exists()}
 
 
 def plot_learning_curves(runs: Path, path: Path) -> Path | None:
@@ -62,7 +85,7 @@ def plot_learning_curves(runs: Path, path: Path) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    found = [(what, read_curve(runs / name, key)) for name, key, what, _ in CURVES]
+    found = [(what, read_curve(runs / folder, key)) for folder, _, key, what, _ in CURVES]
     found = [(what, points) for what, points in found if points]
     if not found:
         return None
@@ -82,12 +105,24 @@ def curves_section(workdir: Path) -> list[str]:
     if not rows:
         return []
     figure = plot_learning_curves(workdir / "runs", workdir / "learning-curves.png")
-    lines = ["## Learning curves", "", f"![held-out scores against samples seen]({figure.name})", "",
-             "| run | held-out score | first | best | last | samples seen | change over the last quarter |",
-             "|---|---|---:|---:|---:|---:|---|"]
+    return ["## Learning curves", "", f"![validation scores against samples seen]({figure.name})", "",
+            *curve_table(rows), ""]
+
+
+def curve_table(rows: list[dict]) -> list[str]:
+    """The markdown table of `curve_rows`."""
+    lines = ["| run | validation score | first | best | last | samples seen | change over the last quarter | "
+             "stopped by | selected step | wall (min) |", "|---|---|---:|---:|---:|---:|---|---|---:|---:|"]
     for r in rows:
         change = "n/a" if r["late_change"] is None else (
             f"{r['late_change']:+.4f} ({'still improving' if r['still_improving'] else 'flat'})")
+        v = r["verdict"]
+        stopped = {True: "plateau", False: "budget", None: "-"}[v["plateau"]]
         lines.append(f"| {r['run']} | {r['what']} | {r['first']:.4f} | {r['best']:.4f} | {r['last']:.4f} | "
-                     f"{r['samples']:,} | {change} |")
-    return lines + [""]
+                     f"{r['samples']:,} | {change} | {stopped} | {_dash(v['selected_step'])} | "
+                     f"{_dash(v['wall_min'])} |")
+    return lines
+
+
+def _dash(value) -> str:
+    return "-" if value is None else f"{value:,}" if isinstance(value, int) else str(value)

@@ -23,15 +23,17 @@ STAGE_GROUPS = ("town", "train", "adapt", "cyclegan", "baseline", "eval", "vpr")
 
 @dataclasses.dataclass(frozen=True)
 class DemoPlan:
-    """How `vpr-night demo` runs a profile: its ETA estimates, the held-out validation interval, the other
-    town's profile and the shorter runs that keep the reference study within one session (None: the
-    profile's own number of steps)."""
+    """How `vpr-night demo` runs a profile: its ETA estimates, the held-out validation interval, the seeds of
+    ADFA's repeats (the spread of its row), the other town's profile and the shorter runs that keep the reference
+    study within one session (None: the profile's own number of steps). Every trainer validates on the town's
+    validation streets and stops and selects by one rule (adfa.training.stopping); Monodepth2 (Night) gets
+    Monodepth2 (Day)'s budget."""
 
     estimates_s: dict[str, float]  # expected seconds per stage group on the 2-core development machine
     validate_every: int            # steps between held-out validations of the depth trainers
+    adfa_seeds: tuple[int, ...] = (0,)     # ADFA adapted once per seed from the same day model (the first: "adfa")
     other_town_profile: str | None = None  # None: this profile
     other_town_steps: int | None = None    # the other town's day model and ADFA run
-    night_day_model_steps: int | None = None  # Monodepth2 (Night)
     ablation_steps: int | None = None      # each of Table 2's adaptations
     paired_steps: int | None = None        # the paired-feature reference
 
@@ -39,27 +41,28 @@ class DemoPlan:
         missing = set(STAGE_GROUPS) - set(self.estimates_s)
         if missing:
             raise UserError(f"demo plan: no estimate for the stage groups {', '.join(sorted(missing))}")
-        require_at_least(self, 1, "validate_every", "other_town_steps", "night_day_model_steps", "ablation_steps",
-                         "paired_steps")
+        require_at_least(self, 1, "validate_every", "other_town_steps", "ablation_steps", "paired_steps")
+        if not self.adfa_seeds or len(set(self.adfa_seeds)) != len(self.adfa_seeds) or min(self.adfa_seeds) < 0:
+            raise UserError(f"demo plan: adfa_seeds {self.adfa_seeds}: need distinct non-negative seeds, at least one")
         if self.other_town_profile is not None:
             require_choice("other_town_profile", self.other_town_profile, PROFILE_NAMES)
         return self
 
 
 # The demo profile's estimates from its run of 2026-12-14 (report.md, "Timings per stage"), where nothing else
-# ran. Shorter runs where the reference study's 4-hour budget asks for them (docs/results/reference-settings.md):
+# ran. Shorter runs where the reference study's 5-hour budget asks for them (docs/results/reference-settings.md):
 # the other town is the demo-size town of seed 1, its day model and its ADFA run shorter than the main ones (the
-# paper's KITTI row also came from another, smaller dataset); the night-train day model, Table 2's four
-# adaptations and the paired reference train for fewer steps than the main runs. The paper profile is for a
+# paper's KITTI row also came from another, smaller dataset); Table 2's four adaptations and the paired reference
+# train for fewer steps than the main runs (none of them is a Table 1 row). The paper profile is for a
 # GPU: the demo does not run it.
 DEMO_PLANS = {
     "tiny": DemoPlan({"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "baseline": 5, "eval": 10, "vpr": 20},
-                     validate_every=2),
+                     validate_every=2, adfa_seeds=(0, 1)),
     "demo": DemoPlan({"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "baseline": 60, "eval": 30,
-                      "vpr": 150}, validate_every=100),
+                      "vpr": 150}, validate_every=100, adfa_seeds=(0, 1, 2)),
     "reference": DemoPlan({"town": 550, "train": 1500, "adapt": 1500, "cyclegan": 600, "baseline": 400,
-                           "eval": 120, "vpr": 600}, validate_every=1000, other_town_profile="demo",
-                          other_town_steps=1000, night_day_model_steps=1200, ablation_steps=500, paired_steps=800),
+                           "eval": 120, "vpr": 600}, validate_every=500, adfa_seeds=(0, 1, 2),
+                          other_town_profile="demo", other_town_steps=1000, ablation_steps=500, paired_steps=800),
 }
 DEMO_PROFILES = tuple(DEMO_PLANS)
 

@@ -1,8 +1,10 @@
 """`docs/results/reference.json`: the reference study's numbers in one file the README, the report and checks
 read, built from a finished `vpr-night demo --profile reference` workdir.
 
-Schema: town {profile, seed}; depth.night-test.ROW.{40,60}.{abs_rel, ...} for the rows of Table 1
-(ROW one of NIGHT_ROWS) and depth.day-test."Monodepth2 (Day)"; vpr {radius_m, chance_r1, methods.METHOD
+Schema: town {profile, seed}; splits {val, test} (the traverses choices were made on, and those scored once);
+depth.night-test.ROW.{40,60}.{abs_rel, ...} for the rows of Table 1 (ROW one of NIGHT_ROWS) and
+depth.day-test."Monodepth2 (Day)"; seeds.ADFA.{40,60}.abs_rel (one per seed); training.RUN {samples, plateau,
+wall_min, selected_step, selected_on} (the stopping rule's verdict); vpr {radius_m, chance_r1, methods.METHOD
 {recall {1,5,10,20}, r1_ci95, r1_minus_md2_c5_ci95}} in percent; weights {md2-day, adfa}; and the targets
 with their values and whether each was met.
 """
@@ -16,7 +18,7 @@ from adfa.core.errors import UserError
 from adfa.core.fileio import read_json
 from adfa.evaluation.metrics import METRIC_NAMES
 from adfa.evaluation.tables import row_id
-from vpr_night.studies.learning_curves import curve_rows
+from vpr_night.studies.learning_curves import curve_rows, curve_table, training_table
 
 # Table 1's row ids (adfa.evaluation.tables.TABLE1_ROWS) -> the row names of reference.json, which also holds
 # "prior" (the demo's depth/prior.json)
@@ -24,6 +26,9 @@ DEPTH_ROWS = {"md2_day": "Monodepth2 (Day)", "md2_night": "Monodepth2 (Night)", 
               "adfa": "ADFA", "adfa_other": "ADFA (other town)", "ceiling": "ceiling"}
 NIGHT_ROWS = (*DEPTH_ROWS.values(), "prior")  # reference.json's night-test rows, in Table 1's order
 WEIGHTS = {"md2-day": "weights/reference/md2-day", "adfa": "weights/reference/adfa"}
+# the traverses every choice was made on (validation, selection, stopping) and those scored once, at the end
+SPLITS = {"val": ["day-val", "night-val", "day-val-ref", "night-val-query"],
+          "test": ["day-test", "night-test", "day-ref", "night-query"]}
 
 
 def _metrics(row: dict) -> dict[str, dict[str, float]]:
@@ -36,6 +41,16 @@ def _depth(workdir: Path) -> dict[str, Any]:
              if row_id(r) in DEPTH_ROWS}
     night["prior"] = _metrics(read_json(depth / "prior.json"))
     return {"night-test": night, "day-test": {"Monodepth2 (Day)": _metrics(read_json(depth / "day-test.json"))}}
+
+
+def _seeds(workdir: Path, depth: dict[str, Any]) -> dict[str, Any]:
+    """ADFA's night-test Abs Rel per seed: the main run (seed 0) and the demo's repeats (depth/adfa-repeatN.json,
+    in seed order), adapted from the same day model."""
+    repeats = sorted((workdir / "depth").glob("adfa-repeat*.json"),
+                     key=lambda path: int(path.stem.removeprefix("adfa-repeat")))
+    runs = [depth["night-test"]["ADFA"], *[_metrics(read_json(path)) for path in repeats]]
+    return {"ADFA": {cap: {"abs_rel": [run[cap]["abs_rel"] for run in runs]} for cap in ("40", "60")
+                     if all(cap in run for run in runs)}}
 
 
 def _percent(value: float) -> float:
@@ -58,7 +73,8 @@ def _vpr(workdir: Path) -> dict[str, Any]:
             "methods": methods}
 
 
-def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, Any] | None = None) -> list[dict]:
+def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, Any] | None = None,
+            seeds: dict[str, Any] | None = None) -> list[dict]:
     """The reference study's targets at 40 m, each with its value and whether it was met."""
     night = {row: m["40"]["abs_rel"] for row, m in depth["night-test"].items()}
     day = depth["day-test"]["Monodepth2 (Day)"]["40"]["abs_rel"]
@@ -68,6 +84,12 @@ def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, An
            ("ADFA / Monodepth2 (Day) on night-test <= 0.6", night["ADFA"] / night["Monodepth2 (Day)"],
             night["ADFA"] / night["Monodepth2 (Day)"] <= 0.6),
            ("ADFA / ceiling <= 1.3", night["ADFA"] / night["ceiling"], night["ADFA"] / night["ceiling"] <= 1.3)]
+    repeats = (seeds or {}).get("ADFA", {}).get("40", {}).get("abs_rel", [])
+    if len(repeats) > 1:
+        worst = max(repeats) / night["Monodepth2 (Day)"]
+        mean = sum(repeats) / len(repeats) / night["ceiling"]
+        out += [(f"ADFA / Monodepth2 (Day) <= 0.6 for each of {len(repeats)} seeds (the worst)", worst, worst <= 0.6),
+                (f"ADFA's mean over {len(repeats)} seeds / ceiling <= 1.3", mean, mean <= 1.3)]
     methods = vpr["methods"]
     best = max(m["recall"]["1"] for m in methods.values())
     if vpr["chance_r1"]:
@@ -117,10 +139,12 @@ def build_reference_results(workdir: str | Path, seed: int = 0, other_seed: dict
     except KeyError as err:
         raise UserError(f"{workdir}: the demo's results lack {err}: is the reference demo complete?") from None
     other_seed = other_seed if other_seed is not None else _other_seed(workdir)
-    result = {"town": {"profile": "reference", "seed": seed}, "depth": depth, "vpr": vpr, "weights": WEIGHTS}
+    seeds = _seeds(workdir, depth)
+    result = {"town": {"profile": "reference", "seed": seed}, "splits": SPLITS, "depth": depth, "vpr": vpr,
+              "seeds": seeds, "training": training_table(workdir / "runs"), "weights": WEIGHTS}
     if other_seed is not None:
         result["other_seed"] = other_seed
-    result["targets"] = targets(depth, vpr, other_seed)
+    result["targets"] = targets(depth, vpr, other_seed, seeds)
     return result
 
 
@@ -210,10 +234,7 @@ def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figu
     for source, caption in FIGURES:
         if source in figures:
             lines += [f"![{caption}]({figures[source]})", "", f"*{caption}*", ""]
-    lines += ["## Learning curves", "", "| run | held-out score | first | best | last | samples | still improving |",
-              "|---|---|---:|---:|---:|---:|---|"]
-    lines += [f"| {r['run']} | {r['what']} | {r['first']:.4f} | {r['best']:.4f} | {r['last']:.4f} | "
-              f"{r['samples']:,} | {'yes' if r['still_improving'] else 'no'} |" for r in curve_rows(workdir / "runs")]
+    lines += ["## Learning curves (validation traverses)", "", *curve_table(curve_rows(workdir / "runs"))]
     timings = read_json(workdir / "timings.json") if (workdir / "timings.json").exists() else {}
     lines += ["", "## Budgets: wall time per stage (2-core CPU)", "", "| stage | minutes |", "|---|---:|"]
     lines += [f"| {name} | {seconds / 60:.1f} |" for name, seconds in timings.items()]

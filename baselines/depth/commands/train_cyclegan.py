@@ -19,10 +19,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=positive_int,
                         help=f"override the profile's number of steps ({by_profile(PROFILES, 'steps')})")
     add_run_flags(parser, "cyclegan run")
-    add_validation_arguments(parser, "night-test")
+    add_validation_arguments(parser, "night-val")
 
 
 def run(args: argparse.Namespace) -> None:
+    from adfa.core.cli import stopping_overrides
     from adfa.core.config import override, select_profile
     from adfa.core.errors import UserError
     from adfa.core.runs import RunDir
@@ -32,7 +33,7 @@ def run(args: argparse.Namespace) -> None:
     from baselines.depth.cyclegan import PROFILES
     from baselines.depth.cyclegan_train import CURVE_FILE, train_cyclegan
 
-    config = override(select_profile(PROFILES, args.profile), steps=args.steps)
+    config = override(select_profile(PROFILES, args.profile), steps=args.steps, **stopping_overrides(args))
     sources = open_sources(args.day_model, args.day, args.night, args.profile, args.device, **frame_options(args))
     height, width = sources.day_predictor.input_size
     if height % 4 or width % 4:

@@ -1,9 +1,12 @@
 """Per-step CPU and wall time of one training step, for old-against-new comparisons across checkouts.
 
-    PYTHONPATH=<checkout> python -m benchmarks.step_times {known,posenet,night} [--threads 1] [--steps 10]
+    PYTHONPATH=<checkout> python -m benchmarks.step_times {known,posenet,night,cyclegan} [--threads 1] [--steps 10]
+        [--width 16] [--batch 1]
 
 The step is built as `bench_train` (`_ours` on `_batch(8, 64, 128)`) and `bench_adversarial`
-(`_night_step(64, 128, 8)`) build it, after `keep_freed_memory()` where the checkout has it (as its trainers
+(`_night_step(64, 128, 8)`) build it, and CycleGAN's as its trainer does at 64x128 with generator and
+discriminator widths `--width` (ngf = ndf) and `--batch` images a side (the reference study chose its width by
+this step's time: docs/benchmarks.md), after `keep_freed_memory()` where the checkout has it (as its trainers
 call it); one warm-up, then `--steps` timed steps. Run the two checkouts in turns and compare the medians.
 """
 
@@ -17,7 +20,19 @@ import time
 import torch
 
 
-def _step(name: str):
+def _cyclegan_step(width: int, batch: int):
+    from baselines.depth.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep
+
+    config = CycleGANConfig(ngf=width, ndf=width, n_blocks=6)
+    step = CycleGANStep(CycleGAN(config), config)
+    step.train_mode()
+    day, night = torch.rand(batch, 3, 64, 128), torch.rand(batch, 3, 64, 128)
+    return lambda: step(day, night)
+
+
+def _step(name: str, width: int, batch: int):
+    if name == "cyclegan":
+        return _cyclegan_step(width, batch)
     if name == "night":
         from benchmarks.bench_adversarial import _night_step
 
@@ -31,7 +46,9 @@ def _step(name: str):
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.step_times")
-    parser.add_argument("step", choices=("known", "posenet", "night"))
+    parser.add_argument("step", choices=("known", "posenet", "night", "cyclegan"))
+    parser.add_argument("--width", type=int, default=16, help="cyclegan: ngf = ndf")
+    parser.add_argument("--batch", type=int, default=1, help="cyclegan: images a side")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--steps", type=int, default=10)
     args = parser.parse_args(argv)
@@ -43,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
         pass
     else:
         keep_freed_memory()
-    step = _step(args.step)
+    step = _step(args.step, args.width, args.batch)
     step()
     cpu, wall = [], []
     for _ in range(args.steps):

@@ -6,6 +6,7 @@
     day = api.train_day("runs/md2-day", ["day-train"], profile="tiny")
     api.train_night("runs/adfa", "runs/md2-day", profile="tiny")
     api.evaluate("gt/night-test.npz", model="runs/adfa", traverse="night-test")["results"]["40"]
+    api.adabn("runs/md2-day-adabn", "runs/md2-day", traverse="night-train")
     api.compare("depth", {"md2_day": "runs/md2-day", "adfa": "runs/adfa"}, gt_depths="gt/night-test.npz")
 
 Settings are the trainers' frozen dataclasses (`TrainDayConfig`, `NightConfig`: a profile's, by default),
@@ -28,7 +29,7 @@ from adfa.train_night.config import NightConfig
 from adfa.training.validation import ValidationSpec
 
 __all__ = ["ABLATION_VARIANTS", "FrameOptions", "GTSettings", "NightConfig", "TrainDayConfig", "ValidationSpec",
-           "ablate_stages", "compare", "evaluate", "export_gt", "predict", "train_day", "train_night"]
+           "ablate_stages", "adabn", "compare", "evaluate", "export_gt", "predict", "train_day", "train_night"]
 
 Log = Callable[[str], None]
 NO_OPTIONS = FrameOptions()
@@ -257,11 +258,16 @@ def compare(out: str | Path, runs: Mapping[str, str | Path], *, day_twin: str | 
             test: str = "night-test", gt_depths: str | Path | None = None, profile: str = "demo",
             protocol: str = "monodepth2", max_depth: Sequence[float] = (40.0, 60.0), figure_frames: int = 4,
             failure_frames: int = 5, batch_size: int = 8, device: str = "cpu", log: Log = print) -> dict[str, Any]:
-    """Table 1 of the `runs` by row id (`adfa.evaluation.tables.TABLE1_ROWS`: md2_day, md2_night, cyclegan,
-    adfa_other, adfa, paired) on `test`, with the ceiling row on `day_twin`; writes table1.{md,csv,json},
-    bounds.json and the figures into `out` and returns {"rows", "bounds", "written"}."""
+    """Table 1 of the `runs` by row id (`adfa.evaluation.tables.TABLE1_ROWS`: md2_day, adabn, md2_night,
+    cyclegan, adfa_other, adfa, paired) on `test`, with the ceiling row on `day_twin`; each row's Abs Rel per cap
+    with its frame-bootstrap interval and (row - ADFA)'s paired one (`adfa.evaluation.intervals`) and, where `test`
+    has semantic labels, each row's Abs Rel per class (`adfa.evaluation.by_class`: table1.json's "classes").
+    Writes table1.{md,csv,json}, bounds.json and the figures into `out` and returns {"rows", "classes", "bounds",
+    "written"} ("classes" None without labels)."""
     from adfa.core.fileio import write_json
+    from adfa.evaluation.by_class import class_table, classes_markdown
     from adfa.evaluation.comparison import FAILURE_ROW, ceiling_bounds, check_rows, common_crop, comparison_figures
+    from adfa.evaluation.intervals import add_intervals, intervals_markdown
     from adfa.evaluation.protocols import get_protocol
     from adfa.evaluation.report import to_markdown
     from adfa.evaluation.tables import (
@@ -287,8 +293,11 @@ def compare(out: str | Path, runs: Mapping[str, str | Path], *, day_twin: str | 
                                           batch_size, device, predictor=results["md2_day"].predictor)
     for row, r in results.items():
         r.row.update(id=row, reference=row in REFERENCE_ROWS)
+    add_intervals(results)
     rows = [r.row for r in results.values()]
-    written = write_tables(rows, out, "table1")
+    classes = class_table(results, test_set)
+    sections = [intervals_markdown(rows), classes_markdown(classes) if classes else ""]
+    written = write_tables(rows, out, "table1", sections, {"classes": classes} if classes else None)
     bounds = ceiling_bounds(*(results[row].row if row in results else None for row in ("md2_day", "ceiling")))
     write_json(out / "bounds.json", bounds)
     written += [out / "bounds.json"]
@@ -296,10 +305,31 @@ def compare(out: str | Path, runs: Mapping[str, str | Path], *, day_twin: str | 
                                   failure=results.get(FAILURE_ROW))
     log(f"protocol {scoring.name}; {len(test_set.gt.timestamps)} frames of {test_set.traverse.path}")
     log(to_markdown(rows))
+    for section in sections:
+        if section:
+            log(section)
     for line in bounds["bounds"]:
         log(f"note {line}")
     log("wrote " + ", ".join(str(p) for p in written))
-    return {"rows": rows, "bounds": bounds, "written": written}
+    return {"rows": rows, "classes": classes, "bounds": bounds, "written": written}
+
+
+def adabn(out: str | Path, day_model: str | Path, *, traverse: str = "night-train", profile: str | None = None,
+          frames: int | None = None, batch_size: int = 8, device: str = "cpu", overwrite: bool = False,
+          wait: bool = False, log: Log = print) -> dict[str, Any]:
+    """"Monodepth2 (Day) + AdaBN" in the run folder `out`: `day_model` with F_d's BatchNorm statistics
+    re-estimated on `traverse` (of `profile`, by default the day model's; `frames` of it spread evenly, all by
+    default), no weight trained (`adfa.inference.adabn`); returns the run's `adabn` record."""
+    from adfa.data import Traverse, resolve_traverse
+    from adfa.inference.adabn import adapt_batchnorm
+    from adfa.inference.predict import run_profile
+
+    opened = Traverse(resolve_traverse(traverse, profile or run_profile(day_model)))
+    record = adapt_batchnorm(day_model, opened, out, frames=frames, batch_size=batch_size, device=device,
+                             overwrite=overwrite, wait=wait)
+    log(f"adabn: {out}: {day_model} with F_d's BatchNorm statistics re-estimated on {record['frames']} frames of "
+        f"{opened.path}")
+    return record
 
 
 def predict(model: str | Path, out: str | Path, *, images: str | None = None, gps: str | None = None,

@@ -3,6 +3,7 @@
 
 import csv
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -10,8 +11,9 @@ from cli_fixtures import parse
 from depth_fixtures import make_day_run, write_day_night, write_image_traverse
 
 from adfa import api
-from adfa.commands import ablate_stages, compare, train_night
+from adfa.commands import ablate_stages, adabn, compare, train_night
 from adfa.core.errors import UserError
+from adfa.data.layout import TraverseWriter
 from adfa.evaluation.comparison import ceiling_bounds
 from adfa.evaluation.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
 from adfa.evaluation.tables import open_test_set
@@ -69,6 +71,7 @@ def test_compare_writes_table1_bounds_and_figures(runs):
     assert "**Max depth 40 m**" in md and "| ADFA |" in md
     assert f"- ADFA: `{root / 'adfa'}` (night-encoder, step-00000001.pt)" in md
     assert json.loads((out / "bounds.json").read_text()) == {"cap": "40", "bounds": []}  # no day twin here
+    assert "classes" not in table and "by semantic class" not in md  # a traverse without semantic labels
     assert (out / "gt_depths.npz").exists()
     for name in ("fig4_qualitative.png", "failure_cases.png"):
         assert (out / name).read_bytes()[:8] == PNG
@@ -116,6 +119,64 @@ def test_compare_adds_the_paired_reference_and_the_day_twin_ceiling(runs, tmp_pa
         compare.run(parse(compare, "--md2-day", day_run, "--day-twin", test.path, *common))
     with pytest.raises(UserError, match="pass --md2-day too"):
         compare.run(parse(compare, "--adfa", root / "adfa", "--day-twin", twin.path, *common))
+
+
+def test_compare_gives_each_row_its_interval_and_its_paired_interval_against_adfa(runs, tmp_path):
+    root, _, night, test, day_run = runs
+    adabn.run(parse(adabn, "--day-model", day_run, "--traverse", night.path, "--out", tmp_path / "adabn"))
+    out = tmp_path / "cmp"
+    common = ["--test", test.path, "--figure-frames", 0, "--failure-frames", 0, "--out", out]
+    compare.run(parse(compare, "--md2-day", day_run, "--adabn", tmp_path / "adabn", "--adfa", root / "adfa", *common))
+    rows = {r["id"]: r for r in json.loads((out / "table1.json").read_text())["rows"]}
+    assert [r["name"] for r in rows.values()] == ["Monodepth2 (Day)", "Monodepth2 (Day) + AdaBN", "ADFA"]
+    for cap in ("40", "60"):
+        adfa = rows["adfa"]["results"][cap]
+        assert "abs_rel_minus_adfa_ci95" not in adfa  # ADFA is the reference of the differences
+        for row in rows.values():
+            results = row["results"][cap]
+            low, high = results["abs_rel_ci95"]
+            assert low <= results["abs_rel"] <= high and low < high
+        for row in ("md2_day", "adabn"):
+            low, high = rows[row]["results"][cap]["abs_rel_minus_adfa_ci95"]
+            assert low <= rows[row]["results"][cap]["abs_rel"] - adfa["abs_rel"] <= high  # every frame in both
+    # AdaBN changes the day model's depth: the statistics moved, the weights did not
+    assert rows["adabn"]["results"]["40"]["abs_rel"] != rows["md2_day"]["results"]["40"]["abs_rel"]
+    md = (out / "table1.md").read_text()
+    assert "frame-bootstrap 95% intervals" in md and "| Monodepth2 (Day) + AdaBN |" in md
+    adfa_line = next(line for line in md.splitlines() if line.startswith("| ADFA | ") and "[" in line)
+    assert adfa_line.endswith("| — |")  # no difference of ADFA with itself
+    with pytest.raises(UserError, match="needs a run of `adfa adabn`, this is a day model"):
+        compare.run(parse(compare, "--adabn", day_run, *common))
+    with pytest.raises(UserError, match="this is a run of `adfa adabn`: pass it as --adabn"):
+        compare.run(parse(compare, "--md2-day", tmp_path / "adabn", *common))
+
+
+def test_compare_scores_each_semantic_class_per_frame(runs, tmp_path):
+    """Each frame labelled one class: car is frame 0's Abs Rel, pole (signs merged in) frame 1's, road the mean
+    of frames 2-4's, so Table 1's mean over the five frames is (car + pole + 3 road) / 5; absent classes None."""
+    root, _, _, test, day_run = runs
+    labelled = tmp_path / "night-test"
+    shutil.copytree(test.path, labelled)
+    classes = {"sky": 0, "road": 1, "sidewalk": 2, "building": 4, "vegetation": 6, "pole": 7, "traffic-sign": 8,
+               "car": 10}
+    (labelled / "traverse.json").write_text(json.dumps({"semantic_classes": classes}))
+    writer = TraverseWriter(labelled)
+    for stamp, label in zip(test.timestamps, ("car", "traffic-sign", "road", "road", "road"), strict=True):
+        writer.write_semantic(int(stamp), np.full((32, 48), classes[label], np.uint8))
+    out = tmp_path / "cmp"
+    found = api.compare(out, {"md2_day": day_run, "adfa": root / "adfa"}, test=str(labelled), figure_frames=0,
+                        failure_frames=0)
+    table = json.loads((out / "table1.json").read_text())
+    assert table["classes"] == found["classes"]
+    assert set(table["classes"]) == {"Monodepth2 (Day)", "ADFA"}  # keyed by row name
+    for row in table["rows"]:
+        by_class = table["classes"][row["name"]]
+        assert (by_class["sidewalk"], by_class["building"], by_class["vegetation"]) == (None, None, None)
+        mean = (by_class["car"] + by_class["pole"] + 3 * by_class["road"]) / 5
+        assert mean == pytest.approx(row["results"]["40"]["abs_rel"], rel=1e-9)
+    assert table["classes"]["ADFA"] != table["classes"]["Monodepth2 (Day)"]
+    md = (out / "table1.md").read_text()
+    assert "Abs Rel by semantic class" in md and "| road | sidewalk | building | car | pole | vegetation |" in md
 
 
 def test_ablate_stages_trains_the_four_variants(runs):

@@ -1,5 +1,6 @@
 """How far a recall can be trusted: bootstrap intervals over the queries, paired differences between
-methods, and the recall of random retrieval.
+methods (`adfa.evaluation.bootstrap`, shared with Table 1's depth intervals), and the recall of random
+retrieval.
 
 A recall measured on Q queries is a share of Q trials: at Q = 160 and 17% its 95% interval spans about
 +-6 points. Two methods queried with the same queries are compared by resampling the queries once for both
@@ -13,43 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
-BOOTSTRAP_SAMPLES = 2000
-LEVEL = 0.95
+# the generic bootstrap lives with the depth evaluation, which intervals Table 1 the same way
+from adfa.evaluation.bootstrap import BOOTSTRAP_SAMPLES, LEVEL, bootstrap_interval, paired_difference
 
-
-def _resampled_means(hits: np.ndarray, samples: int, seed: int) -> np.ndarray:
-    """(samples, ...) means of `hits` (queries, ...) over `samples` bootstrap draws of the queries, as
-    multinomial weights so that memory grows with samples x queries only."""
-    queries = hits.shape[0]
-    weights = np.random.default_rng(seed).multinomial(queries, np.full(queries, 1.0 / queries), size=samples)
-    return weights @ hits.reshape(queries, -1).astype(np.float64) / queries
-
-
-def _interval(draws: np.ndarray, level: float) -> np.ndarray:
-    tail = 100 * (1 - level) / 2
-    return np.percentile(draws, [tail, 100 - tail], axis=0)
-
-
-def bootstrap_interval(hits, samples: int = BOOTSTRAP_SAMPLES, level: float = LEVEL,
-                       seed: int = 0) -> np.ndarray:
-    """The percentile bootstrap interval (2, ...) of the mean of `hits` (queries, ...: 1 where a query is
-    recalled), resampling the queries; with a 2-D `hits` (queries x radii) one interval per column."""
-    hits = np.asarray(hits)
-    if hits.ndim == 0 or hits.shape[0] == 0:
-        raise ValueError("need at least one query")
-    return _interval(_resampled_means(hits, samples, seed), level).reshape((2,) + hits.shape[1:])
-
-
-def paired_difference(hits_a, hits_b, samples: int = BOOTSTRAP_SAMPLES, level: float = LEVEL,
-                      seed: int = 0) -> dict:
-    """mean(a) - mean(b) over the same queries with its paired bootstrap interval; `separated` when the
-    interval excludes 0 (the ordering holds beyond the noise of the query sample)."""
-    a, b = np.asarray(hits_a, dtype=np.float64), np.asarray(hits_b, dtype=np.float64)
-    if a.shape != b.shape or a.ndim != 1 or a.size == 0:
-        raise ValueError(f"need two equal, non-empty 1-D hit vectors, got shapes {a.shape} and {b.shape}")
-    low, high = _interval(_resampled_means(a - b, samples, seed)[:, 0], level)
-    return {"difference": float(a.mean() - b.mean()), "interval": [float(low), float(high)],
-            "separated": bool(low > 0 or high < 0), "level": level, "samples": samples}
+__all__ = ["BOOTSTRAP_SAMPLES", "LEVEL", "bootstrap_interval", "paired_difference", "percent", "points", "verdict",
+           "chance_recall"]
 
 
 def percent(share, interval=None) -> str:

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "Table 1: Monodepth2 day/night, CycleGAN, ADFA (other town), ADFA on night-test; figures"
+HELP = ("Table 1: Monodepth2 day/night (+ AdaBN), CycleGAN, ADFA (other town), ADFA on night-test, with bootstrap "
+        "intervals and Abs Rel per class; figures")
 
 # the run each row's option names (--md2-day RUN, ...), in adfa.evaluation.tables.TABLE1_ROWS order
 RUN_OPTIONS = {
     "md2_day": "train-day on day-train",
+    "adabn": "adfa adabn of --md2-day's model (F_d's BatchNorm statistics re-estimated on night-train)",
     "md2_night": "train-day on night-train",
     "cyclegan": "train-cyclegan (night->day, then its day model)",
     "adfa_other": "train-night from a day model trained on a town of another seed (the paper's ADFA-with-KITTI row)",

@@ -192,8 +192,9 @@ class Traverse:
             depth = cv2.resize(depth, (size[1], size[0]), interpolation=cv2.INTER_NEAREST_EXACT)
         return depth
 
-    def semantic(self, i: int, size: tuple[int, int] | None = None) -> np.ndarray:
-        """uint8 HxW class ids (adfa.town.classes; 255: none) from semantic/<ts>.png, nearest-resized."""
+    def semantic(self, i: int, size: tuple[int, int] | None = None, crop: str | None = None) -> np.ndarray:
+        """uint8 HxW class ids (adfa.town.classes; 255: none) from semantic/<ts>.png, cut to `crop` (a preset of
+        `images.CROPS`) and nearest-resized, as `depth` is."""
         import cv2
 
         path = frame_file(self.path, SEMANTIC, self.timestamps[i])
@@ -203,6 +204,8 @@ class Traverse:
         if labels.ndim != 2 or labels.dtype != np.uint8:
             raise UserError(f"{path}: semantic labels must be an 8-bit single-channel PNG, got {labels.dtype} "
                             f"{labels.shape}")
+        top, bottom, left, right = crop_box(crop, *labels.shape, str(path))
+        labels = labels[top:bottom, left:right]
         if size is not None and tuple(size) != labels.shape:
             labels = cv2.resize(labels, (size[1], size[0]), interpolation=cv2.INTER_NEAREST_EXACT)
         return labels

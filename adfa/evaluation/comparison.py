@@ -14,7 +14,7 @@ from adfa.evaluation.tables import RowResult, TestSet
 
 BOUND_CAP = "40"
 FAILURE_ROW = "adfa"  # whose worst frames failure_cases.png shows, where it is a row
-COMPARED_ROWS = ("md2_day", "md2_night", "cyclegan", "adfa_other", "adfa", "paired")  # the rows runs give
+COMPARED_ROWS = ("md2_day", "adabn", "md2_night", "cyclegan", "adfa_other", "adfa", "paired")  # the rows runs give
 
 
 def check_rows(runs: Mapping[str, str | Path], day_twin: str | None) -> dict[str, str | Path]:
@@ -28,7 +28,8 @@ def check_rows(runs: Mapping[str, str | Path], day_twin: str | None) -> dict[str
         raise UserError(f"no Table 1 row {', '.join(unknown)}; the rows are {', '.join(COMPARED_ROWS)}")
     chosen = {row: runs[row] for row in COMPARED_ROWS if runs.get(row)}
     if not chosen:
-        raise UserError("name at least one run: --md2-day, --md2-night, --cyclegan, --adfa-other, --adfa, --paired")
+        raise UserError("name at least one run: --md2-day, --adabn, --md2-night, --cyclegan, --adfa-other, --adfa, "
+                        "--paired")
     if day_twin and "md2_day" not in chosen:
         raise UserError("--day-twin evaluates the --md2-day run on the day twin: pass --md2-day too")
     for row, run_dir in chosen.items():
@@ -36,6 +37,9 @@ def check_rows(runs: Mapping[str, str | Path], day_twin: str | None) -> dict[str
         info = RunDir(run_dir).info()
         if info["kind"] != kind:
             raise UserError(f"{run_dir}: the {name} row needs a {kind!r} run, this is a {info['kind']!r} run")
+        if (row == "adabn") != ("adabn" in info):
+            raise UserError(f"{run_dir}: the {name} row needs " + ("a run of `adfa adabn`, this is a day model" if
+                            row == "adabn" else "a day model, this is a run of `adfa adabn`: pass it as --adabn"))
         objective = info["config"].get("objective", "adversarial") if wanted else None
         if objective != wanted:
             raise UserError(f"{run_dir}: the {name} row needs a train-night run with --objective {wanted}, "

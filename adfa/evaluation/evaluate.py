@@ -94,18 +94,20 @@ class Evaluation:
         }
 
 
-def score_frame(gt: np.ndarray, pred: np.ndarray, protocol: Protocol, cap: float
-                ) -> tuple[dict[str, float], float, int] | None:
-    """Metrics, scale ratio and pixel count of one frame at cap `cap`; None if it has too little GT.
+def scored_pixels(gt: np.ndarray, pred: np.ndarray, protocol: Protocol, cap: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
+    """(mask, gt, scaled prediction, scale ratio) of one frame at cap `cap`: the (H, W) mask of its evaluated
+    pixels, their GT and their prediction after the protocol's median scaling and clamping (1-D, float64, in
+    the mask's order); None if it has too little GT.
 
     `gt` and `pred` have the same shape; NaN marks invalid pixels of either.
     """
     valid = np.isfinite(gt) & np.isfinite(pred)
-    scale_px = valid & (gt > protocol.gt_min) & (gt < protocol.scale_upper(cap))
-    if scale_px.sum() < protocol.min_points:
+    mask = valid & (gt > protocol.gt_min) & (gt < protocol.scale_upper(cap))
+    if mask.sum() < protocol.min_points:
         return None
-    g = gt[scale_px].astype(np.float64)
-    p = pred[scale_px].astype(np.float64)
+    g = gt[mask].astype(np.float64)
+    p = pred[mask].astype(np.float64)
     lo, hi = protocol.pred_min, protocol.clamp_upper(cap)
     if protocol.clamp_before_scaling:
         p = np.clip(p, lo, hi)
@@ -117,7 +119,19 @@ def score_frame(gt: np.ndarray, pred: np.ndarray, protocol: Protocol, cap: float
         keep = g <= cap
         if not keep.any():
             return None
+        mask[mask] = keep
         g, p = g[keep], p[keep]
+    return mask, g, p, ratio
+
+
+def score_frame(gt: np.ndarray, pred: np.ndarray, protocol: Protocol, cap: float
+                ) -> tuple[dict[str, float], float, int] | None:
+    """Metrics, scale ratio and pixel count of one frame at cap `cap` (`scored_pixels`); None if it has too
+    little GT."""
+    scored = scored_pixels(gt, pred, protocol, cap)
+    if scored is None:
+        return None
+    _, g, p, ratio = scored
     return compute_errors(g, p), ratio, int(g.size)
 
 
@@ -127,6 +141,18 @@ def crop_window(size: tuple[int, int], protocol: Protocol) -> tuple[slice, slice
         return None
     r0, r1, c0, c1 = CROPS[protocol.raw_crop]
     return slice(r0, r1), slice(c0, c1)
+
+
+def in_window(frame: np.ndarray, window: tuple[slice, slice] | None) -> np.ndarray:
+    """A GT-sized frame (depth, labels) cut to the protocol's `crop_window`, where it has one."""
+    return frame[window] if window else frame
+
+
+def frame_prediction(raw_pred: np.ndarray, size: tuple[int, int], protocol: Protocol) -> np.ndarray:
+    """A predicted depth map resized to the GT's `size` the protocol's way, NaN where it is not finite and
+    positive (scored as missing)."""
+    pred = resize_depth(np.asarray(raw_pred), size, protocol.resize)
+    return np.where(np.isfinite(pred) & (pred > 0), pred, np.float32(np.nan))
 
 
 def _refuse_invalid(gt: np.ndarray, pred: np.ndarray, frame: str) -> None:
@@ -174,17 +200,15 @@ def evaluate_depths(gt_depths: np.ndarray, pred_depths: np.ndarray, protocol: Pr
     for i in tqdm(range(n), desc="evaluate", unit="frame", disable=not progress):
         if excluded[i]:
             continue
-        gt = np.asarray(gt_depths[i][window] if window else gt_depths[i], dtype=np.float32)
+        gt = np.asarray(in_window(gt_depths[i], window), dtype=np.float32)
         raw_pred = np.asarray(pred_depths[i])
         if strict:
             _refuse_invalid(gt, raw_pred, f"{what}: frame {i if timestamps is None else int(timestamps[i])}")
-        pred = resize_depth(raw_pred, gt.shape, protocol.resize)
-        pred_ok = np.isfinite(pred) & (pred > 0)
+        pred = frame_prediction(raw_pred, gt.shape, protocol)
         gt_bad += int((~np.isfinite(gt)).sum())
         with np.errstate(invalid="ignore"):
             gt_negative += int((gt < 0).sum())
-        pred_bad += int((~pred_ok).sum())
-        pred = np.where(pred_ok, pred, np.float32(np.nan))
+        pred_bad += int(np.isnan(pred).sum())
         for res in results.values():
             scored = score_frame(gt, pred, protocol, res.cap)
             if scored is None:

@@ -12,7 +12,7 @@ import io
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -121,9 +121,11 @@ def to_csv(rows: Sequence[dict[str, Any]], caps: Sequence[str] | None = None) ->
     return out.getvalue()
 
 
-def to_json(rows: Sequence[dict[str, Any]], caps: Sequence[str] | None = None) -> str:
-    """{"caps": [...], "rows": [...]} with each row as given."""
-    return json.dumps({"caps": table_caps(rows, caps), "rows": list(rows)}, indent=2, sort_keys=True) + "\n"
+def to_json(rows: Sequence[dict[str, Any]], caps: Sequence[str] | None = None,
+            fields: Mapping[str, Any] | None = None) -> str:
+    """{"caps": [...], "rows": [...], **fields} with each row as given."""
+    return json.dumps({"caps": table_caps(rows, caps), "rows": list(rows), **(fields or {})}, indent=2,
+                      sort_keys=True) + "\n"
 
 
 FORMATS = {".md": to_markdown, ".csv": to_csv, ".json": to_json}

@@ -4,6 +4,7 @@ CSV and JSON (`adfa.evaluation.report`), each row naming its run."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,9 +18,11 @@ from adfa.core.runs import RunDir
 GT_FILE = "gt_depths.npz"
 
 #: Table 1's rows: id (the `adfa compare` option naming its run) -> (display name, the run kind it must be, a
-#: night-encoder run's objective), in the paper's row order, then the night town's two references: the paired
-#: features and the ceiling (the md2_day run on the test traverse's day twin). Tables key rows by these ids.
+#: night-encoder run's objective), in the paper's row order (with the trivial adaptation of `adfa adabn` after the
+#: day model), then the night town's two references: the paired features and the ceiling (the md2_day run on the
+#: test traverse's day twin). Tables key rows by these ids.
 TABLE1_ROWS = {"md2_day": ("Monodepth2 (Day)", DAY_DEPTH, None),
+               "adabn": ("Monodepth2 (Day) + AdaBN", DAY_DEPTH, None),
                "md2_night": ("Monodepth2 (Night)", DAY_DEPTH, None),
                "cyclegan": ("CycleGAN", "cyclegan", None),
                "adfa_other": ("ADFA (other town)", NIGHT_ENCODER, "adversarial"),
@@ -113,16 +116,17 @@ def evaluate_run(name: str, run_dir: str | Path, test: TestSet, protocol: Any, c
     return RowResult(row, evaluation, depths, predictor)
 
 
-def write_tables(rows: list[dict[str, Any]], out_dir: Path, stem: str) -> list[Path]:
-    """<stem>.md (the tables, then the run of each row), <stem>.csv and <stem>.json in `out_dir`."""
+def write_tables(rows: list[dict[str, Any]], out_dir: Path, stem: str, sections: Sequence[str] = (),
+                 fields: Mapping[str, Any] | None = None) -> list[Path]:
+    """<stem>.md (the tables, then the Markdown `sections`, then the run of each row), <stem>.csv and <stem>.json
+    (with `fields` beside its caps and rows) in `out_dir`."""
     from adfa.core.fileio import write_text
-    from adfa.evaluation.report import to_markdown, write_table
+    from adfa.evaluation.report import to_json, to_markdown, write_table
 
     runs = "\n".join(f"- {r['name']}: `{r['run']}` ({r['kind']}, {r['checkpoint']})" for r in rows)
-    markdown = out_dir / f"{stem}.md"
-    write_text(markdown, f"{to_markdown(rows)}\nRuns:\n\n{runs}\n")
-    paths = [markdown]
-    for suffix in (".csv", ".json"):
-        paths.append(out_dir / f"{stem}{suffix}")
-        write_table(rows, paths[-1])
+    extra = "".join(f"{section}\n" for section in sections if section)
+    paths = [out_dir / f"{stem}{suffix}" for suffix in (".md", ".csv", ".json")]
+    write_text(paths[0], f"{to_markdown(rows)}\n{extra}Runs:\n\n{runs}\n")
+    write_table(rows, paths[1])
+    write_text(paths[2], to_json(rows, fields=fields))
     return paths

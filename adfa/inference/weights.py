@@ -54,7 +54,7 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
     run is never replaced. Under `out`'s lock (`wait`: for another writer), the export is staged beside `out`,
     loaded back as a predictor, and only then takes `out`'s place (`adfa.core.fileio.atomic_folder`)."""
     run, out = RunDir(run_dir), Path(out)
-    _check_apart(run.path, out)
+    check_apart(run.path, out)
     info = run.info()
     kind = info["kind"]
     if kind not in NETWORKS:
@@ -84,16 +84,17 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
     return RunDir(out).checkpoint_path(int(meta["step"]))
 
 
-def _check_apart(run: Path, out: Path) -> None:
-    """`out` is neither the run's folder nor inside it nor around it."""
+def check_apart(run: Path, out: Path, flag: str = "--run") -> None:
+    """`out` is neither the run's folder (given as `flag`) nor inside it nor around it: writing `out` never
+    replaces a run."""
     r, o = run.resolve(), out.resolve()
     if r == o:
-        raise UserError(f"--out {out} is the --run folder: exporting into it would replace the run's training "
-                        "checkpoint; choose another --out")
+        raise UserError(f"--out {out} is the {flag} folder: writing into it would replace the run's checkpoints; "
+                        "choose another --out")
     if r in o.parents:
-        raise UserError(f"--out {out} lies inside the --run folder {run}; choose a folder outside the run")
+        raise UserError(f"--out {out} lies inside the {flag} folder {run}; choose a folder outside the run")
     if o in r.parents:
-        raise UserError(f"--run {run} lies inside --out {out}, which the export would replace; choose another --out")
+        raise UserError(f"{flag} {run} lies inside --out {out}, which would be replaced; choose another --out")
 
 
 def _check_day_model(out: Path, day_model: str) -> None:

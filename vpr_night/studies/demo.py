@@ -92,6 +92,10 @@ def _training_stages(profile: str, plan: DemoPlan, runs: Path, gt: Path) -> list
         Stage("md2-day", "adfa", "train-day", _trained(
             runs / "md2-day", traverse=["day-train"], profile=profile,
             **_validated("day-test", gt / "day-test.npz", every)), est["train"]),
+        # the trivial adaptation: F_d's BatchNorm statistics re-estimated on night-train (rewritten on a rerun)
+        Stage("md2-day-adabn", "adfa", "adabn", {"day_model": runs / "md2-day", "traverse": "night-train",
+                                                 "profile": profile, "out": runs / "md2-day-adabn",
+                                                 "overwrite": True}, est["eval"] / 4),
         Stage("adfa", "adfa", "train-night", _trained(runs / "adfa", day_model=runs / "md2-day", profile=profile,
                                                       **night_val), est["adapt"]),
         Stage("md2-night", "adfa", "train-day", _trained(runs / "md2-night", traverse=["night-train"],
@@ -203,8 +207,8 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
         stages += _full_stages(profile, plan, workdir, runs, gt, depth)
     others = {"adfa_other": runs / "adfa-other", "paired": runs / "paired"} if full else {}
     stages.append(Stage("compare", "adfa", "compare", {
-        "md2_day": runs / "md2-day", "md2_night": runs / "md2-night", "cyclegan": runs / "cyclegan",
-        "adfa": runs / "adfa", **others, "day_twin": "night-test-by-day", "profile": profile,
+        "md2_day": runs / "md2-day", "adabn": runs / "md2-day-adabn", "md2_night": runs / "md2-night",
+        "cyclegan": runs / "cyclegan", "adfa": runs / "adfa", **others, "day_twin": "night-test-by-day", "profile": profile,
         "gt_depths": gt / "night-test.npz", "out": depth}, est["eval"]))
     if profile != "reference":
         stages += _shipped_weight_stages(profile, est, gt, depth)

@@ -25,7 +25,7 @@ def test_bootstrap_interval_brackets_the_recall_and_narrows_with_more_queries():
     intervals = bootstrap_interval(columns)
     assert intervals.shape == (2, 2) and intervals[:, 1].tolist() == [1.0, 1.0]
     assert intervals[:, 0] == pytest.approx([low, high])
-    with pytest.raises(ValueError, match="at least one query"):
+    with pytest.raises(ValueError, match="at least one sample"):
         bootstrap_interval(np.zeros(0))
 
 

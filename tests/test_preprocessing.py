@@ -115,6 +115,8 @@ def test_compare_scores_its_rows_on_their_crop_and_refuses_rows_of_different_cro
     eval_depth.run(parse(eval_depth, "--model", data["centre_run"], "--traverse", data["frames"], "--gt-depths",
                          data["gt"], "--max-depth", 40, "--json", tmp_path / "e.json"))
     row = read_json(tmp_path / "t" / "table1.json")["rows"][0]
+    interval = row["results"]["40"].pop("abs_rel_ci95")  # compare's own: the frame-bootstrap interval
+    assert interval[0] <= row["results"]["40"]["abs_rel"] <= interval[1]
     assert row["results"] == read_json(tmp_path / "e.json")["results"]
     assert row["counts"]["per_cap"]["40"]["pixels"] == scored_in_crop(data["gt"])
     with pytest.raises(UserError, match=r"the rows' runs see different crops \(.*day-centre: centre, .*day-whole: "

@@ -48,16 +48,20 @@ def _cell(metrics: dict[str, Any], key: str, signed: bool) -> str:
 
 
 def intervals_markdown(rows: Sequence[dict[str, Any]]) -> str:
-    """The rows' Abs Rel with its 95% interval and their (row - ADFA) interval per cap, as a Markdown table;
-    "" where no row carries intervals."""
+    """The rows' Abs Rel with its 95% interval per cap and, where ADFA is a row, their (row - ADFA) interval, as
+    a Markdown table; "" where no row carries intervals."""
     caps = [cap for cap in rows[0]["results"] if INTERVAL in rows[0]["results"][cap]] if rows else []
     if not caps:
         return ""
-    header = "".join(f" Abs Rel {cap} m [95%] | − ADFA {cap} m [95%] |" for cap in caps)
-    lines = ["**Abs Rel with frame-bootstrap 95% intervals; row − ADFA by paired bootstrap on the same frames**",
-             "", f"| Method |{header}", "|---|" + "---:|" * (2 * len(caps))]
+    keys = [(INTERVAL, False)]
+    if any(DIFFERENCE in metrics for row in rows for metrics in row["results"].values()):
+        keys.append((DIFFERENCE, True))
+    titles = {INTERVAL: "Abs Rel {} m [95%]", DIFFERENCE: "− ADFA {} m [95%]"}
+    header = " | ".join(titles[key].format(cap) for cap in caps for key, _ in keys)
+    lines = ["**Abs Rel with frame-bootstrap 95% intervals"
+             + ("; row − ADFA by paired bootstrap on the same frames**" if len(keys) > 1 else "**"),
+             "", f"| Method | {header} |", "|---|" + "---:|" * (len(keys) * len(caps))]
     for row in rows:
-        cells = [_cell(row["results"][cap], key, signed) for cap in caps
-                 for key, signed in ((INTERVAL, False), (DIFFERENCE, True))]
+        cells = [_cell(row["results"][cap], key, signed) for cap in caps for key, signed in keys]
         lines.append(f"| {row['name']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

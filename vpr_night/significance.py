@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 # the generic bootstrap lives with the depth evaluation, which intervals Table 1 the same way
-from adfa.evaluation.bootstrap import BOOTSTRAP_SAMPLES, LEVEL, bootstrap_interval, paired_difference
+from adfa.evaluation.bootstrap import BOOTSTRAP_SAMPLES, bootstrap_interval, paired_difference
 
-__all__ = ["BOOTSTRAP_SAMPLES", "LEVEL", "bootstrap_interval", "paired_difference", "percent", "points", "verdict",
+__all__ = ["BOOTSTRAP_SAMPLES", "bootstrap_interval", "paired_difference", "percent", "points", "verdict",
            "chance_recall"]
 
 

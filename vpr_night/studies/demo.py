@@ -207,8 +207,9 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
         stages += _full_stages(profile, plan, workdir, runs, gt, depth)
     others = {"adfa_other": runs / "adfa-other", "paired": runs / "paired"} if full else {}
     stages.append(Stage("compare", "adfa", "compare", {
-        "md2_day": runs / "md2-day", "adabn": runs / "md2-day-adabn", "md2_night": runs / "md2-night",
-        "cyclegan": runs / "cyclegan", "adfa": runs / "adfa", **others, "day_twin": "night-test-by-day", "profile": profile,
+        "md2_day": runs / "md2-day", "md2_night": runs / "md2-night", "cyclegan": runs / "cyclegan",
+        "adabn": runs / "md2-day-adabn",
+        "adfa": runs / "adfa", **others, "day_twin": "night-test-by-day", "profile": profile,
         "gt_depths": gt / "night-test.npz", "out": depth}, est["eval"]))
     if profile != "reference":
         stages += _shipped_weight_stages(profile, est, gt, depth)

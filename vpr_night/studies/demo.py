@@ -100,6 +100,10 @@ def _training_stages(profile: str, plan: DemoPlan, runs: Path, gt: Path) -> list
     return [
         Stage("md2-day", "adfa", "train-day", _trained(runs / "md2-day", traverse=["day-train"], profile=profile,
                                                        **day_val), est["train"]),
+        # the trivial adaptation: F_d's BatchNorm statistics re-estimated on night-train (rewritten on a rerun)
+        Stage("md2-day-adabn", "adfa", "adabn", {"day_model": runs / "md2-day", "traverse": "night-train",
+                                                 "profile": profile, "out": runs / "md2-day-adabn",
+                                                 "overwrite": True}, est["eval"] / 4),
         Stage("adfa", "adfa", "train-night", _trained(runs / "adfa", day_model=runs / "md2-day", profile=profile,
                                                       **night_val), est["adapt"]),
         Stage("md2-night", "adfa", "train-day", _trained(runs / "md2-night", traverse=["night-train"],
@@ -219,6 +223,7 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     others = {"adfa_other": runs / "adfa-other", "paired": runs / "paired"} if full else {}
     stages.append(Stage("compare", "adfa", "compare", {
         "md2_day": runs / "md2-day", "md2_night": runs / "md2-night", "cyclegan": runs / "cyclegan",
+        "adabn": runs / "md2-day-adabn",
         "adfa": runs / "adfa", **others, "day_twin": "night-test-by-day", "profile": profile,
         "gt_depths": gt / "night-test.npz", "out": depth}, est["eval"]))
     if profile != "reference":

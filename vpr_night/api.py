@@ -14,6 +14,14 @@ and call these.
     api.summarise(matches)["recall_at_25m"]["1"]
     api.search_sequences(index, queries, 10).save(work / "obj-c5+seq10" / "matches.csv")   # SeqSLAM, L = 10
 
+    # --normalize center: each domain centred on its training frames' mean (`vpr_night.centering`)
+    day_train = api.describe(conf, traverse_frames(day_train_folder), work / "obj-c5" / "mean-day-train")
+    api.build_index(api.center(refs, day_train, work / "obj-c5+center" / "index"))
+    index = api.open_index(work / "obj-c5+center" / "index")
+    night_train = api.describe(conf, traverse_frames(night_train_folder), work / "obj-c5" / "mean-night-train",
+                               domain="night")
+    matches = api.search(index, api.center(queries, night_train, work / "obj-c5+center" / "query", index=index))
+
 `train_baseline(BaselineSettings("obj-c5", out))` trains a baseline's network when no published weights are at
 hand. Descriptors, indices and matches are the files `vpr-night index` / `query` write (docs/architecture.md), so
 the commands and these calls reuse each other's caches.
@@ -40,8 +48,8 @@ DEFAULT_SETTINGS = VPRConfig()
 DEFAULT_INDEX = IndexParams()
 
 __all__ = ["BaselineSettings", "Context", "Descriptors", "IndexParams", "Matches", "VPRConfig", "build_index",
-           "describe", "load_extractor", "method_conf", "open_index", "search", "search_sequences", "summarise",
-           "train_baseline"]
+           "center", "describe", "load_extractor", "method_conf", "open_index", "search", "search_sequences",
+           "summarise", "train_baseline"]
 
 
 @dataclasses.dataclass
@@ -103,6 +111,23 @@ def describe(conf: dict[str, Any] | BaseExtractor, frames: Frames, outdir: str |
     return Descriptors(frames, array, meta, Path(outdir))
 
 
+def center(descriptors: Descriptors, mean_of: Descriptors | str | Path | None, outdir: str | Path, *,
+           index: OpenIndex | None = None, dtype: str = "float32", log: Callable[[str], None] = print) -> Descriptors:
+    """`descriptors` centred on their domain's mean and L2-normalised again (`--normalize center`), cached in
+    `outdir` beside mean.npy. `mean_of`: the same method's descriptors of that domain's training frames (day-train
+    for references, night-train for queries) or a mean .npy file; None: the queries' own mean (`center-queries`,
+    transductive; queries only). With `index`, queries are refused unless its references were centred."""
+    from vpr_night.centering import centre, check_index_normalization, resolve_mean
+    from vpr_night.index_folder import check_dimensions
+
+    mean, record = resolve_mean(descriptors, mean_of, index)
+    if index is not None:
+        check_index_normalization(index.info, index.folder, record["mode"])
+        check_dimensions(index.folder, index.info, descriptors.meta)
+    array, meta = centre(descriptors, mean, record, Path(outdir), dtype, log)
+    return Descriptors(descriptors.frames, array, meta, Path(outdir))
+
+
 def build_index(refs: Descriptors, params: IndexParams = DEFAULT_INDEX, shard_rows: int | None = None) -> dict:
     """A faiss index of the reference descriptors, in their folder (rebuilt only when they or `params`
     changed); returns index.json's content."""
@@ -123,8 +148,7 @@ def search(index: OpenIndex | str | Path, queries: Descriptors, top_k: int = VPR
     (`vpr_night.zones`)."""
     from vpr_night.faiss_index import search as search_index
 
-    if not isinstance(index, OpenIndex):
-        index = open_index(index)
+    index = _checked(index, queries)
     rerank = index.info["rerank"] if rerank is None else rerank
     distances, neighbours = search_index(index.index, queries.array, top_k, rerank, index.store)
     return _matches(index, queries, neighbours, distances, rerank)
@@ -144,8 +168,7 @@ def search_sequences(index: OpenIndex | str | Path, queries: Descriptors, length
     from vpr_night.sequence_search import candidate_count, nominal_velocity
     from vpr_night.sequence_search import search_sequences as search_store
 
-    if not isinstance(index, OpenIndex):
-        index = open_index(index)
+    index = _checked(index, queries)
     rerank = index.info["rerank"] if rerank is None else rerank
     nominal = nominal_velocity(queries.frames.positions, index.refs[["northing", "easting"]].to_numpy())
     v_min, v_max = velocity or (VELOCITY[0] * nominal, VELOCITY[1] * nominal)
@@ -163,16 +186,29 @@ def search_sequences(index: OpenIndex | str | Path, queries: Descriptors, length
     return matches
 
 
+def _checked(index: OpenIndex | str | Path, queries: Descriptors) -> OpenIndex:
+    """The index opened, refused for queries normalised otherwise than its references."""
+    from vpr_night.centering import check_index_normalization, normalization
+
+    index = index if isinstance(index, OpenIndex) else open_index(index)
+    check_index_normalization(index.info, index.folder, normalization(queries.meta)["mode"])
+    return index
+
+
 def _matches(index: OpenIndex, queries: Descriptors, neighbours: np.ndarray, distances: np.ndarray,
              rerank: int) -> Matches:
     """The `Matches` of ranked `neighbours` of the queries in `index`."""
+    from vpr_night.centering import normalization, variant_label, variant_name
     from vpr_night.matches import matches_table
     from vpr_night.zones import in_reference_zone, reference_zone
 
     frames, refs, info = in_reference_zone(queries.frames, index.refs, str(index.folder)), index.refs, index.info
     table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
                           refs[["northing", "easting"]].to_numpy(), neighbours, distances)
-    record = {"method": queries.meta["method"], "label": info["label"], "weights": info["weights"],
+    normalize, day = normalization(queries.meta), queries.meta["domain"] == "day"
+    label = variant_label(info["label"], normalize) + (" (day-image queries)" if day else "")
+    record = {"method": variant_name(queries.meta["method"], normalize["mode"], day), "label": label,
+              "normalize": normalize, "weights": info["weights"],
               "index": info["kind"], "index_dir": str(index.folder), "factory": info["factory"], "rerank": rerank,
               "database_size": int(index.index.ntotal), "top_k": int(neighbours.shape[1]), "queries": len(frames),
               "query_traverse": frames.source, "reference_traverse": info["traverse"],

@@ -1,7 +1,8 @@
 """The index of one method's reference descriptors on disk: `index.faiss` + `index.json` (which records the
 sha256 of index.faiss) beside the descriptors (`descriptors.npy`, the exact store re-ranking reads) and
-`frames.csv`; rebuilt only when the descriptors or the index settings change, built in resumable shards
-(`vpr_night.shards`), checked for presence and agreement and memory-mapped when opened."""
+`frames.csv` (a centred index: its day mean, mean.npy, too); rebuilt only when the descriptors or the index
+settings change, built in resumable shards (`vpr_night.shards`), checked for presence and agreement and
+memory-mapped when opened."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 
 from adfa.core.errors import UserError
 from adfa.core.fileio import file_sha256, write_json
+from vpr_night.centering import check_stored_mean, normalization
 from vpr_night.describe import read_frames_csv
 from vpr_night.faiss_index import read_index, set_search_params
 from vpr_night.index_spec import IndexParams
@@ -53,7 +55,7 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
             "params": settings, "descriptors_key": meta["key"], "method": meta["method"],
             "label": meta["label"], "weights": meta["weights"], "dim": meta["dim"], "count": meta["count"],
             "traverse": meta["traverse"], "model": meta["parts"]["model"],
-            "preprocessing": meta["parts"]["preprocessing"]}
+            "preprocessing": meta["parts"]["preprocessing"], "normalize": normalization(meta)}
     write_json(info_path, info)
     return info
 
@@ -71,6 +73,7 @@ def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | 
         raise UserError(f"{index_path}: holds {index.d}-dimensional vectors, but index.json says {info['dim']}; "
                         "rerun `vpr-night index`")
     set_search_params(index, nprobe, ef_search)
+    check_stored_mean(folder, info)
     refs = read_frames_csv(frames_path)
     store, _ = load_descriptors(folder, mmap=True)
     if not index.ntotal == info["count"] == len(refs) == len(store):

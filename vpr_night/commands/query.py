@@ -1,4 +1,4 @@
-"""Describe the query traverse, search each method's index, write `<workdir>/<method>/matches.csv`."""
+"""Describe the query traverse, search each method's index, write `<workdir>/<variant>/matches.csv`."""
 
 from __future__ import annotations
 
@@ -10,8 +10,10 @@ HELP = "describe a query (night) traverse and retrieve its nearest references, p
 def configure(parser) -> None:
     from adfa.core.cli import nonnegative_int, positive_int
     from vpr_night.cli_args import add_common, add_sequence_flags
+    from vpr_night.variant_args import add_variant_flags
 
     add_common(parser)
+    add_variant_flags(parser, "query")
     parser.add_argument("--top-k", type=positive_int, help="references per query (profile: 20, for recall@20)")
     parser.add_argument("--index-dir", type=Path, help="an index folder (default <workdir>/<method>/index); "
                                                        "needs a single --method")
@@ -37,30 +39,28 @@ def run(args) -> None:
 
 
 def _run(args) -> None:
-    from adfa.core.errors import UserError
     from vpr_night import api
     from vpr_night.cli_args import context, frames_for, report_skipped, sequence_flags, vpr_config, warnings_to_stderr
     from vpr_night.describe import save_descriptors
     from vpr_night.query_notes import compression_note, sequence_note
+    from vpr_night.variant_args import check_variant_flags, describe_side, open_indices
 
-    if args.index_dir is not None and len(args.method) != 1:
-        raise UserError("--index-dir names one index; pass a single --method")
+    check_variant_flags(args)
     sequence = sequence_flags(args)   # checked before describing anything
     config = vpr_config(args)
     frames = frames_for(args, "queries", config)
     ctx = context(args, config)
     print(f"queries: {len(frames)} frames of {frames.source}")
-    indices = {method: api.open_index(args.index_dir or args.workdir / method / "index", args.nprobe,
-                                      args.ef_search) for method in args.method}   # every one, before any writes
+    indices = open_indices(args)   # every one, before any writes
     results = {}
     for method, index in indices.items():
         extractor = api.load_extractor(api.method_conf(method), ctx)
         with warnings_to_stderr("vpr-night query"):
-            queries = api.describe(extractor, frames, args.workdir / method / "query", domain="night", context=ctx,
-                                   settings=config, dtype="float16" if args.float16 else "float32", index=index)
+            queries = describe_side(args, extractor, frames, "query", config, ctx,
+                                    "float16" if args.float16 else "float32", index)
         frames = queries.frames   # in the references' UTM zone (vpr_night.zones)
         if args.save_descriptors:
-            save_descriptors(args.workdir / method / "queries_descriptors.npy", queries.array)
+            save_descriptors(queries.folder.parent / "queries_descriptors.npy", queries.array)
         with warnings_to_stderr("vpr-night query"):
             top_k = config.top_k if args.top_k is None else args.top_k
             found = [(matches := api.search(index, queries, top_k, args.rerank), compression_note)]

@@ -206,6 +206,8 @@ def _matches(index: OpenIndex, queries: Descriptors, neighbours: np.ndarray, dis
     table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
                           refs[["northing", "easting"]].to_numpy(), neighbours, distances)
     normalize, day = normalization(queries.meta), queries.meta["domain"] == "day"
+    if normalize["mode"] != "l2":   # the references' mean too
+        normalize = {**normalize, "reference_mean_traverse": normalization(info)["mean_traverse"]}
     label = variant_label(info["label"], normalize) + (" (day-image queries)" if day else "")
     record = {"method": variant_name(queries.meta["method"], normalize["mode"], day), "label": label,
               "normalize": normalize, "weights": info["weights"],

@@ -49,14 +49,16 @@ def normalization(record: dict) -> dict:
 
 
 def variant_label(label: str, record: dict) -> str:
-    """A method's label with its normalisation: "Obj-C5 (center on night-train)", "... (center-queries:
+    """A method's label with its normalisation (a matches record's: the queries' mean, and the references' as
+    `reference_mean_traverse`): "Obj-C5 (center on day-train / night-train)", "Obj-C5 (center-queries:
     transductive, the queries' own mean)"."""
     mode = record["mode"]
     if mode == "l2":
         return label
+    references = f"{record['reference_mean_traverse']} / " if "reference_mean_traverse" in record else ""
     if record.get("transductive"):
-        return f"{label} ({mode}: transductive, the queries' own mean)"
-    return f"{label} ({mode} on {record['mean_traverse']})"
+        return f"{label} ({mode}: transductive, {references}the queries' own mean)"
+    return f"{label} ({mode} on {references}{record['mean_traverse']})"
 
 
 def mean_of_rows(array: np.ndarray) -> np.ndarray:

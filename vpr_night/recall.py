@@ -51,3 +51,11 @@ def top1_recall(query_positions: np.ndarray, ref_positions: np.ndarray, neighbou
     NaN position, such as a distractor from another town, is never within range)."""
     errors = np.linalg.norm(ref_positions[neighbours[:, :1]] - query_positions[:, None], axis=2)
     return recall_at_n(errors, (1,), radius_m)[1]
+
+
+def hubness(top1_refs: np.ndarray, hubs: int = 5) -> dict[str, float | int]:
+    """How much retrieval collapses onto "hub" references: the share of queries (percent) whose top-1 is one of
+    the `hubs` most-returned references, and how many distinct references are ever returned first."""
+    _, counts = np.unique(np.asarray(top1_refs), return_counts=True)
+    share = np.sort(counts)[::-1][:hubs].sum() / len(top1_refs)
+    return {f"top{hubs}_hub_share": round(100 * float(share), 2), "distinct_top1": int(len(counts))}

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from adfa.core.errors import UserError
-from vpr_night.recall import POSITIVE_RADIUS_M, RECALL_VALUES, hits_at_n, recall_curve
+from vpr_night.centering import normalization, variant_label
+from vpr_night.recall import POSITIVE_RADIUS_M, RECALL_VALUES, hits_at_n, hubness, recall_curve
 from vpr_night.significance import BOOTSTRAP_SAMPLES, bootstrap_interval, chance_recall, percent
 
 DEFAULT_MAX_RADIUS_M = 100.0
@@ -101,8 +102,10 @@ class MethodRecall:
         at_n = {str(n): None if h is None else float(h.mean()) for n, h in hits.items()}
         intervals = {str(n): None if h is None else [float(v) for v in bootstrap_interval(h, bootstrap)]
                      for n, h in hits.items()}
+        hubs, normalize = hubness(table.loc[table["rank"] == 1, "ref_timestamp"].to_numpy()), normalization(side)
         self.summary = {"label": self.label, "weights": self.weights, "matches": str(path), "queries": len(errors),
-                        "ranks": ranks, "recall_at_25m": at_n, "recall_at_25m_interval": intervals,
+                        "ranks": ranks, "normalize": normalize, **hubs, "recall_at_25m": at_n,
+                        "recall_at_25m_interval": intervals,
                         "recall_at_radius": {f"{r:g}": float(v) for r, v in zip(self.radii, self.recall,
                                                                                   strict=True)}}
         self.chance = None
@@ -119,7 +122,9 @@ class MethodRecall:
             self.chance = (self.radii, chance[:-1], self.traverses["reference"])
             self.summary["chance_recall_at_25m"] = float(chance[-1])
         shown = ", ".join(f"R@{n} {percent(at_n[str(n)], intervals[str(n)])}" for n in RECALL_VALUES)
-        self.line = f"{name}: {len(errors)} queries; at 25 m {shown}; weights: {self.weights}"
+        self.line = (f"{name}: {len(errors)} queries; at 25 m {shown}; top-5 hubs take {hubs['top5_hub_share']:.1f}% "
+                     f"of the queries, {hubs['distinct_top1']} distinct top-1; weights: {self.weights}"
+                     + ("" if normalize["mode"] == "l2" else f"; {variant_label('normalised', normalize)}"))
 
     @classmethod
     def read(cls, name: str, path: Path, max_radius: float = DEFAULT_MAX_RADIUS_M, bootstrap: int = BOOTSTRAP_SAMPLES):
@@ -197,11 +202,13 @@ def chance_source(methods: list[MethodRecall]) -> MethodRecall | None:
 
 
 def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float, bootstrap: int) -> None:
-    """recall_curve.csv (method, radius_m, recall), .json (every method's summary) and .png in `out`."""
+    """recall_curve.csv (method, radius_m, recall), .json (every method's summary), .png and .md (the recall
+    table, `vpr_night.recall_table`) in `out`."""
     import pandas as pd
 
     from adfa.core.fileio import atomic_path, write_json
     from vpr_night.plots import plot_recall_curves
+    from vpr_night.recall_table import write_table
 
     rows = [{"method": m.name, "radius_m": r, "recall": v} for m in methods
             for r, v in zip(m.radii, m.recall, strict=True)]
@@ -214,3 +221,4 @@ def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float
     curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band) for m in methods}
     with_chance = chance_source(methods)
     plot_recall_curves(curves, out / "recall_curve.png", chance=with_chance.chance if with_chance else None)
+    write_table(out, methods)

@@ -45,6 +45,7 @@ def run(args) -> None:
         versus_single_image,
         write_recall_curve,
     )
+    from vpr_night.recall_table import nest_variants
 
     methods = []
     with warnings_to_stderr("vpr-night recall-curve"):
@@ -53,13 +54,14 @@ def run(args) -> None:
     check_same_frames(methods)
     for method in methods:
         print(method.line)
+    methods, lines = nest_variants(methods, args.bootstrap)   # METHOD+center, +center-queries, +day into METHOD
     baseline = pick_baseline(methods, args.baseline)
     if baseline is not None:  # recall@1 is always there: every query has a first rank
         for method in methods:
             if method is not baseline:
                 method.summary["versus"] = compare(method, baseline, args.bootstrap)
                 print(comparison_line(method, method.summary["versus"]))
-    for line in versus_single_image(methods, args.bootstrap):   # METHOD+seqL against METHOD
+    for line in [*lines, *versus_single_image(methods, args.bootstrap)]:   # METHOD+seqL against METHOD
         print(line)
     with_chance = chance_source(methods)
     if with_chance is not None:
@@ -67,4 +69,4 @@ def run(args) -> None:
               f"{100 * with_chance.summary['chance_recall_at_25m']:.1f}")
     out = args.out or args.workdir
     write_recall_curve(out, methods, args.max_radius, args.bootstrap)
-    print(f"recall curve -> {out / 'recall_curve.png'}, .csv, .json")
+    print(f"recall curve -> {out / 'recall_curve.png'}, .csv, .json, .md")

@@ -202,13 +202,11 @@ def chance_source(methods: list[MethodRecall]) -> MethodRecall | None:
 
 
 def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float, bootstrap: int) -> None:
-    """recall_curve.csv (method, radius_m, recall), .json (every method's summary), .png and .md (the recall
-    table, `vpr_night.recall_table`) in `out`."""
+    """recall_curve.csv (method, radius_m, recall), .json (every method's summary) and .png in `out`."""
     import pandas as pd
 
     from adfa.core.fileio import atomic_path, write_json
     from vpr_night.plots import plot_recall_curves
-    from vpr_night.recall_table import write_table
 
     rows = [{"method": m.name, "radius_m": r, "recall": v} for m in methods
             for r, v in zip(m.radii, m.recall, strict=True)]
@@ -221,4 +219,3 @@ def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float
     curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band) for m in methods}
     with_chance = chance_source(methods)
     plot_recall_curves(curves, out / "recall_curve.png", chance=with_chance.chance if with_chance else None)
-    write_table(out, methods)

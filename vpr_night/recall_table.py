@@ -29,7 +29,8 @@ def nest_variants(methods: list[MethodRecall], samples: int = BOOTSTRAP_SAMPLES
         unadapted = by_name.get(f"{UNADAPTED}+{variant}")
         if variant in CENTRED and unadapted is not None:
             method.summary["versus_md2_c5"] = compare(method, unadapted, samples)
-            lines.append(comparison_line(method, method.summary["versus_md2_c5"]))
+            if method is not unadapted:
+                lines.append(comparison_line(method, method.summary["versus_md2_c5"]))
     rows = [m for m in methods if split_variant(m.name)[1] is None or split_variant(m.name)[0] not in by_name]
     ours = by_name.get(OURS)
     for row in rows if ours is not None else []:

@@ -45,7 +45,7 @@ def run(args) -> None:
         versus_single_image,
         write_recall_curve,
     )
-    from vpr_night.recall_table import nest_variants
+    from vpr_night.recall_table import nest_variants, write_table
 
     methods = []
     with warnings_to_stderr("vpr-night recall-curve"):
@@ -69,4 +69,5 @@ def run(args) -> None:
               f"{100 * with_chance.summary['chance_recall_at_25m']:.1f}")
     out = args.out or args.workdir
     write_recall_curve(out, methods, args.max_radius, args.bootstrap)
+    write_table(out, methods)
     print(f"recall curve -> {out / 'recall_curve.png'}, .csv, .json, .md")

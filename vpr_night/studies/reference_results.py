@@ -58,6 +58,29 @@ def _vpr(workdir: Path) -> dict[str, Any]:
             "methods": methods}
 
 
+def vpr_variants(workdir: Path) -> dict[str, dict[str, Any]]:
+    """Per method of the demo's recall_curve.json, the keys issue 23 adds to reference.json's vpr.methods, in
+    percent, each where its results exist: ceiling_r1 (R@1 on the queries' day twins), r1_minus_ours_c5_ci95,
+    top5_hub_share, and center {recall, r1_minus_md2_c5_ci95, top5_hub_share} (centred on day-train /
+    night-train)."""
+    methods = {}
+    for name, m in read_json(workdir / "vpr" / "recall_curve.json")["methods"].items():
+        entry = {"top5_hub_share": m["top5_hub_share"]}
+        if "ceiling" in m:
+            entry["ceiling_r1"] = _percent(m["ceiling"]["recall_at_25m"]["1"])
+        if "versus_ours_c5" in m:
+            entry["r1_minus_ours_c5_ci95"] = [_percent(v) for v in m["versus_ours_c5"]["interval"]]
+        center = m.get("center")
+        if center is not None:
+            entry["center"] = {"recall": {k: None if v is None else _percent(v)
+                                          for k, v in center["recall_at_25m"].items()},
+                               "top5_hub_share": center["top5_hub_share"]}
+            if "versus_md2_c5" in center:
+                entry["center"]["r1_minus_md2_c5_ci95"] = [_percent(v) for v in center["versus_md2_c5"]["interval"]]
+        methods[name] = entry
+    return methods
+
+
 def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, Any] | None = None) -> list[dict]:
     """The reference study's targets at 40 m, each with its value and whether it was met."""
     night = {row: m["40"]["abs_rel"] for row, m in depth["night-test"].items()}

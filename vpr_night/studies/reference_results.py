@@ -66,11 +66,30 @@ def _vpr(workdir: Path) -> dict[str, Any]:
         versus = m.get("versus")
         if versus is not None and versus["baseline"] == "md2-c5":
             entry["r1_minus_md2_c5_ci95"] = [_percent(v) for v in versus["interval"]]
-        methods[name] = entry
+        methods[name] = {**entry, **vpr_variants(m)}
     chance = next((m["chance_recall_at_25m"] for m in found["methods"].values() if "chance_recall_at_25m" in m),
                   None)
     return {"radius_m": found["positive_radius_m"], "chance_r1": None if chance is None else _percent(chance),
             "methods": methods}
+
+
+def vpr_variants(m: dict[str, Any]) -> dict[str, Any]:
+    """One method's entry of the demo's recall_curve.json -> the keys it adds to reference.json's vpr.methods, in
+    percent, each where its results exist: ceiling_r1 (R@1 on the queries' day twins), r1_minus_ours_c5_ci95,
+    top5_hub_share, and center {recall, r1_minus_md2_c5_ci95, top5_hub_share} (centred on day-train /
+    night-train)."""
+    entry = {"top5_hub_share": m["top5_hub_share"]} if "top5_hub_share" in m else {}
+    if "ceiling" in m:
+        entry["ceiling_r1"] = _percent(m["ceiling"]["recall_at_25m"]["1"])
+    if "versus_ours_c5" in m:
+        entry["r1_minus_ours_c5_ci95"] = [_percent(v) for v in m["versus_ours_c5"]["interval"]]
+    center = m.get("center")
+    if center is not None:
+        entry["center"] = {"recall": {k: None if v is None else _percent(v) for k, v in center["recall_at_25m"].items()},
+                           "top5_hub_share": center["top5_hub_share"]}
+        if "versus_md2_c5" in center:
+            entry["center"]["r1_minus_md2_c5_ci95"] = [_percent(v) for v in center["versus_md2_c5"]["interval"]]
+    return entry
 
 
 def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, Any] | None = None,

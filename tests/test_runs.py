@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from adfa.core.errors import UserError
-from adfa.core.runs import RunDir, upgrade_info
+from adfa.core.runs import RunDir, upgrade_info, weights_source
 
 WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
 PRE = {"crop": None, "size": [64, 64], "resize": "area", "normalisation": "monodepth2"}
@@ -59,7 +59,9 @@ def test_the_shipped_weights_read_in_this_schema():
     assert day["preprocessing"] == {"crop": None, "size": [64, 128], "resize": "area", "normalisation": "monodepth2"}
     assert night["inputs"]["day_model"] == "../md2-day" and night["config"]["adapt_stages"] == [3, 4, 5]
     assert "seed" not in night["config"] and night["seed"] == 0 and night["preprocessing"]["size"] == [64, 128]
-    assert RunDir(WEIGHTS / "adfa").day_model() == WEIGHTS / "adfa" / "../md2-day"
+    assert RunDir(WEIGHTS / "adfa").day_model() == WEIGHTS / "md2-day"
+    assert RunDir(WEIGHTS / "adfa").provenance() == "trained here on day-train + night-train for 64,000 samples"
+    assert weights_source(WEIGHTS / "md2-day") == "trained here on unrecorded traverses for 32,000 samples"
 
 
 @pytest.mark.parametrize(("old", "inputs", "config", "size", "resize"), [
@@ -113,3 +115,31 @@ def test_the_shipped_weights_serve_the_commands_that_take_a_run(tmp_path):
                      str(WEIGHTS / "md2-day"), "--night-model", str(WEIGHTS / "adfa"), "--profile", "tiny",
                      "--workdir", str(tmp_path / "vpr")]) == 0
     assert (tmp_path / "vpr" / "ours-c5" / "index" / "index.faiss").is_file()
+
+
+def test_run_json_names_no_machine_folder_and_runs_of_absolute_records_resume(tmp_path, monkeypatch):
+    monkeypatch.setenv("VPR_NIGHT_DATA", str(tmp_path / "data"))
+    run = RunDir(tmp_path / "work" / "runs" / "adfa")
+    inputs = {"day_model": str(tmp_path / "work" / "runs" / "md2-day"), "day": str(tmp_path / "data" / "day-train"),
+              "night": [str(tmp_path / "elsewhere" / "night-train")], "vgg_weights": None}
+    _start(run, inputs=inputs)
+    recorded = json.loads(run.info_path.read_text())["inputs"]
+    assert recorded == {"day_model": "../md2-day", "day": "$VPR_NIGHT_DATA/day-train",
+                        "night": ["../../../elsewhere/night-train"], "vgg_weights": None}
+    assert run.day_model() == tmp_path / "work" / "runs" / "md2-day"
+    info = json.loads(run.info_path.read_text())
+    run.info_path.write_text(json.dumps({**info, "inputs": inputs}))   # an earlier version's absolute paths
+    run.log({"step": 1})
+    _start(run, resume=True, inputs=inputs)
+
+
+def test_weights_say_whether_they_were_trained_here(tmp_path):
+    run = RunDir(tmp_path / "baseline-obj-c5")
+    run.start("obj-c5-classifier", {"traverses": [str(tmp_path / "day-train"), str(tmp_path / "day-train-2")]},
+              {"batch_size": 16}, 0, False, preprocessing=None, profile="tiny")
+    run.log({"step": 50, "samples": 800})
+    run.log({"step": 60, "stopped": "plateau", "samples": 960})
+    (run.path / "encoder.pth").write_bytes(b"")
+    assert weights_source(run.path / "encoder.pth") == "trained here on day-train + day-train-2 for 960 samples"
+    assert weights_source(tmp_path / "resnet50.pth") == "file resnet50.pth"
+    assert weights_source(tmp_path / "x.pth.tar", "Patch-NetVLAD file x.pth.tar") == "Patch-NetVLAD file x.pth.tar"

@@ -66,7 +66,7 @@ def test_extractor_confs_are_merged_with_their_defaults_and_checked():
     extractor = api.load_extractor({"extractor": "resnet_c5", "method": "mine", "seed": 3}, ctx)
     assert {k: extractor.conf[k] for k in ("depth", "untrained", "seed", "normalize", "label")} == {
         "depth": 50, "untrained": False, "seed": 3, "normalize": "l2", "label": "mine"}
-    assert extractor.weights == "random init (seed 3), no weights file"
+    assert extractor.weights == "random init (seed 3)"
     with pytest.raises(UserError, match="mine: unknown setting.s. layers; resnet_c5 takes"):
         api.load_extractor({"extractor": "resnet_c5", "method": "mine", "layers": 3}, ctx)
     with pytest.raises(UserError, match="depth must be one of 50, 101, got 34"):

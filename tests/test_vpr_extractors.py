@@ -96,7 +96,7 @@ def test_netvlad_trains_on_a_day_traverse_resumes_and_saves_a_patchnetvlad_check
     monkeypatch.setitem(PROFILES, "tiny", cfg)
     ctx = Context(size=(32, 64), workdir=tmp_path, profile="tiny", train_frames=lambda: [frames])
     nv = load_extractor(method_conf("nv"), ctx)
-    assert "trained here on street (24 frames, 2 epochs, random-init VGG16, WPCA 23)" == nv.weights
+    assert nv.weights == "trained here on memory:street for 34 samples"   # the training tuples of 2 epochs
     images = torch.from_numpy(next(frames.batches((32, 64), 3)))
     assert nv(images, "night").shape == (3, 23)
     assert load_extractor(method_conf("nv-c5"), ctx)(images, "day").shape == (3, 512 * 2 * 4)

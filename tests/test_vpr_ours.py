@@ -20,8 +20,10 @@ def runs(tmp_path, monkeypatch):
     encoders = {}
     for kind, seed in (("day-depth", 1), ("night-encoder", 2)):
         run = RunDir(tmp_path / kind)
-        inputs = {"day_model": str(tmp_path / "day-depth")} if kind == "night-encoder" else {}
-        run.start(kind, inputs, {}, seed, False, preprocessing=None, profile="tiny")
+        inputs = ({"day_model": str(tmp_path / "day-depth"), "day": str(tmp_path / "day-train"),
+                   "night": str(tmp_path / "night-train")} if kind == "night-encoder"
+                  else {"traverses": [str(tmp_path / "day-train")]})
+        run.start(kind, inputs, {"batch_size": 8}, seed, False, preprocessing=None, profile="tiny")
         run.checkpoint_dir.mkdir()
         run.checkpoint_path(1).write_bytes(bytes([seed]) * 10)
         torch.manual_seed(seed)
@@ -40,7 +42,9 @@ def test_each_method_routes_domains_to_its_encoders(runs):
     assert torch.allclose(ours(images, "night"), fn(images, "night"))   # F_n for night images
     assert torch.allclose(fn(images, "day"), fn(images, "night"))       # F_n for both
     assert not torch.allclose(ours(images, "night"), md2(images, "night"))
-    assert "F_d from" in ours.weights and "F_n from" in ours.weights and "F_n" not in md2.weights
+    assert ours.weights == ("F_d trained here on day-train for 8 samples, "
+                            "F_n trained here on day-train + night-train for 8 samples")
+    assert md2.weights == "F_d trained here on day-train for 8 samples"
     assert ours.fingerprint()["ids"]["night"] != ours.fingerprint()["ids"]["day"]
 
 

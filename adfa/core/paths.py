@@ -25,3 +25,25 @@ def camera_models_dir() -> Path | None:
     `$VPR_NIGHT_CAMERA_MODELS` (None: images are used as stored, with the traverse's or the published K)."""
     env = os.environ.get("VPR_NIGHT_CAMERA_MODELS")
     return Path(env).expanduser() if env else None
+
+
+DATA_VARIABLE = "$VPR_NIGHT_DATA"
+
+
+def portable(path: str | Path, base: str | Path) -> str:
+    """`path` as a record names it, without this machine's folders: relative to `base` (a run folder, an output
+    folder) where it lies beside it (inside `base`'s parent), else `$VPR_NIGHT_DATA/...` where it lies in the
+    data root, else relative to `base`. `expand` reads it back."""
+    target, here = Path(path).resolve(), Path(base).resolve()
+    root = data_root().resolve()
+    if not target.is_relative_to(here.parent) and target.is_relative_to(root):
+        return f"{DATA_VARIABLE}/{target.relative_to(root).as_posix()}"
+    return Path(os.path.relpath(target, here)).as_posix()
+
+
+def expand(recorded: str | Path, base: str | Path) -> Path:
+    """The path a record names (`portable`'s form, or an absolute path of earlier versions), read from `base`."""
+    text = str(recorded)
+    if text.startswith(f"{DATA_VARIABLE}/"):
+        return data_root() / text.removeprefix(f"{DATA_VARIABLE}/")
+    return Path(text) if Path(text).is_absolute() else Path(os.path.normpath(Path(base) / text))

@@ -34,6 +34,7 @@ from adfa.core.config import config_to_dict
 from adfa.core.errors import UserError
 from adfa.core.fileio import load_checkpoint, read_json, save_checkpoint, write_json, write_text
 from adfa.core.locks import acquire
+from adfa.core.paths import expand, portable
 from adfa.core.run_kinds import MONODEPTH2
 
 
@@ -90,6 +91,16 @@ def _as_json(value: Any) -> Any:
     return json.loads(json.dumps(value, default=config_to_dict))
 
 
+def portable_inputs(inputs: dict[str, Any], base: Path) -> dict[str, Any]:
+    """run.json's `inputs` with every absolute path (alone or in a list) in `portable`'s form from the run folder
+    `base`, so that no record names this machine's folders; other values as they are."""
+    def one(value: Any) -> Any:
+        if isinstance(value, list):
+            return [one(v) for v in value]
+        return portable(value, base) if isinstance(value, str) and Path(value).is_absolute() else value
+    return {key: one(value) for key, value in inputs.items()}
+
+
 def _changed(part: str, old: Any, new: Any) -> list[str]:
     """What differs between two values of one of the DEFINING parts: their keys, or the part itself."""
     if isinstance(old, dict) and isinstance(new, dict):
@@ -122,8 +133,8 @@ class RunDir:
         The folder is locked until the process ends (`adfa.core.locks`: one writer per run); a run.json whose run
         never logged a step nor wrote a checkpoint (it failed to start) is replaced."""
         acquire(self.path)
-        record = _as_json({"kind": kind, "inputs": inputs, "config": config, "preprocessing": preprocessing,
-                           "seed": seed})
+        record = _as_json({"kind": kind, "inputs": portable_inputs(_as_json(inputs), self.path), "config": config,
+                           "preprocessing": preprocessing, "seed": seed})
         if self.info_path.exists() and not self.started():
             print(f"{self.path}: replacing the run.json of a run that never started")
             self.info_path.unlink()
@@ -131,7 +142,7 @@ class RunDir:
             write_json(self.info_path, {**record, "profile": profile, "code_version": code_version(),
                                         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             return
-        info = self.info()
+        info = {**self.info(), "inputs": portable_inputs(self.info()["inputs"], self.path)}  # earlier: absolute
         if resume is None:
             raise UserError(f"{self.path}: already holds a run; choose another --out")
         if not resume:
@@ -249,11 +260,37 @@ class RunDir:
 
     def day_model(self) -> Path:
         """The day-depth run a night-encoder or CycleGAN run was trained from (`inputs.day_model`); a relative
-        path is relative to this folder (as in shipped weights, `weights/reference/adfa` -> `../md2-day`)."""
+        path is relative to this folder (as in shipped weights, `weights/reference/adfa` -> `../md2-day`; read by
+        `adfa.core.paths.expand`)."""
         day = self.info()["inputs"].get("day_model")
         if not day:
             raise UserError(f"{self.info_path}: names no day model (inputs.day_model)")
-        return Path(day) if Path(day).is_absolute() else self.path / day
+        return expand(day, self.path)
+
+    def samples_seen(self) -> int | None:
+        """The training samples behind the weights readers load: the most any log record counts (`samples`), else
+        that checkpoint's step times the config's batch_size (exported weights keep no log); None where neither
+        says."""
+        counts = [int(r["samples"]) for r in self.records("samples")]
+        if counts:
+            return max(counts)
+        batch = self.info()["config"].get("batch_size")
+        if batch is None or self.latest_checkpoint() is None:
+            return None
+        return int(self.require_checkpoint().stem.removeprefix("step-")) * int(batch)
+
+    def provenance(self) -> str:
+        """What the run's weights are, for tables and legends: "trained here on <traverses> for N samples" (the
+        traverses by name), or for an imported Monodepth2 run "Monodepth2 file <name>"."""
+        info = self.info()
+        inputs = info["inputs"]
+        if info["kind"] == MONODEPTH2:
+            return f"Monodepth2 file {Path(str(inputs.get('source', 'unknown'))).name}"
+        names = [Path(str(v)).name for key in ("traverses", "frames", "day", "night")
+                 for v in (inputs.get(key) if isinstance(inputs.get(key), list) else [inputs.get(key)]) if v]
+        samples = self.samples_seen()
+        return (f"trained here on {' + '.join(dict.fromkeys(names)) or 'unrecorded traverses'}"
+                + ("" if samples is None else f" for {samples:,} samples"))
 
     def checkpoint_path(self, step: int) -> Path:
         return self.checkpoint_dir / f"step-{step:08d}.pt"
@@ -261,3 +298,13 @@ class RunDir:
     def latest_checkpoint(self) -> Path | None:
         found = sorted(self.checkpoint_dir.glob("step-*.pt"))
         return found[-1] if found else None
+
+
+def weights_source(path: str | Path, published: str | None = None) -> str:
+    """What a weights file or run folder holds: its run's `provenance()` where it is a run folder of this toolkit's
+    trainers or a file in one (beside run.json or in its checkpoints/), else `published` (default "file NAME")."""
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent.parent if path.parent.name == "checkpoints" else path.parent
+    if (folder / "run.json").is_file():
+        return RunDir(folder).provenance()
+    return published or f"file {path.name}"

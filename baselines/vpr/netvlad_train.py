@@ -302,8 +302,8 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
     log(f"netvlad: whitening PCA to {num_pcs} dimensions on {len(keep)} frames")
     with atomic_path(final) as tmp:
         torch.save({"num_pcs": num_pcs, "state_dict": model.cpu().state_dict()}, tmp)
-    write_json(run.path / "trained.json", {"frames": count, "traverse": " + ".join(f.source for f in sets),
+    write_json(run.path / "trained.json", {"frames": count, "traverse": " + ".join(Path(f.source).name for f in sets),
                                            "epochs": cfg.epochs, "num_pcs": num_pcs,
-                                           "vgg_init": str(vgg_weights) if vgg_weights else "random init"})
+                                           "vgg_init": Path(vgg_weights).name if vgg_weights else "random init"})
     load_patchnetvlad(final)   # the file must load as any Patch-NetVLAD checkpoint does
     return final

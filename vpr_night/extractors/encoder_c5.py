@@ -15,7 +15,7 @@ from pathlib import Path
 
 from adfa.core.errors import UserError
 from adfa.core.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
-from adfa.core.runs import RunDir
+from adfa.core.runs import RunDir, weights_source
 from vpr_night.extractors import DOMAINS, BaseExtractor, file_fingerprint
 
 NIGHT_KINDS = {NIGHT_ENCODER: "adfa train-night"}
@@ -43,7 +43,8 @@ class Extractor(BaseExtractor):
             self.crop = self._crop(runs)
             encoders = {which: load_predictor(run, ctx.device).encoder.eval() for which, run in runs.items()}
             self.ids = {which: _run_id(run) for which, run in runs.items()}
-            self.weights = ", ".join(f"{'F_n' if w == 'night' else 'F_d'} from {runs[w]}" for w in sorted(runs))
+            self.weights = ", ".join(f"{'F_d' if which == 'day' else 'F_n'} {weights_source(run)}"
+                                     for which, run in sorted(runs.items()))
         else:
             self.ids, self.weights = {}, "encoders given by the caller"
         self.encoders = encoders

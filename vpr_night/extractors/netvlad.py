@@ -10,7 +10,7 @@ conv5_3 before ReLU, 512 (H/16) (W/16)-d (131,072 at 128x256), L2-normalised; nv
 from __future__ import annotations
 
 from adfa.core.errors import UserError
-from adfa.core.fileio import read_json
+from adfa.core.runs import weights_source
 from vpr_night.extractors import BaseExtractor, file_fingerprint
 
 
@@ -28,11 +28,8 @@ class Extractor(BaseExtractor):
             return
         from baselines.vpr.netvlad import load_patchnetvlad
 
-        path = ctx.weights.get("nv")
-        if path is None:
-            path, self.weights = self._train()
-        else:
-            self.weights = f"Patch-NetVLAD file {path.name}"
+        path = ctx.weights.get("nv") or self._train()
+        self.weights = weights_source(path, f"Patch-NetVLAD file {path.name}")
         self.model = load_patchnetvlad(path).to(ctx.device).eval()
         if self.conf["output"] == "wpca" and not hasattr(self.model, "WPCA"):
             raise UserError(f"{path}: has no WPCA layer; nv needs one (nv-c5 does not)")
@@ -48,13 +45,8 @@ class Extractor(BaseExtractor):
         vgg = self.ctx.weights.get("vgg16")
         cfg = PROFILES[self.ctx.profile]
         run_dir = self.ctx.workdir / "netvlad-train"
-        path = train_netvlad(frames, run_dir, self.ctx.size, cfg, self.ctx.profile, vgg, self.ctx.device,
+        return train_netvlad(frames, run_dir, self.ctx.size, cfg, self.ctx.profile, vgg, self.ctx.device,
                              resume=True)  # the workdir's own NetVLAD: continued or reused
-        trained = read_json(run_dir / "trained.json")
-        init = f"ImageNet VGG16 {vgg.name}" if vgg else "random-init VGG16"
-        names = " + ".join(f.name for f in frames)
-        return path, (f"trained here on {names} ({trained['frames']} frames, {cfg.epochs} epochs, {init}, "
-                      f"WPCA {trained['num_pcs']})")
 
     def fingerprint(self):
         return {"weights": self.weights, "id": self._id, "output": self.conf["output"]}

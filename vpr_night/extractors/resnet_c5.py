@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import torch
 
+from adfa.core.runs import weights_source
 from vpr_night.extractors import BaseExtractor, file_fingerprint
 
 
@@ -34,8 +35,7 @@ class Extractor(BaseExtractor):
                 from baselines.vpr.refinenet import resnet101_encoder
 
                 self.encoder, self.weights = resnet101_encoder(path)
-        if not path:
-            self.weights = f"random init (seed {seed}), no weights file"
+        self.weights = weights_source(path, self.weights) if path else f"random init (seed {seed})"
         self._id = file_fingerprint(path) if path else f"seed {seed}"
         self.encoder.to(ctx.device)
 

@@ -215,6 +215,7 @@ def evaluate(gt_depths: str | Path, *, model: str | None = None, traverse: str |
     """Table 1's metrics against `gt_depths` of one of: the depth run `model` on `traverse`, saved `pred_depths`,
     the median-depth `prior` of a GT file, or the GT itself at `gt_at` (H, W); the result row (also into `json`)."""
     from adfa.core.fileio import write_json
+    from adfa.core.paths import portable_record
     from adfa.evaluation import predictions
     from adfa.evaluation.depth_files import load_gt_depths
     from adfa.evaluation.evaluate import evaluate_depths
@@ -247,7 +248,7 @@ def evaluate(gt_depths: str | Path, *, model: str | None = None, traverse: str |
     log(to_markdown([result]))
     log("\n".join(summary_lines(result)))
     if json:
-        write_json(json, result)
+        write_json(json, portable_record(result, Path(json).parent))
     if pred.problems is not None and frames.skip_bad:
         log(skip_summary([pred.problems]))
     return result
@@ -309,6 +310,7 @@ def predict(model: str | Path, out: str | Path, *, images: str | None = None, gp
     of a `traverse` (of the run's profile unless `profile`) into `out`, resuming; returns how many were predicted."""
     import adfa.inference.predict as p
     from adfa.core.locks import locked
+    from adfa.core.paths import portable
     from adfa.inference.image_sources import folder_loader, traverse_loader
 
     if gps and not images:
@@ -321,7 +323,7 @@ def predict(model: str | Path, out: str | Path, *, images: str | None = None, gp
     else:
         source = traverse_loader(predictor, traverse, profile or p.run_profile(model), frames)
     with locked(out, wait=wait):
-        p.open_output(Path(out), {"model": str(Path(model).resolve()), "source": source.name,
+        p.open_output(Path(out), {"model": portable(model, out), "source": source.name,
                                   "input_size": list(predictor.input_size),
                                   "preprocessing": p.input_preprocessing(predictor).to_dict()}, overwrite)
         done = p.predict_to_folder(predictor, source.stems, source.load, out, batch_size, overwrite)

@@ -9,21 +9,26 @@ import numpy as np
 from adfa.core.fileio import save_figure
 from vpr_night.recall import POSITIVE_RADIUS_M
 
+LEGEND_WIDTH = 90   # characters per legend line: a 7-inch figure at font size 8, shown ~800 px wide
 
-def plot_recall_curves(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.ndarray | None]],
-                       path: str | Path, title: str = "Day-night place recognition",
-                       chance: tuple[np.ndarray, np.ndarray, str] | None = None) -> Path:
-    """One line per method: `curves[name] = (radii_m, recall in [0, 1], weights source, band)`, `band` the
-    (2, radii) interval shaded around the line or None; `chance = (radii_m, recall, reference traverse)`
-    draws random retrieval as a dashed grey line."""
+
+def recall_figure(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.ndarray | None]],
+                  title: str = "Day-night place recognition", chance: tuple[np.ndarray, np.ndarray, str] | None = None):
+    """The figure of `plot_recall_curves`: the legend below the axes, its labels wrapped, and the figure as tall
+    as the legend needs (constrained layout reserves its room), so nothing covers a curve or leaves the canvas."""
+    import textwrap
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for name, (radii, recall, weights, band) in curves.items():
-        (line,) = ax.plot(radii, 100 * recall, lw=2, label=f"{name} ({weights})")
+    labels = {name: textwrap.fill(f"{name}: {weights}", LEGEND_WIDTH, subsequent_indent="  ")
+              for name, (_, _, weights, _) in curves.items()}
+    lines = sum(label.count("\n") + 1 for label in labels.values()) + (chance is not None)
+    fig, ax = plt.subplots(figsize=(7, 3.8 + 0.17 * lines), layout="constrained")
+    for name, (radii, recall, _, band) in curves.items():
+        (line,) = ax.plot(radii, 100 * recall, lw=2, label=labels[name])
         if band is not None:
             ax.fill_between(radii, 100 * band[0], 100 * band[1], color=line.get_color(), alpha=0.12, lw=0)
     if chance is not None:
@@ -33,9 +38,17 @@ def plot_recall_curves(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.n
     ax.set(xlabel="localisation radius (m)", ylabel="recall (%)", title=title, ylim=(0, 100),
            xlim=(0, max(c[0][-1] for c in curves.values())))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    return save_figure(fig, path, dpi=120)
+    fig.legend(loc="outside lower left", fontsize=8, frameon=False)
+    return fig
+
+
+def plot_recall_curves(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.ndarray | None]],
+                       path: str | Path, title: str = "Day-night place recognition",
+                       chance: tuple[np.ndarray, np.ndarray, str] | None = None) -> Path:
+    """One line per method: `curves[name] = (radii_m, recall in [0, 1], weights source, band)`, `band` the
+    (2, radii) interval shaded around the line or None; `chance = (radii_m, recall, reference traverse)`
+    draws random retrieval as a dashed grey line. The legend, below the axes, says what each method's weights are."""
+    return save_figure(recall_figure(curves, title, chance), path, dpi=120)
 
 
 def _traverse_loader(source: str, size):

@@ -197,10 +197,12 @@ def chance_source(methods: list[MethodRecall]) -> MethodRecall | None:
 
 
 def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float, bootstrap: int) -> None:
-    """recall_curve.csv (method, radius_m, recall), .json (every method's summary) and .png in `out`."""
+    """recall_curve.csv (method, radius_m, recall), .json (every method's summary, its matches file relative to
+    `out`) and .png in `out`."""
     import pandas as pd
 
     from adfa.core.fileio import atomic_path, write_json
+    from adfa.core.paths import portable
     from vpr_night.plots import plot_recall_curves
 
     rows = [{"method": m.name, "radius_m": r, "recall": v} for m in methods
@@ -208,9 +210,10 @@ def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(out / "recall_curve.csv") as tmp:
         pd.DataFrame(rows, columns=["method", "radius_m", "recall"]).to_csv(tmp, index=False)
+    summaries = {m.name: {**m.summary, "matches": portable(m.path, out)} for m in methods}
     write_json(out / "recall_curve.json", {"max_radius_m": max_radius, "positive_radius_m": POSITIVE_RADIUS_M,
                                            "interval": {"level": 0.95, "bootstrap_samples": bootstrap},
-                                           "methods": {m.name: m.summary for m in methods}})
+                                           "methods": summaries})
     curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band) for m in methods}
     with_chance = chance_source(methods)
     plot_recall_curves(curves, out / "recall_curve.png", chance=with_chance.chance if with_chance else None)

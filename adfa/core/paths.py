@@ -41,6 +41,16 @@ def portable(path: str | Path, base: str | Path) -> str:
     return Path(os.path.relpath(target, here)).as_posix()
 
 
+def portable_record(record: dict, base: str | Path) -> dict:
+    """`record` with every absolute path among its values (alone or in a list) in `portable`'s form from `base`,
+    so that no file written names this machine's folders; other values (relative paths too) as they are."""
+    def one(value):
+        if isinstance(value, list):
+            return [one(v) for v in value]
+        return portable(value, base) if isinstance(value, str) and Path(value).is_absolute() else value
+    return {key: one(value) for key, value in record.items()}
+
+
 def expand(recorded: str | Path, base: str | Path) -> Path:
     """The path a record names (`portable`'s form, or an absolute path of earlier versions), read from `base`."""
     text = str(recorded)

@@ -3,7 +3,8 @@ supervised baselines), which the training loop (adfa.training.loop) alone writes
 run relies on.
 
 Layout of a run folder:
-    run.json            {"kind", "inputs", "config", "preprocessing", "seed", "profile", "code_version", "created"}
+    run.json            {"kind", "inputs", "config", "preprocessing", "seed", "profile", "code_version", "created"};
+                        the paths of "inputs" relative to the folder or under $VPR_NIGHT_DATA (adfa.core.paths)
     log.jsonl           one JSON object per logged step, each with its "step" (appended, flushed)
     checkpoints/step-<n>.pt   written atomically; the newest `keep` are kept
 
@@ -34,7 +35,7 @@ from adfa.core.config import config_to_dict
 from adfa.core.errors import UserError
 from adfa.core.fileio import load_checkpoint, read_json, save_checkpoint, write_json, write_text
 from adfa.core.locks import acquire
-from adfa.core.paths import expand, portable
+from adfa.core.paths import expand, portable_record
 from adfa.core.run_kinds import MONODEPTH2
 
 
@@ -91,16 +92,6 @@ def _as_json(value: Any) -> Any:
     return json.loads(json.dumps(value, default=config_to_dict))
 
 
-def portable_inputs(inputs: dict[str, Any], base: Path) -> dict[str, Any]:
-    """run.json's `inputs` with every absolute path (alone or in a list) in `portable`'s form from the run folder
-    `base`, so that no record names this machine's folders; other values as they are."""
-    def one(value: Any) -> Any:
-        if isinstance(value, list):
-            return [one(v) for v in value]
-        return portable(value, base) if isinstance(value, str) and Path(value).is_absolute() else value
-    return {key: one(value) for key, value in inputs.items()}
-
-
 def _changed(part: str, old: Any, new: Any) -> list[str]:
     """What differs between two values of one of the DEFINING parts: their keys, or the part itself."""
     if isinstance(old, dict) and isinstance(new, dict):
@@ -133,7 +124,7 @@ class RunDir:
         The folder is locked until the process ends (`adfa.core.locks`: one writer per run); a run.json whose run
         never logged a step nor wrote a checkpoint (it failed to start) is replaced."""
         acquire(self.path)
-        record = _as_json({"kind": kind, "inputs": portable_inputs(_as_json(inputs), self.path), "config": config,
+        record = _as_json({"kind": kind, "inputs": portable_record(_as_json(inputs), self.path), "config": config,
                            "preprocessing": preprocessing, "seed": seed})
         if self.info_path.exists() and not self.started():
             print(f"{self.path}: replacing the run.json of a run that never started")
@@ -142,7 +133,7 @@ class RunDir:
             write_json(self.info_path, {**record, "profile": profile, "code_version": code_version(),
                                         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             return
-        info = {**self.info(), "inputs": portable_inputs(self.info()["inputs"], self.path)}  # earlier: absolute
+        info = {**self.info(), "inputs": portable_record(self.info()["inputs"], self.path)}  # earlier: absolute
         if resume is None:
             raise UserError(f"{self.path}: already holds a run; choose another --out")
         if not resume:

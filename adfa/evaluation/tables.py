@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from adfa.core.errors import UserError
+from adfa.core.paths import portable_record
 from adfa.core.run_kinds import DAY_DEPTH, NIGHT_ENCODER
 from adfa.core.runs import RunDir
 
@@ -118,6 +119,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path, stem: str) -> list[P
     from adfa.core.fileio import write_text
     from adfa.evaluation.report import to_markdown, write_table
 
+    rows = [portable_record(r, out_dir) for r in rows]
     runs = "\n".join(f"- {r['name']}: `{r['run']}` ({r['kind']}, {r['checkpoint']})" for r in rows)
     markdown = out_dir / f"{stem}.md"
     write_text(markdown, f"{to_markdown(rows)}\nRuns:\n\n{runs}\n")

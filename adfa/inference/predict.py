@@ -19,6 +19,7 @@ import numpy as np
 
 from adfa.core.errors import UserError
 from adfa.core.fileio import atomic_path, read_json, write_json
+from adfa.core.paths import portable_record
 from adfa.core.preprocessing import Preprocessing
 from adfa.inference.resize import resize_depth
 
@@ -124,9 +125,10 @@ def write_prediction(out_dir: Path, stem: str, depth: np.ndarray) -> None:
 
 
 def open_output(out_dir: Path, manifest: dict[str, Any], overwrite: bool) -> None:
-    """Create `out_dir`, or check that it holds predictions of the same model and source (resume)."""
+    """Create `out_dir`, or check that it holds predictions of the same model and source (resume; the absolute
+    paths of earlier versions' records compared in `portable` form)."""
     path = out_dir / MANIFEST
-    if path.exists() and not overwrite and read_json(path) != manifest:
+    if path.exists() and not overwrite and portable_record(read_json(path), out_dir) != manifest:
         raise UserError(f"{out_dir}: holds predictions of another model or input ({read_json(path)}); pass "
                         "--overwrite or choose another --out")
     write_json(path, manifest)

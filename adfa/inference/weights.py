@@ -28,6 +28,7 @@ from adfa.core.fileio import (
     write_json,
 )
 from adfa.core.locks import LOCK_NAME, locked
+from adfa.core.paths import portable, portable_record
 from adfa.core.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
 from adfa.core.runs import RunDir, code_version
 from adfa.inference.manifest import covering_manifest
@@ -64,7 +65,7 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
     missing = [n for n in REQUIRED[kind] if n not in state]
     if missing:
         raise UserError(f"{latest}: holds no {', '.join(missing)} weights")
-    inputs = dict(info["inputs"])
+    inputs = portable_record(info["inputs"], out)
     if day_model is not None:
         _check_day_model(out, day_model)
         inputs["day_model"] = day_model
@@ -75,7 +76,7 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
         _check_replaceable(out, overwrite)
         with atomic_folder(out) as staging:
             staged = RunDir(staging)
-            write_json(staged.info_path, {**info, "inputs": inputs, "exported_from": str(run.path.resolve()),
+            write_json(staged.info_path, {**info, "inputs": inputs, "exported_from": portable(run.path, out),
                                           "exported_by": code_version()})
             save_checkpoint(staged.checkpoint_path(int(meta["step"])), kind,
                             {n: _half(state[n]) for n in NETWORKS[kind] if n in state},

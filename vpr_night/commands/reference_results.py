@@ -28,6 +28,7 @@ def run(args) -> None:
     import shutil
 
     from adfa.core.fileio import read_json, write_json, write_text
+    from adfa.core.paths import portable
     from vpr_night.studies.reference_results import (
         FIGURES,
         build_reference_results,
@@ -46,7 +47,8 @@ def run(args) -> None:
             figures_dir.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, figures_dir / path.name)
             figures[source] = f"reference-figures/{path.name}"
-    command = f"vpr-night reference-results --workdir {args.workdir} --out {args.out}"
+    here = Path.cwd()   # the command as recorded: no machine folder (adfa.core.paths.portable)
+    command = f"vpr-night reference-results --workdir {portable(args.workdir, here)} --out {portable(args.out, here)}"
     if args.weights_out:
         from vpr_night.studies.reference_results import ship_weights
 

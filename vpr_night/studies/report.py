@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from adfa.core.fileio import read_json, write_text
-from adfa.core.paths import default_town_dir
+from adfa.core.paths import default_town_dir, portable, portable_record
 from adfa.core.runs import RunDir, code_version
 from adfa.evaluation.published import ADFA_TABLE1, ADFA_TABLE2_40M
 from adfa.evaluation.report import to_markdown
@@ -158,6 +158,7 @@ def _runs_section(workdir: Path, timings: dict[str, float]) -> list[str]:
         if not info_path.exists():
             continue
         info = RunDir(info_path.parent).info()
+        info = {**info, "inputs": portable_record(info["inputs"], info_path.parent)}   # earlier runs: absolute
         steps, batch, size, extra = _budget(info)
         lines.append(f"| {name} | {info['kind']} | {steps} | {batch} | {size} | {extra} | "
                      f"{timings.get(name, float('nan')):.0f} |")
@@ -173,8 +174,9 @@ def write_report(profile: str, workdir: Path, stage_order: list[str] | None = No
     timings_path = workdir / "timings.json"
     timings = read_json(timings_path) if timings_path.exists() else {}
     town = default_town_dir(profile)
+    command = f"vpr-night demo --profile {profile} --workdir {portable(workdir, Path.cwd())}"
     lines = [f"# vpr-night demo report (profile `{profile}`)", "",
-             f"Code version `{code_version()}`; made by `vpr-night demo --profile {profile} --workdir {workdir}`.",
+             f"Code version `{code_version()}`; made by `{command}`.",
              "Every number below comes from the files of this run; rerun the command to reproduce it.", "",
              "## The night town", ""]
     lines += _picture(workdir, town / "preview.png", "Day and night of the same poses, depth and semantics")

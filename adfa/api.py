@@ -310,7 +310,6 @@ def predict(model: str | Path, out: str | Path, *, images: str | None = None, gp
     of a `traverse` (of the run's profile unless `profile`) into `out`, resuming; returns how many were predicted."""
     import adfa.inference.predict as p
     from adfa.core.locks import locked
-    from adfa.core.paths import portable
     from adfa.inference.image_sources import folder_loader, traverse_loader
 
     if gps and not images:
@@ -323,7 +322,7 @@ def predict(model: str | Path, out: str | Path, *, images: str | None = None, gp
     else:
         source = traverse_loader(predictor, traverse, profile or p.run_profile(model), frames)
     with locked(out, wait=wait):
-        p.open_output(Path(out), {"model": portable(model, out), "source": source.name,
+        p.open_output(Path(out), {"model": str(Path(model).resolve()), "source": source.name,
                                   "input_size": list(predictor.input_size),
                                   "preprocessing": p.input_preprocessing(predictor).to_dict()}, overwrite)
         done = p.predict_to_folder(predictor, source.stems, source.load, out, batch_size, overwrite)

@@ -12,6 +12,7 @@ from depth_fixtures import make_day_run, write_day_night, write_image_traverse
 from adfa import api
 from adfa.commands import ablate_stages, compare, train_night
 from adfa.core.errors import UserError
+from adfa.core.paths import portable
 from adfa.evaluation.comparison import ceiling_bounds
 from adfa.evaluation.figures import abs_rel_map, depth_rgb, image_grid, spread_indices
 from adfa.evaluation.tables import open_test_set
@@ -55,7 +56,7 @@ def test_compare_writes_table1_bounds_and_figures(runs):
     names = [r["name"] for r in table["rows"]]
     assert names == ["Monodepth2 (Day)", "Monodepth2 (Night)", "CycleGAN", "ADFA"]
     assert [r["kind"] for r in table["rows"]] == ["day-depth", "day-depth", "cyclegan", "night-encoder"]
-    assert table["rows"][3]["run"] == str(root / "adfa")
+    assert table["rows"][3]["run"] == "../adfa"             # relative to the table's folder
     assert all(r["counts"]["frames"] == 5 for r in table["rows"])
     day_row, night_row, cg_row, adfa_row = table["rows"]
     assert day_row["results"] == night_row["results"]  # the same run twice gives the same numbers
@@ -63,11 +64,10 @@ def test_compare_writes_table1_bounds_and_figures(runs):
     assert cg_row["results"]["40"]["abs_rel"] != day_row["results"]["40"]["abs_rel"]
     with open(out / "table1.csv") as f:
         lines = list(csv.DictReader(f))
-    assert len(lines) == 8 and {line["run"] for line in lines} == {str(day_run), str(root / "cyclegan"),
-                                                                    str(root / "adfa")}
+    assert len(lines) == 8 and {line["run"] for line in lines} == {"../day-run", "../cyclegan", "../adfa"}
     md = (out / "table1.md").read_text()
     assert "**Max depth 40 m**" in md and "| ADFA |" in md
-    assert f"- ADFA: `{root / 'adfa'}` (night-encoder, step-00000001.pt)" in md
+    assert "- ADFA: `../adfa` (night-encoder, step-00000001.pt)" in md
     assert json.loads((out / "bounds.json").read_text()) == {"cap": "40", "bounds": []}  # no day twin here
     assert (out / "gt_depths.npz").exists()
     for name in ("fig4_qualitative.png", "failure_cases.png"):
@@ -103,7 +103,7 @@ def test_compare_adds_the_paired_reference_and_the_day_twin_ceiling(runs, tmp_pa
     assert [r["id"] for r in rows] == ["md2_day", "adfa", "paired", "ceiling"]  # rows keyed by ids, not names
     assert "| *Monodepth2 (Day) on the day twin (ceiling)* |" in (out / "table1.md").read_text()
     day_row, ceiling = rows[0], rows[3]
-    assert (ceiling["run"], ceiling["traverse"]) == (str(day_run), str(twin.path))
+    assert (ceiling["run"], ceiling["traverse"]) == (portable(day_run, out), portable(twin.path, out))
     assert ceiling["results"]["40"]["abs_rel"] != day_row["results"]["40"]["abs_rel"]  # other images, same GT
     ratio = ceiling["results"]["40"]["abs_rel"] / day_row["results"]["40"]["abs_rel"]
     bounds = json.loads((out / "bounds.json").read_text())["bounds"]

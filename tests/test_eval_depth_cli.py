@@ -37,7 +37,7 @@ def test_saved_predictions_give_the_table_and_json(tmp_path, capsys):
     assert result["protocol"] == "monodepth2" and list(result["results"]) == ["40", "60"]
     assert result["results"]["40"]["abs_rel"] == pytest.approx(0.53125)
     assert result["scale_ratios"]["40"]["median"] == pytest.approx(1.5)
-    assert result["gt_depths"].endswith("gt.npz") and result["pred_depths"] == pred and result["model"] is None
+    assert result["gt_depths"].endswith("gt.npz") and result["pred_depths"] == "preds.npy" and result["model"] is None
     printed = capsys.readouterr().out
     assert "**Max depth 40 m**" in printed and "| preds.npy | 0.5312 |" in printed
     assert ("40 m: 1 frames evaluated, 0 without GT and 0 with too few valid predictions skipped, 4 pixels; "
@@ -111,7 +111,7 @@ def test_a_model_is_evaluated_on_the_gt_frames_in_gt_order(tmp_path, monkeypatch
     result = json.loads(out.read_text())
     assert result["results"]["40"]["abs_rel"] == pytest.approx(0.0, abs=1e-6)  # nearest resize keeps the step
     assert result["scale_ratios"]["40"]["median"] == pytest.approx(2.0)
-    assert result["name"] == "day" and result["traverse"] == traverse
+    assert result["name"] == "day" and result["traverse"] == "night-test"   # relative to the JSON's folder
     gt_wrong = gt[::-1].copy()  # the same frames in the other order no longer match
     np.savez(tmp_path / "gt.npz", depth=gt_wrong, timestamps=np.array([30, 10]))
     eval_depth.run(parse("--model", "day", "--traverse", traverse, "--gt-depths", gt_path, "--profile", "tiny",

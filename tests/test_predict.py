@@ -99,7 +99,8 @@ def test_predict_command_writes_depth_and_png_per_image_and_resumes(tmp_path, mo
     np.testing.assert_allclose(b, 1.0, rtol=1e-5)
     assert cv2.imread(str(out / "a.png")).shape == (8, 16, 3)
     manifest = json.loads((out / "predict.json").read_text())
-    assert manifest["source"] == str(images.resolve()) and manifest["input_size"] == [4, 8]
+    assert manifest["source"] == "../images" and manifest["model"] == "../run"   # relative to --out
+    assert manifest["input_size"] == [4, 8]
     assert "2 images predicted, 0 already" in capsys.readouterr().out
 
     (out / "b.png").unlink()  # as if stopped before b was finished

@@ -125,9 +125,9 @@ def write_prediction(out_dir: Path, stem: str, depth: np.ndarray) -> None:
 
 
 def open_output(out_dir: Path, manifest: dict[str, Any], overwrite: bool) -> None:
-    """Create `out_dir`, or check that it holds predictions of the same model and source (resume; the absolute
-    paths of earlier versions' records compared in `portable` form)."""
-    path = out_dir / MANIFEST
+    """Create `out_dir`, or check that it holds predictions of the same model and source (resume). The manifest
+    names its paths in `portable` form (the absolute ones of earlier versions compare equal)."""
+    path, manifest = out_dir / MANIFEST, portable_record(manifest, out_dir)
     if path.exists() and not overwrite and portable_record(read_json(path), out_dir) != manifest:
         raise UserError(f"{out_dir}: holds predictions of another model or input ({read_json(path)}); pass "
                         "--overwrite or choose another --out")

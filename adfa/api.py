@@ -216,6 +216,7 @@ def evaluate(gt_depths: str | Path, *, model: str | None = None, traverse: str |
     """Table 1's metrics against `gt_depths` of one of: the depth run `model` on `traverse`, saved `pred_depths`,
     the median-depth `prior` of a GT file, or the GT itself at `gt_at` (H, W); the result row (also into `json`)."""
     from adfa.core.fileio import write_json
+    from adfa.core.paths import portable_record
     from adfa.evaluation import predictions
     from adfa.evaluation.depth_files import load_gt_depths
     from adfa.evaluation.evaluate import evaluate_depths
@@ -248,7 +249,7 @@ def evaluate(gt_depths: str | Path, *, model: str | None = None, traverse: str |
     log(to_markdown([result]))
     log("\n".join(summary_lines(result)))
     if json:
-        write_json(json, result)
+        write_json(json, portable_record(result, Path(json).parent))
     if pred.problems is not None and frames.skip_bad:
         log(skip_summary([pred.problems]))
     return result

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from adfa.core.errors import UserError
+from adfa.core.paths import portable_record
 from adfa.core.run_kinds import DAY_DEPTH, NIGHT_ENCODER
 from adfa.core.runs import RunDir
 
@@ -123,6 +124,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path, stem: str, sections:
     from adfa.core.fileio import write_text
     from adfa.evaluation.report import to_json, to_markdown, write_table
 
+    rows = [portable_record(r, out_dir) for r in rows]
     runs = "\n".join(f"- {r['name']}: `{r['run']}` ({r['kind']}, {r['checkpoint']})" for r in rows)
     extra = "".join(f"{section}\n" for section in sections if section)
     paths = [out_dir / f"{stem}{suffix}" for suffix in (".md", ".csv", ".json")]

@@ -150,8 +150,11 @@ def test_a_descriptor_cache_of_a_newer_format_is_named_and_not_reused(index_fold
 
 
 def test_shipped_weights_missing_a_file_are_named(tmp_path):
+    from adfa.core.config import config_to_dict
+    from adfa.train_day.config import PROFILES
+
     day = RunDir(tmp_path / "weights" / "md2-day")
-    day.start("day-depth", {}, {}, 0, False, preprocessing=None, profile="tiny")
+    day.start("day-depth", {}, config_to_dict(PROFILES["tiny"]), 0, False, preprocessing=None, profile="tiny")
     save_checkpoint(day.checkpoint_path(3), "day-depth", {"day_encoder": {"w": PATTERN}}, {"step": 3})
     write_manifest(tmp_path / "weights", ["md2-day"], {"command": "test"})
     assert set(verify_manifest(tmp_path / "weights")["files"]) == {"md2-day/run.json",
@@ -164,6 +167,7 @@ def test_shipped_weights_missing_a_file_are_named(tmp_path):
     (tmp_path / "weights" / "manifest.json").unlink()
     with pytest.raises(UserError, match="md2-day: the day-depth run has no checkpoint"):
         load_predictor(day.path)
+
 
 @pytest.fixture
 def runs(tmp_path):

@@ -42,7 +42,7 @@ def test_every_suggested_flag_exists_where_it_is_suggested():
     flags = flags_by_module()
     every = set().union(*flags.values())
     found = list(suggestions())
-    assert ("adfa.core.runs", "--resume") in found and ("adfa.commands.export_gt", "--skip-bad") in found
+    assert ("adfa.core.runs", "--resume") in found and ("adfa.api", "--skip-bad") in found
     # a command's own message names its own flag; a shared module's names one that some command has (the
     # shared ones that depend on the command take None for "no such flag": Problems, acquire, RunDir.start)
     wrong = [(module, flag) for module, flag in found if flag not in flags.get(module, every)]

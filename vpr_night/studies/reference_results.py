@@ -85,8 +85,8 @@ def vpr_variants(m: dict[str, Any]) -> dict[str, Any]:
         entry["r1_minus_ours_c5_ci95"] = [_percent(v) for v in m["versus_ours_c5"]["interval"]]
     center = m.get("center")
     if center is not None:
-        entry["center"] = {"recall": {k: None if v is None else _percent(v) for k, v in center["recall_at_25m"].items()},
-                           "top5_hub_share": center["top5_hub_share"]}
+        recall = {k: None if v is None else _percent(v) for k, v in center["recall_at_25m"].items()}
+        entry["center"] = {"recall": recall, "top5_hub_share": center["top5_hub_share"]}
         if "versus_md2_c5" in center:
             entry["center"]["r1_minus_md2_c5_ci95"] = [_percent(v) for v in center["versus_md2_c5"]["interval"]]
     return entry

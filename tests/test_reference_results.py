@@ -180,3 +180,46 @@ def test_a_workdir_of_another_or_no_recorded_profile_is_refused_and_nothing_writ
         run("--workdir", workdir, "--out", docs, "--readme", readme, "--weights-out", tmp_path / "weights")
     assert readme.read_text() == f"# title\n{README_START}\nthe reference numbers\n{README_END}\n"
     assert not docs.exists() and not (tmp_path / "weights").exists()
+
+
+def test_intervals_classes_and_vpr_variants_reach_the_json_the_targets_and_the_page(workdir, tmp_path):
+    table = json.loads((workdir / "depth" / "table1.json").read_text())
+    for row in table["rows"]:
+        for cap, result in row["results"].items():
+            result["abs_rel_ci95"] = [result["abs_rel"] - 0.01, result["abs_rel"] + 0.01]
+            if row["name"] != "ADFA":
+                result["abs_rel_minus_adfa_ci95"] = [result["abs_rel"] - 0.19, result["abs_rel"] - 0.15]
+    table["rows"].append(_row("Monodepth2 (Day) + AdaBN", 0.25, "adabn"))
+    table["rows"][-1]["results"]["40"]["abs_rel_minus_adfa_ci95"] = [-0.01, 0.09]  # not separated
+    labels = ("road", "sidewalk", "building", "car", "pole", "vegetation")
+    table["classes"] = {"ADFA": dict.fromkeys(labels, 0.2), "Monodepth2 (Day)": {**dict.fromkeys(labels, 0.3),
+                                                                                "pole": None}}
+    (workdir / "depth" / "table1.json").write_text(json.dumps(table))
+    curve = json.loads((workdir / "vpr" / "recall_curve.json").read_text())
+    curve["methods"]["md2-c5"].update(versus_ours_c5={"interval": [-0.15, -0.05]}, top5_hub_share=98.0)
+    curve["methods"]["nv"].update(versus_ours_c5={"interval": [-0.25, 0.01]})
+    curve["methods"]["ours-c5"].update(ceiling={"recall_at_25m": {"1": 0.6}}, top5_hub_share=66.0, center={
+        "recall_at_25m": {"1": 0.45}, "top5_hub_share": 40.0, "versus_md2_c5": {"interval": [0.02, 0.08]}})
+    (workdir / "vpr" / "recall_curve.json").write_text(json.dumps(curve))
+    run("--workdir", workdir, "--out", tmp_path / "docs")
+    result = json.loads((tmp_path / "docs" / "reference.json").read_text())
+    night = result["depth"]["night-test"]
+    assert night["CycleGAN"]["40"]["abs_rel_ci95"] == pytest.approx([0.27, 0.29])
+    assert "abs_rel_minus_adfa_ci95" not in night["ADFA"]["40"]
+    assert night["Monodepth2 (Day) + AdaBN"]["40"]["abs_rel"] == 0.25
+    assert result["classes"]["night-test"]["Monodepth2 (Day)"]["pole"] is None
+    ours = result["vpr"]["methods"]["ours-c5"]
+    assert ours["ceiling_r1"] == 60.0 and ours["center"]["r1_minus_md2_c5_ci95"] == [2.0, 8.0]
+    assert result["vpr"]["methods"]["md2-c5"]["r1_minus_ours_c5_ci95"] == [-15.0, -5.0]
+    met = {t["target"]: t["met"] for t in result["targets"]}
+    assert met["CycleGAN minus ADFA Abs Rel at 40 m: 95% interval above zero"]  # [0.09, 0.13]
+    assert not met["Monodepth2 (Day) + AdaBN minus ADFA Abs Rel at 40 m: 95% interval above zero"]
+    assert met["ours-c5 minus md2-c5 R@1: 95% interval above zero"]
+    assert not met["ours-c5 minus nv R@1: 95% interval above zero"]
+    assert met["under center, ours-c5 minus md2-c5 R@1: 95% interval above zero"]
+    assert met["ADFA / Monodepth2 (Day) Abs Rel on car pixels < 1"]
+    assert "ADFA / Monodepth2 (Day) Abs Rel on pole pixels < 1" not in met  # no pole pixels: no claim
+    text = (tmp_path / "docs" / "reference.md").read_text()
+    assert "| CycleGAN | 0.2800 | [0.2700, 0.2900] | [0.0900, 0.1300] |" in text
+    assert "| Monodepth2 (Day) | 0.3000 | 0.3000 | 0.3000 | 0.3000 | - | 0.3000 |" in text
+    assert "| 45.0 | [+2.0, +8.0] | 66% / 40% | 60.0 |" in text

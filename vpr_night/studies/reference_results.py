@@ -3,10 +3,12 @@ read, built from a finished `vpr-night demo --profile reference` workdir.
 
 Schema: town {profile, seed}; splits {val, test} (the traverses choices were made on, and those scored once);
 depth.night-test.ROW.{40,60}.{abs_rel, ...} for the rows of Table 1 (ROW one of NIGHT_ROWS) and
-depth.day-test."Monodepth2 (Day)"; seeds.ADFA.{40,60}.abs_rel (one per seed); training.RUN {samples, plateau,
-wall_min, selected_step, selected_on} (the stopping rule's verdict); vpr {radius_m, chance_r1, methods.METHOD
-{recall {1,5,10,20}, r1_ci95, r1_minus_md2_c5_ci95}} in percent; weights {md2-day, adfa}; and the targets
-with their values and whether each was met.
+depth.day-test."Monodepth2 (Day)", with compare's abs_rel_ci95 and abs_rel_minus_adfa_ci95; classes.night-test.ROW
+{road, sidewalk, building, car, pole, vegetation}; seeds.ADFA.{40,60}.abs_rel (one per seed); training.RUN {samples,
+plateau, wall_min, selected_step, selected_on} (the stopping rule's verdict); vpr {radius_m, chance_r1,
+methods.METHOD {recall {1,5,10,20}, r1_ci95, r1_minus_md2_c5_ci95, r1_minus_ours_c5_ci95, top5_hub_share,
+ceiling_r1, center {recall, r1_minus_md2_c5_ci95, top5_hub_share}}} in percent; weights {md2-day, adfa}; and the
+targets with their values and whether each was met.
 """
 
 from __future__ import annotations
@@ -22,8 +24,11 @@ from vpr_night.studies.learning_curves import curve_rows, curve_table, training_
 
 # Table 1's row ids (adfa.evaluation.tables.TABLE1_ROWS) -> the row names of reference.json, which also holds
 # "prior" (the demo's depth/prior.json)
-DEPTH_ROWS = {"md2_day": "Monodepth2 (Day)", "md2_night": "Monodepth2 (Night)", "cyclegan": "CycleGAN",
-              "adfa": "ADFA", "adfa_other": "ADFA (other town)", "ceiling": "ceiling"}
+DEPTH_ROWS = {"md2_day": "Monodepth2 (Day)", "adabn": "Monodepth2 (Day) + AdaBN", "md2_night": "Monodepth2 (Night)",
+              "cyclegan": "CycleGAN", "adfa": "ADFA", "adfa_other": "ADFA (other town)", "ceiling": "ceiling"}
+# the baselines ADFA must beat beyond the noise of the frames (Table 1's trained and trivial rows)
+BASELINE_ROWS = ("Monodepth2 (Day)", "Monodepth2 (Day) + AdaBN", "Monodepth2 (Night)", "CycleGAN")
+INTERVAL_KEYS = ("abs_rel_ci95", "abs_rel_minus_adfa_ci95")  # adfa compare's frame-bootstrap intervals
 NIGHT_ROWS = (*DEPTH_ROWS.values(), "prior")  # reference.json's night-test rows, in Table 1's order
 WEIGHTS = {"md2-day": "weights/reference/md2-day", "adfa": "weights/reference/adfa"}
 # the traverses every choice was made on (validation, selection, stopping) and those scored once, at the end
@@ -32,15 +37,22 @@ SPLITS = {"val": ["day-val", "night-val", "day-val-ref", "night-val-query"],
 
 
 def _metrics(row: dict) -> dict[str, dict[str, float]]:
-    return {cap: {m: row["results"][cap][m] for m in METRIC_NAMES} for cap in ("40", "60") if cap in row["results"]}
+    """A row's metrics per cap, with compare's intervals where it wrote them."""
+    return {cap: {m: row["results"][cap][m] for m in (*METRIC_NAMES, *INTERVAL_KEYS) if m in row["results"][cap]}
+            for cap in ("40", "60") if cap in row["results"]}
 
 
-def _depth(workdir: Path) -> dict[str, Any]:
+def _depth(workdir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(depth, classes): Table 1's rows, the prior and day-test; and night-test's Abs Rel per semantic class of
+    each row (empty where compare wrote none), under reference.json's row names."""
     depth = workdir / "depth"
-    night = {DEPTH_ROWS[row_id(r)]: _metrics(r) for r in read_json(depth / "table1.json")["rows"]
-             if row_id(r) in DEPTH_ROWS}
+    table = read_json(depth / "table1.json")
+    names = {r["name"]: DEPTH_ROWS[row_id(r)] for r in table["rows"] if row_id(r) in DEPTH_ROWS}
+    night = {names[r["name"]]: _metrics(r) for r in table["rows"] if r["name"] in names}
     night["prior"] = _metrics(read_json(depth / "prior.json"))
-    return {"night-test": night, "day-test": {"Monodepth2 (Day)": _metrics(read_json(depth / "day-test.json"))}}
+    classes = {names[name]: found for name, found in table.get("classes", {}).items() if name in names}
+    return ({"night-test": night, "day-test": {"Monodepth2 (Day)": _metrics(read_json(depth / "day-test.json"))}},
+            {"night-test": classes} if classes else {})
 
 
 def _seeds(workdir: Path, depth: dict[str, Any]) -> dict[str, Any]:
@@ -124,6 +136,45 @@ def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, An
     return [{"target": name, "value": round(float(value), 4), "met": bool(met)} for name, value, met in out]
 
 
+def _separated_targets(result: dict[str, Any]) -> list[tuple[str, float, bool]]:
+    """ADFA below each baseline row beyond the frames' noise, and ours-c5 above every other method (and under
+    center above md2-c5) beyond the queries' noise: each the interval's bound nearest zero."""
+    out = []
+    night = result["depth"]["night-test"]
+    for row in BASELINE_ROWS:
+        interval = night.get(row, {}).get("40", {}).get("abs_rel_minus_adfa_ci95")
+        if interval is not None:
+            out.append((f"{row} minus ADFA Abs Rel at 40 m: 95% interval above zero", interval[0], interval[0] > 0))
+    methods = result["vpr"]["methods"]
+    for name, m in methods.items():  # md2-c5's is `targets`' "ours-c5 minus md2-c5" already
+        if name not in ("ours-c5", "md2-c5") and "r1_minus_ours_c5_ci95" in m:
+            high = m["r1_minus_ours_c5_ci95"][1]
+            out.append((f"ours-c5 minus {name} R@1: 95% interval above zero", -high, high < 0))
+    center = methods.get("ours-c5", {}).get("center", {}).get("r1_minus_md2_c5_ci95")
+    if center is not None:
+        out.append(("under center, ours-c5 minus md2-c5 R@1: 95% interval above zero", center[0], center[0] > 0))
+    return out
+
+
+def issue23_targets(result: dict[str, Any]) -> list[dict]:
+    """The targets of a study a reviewer accepts: every trainer reached its plateau or ADFA's samples, the
+    separations of `_separated_targets`, and ADFA below Monodepth2 (Day) on car and pole pixels."""
+    out = _separated_targets(result)
+    training = result["training"]
+    adfa = (training.get("adfa") or {}).get("samples")
+    for run, found in training.items():
+        if run != "adfa" and adfa and found["samples"] is not None:
+            share = found["samples"] / adfa
+            out.append((f"{run}: plateau reached or >= ADFA's samples (its share)", share,
+                        bool(found["plateau"]) or share >= 1))
+    classes = result["classes"].get("night-test", {})
+    for name in ("car", "pole"):
+        ours, day = (classes.get(row, {}).get(name) for row in ("ADFA", "Monodepth2 (Day)"))
+        if ours is not None and day is not None:
+            out.append((f"ADFA / Monodepth2 (Day) Abs Rel on {name} pixels < 1", ours / day, ours < day))
+    return [{"target": name, "value": round(float(value), 4), "met": bool(met)} for name, value, met in out]
+
+
 def _other_seed(workdir: Path) -> dict[str, float] | None:
     """Night-test Abs Rel at 40 m of the day model and ADFA on the other town (the demo's seed1-*.json)."""
     depth = workdir / "depth"
@@ -154,16 +205,16 @@ def build_reference_results(workdir: str | Path, seed: int = 0, other_seed: dict
     default read from the demo's evaluation on its other town."""
     workdir = Path(workdir)
     try:
-        depth, vpr = _depth(workdir), _vpr(workdir)
+        (depth, classes), vpr = _depth(workdir), _vpr(workdir)
     except KeyError as err:
         raise UserError(f"{workdir}: the demo's results lack {err}: is the reference demo complete?") from None
     other_seed = other_seed if other_seed is not None else _other_seed(workdir)
     seeds = _seeds(workdir, depth)
     result = {"town": {"profile": "reference", "seed": seed}, "splits": SPLITS, "depth": depth, "vpr": vpr,
-              "seeds": seeds, "training": training_table(workdir / "runs"), "weights": WEIGHTS}
+              "seeds": seeds, "classes": classes, "training": training_table(workdir / "runs"), "weights": WEIGHTS}
     if other_seed is not None:
         result["other_seed"] = other_seed
-    result["targets"] = targets(depth, vpr, other_seed, seeds)
+    result["targets"] = targets(depth, vpr, other_seed, seeds) + issue23_targets(result)
     return result
 
 
@@ -189,16 +240,68 @@ def _depth_table(result: dict[str, Any], caps: tuple[str, ...] | None = None) ->
             + ", ".join(f"{m} {day[m]:.4f}" for m in METRIC_NAMES) + "."]
 
 
+def _span(interval, signed: bool = False) -> str:
+    """"[lo, hi]" of an interval, "-" where there is none."""
+    if interval is None:
+        return "-"
+    return f"[{interval[0]:+.1f}, {interval[1]:+.1f}]" if signed else f"[{interval[0]:.4f}, {interval[1]:.4f}]"
+
+
+def _interval_table(result: dict[str, Any]) -> list[str]:
+    """Each night-test row's Abs Rel with its frame-bootstrap 95% interval, and the row minus ADFA's on the same
+    frames (paired bootstrap), at 40 and 60 m; empty where compare wrote no intervals."""
+    night = result["depth"]["night-test"]
+    rows = [name for name in NIGHT_ROWS if "abs_rel_ci95" in night.get(name, {}).get("40", {})]
+    if not rows:
+        return []
+    lines = ["Abs Rel with its 95% frame-bootstrap interval, and the row minus ADFA on the same frames (paired):", "",
+             "| row | 40 m | 95% | minus ADFA 95% | 60 m | 95% | minus ADFA 95% |", "|---|---:|---|---|---:|---|---|"]
+    for name in rows:
+        cells = []
+        for cap in ("40", "60"):
+            m = night[name].get(cap, {})
+            cells += [f"{m['abs_rel']:.4f}" if "abs_rel" in m else "-", _span(m.get("abs_rel_ci95")),
+                      _span(m.get("abs_rel_minus_adfa_ci95"))]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _classes_table(result: dict[str, Any]) -> list[str]:
+    """Night-test Abs Rel at 40 m per semantic class of the town, per row (empty without labels)."""
+    classes = result["classes"].get("night-test", {})
+    if not classes:
+        return []
+    names = list(next(iter(classes.values())))
+    lines = ["## Night-test depth by semantic class (Abs Rel, 40 m)", "", "| row | " + " | ".join(names) + " |",
+             "|---|" + "---:|" * len(names)]
+    for row in (r for r in NIGHT_ROWS if r in classes):
+        lines.append(f"| {row} | " + " | ".join("-" if classes[row][c] is None else f"{classes[row][c]:.4f}"
+                                               for c in names) + " |")
+    return [*lines, ""]
+
+
 def _vpr_table(result: dict[str, Any]) -> list[str]:
     vpr = result["vpr"]
-    lines = [f"Recall@N at {vpr['radius_m']:g} m in percent, the 95% bootstrap interval of R@1 and R@1 minus "
-             f"md2-c5's on the same queries (paired bootstrap); random retrieval: {vpr['chance_r1']}%.", "",
-             "| method | R@1 | R@5 | R@10 | R@20 | R@1 95% | minus md2-c5 95% |", "|---|---:|---:|---:|---:|---|---|"]
+    lines = [f"Recall@N at {vpr['radius_m']:g} m in percent, the 95% bootstrap interval of R@1, R@1 minus md2-c5's "
+             f"and minus ours-c5's on the same queries (paired bootstrap); under `center` (each domain centred on "
+             f"its training frames' mean) R@1 and minus md2-c5's; the share of queries the 5 most-returned "
+             f"references take (l2 / center); and R@1 of the queries' day twins (ceiling). Random retrieval: "
+             f"{vpr['chance_r1']}%.", "",
+             "| method | R@1 | R@5 | R@10 | R@20 | R@1 95% | minus md2-c5 95% | minus ours-c5 95% | center R@1 | "
+             "center minus md2-c5 95% | top-5 hub share | ceiling R@1 |",
+             "|---|---:|---:|---:|---:|---|---|---|---:|---|---|---:|"]
     for name, m in sorted(vpr["methods"].items()):
-        versus = m.get("r1_minus_md2_c5_ci95")
+        center = m.get("center", {})
+        hubs = " / ".join(f"{h:.0f}%" for h in (m.get("top5_hub_share"), center.get("top5_hub_share"))
+                          if h is not None) or "-"
+        center_r1 = center.get("recall", {}).get("1")
         lines.append(f"| {name} | " + " | ".join(f"{m['recall'][k]:.1f}" for k in ("1", "5", "10", "20"))
                      + f" | [{m['r1_ci95'][0]:.1f}, {m['r1_ci95'][1]:.1f}] | "
-                     + (f"[{versus[0]:+.1f}, {versus[1]:+.1f}]" if versus else "") + " |")
+                     + " | ".join([_span(m.get("r1_minus_md2_c5_ci95"), True),
+                                   _span(m.get("r1_minus_ours_c5_ci95"), True),
+                                   "-" if center_r1 is None else f"{center_r1:.1f}",
+                                   _span(center.get("r1_minus_md2_c5_ci95"), True), hubs,
+                                   "-" if m.get("ceiling_r1") is None else f"{m['ceiling_r1']:.1f}"]) + " |")
     return lines
 
 
@@ -244,8 +347,8 @@ def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figu
     lines = ["# The reference study", "", f"Made by `{command}`; every number below is in "
              "`reference.json` beside this file.", "", "## Targets", "", *_targets_table(result), "",
              "## Night-time depth: Table 1 (night-test, Monodepth2 protocol, median scaling)", "",
-             *_depth_table(result), ""]
-    lines += _other_rows(workdir)
+             *_depth_table(result), "", *_interval_table(result)]
+    lines += _other_rows(workdir) + _classes_table(result)
     table2 = workdir / "depth" / "ablation" / "table2.md"
     if table2.exists():
         lines += ["## Table 2: which stages to adapt", "", table2.read_text().strip(), ""]

@@ -56,8 +56,11 @@ PROFILES = profile_table(
     # a narrow generator at 64x128, ~2.6 steps/s on the 2-core CPU: 400 steps (~2.6 min) keep the demo within
     # its 20 minutes (600 steps took 3.8 min)
     demo=CycleGANConfig(steps=400, ngf=16, ndf=16, n_blocks=6),
-    # the demo's networks three times longer (~10 min): a wider generator costs 4x per step
-    reference=CycleGANConfig(steps=1200, ngf=16, ndf=16, n_blocks=6, log_every=50, checkpoint_every=300),
+    # ADFA's sample budget (8,000 steps of 8 = 64,000 images a side at CycleGAN's batch of 1), of which the
+    # stopping rule (the demo's --stop-at-plateau) is expected to spend a part; the demo's widths, since a
+    # width-64 step costs ~3x a width-16 one (`python -m benchmarks.step_times cyclegan --width W`), more than the
+    # 5-hour study affords at that budget
+    reference=CycleGANConfig(steps=64_000, ngf=16, ndf=16, n_blocks=6, log_every=100, checkpoint_every=1000),
     # the CycleGAN paper's networks: 9 blocks, width 64; 200 epochs are far more than 60k steps at batch 1
     paper=CycleGANConfig(steps=60_000, ngf=64, ndf=64, n_blocks=9, log_every=100, checkpoint_every=5000,
                          num_workers=4),

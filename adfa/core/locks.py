@@ -25,6 +25,16 @@ WAIT_HELP = "wait for another process writing the same output to finish, instead
 _HELD: dict[Path, int] = {}
 
 
+def out_entries(out: Path) -> list[str]:
+    """The names in an output folder `out` other than its lock, sorted ([] when it does not exist yet); UserError
+    when `out` is a file or a link, which no command writes into."""
+    if not out.exists():
+        return []
+    if not out.is_dir() or out.is_symlink():
+        raise UserError(f"--out {out}: exists and is not a folder")
+    return sorted(p.name for p in out.iterdir() if p.name != LOCK_NAME)
+
+
 def add_wait_flag(parser) -> None:
     parser.add_argument("--wait", action="store_true", help=WAIT_HELP)
 

@@ -25,7 +25,7 @@ from torch import nn
 
 from adfa.core.errors import UserError
 from adfa.core.fileio import atomic_folder, load_checkpoint, read_json, save_checkpoint, write_json
-from adfa.core.locks import LOCK_NAME, locked
+from adfa.core.locks import locked, out_entries
 from adfa.core.run_kinds import DAY_DEPTH
 from adfa.core.runs import RunDir, code_version
 
@@ -73,11 +73,7 @@ def _batches(predictor: Any, traverse: Any, indices: np.ndarray, batch_size: int
 
 def _check_replaceable(out: Path, overwrite: bool) -> None:
     """`out` is new or empty, or (with `overwrite`) an AdaBN run: nothing else is ever replaced."""
-    if not out.exists():
-        return
-    if not out.is_dir() or out.is_symlink():
-        raise UserError(f"--out {out}: exists and is not a folder")
-    entries = sorted(p.name for p in out.iterdir() if p.name != LOCK_NAME)
+    entries = out_entries(out)
     if not entries:
         return
     record = read_json(out / "run.json") if (out / "run.json").is_file() else None

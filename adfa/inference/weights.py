@@ -27,7 +27,7 @@ from adfa.core.fileio import (
     save_checkpoint,
     write_json,
 )
-from adfa.core.locks import LOCK_NAME, locked
+from adfa.core.locks import locked, out_entries
 from adfa.core.paths import portable, portable_record
 from adfa.core.run_kinds import DAY_DEPTH, MONODEPTH2, NIGHT_ENCODER
 from adfa.core.runs import RunDir, code_version
@@ -120,11 +120,7 @@ def _check_replaceable(out: Path, overwrite: bool) -> None:
     if covering is not None:
         raise UserError(f"--out {out}: shipped weights listed in {covering[0]}; re-export them all with "
                         "`vpr-night reference-results --weights-out`, or remove the manifest first")
-    if not out.exists():
-        return
-    if not out.is_dir() or out.is_symlink():
-        raise UserError(f"--out {out}: exists and is not a folder")
-    entries = sorted(p.name for p in out.iterdir() if p.name != LOCK_NAME)
+    entries = out_entries(out)
     if not entries:
         return
     try:

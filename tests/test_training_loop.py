@@ -127,6 +127,17 @@ def test_a_run_stopped_at_its_plateau_is_not_trained_further_on_resume(tmp_path,
 
 
 
+def test_untrained_networks_that_validate_best_are_the_selected_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    config = dataclasses.replace(CONFIG, steps=4, select_best=True)
+    _train(out, config, [0.9, 0.5, 0.4])  # validation only worsens after step 0
+    run = RunDir(out)
+    assert run.selected_step() == 0 and run.checkpoint_path(0).exists()
+    initial = _task([]).model.state_dict()  # the same seed's untrained model
+    saved = torch.load(out / WEIGHTS_FILE, weights_only=True)
+    assert all(torch.equal(saved[k], v) for k, v in initial.items())
+
+
 def test_the_wall_time_of_a_resumed_run_counts_its_earlier_calls(tmp_path):
     out = tmp_path / "run"
     short = dataclasses.replace(CONFIG, steps=4, checkpoint_every=2, keep_checkpoints=3, stop_at_plateau=True)
@@ -142,11 +153,12 @@ def test_the_wall_time_of_a_resumed_run_counts_its_earlier_calls(tmp_path):
 
 
 # Calls that write a run's log or checkpoints, and step/epoch progress bars: only the loop makes them. The import
-# of published Monodepth2 weights (one checkpoint, no training) and the shipped-weights export stage theirs.
+# of published Monodepth2 weights and AdaBN's re-estimated statistics (one checkpoint each, no training) and the
+# shipped-weights export stage theirs.
 WRITES = re.compile(r"\b(run|run_dir|self\.run)\.(log|save|resume)\(|RunDir\.(log|save)\b|save_checkpoint\(|"
                     r"unit=\"(step|epoch)\"")
 ALLOWED = {"adfa/training/loop.py", "adfa/core/runs.py", "adfa/core/fileio.py", "adfa/inference/monodepth2.py",
-           "adfa/inference/weights.py"}
+           "adfa/inference/weights.py", "adfa/inference/adabn.py"}
 
 
 def test_only_the_training_loop_writes_run_logs_and_checkpoints():

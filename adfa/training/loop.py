@@ -250,10 +250,9 @@ def train(run: RunDir, task: TrainingTask, opening: Opening, cadence: Cadence, c
         return Outcome(start, records[-1] if records else {"step": start}, this.select(start))
     task.begin(start, not resumed)
     if not resumed:
-        if cadence.checkpoint_at_start:
+        keep = bool(cadence.validate_every) and this.validate(0)[1]  # the untrained networks may be the best
+        if cadence.checkpoint_at_start or keep:
             this.checkpoint(0)
-        if cadence.validate_every:
-            this.validate(0)
     done, record = _steps(this, start, progress_bar and ctx.is_main, samples_per_step)
     return Outcome(done, record, this.select(done))
 

@@ -185,7 +185,7 @@ def test_a_workdir_of_another_or_no_recorded_profile_is_refused_and_nothing_writ
 def test_intervals_classes_and_vpr_variants_reach_the_json_the_targets_and_the_page(workdir, tmp_path):
     table = json.loads((workdir / "depth" / "table1.json").read_text())
     for row in table["rows"]:
-        for cap, result in row["results"].items():
+        for result in row["results"].values():
             result["abs_rel_ci95"] = [result["abs_rel"] - 0.01, result["abs_rel"] + 0.01]
             if row["name"] != "ADFA":
                 result["abs_rel_minus_adfa_ci95"] = [result["abs_rel"] - 0.19, result["abs_rel"] - 0.15]

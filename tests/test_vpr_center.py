@@ -168,6 +168,7 @@ def test_the_recall_table_pairs_every_row_with_ours_and_centred_rows_with_md2(tm
     assert main(["recall-curve", "--matches", *files, "--out", str(out), "--bootstrap", "500"]) == 0
     methods = json.loads((out / "recall_curve.json").read_text())["methods"]
     assert sorted(methods) == ["md2-c5", "ours-c5"]
+    assert str(tmp_path) not in json.dumps(methods)  # every matches file, nested variants' too, relative to --out
     expected = paired_difference(right < 10, right < 30, 500)
     assert methods["md2-c5"]["versus_ours_c5"]["interval"] == pytest.approx(expected["interval"])
     center = paired_difference(right < 35, right < 20, 500)

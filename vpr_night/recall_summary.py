@@ -215,7 +215,12 @@ def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(out / "recall_curve.csv") as tmp:
         pd.DataFrame(rows, columns=["method", "radius_m", "recall"]).to_csv(tmp, index=False)
-    summaries = {m.name: {**m.summary, "matches": portable(m.path, out)} for m in methods}
+    def relative(summary: dict) -> dict:  # a method's matches file and its nested variants' (center, ceiling)
+        return {key: portable(Path(value), out) if key == "matches" else
+                relative(value) if isinstance(value, dict) and "matches" in value else value
+                for key, value in summary.items()}
+
+    summaries = {m.name: relative(m.summary) for m in methods}
     write_json(out / "recall_curve.json", {"max_radius_m": max_radius, "positive_radius_m": POSITIVE_RADIUS_M,
                                            "interval": {"level": 0.95, "bootstrap_samples": bootstrap},
                                            "methods": summaries})

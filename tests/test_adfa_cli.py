@@ -10,6 +10,7 @@ from depth_fixtures import make_day_run, write_day_night
 
 from adfa.commands import train_night
 from adfa.core.errors import UserError
+from adfa.core.paths import expand
 from adfa.core.runs import RunDir
 from adfa.inference.predictor import load_predictor
 from adfa.train_day.config import PROFILES as DAY_PROFILES
@@ -40,7 +41,7 @@ def test_train_night_command_and_night_predictor(town, capsys):
     assert "both are resized to the day model's input size 64x64" in captured.err
     assert digest(day_run) == before  # the day run (F_d, G_d) is read, never written
     info = RunDir(out).info()
-    assert info["kind"] == "night-encoder" and info["inputs"]["day_model"] == str(day_run.resolve())
+    assert info["kind"] == "night-encoder" and expand(info["inputs"]["day_model"], out).resolve() == day_run.resolve()
     assert info["config"]["adapt_stages"] == [4, 5] and info["preprocessing"]["size"] == [64, 64]
     assert info["preprocessing"] == RunDir(day_run).info()["preprocessing"]  # the day model's
     train = info["config"]

@@ -3,6 +3,7 @@ SIGKILLed half-way through one of its file writes in a real child process, or ou
 the rerun (or the resumed run) ends with the files of a run that never failed, and no temporaries."""
 
 import dataclasses
+import json
 import shutil
 import signal
 from pathlib import Path
@@ -15,6 +16,7 @@ from vpr_fixtures import write_traverse
 
 from adfa.cli import main as adfa_main
 from adfa.core.fileio import TEMP_MARK, load_checkpoint, state_digest
+from adfa.core.paths import expand
 from adfa.core.runs import RunDir
 from adfa.train_day.config import PROFILES as DAY_PROFILES
 from vpr_night.cli import main as vpr_main
@@ -51,8 +53,15 @@ class Command:
         return (adfa_main if self.prog == "adfa" else vpr_main)([*self.args(out), *extra])
 
     def result(self, out: Path):
-        """What a rerun must equal: a run's last weights, another output's files."""
-        return _final_weights(out) if self.argv[0] == "train-night" else output_files(out)
+        """What a rerun must equal: a run's last weights, another output's files (predict.json's inputs, which it
+        records relative to the output folder, as the paths they name)."""
+        if self.argv[0] == "train-night":
+            return _final_weights(out)
+        files = output_files(out)
+        if self.argv[0] == "predict":
+            record = json.loads(files["predict.json"])
+            files["predict.json"] = {**record, **{k: expand(record[k], out).resolve() for k in ("model", "source")}}
+        return files
 
 
 def _killed_then_rerun(tmp_path, command: Command, writer, at, path_arg=0, match="", again=()) -> Path:

@@ -220,6 +220,6 @@ def test_intervals_classes_and_vpr_variants_reach_the_json_the_targets_and_the_p
     assert met["ADFA / Monodepth2 (Day) Abs Rel on car pixels < 1"]
     assert "ADFA / Monodepth2 (Day) Abs Rel on pole pixels < 1" not in met  # no pole pixels: no claim
     text = (tmp_path / "docs" / "reference.md").read_text()
-    assert "| CycleGAN | 0.2800 | [0.2700, 0.2900] | [0.0900, 0.1300] |" in text
-    assert "| Monodepth2 (Day) | 0.3000 | 0.3000 | 0.3000 | 0.3000 | - | 0.3000 |" in text
+    assert "| CycleGAN | 0.2800 [0.2700, 0.2900] | [+0.0900, +0.1300] | 0.2800 [0.2700, 0.2900] |" in text
+    assert "| Monodepth2 (Day) | 0.3000 | 0.3000 | 0.3000 | 0.3000 | — | 0.3000 |" in text
     assert "| 45.0 | [+2.0, +8.0] | 66% / 40% | 60.0 |" in text

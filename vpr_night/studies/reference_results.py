@@ -240,44 +240,30 @@ def _depth_table(result: dict[str, Any], caps: tuple[str, ...] | None = None) ->
             + ", ".join(f"{m} {day[m]:.4f}" for m in METRIC_NAMES) + "."]
 
 
-def _span(interval, signed: bool = False) -> str:
-    """"[lo, hi]" of an interval, "-" where there is none."""
-    if interval is None:
-        return "-"
-    return f"[{interval[0]:+.1f}, {interval[1]:+.1f}]" if signed else f"[{interval[0]:.4f}, {interval[1]:.4f}]"
+def _span(interval) -> str:
+    """"[+lo, +hi]" of a paired interval in points, "-" where there is none."""
+    return "-" if interval is None else f"[{interval[0]:+.1f}, {interval[1]:+.1f}]"
 
 
 def _interval_table(result: dict[str, Any]) -> list[str]:
-    """Each night-test row's Abs Rel with its frame-bootstrap 95% interval, and the row minus ADFA's on the same
-    frames (paired bootstrap), at 40 and 60 m; empty where compare wrote no intervals."""
+    """compare's interval table (`adfa.evaluation.intervals`) of the night-test rows that carry intervals."""
+    from adfa.evaluation.intervals import INTERVAL, intervals_markdown
+
     night = result["depth"]["night-test"]
-    rows = [name for name in NIGHT_ROWS if "abs_rel_ci95" in night.get(name, {}).get("40", {})]
-    if not rows:
-        return []
-    lines = ["Abs Rel with its 95% frame-bootstrap interval, and the row minus ADFA on the same frames (paired):", "",
-             "| row | 40 m | 95% | minus ADFA 95% | 60 m | 95% | minus ADFA 95% |", "|---|---:|---|---|---:|---|---|"]
-    for name in rows:
-        cells = []
-        for cap in ("40", "60"):
-            m = night[name].get(cap, {})
-            cells += [f"{m['abs_rel']:.4f}" if "abs_rel" in m else "-", _span(m.get("abs_rel_ci95")),
-                      _span(m.get("abs_rel_minus_adfa_ci95"))]
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return [*lines, ""]
+    rows = [{"name": name, "results": night[name]} for name in NIGHT_ROWS
+            if INTERVAL in night.get(name, {}).get("40", {})]
+    return [intervals_markdown(rows)] if rows else []
 
 
 def _classes_table(result: dict[str, Any]) -> list[str]:
-    """Night-test Abs Rel at 40 m per semantic class of the town, per row (empty without labels)."""
+    """compare's per-class table (`adfa.evaluation.by_class`) of night-test's rows, in Table 1's order."""
+    from adfa.evaluation.by_class import classes_markdown
+
     classes = result["classes"].get("night-test", {})
     if not classes:
         return []
-    names = list(next(iter(classes.values())))
-    lines = ["## Night-test depth by semantic class (Abs Rel, 40 m)", "", "| row | " + " | ".join(names) + " |",
-             "|---|" + "---:|" * len(names)]
-    for row in (r for r in NIGHT_ROWS if r in classes):
-        lines.append(f"| {row} | " + " | ".join("-" if classes[row][c] is None else f"{classes[row][c]:.4f}"
-                                               for c in names) + " |")
-    return [*lines, ""]
+    return ["## Night-test depth by semantic class", "",
+            classes_markdown({row: classes[row] for row in NIGHT_ROWS if row in classes})]
 
 
 def _vpr_table(result: dict[str, Any]) -> list[str]:
@@ -297,10 +283,10 @@ def _vpr_table(result: dict[str, Any]) -> list[str]:
         center_r1 = center.get("recall", {}).get("1")
         lines.append(f"| {name} | " + " | ".join(f"{m['recall'][k]:.1f}" for k in ("1", "5", "10", "20"))
                      + f" | [{m['r1_ci95'][0]:.1f}, {m['r1_ci95'][1]:.1f}] | "
-                     + " | ".join([_span(m.get("r1_minus_md2_c5_ci95"), True),
-                                   _span(m.get("r1_minus_ours_c5_ci95"), True),
+                     + " | ".join([_span(m.get("r1_minus_md2_c5_ci95")),
+                                   _span(m.get("r1_minus_ours_c5_ci95")),
                                    "-" if center_r1 is None else f"{center_r1:.1f}",
-                                   _span(center.get("r1_minus_md2_c5_ci95"), True), hubs,
+                                   _span(center.get("r1_minus_md2_c5_ci95")), hubs,
                                    "-" if m.get("ceiling_r1") is None else f"{m['ceiling_r1']:.1f}"]) + " |")
     return lines
 

@@ -133,7 +133,8 @@ class RunDir:
             write_json(self.info_path, {**record, "profile": profile, "code_version": code_version(),
                                         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             return
-        info = {**self.info(), "inputs": portable_record(self.info()["inputs"], self.path)}  # earlier: absolute
+        info = self.info()
+        info = {**info, "inputs": portable_record(info["inputs"], self.path)}  # earlier versions: absolute
         if resume is None:
             raise UserError(f"{self.path}: already holds a run; choose another --out")
         if not resume:

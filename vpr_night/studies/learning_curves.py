@@ -30,8 +30,8 @@ def verdict(run: Path) -> dict:
     traverse it was selected on (None: no selection)."""
     if not (run / "log.jsonl").exists():
         return {"plateau": None, "samples": None, "wall_min": None, "selected_step": None, "selected_on": None}
-    stops = RunDir(run).records("stopped")
-    selected = RunDir(run).records("selected_step")
+    log = RunDir(run).read_log()
+    stops, selected = [r for r in log if "stopped" in r], [r for r in log if "selected_step" in r]
     stop = stops[-1] if stops else {}
     return {"plateau": stop["stopped"] == "plateau" if stop else None, "samples": stop.get("samples"),
             "wall_min": round(stop["wall_s"] / 60, 1) if "wall_s" in stop else None,

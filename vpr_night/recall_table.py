@@ -20,18 +20,19 @@ def nest_variants(methods: list[MethodRecall], samples: int = BOOTSTRAP_SAMPLES
     """(the rows: methods that are no variant of another one present, each with its variants' summaries nested
     and its comparison with ours-c5; the comparison lines printed)."""
     by_name = {m.name: m for m in methods}
-    lines = []
+    lines, nested = [], set()
     for method in methods:
         base, variant = split_variant(method.name)
         if variant is None or base not in by_name:
             continue
+        nested.add(method.name)
         by_name[base].summary["ceiling" if variant == "day" else variant] = method.summary
         unadapted = by_name.get(f"{UNADAPTED}+{variant}")
         if variant in CENTRED and unadapted is not None:
             method.summary["versus_md2_c5"] = compare(method, unadapted, samples)
             if method is not unadapted:
                 lines.append(comparison_line(method, method.summary["versus_md2_c5"]))
-    rows = [m for m in methods if split_variant(m.name)[1] is None or split_variant(m.name)[0] not in by_name]
+    rows = [m for m in methods if m.name not in nested]
     ours = by_name.get(OURS)
     for row in rows if ours is not None else []:
         row.summary["versus_ours_c5"] = compare(row, ours, samples)

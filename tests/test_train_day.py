@@ -55,7 +55,7 @@ def faults_of_one_step():
     buffers = [torch.empty(1 << 20).fill_(1.0) for _ in range(16)]  # 16 x 4 MB held together, then freed
     del buffers
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
-print([faults_of_one_step() for _ in range(5)][-1])
+print(*[faults_of_one_step() for _ in range(5)])
 """
     faults = {}
     for mode in ("keep", "default"):
@@ -63,8 +63,10 @@ print([faults_of_one_step() for _ in range(5)][-1])
         if out.returncode == 3:
             pytest.skip("not glibc: malloc's thresholds cannot be set")
         assert out.returncode == 0, out.stderr
-        faults[mode] = int(out.stdout)
-    assert faults["keep"] < 1000 < faults["default"]  # measured here: 0 against ~16,000 from the fourth step on
+        faults[mode] = [int(n) for n in out.stdout.split()]
+    # the fifth step kept its pages; glibc's defaults fault the freed buffers in anew on the next step (~16,000),
+    # and on later ones or not as the heap's layout happens to allow a trim (0 or ~16,000: not a control)
+    assert faults["keep"][-1] < 1000 < faults["default"][1]
 
 
 def test_config_checks():

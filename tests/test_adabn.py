@@ -2,6 +2,7 @@
 weight kept, written as a day-depth run that the depth commands load."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from torch import nn
 from adfa.commands import adabn
 from adfa.core.errors import UserError
 from adfa.core.fileio import load_checkpoint
+from adfa.core.paths import expand
 from adfa.core.run_kinds import DAY_DEPTH
 from adfa.core.runs import RunDir
 from adfa.inference.adabn import reestimate_batchnorm
@@ -54,8 +56,11 @@ def test_only_the_batchnorm_statistics_change(adapted):
     assert all(ours["day_encoder"][k.replace("running_mean", "num_batches_tracked")] == 2 for k in means)
     info = json.loads((out / "run.json").read_text())
     assert info["kind"] == DAY_DEPTH and info["config"] == json.loads((day_run / "run.json").read_text())["config"]
-    assert {k: info["adabn"][k] for k in ("day_model", "checkpoint", "frames", "batch_size")} == {
-        "day_model": str(day_run), "checkpoint": "step-00000001.pt", "frames": 4, "batch_size": 2}
+    assert {k: info["adabn"][k] for k in ("checkpoint", "frames", "batch_size")} == {
+        "checkpoint": "step-00000001.pt", "frames": 4, "batch_size": 2}
+    # the day model and traverse are named without this machine's folders, and read back to the inputs
+    assert not any(Path(info["adabn"][k]).is_absolute() for k in ("day_model", "traverse"))
+    assert expand(info["adabn"]["day_model"], out) == day_run.absolute()
 
 
 def test_the_first_batchnorm_holds_the_night_images_statistics(adapted):

@@ -26,6 +26,7 @@ from torch import nn
 from adfa.core.errors import UserError
 from adfa.core.fileio import atomic_folder, load_checkpoint, read_json, save_checkpoint, write_json
 from adfa.core.locks import locked, out_entries
+from adfa.core.paths import expand, portable_record
 from adfa.core.run_kinds import DAY_DEPTH
 from adfa.core.runs import RunDir, code_version
 
@@ -80,7 +81,7 @@ def _check_replaceable(out: Path, overwrite: bool) -> None:
     if not (isinstance(record, dict) and ADABN in record):
         raise UserError(f"--out {out}: not empty and not an AdaBN run (holds {entries[0]}); choose another --out")
     if not overwrite:
-        raise UserError(f"--out {out}: already holds an AdaBN run (of {record[ADABN]['day_model']}); pass "
+        raise UserError(f"--out {out}: already holds an AdaBN run (of {expand(record[ADABN]['day_model'], out)}); pass "
                         "--overwrite to replace it")
 
 
@@ -109,8 +110,9 @@ def adapt_batchnorm(day_model: str | Path, traverse: Any, out: str | Path, *, fr
         networks = {n: state[n] for n in NETWORKS[DAY_DEPTH] if n in state}
         networks["day_encoder"] = {k: v.detach().cpu().to(stored[k].dtype)
                                    for k, v in predictor.encoder.state_dict().items()}
-        record = {"day_model": str(day.path), "checkpoint": checkpoint.name, "traverse": str(traverse.path),
-                  "frames": len(indices), "batch_size": batch_size, "code_version": code_version()}
+        record = portable_record({"day_model": str(day.path.absolute()), "checkpoint": checkpoint.name,
+                                  "traverse": str(Path(traverse.path).absolute()), "frames": len(indices),
+                                  "batch_size": batch_size, "code_version": code_version()}, out)
         with atomic_folder(out) as staging:
             staged = RunDir(staging)
             write_json(staged.info_path, {**info, ADABN: record})

@@ -12,6 +12,7 @@ from adfa.core.errors import UserError
 from vpr_night import api
 from vpr_night.cli import main
 from vpr_night.frames import traverse_frames
+from vpr_night.recall_summary import read_sidecar
 from vpr_night.settings import PROFILES
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -40,8 +41,8 @@ def test_the_api_gives_the_commands_matches_and_recall(street, tmp_path):
 
     expected = pd.read_csv(cli / "obj-c5" / "matches.csv")
     pd.testing.assert_frame_equal(matches.table, expected, check_exact=False, rtol=1e-9)
-    record = json.loads((cli / "obj-c5" / "matches.json").read_text())
-    assert matches.record == {**record, "index_dir": str(work / "obj-c5" / "index")}
+    record = read_sidecar(cli / "obj-c5" / "matches.csv")   # its paths, named relative to it, read back
+    assert matches.record == {**record, "index_dir": str((work / "obj-c5" / "index").absolute())}
     by_cli = json.loads((cli / "recall_curve.json").read_text())["methods"]["obj-c5"]
     summary = api.summarise(matches)
     assert {k: v for k, v in summary.items() if k != "matches"} == {k: v for k, v in by_cli.items() if k != "matches"}

@@ -1,6 +1,7 @@
 """`vpr-night index`, `query` and `recall-curve` end to end on generated RobotCar-layout traverses."""
 
 import json
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -55,6 +56,16 @@ def test_index_query_and_recall_curve(street, tmp_path, capsys):
     low, high = summary["recall_at_25m_interval"]["1"]
     assert low <= summary["recall_at_25m"]["1"] <= high
     assert (out / "recall_curve.png").exists()
+    # no record names this machine's folders: each names its inputs relative to itself
+    for record in tmp_path.rglob("*.json"):
+        text = record.read_text()
+        assert str(tmp_path.resolve()) not in text and str(street.resolve()) not in text, record
+    # so a workdir moved elsewhere still finds its index's references (the chance line)
+    moved = tmp_path.parent / f"{tmp_path.name}-moved"
+    shutil.copytree(tmp_path, moved)
+    assert main(["recall-curve", "--workdir", str(moved), "--out", str(moved / "curve")]) == 0
+    again = json.loads((moved / "curve" / "recall_curve.json").read_text())["methods"]["obj-c5"]
+    assert again["chance_recall_at_25m"] == summary["chance_recall_at_25m"]
     capsys.readouterr()
     # a second index run reuses the cached descriptors and index
     assert main(["index", "--traverse", str(street / "day"), *COMMON, *work]) == 0

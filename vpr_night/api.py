@@ -76,11 +76,12 @@ class Matches:
     def save(self, path: str | Path) -> Path:
         """matches.csv at `path` and matches.json beside it."""
         from adfa.core.fileio import atomic_path, write_json
+        from adfa.core.paths import portable_record
 
         self.path = Path(path)
         with atomic_path(self.path) as tmp:
             self.table.to_csv(tmp, index=False)
-        write_json(self.path.with_suffix(".json"), self.record)
+        write_json(self.path.with_suffix(".json"), portable_record(self.record, self.path.parent))
         return self.path
 
 
@@ -210,10 +211,10 @@ def _matches(index: OpenIndex, queries: Descriptors, neighbours: np.ndarray, dis
         normalize = {**normalize, "reference_mean_traverse": normalization(info)["mean_traverse"]}
     label = variant_label(info["label"], normalize) + (" (day-image queries)" if day else "")
     record = {"method": variant_name(queries.meta["method"], normalize["mode"], day), "label": label,
-              "normalize": normalize, "weights": info["weights"],
-              "index": info["kind"], "index_dir": str(index.folder), "factory": info["factory"], "rerank": rerank,
+              "normalize": normalize, "weights": info["weights"], "index": info["kind"],
+              "index_dir": str(Path(index.folder).absolute()), "factory": info["factory"], "rerank": rerank,
               "database_size": int(index.index.ntotal), "top_k": int(neighbours.shape[1]), "queries": len(frames),
-              "query_traverse": frames.source, "reference_traverse": info["traverse"],
+              "query_traverse": str(Path(frames.source).absolute()), "reference_traverse": info["traverse"],
               "utm_zone": reference_zone(refs) or frames.zone}
     return Matches(table, record, neighbours, distances)
 

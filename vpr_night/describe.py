@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from adfa.core.fileio import atomic_path
+from adfa.core.paths import portable
 from vpr_night.store import compute_cached
 
 
@@ -70,10 +71,11 @@ def describe_frames(frames, extractor, domain: str, folder: str | Path, size: tu
 
     conf = extractor.conf
     parts = {"model": extractor.fingerprint(),
-             "images": {"source": frames.source, "count": len(frames), "digest": frames.digest()},
+             "images": {"source": portable(Path(frames.source).absolute(), folder), "count": len(frames),
+                        "digest": frames.digest()},
              "preprocessing": preprocessing(extractor, domain, size)}
     meta = {"method": conf["method"], "label": conf["label"], "weights": extractor.weights,
-            "traverse": frames.source, "domain": domain, "size": list(size)}
+            "traverse": str(Path(frames.source).absolute()), "domain": domain, "size": list(size)}
 
     def batches(start: int):
         bar = tqdm(total=len(frames), initial=start, desc=f"{conf['method']} {frames.name}", unit="img")

@@ -14,6 +14,7 @@ import numpy as np
 
 from adfa.core.errors import UserError
 from adfa.core.fileio import file_sha256, write_json
+from adfa.core.paths import expand_fields, portable_record
 from vpr_night.centering import check_stored_mean, normalization
 from vpr_night.describe import read_frames_csv
 from vpr_night.faiss_index import read_index, set_search_params
@@ -56,13 +57,13 @@ def build_method_index(folder: Path, descriptors: np.ndarray, meta: dict, params
             "label": meta["label"], "weights": meta["weights"], "dim": meta["dim"], "count": meta["count"],
             "traverse": meta["traverse"], "model": meta["parts"]["model"],
             "preprocessing": meta["parts"]["preprocessing"], "normalize": normalization(meta)}
-    write_json(info_path, info)
+    write_json(info_path, portable_record(info, folder))
     return info
 
 
 def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | None = None) -> OpenIndex:
     """An index folder, checked for consistency; `nprobe` / `ef_search` set for the queries to come."""
-    info = read_record(folder / "index.json", INDEX_FIELDS, REBUILD)
+    info = expand_fields(read_record(folder / "index.json", INDEX_FIELDS, REBUILD), folder, ("traverse",))
     index_path, frames_path = folder / "index.faiss", folder / "frames.csv"
     if not frames_path.is_file():
         raise UserError(f"{frames_path}: missing (index.json refers to it); rerun `vpr-night index`")

@@ -19,12 +19,14 @@ DEFAULT_MAX_RADIUS_M = 100.0
 DEFAULT_BASELINE = "md2-c5"   # the unadapted encoder, compared against when it is among the methods
 SIDECAR_FIELDS = {"index_dir": str, "reference_traverse": str, "query_traverse": str, "weights": str, "label": str,
                   "database_size": int}
+PATH_FIELDS = ("index_dir", "reference_traverse", "query_traverse")  # named relative to the record (portable)
 
 
 def read_sidecar(matches: Path) -> dict:
     """The .json `vpr-night query` writes beside a matches file ({} where there is none), its fields read here
     type-checked."""
     from adfa.core.fileio import read_json
+    from adfa.core.paths import expand_fields
 
     path = matches.with_suffix(".json")
     if not path.exists():
@@ -35,7 +37,7 @@ def read_sidecar(matches: Path) -> dict:
     for name, kind in SIDECAR_FIELDS.items():
         if name in side and (not isinstance(side[name], kind) or isinstance(side[name], bool)):
             raise UserError(f"{path}: {name} must be {'an integer' if kind is int else 'text'}, got {side[name]!r}")
-    return side
+    return expand_fields(side, path.parent, PATH_FIELDS)
 
 
 def matches_sources(workdir: Path, methods: list[str], files: list[Path]) -> dict[str, Path]:

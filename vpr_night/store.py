@@ -21,6 +21,7 @@ import numpy as np
 
 from adfa.core.errors import UserError
 from adfa.core.fileio import file_sha256, read_json, write_failed, write_json
+from adfa.core.paths import expand_fields, portable_record
 
 MMAP_BYTES = 256 << 20
 DTYPES = {"float32": np.float32, "float16": np.float16}
@@ -81,7 +82,7 @@ def load_descriptors(folder: str | Path, mmap: bool | None = None) -> tuple[np.n
         raise UserError(f"{path}: not a readable .npy file ({err})") from None
     if list(array.shape) != [meta["count"], meta["dim"]]:
         raise UserError(f"{path}: holds {array.shape}, but descriptors.json says {meta['count']} x {meta['dim']}")
-    return array, meta
+    return array, expand_fields(meta, folder, ("traverse",))
 
 
 def compute_cached(folder: str | Path, parts: dict[str, Any], count: int,
@@ -132,7 +133,7 @@ def compute_cached(folder: str | Path, parts: dict[str, Any], count: int,
     del out
     info_path.unlink(missing_ok=True)  # a kill before the new record must not leave the old one vouching for it
     os.replace(partial, final)
-    write_json(info_path, {**meta, "parts": parts, "key": key, "dtype": dtype, "count": count, "dim": dim,
-                           "sha256": file_sha256(final), "format": FORMAT})
+    write_json(info_path, {**portable_record(meta, folder), "parts": parts, "key": key, "dtype": dtype,
+                           "count": count, "dim": dim, "sha256": file_sha256(final), "format": FORMAT})
     partial_info.unlink(missing_ok=True)
     return load_descriptors(folder)

@@ -51,6 +51,12 @@ def portable_record(record: dict, base: str | Path) -> dict:
     return {key: one(value) for key, value in record.items()}
 
 
+def expand_fields(record: dict, base: str | Path, keys) -> dict:
+    """`record` with its path fields `keys` (those present) read back by `expand` from `base`, as text."""
+    return {**record, **{key: str(expand(record[key], base).absolute()) for key in keys
+                         if isinstance(record.get(key), str)}}
+
+
 def expand(recorded: str | Path, base: str | Path) -> Path:
     """The path a record names (`portable`'s form, or an absolute path of earlier versions), read from `base`."""
     text = str(recorded)

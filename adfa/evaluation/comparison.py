@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from adfa.evaluation.figures import abs_rel_map, failure_figure, qualitative_figure, spread_indices
+from adfa.evaluation.figures import abs_rel_map, failure_figure, qualitative_figure, spread_indices, zoom_box
 from adfa.evaluation.tables import RowResult, TestSet
 
 BOUND_CAP = "40"
@@ -92,6 +92,29 @@ def _depths(result: RowResult, frames: list[int], size: tuple[int, int]) -> list
     return [resize_depth(result.depths[i], size) for i in frames]
 
 
+ZOOMED_CLASSES = ("car", "pole")  # the zoomed row of Fig. 4 shows where these are largest (adfa.evaluation.by_class)
+
+
+def object_frame(test: TestSet) -> tuple[int, np.ndarray] | None:
+    """(frame, mask) of the test frame with the most pixels of ZOOMED_CLASSES that have ground truth within
+    the per-class table's cap, and those pixels at the ground truth's size; None where the traverse has no
+    semantic labels or no such pixel."""
+    from adfa.evaluation.by_class import CLASS_CAP, class_ids
+
+    ids = class_ids(test.traverse)
+    if ids is None:
+        return None
+    wanted = [i for name in ZOOMED_CLASSES for i in ids[name]]
+    best, best_mask = None, None
+    for i, frame in enumerate(test.traverse.index(test.gt.timestamps)):
+        gt = test.gt.depth[i]
+        labels = test.traverse.semantic(int(frame), size=gt.shape, crop=test.gt.crop)
+        mask = np.isin(labels, wanted) & np.isfinite(gt) & (gt > 0) & (gt <= float(CLASS_CAP))
+        if mask.any() and (best_mask is None or mask.sum() > best_mask.sum()):
+            best, best_mask = i, mask
+    return None if best is None else (best, best_mask)
+
+
 def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, figure_frames: int,
                        failure_frames: int, failure: RowResult | None = None) -> list[Path]:
     """fig4_qualitative.png (every row's depth; CycleGAN's translated image before its depth) and
@@ -106,6 +129,12 @@ def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, f
     shown = tuple(test.gt.depth.shape[1:])
     if figure_frames > 0:
         frames = spread_indices(n, figure_frames)
+        titles = [str(test.gt.timestamps[i]) for i in frames]
+        objects, zoom = object_frame(test), None
+        if objects is not None:   # a last row, zoomed where cars and poles are largest
+            frames.append(objects[0])
+            titles.append(f"{test.gt.timestamps[objects[0]]}\nzoomed: {', '.join(ZOOMED_CLASSES)}")
+            zoom = zoom_box(objects[1])
         images = _inputs(test, frames, shown)
         columns: dict[str, list[np.ndarray]] = {}
         for r in results:
@@ -114,9 +143,8 @@ def comparison_figures(results: list[RowResult], test: TestSet, out_dir: Path, f
                     batch = images_to_batch(_inputs(test, frames, tuple(r.predictor.input_size)))
                     columns[f"{r.row['name']} image"] = _to_uint8(r.predictor.translate(batch), shown)
             columns[r.row["name"]] = _depths(r, frames, shown)
-        written.append(qualitative_figure(images, columns, [test.gt.depth[i] for i in frames],
-                                          [str(test.gt.timestamps[i]) for i in frames],
-                                          out_dir / "fig4_qualitative.png"))
+        written.append(qualitative_figure(images, columns, [test.gt.depth[i] for i in frames], titles,
+                                          out_dir / "fig4_qualitative.png", zoom))
     if failure_frames > 0:
         target = failure or results[-1]
         cap_result = next(iter(target.evaluation.caps.values()))

@@ -78,14 +78,42 @@ def spread_indices(n: int, count: int) -> list[int]:
     return sorted({int(round(x)) for x in np.linspace(0, n - 1, min(count, n))})
 
 
+ZOOM = 0.5  # the zoomed row's window, as a share of the frame's height and width
+
+
+def zoom_box(mask: np.ndarray, share: float = ZOOM) -> tuple[int, int, int, int]:
+    """(top, bottom, left, right) of a window of `share` of the frame's height and width, centred on the
+    pixels of `mask` (H x W bool, at least one set) and moved inside the frame."""
+    h, w = mask.shape
+    rows, cols = np.nonzero(mask)
+    if not len(rows):
+        raise ValueError("zoom_box: the mask selects no pixel")
+    bh, bw = max(1, round(h * share)), max(1, round(w * share))
+    top = int(np.clip(round(rows.mean() - bh / 2), 0, h - bh))
+    left = int(np.clip(round(cols.mean() - bw / 2), 0, w - bw))
+    return top, top + bh, left, left + bw
+
+
+def zoomed(image: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
+    """The RGB `image` cut to `box` and enlarged back to its own size (nearest pixels: depth edges stay sharp)."""
+    import cv2
+
+    top, bottom, left, right = box
+    return cv2.resize(image[top:bottom, left:right], image.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+
+
 def qualitative_figure(images: Sequence[np.ndarray], columns: dict[str, Sequence[np.ndarray]],
-                       gt: Sequence[np.ndarray], row_titles: Sequence[str], path: str | Path) -> Path:
+                       gt: Sequence[np.ndarray], row_titles: Sequence[str], path: str | Path,
+                       zoom: tuple[int, int, int, int] | None = None) -> Path:
     """Fig. 4: the night inputs, then one column per entry of `columns` (depth maps, or RGB images such as
-    CycleGAN's translations), then the ground truth."""
+    CycleGAN's translations), then the ground truth. With `zoom` (a `zoom_box`), the last row is drawn cut to
+    that window and enlarged, each depth coloured over its whole frame first (the same colours as unzoomed)."""
     def cell(x: np.ndarray) -> np.ndarray:
         return x if x.ndim == 3 else depth_rgb(x)
 
     cells = [[images[r], *(cell(col[r]) for col in columns.values()), depth_rgb(gt[r])] for r in range(len(images))]
+    if zoom is not None:
+        cells[-1] = [zoomed(c, zoom) for c in cells[-1]]
     return image_grid(cells, ["night input", *columns, "ground truth"], row_titles, path,
                       "Qualitative comparison on night-test (cf. paper Fig. 4)")
 

@@ -1,7 +1,8 @@
 """Where a training step's time goes: torch.profiler's top operators (CPU) for the train-day step with known
-poses, with the pose network, and the train-night step (F_n against the PatchGANs), at 64x128.
+poses, with the pose network, the train-night step (F_n against the PatchGANs) and CycleGAN's (width 16, its
+batch is --batch-size: 1 as trained), at 64x128.
 
-    python -m benchmarks.profile_steps [--steps 3] [--threads 2] [--top 15] [--steps-of known,posenet,night]
+    python -m benchmarks.profile_steps [--steps 3] [--threads 2] [--top 15] [--steps-of known,posenet,night,cyclegan]
 
 Each step is warmed up once, then `--steps` steps are profiled; the tables give self CPU time per operator
 summed over those steps (`torch.profiler.profile(activities=[CPU])`, `key_averages()` sorted by self CPU
@@ -30,8 +31,14 @@ def _day(poses: str, h: int, w: int, b: int):
     return lambda: step(batch)
 
 
+def _cyclegan(h: int, w: int, b: int):
+    from benchmarks.step_times import _cyclegan_step
+
+    return _cyclegan_step(16, b, (h, w))   # the demo and reference profiles' width
+
+
 STEPS = {"known": lambda h, w, b: _day("vo", h, w, b), "posenet": lambda h, w, b: _day("posenet", h, w, b),
-         "night": _night_step}
+         "night": _night_step, "cyclegan": _cyclegan}
 
 
 def table(step, steps: int, top: int) -> str:

@@ -20,13 +20,13 @@ import time
 import torch
 
 
-def _cyclegan_step(width: int, batch: int):
+def _cyclegan_step(width: int, batch: int, size: tuple[int, int] = (64, 128)):
     from baselines.depth.cyclegan import CycleGAN, CycleGANConfig, CycleGANStep
 
     config = CycleGANConfig(ngf=width, ndf=width, n_blocks=6)
     step = CycleGANStep(CycleGAN(config), config)
     step.train_mode()
-    day, night = torch.rand(batch, 3, 64, 128), torch.rand(batch, 3, 64, 128)
+    day, night = torch.rand(batch, 3, *size), torch.rand(batch, 3, *size)
     return lambda: step(day, night)
 
 

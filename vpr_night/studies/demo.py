@@ -180,21 +180,26 @@ def _shipped_weight_stages(profile: str, est: dict[str, float], gt: Path, depth:
         depth / f"shipped-{name}-{test}.json", profile), est["eval"] / 2) for name, row, test in runs]
 
 
+# the queries' sequences of SeqSLAM matching (issue 24): 10 frames, 20 m of route at the town's 2 m sampling
+SEQUENCE_LENGTH = 10
+
+
 def _vpr_stages(profile: str, est: dict[str, float], runs: Path, vpr: Path) -> list[Stage]:
-    """Place recognition: the references indexed and the queries searched per method, under l2 and centred on
-    day-train / night-train (--normalize center), the queries' day twins (each method's ceiling), and the recall
-    curve."""
+    """Place recognition: the references indexed and the queries searched per method, single images and
+    sequences of SEQUENCE_LENGTH (METHOD+seqL), under l2 and centred on day-train / night-train (--normalize
+    center), the queries' day twins (each method's ceiling), and the recall curve."""
     weights = [f"{m}={runs / f'baseline-{m}' / f}" for m, f in
                (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
     models = {"method": [*VPR_METHODS, *UNTRAINED_CONTROLS], "day_model": runs / "md2-day",
               "night_model": runs / "adfa", "weights": weights, "profile": profile, "workdir": vpr}
     return [
         Stage("vpr-index", "vpr-night", "index", {"traverse": "day", **models}, est["vpr"]),
-        Stage("vpr-query", "vpr-night", "query", {"traverse": "night", **models, "save_matches": 6}, est["vpr"] / 2),
+        Stage("vpr-query", "vpr-night", "query", {"traverse": "night", **models, "save_matches": 6,
+                                                  "sequence": SEQUENCE_LENGTH}, est["vpr"] / 2),
         Stage("vpr-index-center", "vpr-night", "index", {"traverse": "day", **models, "normalize": "center"},
               est["vpr"]),
-        Stage("vpr-query-center", "vpr-night", "query", {"traverse": "night", **models, "normalize": "center"},
-              est["vpr"]),
+        Stage("vpr-query-center", "vpr-night", "query", {"traverse": "night", **models, "normalize": "center",
+                                                         "sequence": SEQUENCE_LENGTH}, est["vpr"]),
         Stage("vpr-query-ceiling", "vpr-night", "query", {"traverse": "night-query-by-day", **models,
                                                           "day_queries": True}, est["vpr"] / 2),
         Stage("recall-curve", "vpr-night", "recall-curve", {"workdir": vpr}, est["vpr"] / 10),

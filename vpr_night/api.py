@@ -163,6 +163,8 @@ def search_sequences(index: OpenIndex | str | Path, queries: Descriptors, length
     exhaustive up to `sequence_search.EXHAUSTIVE_MAX` references, else `CANDIDATES`; 0: exhaustive). `velocity`:
     (v_min, v_max) reference frames per query frame (default: OpenSeqSLAM's 0.8-1.2 times the traverses' ratio of
     GPS steps); `window`: R_window. Named `METHOD+seqL`; the distances are sequence scores."""
+    from adfa.core.errors import UserError
+    from vpr_night.describe import labelled
     from vpr_night.faiss_index import clamp_k
     from vpr_night.faiss_index import search as search_index
     from vpr_night.sequence import VELOCITY, WINDOW, SequenceParams, sequence_name
@@ -171,7 +173,12 @@ def search_sequences(index: OpenIndex | str | Path, queries: Descriptors, length
 
     index = _checked(index, queries)
     rerank = index.info["rerank"] if rerank is None else rerank
-    nominal = nominal_velocity(queries.frames.positions, index.refs[["northing", "easting"]].to_numpy())
+    nominal = None
+    if velocity is None:
+        if not (queries.frames.labelled and labelled(index.refs)):
+            raise UserError("sequence matching's default velocity comes from the GPS steps, and these frames have "
+                            "no positions (--no-labels); give --sequence-velocity VMIN VMAX")
+        nominal = nominal_velocity(queries.frames.positions, index.refs[["northing", "easting"]].to_numpy())
     v_min, v_max = velocity or (VELOCITY[0] * nominal, VELOCITY[1] * nominal)
     params = SequenceParams(length, v_min, v_max, WINDOW if window is None else window).validate()
     n_refs = int(index.index.ntotal)
@@ -200,12 +207,14 @@ def _matches(index: OpenIndex, queries: Descriptors, neighbours: np.ndarray, dis
              rerank: int) -> Matches:
     """The `Matches` of ranked `neighbours` of the queries in `index`."""
     from vpr_night.centering import normalization, variant_label, variant_name
+    from vpr_night.describe import labelled
     from vpr_night.matches import matches_table
     from vpr_night.zones import in_reference_zone, reference_zone
 
     frames, refs, info = in_reference_zone(queries.frames, index.refs, str(index.folder)), index.refs, index.info
-    table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(),
-                          refs[["northing", "easting"]].to_numpy(), neighbours, distances)
+    ref_positions = refs[["northing", "easting"]].to_numpy() if labelled(refs) else None
+    table = matches_table(frames.timestamps, frames.positions, refs["timestamp"].to_numpy(), ref_positions,
+                          neighbours, distances, frames.images, refs["image"].to_numpy() if "image" in refs else None)
     normalize, day = normalization(queries.meta), queries.meta["domain"] == "day"
     if normalize["mode"] != "l2":   # the references' mean too
         normalize = {**normalize, "reference_mean_traverse": normalization(info)["mean_traverse"]}
@@ -214,6 +223,7 @@ def _matches(index: OpenIndex, queries: Descriptors, neighbours: np.ndarray, dis
               "normalize": normalize, "weights": info["weights"], "index": info["kind"],
               "index_dir": str(Path(index.folder).absolute()), "factory": info["factory"], "rerank": rerank,
               "database_size": int(index.index.ntotal), "top_k": int(neighbours.shape[1]), "queries": len(frames),
+              "labelled": frames.labelled and ref_positions is not None,
               "query_traverse": str(Path(frames.source).absolute()), "reference_traverse": info["traverse"],
               "utm_zone": reference_zone(refs) or frames.zone}
     return Matches(table, record, neighbours, distances)

@@ -65,6 +65,9 @@ def add_common(parser: argparse.ArgumentParser, methods_default: tuple[str, ...]
     parser.add_argument("--save-descriptors", action="store_true",
                         help="also write <workdir>/<method>/database_descriptors.npy (index) or "
                              "queries_descriptors.npy (query), float32 rows in frames.csv's order")
+    parser.add_argument("--no-labels", action="store_true",
+                        help="--dataset vpr-folder without positions: the file names are not read for UTM "
+                             "coordinates; query writes matches (ranks, no metres) and strips, but no recall")
 
 
 def sampling_config(args) -> VPRConfig:
@@ -102,6 +105,8 @@ def frames_for(args, role: str, config: VPRConfig):
     if (args.gps is None) != (args.images is None):
         raise UserError("--images DIR and --gps CSV go together")
     refuse_traverse_flags(args)
+    if getattr(args, "no_labels", False) and args.dataset != "vpr-folder":
+        raise UserError("--no-labels is for --dataset vpr-folder (a traverse and --images --gps have positions)")
     if args.images:
         return image_folder_frames(args.images, args.gps, config.spacing_m, config.first_n, args.skip_bad)
     if args.dataset == "vpr-folder":
@@ -109,7 +114,8 @@ def frames_for(args, role: str, config: VPRConfig):
 
         if args.data_root is None:
             raise UserError("--dataset vpr-folder needs --data-root DIR (the folder holding database/ and queries/)")
-        return vpr_folder_frames(args.data_root, role, args.first_n, args.skip_bad)   # not the profile's: all kept
+        return vpr_folder_frames(args.data_root, role, args.first_n, args.skip_bad,   # not the profile's: all kept
+                                 labels=not getattr(args, "no_labels", False))
     return traverse_frames_for(args, args.traverse, config)
 
 

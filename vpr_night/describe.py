@@ -13,12 +13,13 @@ from vpr_night.store import compute_cached
 
 
 def write_frames_csv(path: Path, frames) -> None:
-    """One row per descriptor: timestamp, northing, easting (UTM metres) and, where known, their UTM zone and the
-    image file."""
+    """One row per descriptor: timestamp, northing, easting (UTM metres; not for unlabelled frames) and, where
+    known, their UTM zone and the image file."""
     import pandas as pd
 
-    table = pd.DataFrame({"timestamp": frames.timestamps, "northing": frames.positions[:, 0],
-                          "easting": frames.positions[:, 1]})
+    table = pd.DataFrame({"timestamp": frames.timestamps})
+    if frames.labelled:
+        table["northing"], table["easting"] = frames.positions[:, 0], frames.positions[:, 1]
     if frames.zone is not None:
         table["zone"] = frames.zone
     if frames.images is not None:
@@ -28,24 +29,33 @@ def write_frames_csv(path: Path, frames) -> None:
 
 
 def read_frames_csv(path: Path):
-    """A frames.csv written by `write_frames_csv`, type-checked (timestamp, northing, easting, and the UTM zone
-    where it has one: a single zone, strictly parsed)."""
+    """A frames.csv written by `write_frames_csv`, type-checked (timestamp; northing and easting where the frames
+    are labelled; the UTM zone where it has one: a single zone, strictly parsed), with its image files where it
+    names them."""
     import pandas as pd
 
     from adfa.core.errors import UserError
     from adfa.data.csv_table import read_typed_csv
     from adfa.geometry.utm import zone_label
 
-    table = read_typed_csv(path, {"timestamp": "int", "northing": "float", "easting": "float"},
-                           "frames table missing", "frames")
-    if "zone" in pd.read_csv(path, nrows=0).columns:
+    columns = pd.read_csv(path, nrows=0).columns if path.is_file() else ()
+    positions = {"northing": "float", "easting": "float"} if "northing" in columns or "easting" in columns else {}
+    table = read_typed_csv(path, {"timestamp": "int", **positions}, "frames table missing", "frames")
+    if "zone" in columns:
         zones = pd.read_csv(path, usecols=["zone"], dtype=str, keep_default_na=False)["zone"]
         labels = sorted({zone_label(z, str(path)) for z in zones})
         if len(labels) > 1:
             raise UserError(f"{path}: positions in several UTM zones ({', '.join(labels)}); rerun the command "
                             "that wrote it")
         table["zone"] = labels[0]
+    if "image" in columns:
+        table["image"] = pd.read_csv(path, usecols=["image"], dtype=str, keep_default_na=False)["image"]
     return table
+
+
+def labelled(refs) -> bool:
+    """Whether a frames.csv table has GPS positions (an index built without `--no-labels`)."""
+    return "northing" in refs
 
 
 def save_descriptors(path: Path, descriptors: np.ndarray) -> None:

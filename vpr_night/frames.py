@@ -18,15 +18,16 @@ from adfa.data.bad_input import Problems
 
 @dataclasses.dataclass
 class Frames:
-    """N frames: timestamps (us), positions (N, 2: UTM northing, easting, metres), and an image loader
-    `load(i, (H, W) or None for the stored size, crop preset or None) -> uint8 HxWx3` for frame i of this set.
-    `source` says where they come from; `zone` is the UTM zone of the positions ("30U") and `images` the frames'
-    image files, where known; `problems` what the traverse left out under --skip-bad."""
+    """N frames: timestamps (us), positions (N, 2: UTM northing, easting, metres; None for unlabelled frames,
+    `--no-labels`), and an image loader `load(i, (H, W) or None for the stored size, crop preset or None) -> uint8
+    HxWx3` for frame i of this set. `source` says where they come from; `zone` is the UTM zone of the positions
+    ("30U") and `images` the frames' image files, where known; `problems` what the traverse left out under
+    --skip-bad."""
 
     name: str
     source: str
     timestamps: np.ndarray
-    positions: np.ndarray
+    positions: np.ndarray | None
     load: Callable[..., np.ndarray]
     digest: Callable[[], str]
     zone: str | None = None
@@ -36,6 +37,8 @@ class Frames:
     def __post_init__(self):
         if len(self.timestamps) == 0:
             raise UserError(f"{self.source}: no frames to describe (empty traverse or nothing left after sampling)")
+        if self.positions is None:
+            return
         if self.positions.shape != (len(self.timestamps), 2):
             raise UserError(f"{self.source}: {len(self.timestamps)} frames but positions of shape "
                             f"{self.positions.shape}")
@@ -46,6 +49,11 @@ class Frames:
 
     def __len__(self) -> int:
         return len(self.timestamps)
+
+    @property
+    def labelled(self) -> bool:
+        """Whether the frames have GPS positions (recall can be measured)."""
+        return self.positions is not None
 
     def batches(self, size: tuple[int, int], batch_size: int, start: int = 0,
                 crop: str | None = None) -> Iterator[np.ndarray]:
@@ -126,3 +134,20 @@ def image_folder_frames(images: str | Path, gps: str | Path, spacing_m: float = 
     return Frames(table.folder.name, str(table.folder), table.timestamps[keep], positions[keep], load,
                   lambda: files_digest(paths), zone=f"{number}{band}",
                   images=[str(p.relative_to(table.folder)) for p in paths], problems=problems)
+
+
+def reference_images(source: str | Path, refs) -> Callable[[int, tuple[int, int] | None], np.ndarray]:
+    """`load(i, (H, W) or None) -> uint8 HxWx3` for reference i of an index: frames.csv's `refs` of the
+    descriptors made from `source` (index.json's `traverse`): a RobotCar-layout traverse's frame of that timestamp
+    (demosaiced), else the image file frames.csv names below `source` (a VPR or image folder)."""
+    from adfa.data import Traverse
+    from adfa.data.image_files import read_image
+    from adfa.data.layout import timestamps_file
+
+    source = Path(source)
+    if (source / timestamps_file("stereo")).is_file():
+        traverse = Traverse(source)
+        return lambda i, size: traverse.load_image(int(traverse.index([refs["timestamp"].iloc[i]])[0]), size=size)
+    if "image" not in refs:
+        raise UserError(f"{source}: the index's frames.csv names no image files; rerun `vpr-night index`")
+    return lambda i, size: read_image(source / refs["image"].iloc[i], size)[0]

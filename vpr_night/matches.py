@@ -4,7 +4,9 @@ One row per (query, rank): `query_timestamp, query_northing, query_easting, rank
 ref_northing, ref_easting, distance, gps_error_m`. `rank` starts at 1; `distance` is the Euclidean
 descriptor distance (for sequence matches, `METHOD+seqL`, the best trajectory's mean contrast-normalised
 difference plus `vpr_night.sequence.score_offset`); `gps_error_m` the planar distance between the two GPS (UTM)
-positions.
+positions. Matches of unlabelled frames (`--no-labels` on either side) have no positions and no GPS error:
+`query_timestamp, query_image, rank, ref_timestamp, ref_image, distance` (`UNLABELLED_COLUMNS`), the image files
+relative to their folders; recall-curve refuses them.
 """
 
 from __future__ import annotations
@@ -17,26 +19,32 @@ from adfa.core.errors import UserError
 
 COLUMNS = ("query_timestamp", "query_northing", "query_easting", "rank", "ref_timestamp", "ref_northing",
            "ref_easting", "distance", "gps_error_m")
+UNLABELLED_COLUMNS = ("query_timestamp", "query_image", "rank", "ref_timestamp", "ref_image", "distance")
 
 
-def matches_table(query_timestamps: np.ndarray, query_positions: np.ndarray, ref_timestamps: np.ndarray,
-                  ref_positions: np.ndarray, neighbours: np.ndarray, distances: np.ndarray):
-    """A DataFrame of the ranked references `neighbours` (queries x k indices into the references)."""
+def matches_table(query_timestamps: np.ndarray, query_positions: np.ndarray | None, ref_timestamps: np.ndarray,
+                  ref_positions: np.ndarray | None, neighbours: np.ndarray, distances: np.ndarray,
+                  query_images=None, ref_images=None):
+    """A DataFrame of the ranked references `neighbours` (queries x k indices into the references): `COLUMNS`, or
+    `UNLABELLED_COLUMNS` (with the images given) where either side has no positions."""
     import pandas as pd
 
     n_query, k = neighbours.shape
     q = np.repeat(np.arange(n_query), k)
     r = neighbours.reshape(-1)
+    columns = {"query_timestamp": np.asarray(query_timestamps, dtype=np.int64)[q],
+               "rank": np.tile(np.arange(1, k + 1), n_query),
+               "ref_timestamp": np.asarray(ref_timestamps, dtype=np.int64)[r],
+               "distance": distances.reshape(-1).astype(np.float64)}
+    if query_positions is None or ref_positions is None:
+        images = {"query_image": query_images, "ref_image": ref_images}
+        columns.update({name: np.asarray(files)[q if name == "query_image" else r]
+                        for name, files in images.items() if files is not None})
+        return pd.DataFrame(columns, columns=[c for c in UNLABELLED_COLUMNS if c in columns])
     q_pos, r_pos = query_positions[q], ref_positions[r]
-    return pd.DataFrame({
-        "query_timestamp": np.asarray(query_timestamps, dtype=np.int64)[q],
-        "query_northing": q_pos[:, 0], "query_easting": q_pos[:, 1],
-        "rank": np.tile(np.arange(1, k + 1), n_query),
-        "ref_timestamp": np.asarray(ref_timestamps, dtype=np.int64)[r],
-        "ref_northing": r_pos[:, 0], "ref_easting": r_pos[:, 1],
-        "distance": distances.reshape(-1).astype(np.float64),
-        "gps_error_m": np.linalg.norm(q_pos - r_pos, axis=1),
-    }, columns=list(COLUMNS))
+    columns.update({"query_northing": q_pos[:, 0], "query_easting": q_pos[:, 1], "ref_northing": r_pos[:, 0],
+                    "ref_easting": r_pos[:, 1], "gps_error_m": np.linalg.norm(q_pos - r_pos, axis=1)})
+    return pd.DataFrame(columns, columns=list(COLUMNS))
 
 
 TYPES = {name: "int" if name in ("query_timestamp", "rank", "ref_timestamp") else
@@ -49,9 +57,22 @@ def read_matches(path: str | Path):
     from adfa.data.csv_table import read_typed_csv
 
     path = Path(path)
-    table = read_typed_csv(path, TYPES, "matches file not found (run `vpr-night query` first)", "matches")
+    try:
+        table = read_typed_csv(path, TYPES, "matches file not found (run `vpr-night query` first)", "matches")
+    except UserError:
+        if path.is_file() and _unlabelled(path):
+            raise UserError(f"{path}: matches of unlabelled frames (`vpr-night query --no-labels`): no GPS "
+                            "positions, so no recall to compute; `query --save-preds N` draws them") from None
+        raise
     _check_ranks(path, table)
     return table
+
+
+def _unlabelled(path: Path) -> bool:
+    """Whether a matches file's header is that of unlabelled matches (`UNLABELLED_COLUMNS`)."""
+    with path.open(errors="replace") as f:
+        header = f.readline().strip().split(",")
+    return "ref_image" in header and "gps_error_m" not in header
 
 
 def _check_ranks(path: Path, table) -> None:

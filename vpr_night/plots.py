@@ -51,13 +51,6 @@ def plot_recall_curves(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.n
     return save_figure(recall_figure(curves, title, chance), path, dpi=120)
 
 
-def _traverse_loader(source: str, size):
-    from adfa.data import Traverse
-
-    traverse = Traverse(source)
-    return lambda stamp: traverse.load_image(int(traverse.index([stamp])[0]), size=size)
-
-
 def match_grid(queries, results: dict, n: int, size: tuple[int, int], path: str | Path) -> Path:
     """Columns: `n` queries spread over the traverse. Rows: the query, its ground-truth reference (nearest by
     GPS) and each method's top-1 match, framed green within 25 m of the query, red beyond.
@@ -67,14 +60,17 @@ def match_grid(queries, results: dict, n: int, size: tuple[int, int], path: str 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from vpr_night.frames import reference_images
+
     picks = np.linspace(0, len(queries) - 1, min(n, len(queries))).round().astype(int)
     first_info, first_refs, _ = next(iter(results.values()))
     ref_pos = first_refs[["northing", "easting"]].to_numpy()
     loaders = {}
 
     def ref_image(info, refs, i):
-        loader = loaders.setdefault(info["traverse"], _traverse_loader(info["traverse"], size))
-        return loader(refs["timestamp"].iloc[i])
+        if info["traverse"] not in loaders:
+            loaders[info["traverse"]] = reference_images(info["traverse"], refs)
+        return loaders[info["traverse"]](i, size)
 
     rows = ["query", "ground truth"] + list(results)
     fig, axes = plt.subplots(len(rows), len(picks), figsize=(2.2 * len(picks), 1.4 * len(rows)), squeeze=False)

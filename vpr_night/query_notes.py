@@ -12,6 +12,8 @@ def compression_note(index, queries, matches, skip_exact: bool) -> str:
     from vpr_night.recall import top1_recall
 
     info, rerank = index.info, matches.record["rerank"]
+    if not matches.record["labelled"]:
+        return f"no positions (--no-labels): no recall; {info['kind']}" + (f", rerank {rerank}" if rerank else "")
     ref_pos = index.refs[["northing", "easting"]].to_numpy()
     r1 = top1_recall(queries.frames.positions, ref_pos, matches.neighbours)
     note = f"recall@1 at 25 m: {100 * r1:.1f}% with {info['kind']}" + (f", rerank {rerank}" if rerank else "")
@@ -28,11 +30,13 @@ def sequence_note(index, queries, sequences, skip_exact: bool) -> str:
     from vpr_night.recall import top1_recall
 
     seq = sequences.record["sequence"]
+    note = (f"SeqSLAM L={seq['length']}, velocity {seq['velocity'][0]:.2f}-{seq['velocity'][1]:.2f} (moves "
+            f"{', '.join(map(str, seq['moves']))}), window {seq['window']}, candidates {seq['candidates']}")
+    if not sequences.record["labelled"]:
+        return f"no positions (--no-labels): no recall; {note}"
     ref_pos = index.refs[["northing", "easting"]].to_numpy()
     r1 = top1_recall(queries.frames.positions, ref_pos, sequences.neighbours)
-    note = (f"recall@1 at 25 m: {100 * r1:.1f}% with SeqSLAM L={seq['length']}, velocity {seq['velocity'][0]:.2f}-"
-            f"{seq['velocity'][1]:.2f} (moves {', '.join(map(str, seq['moves']))}), window {seq['window']}, "
-            f"candidates {seq['candidates']}")
+    note = f"recall@1 at 25 m: {100 * r1:.1f}% with {note}"
     if seq["candidates"] != "all" and not skip_exact:
         exhaustive = api.search_sequences(index, queries, seq["length"], 1, 0, tuple(seq["velocity"]), seq["window"])
         exact = top1_recall(queries.frames.positions, ref_pos, exhaustive.neighbours)

@@ -2,9 +2,11 @@
 
 A dataset folder holds `database/` (references) and `queries/`, each with JPEG images anywhere below it,
 named `@UTM_east@UTM_north@UTM_zone_number@UTM_zone_letter@latitude@longitude@pano_id@tile_num@heading@pitch@
-roll@height@timestamp@note@.jpg` (fields may be empty; the two UTM coordinates may not). The frames are in the
-order of VPR-methods-evaluation's image list (the sorted paths of a recursive glob for `*.jpg`), so that
-descriptor rows match that tool's. Timestamps come from the `timestamp` field where every image has a
+roll@height@timestamp@note@.jpg` (fields may be empty; the two UTM coordinates may not), or anything under
+`--no-labels` (no positions: retrieval without recall). The frames are in the order of VPR-methods-evaluation's
+image list, so that descriptor rows match that tool's: `<role>_images_paths.txt` beside the folder where there is
+one (one path a line, relative to `<role>/`, as that tool's `read_images_paths` joins them), else the sorted
+paths of a recursive glob for `*.jpg`. Timestamps come from the `timestamp` field where every image has a
 distinct integer one (as `export-vpr-folder` writes), else they are the row numbers.
 """
 
@@ -24,6 +26,7 @@ from vpr_night.frames import Frames, files_digest
 FIELDS = ("utm_east", "utm_north", "utm_zone_number", "utm_zone_letter", "latitude", "longitude", "pano_id",
           "tile_num", "heading", "pitch", "roll", "height", "timestamp", "note")
 ROLES = ("database", "queries")
+LIST_SUFFIX = "_images_paths.txt"   # VPR-methods-evaluation's `<folder>_images_paths.txt`
 
 
 def format_name(fields: dict[str, object]) -> str:
@@ -37,31 +40,55 @@ def format_name(fields: dict[str, object]) -> str:
     return "@" + "@".join(values) + "@.jpg"
 
 
-def parse_name(path: Path) -> dict[str, str]:
-    """The named fields of an image's file name; a UserError names the file when the UTM position is unreadable."""
+def parse_name(path: Path, where: str = "") -> dict[str, str]:
+    """The named fields of an image's file name; a UserError names the file (after `where`, the list line that
+    names it) when the UTM position is unreadable."""
     parts = path.name.split("@")
     fields = dict(zip(FIELDS, parts[1:], strict=False))
     try:
         east, north = float(fields["utm_east"]), float(fields["utm_north"])
     except (KeyError, ValueError):
-        raise UserError(f"{path}: not a VPR-dataset image name (expected @UTM_east@UTM_north@...@.jpg)") from None
+        raise UserError(f"{where}{path}: not a VPR-dataset image name (expected @UTM_east@UTM_north@...@.jpg); "
+                        "--no-labels reads folders without positions") from None
     if not (math.isfinite(east) and math.isfinite(north)):
-        raise UserError(f"{path}: UTM position {east}, {north} is not finite")
+        raise UserError(f"{where}{path}: UTM position {east}, {north} is not finite")
     stamp = fields.get("timestamp", "")
     problem = int64_problem(int(stamp), "timestamp") if is_digits(stamp) else None
     if problem:
-        raise UserError(f"{path}: {problem}")
+        raise UserError(f"{where}{path}: {problem}")
     return fields
 
 
-def image_list(folder: Path) -> list[Path]:
-    """The JPEG images below `folder`, in VPR-methods-evaluation's order."""
+def image_list(folder: Path) -> tuple[list[Path], list[str]]:
+    """(the images of `folder` in VPR-methods-evaluation's order, where each comes from: "" for a globbed one,
+    "LIST: line N: " for one its image list names)."""
     if not folder.is_dir():
         raise UserError(f"{folder}: VPR-dataset folder not found")
+    listing = folder.with_name(folder.name + LIST_SUFFIX)
+    if listing.is_file():
+        return listed_images(folder, listing)
     paths = [Path(p) for p in sorted(glob.glob(f"{folder}/**/*.jpg", recursive=True))]
     if not paths:
         raise UserError(f"{folder}: holds no .jpg images")
-    return paths
+    return paths, [""] * len(paths)
+
+
+def listed_images(folder: Path, listing: Path) -> tuple[list[Path], list[str]]:
+    """The images `listing` names, one path a line relative to `folder`, in its order, each with the list line
+    that names it; an empty list, an empty line or a path outside `folder` is refused naming the line."""
+    from adfa.core.fileio import read_text
+
+    paths, where = [], []
+    for n, line in enumerate(read_text(listing).splitlines(), start=1):
+        name = Path(line.strip())
+        if not line.strip() or name.is_absolute() or ".." in name.parts:
+            problem = "an empty line" if not line.strip() else f"{line.strip()!r} is not a path inside {folder}"
+            raise UserError(f"{listing}: line {n}: {problem} (one image path a line, relative to {folder})")
+        paths.append(folder / name)
+        where.append(f"{listing}: line {n}: ")
+    if not paths:
+        raise UserError(f"{listing}: lists no images (delete it to read every .jpg below {folder})")
+    return paths, where
 
 
 def _timestamps(fields: list[dict[str, str]]) -> np.ndarray:
@@ -85,30 +112,32 @@ def _zone(folder: Path, paths: list[Path], fields: list[dict[str, str]]) -> str 
     return next(iter(first), None)
 
 
-def vpr_folder_frames(root: str | Path, role: str, first_n: int | None = None, skip_bad: bool = False) -> Frames:
+def vpr_folder_frames(root: str | Path, role: str, first_n: int | None = None, skip_bad: bool = False,
+                      labels: bool = True) -> Frames:
     """Frames of `root/<role>` (role "database" or "queries"), every image (the first `first_n`) in the
-    image-list order; a truncated, corrupt or absurdly large image is an error naming it, or left out and
-    recorded in `problems` when `skip_bad`."""
+    image-list order; a missing, truncated, corrupt or absurdly large image is an error naming it (and the list
+    line naming it), or left out and recorded in `problems` when `skip_bad`. Without `labels` the names are not
+    read: no positions, no zone, the row numbers as timestamps."""
     from adfa.data.bad_input import Problems
     from adfa.data.image_files import read_image, usable_images
 
     if role not in ROLES:
         raise ValueError(f"role must be one of {ROLES}, got {role!r}")
     folder = Path(root) / role
-    paths = image_list(folder)
-    fields = [parse_name(p) for p in paths]
+    paths, where = image_list(folder)
+    fields = [parse_name(p, w) if labels else {} for p, w in zip(paths, where, strict=True)]
     problems = Problems(skip_bad)
-    keep = usable_images(paths, problems, first_n)
+    keep = usable_images(paths, problems, first_n, where)
     if not keep:
         raise UserError(f"{folder}: no usable images ({len(paths)} skipped)")
     paths, fields = [paths[i] for i in keep], [fields[i] for i in keep]
-    positions = np.array([[float(f["utm_north"]), float(f["utm_east"])] for f in fields])
+    positions = np.array([[float(f["utm_north"]), float(f["utm_east"])] for f in fields]) if labels else None
 
     def load(i: int, size: tuple[int, int] | None, crop: str | None = None) -> np.ndarray:
         return read_image(paths[i], size, crop=crop)[0]
 
     return Frames(f"{Path(root).name}-{role}", str(folder), _timestamps(fields), positions, load,
-                  lambda: files_digest(paths), zone=_zone(folder, paths, fields),
+                  lambda: files_digest(paths), zone=_zone(folder, paths, fields) if labels else None,
                   images=[str(p.relative_to(folder)) for p in paths], problems=problems)
 
 

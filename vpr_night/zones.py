@@ -25,8 +25,10 @@ def reference_zone(refs) -> str | None:
 
 def in_reference_zone(frames, refs, where: str):
     """`frames` (the queries) with positions in the zone of `refs` (the references of the index in `where`)."""
+    from vpr_night.describe import labelled
+
     target = reference_zone(refs)
-    if target == frames.zone:
+    if target == frames.zone or not (frames.labelled and labelled(refs)):   # --no-labels: no positions to compare
         return frames
     if target is None or frames.zone is None:
         known = f"the queries' is {frames.zone}" if target is None else f"the references' ({where}) is {target}"

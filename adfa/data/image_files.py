@@ -89,15 +89,17 @@ def image_problem(path: Path) -> str | None:
 
 
 
-def usable_images(paths: list[Path], problems: Problems, wanted: int | None = None) -> list[int]:
+def usable_images(paths: list[Path], problems: Problems, wanted: int | None = None,
+                  where: list[str] | None = None) -> list[int]:
     """The indices of `paths` whose files pass `image_problem`, in order (the first `wanted` of them); each other
-    file is reported to `problems` (an error naming it, or skipped and counted under --skip-bad)."""
+    file is reported to `problems` (an error naming it after `where[i]`, e.g. the list line that names it, or
+    skipped and counted under --skip-bad)."""
     keep: list[int] = []
     for i, path in enumerate(paths):
         if wanted is not None and len(keep) == wanted:
             break
         if problem := image_problem(path):
-            problems.report(-1, f"{path}: {problem}", problem.split(" (")[0])
+            problems.report(-1, f"{where[i] if where else ''}{path}: {problem}", problem.split(" (")[0])
         else:
             keep.append(i)
     return keep

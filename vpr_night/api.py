@@ -22,6 +22,9 @@ and call these.
                                domain="night")
     matches = api.search(index, api.center(queries, night_train, work / "obj-c5+center" / "query", index=index))
 
+    # --normalize whiten: centred so, then PCA-whitened to 64 dims fitted on the references (`vpr_night.whitening`)
+    api.build_index(api.whiten(refs, day_train, work / "obj-c5+whiten" / "index", dims=64))
+
 `train_baseline(BaselineSettings("obj-c5", out))` trains a baseline's network when no published weights are at
 hand. Descriptors, indices and matches are the files `vpr-night index` / `query` write (docs/architecture.md), so
 the commands and these calls reuse each other's caches.
@@ -49,7 +52,7 @@ DEFAULT_INDEX = IndexParams()
 
 __all__ = ["BaselineSettings", "Context", "Descriptors", "IndexParams", "Matches", "VPRConfig", "build_index",
            "center", "describe", "load_extractor", "method_conf", "open_index", "search", "search_sequences",
-           "summarise", "train_baseline"]
+           "summarise", "train_baseline", "whiten"]
 
 
 @dataclasses.dataclass
@@ -129,6 +132,39 @@ def center(descriptors: Descriptors, mean_of: Descriptors | str | Path | None, o
     return Descriptors(descriptors.frames, array, meta, Path(outdir))
 
 
+def whiten(descriptors: Descriptors, mean_of: Descriptors | str | Path, outdir: str | Path, *,
+           dims: int | None = None, index: OpenIndex | None = None, dtype: str = "float32",
+           log: Callable[[str], None] = print) -> Descriptors:
+    """`--normalize whiten`: `descriptors` centred on their domain's mean (`mean_of`, as `center` takes it), then
+    whitened and L2-normalised, cached in `outdir` beside mean.npy (`vpr_night.whitening`). References (no `index`):
+    the PCA whitening to `dims` dimensions (default `WHITEN_DIMS`) is fitted on them, centred, and stored as
+    whitening.npy; queries: their whitened `index`'s whitening is applied (`dims` not given)."""
+    from adfa.core.errors import UserError
+    from vpr_night.centering import centre, check_index_normalization, normalization, resolve_mean
+    from vpr_night.index_folder import check_dimensions
+    from vpr_night.whitening import WHITEN_DIMS, fit_whitening, read_whitening, save_whitening, whiten_record
+
+    if mean_of is None:
+        raise UserError("whiten centres each side on its domain's training mean: give the training frames' "
+                        "descriptors (or a mean .npy) to centre on")
+    mean, record = resolve_mean(descriptors, mean_of, index)
+    outdir = Path(outdir)
+    if index is None:
+        whitening, rows = fit_whitening(descriptors.array, mean, WHITEN_DIMS if dims is None else dims,
+                                        str(descriptors.folder))
+        source = {"whiten_traverse": Path(descriptors.meta["traverse"]).name, "whiten_frames": rows}
+        save_whitening(outdir, whitening)
+    else:
+        if dims is not None:
+            raise UserError("queries are whitened with their index's whitening: leave out its dimensions")
+        check_index_normalization(index.info, index.folder, "whiten")
+        check_dimensions(index.folder, index.info, descriptors.meta)
+        whitening, source = read_whitening(index.folder, index.info), normalization(index.info)
+    array, meta = centre(descriptors, mean, whiten_record(record, whitening, source), outdir, dtype, log,
+                         project=whitening)
+    return Descriptors(descriptors.frames, array, meta, outdir)
+
+
 def build_index(refs: Descriptors, params: IndexParams = DEFAULT_INDEX, shard_rows: int | None = None) -> dict:
     """A faiss index of the reference descriptors, in their folder (rebuilt only when they or `params`
     changed); returns index.json's content."""
@@ -197,9 +233,11 @@ def search_sequences(index: OpenIndex | str | Path, queries: Descriptors, length
 def _checked(index: OpenIndex | str | Path, queries: Descriptors) -> OpenIndex:
     """The index opened, refused for queries normalised otherwise than its references."""
     from vpr_night.centering import check_index_normalization, normalization
+    from vpr_night.whitening import check_same_whitening
 
     index = index if isinstance(index, OpenIndex) else open_index(index)
     check_index_normalization(index.info, index.folder, normalization(queries.meta)["mode"])
+    check_same_whitening(index.info, index.folder, normalization(queries.meta))
     return index
 
 

@@ -6,10 +6,12 @@ day references, night-train's the night queries), never from the queries. `cente
 on their own mean instead: transductive (it has seen the test set), and labelled so in every output. `l2`, the
 plain L2-normalised descriptors, is the paper's protocol and the default.
 
-On disk a centred set is a descriptor folder (`vpr_night.store`) whose descriptors.json has `normalize` (mode,
-the traverse and frame count of the mean, its digest) and `mean.npy` (the D-dim float32 mean) beside it. Results
-are named by their variant: `METHOD+center`, `METHOD+center-queries`, and `METHOD+day` for queries described as
-day images (a night traverse's day twin: the method's ceiling).
+`whiten` centres each domain so too, then applies a PCA whitening learnt on the centred references
+(`vpr_night.whitening`). On disk a centred set is a descriptor folder (`vpr_night.store`) whose descriptors.json
+has `normalize` (mode, the traverse and frame count of the mean, its digest; whiten: the whitening's too) and
+`mean.npy` (the D-dim float32 mean) beside it. Results are named by their variant: `METHOD+center`,
+`METHOD+center-queries`, `METHOD+whiten`, and `METHOD+day` for queries described as day images (a night
+traverse's day twin: the method's ceiling).
 """
 
 from __future__ import annotations
@@ -24,21 +26,22 @@ import numpy as np
 
 from adfa.core.errors import UserError
 
-NORMALIZATIONS = ("l2", "center", "center-queries")
+NORMALIZATIONS = ("l2", "center", "center-queries", "whiten")
 L2 = {"mode": "l2"}
 MEAN_FILE = "mean.npy"
 CHUNK_ROWS = 1 << 15
 DESCRIBED = ("method", "label", "weights", "traverse", "domain", "size")   # describe's fields of descriptors.json
-_VARIANT = re.compile(r"^(?P<method>.+?)\+(?P<variant>center|center-queries|day)$")
+_VARIANT = re.compile(r"^(?P<method>.+?)\+(?P<variant>center|center-queries|whiten|day)$")
 
 
 def variant_name(method: str, normalize: str = "l2", day: bool = False) -> str:
-    """The results' name: METHOD, METHOD+center, METHOD+center-queries; METHOD+day for day-image queries."""
+    """The results' name: METHOD, METHOD+center, METHOD+center-queries, METHOD+whiten; METHOD+day for day-image
+    queries."""
     return method + ("" if normalize == "l2" else f"+{normalize}") + ("+day" if day else "")
 
 
 def split_variant(name: str) -> tuple[str, str | None]:
-    """(METHOD, "center" | "center-queries" | "day") of a variant's name; (name, None) for any other."""
+    """(METHOD, "center" | "center-queries" | "whiten" | "day") of a variant's name; (name, None) for any other."""
     match = _VARIANT.match(name)
     return (match["method"], match["variant"]) if match else (name, None)
 
@@ -51,14 +54,15 @@ def normalization(record: dict) -> dict:
 def variant_label(label: str, record: dict) -> str:
     """A method's label with its normalisation (a matches record's: the queries' mean, and the references' as
     `reference_mean_traverse`): "Obj-C5 (center on day-train / night-train)", "Obj-C5 (center-queries:
-    transductive, the queries' own mean)"."""
+    transductive, the queries' own mean)", "Obj-C5 (whiten on day-train / night-train, 64 dims)"."""
     mode = record["mode"]
     if mode == "l2":
         return label
     references = f"{record['reference_mean_traverse']} / " if "reference_mean_traverse" in record else ""
     if record.get("transductive"):
         return f"{label} ({mode}: transductive, {references}the queries' own mean)"
-    return f"{label} ({mode} on {references}{record['mean_traverse']})"
+    dims = f", {record['whiten_dims']} dims" if mode == "whiten" else ""
+    return f"{label} ({mode} on {references}{record['mean_traverse']}{dims})"
 
 
 def mean_of_rows(array: np.ndarray) -> np.ndarray:
@@ -124,38 +128,45 @@ def _check_mean_source(descriptors, mean_of) -> None:
 
 
 def check_index_normalization(info: dict, folder: Path, mode: str) -> None:
-    """Refuse queries normalised otherwise than the index's references (centred queries need centred ones)."""
-    wanted, found = ("l2" if mode == "l2" else "center"), normalization(info)["mode"]
+    """Refuse queries normalised otherwise than the index's references (centred queries need centred ones,
+    whitened queries whitened ones)."""
+    wanted, found = (mode if mode in ("l2", "whiten") else "center"), normalization(info)["mode"]
     if found != wanted:
         raise UserError(f"{folder / 'index.json'}: references normalised {found!r}, queries {mode!r}; query an index "
                         f"built with `vpr-night index --normalize {wanted}`")
 
 
 def check_stored_mean(folder: Path, info: dict) -> None:
-    """A centred index's mean.npy: present, of the index's dimension and the digest index.json records."""
+    """A centred index's mean.npy: present, of the descriptors' dimension (before whitening) and the digest
+    index.json records."""
     record = normalization(info)
-    if record["mode"] != "l2" and _digest(read_mean(folder / MEAN_FILE, info["dim"])) != record["mean_digest"]:
+    if record["mode"] == "l2":
+        return
+    if array_digest(read_mean(folder / MEAN_FILE, record.get("input_dim", info["dim"]))) != record["mean_digest"]:
         raise UserError(f"{folder / MEAN_FILE}: not the mean index.json records (changed since); rerun "
-                        "`vpr-night index --normalize center`")
+                        f"`vpr-night index --normalize {record['mode']}`")
 
 
-def _digest(mean: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(mean, np.float32).tobytes()).hexdigest()[:20]
+def array_digest(array: np.ndarray) -> str:
+    """A short digest of a float32 array (a mean, a whitening), as records name it."""
+    return hashlib.sha256(np.ascontiguousarray(array, np.float32).tobytes()).hexdigest()[:20]
 
 
 def centre(descriptors, mean: np.ndarray, record: dict, folder: Path, dtype: str,
-           log: Callable[[str], None]) -> tuple[np.ndarray, dict]:
-    """(centred descriptors, meta) of `descriptors` on `mean`, cached in `folder` with mean.npy and frames.csv."""
+           log: Callable[[str], None], project: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+    """(centred descriptors, meta) of `descriptors` on `mean`, each projected by `project` (D x K: the whitening)
+    where given, then L2-normalised; cached in `folder` with mean.npy and frames.csv."""
     from adfa.core.fileio import atomic_path
     from vpr_night.describe import write_frames_csv
     from vpr_night.store import compute_cached
 
-    record = {**record, "domain": descriptors.meta["domain"], "mean": MEAN_FILE, "mean_digest": _digest(mean)}
+    record = {**record, "domain": descriptors.meta["domain"], "mean": MEAN_FILE, "mean_digest": array_digest(mean)}
     array = descriptors.array
 
     def batches(start: int):
         for first in range(start, len(array), CHUNK_ROWS):
             rows = np.asarray(array[first:first + CHUNK_ROWS], np.float32) - mean
+            rows = rows if project is None else rows @ project
             yield rows / np.maximum(np.linalg.norm(rows, axis=1, keepdims=True), 1e-12)
 
     folder.mkdir(parents=True, exist_ok=True)

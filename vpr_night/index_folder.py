@@ -1,8 +1,8 @@
 """The index of one method's reference descriptors on disk: `index.faiss` + `index.json` (which records the
 sha256 of index.faiss) beside the descriptors (`descriptors.npy`, the exact store re-ranking reads) and
-`frames.csv` (a centred index: its day mean, mean.npy, too); rebuilt only when the descriptors or the index
-settings change, built in resumable shards (`vpr_night.shards`), checked for presence and agreement and
-memory-mapped when opened."""
+`frames.csv` (a centred index: its day mean, mean.npy, too; a whitened one its whitening.npy); rebuilt only when
+the descriptors or the index settings change, built in resumable shards (`vpr_night.shards`), checked for
+presence and agreement and memory-mapped when opened."""
 
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from vpr_night.faiss_index import read_index, set_search_params
 from vpr_night.index_spec import IndexParams
 from vpr_night.shards import build_sharded
 from vpr_night.store import FORMAT, cache_record, load_descriptors, read_record
+from vpr_night.whitening import read_whitening
 
 INDEX_FIELDS = ("factory", "ivf", "dim", "count", "kind", "rerank", "method", "label", "weights", "traverse",
                 "model", "preprocessing")   # what queries read (an index.json of before "factory" lacks them all)
@@ -75,6 +76,8 @@ def open_method_index(folder: Path, nprobe: int | None = None, ef_search: int | 
                         "rerun `vpr-night index`")
     set_search_params(index, nprobe, ef_search)
     check_stored_mean(folder, info)
+    if normalization(info)["mode"] == "whiten":
+        read_whitening(folder, info)
     refs = read_frames_csv(frames_path)
     store, _ = load_descriptors(folder, mmap=True)
     if not index.ntotal == info["count"] == len(refs) == len(store):
@@ -103,6 +106,8 @@ def check_compatible(index_info: dict, folder: Path, method: str, model: dict, w
 
 
 def check_dimensions(folder: Path, index_info: dict, query_meta: dict) -> None:
-    if index_info["dim"] != query_meta["dim"]:
-        raise UserError(f"index {folder} holds {index_info['method']} descriptors of {index_info['dim']} "
-                        f"dimensions, but the queries are {query_meta['method']} descriptors of {query_meta['dim']}")
+    """Refuse query descriptors of another dimension than the index's references (before a whitening: its input)."""
+    dim = normalization(index_info).get("input_dim", index_info["dim"])
+    if dim != query_meta["dim"]:
+        raise UserError(f"index {folder} holds {index_info['method']} descriptors of {dim} dimensions, but the "
+                        f"queries are {query_meta['method']} descriptors of {query_meta['dim']}")

@@ -1,7 +1,8 @@
 """The recall table of `vpr-night recall-curve` (recall_curve.md, and the rows of recall_curve.json): each method
-under l2 with its variants (`vpr_night.centering`) nested in its row: `center` / `center-queries` (transductive)
-and `ceiling`, the method's R@1 on the day twins of the same queries. Every row's R@1 is paired-bootstrapped
-against ours-c5's (`versus_ours_c5`), every centred row's against md2-c5's centred one (`versus_md2_c5`)."""
+under l2 with its variants (`vpr_night.centering`) nested in its row: `center` / `center-queries` (transductive),
+`whiten` (`vpr_night.whitening`) and `ceiling`, the method's R@1 on the day twins of the same queries. Every row's
+R@1 is paired-bootstrapped against ours-c5's (`versus_ours_c5`), every centred or whitened row's against md2-c5's
+row of the same variant (`versus_md2_c5`)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from vpr_night.recall_summary import MethodRecall, compare, comparison_line
 from vpr_night.significance import BOOTSTRAP_SAMPLES, percent, points
 
 OURS, UNADAPTED = "ours-c5", "md2-c5"
-CENTRED = ("center", "center-queries")
+NORMALISED = ("center", "center-queries", "whiten")   # the variants of a row under another normalisation
 
 
 def nest_variants(methods: list[MethodRecall], samples: int = BOOTSTRAP_SAMPLES
@@ -28,7 +29,7 @@ def nest_variants(methods: list[MethodRecall], samples: int = BOOTSTRAP_SAMPLES
         nested.add(method.name)
         by_name[base].summary["ceiling" if variant == "day" else variant] = method.summary
         unadapted = by_name.get(f"{UNADAPTED}+{variant}")
-        if variant in CENTRED and unadapted is not None:
+        if variant in NORMALISED and unadapted is not None:
             method.summary["versus_md2_c5"] = compare(method, unadapted, samples)
             if method is not unadapted:
                 lines.append(comparison_line(method, method.summary["versus_md2_c5"]))
@@ -68,15 +69,16 @@ def _mode(summary: dict) -> str:
 
 
 def table_markdown(rows: list[MethodRecall]) -> str:
-    """The recall table in percent at 25 m: R@N, R@1 minus ours-c5's and minus md2-c5's (under center: md2-c5's
-    centred), the top-5 hub share and distinct top-1 references, the ceiling and the share of it reached."""
+    """The recall table in percent at 25 m: R@N, R@1 minus ours-c5's and minus md2-c5's (under center or whiten:
+    md2-c5's so normalised), the top-5 hub share and distinct top-1 references, the ceiling and the share of it
+    reached."""
     lines = ["| method | normalize | R@1 [95%] | R@5 | R@10 | R@20 | R@1 minus ours-c5 [95%] | R@1 minus md2-c5 [95%]"
              " | top-5 hub share % | distinct top-1 | ceiling R@1 | of ceiling |",
              "|---|---|---:|---:|---:|---:|---|---|---:|---:|---:|---:|"]
     for row in rows:
         ceiling = row.summary.get("ceiling", {}).get("recall_at_25m", {}).get("1")
         lines.append(_line(row.name, None, row.summary, ceiling))
-        lines += [_line(row.name, v, row.summary[v], ceiling) for v in CENTRED if v in row.summary]
+        lines += [_line(row.name, v, row.summary[v], ceiling) for v in NORMALISED if v in row.summary]
     return "\n".join(["Recall at 25 m in percent; intervals are 95% bootstrap (paired for differences) over the "
                       "queries; the ceiling is the method's R@1 on the day twins of the same queries; "
                       "transductive rows saw the queries' own mean.", "", *lines, ""])

@@ -54,7 +54,7 @@ def run(args) -> None:
     check_same_frames(methods)
     for method in methods:
         print(method.line)
-    methods, lines = nest_variants(methods, args.bootstrap)   # METHOD+center, +center-queries, +day into METHOD
+    methods, lines = nest_variants(methods, args.bootstrap)   # METHOD+center, +whiten, ... into METHOD
     baseline = pick_baseline(methods, args.baseline)
     if baseline is not None:  # recall@1 is always there: every query has a first rank
         for method in methods:

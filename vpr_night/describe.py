@@ -32,13 +32,16 @@ def read_frames_csv(path: Path):
     """A frames.csv written by `write_frames_csv`, type-checked (timestamp; northing and easting where the frames
     are labelled; the UTM zone where it has one: a single zone, strictly parsed), with its image files where it
     names them."""
+    import csv
+
     import pandas as pd
 
     from adfa.core.errors import UserError
-    from adfa.data.csv_table import read_typed_csv
+    from adfa.data.csv_table import open_csv, read_typed_csv
     from adfa.geometry.utm import zone_label
 
-    columns = pd.read_csv(path, nrows=0).columns if path.is_file() else ()
+    with open_csv(path, "frames table missing") as handle:
+        columns = next(csv.reader(handle), [])
     positions = {"northing": "float", "easting": "float"} if "northing" in columns or "easting" in columns else {}
     table = read_typed_csv(path, {"timestamp": "int", **positions}, "frames table missing", "frames")
     if "zone" in columns:

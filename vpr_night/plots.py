@@ -60,10 +60,15 @@ def match_grid(queries, results: dict, n: int, size: tuple[int, int], path: str 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from adfa.core.errors import UserError
+    from vpr_night.describe import labelled
     from vpr_night.frames import reference_images
 
     picks = np.linspace(0, len(queries) - 1, min(n, len(queries))).round().astype(int)
     first_info, first_refs, _ = next(iter(results.values()))
+    if not all(labelled(refs) for _, refs, _ in results.values()):
+        raise UserError("--save-matches draws each query's ground truth, and the index's references have no "
+                        "positions (built with --no-labels); --save-preds N draws the matches")
     ref_pos = first_refs[["northing", "easting"]].to_numpy()
     loaders = {}
 

@@ -113,6 +113,9 @@ def save_preds(matches, queries, index, n: int, out: Path, only_wrong: bool = Fa
     frames, refs = queries.frames, index.refs
     n = min(n, matches.neighbours.shape[1])
     flags = correct_flags(matches, n)
+    if only_wrong and flags is None:
+        raise UserError(f"--only-wrong needs positions on both sides, and the index {index.folder} has none "
+                        "(built with --no-labels)")
     load_ref = reference_images(index.info["traverse"], refs)
     query_files = _files(frames.source, frames.images, frames.timestamps, out)
     ref_files = _files(index.info["traverse"], refs["image"] if "image" in refs else None, refs["timestamp"], out)

@@ -46,10 +46,10 @@ def fit_whitening(array: np.ndarray, mean: np.ndarray, dims: int, where: str) ->
     return (axes[:dims].T / np.sqrt(variance)).astype(np.float32), len(rows)
 
 
-def whiten_record(record: dict, whitening: np.ndarray, source: dict | None = None) -> dict:
+def whiten_record(record: dict, whitening: np.ndarray, source: dict) -> dict:
     """The `normalize` record of whitened descriptors: centring's `record` made mode whiten, with the whitening's
-    dimensions and digest, and where it was fitted (`source`: {"whiten_traverse", "whiten_frames"}, or the
-    index's record for queries)."""
+    dimensions and digest, and where it was fitted (`source`'s "whiten_traverse" and "whiten_frames": the
+    references' own, or their index's record for queries)."""
     from vpr_night.centering import array_digest
 
     fitted = {key: source[key] for key in ("whiten_traverse", "whiten_frames")}
@@ -58,6 +58,7 @@ def whiten_record(record: dict, whitening: np.ndarray, source: dict | None = Non
 
 
 def save_whitening(folder: Path, whitening: np.ndarray) -> None:
+    """whitening.npy in `folder`, written atomically."""
     from adfa.core.fileio import atomic_path
 
     folder.mkdir(parents=True, exist_ok=True)

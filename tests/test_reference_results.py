@@ -199,7 +199,8 @@ def test_intervals_classes_and_vpr_variants_reach_the_json_the_targets_and_the_p
     curve["methods"]["md2-c5"].update(versus_ours_c5={"interval": [-0.15, -0.05]}, top5_hub_share=98.0)
     curve["methods"]["nv"].update(versus_ours_c5={"interval": [-0.25, 0.01]})
     curve["methods"]["ours-c5"].update(ceiling={"recall_at_25m": {"1": 0.6}}, top5_hub_share=66.0, center={
-        "recall_at_25m": {"1": 0.45}, "top5_hub_share": 40.0, "versus_md2_c5": {"interval": [0.02, 0.08]}})
+        "recall_at_25m": {"1": 0.45}, "top5_hub_share": 40.0, "versus_md2_c5": {"interval": [0.02, 0.08]}},
+        whiten={"recall_at_25m": {"1": 0.5}, "top5_hub_share": 20.0})
     (workdir / "vpr" / "recall_curve.json").write_text(json.dumps(curve))
     run("--workdir", workdir, "--out", tmp_path / "docs")
     result = json.loads((tmp_path / "docs" / "reference.json").read_text())
@@ -210,6 +211,7 @@ def test_intervals_classes_and_vpr_variants_reach_the_json_the_targets_and_the_p
     assert result["classes"]["night-test"]["Monodepth2 (Day)"]["pole"] is None
     ours = result["vpr"]["methods"]["ours-c5"]
     assert ours["ceiling_r1"] == 60.0 and ours["center"]["r1_minus_md2_c5_ci95"] == [2.0, 8.0]
+    assert ours["whiten"] == {"recall": {"1": 50.0}, "top5_hub_share": 20.0}   # no md2-c5+whiten: no interval
     assert result["vpr"]["methods"]["md2-c5"]["r1_minus_ours_c5_ci95"] == [-15.0, -5.0]
     met = {t["target"]: t["met"] for t in result["targets"]}
     assert met["CycleGAN minus ADFA Abs Rel at 40 m: 95% interval above zero"]  # [0.09, 0.13]

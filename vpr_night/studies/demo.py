@@ -184,10 +184,12 @@ def _shipped_weight_stages(profile: str, est: dict[str, float], gt: Path, depth:
 SEQUENCE_LENGTH = 10
 
 
-def _vpr_stages(profile: str, est: dict[str, float], runs: Path, vpr: Path) -> list[Stage]:
+def _vpr_stages(profile: str, plan: DemoPlan, runs: Path, vpr: Path) -> list[Stage]:
     """Place recognition: the references indexed and the queries searched per method, single images and
-    sequences of SEQUENCE_LENGTH (METHOD+seqL), under l2 and centred on day-train / night-train (--normalize
-    center), the queries' day twins (each method's ceiling), and the recall curve."""
+    sequences of SEQUENCE_LENGTH (METHOD+seqL), under l2, centred on day-train / night-train (--normalize
+    center) and centred then whitened (--normalize whiten), the queries' day twins (each method's ceiling), and
+    the recall curve."""
+    est = plan.estimates_s
     weights = [f"{m}={runs / f'baseline-{m}' / f}" for m, f in
                (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"))]
     models = {"method": [*VPR_METHODS, *UNTRAINED_CONTROLS], "day_model": runs / "md2-day",
@@ -200,6 +202,10 @@ def _vpr_stages(profile: str, est: dict[str, float], runs: Path, vpr: Path) -> l
               est["vpr"]),
         Stage("vpr-query-center", "vpr-night", "query", {"traverse": "night", **models, "normalize": "center",
                                                          "sequence": SEQUENCE_LENGTH}, est["vpr"]),
+        Stage("vpr-index-whiten", "vpr-night", "index", {"traverse": "day", **models, "normalize": "whiten",
+                                                         "whiten_dims": plan.whiten_dims}, est["vpr"] / 2),
+        Stage("vpr-query-whiten", "vpr-night", "query", {"traverse": "night", **models, "normalize": "whiten",
+                                                         "sequence": SEQUENCE_LENGTH}, est["vpr"] / 2),
         Stage("vpr-query-ceiling", "vpr-night", "query", {"traverse": "night-query-by-day", **models,
                                                           "day_queries": True}, est["vpr"] / 2),
         Stage("recall-curve", "vpr-night", "recall-curve", {"workdir": vpr}, est["vpr"] / 10),
@@ -229,7 +235,7 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
                   depth / f"adfa-repeat{seed}.json", profile), est["eval"] / 2) for seed in plan.adfa_seeds[1:]]]
     if full:
         stages += _other_town_stages(profile, plan, workdir, runs, gt, depth)
-    stages += _vpr_stages(profile, est, runs, vpr)
+    stages += _vpr_stages(profile, plan, runs, vpr)
     # the extra trainings last, so that a run cut short still has the day model, ADFA and place recognition
     if full:
         stages += _full_stages(profile, plan, workdir, runs, gt, depth)

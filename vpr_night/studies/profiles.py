@@ -36,12 +36,14 @@ class DemoPlan:
     other_town_steps: int | None = None    # the other town's day model and ADFA run
     ablation_steps: int | None = None      # each of Table 2's adaptations
     paired_steps: int | None = None        # the paired-feature reference
+    whiten_dims: int = 64                  # --normalize whiten's K (vpr_night.whitening; < the references)
 
     def validate(self) -> DemoPlan:
         missing = set(STAGE_GROUPS) - set(self.estimates_s)
         if missing:
             raise UserError(f"demo plan: no estimate for the stage groups {', '.join(sorted(missing))}")
-        require_at_least(self, 1, "validate_every", "other_town_steps", "ablation_steps", "paired_steps")
+        require_at_least(self, 1, "validate_every", "other_town_steps", "ablation_steps", "paired_steps",
+                         "whiten_dims")
         if not self.adfa_seeds or len(set(self.adfa_seeds)) != len(self.adfa_seeds) or min(self.adfa_seeds) < 0:
             raise UserError(f"demo plan: adfa_seeds {self.adfa_seeds}: need distinct non-negative seeds, at least one")
         if self.other_town_profile is not None:
@@ -57,7 +59,7 @@ class DemoPlan:
 # GPU: the demo does not run it.
 DEMO_PLANS = {
     "tiny": DemoPlan({"town": 20, "train": 8, "adapt": 8, "cyclegan": 8, "baseline": 5, "eval": 10, "vpr": 20},
-                     validate_every=2, adfa_seeds=(0, 1)),
+                     validate_every=2, adfa_seeds=(0, 1), whiten_dims=4),
     "demo": DemoPlan({"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "baseline": 60, "eval": 30,
                       "vpr": 150}, validate_every=100, adfa_seeds=(0, 1, 2)),
     "reference": DemoPlan({"town": 550, "train": 1500, "adapt": 1500, "cyclegan": 600, "baseline": 400,

@@ -88,19 +88,21 @@ def _vpr(workdir: Path) -> dict[str, Any]:
 def vpr_variants(m: dict[str, Any]) -> dict[str, Any]:
     """One method's entry of the demo's recall_curve.json -> the keys it adds to reference.json's vpr.methods, in
     percent, each where its results exist: ceiling_r1 (R@1 on the queries' day twins), r1_minus_ours_c5_ci95,
-    top5_hub_share, and center {recall, r1_minus_md2_c5_ci95, top5_hub_share} (centred on day-train /
-    night-train)."""
+    top5_hub_share, and center and whiten, each {recall, r1_minus_md2_c5_ci95, top5_hub_share} (centred on
+    day-train / night-train; whiten: then PCA-whitened on the references)."""
     entry = {"top5_hub_share": m["top5_hub_share"]} if "top5_hub_share" in m else {}
     if "ceiling" in m:
         entry["ceiling_r1"] = _percent(m["ceiling"]["recall_at_25m"]["1"])
     if "versus_ours_c5" in m:
         entry["r1_minus_ours_c5_ci95"] = [_percent(v) for v in m["versus_ours_c5"]["interval"]]
-    center = m.get("center")
-    if center is not None:
-        recall = {k: None if v is None else _percent(v) for k, v in center["recall_at_25m"].items()}
-        entry["center"] = {"recall": recall, "top5_hub_share": center["top5_hub_share"]}
-        if "versus_md2_c5" in center:
-            entry["center"]["r1_minus_md2_c5_ci95"] = [_percent(v) for v in center["versus_md2_c5"]["interval"]]
+    for mode in ("center", "whiten"):
+        variant = m.get(mode)
+        if variant is None:
+            continue
+        recall = {k: None if v is None else _percent(v) for k, v in variant["recall_at_25m"].items()}
+        entry[mode] = {"recall": recall, "top5_hub_share": variant["top5_hub_share"]}
+        if "versus_md2_c5" in variant:
+            entry[mode]["r1_minus_md2_c5_ci95"] = [_percent(v) for v in variant["versus_md2_c5"]["interval"]]
     return entry
 
 

@@ -10,11 +10,12 @@ import torch
 from adfa.core.errors import UserError
 from adfa.core.runs import RunDir
 from adfa.town.classes import SEMANTIC_CLASSES
-from baselines.vpr.netvlad_train import NetVLADTrainConfig, mine_triplets
+from baselines.vpr.netvlad_train import NetVLADTrainConfig
 from baselines.vpr.obj_c5 import resnet50_encoder
 from baselines.vpr.obj_c5_train import OBJECT_CLASSES, Crops, ObjectCropsConfig, balanced_batch, frame_crops
 from baselines.vpr.refinenet import resnet101_encoder
 from baselines.vpr.sem_c5_train import NUM_CLASSES, Segmenter
+from baselines.vpr.triplets import mine_triplets
 from vpr_night.commands import train_baseline
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -100,7 +101,7 @@ def test_netvlad_logs_held_out_recall(tiny_town, tmp_path):
 
 
 def test_mining_distances_are_the_squared_euclidean_ones_in_blocks(monkeypatch):
-    import baselines.vpr.netvlad_train as nt
+    import baselines.vpr.triplets as nt
 
     rng = np.random.default_rng(3)
     vlads = rng.normal(size=(50, 16)).astype(np.float32)

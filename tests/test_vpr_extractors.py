@@ -11,7 +11,8 @@ from vpr_fixtures import synthetic_frames
 from adfa.core.errors import UserError
 from adfa.core.runs import RunDir
 from baselines.vpr.netvlad import load_patchnetvlad
-from baselines.vpr.netvlad_train import PROFILES, mine_triplets, train_netvlad, triplet_loss
+from baselines.vpr.netvlad_train import PROFILES, train_netvlad
+from baselines.vpr.triplets import mine_triplets, triplet_loss
 from vpr_night.describe import describe_frames
 from vpr_night.extractors import Context, load_extractor
 from vpr_night.methods import confs, method_conf

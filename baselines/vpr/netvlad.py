@@ -55,21 +55,11 @@ class NetVLAD(nn.Module):
         return F.normalize(F.normalize(vlad, dim=2).flatten(1), dim=1)
 
 
-class NetVLADModel(nn.Module):
-    """VGG16 conv5_3 (`encoder`) -> NetVLAD (`pool`) -> WPCA (optional until fitted)."""
+class Whitened:
+    """The whitening PCA after a module's `pool` (a NetVLAD layer): `WPCA`, a 1x1 convolution (Patch-NetVLAD's
+    key names), present once fitted or loaded."""
 
-    def __init__(self, num_clusters: int = NUM_CLUSTERS, num_pcs: int | None = NUM_PCS, vladv2: bool = False):
-        super().__init__()
-        self.encoder = nn.Sequential(*vgg16_conv5_layers())
-        self.pool = NetVLAD(num_clusters, CONV5_CHANNELS, vladv2)
-        if num_pcs:
-            self.WPCA = nn.Sequential(nn.Conv2d(self.pool.out_dim, num_pcs, 1))
-        self.register_buffer("mean", torch.tensor((0.485, 0.456, 0.406)).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor((0.229, 0.224, 0.225)).view(1, 3, 1, 1), persistent=False)
-
-    def conv5(self, images: torch.Tensor) -> torch.Tensor:
-        """images (B, 3, H, W) in [0, 1] (ImageNet normalisation inside) -> conv5_3 before ReLU."""
-        return self.encoder((images - self.mean) / self.std)
+    pool: NetVLAD
 
     def wpca(self, vlad: torch.Tensor) -> torch.Tensor:
         """The 1x1 WPCA convolution as the matrix product it is, in float32 even under autocast: torch's CPU
@@ -79,9 +69,13 @@ class NetVLADModel(nn.Module):
         with torch.autocast(vlad.device.type, enabled=False):
             return F.normalize(F.linear(vlad.float(), conv.weight.flatten(1), conv.bias), dim=1)
 
-    def forward(self, images: torch.Tensor) -> torch.Tensor:
-        vlad = self.pool(self.conv5(images))
+    def whitened(self, vlad: torch.Tensor) -> torch.Tensor:
+        """`vlad` through WPCA and L2 normalisation once there is one, else as it is."""
         return self.wpca(vlad) if hasattr(self, "WPCA") else vlad
+
+    def add_wpca(self, num_pcs: int) -> None:
+        """An unfitted WPCA to `num_pcs` dimensions (for loading a fitted one)."""
+        self.WPCA = nn.Sequential(nn.Conv2d(self.pool.out_dim, num_pcs, 1))
 
     def set_wpca(self, vlads: np.ndarray, num_pcs: int) -> int:
         """Fit whitening PCA on VLAD vectors (rows), as Patch-NetVLAD's add_pca.py: W = diag(1/sqrt(lambda))
@@ -93,12 +87,32 @@ class NetVLADModel(nn.Module):
         keep = int(min(num_pcs, max(1, len(vlads) - 1), int((s > 1e-6 * s[0]).sum())))
         lams = s[:keep] ** 2 / max(1, len(vlads) - 1)
         w = vt[:keep] / np.sqrt(lams + 1e-9)[:, None]
-        conv = nn.Conv2d(self.pool.out_dim, keep, 1)
+        self.add_wpca(keep)
+        conv = self.WPCA[0]
         with torch.no_grad():
             conv.weight.copy_(torch.from_numpy(w).float()[:, :, None, None])
             conv.bias.copy_(torch.from_numpy(-(w @ mu)).float())
-        self.WPCA = nn.Sequential(conv)
         return keep
+
+
+class NetVLADModel(Whitened, nn.Module):
+    """VGG16 conv5_3 (`encoder`) -> NetVLAD (`pool`) -> WPCA (optional until fitted)."""
+
+    def __init__(self, num_clusters: int = NUM_CLUSTERS, num_pcs: int | None = NUM_PCS, vladv2: bool = False):
+        super().__init__()
+        self.encoder = nn.Sequential(*vgg16_conv5_layers())
+        self.pool = NetVLAD(num_clusters, CONV5_CHANNELS, vladv2)
+        if num_pcs:
+            self.add_wpca(num_pcs)
+        self.register_buffer("mean", torch.tensor((0.485, 0.456, 0.406)).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor((0.229, 0.224, 0.225)).view(1, 3, 1, 1), persistent=False)
+
+    def conv5(self, images: torch.Tensor) -> torch.Tensor:
+        """images (B, 3, H, W) in [0, 1] (ImageNet normalisation inside) -> conv5_3 before ReLU."""
+        return self.encoder((images - self.mean) / self.std)
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return self.whitened(self.pool(self.conv5(images)))
 
 
 def load_patchnetvlad(path: str | Path) -> NetVLADModel:

@@ -39,6 +39,26 @@ def test_every_stage_is_a_valid_command_line(tmp_path, full):
         assert names.index("day-twins") < names.index("paired") < names.index("compare")
 
 
+@pytest.mark.parametrize("profile", ["tiny", "demo", "reference"])
+def test_the_heads_train_after_the_baselines_on_the_day_model_and_join_every_vpr_stage(tmp_path, profile):
+    from vpr_night.methods import TRAINED_HEADS
+
+    stages = {s.name: s for s in build_stages(profile, tmp_path)}
+    names = list(stages)
+    assert names.index("train-sem-c5") + 1 == names.index("train-ours-vlad") == names.index("train-ours-gem") - 1
+    for method in ("ours-vlad", "ours-gem"):
+        settings = stages[f"train-{method}"].settings
+        assert (settings["method"], settings["day_model"]) == (method, tmp_path / "runs" / "md2-day")
+        assert settings["stop_at_plateau"] and settings["select_best"]
+    for name in ("vpr-index", "vpr-query", "vpr-index-center", "vpr-query-center", "vpr-query-ceiling"):
+        settings = stages[name].settings
+        assert set(TRAINED_HEADS) <= set(settings["method"]) and settings["method"][:6] == [
+            "ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5"]
+        assert {f"{m}={tmp_path / 'runs' / f'baseline-{m}' / 'head.pt'}" for m in ("ours-vlad", "ours-gem")} <= set(
+            settings["weights"])
+        assert names.index("train-ours-gem") < names.index(name)
+
+
 def _as_text(value):
     """A setting as its command line spells it: a sequence item by item, a flag's True as is."""
     if isinstance(value, (list, tuple)):

@@ -131,6 +131,25 @@ def test_missed_targets_are_recorded_as_missed():
     assert found["day-test Abs Rel <= 0.12"] == (0.25, False) and found["ADFA / ceiling <= 1.3"] == (2.9, False)
 
 
+def test_the_heads_have_targets_of_their_own_and_leave_the_papers_to_the_papers_methods():
+    from vpr_night.studies.reference_results import head_targets, targets
+
+    depth = {"night-test": {row: {"40": {"abs_rel": 0.2}} for row in ("Monodepth2 (Day)", "ADFA", "ceiling")},
+             "day-test": {"Monodepth2 (Day)": {"40": {"abs_rel": 0.1}}}}
+    methods = {"ours-c5": {"recall": {"1": 20.0}}, "md2-c5": {"recall": {"1": 10.0}},
+               "ours-vlad": {"recall": {"1": 26.0}, "r1_minus_ours_c5_ci95": [1.5, 10.0]},
+               "ours-gem": {"recall": {"1": 30.0}, "r1_minus_ours_c5_ci95": [-1.0, 20.0]},
+               "md2-vlad": {"recall": {"1": 27.0}}, "md2-gem": {"recall": {"1": 5.0}}}
+    vpr = {"chance_r1": 2.0, "methods": methods}
+    paper = {t["target"]: t for t in targets(depth, vpr)}
+    assert paper["ours-c5 R@1 above every other method"] == {"target": "ours-c5 R@1 above every other method",
+                                                              "value": 10.0, "met": True}   # md2-c5, not the heads
+    found = [(t["target"], t["value"], t["met"]) for t in head_targets(vpr)]
+    assert found == [("ours-vlad (the better head) minus ours-c5 R@1: 95% interval above zero", 1.5, True),
+                     ("ours-vlad minus md2-vlad R@1 (F_n against F_d under one head)", -1.0, False)]
+    assert head_targets({"methods": {"ours-c5": methods["ours-c5"]}}) == []   # heads not queried
+
+
 def test_readme_block_is_rewritten_from_reference_json_and_nothing_else(workdir, tmp_path):
     from vpr_night.studies.reference_results import README_END, README_START
 

@@ -175,7 +175,8 @@ def test_only_the_training_loop_writes_run_logs_and_checkpoints():
 
 
 @pytest.mark.parametrize("module", ["adfa.train_day.loop", "adfa.train_night.loop", "baselines.depth.cyclegan_train",
-                                    "baselines.vpr.supervised", "baselines.vpr.netvlad_train"])
+                                    "baselines.vpr.supervised", "baselines.vpr.netvlad_train",
+                                    "baselines.vpr.head_train"])
 def test_every_trainer_is_a_task_of_the_loop(module):
     import importlib
 

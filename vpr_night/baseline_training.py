@@ -1,5 +1,6 @@
 """`vpr-night train-baseline`: NetVLAD, Obj-C5's ResNet50 or Sem-C5's ResNet101 trained for its own task on
-the town's day traverses, when no published weights are at hand (each trainer in `baselines.vpr`)."""
+the town's day traverses, when no published weights are at hand, and the pooling heads of ours-vlad / ours-gem on
+a day model's F_d (each trainer in `baselines.vpr`)."""
 
 from __future__ import annotations
 
@@ -9,14 +10,16 @@ from pathlib import Path
 
 from adfa.data.bad_input import FrameOptions, skip_summary
 
-METHODS = ("nv", "obj-c5", "sem-c5")
+HEADS = {"ours-vlad": "vlad", "ours-gem": "gem"}   # trained on F_d's conv5: --day-model
+METHODS = ("nv", "obj-c5", "sem-c5", *HEADS)
 
 
 @dataclasses.dataclass(frozen=True)
 class BaselineSettings:
     """One baseline's training: `method` (METHODS) into the run folder `out`, on `traverses`, scored during
-    training on `val_traverse` (default: day-val; nv: queries of night-val-query-by-day against `val_database`), the
-    town's validation streets, which no test or place-recognition frame drives."""
+    training on `val_traverse` (default: day-val; nv and the heads: queries of night-val-query-by-day against
+    `val_database`), the town's validation streets, which no test or place-recognition frame drives. The heads
+    (HEADS) train on the F_d of `day_model`, which no other method takes."""
 
     method: str
     out: Path
@@ -32,6 +35,7 @@ class BaselineSettings:
     frames: FrameOptions = FrameOptions()
     stop_at_plateau: bool | None = None  # the stopping and selection rule's switches (None: the profile's)
     select_best: bool | None = None
+    day_model: Path | None = None  # the heads: the day-depth run whose F_d they pool
 
     @property
     def stopping(self) -> dict[str, bool | None]:
@@ -47,10 +51,9 @@ def _traverses(names, s: BaselineSettings, problems: list):
     return traverses
 
 
-def _train_netvlad(s: BaselineSettings, problems: list) -> Path:
-    from adfa.core.config import override
+def _vpr_frames(s: BaselineSettings, problems: list):
+    """(the training traverses' frames, (validation queries, database)) as place recognition samples them."""
     from adfa.data import resolve_traverse
-    from baselines.vpr.netvlad_train import PROFILES, train_netvlad
     from vpr_night.frames import traverse_frames
     from vpr_night.settings import PROFILES as VPR_PROFILES
 
@@ -62,9 +65,41 @@ def _train_netvlad(s: BaselineSettings, problems: list) -> Path:
         return chosen
 
     validation = (frames(s.val_traverse or "night-val-query-by-day"), frames(s.val_database))
-    return train_netvlad([frames(t) for t in s.traverses], s.out, (vpr.height, vpr.width),
-                         override(PROFILES[s.profile], **s.stopping),
-                         s.profile, s.vgg16, s.device, validation=validation, seed=s.seed, resume=s.resume)
+    return [frames(t) for t in s.traverses], validation, (vpr.height, vpr.width)
+
+
+def _train_netvlad(s: BaselineSettings, problems: list) -> Path:
+    from adfa.core.config import override
+    from baselines.vpr.netvlad_train import PROFILES, train_netvlad
+
+    train, validation, size = _vpr_frames(s, problems)
+    return train_netvlad(train, s.out, size, override(PROFILES[s.profile], **s.stopping), s.profile, s.vgg16,
+                         s.device, validation=validation, seed=s.seed, resume=s.resume)
+
+
+def _train_head(s: BaselineSettings, problems: list) -> Path:
+    from adfa.core.config import override
+    from baselines.vpr.head_train import PROFILES, train_head
+
+    train, validation, size = _vpr_frames(s, problems)
+    return train_head(train, s.out, s.day_model, size, override(PROFILES[HEADS[s.method]][s.profile], **s.stopping),
+                      s.profile, s.device, validation=validation, seed=s.seed, resume=s.resume)
+
+
+def check_day_model(s: BaselineSettings) -> None:
+    """A head needs a day-depth run (`--day-model`), which no other method takes; UserError otherwise."""
+    from adfa.core.errors import UserError
+    from adfa.core.runs import RunDir
+    from vpr_night.extractors.encoder_c5 import DAY_KINDS
+
+    if s.method in HEADS and s.day_model is None:
+        raise UserError(f"--method {s.method} trains a head on F_d's conv5: pass --day-model RUN (an `adfa "
+                        "train-day` run; the head then serves ours-* and md2-* with that F_d)")
+    if s.method not in HEADS and s.day_model is not None:
+        raise UserError(f"--day-model is for the heads on F_d ({', '.join(HEADS)}); --method {s.method} trains "
+                        "its own network")
+    if s.day_model is not None:
+        RunDir(s.day_model).require_kind("--day-model", DAY_KINDS)
 
 
 def _train_supervised(s: BaselineSettings, problems: list) -> Path:
@@ -100,8 +135,10 @@ def _train_supervised(s: BaselineSettings, problems: list) -> Path:
 
 def train_baseline(s: BaselineSettings, log: Callable[[str], None] = print) -> Path:
     """Train the baseline `s` asks for; returns its weights file (for `--weights METHOD=FILE`)."""
+    check_day_model(s)
     problems: list = []
-    path = (_train_netvlad if s.method == "nv" else _train_supervised)(s, problems)
+    trainer = _train_netvlad if s.method == "nv" else _train_head if s.method in HEADS else _train_supervised
+    path = trainer(s, problems)
     log(f"{s.method}: {path}\nuse it with: --weights {s.method}={path}")
     if s.frames.skip_bad:
         log(skip_summary(problems))

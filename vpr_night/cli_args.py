@@ -20,6 +20,7 @@ from vpr_night.settings import PROFILES, VPRConfig
 
 DEFAULT_WORKDIR = Path("runs/vpr")
 DATASETS = (*TRAVERSE_DATASETS, "vpr-folder")
+WEIGHT_NAMES = ("nv", "obj-c5", "sem-c5", "vgg16", "ours-vlad", "ours-gem")   # --weights NAME=FILE
 
 
 def add_source(parser: argparse.ArgumentParser) -> None:
@@ -55,7 +56,8 @@ def add_common(parser: argparse.ArgumentParser, methods_default: tuple[str, ...]
     add_wait_flag(parser)
     parser.add_argument("--weights", action="append", default=[], metavar="NAME=FILE",
                         help="local weights: nv=Patch-NetVLAD .pth.tar, obj-c5=torchvision ResNet50, "
-                             "sem-c5=ResNet101 or LW-RefineNet, vgg16=torchvision VGG16 (to train NetVLAD)")
+                             "sem-c5=ResNet101 or LW-RefineNet, vgg16=torchvision VGG16 (to train NetVLAD), "
+                             "ours-vlad / ours-gem=a head of train-baseline (for ours-* and md2-*)")
     parser.add_argument("--day-model", type=Path, help="day-depth run (F_d; default: the night run's day model)")
     parser.add_argument("--night-model", type=Path, help="night-encoder run (F_n)")
     parser.add_argument("--train-traverse", nargs="+", default=["day-train", "day-train-2"], metavar="NAME",
@@ -83,8 +85,8 @@ def parse_weights(items: list[str]) -> dict[str, Path]:
     weights = {}
     for item in items:
         name, sep, path = item.partition("=")
-        if not sep or name not in {"nv", "obj-c5", "sem-c5", "vgg16"}:
-            raise UserError(f"--weights {item!r}: expected NAME=FILE with NAME one of nv, obj-c5, sem-c5, vgg16")
+        if not sep or name not in WEIGHT_NAMES:
+            raise UserError(f"--weights {item!r}: expected NAME=FILE with NAME one of {', '.join(WEIGHT_NAMES)}")
         if not Path(path).is_file():
             raise UserError(f"--weights {name}={path}: file not found")
         weights[name] = Path(path)

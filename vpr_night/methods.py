@@ -11,10 +11,17 @@ settings it changes from that extractor's `default_conf` (`vpr_night.extractors`
 | obj-c5      | ResNet50, torchvision (ImageNet) weights           | layer4 flattened, 2048 (H/32)(W/32), L2|
 | sem-c5      | RefineNet's ResNet101 encoder                      | layer4 flattened, 2048 (H/32)(W/32), L2|
 | *-untrained | obj-c5 / sem-c5 at random init (a control)         | same                                   |
+| ours-vlad   | ours-c5's encoders + a NetVLAD head trained on F_d | K 512 -> WPCA, <= 4096 (N - 1 if fewer |
+|             | (K clusters, WPCA fitted on N training frames)     | frames), float32, L2                   |
+| ours-gem    | ours-c5's encoders + a GeM head (learnt p and      | 512, float32, L2                       |
+|             | whitening) trained on F_d                          |                                        |
+| md2-vlad    | the ours-vlad head, F_d for both (a control)       | as ours-vlad                           |
+| md2-gem     | the ours-gem head, F_d for both (a control)        | as ours-gem                            |
 
 Images are resized to the profile's size (the same for every method) and given in [0, 1]; each network
 applies its own input normalisation (Monodepth2's for the depth encoders, ImageNet's for the others).
-Obj-C5 and Sem-C5 weights trained here for their own task come from `vpr-night train-baseline`.
+Obj-C5 and Sem-C5 weights trained here for their own task come from `vpr-night train-baseline`, and so do the
+heads (`--method ours-vlad|ours-gem --day-model RUN`, for `--weights ours-vlad=FILE` / `ours-gem=FILE`).
 """
 
 from __future__ import annotations
@@ -34,7 +41,13 @@ confs: dict[str, dict[str, Any]] = {
     # controls: the same networks at their fixed random initialisation, whatever --weights holds
     "obj-c5-untrained": {"extractor": "resnet_c5", "label": "Obj-C5 (untrained)", "depth": 50, "untrained": True},
     "sem-c5-untrained": {"extractor": "resnet_c5", "label": "Sem-C5 (untrained)", "depth": 101, "untrained": True},
+    # pooling heads trained on F_d's conv5 (vpr-night train-baseline), on ours-c5's encoders and on F_d alone
+    "ours-vlad": {"extractor": "encoder_head", "label": "Ours-VLAD", "head": "vlad", "day": "day", "night": "night"},
+    "ours-gem": {"extractor": "encoder_head", "label": "Ours-GeM", "head": "gem", "day": "day", "night": "night"},
+    "md2-vlad": {"extractor": "encoder_head", "label": "MD2-VLAD", "head": "vlad", "day": "day", "night": "day"},
+    "md2-gem": {"extractor": "encoder_head", "label": "MD2-GeM", "head": "gem", "day": "day", "night": "day"},
 }
+TRAINED_HEADS = ("ours-vlad", "ours-gem", "md2-vlad", "md2-gem")
 DEFAULT_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
 
 

@@ -22,9 +22,9 @@ from adfa.core.fileio import atomic_path, write_json
 from adfa.core.preprocessing import Preprocessing
 from adfa.core.runs import RunDir
 from adfa.data.frame_sampling import spread_indices
-from adfa.training.loop import Cadence, Opening, alone, train
+from adfa.training.loop import Opening, alone, train
 from baselines.vpr.netvlad import NetVLAD, NetVLADModel, load_patchnetvlad
-from baselines.vpr.triplets import TripletConfig, TripletTask, describe_cached
+from baselines.vpr.triplets import TripletConfig, TripletTask, describe_cached, epoch_cadence
 from baselines.vpr.vgg import FIRST_CONV5, VGG16Conv5, load_vgg16_weights
 
 KIND = "netvlad"
@@ -163,9 +163,7 @@ def train_netvlad(frames, out: str | Path, size: tuple[int, int], cfg: NetVLADTr
               "vgg_weights": str(vgg_weights) if vgg_weights else None}
     task = _NetVLADTask(sets, size, cfg, vgg_weights, device, log, validation, seed, final)
     opening = Opening(KIND, inputs, cfg, seed, resume, Preprocessing(size, normalisation="imagenet").to_dict(), profile)
-    cadence = Cadence(cfg.epochs, 1, 1, cfg.keep_checkpoints, 1 if validation else None, stopping=cfg.stopping,
-                      checkpoint_at_start=True)
-    if train(run, task, opening, cadence, alone(device)).step is None:
+    if train(run, task, opening, epoch_cadence(cfg, bool(validation)), alone(device)).step is None:
         return final
     model, count, vlads = task.model, len(task.features), wpca_sample(task, cfg.max_pca_frames)
     num_pcs = model.set_wpca(vlads, cfg.num_pcs)

@@ -6,8 +6,8 @@ For a query q, potential positives are the frames within `pos_radius_m` (10 m) a
 `neg_radius_m` (25 m). The best positive is the positive nearest in descriptor space, the negatives the `n_neg`
 hardest of `neg_pool` sampled ones, and the loss is the triplet ranking loss of their eq. (7) on squared distances,
     L = sum_j max(0, d^2(q, p*) + m - d^2(q, n_j)),  m = 0.1,
-minimised by SGD as pytorch-NetVlad (momentum 0.9, weight decay 1e-3). Held-out scoring: R@1 at 25 m of held-out
-queries against a held-out database.
+minimised by SGD as pytorch-NetVlad (momentum 0.9, weight decay 1e-3), or by Adam as Radenovic et al. (TPAMI 2018)
+train GeM. Held-out scoring: R@1 at 25 m of held-out queries against a held-out database.
 """
 
 from __future__ import annotations
@@ -18,11 +18,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from adfa.core.config import require_at_least, require_positive
+from adfa.core.config import RECORDED_WHEN_SET, require_at_least, require_choice, require_positive
 from adfa.core.errors import UserError
 from adfa.core.runs import RunDir
-from adfa.training.loop import TrainingTask, progress
+from adfa.training.loop import Cadence, TrainingTask, progress
 from adfa.training.stopping import Score, StoppingSettings
+
+OPTIMISERS = ("sgd", "adam")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,12 +39,15 @@ class TripletConfig(StoppingSettings):
     epochs: int = 30
     batch_size: int = 4               # triplet tuples per update
     lr: float = 1e-4
-    momentum: float = 0.9
+    momentum: float = 0.9             # SGD's
     weight_decay: float = 1e-3
     keep_checkpoints: int = 1         # the newest (epoch) checkpoints kept (adfa.core.runs)
+    # sgd: pytorch-NetVlad's; adam: Radenovic et al.'s for GeM and its whitening (recorded only when set)
+    optimiser: str = dataclasses.field(default="sgd", metadata=RECORDED_WHEN_SET)
 
     def validate(self) -> TripletConfig:
         """Self, after checking the settings; UserError naming the first that does not fit."""
+        require_choice("optimiser", self.optimiser, OPTIMISERS)
         require_at_least(self, 1, "n_neg", "neg_pool", "epochs", "batch_size", "keep_checkpoints")
         require_positive(self, "pos_radius_m", "margin", "lr")
         require_at_least(self, 0, "momentum", "weight_decay")
@@ -52,6 +57,13 @@ class TripletConfig(StoppingSettings):
         if self.neg_pool < self.n_neg:
             raise UserError(f"neg_pool {self.neg_pool} must hold at least n_neg {self.n_neg} negatives")
         return self
+
+
+def epoch_cadence(cfg: TripletConfig, validated: bool) -> Cadence:
+    """The loop's cadence of a triplet training: `epochs` steps, each logged and checkpointed (0: the state before
+    the first, NetVLAD's k-means centroids), validated after each where there is held-out data."""
+    return Cadence(cfg.epochs, 1, 1, cfg.keep_checkpoints, 1 if validated else None, stopping=cfg.stopping,
+                   checkpoint_at_start=True)
 
 
 # queries whose descriptor distances to every frame are computed at once: one matrix product per block
@@ -154,8 +166,11 @@ class TripletTask(TrainingTask):
     def build(self) -> None:
         cfg = self.cfg
         self.build_net()
-        self.optimiser = torch.optim.SGD(self.net.parameters(), lr=cfg.lr, momentum=cfg.momentum,
-                                         weight_decay=cfg.weight_decay)
+        if cfg.optimiser == "adam":
+            self.optimiser = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        else:
+            self.optimiser = torch.optim.SGD(self.net.parameters(), lr=cfg.lr, momentum=cfg.momentum,
+                                             weight_decay=cfg.weight_decay)
         names = " + ".join(f"{len(f)} frames of {f.name}" for f in self.sets)
         self.say(f"{self.name}: caching {self.cached} of {names} at {self.size[0]}x{self.size[1]}")
         self.features = torch.cat([self.cache(f) for f in self.sets])

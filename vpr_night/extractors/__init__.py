@@ -29,7 +29,7 @@ class Context:
     """What extractors may need beyond their configuration."""
 
     device: str = "cpu"
-    weights: dict[str, Path] = dataclasses.field(default_factory=dict)  # "nv", "obj-c5", "sem-c5", "vgg16"
+    weights: dict[str, Path] = dataclasses.field(default_factory=dict)  # --weights: nv, ..., ours-vlad, ours-gem
     day_model: Path | None = None      # a day-depth run (F_d)
     night_model: Path | None = None    # a night-encoder run (F_n)
     workdir: Path = Path("runs/vpr")   # where baselines trained here are kept

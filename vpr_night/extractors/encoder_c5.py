@@ -39,14 +39,14 @@ class Extractor(BaseExtractor):
         if encoders is None:
             from adfa.inference.predictor import load_predictor
 
-            runs = self._runs(ctx)
+            self.runs = runs = self._runs(ctx)
             self.crop = self._crop(runs)
             encoders = {which: load_predictor(run, ctx.device).encoder.eval() for which, run in runs.items()}
             self.ids = {which: _run_id(run) for which, run in runs.items()}
             self.weights = ", ".join(f"{'F_d' if which == 'day' else 'F_n'} {weights_source(run)}"
                                      for which, run in sorted(runs.items()))
         else:
-            self.ids, self.weights = {}, "encoders given by the caller"
+            self.runs, self.ids, self.weights = {}, {}, "encoders given by the caller"
         self.encoders = encoders
 
     def _runs(self, ctx) -> dict[str, Path]:

@@ -1,7 +1,7 @@
 """Validation scores of the demo's trainers against the samples they had seen: would more training have helped?
 
 Each trainer logs its score on the town's validation traverses during training (adfa.training.validation,
-baselines.vpr.supervised, baselines.vpr.netvlad_train) and the loop logs the stopping rule's verdict
+baselines.vpr.supervised, baselines.vpr.triplets: NetVLAD and the heads) and the loop logs the stopping rule's verdict
 (adfa.training.stopping). This module reads them from the run folders into one figure, one panel per run, and
 one table row per run: the score at the start, at its best and at the end, the change over the last quarter of
 the samples seen, the verdict (plateau reached or budget spent), the selected step and the training wall time.
@@ -21,7 +21,9 @@ CURVES = (("md2-day", "md2-day", "val_abs_rel", "Monodepth2 (Day): day-val Abs R
           ("cyclegan", "cyclegan", "val_abs_rel", "CycleGAN: night-val Abs Rel of G_d(F_d(G_A))", True),
           ("baseline-nv", "nv", "val_r1", "NetVLAD: R@1 at 25 m, night-val-query-by-day vs day-val-ref", False),
           ("baseline-obj-c5", "obj-c5", "val_class_accuracy", "Obj-C5: day-val class accuracy", False),
-          ("baseline-sem-c5", "sem-c5", "val_miou", "Sem-C5: day-val mean IoU", False))
+          ("baseline-sem-c5", "sem-c5", "val_miou", "Sem-C5: day-val mean IoU", False),
+          ("baseline-ours-vlad", "ours-vlad", "val_r1", "NetVLAD head on F_d: R@1 at 25 m, as NetVLAD's", False),
+          ("baseline-ours-gem", "ours-gem", "val_r1", "GeM head on F_d: R@1 at 25 m, as NetVLAD's", False))
 
 
 def verdict(run: Path) -> dict:

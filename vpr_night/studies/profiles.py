@@ -83,6 +83,8 @@ class Profile:
     night: Any     # adfa.train_night.config.NightConfig
     cyclegan: Any  # baselines.depth.cyclegan.CycleGANConfig
     netvlad: Any   # baselines.vpr.netvlad_train.NetVLADTrainConfig
+    vlad_head: Any  # baselines.vpr.head_train.HeadTrainConfig of each head
+    gem_head: Any
     obj_c5: Any    # baselines.vpr.supervised.SupervisedProfile of ObjectCropsConfig
     sem_c5: Any    # baselines.vpr.supervised.SupervisedProfile of SegmentationConfig
     vpr: Any       # vpr_night.settings.VPRConfig
@@ -91,8 +93,8 @@ class Profile:
     def validate(self) -> Profile:
         """Self, after validating every stage and checking that they fit together; UserError naming both sides
         of the first mismatch."""
-        for stage in (self.town, self.day, self.night, self.cyclegan, self.netvlad, self.obj_c5, self.sem_c5,
-                      self.vpr, *([self.demo] if self.demo else [])):
+        for stage in (self.town, self.day, self.night, self.cyclegan, self.netvlad, self.vlad_head, self.gem_head,
+                      self.obj_c5, self.sem_c5, self.vpr, *([self.demo] if self.demo else [])):
             stage.validate()
         town_h, town_w = self.town.size
         for what, (h, w) in (("the day model's input", self.day.size), ("place recognition's input", self.vpr.size),
@@ -120,11 +122,12 @@ def profile(name: str) -> Profile:
     from adfa.train_day.config import PROFILES as DAY
     from adfa.train_night.config import PROFILES as NIGHT
     from baselines.depth.cyclegan import PROFILES as CYCLEGAN
+    from baselines.vpr.head_train import PROFILES as HEADS
     from baselines.vpr.netvlad_train import PROFILES as NETVLAD
     from baselines.vpr.obj_c5_train import PROFILES as OBJ_C5
     from baselines.vpr.sem_c5_train import PROFILES as SEM_C5
     from vpr_night.settings import PROFILES as VPR
 
     select_profile(TOWN, name)
-    return Profile(name, TOWN[name], DAY[name], NIGHT[name], CYCLEGAN[name], NETVLAD[name], OBJ_C5[name],
-                   SEM_C5[name], VPR[name], DEMO_PLANS.get(name)).validate()
+    return Profile(name, TOWN[name], DAY[name], NIGHT[name], CYCLEGAN[name], NETVLAD[name], HEADS["vlad"][name],
+                   HEADS["gem"][name], OBJ_C5[name], SEM_C5[name], VPR[name], DEMO_PLANS.get(name)).validate()

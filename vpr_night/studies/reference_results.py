@@ -20,6 +20,7 @@ from adfa.core.errors import UserError
 from adfa.core.fileio import read_json
 from adfa.evaluation.metrics import METRIC_NAMES
 from adfa.evaluation.tables import row_id
+from vpr_night.methods import TRAINED_HEADS
 from vpr_night.studies.learning_curves import curve_rows, curve_table, training_table
 
 # Table 1's row ids (adfa.evaluation.tables.TABLE1_ROWS) -> the row names of reference.json, which also holds
@@ -106,6 +107,11 @@ def vpr_variants(m: dict[str, Any]) -> dict[str, Any]:
     return entry
 
 
+def _records(out: list[tuple[str, float, bool]]) -> list[dict]:
+    """reference.json's target records of (target, value, met) triples."""
+    return [{"target": name, "value": round(float(value), 4), "met": bool(met)} for name, value, met in out]
+
+
 def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, Any] | None = None,
             seeds: dict[str, Any] | None = None) -> list[dict]:
     """The reference study's targets at 40 m, each with its value and whether it was met."""
@@ -128,14 +134,14 @@ def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, An
     if vpr["chance_r1"]:
         out.append(("best R@1 at 25 m >= 5x chance", best / vpr["chance_r1"], best >= 5 * vpr["chance_r1"]))
     ours = methods["ours-c5"]["recall"]["1"]
-    others = max(m["recall"]["1"] for name, m in methods.items() if name != "ours-c5")
+    others = max(m["recall"]["1"] for name, m in methods.items() if name not in ("ours-c5", *TRAINED_HEADS))
     out.append(("ours-c5 R@1 above every other method", ours - others, ours > others))
     low = methods["ours-c5"].get("r1_minus_md2_c5_ci95", [float("nan")])[0]
     out.append(("ours-c5 minus md2-c5 R@1: 95% interval above zero", low, low > 0))
     if other_seed is not None:
         gap = other_seed["ADFA"] - other_seed["Monodepth2 (Day)"]
         out.append(("other-seed town: ADFA below Monodepth2 (Day) on night-test", gap, gap < 0))
-    return [{"target": name, "value": round(float(value), 4), "met": bool(met)} for name, value, met in out]
+    return _records(out)
 
 
 def _separated_targets(result: dict[str, Any]) -> list[tuple[str, float, bool]]:
@@ -148,8 +154,8 @@ def _separated_targets(result: dict[str, Any]) -> list[tuple[str, float, bool]]:
         if interval is not None:
             out.append((f"{row} minus ADFA Abs Rel at 40 m: 95% interval above zero", interval[0], interval[0] > 0))
     methods = result["vpr"]["methods"]
-    for name, m in methods.items():  # md2-c5's is `targets`' "ours-c5 minus md2-c5" already
-        if name not in ("ours-c5", "md2-c5") and "r1_minus_ours_c5_ci95" in m:
+    for name, m in methods.items():  # md2-c5's is `targets`' "ours-c5 minus md2-c5" already; the heads: head_targets
+        if name not in ("ours-c5", "md2-c5", *TRAINED_HEADS) and "r1_minus_ours_c5_ci95" in m:
             high = m["r1_minus_ours_c5_ci95"][1]
             out.append((f"ours-c5 minus {name} R@1: 95% interval above zero", -high, high < 0))
     center = methods.get("ours-c5", {}).get("center", {}).get("r1_minus_md2_c5_ci95")
@@ -174,7 +180,25 @@ def issue23_targets(result: dict[str, Any]) -> list[dict]:
         ours, day = (classes.get(row, {}).get(name) for row in ("ADFA", "Monodepth2 (Day)"))
         if ours is not None and day is not None:
             out.append((f"ADFA / Monodepth2 (Day) Abs Rel on {name} pixels < 1", ours / day, ours < day))
-    return [{"target": name, "value": round(float(value), 4), "met": bool(met)} for name, value, met in out]
+    return _records(out)
+
+
+def head_targets(vpr: dict[str, Any]) -> list[dict]:
+    """Issue 24's targets of the heads trained on F_d: the better of ours-vlad and ours-gem (by the lower bound of its
+    paired interval against ours-c5) above ours-c5 beyond the queries' noise, and above its F_d control (md2-vlad or
+    md2-gem), which shows the adaptation carries through the head; none where the heads were not queried."""
+    methods = vpr["methods"]
+    heads = [name for name in ("ours-vlad", "ours-gem") if "r1_minus_ours_c5_ci95" in methods.get(name, {})]
+    if not heads:
+        return []
+    best = max(heads, key=lambda name: methods[name]["r1_minus_ours_c5_ci95"][0])
+    low = methods[best]["r1_minus_ours_c5_ci95"][0]
+    out = [(f"{best} (the better head) minus ours-c5 R@1: 95% interval above zero", low, low > 0)]
+    control = best.replace("ours-", "md2-")
+    if control in methods:
+        gap = methods[best]["recall"]["1"] - methods[control]["recall"]["1"]
+        out.append((f"{best} minus {control} R@1 (F_n against F_d under one head)", gap, gap > 0))
+    return _records(out)
 
 
 def _other_seed(workdir: Path) -> dict[str, float] | None:
@@ -216,7 +240,7 @@ def build_reference_results(workdir: str | Path, seed: int = 0, other_seed: dict
               "seeds": seeds, "classes": classes, "training": training_table(workdir / "runs"), "weights": WEIGHTS}
     if other_seed is not None:
         result["other_seed"] = other_seed
-    result["targets"] = targets(depth, vpr, other_seed, seeds) + issue23_targets(result)
+    result["targets"] = targets(depth, vpr, other_seed, seeds) + issue23_targets(result) + head_targets(vpr)
     return result
 
 

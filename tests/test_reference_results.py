@@ -139,7 +139,8 @@ def test_the_heads_have_targets_of_their_own_and_leave_the_papers_to_the_papers_
     methods = {"ours-c5": {"recall": {"1": 20.0}}, "md2-c5": {"recall": {"1": 10.0}},
                "ours-vlad": {"recall": {"1": 26.0}, "r1_minus_ours_c5_ci95": [1.5, 10.0]},
                "ours-gem": {"recall": {"1": 30.0}, "r1_minus_ours_c5_ci95": [-1.0, 20.0]},
-               "md2-vlad": {"recall": {"1": 27.0}}, "md2-gem": {"recall": {"1": 5.0}}}
+               "md2-vlad": {"recall": {"1": 27.0}}, "md2-gem": {"recall": {"1": 5.0}},
+               "ours-gem+seq10": {"recall": {"1": 40.0}}}
     vpr = {"chance_r1": 2.0, "methods": methods}
     paper = {t["target"]: t for t in targets(depth, vpr)}
     assert paper["ours-c5 R@1 above every other method"] == {"target": "ours-c5 R@1 above every other method",

@@ -107,6 +107,13 @@ def vpr_variants(m: dict[str, Any]) -> dict[str, Any]:
     return entry
 
 
+def _of_a_head(name: str) -> bool:
+    """Whether a row is one of the heads trained on F_d (issue 24, `head_targets`), single-image or sequence."""
+    from vpr_night.sequence import single_image_name
+
+    return (single_image_name(name) or name) in TRAINED_HEADS
+
+
 def _records(out: list[tuple[str, float, bool]]) -> list[dict]:
     """reference.json's target records of (target, value, met) triples."""
     return [{"target": name, "value": round(float(value), 4), "met": bool(met)} for name, value, met in out]
@@ -134,7 +141,7 @@ def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, An
     if vpr["chance_r1"]:
         out.append(("best R@1 at 25 m >= 5x chance", best / vpr["chance_r1"], best >= 5 * vpr["chance_r1"]))
     ours = methods["ours-c5"]["recall"]["1"]
-    others = max(m["recall"]["1"] for name, m in methods.items() if name not in ("ours-c5", *TRAINED_HEADS))
+    others = max(m["recall"]["1"] for name, m in methods.items() if name != "ours-c5" and not _of_a_head(name))
     out.append(("ours-c5 R@1 above every other method", ours - others, ours > others))
     low = methods["ours-c5"].get("r1_minus_md2_c5_ci95", [float("nan")])[0]
     out.append(("ours-c5 minus md2-c5 R@1: 95% interval above zero", low, low > 0))
@@ -155,7 +162,7 @@ def _separated_targets(result: dict[str, Any]) -> list[tuple[str, float, bool]]:
             out.append((f"{row} minus ADFA Abs Rel at 40 m: 95% interval above zero", interval[0], interval[0] > 0))
     methods = result["vpr"]["methods"]
     for name, m in methods.items():  # md2-c5's is `targets`' "ours-c5 minus md2-c5" already; the heads: head_targets
-        if name not in ("ours-c5", "md2-c5", *TRAINED_HEADS) and "r1_minus_ours_c5_ci95" in m:
+        if name not in ("ours-c5", "md2-c5") and not _of_a_head(name) and "r1_minus_ours_c5_ci95" in m:
             high = m["r1_minus_ours_c5_ci95"][1]
             out.append((f"ours-c5 minus {name} R@1: 95% interval above zero", -high, high < 0))
     center = methods.get("ours-c5", {}).get("center", {}).get("r1_minus_md2_c5_ci95")

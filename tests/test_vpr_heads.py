@@ -23,6 +23,7 @@ from adfa.inference.predictor import load_predictor
 from adfa.train_day.config import PROFILES as DAY_PROFILES
 from baselines.vpr.head_train import PROFILES, train_head
 from baselines.vpr.heads import CONV5_CHANNELS, load_head
+from baselines.vpr.triplets import TripletTask
 from vpr_night import api
 from vpr_night.commands import train_baseline
 from vpr_night.extractors import Context, load_extractor
@@ -66,17 +67,18 @@ def _log(out):
 def test_an_interrupted_training_resumes_to_the_unbroken_runs_state(runs, tmp_path, monkeypatch, head):
     hard = {"epochs": 3, "margin": 1.0}   # every epoch mines triplets (unit descriptors are at most 2 apart)
     whole = _train(tmp_path / "whole", runs["day"], head, **hard)
-    real_save = RunDir.save
+    real_step = TripletTask.step
 
-    def save_then_stop(self, step, state, keep, meta=None):
-        real_save(self, step, state, keep, meta)
-        if step == 1:
+    def stopped_in_the_second_epoch(self, k):   # Ctrl-C after checkpoint 1
+        if k == 1:
             raise KeyboardInterrupt
+        return real_step(self, k)
 
-    monkeypatch.setattr(RunDir, "save", save_then_stop)
+    monkeypatch.setattr(TripletTask, "step", stopped_in_the_second_epoch)
     with pytest.raises(KeyboardInterrupt):
         _train(tmp_path / "broken", runs["day"], head, **hard)
-    monkeypatch.setattr(RunDir, "save", real_save)
+    monkeypatch.undo()
+    assert [p.name for p in (tmp_path / "broken" / "checkpoints").iterdir()] == ["step-00000001.pt"]
     assert not (tmp_path / "broken" / "head.pt").exists()
     with pytest.raises(UserError, match="pass --resume"):
         _train(tmp_path / "broken", runs["day"], head, **hard)

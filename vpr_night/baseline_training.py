@@ -9,9 +9,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from adfa.data.bad_input import FrameOptions, skip_summary
+from vpr_night.methods import HEAD_TRAININGS, confs
 
-HEADS = {"ours-vlad": "vlad", "ours-gem": "gem"}   # trained on F_d's conv5: --day-model
-METHODS = ("nv", "obj-c5", "sem-c5", *HEADS)
+METHODS = ("nv", "obj-c5", "sem-c5", *HEAD_TRAININGS)   # the heads train on F_d's conv5: --day-model
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,7 +19,7 @@ class BaselineSettings:
     """One baseline's training: `method` (METHODS) into the run folder `out`, on `traverses`, scored during
     training on `val_traverse` (default: day-val; nv and the heads: queries of night-val-query-by-day against
     `val_database`), the town's validation streets, which no test or place-recognition frame drives. The heads
-    (HEADS) train on the F_d of `day_model`, which no other method takes."""
+    (HEAD_TRAININGS) train on the F_d of `day_model`, which no other method takes."""
 
     method: str
     out: Path
@@ -82,8 +82,9 @@ def _train_head(s: BaselineSettings, problems: list) -> Path:
     from baselines.vpr.head_train import PROFILES, train_head
 
     train, validation, size = _vpr_frames(s, problems)
-    return train_head(train, s.out, s.day_model, size, override(PROFILES[HEADS[s.method]][s.profile], **s.stopping),
-                      s.profile, s.device, validation=validation, seed=s.seed, resume=s.resume)
+    cfg = override(PROFILES[confs[s.method]["head"]][s.profile], **s.stopping)
+    return train_head(train, s.out, s.day_model, size, cfg, s.profile, s.device, validation=validation, seed=s.seed,
+                      resume=s.resume)
 
 
 def check_day_model(s: BaselineSettings) -> None:
@@ -92,12 +93,12 @@ def check_day_model(s: BaselineSettings) -> None:
     from adfa.core.runs import RunDir
     from vpr_night.extractors.encoder_c5 import DAY_KINDS
 
-    if s.method in HEADS and s.day_model is None:
+    if s.method in HEAD_TRAININGS and s.day_model is None:
         raise UserError(f"--method {s.method} trains a head on F_d's conv5: pass --day-model RUN (an `adfa "
                         "train-day` run; the head then serves ours-* and md2-* with that F_d)")
-    if s.method not in HEADS and s.day_model is not None:
-        raise UserError(f"--day-model is for the heads on F_d ({', '.join(HEADS)}); --method {s.method} trains "
-                        "its own network")
+    if s.method not in HEAD_TRAININGS and s.day_model is not None:
+        raise UserError(f"--day-model is for the heads on F_d ({', '.join(HEAD_TRAININGS)}); --method {s.method} "
+                        "trains its own network")
     if s.day_model is not None:
         RunDir(s.day_model).require_kind("--day-model", DAY_KINDS)
 
@@ -137,7 +138,7 @@ def train_baseline(s: BaselineSettings, log: Callable[[str], None] = print) -> P
     """Train the baseline `s` asks for; returns its weights file (for `--weights METHOD=FILE`)."""
     check_day_model(s)
     problems: list = []
-    trainer = _train_netvlad if s.method == "nv" else _train_head if s.method in HEADS else _train_supervised
+    trainer = _train_netvlad if s.method == "nv" else _train_head if s.method in HEAD_TRAININGS else _train_supervised
     path = trainer(s, problems)
     log(f"{s.method}: {path}\nuse it with: --weights {s.method}={path}")
     if s.frames.skip_bad:

@@ -15,12 +15,12 @@ from adfa.core.errors import UserError
 from adfa.core.locks import add_wait_flag
 from adfa.data.bad_input import add_frame_flags, skip_summary
 from adfa.data.resolve import DATASETS as TRAVERSE_DATASETS
-from vpr_night.methods import confs
+from vpr_night.methods import HEAD_TRAININGS, confs
 from vpr_night.settings import PROFILES, VPRConfig
 
 DEFAULT_WORKDIR = Path("runs/vpr")
 DATASETS = (*TRAVERSE_DATASETS, "vpr-folder")
-WEIGHT_NAMES = ("nv", "obj-c5", "sem-c5", "vgg16", "ours-vlad", "ours-gem")   # --weights NAME=FILE
+WEIGHT_NAMES = ("nv", "obj-c5", "sem-c5", "vgg16", *HEAD_TRAININGS)   # --weights NAME=FILE
 
 
 def add_source(parser: argparse.ArgumentParser) -> None:

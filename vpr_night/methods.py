@@ -48,6 +48,9 @@ confs: dict[str, dict[str, Any]] = {
     "md2-gem": {"extractor": "encoder_head", "label": "MD2-GeM", "head": "gem", "day": "day", "night": "day"},
 }
 TRAINED_HEADS = ("ours-vlad", "ours-gem", "md2-vlad", "md2-gem")
+# the heads `vpr-night train-baseline --method` trains, each the `--weights` name of its file (read by both methods
+# of its head)
+HEAD_TRAININGS = ("ours-vlad", "ours-gem")
 DEFAULT_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
 
 

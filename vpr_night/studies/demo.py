@@ -18,7 +18,7 @@ from adfa.core.cli import render_argv
 from adfa.core.errors import UserError
 from adfa.core.fileio import read_json, write_json, write_text
 from adfa.core.paths import default_town_dir
-from vpr_night.methods import TRAINED_HEADS
+from vpr_night.methods import HEAD_TRAININGS, TRAINED_HEADS
 from vpr_night.studies.profiles import DEMO_PROFILES, DemoPlan
 from vpr_night.studies.profiles import profile as profile_settings
 
@@ -26,9 +26,6 @@ from vpr_night.studies.profiles import profile as profile_settings
 VPR_METHODS = ("ours-c5", "md2-c5", "nv", "nv-c5", "obj-c5", "sem-c5")
 # Obj-C5 and Sem-C5 are trained here (vpr-night train-baseline); their random-init networks stay as controls
 UNTRAINED_CONTROLS = ("obj-c5-untrained", "sem-c5-untrained")
-# beyond the paper (issue 24): the pooling heads on F_d that train-baseline trains on the day model, each the
-# --weights file of its name (for ours-* and md2-*)
-HEAD_METHODS = ("ours-vlad", "ours-gem")
 
 # the reference study's weights, shipped in the repository
 SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "reference"
@@ -130,7 +127,7 @@ def _baseline_stages(profile: str, est: dict[str, float], runs: Path) -> list[St
               for method in ("nv", "obj-c5", "sem-c5")],
             *[Stage(f"train-{method}", "vpr-night", "train-baseline", _trained(
                 runs / f"baseline-{method}", method=method, day_model=runs / "md2-day", **rule), est["baseline"])
-              for method in HEAD_METHODS]]
+              for method in HEAD_TRAININGS]]
 
 
 def _eval(model: Path, traverse: str | Path, gt: Path, row: str, json: Path, profile: str | None = None
@@ -201,7 +198,7 @@ def _vpr_stages(profile: str, plan: DemoPlan, runs: Path, vpr: Path) -> list[Sta
 
     est = plan.estimates_s
     files = (("nv", "netvlad_wpca.pth.tar"), ("obj-c5", "encoder.pth"), ("sem-c5", "encoder.pth"),
-             *((m, HEAD_FILE) for m in HEAD_METHODS))
+             *((m, HEAD_FILE) for m in HEAD_TRAININGS))
     weights = [f"{m}={runs / f'baseline-{m}' / f}" for m, f in files]
     models = {"method": [*VPR_METHODS, *UNTRAINED_CONTROLS, *TRAINED_HEADS], "day_model": runs / "md2-day",
               "night_model": runs / "adfa", "weights": weights, "profile": profile, "workdir": vpr}

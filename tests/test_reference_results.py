@@ -151,6 +151,28 @@ def test_the_heads_have_targets_of_their_own_and_leave_the_papers_to_the_papers_
     assert head_targets({"methods": {"ours-c5": methods["ours-c5"]}}) == []   # heads not queried
 
 
+def test_sequence_rows_have_targets_of_their_own_and_the_best_single_image_setting_its_hub_share():
+    from vpr_night.studies.reference_results import sequence_targets, targets
+
+    depth = {"night-test": {row: {"40": {"abs_rel": 0.2}} for row in ("Monodepth2 (Day)", "ADFA", "ceiling")},
+             "day-test": {"Monodepth2 (Day)": {"40": {"abs_rel": 0.1}}}}
+    methods = {"ours-c5": {"recall": {"1": 20.0}, "top5_hub_share": 60.0,
+                           "center": {"recall": {"1": 24.0}, "top5_hub_share": 30.0},
+                           "whiten": {"recall": {"1": 22.0}, "top5_hub_share": 10.0}},
+               "md2-c5": {"recall": {"1": 10.0}, "top5_hub_share": 98.0},
+               "md2-c5+seq10": {"recall": {"1": 25.0}},     # above ours-c5, but not a single-image method
+               "ours-c5+seq10": {"recall": {"1": 33.0}, "r1_minus_single_image_ci95": [4.0, 22.0]},
+               "ours-c5+center+seq10": {"recall": {"1": 31.0}, "r1_minus_single_image_ci95": [-1.0, 15.0]}}
+    vpr = {"chance_r1": 2.0, "methods": methods}
+    paper = {t["target"]: t["value"] for t in targets(depth, vpr)}
+    assert paper["ours-c5 R@1 above every other method"] == 10.0          # against md2-c5, not md2-c5+seq10
+    found = [(t["target"], t["value"], t["met"]) for t in sequence_targets(vpr)]
+    assert found == [("ours-c5+seq10 (the best sequence row) R@1 >= 30%", 33.0, True),
+                     ("ours-c5+seq10 minus ours-c5 R@1: 95% interval above zero", 4.0, True),
+                     ("ours-c5+center (the best single-image setting): top-5 hub share <= 25%", 30.0, False)]
+    assert sequence_targets({"methods": {"md2-c5": {"recall": {"1": 1.0}}}}) == []   # nothing to say
+
+
 def test_readme_block_is_rewritten_from_reference_json_and_nothing_else(workdir, tmp_path):
     from vpr_night.studies.reference_results import README_END, README_START
 

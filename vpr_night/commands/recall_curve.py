@@ -54,6 +54,7 @@ def run(args) -> None:
     check_same_frames(methods)
     for method in methods:
         print(method.line)
+    every = list(methods)   # a sequence row of a nested variant (METHOD+center+seqL) is compared with that variant
     methods, lines = nest_variants(methods, args.bootstrap)   # METHOD+center, +whiten, ... into METHOD
     baseline = pick_baseline(methods, args.baseline)
     if baseline is not None:  # recall@1 is always there: every query has a first rank
@@ -61,7 +62,7 @@ def run(args) -> None:
             if method is not baseline:
                 method.summary["versus"] = compare(method, baseline, args.bootstrap)
                 print(comparison_line(method, method.summary["versus"]))
-    for line in [*lines, *versus_single_image(methods, args.bootstrap)]:   # METHOD+seqL against METHOD
+    for line in [*lines, *versus_single_image(every, args.bootstrap)]:   # METHOD+seqL against METHOD
         print(line)
     with_chance = chance_source(methods)
     if with_chance is not None:

@@ -96,6 +96,8 @@ def vpr_variants(m: dict[str, Any]) -> dict[str, Any]:
         entry["ceiling_r1"] = _percent(m["ceiling"]["recall_at_25m"]["1"])
     if "versus_ours_c5" in m:
         entry["r1_minus_ours_c5_ci95"] = [_percent(v) for v in m["versus_ours_c5"]["interval"]]
+    if "versus_single_image" in m:   # a sequence row METHOD+seqL against METHOD
+        entry["r1_minus_single_image_ci95"] = [_percent(v) for v in m["versus_single_image"]["interval"]]
     for mode in ("center", "whiten"):
         variant = m.get(mode)
         if variant is None:
@@ -112,6 +114,14 @@ def _of_a_head(name: str) -> bool:
     from vpr_night.sequence import single_image_name
 
     return (single_image_name(name) or name) in TRAINED_HEADS
+
+
+def _papers(name: str) -> bool:
+    """Whether a row is one of the paper's single-image descriptors: no head trained here, no sequence row
+    (issue 24's, `sequence_targets`)."""
+    from vpr_night.sequence import single_image_name
+
+    return single_image_name(name) is None and not _of_a_head(name)
 
 
 def _records(out: list[tuple[str, float, bool]]) -> list[dict]:
@@ -141,7 +151,7 @@ def targets(depth: dict[str, Any], vpr: dict[str, Any], other_seed: dict[str, An
     if vpr["chance_r1"]:
         out.append(("best R@1 at 25 m >= 5x chance", best / vpr["chance_r1"], best >= 5 * vpr["chance_r1"]))
     ours = methods["ours-c5"]["recall"]["1"]
-    others = max(m["recall"]["1"] for name, m in methods.items() if name != "ours-c5" and not _of_a_head(name))
+    others = max(m["recall"]["1"] for name, m in methods.items() if name != "ours-c5" and _papers(name))
     out.append(("ours-c5 R@1 above every other method", ours - others, ours > others))
     low = methods["ours-c5"].get("r1_minus_md2_c5_ci95", [float("nan")])[0]
     out.append(("ours-c5 minus md2-c5 R@1: 95% interval above zero", low, low > 0))
@@ -162,7 +172,7 @@ def _separated_targets(result: dict[str, Any]) -> list[tuple[str, float, bool]]:
             out.append((f"{row} minus ADFA Abs Rel at 40 m: 95% interval above zero", interval[0], interval[0] > 0))
     methods = result["vpr"]["methods"]
     for name, m in methods.items():  # md2-c5's is `targets`' "ours-c5 minus md2-c5" already; the heads: head_targets
-        if name not in ("ours-c5", "md2-c5") and not _of_a_head(name) and "r1_minus_ours_c5_ci95" in m:
+        if name not in ("ours-c5", "md2-c5") and _papers(name) and "r1_minus_ours_c5_ci95" in m:
             high = m["r1_minus_ours_c5_ci95"][1]
             out.append((f"ours-c5 minus {name} R@1: 95% interval above zero", -high, high < 0))
     center = methods.get("ours-c5", {}).get("center", {}).get("r1_minus_md2_c5_ci95")
@@ -208,6 +218,37 @@ def head_targets(vpr: dict[str, Any]) -> list[dict]:
     return _records(out)
 
 
+SEQUENCE_R1 = 30.0   # issue 24: the best sequence row's R@1 at 25 m, percent
+HUB_SHARE = 25.0     # issue 24: the best single-image setting's top-5 hub share, percent
+
+
+def sequence_targets(vpr: dict[str, Any]) -> list[dict]:
+    """Issue 24's targets of sequence matching and hubness: the best sequence row (any method, any
+    normalisation) at R@1 >= SEQUENCE_R1 with its paired interval against its own single-image row above zero,
+    and the best single-image setting (any method under l2, center or whiten) with at most HUB_SHARE% of the
+    queries on its 5 most-returned references; none where there is no such row."""
+    from vpr_night.sequence import single_image_name
+
+    methods, out = vpr["methods"], []
+    sequences = {name: m for name, m in methods.items() if single_image_name(name) is not None}
+    if sequences:
+        best = max(sequences, key=lambda name: sequences[name]["recall"]["1"])
+        r1 = sequences[best]["recall"]["1"]
+        out.append((f"{best} (the best sequence row) R@1 >= {SEQUENCE_R1:g}%", r1, r1 >= SEQUENCE_R1))
+        low = sequences[best].get("r1_minus_single_image_ci95", [float("nan")])[0]
+        out.append((f"{best} minus {single_image_name(best)} R@1: 95% interval above zero", low, low > 0))
+    settings = [(f"{name}+{mode}" if mode else name, entry) for name, m in methods.items()
+                if single_image_name(name) is None
+                for mode, entry in ((None, m), ("center", m.get("center")), ("whiten", m.get("whiten")))
+                if entry is not None and "top5_hub_share" in entry]
+    if settings:
+        name, entry = max(settings, key=lambda setting: setting[1]["recall"]["1"])
+        share = entry["top5_hub_share"]
+        out.append((f"{name} (the best single-image setting): top-5 hub share <= {HUB_SHARE:g}%", share,
+                    share <= HUB_SHARE))
+    return _records(out)
+
+
 def _other_seed(workdir: Path) -> dict[str, float] | None:
     """Night-test Abs Rel at 40 m of the day model and ADFA on the other town (the demo's seed1-*.json)."""
     depth = workdir / "depth"
@@ -247,7 +288,8 @@ def build_reference_results(workdir: str | Path, seed: int = 0, other_seed: dict
               "seeds": seeds, "classes": classes, "training": training_table(workdir / "runs"), "weights": WEIGHTS}
     if other_seed is not None:
         result["other_seed"] = other_seed
-    result["targets"] = targets(depth, vpr, other_seed, seeds) + issue23_targets(result) + head_targets(vpr)
+    result["targets"] = (targets(depth, vpr, other_seed, seeds) + issue23_targets(result) + head_targets(vpr)
+                         + sequence_targets(vpr))
     return result
 
 

@@ -21,8 +21,10 @@ $(STAMP): pyproject.toml .ci/setup-system
 lint: $(STAMP)
 	$(BIN)/ruff check adfa baselines vpr_night tests benchmarks
 
+# two worker processes, each test file on one of them (its module fixtures built once): ~9.5 min instead of ~13
+# on the 2-core host; every test stays order-independent (tests/conftest.py), so this changes no result
 test: lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadfile
 
 demo: $(STAMP)
 	$(BIN)/vpr-night demo --profile $(PROFILE)

@@ -20,6 +20,7 @@ from adfa.core.paths import expand
 from adfa.core.runs import RunDir
 from adfa.train_day.config import PROFILES as DAY_PROFILES
 from vpr_night.cli import main as vpr_main
+from vpr_night.recall_summary import PATH_FIELDS
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -32,6 +33,16 @@ def _final_weights(run) -> tuple[dict, str]:
     """(meta, state digest) of a night-encoder run's last checkpoint."""
     state, meta = load_checkpoint(RunDir(run).latest_checkpoint(), "night-encoder")
     return meta, state_digest(state)
+
+
+def _named(path: Path, out: Path) -> str:
+    path, out = path.resolve(), out.resolve()
+    return path.relative_to(out).as_posix() if path.is_relative_to(out) else path.name
+
+
+# the fields of each record that name a path relative to the record's folder (adfa.core.paths.portable)
+RECORDED_PATHS = {"predict.json": ("model", "source"), "descriptors.json": ("traverse",),
+                  "index.json": ("traverse",), "matches.json": PATH_FIELDS}
 
 
 @dataclasses.dataclass
@@ -53,14 +64,18 @@ class Command:
         return (adfa_main if self.prog == "adfa" else vpr_main)([*self.args(out), *extra])
 
     def result(self, out: Path):
-        """What a rerun must equal: a run's last weights, another output's files (predict.json's inputs, which it
-        records relative to the output folder, as the paths they name)."""
+        """What a rerun must equal: a run's last weights, another output's files (the paths the records name
+        relative to themselves read back: inside the output relative to it, else by name, since a copied start
+        is not where it was written)."""
         if self.argv[0] == "train-night":
             return _final_weights(out)
         files = output_files(out)
-        if self.argv[0] == "predict":
-            record = json.loads(files["predict.json"])
-            files["predict.json"] = {**record, **{k: expand(record[k], out).resolve() for k in ("model", "source")}}
+        for name, data in files.items():
+            fields = RECORDED_PATHS.get(Path(name).name, ())
+            if fields:
+                record = json.loads(data)
+                files[name] = {**record, **{k: _named(expand(record[k], (out / name).parent), out)
+                                            for k in fields if k in record}}
         return files
 
 

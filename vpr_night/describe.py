@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 
 from adfa.core.fileio import atomic_path
-from adfa.core.paths import portable
 from vpr_night.store import compute_cached
 
 
@@ -84,8 +83,7 @@ def describe_frames(frames, extractor, domain: str, folder: str | Path, size: tu
 
     conf = extractor.conf
     parts = {"model": extractor.fingerprint(),
-             "images": {"source": portable(Path(frames.source).absolute(), folder), "count": len(frames),
-                        "digest": frames.digest()},
+             "images": {"count": len(frames), "digest": frames.digest()},   # by content: wherever they lie
              "preprocessing": preprocessing(extractor, domain, size)}
     meta = {"method": conf["method"], "label": conf["label"], "weights": extractor.weights,
             "traverse": str(Path(frames.source).absolute()), "domain": domain, "size": list(size)}

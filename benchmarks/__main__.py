@@ -11,8 +11,8 @@ import benchmarks
 
 
 def main(argv: list[str]) -> None:
+    from adfa.core.host import cpu_name
     from adfa.core.precision import bf16_supported
-    from benchmarks.peak import cpu_name
 
     names = argv or sorted(m.name for m in pkgutil.iter_modules(benchmarks.__path__) if m.name.startswith("bench_"))
     print(f"CPU: {cpu_name()}, {os.cpu_count()} cores; bf16 {'native' if bf16_supported('cpu') else 'not native'}; "

@@ -22,9 +22,9 @@ import time
 
 import torch
 
+from adfa.core.host import cpu_name
 from adfa.core.threads import torch_threads
 from adfa.training.memory import keep_freed_memory
-from benchmarks.peak import cpu_name
 
 
 def _night_step(h, w, batch):

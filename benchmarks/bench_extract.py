@@ -37,8 +37,9 @@ import torch
 import torch.nn.functional as F
 
 from adfa.core.cli import add_size_flag
+from adfa.core.host import cpu_name
 from adfa.core.threads import torch_threads
-from benchmarks.peak import cpu_name, describe, peaks, share_text
+from benchmarks.peak import describe, peaks, share_text
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
 from vpr_night.methods import DEFAULT_METHODS, method_conf
 

@@ -24,11 +24,12 @@ import time
 import numpy as np
 import torch
 
+from adfa.core.host import cpu_name
 from adfa.inference.depth_predictor import DepthPredictor
 from adfa.inference.predict import predict_batch
 from adfa.nets.day_depth import DayDepthModel
 from adfa.train_day.config import TrainDayConfig
-from benchmarks.peak import cpu_name, describe, peaks, share_text
+from benchmarks.peak import describe, peaks, share_text
 
 SIZES = ((64, 128), (128, 256), (192, 640))
 

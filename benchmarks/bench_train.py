@@ -33,6 +33,7 @@ import torch
 import torch.nn.functional as F
 
 from adfa.core.cli import add_size_flag
+from adfa.core.host import cpu_name
 from adfa.core.precision import autocast
 from adfa.core.threads import torch_threads
 from adfa.geometry.view_synthesis import backproject, project, transformation_from_parameters
@@ -42,7 +43,7 @@ from adfa.nets.depth_decoder import disp_to_depth
 from adfa.train_day.config import TrainDayConfig
 from adfa.train_day.step import make_optimizer, train_step
 from adfa.training.memory import keep_freed_memory
-from benchmarks.peak import cpu_name, describe, peaks, share_text
+from benchmarks.peak import describe, peaks, share_text
 
 MONODEPTH2_SAMPLES_S = 5.3
 

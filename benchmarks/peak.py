@@ -8,25 +8,9 @@ GFLOP/s on the hosts of 2026-12-15, and bf16 5.7x fp32, so a constant would miss
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
-
 import torch
 
-SIDE = 4096
-
-
-def peak_gflops(repeats: int = 5, dtype: torch.dtype = torch.float32) -> float:
-    """Fastest `dtype` matrix-product rate in GFLOP/s at the current `torch.get_num_threads()`."""
-    gen = torch.Generator().manual_seed(0)
-    a, b = (torch.randn(SIDE, SIDE, generator=gen).to(dtype) for _ in range(2))
-    a @ b  # warm-up
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        a @ b
-        best = min(best, time.perf_counter() - start)
-    return 2 * SIDE**3 / best / 1e9
+from adfa.core.host import peak_gflops
 
 
 def peaks() -> dict[str, float | None]:
@@ -34,22 +18,6 @@ def peaks() -> dict[str, float | None]:
     from adfa.core.precision import bf16_supported
 
     return {"fp32": peak_gflops(), "bf16": peak_gflops(dtype=torch.bfloat16) if bf16_supported("cpu") else None}
-
-
-def cpu_name(cpuinfo: str = "/proc/cpuinfo") -> str:
-    """The CPU's model name and its widest vector extension (AVX-512, AVX2), from /proc/cpuinfo; the machine
-    type where there is none (another OS)."""
-    import platform
-
-    try:
-        text = Path(cpuinfo).read_text(errors="replace")
-    except OSError:
-        return platform.processor() or platform.machine()
-    fields = dict(line.partition(":")[::2] for line in text.splitlines() if ":" in line)
-    fields = {k.strip(): v.strip() for k, v in fields.items()}
-    flags = set(fields.get("flags", "").split())
-    vector = next((name for flag, name in (("avx512f", "AVX-512"), ("avx2", "AVX2")) if flag in flags), "no AVX2")
-    return f"{fields.get('model name', platform.machine())} ({vector})"
 
 
 def describe(peak: dict[str, float | None]) -> str:

@@ -18,11 +18,11 @@ import sys
 import torch
 from torch.profiler import ProfilerActivity, profile
 
+from adfa.core.host import cpu_name
 from adfa.train_day.config import TrainDayConfig
 from adfa.training.memory import keep_freed_memory
 from benchmarks.bench_adversarial import _night_step
 from benchmarks.bench_train import _batch, _ours
-from benchmarks.peak import cpu_name
 
 
 def _day(poses: str, h: int, w: int, b: int):

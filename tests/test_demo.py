@@ -1,5 +1,7 @@
 """The demo pipeline: stage commands parse, done stages are skipped, an interrupted run resumes."""
 
+import json
+
 import pytest
 
 from adfa.core.errors import UserError
@@ -117,6 +119,12 @@ def test_run_stages_skips_done_stages_and_stops_on_failure(tmp_path):
     messages = []
     run_stages(stages, tmp_path, run=flaky, log=messages.append)
     assert all("done already" in m for m in messages)
+    # each invocation that ran a stage says on which machine, with the seconds of the stages it finished
+    hosts = json.loads((tmp_path / "hosts.json").read_text())
+    assert len(hosts) == 2 and all(h["cpu"] and h["cores"] >= 1 and h["fp32_gflops"] > 0 for h in hosts)
+    assert set(hosts[0]["stages"]) == {s.name for s in stages[:2]}
+    assert set(hosts[1]["stages"]) == {s.name for s in stages[2:]}
+    assert {**hosts[0]["stages"], **hosts[1]["stages"]} == timings
 
 
 def test_unknown_profile_is_refused(tmp_path):

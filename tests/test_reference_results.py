@@ -267,3 +267,17 @@ def test_intervals_classes_and_vpr_variants_reach_the_json_the_targets_and_the_p
     assert "| CycleGAN | 0.2800 [0.2700, 0.2900] | [+0.0900, +0.1300] | 0.2800 [0.2700, 0.2900] |" in text
     assert "| Monodepth2 (Day) | 0.3000 | 0.3000 | 0.3000 | 0.3000 | — | 0.3000 |" in text
     assert "| 45.0 | [+2.0, +8.0] | 66% / 40% | 60.0 |" in text
+
+
+def test_the_budget_names_the_machine_each_stage_ran_on(tmp_path):
+    from vpr_night.studies.reference_results import hosts_table
+
+    assert hosts_table(tmp_path) == []   # a workdir of before hosts.json
+    (tmp_path / "hosts.json").write_text(json.dumps([
+        {"started": "2026-12-22T10:00:00+00:00", "cpu": "AMD EPYC (AVX2)", "cores": 2, "threads": 2,
+         "fp32_gflops": 70.2, "stages": {"town": 1860.0, "md2-day": 3000.0}},
+        {"started": "2026-12-23T09:00:00+00:00", "cpu": "Intel Xeon (AVX-512)", "cores": 2, "threads": 2,
+         "fp32_gflops": 160.0, "stages": {}}]))
+    rows = [line for line in hosts_table(tmp_path) if line.startswith("| 2026")]
+    assert rows == ["| 2026-12-22T10:00:00+00:00 | AMD EPYC (AVX2) | 2 / 2 | 70.2 | town 31.0, md2-day 50.0 |",
+                    "| 2026-12-23T09:00:00+00:00 | Intel Xeon (AVX-512) | 2 / 2 | 160 | none |"]

@@ -294,10 +294,30 @@ def _run_cli(stage: Stage) -> None:
         raise UserError(f"demo stage {stage.name} failed (exit {code}): {stage.cli} {' '.join(stage.argv)}")
 
 
+def host_record() -> dict[str, Any]:
+    """The machine this invocation of the demo runs on: CPU, cores, torch threads, its fp32 matrix-product
+    rate measured now (2 products of 2048^2: the hosts' speeds differ by 2x and more from session to session),
+    the code's version and the start time."""
+    import datetime
+    import os
+
+    import torch
+
+    from adfa.core.host import cpu_name, peak_gflops
+    from adfa.core.runs import code_version
+
+    return {"started": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "cpu": cpu_name(), "cores": os.cpu_count(), "threads": torch.get_num_threads(),
+            "fp32_gflops": round(peak_gflops(repeats=2, side=2048), 1), "code_version": code_version(),
+            "stages": {}}
+
+
 def run_stages(stages: list[Stage], workdir: Path, run: Callable[[Stage], None] = _run_cli,
-               log: Callable[[str], None] = print, stop_after: str | None = None) -> dict[str, float]:
+               log: Callable[[str], None] = print, stop_after: str | None = None,
+               host: Callable[[], dict[str, Any]] = host_record) -> dict[str, float]:
     """Run the stages not yet done, in order, up to and including `stop_after` (default: all); returns and
-    records (`timings.json`) each one's seconds."""
+    records (`timings.json`) each one's seconds. `hosts.json` gains one `host` record per invocation that runs a
+    stage, with the seconds of each stage it finished: which machine each timing came from."""
     names = [s.name for s in stages]
     if stop_after is not None:
         if stop_after not in names:
@@ -307,19 +327,26 @@ def run_stages(stages: list[Stage], workdir: Path, run: Callable[[Stage], None] 
     timings_path = workdir / "timings.json"
     timings: dict[str, float] = read_json(timings_path) if timings_path.exists() else {}
     remaining = sum(s.estimate_s for s in stages if not (markers / f"{s.name}.done").exists())
+    hosts_path, this_host = workdir / "hosts.json", None
     for number, stage in enumerate(stages, 1):
         prefix = f"[{number}/{len(stages)}] {stage.name}"
         marker = markers / f"{stage.name}.done"
         if marker.exists():
             log(f"{prefix}: done already")
             continue
+        if this_host is None:
+            hosts = read_json(hosts_path) if hosts_path.exists() else []
+            hosts.append(this_host := host())
+            log(f"host: {this_host['cpu']}, {this_host['cores']} cores, {this_host['threads']} threads, "
+                f"fp32 {this_host['fp32_gflops']:g} GFLOP/s now")
         log(f"{prefix}: {stage.cli} {' '.join(stage.argv)}\n{prefix}: about {_format_duration(stage.estimate_s)}"
             f" (all remaining stages: about {_format_duration(remaining)})")
         start = time.perf_counter()
         run(stage)
-        timings[stage.name] = round(time.perf_counter() - start, 1)
+        timings[stage.name] = this_host["stages"][stage.name] = round(time.perf_counter() - start, 1)
         remaining -= stage.estimate_s
         write_json(timings_path, timings)
+        write_json(hosts_path, hosts)
         write_text(marker, f"{stage.cli} {' '.join(stage.argv)}\n")
         log(f"{prefix}: done in {_format_duration(timings[stage.name])}")
     return timings

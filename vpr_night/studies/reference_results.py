@@ -421,8 +421,24 @@ def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figu
     timings = read_json(workdir / "timings.json") if (workdir / "timings.json").exists() else {}
     lines += ["", "## Budgets: wall time per stage (2-core CPU)", "", "| stage | minutes |", "|---|---:|"]
     lines += [f"| {name} | {seconds / 60:.1f} |" for name, seconds in timings.items()]
-    lines += [f"| total | {sum(timings.values()) / 60:.1f} |", ""]
+    lines += [f"| total | {sum(timings.values()) / 60:.1f} |", "", *hosts_table(workdir)]
     return "\n".join(lines)
+
+
+def hosts_table(workdir: Path) -> list[str]:
+    """The machines the stages ran on (the demo's hosts.json, one row per invocation that ran a stage): their
+    CPU and the fp32 matrix-product rate measured as it started, and the stages each finished."""
+    path = workdir / "hosts.json"
+    if not path.exists():
+        return []
+    lines = ["Each stage's minutes above came from the machine of its row here (`hosts.json`; the rate is a "
+             "2048^2 fp32 matrix product at the run's threads, measured as the invocation started):", "",
+             "| started | CPU | cores / threads | fp32 GFLOP/s | stages finished (minutes) |", "|---|---|---|---:|---|"]
+    for host in read_json(path):
+        done = ", ".join(f"{name} {seconds / 60:.1f}" for name, seconds in host["stages"].items()) or "none"
+        lines.append(f"| {host['started']} | {host['cpu']} | {host['cores']} / {host['threads']} | "
+                     f"{host['fp32_gflops']:g} | {done} |")
+    return [*lines, ""]
 
 
 def ship_weights(workdir: Path, out: Path, result: dict[str, Any], command: str) -> dict[str, Any]:

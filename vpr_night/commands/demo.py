@@ -12,7 +12,7 @@ def configure(parser) -> None:
     from vpr_night.studies.profiles import DEMO_PROFILES
 
     parser.add_argument("--profile", default="demo", choices=DEMO_PROFILES,
-                        help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models, 14 minutes; "
+                        help="tiny: toy sizes, minutes; demo: the 128x256 town, 64x128 models, ~25-50 minutes; "
                              "reference: the reference study, hours, always --full")
     parser.add_argument("--workdir", type=Path, help="where runs, tables and pictures go (default: runs/<profile>)")
     parser.add_argument("--full", action="store_true",

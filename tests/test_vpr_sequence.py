@@ -170,3 +170,11 @@ def test_query_sequence_flags_are_checked_before_anything_is_written(street, tmp
     assert main([*night, "--sequence", "3", "--sequence-candidates", "5"]) == 2
     assert "--sequence-candidates 5: fewer than the 20 references ranked per query" in capsys.readouterr().err
     assert not (tmp_path / "obj-c5" / "matches.csv").exists() and not (tmp_path / "obj-c5+seq3").exists()
+
+
+def test_the_recall_figure_draws_every_single_image_row_and_the_best_sequence_row():
+    from vpr_night.recall_summary import figure_rows
+
+    r1 = {"ours-c5": 0.2, "md2-c5": 0.1, "ours-c5+seq10": 0.3, "md2-c5+center+seq10": 0.35, "nv+seq10": 0.05}
+    assert figure_rows(r1) == ["ours-c5", "md2-c5", "md2-c5+center+seq10"]
+    assert figure_rows({"nv": 0.1}) == ["nv"]

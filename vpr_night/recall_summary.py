@@ -203,6 +203,17 @@ def chance_source(methods: list[MethodRecall]) -> MethodRecall | None:
     return next((m for m in methods if m.chance is not None), None)
 
 
+def figure_rows(r1: dict[str, float]) -> list[str]:
+    """The rows the recall figure draws, of {row name: R@1}: every single-image row and the best sequence row
+    (METHOD+seqL, the highest R@1); the table and recall_curve.json keep every row. Dozens of sequence rows
+    would make the legend unreadable."""
+    from vpr_night.sequence import single_image_name
+
+    singles = [name for name in r1 if single_image_name(name) is None]
+    sequences = [name for name in r1 if single_image_name(name) is not None]
+    return singles + ([max(sequences, key=r1.__getitem__)] if sequences else [])
+
+
 def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float, bootstrap: int) -> None:
     """recall_curve.csv (method, radius_m, recall), .json (every method's summary, its matches file relative to
     `out`) and .png in `out`."""
@@ -226,6 +237,8 @@ def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float
     write_json(out / "recall_curve.json", {"max_radius_m": max_radius, "positive_radius_m": POSITIVE_RADIUS_M,
                                            "interval": {"level": 0.95, "bootstrap_samples": bootstrap},
                                            "methods": summaries})
-    curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band) for m in methods}
+    shown = set(figure_rows({m.name: m.hits_at_1.mean() for m in methods}))
+    curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band)
+              for m in methods if m.name in shown}
     with_chance = chance_source(methods)
     plot_recall_curves(curves, out / "recall_curve.png", chance=with_chance.chance if with_chance else None)

@@ -237,7 +237,7 @@ def write_recall_curve(out: Path, methods: list[MethodRecall], max_radius: float
     write_json(out / "recall_curve.json", {"max_radius_m": max_radius, "positive_radius_m": POSITIVE_RADIUS_M,
                                            "interval": {"level": 0.95, "bootstrap_samples": bootstrap},
                                            "methods": summaries})
-    shown = set(figure_rows({m.name: m.hits_at_1.mean() for m in methods}))
+    shown = set(figure_rows({m.name: m.summary["recall_at_25m"]["1"] for m in methods}))
     curves = {(m.label if m.label != m.name else m.name): (m.radii, m.recall, m.weights, m.band)
               for m in methods if m.name in shown}
     with_chance = chance_source(methods)

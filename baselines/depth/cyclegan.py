@@ -58,9 +58,10 @@ PROFILES = profile_table(
     demo=CycleGANConfig(steps=400, ngf=16, ndf=16, n_blocks=6),
     # ADFA's 8,000 steps, at CycleGAN's batch of 1 (8,000 images a side), validated and stopped by the rule
     # (adfa.training.stopping). ADFA's 64,000 samples would cost ~12 h here: a width-16 step at batch 1 takes
-    # 0.65 s on the 2-core AMD EPYC of 2026-12-22, batch 4 or 8 no less per image (2.1 and 4.1 s), and the step is
-    # 72% convolutions (`python -m benchmarks.step_times cyclegan --width 16 --batch B`); the 5-hour study affords
-    # ~1.5 h. The demo's widths, since a width-64 step costs ~3x a width-16 one (docs/benchmarks.md)
+    # 0.65 s on the 2-core AMD EPYC of 2026-12-22, batch 4 or 8 no less per image (2.1 and 4.1 s: `python -m
+    # benchmarks.step_times cyclegan --width 16 --batch B`), and the step is 78% convolutions (`python -m
+    # benchmarks.profile_steps --steps-of cyclegan --batch-size 1`); the 5-hour study affords ~1.5 h. The demo's
+    # widths, since a width-64 step costs ~3x a width-16 one (docs/benchmarks.md)
     reference=CycleGANConfig(steps=8_000, ngf=16, ndf=16, n_blocks=6, log_every=100, checkpoint_every=500),
     # the CycleGAN paper's networks: 9 blocks, width 64; 200 epochs are far more than 60k steps at batch 1
     paper=CycleGANConfig(steps=60_000, ngf=64, ndf=64, n_blocks=9, log_every=100, checkpoint_every=5000,

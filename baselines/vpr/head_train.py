@@ -2,10 +2,11 @@
 for `ours-vlad` / `ours-gem`: `vpr-night train-baseline --method ours-vlad --day-model RUN`.
 
 As NetVLAD is trained (baselines.vpr.triplets): GPS triplets across day-train and day-train-2 (positives from the
-other traverse), NetVLAD's eq. (7), SGD, one step of the loop an epoch, R@1 at 25 m of the held-out validation pair
-after each. F_d is not trained, so its conv5 maps of every frame (cut to the day run's crop) are computed once and
-cached. The vlad head's centroids come from faiss k-means on the cached local descriptors (checkpoint 0) and its
-whitening PCA is fitted last; the result is HEAD_FILE, recording the day model and the sha256 of F_d's weights.
+other traverse), NetVLAD's eq. (7), one step of the loop an epoch, R@1 at 25 m of the held-out validation pair
+after each; but Adam (the profiles' optimiser: NetVLAD's SGD barely moved either head's loss). F_d is not
+trained, so its conv5 maps of every frame (cut to the day run's crop) are computed once and cached. The vlad
+head's centroids come from faiss k-means on the cached local descriptors (checkpoint 0) and its whitening PCA is
+fitted last; the result is HEAD_FILE, recording the day model and the sha256 of F_d's weights.
 """
 
 from __future__ import annotations

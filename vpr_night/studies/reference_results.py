@@ -109,19 +109,12 @@ def vpr_variants(m: dict[str, Any]) -> dict[str, Any]:
     return entry
 
 
-def _of_a_head(name: str) -> bool:
-    """Whether a row is one of the heads trained on F_d (issue 24, `head_targets`), single-image or sequence."""
-    from vpr_night.sequence import single_image_name
-
-    return (single_image_name(name) or name) in TRAINED_HEADS
-
-
 def _papers(name: str) -> bool:
     """Whether a row is one of the paper's single-image descriptors: no head trained here, no sequence row
     (issue 24's, `sequence_targets`)."""
     from vpr_night.sequence import single_image_name
 
-    return single_image_name(name) is None and not _of_a_head(name)
+    return single_image_name(name) is None and name not in TRAINED_HEADS
 
 
 def _records(out: list[tuple[str, float, bool]]) -> list[dict]:

@@ -92,9 +92,9 @@ SHIPPED = Path(__file__).resolve().parent.parent / "weights" / "reference"
 # here, since every binary stays in the history and they are committed once.
 PINNED = {
     "adfa/checkpoints/step-00008000.pt": "2cd9f0e00564acfc9912a73cfffc0f69387ed9e428ae11bcc745a0a1bb4725f2",
-    "adfa/run.json": "35705623b20c13d2f378a2949ac2e6944958ba0cf93853369fec965ed16f6840",
+    "adfa/run.json": "554e49f49b6ccec9c353bdfb04eea6519d94b3c380528e0e6fdc2df4a644aecc",
     "md2-day/checkpoints/step-00004000.pt": "b6b2db376c6370518206181a3a947a372631198f86bde942f0b105f19aeca580",
-    "md2-day/run.json": "9802385234b01ab48fa5d1a3f415d8fee95e0871993bd667b35a886220766157",
+    "md2-day/run.json": "1c51f7869bb33191c98c67b0940e671a06259231a2eaec02601b40e7ee3858e7",
 }
 
 

@@ -32,6 +32,7 @@ import os
 import statistics
 import sys
 import time
+from functools import partial
 
 import torch
 import torch.nn.functional as F
@@ -39,7 +40,7 @@ import torch.nn.functional as F
 from adfa.core.cli import add_size_flag
 from adfa.core.host import cpu_name
 from adfa.core.threads import torch_threads
-from benchmarks.peak import describe, peaks, share_text
+from benchmarks.peak import describe, gflop_of, peaks, share_text
 from vpr_night.extractors import BaseExtractor, Context, get_extractor
 from vpr_night.methods import DEFAULT_METHODS, method_conf
 
@@ -82,14 +83,6 @@ def _variants(extractor: BaseExtractor) -> dict:
     return {"fp32": precision("fp32"), "bf16": precision("bf16"), "peer": peer}
 
 
-def _gflop(fn, images) -> float:
-    from torch.utils.flop_counter import FlopCounterMode
-
-    with FlopCounterMode(display=False) as counter:
-        fn(images)
-    return counter.get_total_flops() / 1e9 / len(images)
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_extract", description=__doc__.splitlines()[0])
     add_size_flag(parser, "image size", default=(64, 128))
@@ -116,7 +109,7 @@ def _report(args, argv: list[str] | None) -> None:
         dims[method] = runs[method]["fp32"](images).shape[1]  # warm-up
         for variant in VARIANTS[1:]:
             runs[method][variant](images)
-        gflop[method] = _gflop(runs[method]["fp32"], images)
+        gflop[method] = gflop_of(partial(runs[method]["fp32"], images)) / len(images)
     wall = {(m, v): [] for m in methods for v in VARIANTS}
     load_before = os.getloadavg()[0]
     for i in range(batches):

@@ -28,6 +28,7 @@ import os
 import statistics
 import sys
 import time
+from functools import partial
 
 import torch
 import torch.nn.functional as F
@@ -43,7 +44,7 @@ from adfa.nets.depth_decoder import disp_to_depth
 from adfa.train_day.config import TrainDayConfig
 from adfa.train_day.step import make_optimizer, train_step
 from adfa.training.memory import keep_freed_memory
-from benchmarks.peak import describe, peaks, share_text
+from benchmarks.peak import describe, gflop_of, peaks, share_text
 
 MONODEPTH2_SAMPLES_S = 5.3
 
@@ -124,14 +125,6 @@ def _peer(config):
     return model, step
 
 
-def _gflop(step, batch) -> float:
-    from torch.utils.flop_counter import FlopCounterMode
-
-    with FlopCounterMode(display=False) as counter:
-        step(batch)
-    return counter.get_total_flops() / 1e9
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_train")
     parser.add_argument("--steps", type=int, default=5, help="timed steps per variant (after one warm-up)")
@@ -161,7 +154,7 @@ def _report(args, argv: list[str] | None) -> None:
         steps[name] = makers[name]()[1]
         steps[name](batch)  # warm-up
     for name in names:  # the same work in either precision: counted once per fp32 variant
-        flops[name] = flops.get(name.removesuffix("-bf16")) or _gflop(steps[name], batch)
+        flops[name] = flops.get(name.removesuffix("-bf16")) or gflop_of(partial(steps[name], batch))
     wall: dict[str, list[float]] = {n: [] for n in names}
     cpu: dict[str, list[float]] = {n: [] for n in names}
     load_before = os.getloadavg()[0]

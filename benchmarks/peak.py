@@ -36,3 +36,13 @@ def share_text(gflops: float, peak_gflops: float) -> str:
         return "-"
     percent = 100 * gflops / peak_gflops
     return f"{percent:.0f}%" if percent >= 10 else f"{percent:.2g}%"
+
+
+def gflop_of(call) -> float:
+    """GFLOP of one `call()`: its convolutions and matrix products, forward and backward, as torch's
+    FlopCounterMode counts them."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        call()
+    return counter.get_total_flops() / 1e9

@@ -63,7 +63,7 @@ PROFILES = profile_table(
 )
 
 
-class _Trainable(torch.nn.Module):
+class Conv5NetVLAD(torch.nn.Module):
     """conv5_1..conv5_3 + NetVLAD on cached conv4 maps."""
 
     def __init__(self, model: NetVLADModel):
@@ -130,7 +130,7 @@ class _NetVLADTask(TripletTask):
         self.model = NetVLADModel(self.cfg.num_clusters, num_pcs=None)
         self.model.encoder.load_state_dict(vgg.features.state_dict())
         self.model.to(self.device)
-        self.net = _Trainable(self.model)
+        self.net = Conv5NetVLAD(self.model)
 
     def cache(self, frames) -> torch.Tensor:
         return _conv4_cache(self.model, frames.batches(self.size, 16), self.device)

@@ -78,7 +78,7 @@ class Task:
     curve_key: str  # the validation metric plotted in curves.png
 
 
-class _Trainer(TrainingTask):
+class SupervisedTrainer(TrainingTask):
     """A `Task`'s part of the training loop: Adam on the halving schedule, bf16 autocast of the network."""
 
     def __init__(self, task: Task, config: SupervisedConfig, final: Path, val_traverse: str, device: str):
@@ -143,7 +143,7 @@ def train_supervised(run: RunDir, task: Task, config: SupervisedConfig, inputs: 
     """Train `task` in `run` (with `resume`: continue it, or reuse it when finished); returns the encoder weights
     file. run.json records `inputs` (the traverses) and the config with the task's `data` settings."""
     final = run.path / WEIGHTS_FILE
-    trainer = _Trainer(task, config, final, Path(inputs.get("val_traverse") or "held-out").name, device)
+    trainer = SupervisedTrainer(task, config, final, Path(inputs.get("val_traverse") or "held-out").name, device)
     cadence = Cadence(config.steps, config.log_every, config.checkpoint_every, config.keep_checkpoints,
                       config.val_every, {"total_steps": config.steps}, config.stopping)
     opening = Opening(task.kind, inputs, {**config_to_dict(config), **data}, seed, resume, preprocessing, profile)

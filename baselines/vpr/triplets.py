@@ -112,6 +112,19 @@ def triplet_loss(q: torch.Tensor, p: torch.Tensor, n: torch.Tensor, margin: floa
     return torch.relu(d_pos + margin - d_neg).mean()
 
 
+def triplet_update(net: torch.nn.Module, optimiser: torch.optim.Optimizer, maps: torch.Tensor, chunk: list,
+                   margin: float, device) -> float:
+    """One optimiser step on a batch of mined (q, p*, negatives) tuples of rows of the cached `maps`: eq. (7)'s
+    loss (its value returned)."""
+    index = torch.tensor([i for q, p, negs in chunk for i in (q, p, *negs)])
+    out = net(maps[index].to(device)).view(len(chunk), len(index) // len(chunk), -1)
+    loss = triplet_loss(out[:, 0], out[:, 1], out[:, 2:], margin)
+    optimiser.zero_grad()
+    loss.backward()
+    optimiser.step()
+    return loss.item()
+
+
 def describe_cached(net: torch.nn.Module, maps: torch.Tensor, device, batch: int = 32) -> torch.Tensor:
     """The descriptors `net` gives cached feature maps, in batches, without gradients."""
     with torch.inference_mode():
@@ -198,15 +211,9 @@ class TripletTask(TrainingTask):
         losses = []
         bar = progress(range(0, len(triplets), cfg.batch_size), f"{self.name} epoch {epoch}/{cfg.epochs}")
         for start in bar:
-            chunk = triplets[start:start + cfg.batch_size]
-            index = torch.tensor([i for q, p, negs in chunk for i in (q, p, *negs)])
-            out = net(self.features[index].to(self.device)).view(len(chunk), 2 + cfg.n_neg, -1)
-            loss = triplet_loss(out[:, 0], out[:, 1], out[:, 2:], cfg.margin)
-            self.optimiser.zero_grad()
-            loss.backward()
-            self.optimiser.step()
-            losses.append(loss.item())
-            bar.set_postfix(loss=f"{loss.item():.4f}")
+            losses.append(triplet_update(net, self.optimiser, self.features, triplets[start:start + cfg.batch_size],
+                                         cfg.margin, self.device))
+            bar.set_postfix(loss=f"{losses[-1]:.4f}")
         self.tuples += len(triplets)
         self.epoch = {"epoch": epoch, "samples": self.tuples, "triplets": len(triplets),
                       "loss": float(np.mean(losses)) if losses else None}

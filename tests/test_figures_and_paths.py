@@ -51,6 +51,14 @@ def test_the_recall_legend_lies_beside_the_axes_inside_the_canvas_and_readable_a
     assert min(t.get_fontsize() for t in texts) * dpi / 72 * shown >= 11   # pixels per line of text at 800 px
 
 
+def test_every_recall_line_differs_from_the_others_past_the_colour_cycle():
+    radii = np.arange(0.0, 101.0)
+    curves = {f"method-{i}": (radii, np.clip(radii / (100 + 5 * i), 0, 1), "random init", None) for i in range(23)}
+    fig = recall_figure(curves)
+    looks = [(line.get_color(), line.get_linestyle()) for line in fig.axes[0].get_lines()[:len(curves)]]
+    assert len(set(looks)) == len(curves)
+
+
 def _written(folder: Path) -> list[Path]:
     return [p for p in folder.rglob("*") if p.is_file()]
 

@@ -10,12 +10,15 @@ from adfa.core.fileio import save_figure
 from vpr_night.recall import POSITIVE_RADIUS_M
 
 LEGEND_WIDTH = 90   # characters per legend line: a 7-inch figure at font size 8, shown ~800 px wide
+COLOURS = 10        # matplotlib's default cycle (C0-C9); past it each line changes its style, not only its colour
+LINE_STYLES = ("-", "--", "-.", ":")
 
 
 def recall_figure(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.ndarray | None]],
                   title: str = "Day-night place recognition", chance: tuple[np.ndarray, np.ndarray, str] | None = None):
     """The figure of `plot_recall_curves`: the legend below the axes, its labels wrapped, and the figure as tall
-    as the legend needs (constrained layout reserves its room), so nothing covers a curve or leaves the canvas."""
+    as the legend needs (constrained layout reserves its room), so nothing covers a curve or leaves the canvas.
+    Every line differs from every other in its colour or its style, however many methods there are."""
     import textwrap
 
     import matplotlib
@@ -27,8 +30,9 @@ def recall_figure(curves: dict[str, tuple[np.ndarray, np.ndarray, str, np.ndarra
               for name, (_, _, weights, _) in curves.items()}
     lines = sum(label.count("\n") + 1 for label in labels.values()) + (chance is not None)
     fig, ax = plt.subplots(figsize=(7, 3.8 + 0.17 * lines), layout="constrained")
-    for name, (radii, recall, _, band) in curves.items():
-        (line,) = ax.plot(radii, 100 * recall, lw=2, label=labels[name])
+    for i, (name, (radii, recall, _, band)) in enumerate(curves.items()):
+        (line,) = ax.plot(radii, 100 * recall, lw=2, label=labels[name], color=f"C{i % COLOURS}",
+                          ls=LINE_STYLES[i // COLOURS % len(LINE_STYLES)])
         if band is not None:
             ax.fill_between(radii, 100 * band[0], 100 * band[1], color=line.get_color(), alpha=0.12, lw=0)
     if chance is not None:

@@ -11,7 +11,7 @@ import torch
 from depth_fixtures import make_day_run, make_night_run
 
 from adfa.core.errors import UserError
-from adfa.core.fileio import write_json
+from adfa.core.fileio import load_checkpoint, save_checkpoint, write_json
 from adfa.core.runs import RunDir
 from adfa.inference.manifest import verify_manifest, write_manifest
 from adfa.inference.predictor import load_predictor
@@ -86,6 +86,28 @@ def test_export_refuses_other_runs(tmp_path, shipped):
     with pytest.raises(UserError, match="no checkpoint yet"):
         export_weights(empty.path, tmp_path / "c")
 
+
+
+def test_export_names_no_machine_folder_among_the_settings(tmp_path):
+    """A day run trained from a local --pretrained file: the export's run.json and checkpoint name it relative
+    to the weights, and the weights load without reading it."""
+    pretrained = tmp_path / "models" / "resnet18.pth"
+    pretrained.parent.mkdir()
+    pretrained.write_bytes(b"not read by the export")
+    config = dataclasses.replace(PROFILES["tiny"], poses="vo")
+    run = make_day_run(tmp_path / "runs" / "md2-day", config)
+    info = json.loads((run / "run.json").read_text())
+    write_json(run / "run.json", {**info, "config": {**info["config"], "pretrained": str(pretrained)}})
+    (ckpt,) = (run / "checkpoints").glob("*.pt")
+    state, meta = load_checkpoint(ckpt, "day-depth")
+    save_checkpoint(ckpt, "day-depth", state, {**meta, "config": {**meta["config"], "pretrained": str(pretrained)}})
+    out = tmp_path / "weights" / "md2-day"
+    written = export_weights(run, out)
+    recorded = json.loads((out / "run.json").read_text())["config"]["pretrained"]
+    assert recorded == "../../models/resnet18.pth" and str(tmp_path) not in (out / "run.json").read_text()
+    _, shipped_meta = load_checkpoint(written, "day-depth")
+    assert shipped_meta["config"]["pretrained"] == recorded
+    assert load_predictor(out).predict_depth(torch.rand(1, 3, 64, 64)).shape[-2:] == (64, 64)
 
 SHIPPED = Path(__file__).resolve().parent.parent / "weights" / "reference"
 # The shipped files' sha256, pinned: a change to any of them (re-export, retraining, another format) fails

@@ -2,7 +2,8 @@
 
 `export_weights(run, out)` writes `out/` as a run folder that every command taking a run reads unchanged:
 `run.json` (the run's record, `adfa.core.runs`; a night-encoder run's `inputs.day_model` rewritten relative to
-`out`, e.g. `../md2-day`) and `checkpoints/step-N.pt`, the networks alone (no optimiser, schedule or RNG
+`out`, e.g. `../md2-day`, and every absolute path among its inputs and settings in `adfa.core.paths.portable`
+form) and `checkpoints/step-N.pt`, the networks alone (no optimiser, schedule or RNG
 states; the discriminators dropped), floating tensors in float16 and loaded back into float32 networks.
 It never replaces a run, nor exported weights without `overwrite`, and a folder is never half of two exports.
 The manifest that lists shipped weights is `adfa.inference.manifest`'s.
@@ -66,6 +67,7 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
     if missing:
         raise UserError(f"{latest}: holds no {', '.join(missing)} weights")
     inputs = portable_record(info["inputs"], out)
+    config = portable_record(info.get("config", {}), out)   # path-valued settings (train-day's --pretrained)
     if day_model is not None:
         _check_day_model(out, day_model)
         inputs["day_model"] = day_model
@@ -76,11 +78,13 @@ def export_weights(run_dir: str | os.PathLike, out: str | os.PathLike, day_model
         _check_replaceable(out, overwrite)
         with atomic_folder(out) as staging:
             staged = RunDir(staging)
-            write_json(staged.info_path, {**info, "inputs": inputs, "exported_from": portable(run.path, out),
-                                          "exported_by": code_version()})
+            write_json(staged.info_path, {**info, "inputs": inputs, "config": config,
+                                          "exported_from": portable(run.path, out), "exported_by": code_version()})
+            kept = {k: v for k, v in meta.items() if k in ("step", "config", "total_steps", "adapt_stages")}
+            if isinstance(kept.get("config"), dict):
+                kept["config"] = portable_record(kept["config"], out)
             save_checkpoint(staged.checkpoint_path(int(meta["step"])), kind,
-                            {n: _half(state[n]) for n in NETWORKS[kind] if n in state},
-                            {k: v for k, v in meta.items() if k in ("step", "config", "total_steps", "adapt_stages")})
+                            {n: _half(state[n]) for n in NETWORKS[kind] if n in state}, kept)
             _check_loads(staging, run.path)
     return RunDir(out).checkpoint_path(int(meta["step"]))
 

@@ -133,6 +133,22 @@ def test_run_json_names_no_machine_folder_and_runs_of_absolute_records_resume(tm
     _start(run, resume=True, inputs=inputs)
 
 
+
+def test_a_path_among_the_settings_is_recorded_portable_and_resumes_from_either_form(tmp_path, monkeypatch):
+    monkeypatch.setenv("VPR_NIGHT_DATA", str(tmp_path / "data"))
+    run = RunDir(tmp_path / "work" / "runs" / "md2-day")
+    config = {"steps": 4, "pretrained": str(tmp_path / "data" / "resnet18.pth")}
+    _start(run, config=config)
+    assert json.loads(run.info_path.read_text())["config"] == {"steps": 4,
+                                                               "pretrained": "$VPR_NIGHT_DATA/resnet18.pth"}
+    run.log({"step": 1})
+    _start(run, resume=True, config=config)
+    info = json.loads(run.info_path.read_text())
+    run.info_path.write_text(json.dumps({**info, "config": config}))   # an earlier version's absolute path
+    _start(run, resume=True, config=config)
+    with pytest.raises(UserError, match="another config"):
+        _start(run, resume=True, config={**config, "pretrained": str(tmp_path / "other.pth")})
+
 def test_weights_say_whether_they_were_trained_here(tmp_path):
     run = RunDir(tmp_path / "baseline-obj-c5")
     run.start("obj-c5-classifier", {"traverses": [str(tmp_path / "day-train"), str(tmp_path / "day-train-2")]},

@@ -92,6 +92,12 @@ def _as_json(value: Any) -> Any:
     return json.loads(json.dumps(value, default=config_to_dict))
 
 
+def _portable_config(config: Any, base: Path) -> Any:
+    """A run's settings with their absolute paths (train-day's --pretrained file) in `portable` form, as
+    run.json records them; a config that is not a dict as it is."""
+    return portable_record(config, base) if isinstance(config, dict) else config
+
+
 def _changed(part: str, old: Any, new: Any) -> list[str]:
     """What differs between two values of one of the DEFINING parts: their keys, or the part itself."""
     if isinstance(old, dict) and isinstance(new, dict):
@@ -124,7 +130,8 @@ class RunDir:
         The folder is locked until the process ends (`adfa.core.locks`: one writer per run); a run.json whose run
         never logged a step nor wrote a checkpoint (it failed to start) is replaced."""
         acquire(self.path)
-        record = _as_json({"kind": kind, "inputs": portable_record(_as_json(inputs), self.path), "config": config,
+        record = _as_json({"kind": kind, "inputs": portable_record(_as_json(inputs), self.path),
+                           "config": _portable_config(_as_json(config), self.path),
                            "preprocessing": preprocessing, "seed": seed})
         if self.info_path.exists() and not self.started():
             print(f"{self.path}: replacing the run.json of a run that never started")
@@ -134,7 +141,8 @@ class RunDir:
                                         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             return
         info = self.info()
-        info = {**info, "inputs": portable_record(info["inputs"], self.path)}  # earlier versions: absolute
+        info = {**info, "inputs": portable_record(info["inputs"], self.path),  # earlier versions: absolute
+                "config": _portable_config(info.get("config"), self.path)}
         if resume is None:
             raise UserError(f"{self.path}: already holds a run; choose another --out")
         if not resume:

@@ -2,20 +2,15 @@
 
 import faiss
 import numpy as np
-import pandas as pd
 
 from benchmarks.bench_index import main
-from vpr_night.store import compute_cached
+from benchmarks.route_town import write_traverse
 
 DIM = 32
 
 
 def _describe(folder, descriptors, positions, model="m1"):
-    parts = {"model": model, "images": str(folder), "preprocessing": {"size": [64, 128]}}
-    compute_cached(folder, parts, len(descriptors),
-                   lambda start: iter([descriptors[start:]]), {"method": "obj-c5"}, log=lambda m: None)
-    pd.DataFrame({"northing": positions[:, 0], "easting": positions[:, 1]}).to_csv(folder / "frames.csv",
-                                                                                   index=False)
+    write_traverse(folder, descriptors, positions, "obj-c5", model)
 
 
 def _town(root, rng):

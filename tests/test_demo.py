@@ -1,5 +1,6 @@
 """The demo pipeline: stage commands parse, done stages are skipped, an interrupted run resumes."""
 
+import argparse
 import json
 
 import pytest
@@ -150,6 +151,33 @@ def test_reference_profile_is_always_full_and_validates_its_trainers(tmp_path):
     assert f"--weights=obj-c5={tmp_path / 'runs' / 'baseline-obj-c5' / 'encoder.pth'}" in index
     assert "obj-c5-untrained" in index and "sem-c5-untrained" in index
 
+
+
+def test_a_study_without_extra_rows_drops_their_stages_and_compare_inputs_and_says_so(tmp_path):
+    from vpr_night.commands.demo import configure
+    from vpr_night.studies.demo import record_cuts, record_profile, recorded_cuts
+
+    full = {s.name for s in build_stages("reference", tmp_path)}
+    stages = {s.name: s for s in build_stages("reference", tmp_path, without=("ablation", "paired"))}
+    assert full - set(stages) == {"ablate-stages", "paired"}
+    compare = _parser("adfa").parse_args(list(stages["compare"].argv))
+    assert compare.paired is None and compare.adfa_other == str(tmp_path / "runs" / "adfa-other")
+    other = {s.name: s for s in build_stages("reference", tmp_path, without=("adfa-other",))}
+    assert full - set(other) == {"md2-day-seed1", "adfa-other"} and "seed1-adfa" in other
+    assert _parser("adfa").parse_args(list(other["compare"].argv)).adfa_other is None
+    with pytest.raises(UserError, match="--without tables: the rows a study may go without are adfa-other"):
+        build_stages("reference", tmp_path, without=("tables",))
+    with pytest.raises(UserError, match="only with --full"):
+        build_stages("tiny", tmp_path, without=("paired",))
+    record_profile(tmp_path, "reference")
+    assert recorded_cuts(tmp_path) == []
+    record_cuts(tmp_path, ("paired", "ablation"))
+    assert recorded_cuts(tmp_path) == ["Table 2, the stage ablation (`--without ablation`)",
+                                       "Table 1's paired-features reference row (`--without paired`)"]
+    assert json.loads((tmp_path / "demo.json").read_text())["profile"] == "reference"
+    parser = argparse.ArgumentParser()
+    configure(parser)
+    assert parser.parse_args(["--without", "ablation", "paired"]).without == ["ablation", "paired"]
 
 def test_shipped_weights_are_evaluated_where_they_exist(tmp_path, monkeypatch):
     import vpr_night.studies.demo

@@ -105,6 +105,15 @@ def test_an_incomplete_workdir_is_named(workdir, tmp_path):
         run("--workdir", workdir, "--out", tmp_path / "docs")
 
 
+
+def test_the_page_says_which_rows_the_study_went_without(workdir, tmp_path):
+    run("--workdir", workdir, "--out", tmp_path / "full")
+    assert "Not run" not in (tmp_path / "full" / "reference.md").read_text()
+    (workdir / "demo.json").write_text(json.dumps({"profile": "reference", "without": ["ablation"]}))
+    run("--workdir", workdir, "--out", tmp_path / "cut")
+    assert ("Not run, to fit the study's budget (`vpr-night demo`): Table 2, the stage ablation "
+            "(`--without ablation`).") in (tmp_path / "cut" / "reference.md").read_text()
+
 def test_weights_are_shipped_with_a_manifest_of_the_run(workdir, tmp_path):
     day = make_day_run(workdir / "runs" / "md2-day", dataclasses.replace(PROFILES["tiny"], poses="vo"))
     make_night_run(workdir / "runs" / "adfa", day)

@@ -9,6 +9,7 @@ HELP = ("the one-command demo: night town, day model, ADFA and baselines, depth 
 
 
 def configure(parser) -> None:
+    from vpr_night.studies.demo import OPTIONAL_ROWS
     from vpr_night.studies.profiles import DEMO_PROFILES
 
     parser.add_argument("--profile", default="demo", choices=DEMO_PROFILES,
@@ -18,16 +19,21 @@ def configure(parser) -> None:
     parser.add_argument("--full", action="store_true",
                         help="also the stage ablation (Table 2) and the other-town ADFA row of Table 1")
     parser.add_argument("--stop-after", metavar="STAGE", help="stop after this stage (rerun without it to go on)")
+    parser.add_argument("--without", nargs="+", default=[], metavar="ROW", choices=OPTIONAL_ROWS,
+                        help="a full study without these extra rows, to fit its budget (the results say so): "
+                             + "; ".join(f"{name}: {what}" for name, (_, what) in OPTIONAL_ROWS.items()))
 
 
 def run(args) -> None:
-    from vpr_night.studies.demo import build_stages, record_profile, run_stages
+    from vpr_night.studies.demo import build_stages, record_cuts, record_profile, run_stages
     from vpr_night.studies.report import write_report
 
     workdir = args.workdir or Path("runs") / args.profile
-    stages = build_stages(args.profile, workdir, full=args.full)
+    without = tuple(args.without)
+    stages = build_stages(args.profile, workdir, full=args.full, without=without)
     workdir.mkdir(parents=True, exist_ok=True)
     record_profile(workdir, args.profile)
+    record_cuts(workdir, without)
     run_stages(stages, workdir, stop_after=args.stop_after)
     if args.stop_after:
         return

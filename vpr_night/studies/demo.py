@@ -220,14 +220,30 @@ def _vpr_stages(profile: str, plan: DemoPlan, runs: Path, vpr: Path) -> list[Sta
     ]
 
 
-def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]:
+# the full plan's extra rows a study may go without to fit its budget (`vpr-night demo --without`): their stages
+# and what the results lose
+OPTIONAL_ROWS = {"adfa-other": (("md2-day-seed1", "adfa-other"), "Table 1's ADFA (other town) row"),
+                 "ablation": (("ablate-stages",), "Table 2, the stage ablation"),
+                 "paired": (("paired",), "Table 1's paired-features reference row")}
+
+
+def build_stages(profile: str, workdir: Path, full: bool = False, without: tuple[str, ...] = ()) -> list[Stage]:
     """The demo's stages in order; `full` (always for the reference profile) adds the stage ablation
-    (Table 2), the other-town ADFA row and the paired-feature reference. Table 1 always has the day model on
-    night-test's day twin (the ceiling of any adaptation of the night encoder) and the median-depth prior."""
+    (Table 2), the other-town ADFA row and the paired-feature reference, less the OPTIONAL_ROWS named in
+    `without`. Table 1 always has the day model on night-test's day twin (the ceiling of any adaptation of the
+    night encoder) and the median-depth prior."""
     if profile not in DEMO_PROFILES:
         raise UserError(f"the demo runs the {', '.join(DEMO_PROFILES)} profile, not {profile!r}")
     plan = profile_settings(profile).demo
     full = full or profile == "reference"
+    unknown = sorted(set(without) - set(OPTIONAL_ROWS))
+    if unknown:
+        raise UserError(f"--without {', '.join(unknown)}: the rows a study may go without are "
+                        f"{', '.join(OPTIONAL_ROWS)}")
+    if without and not full:
+        raise UserError(f"--without {', '.join(without)}: drops rows of the full plan, which the {profile} profile "
+                        "runs only with --full")
+    cut = {name for row in without for name in OPTIONAL_ROWS[row][0]}
     est = plan.estimates_s
     runs, gt, depth, vpr = workdir / "runs", workdir / "gt", workdir / "depth", workdir / "vpr"
     stages = [*_town_stages(profile, est, gt), *_training_stages(profile, plan, runs, gt),
@@ -246,8 +262,9 @@ def build_stages(profile: str, workdir: Path, full: bool = False) -> list[Stage]
     stages += _vpr_stages(profile, plan, runs, vpr)
     # the extra trainings last, so that a run cut short still has the day model, ADFA and place recognition
     if full:
-        stages += _full_stages(profile, plan, workdir, runs, gt, depth)
-    others = {"adfa_other": runs / "adfa-other", "paired": runs / "paired"} if full else {}
+        stages += [s for s in _full_stages(profile, plan, workdir, runs, gt, depth) if s.name not in cut]
+    others = {key: runs / name for key, name in (("adfa_other", "adfa-other"), ("paired", "paired"))
+              if full and name not in cut}
     stages.append(Stage("compare", "adfa", "compare", {
         "md2_day": runs / "md2-day", "md2_night": runs / "md2-night", "cyclegan": runs / "cyclegan",
         "adabn": runs / "md2-day-adabn",
@@ -271,6 +288,19 @@ def workdir_profile(workdir: Path) -> tuple[str, Path] | None:
     if "--profile" in words[:-1]:
         return words[words.index("--profile") + 1], marker
     return None
+
+
+def record_cuts(workdir: Path, without: tuple[str, ...]) -> None:
+    """Keep in demo.json which OPTIONAL_ROWS this invocation went without (the results say so)."""
+    record = workdir / "demo.json"
+    write_json(record, {**read_json(record), "without": sorted(without)})
+
+
+def recorded_cuts(workdir: Path) -> list[str]:
+    """What the study's newest invocation went without (`record_cuts`), as the results should say it."""
+    record = workdir / "demo.json"
+    found = read_json(record).get("without", []) if record.is_file() else []
+    return [f"{OPTIONAL_ROWS[row][1]} (`--without {row}`)" for row in found if row in OPTIONAL_ROWS]
 
 
 def record_profile(workdir: Path, profile: str) -> None:

@@ -398,8 +398,13 @@ def reference_markdown(result: dict[str, Any], workdir: Path, command: str, figu
     """docs/results/reference.md: the targets, Table 1, day-test, Table 2, place recognition, the figures and
     the budgets, from `result` (reference.json) and the demo's workdir; `figures` maps a workdir file to the
     path the document shows it under."""
+    from vpr_night.studies.demo import recorded_cuts
+
+    cuts = recorded_cuts(workdir)
     lines = ["# The reference study", "", f"Made by `{command}`; every number below is in "
-             "`reference.json` beside this file.", "", "## Targets", "", *_targets_table(result), "",
+             "`reference.json` beside this file.", "",
+             *([f"Not run, to fit the study's budget (`vpr-night demo`): {'; '.join(cuts)}.", ""] if cuts else []),
+             "## Targets", "", *_targets_table(result), "",
              "## Night-time depth: Table 1 (night-test, Monodepth2 protocol, median scaling)", "",
              *_depth_table(result), "", *_interval_table(result)]
     lines += _other_rows(workdir) + _classes_table(result)

@@ -155,21 +155,28 @@ def _other_town_stages(profile: str, plan: DemoPlan, workdir: Path, runs: Path, 
 def _full_stages(profile: str, plan: DemoPlan, workdir: Path, runs: Path, gt: Path,
                  depth: Path) -> list[Stage]:
     """The other-town ADFA row, Table 2 and the paired-feature reference."""
-    est, other_town = plan.estimates_s, workdir / "town-seed1"
+    est, other_town, settings = plan.estimates_s, workdir / "town-seed1", profile_settings(profile)
+
+    def train(steps):   # the full-length runs' estimates, in proportion to the steps of these shorter ones
+        return est["train"] * (steps or settings.day.steps) / settings.day.steps
+
+    def adapt(steps):
+        return est["adapt"] * (steps or settings.night.steps) / settings.night.steps
+
     return [
         Stage("md2-day-seed1", "adfa", "train-day", _trained(
             runs / "md2-day-seed1", traverse=[other_town / "day-train"], profile=profile,
-            steps=plan.other_town_steps), est["train"]),
+            steps=plan.other_town_steps), train(plan.other_town_steps)),
         # the paper's ADFA-with-KITTI row: F_d, G_d and the D_i's day features from the other town
         Stage("adfa-other", "adfa", "train-night", _trained(
             runs / "adfa-other", day_model=runs / "md2-day-seed1", day=other_town / "day-train", profile=profile,
-            steps=plan.other_town_steps), est["adapt"]),
+            steps=plan.other_town_steps), adapt(plan.other_town_steps)),
         Stage("ablate-stages", "adfa", "ablate-stages", {
             "day_model": runs / "md2-day", "profile": profile, "steps": plan.ablation_steps,
-            "gt_depths": gt / "night-test.npz", "out": depth / "ablation"}, 4 * est["adapt"]),
+            "gt_depths": gt / "night-test.npz", "out": depth / "ablation"}, 4 * adapt(plan.ablation_steps)),
         Stage("paired", "adfa", "train-night", _trained(
             runs / "paired", objective="paired", day_model=runs / "md2-day", day="night-train-by-day",
-            profile=profile, steps=plan.paired_steps), est["adapt"]),
+            profile=profile, steps=plan.paired_steps), adapt(plan.paired_steps)),
     ]
 
 

@@ -62,8 +62,10 @@ DEMO_PLANS = {
                      validate_every=2, adfa_seeds=(0, 1), whiten_dims=4),
     "demo": DemoPlan({"town": 135, "train": 170, "adapt": 150, "cyclegan": 200, "baseline": 60, "eval": 30,
                       "vpr": 150}, validate_every=100, adfa_seeds=(0, 1, 2)),
-    "reference": DemoPlan({"town": 550, "train": 1500, "adapt": 1500, "cyclegan": 600, "baseline": 400,
-                           "eval": 120, "vpr": 600}, validate_every=500, adfa_seeds=(0, 1, 2),
+    # the reference estimates: minutes per stage expected on the slower AMD host of 2026-12-22 from its measured
+    # step times (docs/results/reference-settings.md, "The budget"); the town's as measured there, under load
+    "reference": DemoPlan({"town": 1900, "train": 3600, "adapt": 3900, "cyclegan": 5400, "baseline": 780,
+                           "eval": 120, "vpr": 350}, validate_every=500, adfa_seeds=(0, 1, 2),
                           other_town_profile="demo", other_town_steps=1000, ablation_steps=500, paired_steps=800),
 }
 DEMO_PROFILES = tuple(DEMO_PLANS)

@@ -152,7 +152,6 @@ def test_reference_profile_is_always_full_and_validates_its_trainers(tmp_path):
     assert "obj-c5-untrained" in index and "sem-c5-untrained" in index
 
 
-
 def test_a_study_without_extra_rows_drops_their_stages_and_compare_inputs_and_says_so(tmp_path):
     from vpr_night.commands.demo import configure
     from vpr_night.studies.demo import record_cuts, record_profile, recorded_cuts
@@ -178,6 +177,7 @@ def test_a_study_without_extra_rows_drops_their_stages_and_compare_inputs_and_sa
     parser = argparse.ArgumentParser()
     configure(parser)
     assert parser.parse_args(["--without", "ablation", "paired"]).without == ["ablation", "paired"]
+
 
 def test_shipped_weights_are_evaluated_where_they_exist(tmp_path, monkeypatch):
     import vpr_night.studies.demo

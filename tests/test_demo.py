@@ -286,3 +286,32 @@ def test_a_workdir_records_its_profile_and_refuses_another(tmp_path):
     (old / "stages" / "town.done").write_text("adfa make-town --profile demo --preview\n")
     with pytest.raises(UserError, match="made by the 'demo' profile .*town.done"):
         record_profile(old, "tiny")
+
+
+def test_eta_follows_this_runs_pace_once_enough_stages_are_timed(tmp_path, monkeypatch):
+    import dataclasses
+
+    import vpr_night.studies.demo as demo
+
+    stages = [dataclasses.replace(s, estimate_s=600.0) for s in build_stages("tiny", tmp_path)[:3]]
+    clock = iter([0.0, 200.0, 200.0, 400.0, 400.0, 600.0])   # each stage takes 200 s: a third of its estimate
+    monkeypatch.setattr(demo.time, "perf_counter", lambda: next(clock))
+    messages = []
+    run_stages(stages, tmp_path, run=lambda s: None, log=messages.append,
+               host=lambda: {"cpu": "test", "cores": 2, "threads": 2, "fp32_gflops": 1.0, "stages": {}})
+    etas = [m.splitlines()[-1] for m in messages if "about" in m]
+    assert etas[0].endswith("about 10m00s (all remaining stages: about 30m00s)")   # nothing timed yet: the plan
+    assert "about 3m20s (all remaining stages: about 6m40s, at this run's pace so far: 0.33x" in etas[1]
+    assert "about 3m20s (all remaining stages: about 3m20s" in etas[2]
+
+
+def test_pace_waits_for_stages_long_enough_to_judge():
+    from vpr_night.studies.demo import Pace
+
+    pace = Pace()
+    pace.finished(30.0, 2.0)           # a 30 s stage that took 2 s says little about the host
+    assert pace.ratio() is None and "pace" not in pace.describe(60.0, 600.0)
+    pace.finished(570.0, 598.0)
+    assert pace.ratio() == pytest.approx(1.0)
+    assert "about 1m00s (all remaining stages: about 10m00s, at this run's pace so far: 1.00x" in \
+        pace.describe(60.0, 600.0)

@@ -349,6 +349,32 @@ def host_record() -> dict[str, Any]:
             "stages": {}}
 
 
+@dataclasses.dataclass
+class Pace:
+    """This invocation's speed against the plan's estimates (which come from one development host; others run
+    2-5x faster or slower): the ETA of a stage and of all remaining ones, scaled by the ratio of measured to
+    estimated seconds over the stages finished so far, once they cover at least MIN_ESTIMATE_S."""
+
+    MIN_ESTIMATE_S = 300.0
+    estimated_s: float = 0.0
+    measured_s: float = 0.0
+
+    def finished(self, estimate_s: float, measured_s: float) -> None:
+        self.estimated_s += estimate_s
+        self.measured_s += measured_s
+
+    def ratio(self) -> float | None:
+        """Measured over estimated seconds so far; None until the finished stages' estimates are long enough."""
+        return self.measured_s / self.estimated_s if self.estimated_s >= self.MIN_ESTIMATE_S else None
+
+    def describe(self, stage_s: float, remaining_s: float) -> str:
+        ratio = self.ratio()
+        if ratio is None:
+            return f"about {_format_duration(stage_s)} (all remaining stages: about {_format_duration(remaining_s)})"
+        return (f"about {_format_duration(stage_s * ratio)} (all remaining stages: about "
+                f"{_format_duration(remaining_s * ratio)}, at this run's pace so far: {ratio:.2f}x the estimates)")
+
+
 def run_stages(stages: list[Stage], workdir: Path, run: Callable[[Stage], None] = _run_cli,
                log: Callable[[str], None] = print, stop_after: str | None = None,
                host: Callable[[], dict[str, Any]] = host_record) -> dict[str, float]:
@@ -364,7 +390,7 @@ def run_stages(stages: list[Stage], workdir: Path, run: Callable[[Stage], None] 
     timings_path = workdir / "timings.json"
     timings: dict[str, float] = read_json(timings_path) if timings_path.exists() else {}
     remaining = sum(s.estimate_s for s in stages if not (markers / f"{s.name}.done").exists())
-    hosts_path, this_host = workdir / "hosts.json", None
+    hosts_path, this_host, pace = workdir / "hosts.json", None, Pace()
     for number, stage in enumerate(stages, 1):
         prefix = f"[{number}/{len(stages)}] {stage.name}"
         marker = markers / f"{stage.name}.done"
@@ -376,11 +402,11 @@ def run_stages(stages: list[Stage], workdir: Path, run: Callable[[Stage], None] 
             hosts.append(this_host := host())
             log(f"host: {this_host['cpu']}, {this_host['cores']} cores, {this_host['threads']} threads, "
                 f"fp32 {this_host['fp32_gflops']:g} GFLOP/s now")
-        log(f"{prefix}: {stage.cli} {' '.join(stage.argv)}\n{prefix}: about {_format_duration(stage.estimate_s)}"
-            f" (all remaining stages: about {_format_duration(remaining)})")
+        log(f"{prefix}: {stage.cli} {' '.join(stage.argv)}\n{prefix}: {pace.describe(stage.estimate_s, remaining)}")
         start = time.perf_counter()
         run(stage)
         timings[stage.name] = this_host["stages"][stage.name] = round(time.perf_counter() - start, 1)
+        pace.finished(stage.estimate_s, timings[stage.name])
         remaining -= stage.estimate_s
         write_json(timings_path, timings)
         write_json(hosts_path, hosts)

@@ -19,19 +19,36 @@ from baselines.vpr.supervised import WEIGHTS_FILE, SupervisedConfig, Task, train
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_plateau_needs_less_than_one_percent_over_the_last_quarter_of_the_samples():
+def test_plateau_needs_less_than_one_percent_over_the_last_quarter_and_the_last_three_validations():
     falling = [(0, 1.0), (100, 0.8), (200, 0.7), (300, 0.6), (400, 0.5)]
     assert not plateaued(falling, higher_is_better=False)
-    flat = [(0, 1.0), (100, 0.6), (200, 0.5), (300, 0.499), (400, 0.498)]
-    assert plateaued(flat, higher_is_better=False)  # best by 300 was 0.499: 0.2% better since
-    assert not plateaued(flat[:3], higher_is_better=False)  # fewer than MIN_VALIDATIONS
-    worse = [(0, 0.5), (100, 0.4), (200, 0.3), (300, 0.3), (400, 0.35)]
+    flat = [(0, 1.0), (100, 0.6), (200, 0.5), (300, 0.499), (400, 0.498), (500, 0.497)]
+    assert plateaued(flat, higher_is_better=False)  # best before the last 3 validations 0.5: 0.6% better since
+    assert not plateaued(flat[:5], higher_is_better=False)  # the last 3 validations reach back to 0.6
+    assert not plateaued(flat[:3], higher_is_better=False, patience=1)  # fewer than MIN_VALIDATIONS
+    worse = [(0, 0.5), (100, 0.4), (200, 0.3), (300, 0.3), (400, 0.35), (500, 0.32)]
     assert plateaued(worse, higher_is_better=False)  # a late rise is no gain
-    rising = [(0, 0.1), (10, 0.2), (20, 0.3), (30, 0.4), (40, 0.404)]
-    assert not plateaued(rising, higher_is_better=True)  # 0.3 at 30 * 3/4: 35% since
-    assert plateaued([*rising, (60, 0.405)], higher_is_better=True)  # best by 45 was 0.404
-    assert not plateaued([(0, 0.0), (10, 0.0), (20, 0.0), (30, 0.1)], higher_is_better=True)
+    rising = [(0, 0.1), (10, 0.2), (20, 0.3), (30, 0.4), (40, 0.404), (50, 0.404)]
+    assert not plateaued(rising, higher_is_better=True)  # 0.3 before the last 3: 35% since
+    assert plateaued([*rising, (60, 0.405), (80, 0.405)], higher_is_better=True)  # best by 40 was 0.404
+    long = [(k * 10, 0.5 - 0.001 * k) for k in range(40)]   # the quarter reaches further back than 3 validations
+    assert not plateaued(long, higher_is_better=False)       # 0.471 at 3/4 of the samples: 2% since
     assert plateaued([(0, 0.0), (10, 0.0), (20, 0.0), (30, 0.0)], higher_is_better=True)
+    assert not plateaued([(0, 0.0), (10, 0.0), (20, 0.0), (30, 0.1)], higher_is_better=True)
+
+
+def test_one_bad_validation_early_in_a_run_does_not_stop_it():
+    """Monodepth2 (Night) in the reference rerun of 2026-12-24: best at step 500, then two worse validations; the
+    quarter-only rule stopped it at 1,500 of its 4,000 steps."""
+    swinging = [(0, 0.6464), (4000, 0.2201), (8000, 0.6182), (12000, 0.5255)]
+    assert not plateaued(swinging, higher_is_better=False)
+    score = Score("val_abs_rel", False, "night-val")
+    verdict = Verdict(score, StoppingSettings(stop_at_plateau=True))
+    for step, value in [(0, 0.5), (500, 0.3), (1000, 0.31), (1500, 0.32), (2000, 0.33)]:
+        verdict.add({"step": step, "samples": 8 * step, "val_abs_rel": value})
+    assert plateaued(verdict.points, higher_is_better=False)
+    assert not verdict.should_stop(share=0.4)   # flat, but less than half of its budget trained
+    assert verdict.should_stop(share=0.5)
 
 
 def test_verdict_selects_the_best_validation_and_rebuilds_from_the_log():
@@ -80,21 +97,22 @@ def test_a_tiny_trainer_stops_at_its_plateau_and_keeps_the_selected_checkpoint(t
         monkeypatch.setattr(RunDir, name, spy)
     config = dataclasses.replace(CONFIG, stop_at_plateau=True, select_best=True)
     out = tmp_path / "run"
-    final = _train(out, config, [0.1, 0.5, 0.6, 0.7, 0.7, 0.9])
+    final = _train(out, config, [0.1, 0.5, 0.6, 0.7, 0.7, 0.7, 0.7, 0.9])
     assert writers == {"adfa.training.loop"}  # the trainer wrote no log line and no checkpoint itself
     run = RunDir(out)
     log = run.read_log()
-    # validations at 0, 2, 4, 6, 8: by 8 (16 samples) the best of those up to 12 samples (0.7, step 6) gained
-    # nothing; at 6 the best up to 9 samples (0.6) had gained 17%
+    # validations every 2 steps of 20; none stops the run before step 10 (half its budget). At 10 the best
+    # before its last 3 validations (0.6, step 4) had gained 17%; by 12 (24 samples) the best before them (0.7,
+    # step 6) gained nothing
     stop = log[-1]
-    assert {k: stop[k] for k in ("step", "stopped", "samples")} == {"step": 8, "stopped": "plateau", "samples": 16}
+    assert {k: stop[k] for k in ("step", "stopped", "samples")} == {"step": 12, "stopped": "plateau", "samples": 24}
     # the training wall time, carried by every validation and the stop record, only grows
     walls = [r["wall_s"] for r in log if "wall_s" in r]
-    assert len(walls) == 6 and walls == sorted(walls) and walls[-1] == stop["wall_s"] >= 0
-    assert max(r["step"] for r in run.records("loss")) == 8
-    assert [r["selected_step"] for r in run.records("val_acc")] == [0, 2, 4, 6, 6]
+    assert len(walls) == 8 and walls == sorted(walls) and walls[-1] == stop["wall_s"] >= 0
+    assert max(r["step"] for r in run.records("loss")) == 12
+    assert [r["selected_step"] for r in run.records("val_acc")] == [0, 2, 4, 6, 6, 6, 6]
     assert {r["selected_on"] for r in run.records("val_acc")} == {"day-val"}
-    assert sorted(p.name for p in run.checkpoint_dir.iterdir()) == ["step-00000006.pt", "step-00000008.pt"]
+    assert sorted(p.name for p in run.checkpoint_dir.iterdir()) == ["step-00000006.pt", "step-00000012.pt"]
     assert run.require_checkpoint() == run.checkpoint_path(6)  # readers load the selected weights
     selected = run.load(run.checkpoint_path(6))[0]["model"]
     weights = torch.load(final, weights_only=True)
@@ -120,10 +138,10 @@ def test_the_rule_is_off_by_default_and_a_budget_stop_is_recorded(tmp_path):
 def test_a_run_stopped_at_its_plateau_is_not_trained_further_on_resume(tmp_path, capsys):
     config = dataclasses.replace(CONFIG, stop_at_plateau=True)
     out = tmp_path / "run"
-    _train(out, config, [0.5, 0.5, 0.5, 0.5])
+    _train(out, config, [0.5] * 6)   # flat: stopped at half its budget, step 10
     (out / WEIGHTS_FILE).unlink()  # as if killed before the weights file was written
     _train(out, config, [], resume=True)
-    assert max(r["step"] for r in RunDir(out).records("loss")) == 6 and (out / WEIGHTS_FILE).exists()
+    assert max(r["step"] for r in RunDir(out).records("loss")) == 10 and (out / WEIGHTS_FILE).exists()
 
 
 

@@ -198,7 +198,7 @@ class _Run:
             best = self.verdict.add(record)
             self.run.log(record)
             self.task.say(self.task.describe(record))
-            return self.verdict.should_stop(), best and self.cadence.stopping.select_best
+            return self.verdict.should_stop(step / self.cadence.total), best and self.cadence.stopping.select_best
 
         return self.decide(lambda: on_rank0() if self.ctx.is_main else (False, False))
 

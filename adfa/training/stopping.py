@@ -1,12 +1,15 @@
 """The stopping and selection rule of every trainer, which the training loop applies (adfa.training.loop).
 
 Plateau: a run stops once its validation score improved by less than TOLERANCE (1%) relative over the last
-quarter of the samples it has seen (the best score so far against the best of the validations at or before
-3/4 of those samples), after at least MIN_VALIDATIONS validations; otherwise it stops at its sample budget (its
-steps times its batch). Selection: the validation with the best score so far names the run's selected
-checkpoint (`selected_step`, `selected_on` in each validation record), which the loop keeps and readers load.
-Both are off by default (`StoppingSettings`), so a run trains for its steps and readers take its newest
-checkpoint.
+quarter of the samples it has seen, and over no fewer than its last PATIENCE validations (the best score so
+far against the best of the validations before that window), after at least MIN_VALIDATIONS validations and
+never before MIN_SHARE of its budget; otherwise it stops at its sample budget (its steps times its batch). The
+patience and the share keep one noisy validation early in a run from stopping it: in the reference rerun of
+2026-12-24 the quarter-only rule stopped Monodepth2 (Night) at 1,500 of 4,000 steps and CycleGAN at 2,000 of
+8,000, each after a single validation that did not improve. Selection: the validation with the best score so
+far names the run's selected checkpoint (`selected_step`, `selected_on` in each validation record), which the
+loop keeps and readers load. Both are off by default (`StoppingSettings`), so a run trains for its steps and
+readers take its newest checkpoint.
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ from adfa.core.config import RECORDED_WHEN_SET
 TOLERANCE = 0.01
 WINDOW = 0.25
 MIN_VALIDATIONS = 4
+PATIENCE = 3
+MIN_SHARE = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,14 +62,15 @@ def relative_gain(before: float, now: float, higher_is_better: bool) -> float:
 
 
 def plateaued(points: Sequence[tuple[int, float]], higher_is_better: bool, tolerance: float = TOLERANCE,
-              window: float = WINDOW, min_validations: int = MIN_VALIDATIONS) -> bool:
+              window: float = WINDOW, min_validations: int = MIN_VALIDATIONS, patience: int = PATIENCE) -> bool:
     """Whether validations (samples seen, score), in order, say the curve has flattened: at least
     `min_validations` of them, and the best score gained less than `tolerance` over the last `window` of the
-    samples."""
+    samples and over the last `patience` validations, whichever reaches further back."""
     if len(points) < max(min_validations, 1):
         return False
     seen = points[-1][0]
-    earlier = [score for samples, score in points if samples <= (1 - window) * seen]
+    before_window = points[:max(0, len(points) - patience)]
+    earlier = [score for samples, score in before_window if samples <= (1 - window) * seen]
     if not earlier:
         return False
     best = max if higher_is_better else min
@@ -96,8 +102,9 @@ class Verdict:
             record.update(selected_step=self.selected[0], selected_on=self.score.on)
         return best
 
-    def should_stop(self) -> bool:
-        return self.settings.stop_at_plateau and self.score is not None and \
+    def should_stop(self, share: float) -> bool:
+        """Whether the rule stops the run, `share` of its budget trained."""
+        return self.settings.stop_at_plateau and self.score is not None and share >= MIN_SHARE and \
             plateaued(self.points, self.score.higher_is_better)
 
     @property

@@ -70,7 +70,8 @@ def add_run_flags(parser: argparse.ArgumentParser, run: str, resume: str = "cont
     parser.add_argument("--resume", action="store_true", help=resume)
     parser.add_argument("--device", default="cpu", help=device)
     parser.add_argument("--stop-at-plateau", action="store_true", default=None,
-                        help="stop once the validation score gained < 1%% over the last quarter of the samples")
+                        help="stop once the validation score gained < 1%% over the last quarter of the samples "
+                             "and the last 3 validations, from half the steps on")
     parser.add_argument("--select-best", action="store_true", default=None,
                         help="keep and load the checkpoint of the best validation score, not the newest")
 

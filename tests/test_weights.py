@@ -113,10 +113,10 @@ SHIPPED = Path(__file__).resolve().parent.parent / "weights" / "reference"
 # The shipped files' sha256, pinned: a change to any of them (re-export, retraining, another format) fails
 # here, since every binary stays in the history and they are committed once.
 PINNED = {
-    "adfa/checkpoints/step-00008000.pt": "2cd9f0e00564acfc9912a73cfffc0f69387ed9e428ae11bcc745a0a1bb4725f2",
-    "adfa/run.json": "554e49f49b6ccec9c353bdfb04eea6519d94b3c380528e0e6fdc2df4a644aecc",
-    "md2-day/checkpoints/step-00004000.pt": "b6b2db376c6370518206181a3a947a372631198f86bde942f0b105f19aeca580",
-    "md2-day/run.json": "1c51f7869bb33191c98c67b0940e671a06259231a2eaec02601b40e7ee3858e7",
+    "adfa/checkpoints/step-00007000.pt": "e35c661118efcf0c29daea10d1ee8b1e045e821f4e4b3daa6a9f440c20c9dd2b",
+    "adfa/run.json": "c99d68e6a3bdd0ab405492bde5964c786e2f805720b2aa833f564ba6eff25251",
+    "md2-day/checkpoints/step-00004000.pt": "3573e0c0b898cce6a18783e289673cc0b39b3e0fdb203d55bfe2f1fa5de4f9ca",
+    "md2-day/run.json": "8869650cc24d37d16e3123b0a324360f1adfdef8039a8675a4317d05aeb4df83",
 }
 
 

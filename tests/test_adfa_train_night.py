@@ -160,7 +160,8 @@ def _reference_step(nets, config, day, night):
     return loss_d, loss_fn, disc_grads
 
 
-def test_step_equals_the_reference_update_in_losses_gradients_and_weights():
+def test_step_equals_the_reference_update_in_losses_gradients_and_weights(monkeypatch):
+    monkeypatch.setenv("VPR_NIGHT_BF16", "0")   # fp32 on every host: bf16 autocast is exact on none
     config = dataclasses.replace(PROFILES["tiny"], lr=1e-3, night_lr=1e-3)
     new, old = (build_night_networks(_encoder(), (3, 4, 5), 32) for _ in range(2))
     old.discriminators.load_state_dict(new.discriminators.state_dict())

@@ -55,13 +55,15 @@ def test_resume_without_a_checkpoint_starts_over_and_require_checkpoint_says_so(
 
 def test_the_shipped_weights_read_in_this_schema():
     day, night = RunDir(WEIGHTS / "md2-day").info(), RunDir(WEIGHTS / "adfa").info()
-    assert day["config"]["steps"] == 4000 and day["inputs"] == {}
+    assert day["config"]["steps"] == 4000
+    assert day["inputs"] == {"split": None, "traverses": ["$VPR_NIGHT_DATA/town-reference/day-train"]}
     assert day["preprocessing"] == {"crop": None, "size": [64, 128], "resize": "area", "normalisation": "monodepth2"}
     assert night["inputs"]["day_model"] == "../md2-day" and night["config"]["adapt_stages"] == [3, 4, 5]
     assert "seed" not in night["config"] and night["seed"] == 0 and night["preprocessing"]["size"] == [64, 128]
     assert RunDir(WEIGHTS / "adfa").day_model() == WEIGHTS / "md2-day"
-    assert RunDir(WEIGHTS / "adfa").provenance() == "trained here on day-train + night-train for 64,000 samples"
-    assert weights_source(WEIGHTS / "md2-day") == "trained here on unrecorded traverses for 32,000 samples"
+    # validation chose ADFA's step 7000 of 8000
+    assert RunDir(WEIGHTS / "adfa").provenance() == "trained here on day-train + night-train for 56,000 samples"
+    assert weights_source(WEIGHTS / "md2-day") == "trained here on day-train for 32,000 samples"
 
 
 @pytest.mark.parametrize(("old", "inputs", "config", "size", "resize"), [
@@ -86,14 +88,23 @@ def test_earlier_run_records_are_upgraded(old, inputs, config, size, resize):
     assert upgrade_info(new) == new
 
 
+# the shipped ADFA's run.json as exported on 2026-12-20, before run.json split inputs from settings
+EARLIER_ADFA_INFO = {
+    "code_version": "0.1.0+8b17ac4", "kind": "night-encoder", "profile": "reference", "seed": 0,
+    "config": {"day": "$VPR_NIGHT_DATA/day-train", "day_model": "../md2-day", "input_size": [64, 128],
+               "night": "$VPR_NIGHT_DATA/night-train",
+               "train": {"adapt_stages": [3, 4, 5], "batch_size": 8, "seed": 0, "steps": 8000}}}
+
+
 def test_a_run_of_an_earlier_version_loads_but_is_not_resumed(tmp_path):
     shutil.copytree(WEIGHTS / "adfa", tmp_path / "adfa")
     run = RunDir(tmp_path / "adfa")
-    info = json.loads(run.info_path.read_text())
+    run.info_path.write_text(json.dumps(EARLIER_ADFA_INFO))
+    info = EARLIER_ADFA_INFO
     with pytest.raises(UserError, match="written by an earlier version.*train into another --out"):
         run.start(info["kind"], {}, {}, 0, True, preprocessing=None, profile="reference")
     state, step = run.load(run.require_checkpoint())
-    assert step == 8000 and "night_encoder" in state
+    assert step == 7000 and "night_encoder" in state
 
 
 def test_the_shipped_weights_serve_the_commands_that_take_a_run(tmp_path):

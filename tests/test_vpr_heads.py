@@ -107,7 +107,8 @@ def test_descriptors_have_the_documented_shape_and_unit_norm(runs, method, dim):
 
 
 @pytest.mark.parametrize("head", HEADS)
-def test_ours_describes_night_images_with_f_n_and_md2_with_f_d(runs, head):
+def test_ours_describes_night_images_with_f_n_and_md2_with_f_d(runs, head, monkeypatch):
+    monkeypatch.setenv("VPR_NIGHT_BF16", "0")   # the extractor in fp32, as the head applied here
     ours, md2 = _extractor(runs, f"ours-{head}"), _extractor(runs, f"md2-{head}")
     images = torch.rand(2, 3, *SIZE)
     assert torch.allclose(ours(images, "day"), md2(images, "day"))       # F_d by day for both
